@@ -21,7 +21,8 @@ pub enum SolverError {
     NotFinite { grain: usize, quantity: &'static str },
     /// The sparse factorisation failed (Cholesky and LU).
     Factorisation { grain: usize, message: String },
-    /// The coupled contact iteration did not converge; history of the relative force change.
+    /// The coupled contact iteration did not converge; history of the contact
+    /// residual (the larger of the relative force change and violation).
     ContactNotConverged { history: Vec<f64> },
 }
 
@@ -48,7 +49,7 @@ impl fmt::Display for SolverError {
             }
             SolverError::ContactNotConverged { history } => write!(
                 f,
-                "contact iteration did not converge in {} iterations (last relative change {:.3e}); \
+                "contact iteration did not converge in {} iterations (last contact residual {:.3e}); \
                  reduce time.dt or raise solver.contact_max_iterations",
                 history.len(),
                 history.last().copied().unwrap_or(f64::NAN)

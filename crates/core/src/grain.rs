@@ -34,6 +34,9 @@ impl MaterialPoints {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grain {
     pub material: Material,
+    /// Index of the material among the run's materials: selects the
+    /// friction coefficient of a pair of grains (`Model::friction`).
+    pub material_id: usize,
     pub points: MaterialPoints,
 }
 
@@ -82,7 +85,7 @@ impl Grain {
             mass: vol0.iter().map(|v| density * v).collect(),
             vol0,
         };
-        Grain { material, points }
+        Grain { material, material_id: 0, points }
     }
 
     /// A disk discretised on concentric rings of width Δr ≈ h/ppc: ring k

@@ -8,7 +8,9 @@ use std::collections::HashMap;
 
 use rayon::prelude::*;
 
-use crate::contact::{delassus, detect_wall_contacts, project, Body, ContactNode, Detection, Wall};
+use crate::contact::{
+    delassus, detect_grain_contacts, detect_wall_contacts, project, Body, ContactNode, Detection, Wall,
+};
 use crate::error::SolverError;
 use crate::grain::Grain;
 use crate::grid::{Grid, NodeIndex, Vec2};
@@ -33,7 +35,9 @@ pub struct StepParams {
     /// Δt (s).
     pub dt: f64,
     pub newton: NewtonParams,
-    /// Contact criterion: ‖f^{k+1} − f^k‖ ≤ tol ‖f^{k+1}‖ over all contact nodes.
+    /// Contact criterion: the relative change of the forces and the relative
+    /// violation of the Signorini and Coulomb conditions are both below it
+    /// (`Model::update_contacts`).
     pub contact_tol: f64,
     pub contact_max_iterations: usize,
     pub coupling: Coupling,
@@ -73,6 +77,11 @@ pub struct StepReport {
     pub contact_iterations: usize,
     /// Contact nodes carrying f_n > 0.
     pub active_contact_nodes: usize,
+    /// Pairs of bodies (grain–grain and grain–wall) with at least one contact
+    /// node carrying f_n > 0.
+    pub active_contacts: usize,
+    /// The grain–grain ones among them (Z = 2 × this / grains).
+    pub grain_contacts: usize,
     /// Force exerted by the grains on each wall (N per unit thickness).
     pub wall_forces: Vec<Vec2>,
     /// Time of the grain-solver phases, summed over grains (s).
@@ -91,13 +100,23 @@ pub struct Model {
     pub walls: Vec<Wall>,
     pub time: f64,
     pub step: u64,
-    /// Contact forces (f_n, f_t) of the last step, the warm start of the next.
-    pub warm_start: HashMap<ContactKey, (f64, f64)>,
+    /// The contact nodes of the last step that carry f_n > 0, in key order:
+    /// the contact network, and the warm start of the next step.
+    pub contacts: Vec<ContactNode>,
+    /// Coulomb coefficient of two grains by their materials' `material_id`
+    /// (symmetric; missing entries are 0).
+    pub friction: Vec<Vec<f64>>,
 }
 
 impl Model {
     pub fn new(grid: Grid, grains: Vec<Grain>, walls: Vec<Wall>) -> Model {
-        Model { grid, grains, walls, time: 0.0, step: 0, warm_start: HashMap::new() }
+        Model { grid, grains, walls, time: 0.0, step: 0, contacts: Vec::new(), friction: Vec::new() }
+    }
+
+    /// Coulomb coefficient between grains `a` and `b`.
+    pub fn pair_friction(&self, a: usize, b: usize) -> f64 {
+        let (i, j) = (self.grains[a].material_id, self.grains[b].material_id);
+        self.friction.get(i).and_then(|row| row.get(j)).copied().unwrap_or(0.0)
     }
 
     /// Advances the model by one step of `params.dt`.
@@ -109,13 +128,7 @@ impl Model {
         let dt = params.dt;
         let mut systems = self.prepare(cache, params.kinematics);
         let start = Instant::now();
-        let mut contacts =
-            detect_wall_contacts(&self.grains, &systems, &self.walls, &self.grid, params.detection, dt, self.time + dt);
-        for c in contacts.iter_mut() {
-            if let Some(&(f_n, f_t)) = self.warm_start.get(&c.key()) {
-                (c.f_n, c.f_t) = (f_n, f_t);
-            }
-        }
+        let mut contacts = self.detect(&systems, params);
         let f_ext: Vec<Vec<Vec2>> =
             systems.iter().map(|s| s.mass.iter().map(|m| params.gravity * *m).collect()).collect();
         let mut contact_seconds = crate::implicit::since(start);
@@ -131,11 +144,37 @@ impl Model {
         for s in systems.iter() {
             report.timings += s.timings;
         }
-        self.warm_start = contacts.iter().filter(|c| c.f_n > 0.0).map(|c| (c.key(), (c.f_n, c.f_t))).collect();
+        contacts.retain(|c| c.f_n > 0.0);
+        self.contacts = contacts;
         self.time += dt;
         self.step += 1;
         *cache = systems.into_iter().map(Some).collect();
         Ok(report)
+    }
+
+    /// Every potential contact node (grain–grain and grain–wall) in key
+    /// order, with the forces of the last step where it was active.
+    fn detect(&self, systems: &[GrainSystem], params: &StepParams) -> Vec<ContactNode> {
+        let (dt, detection) = (params.dt, params.detection);
+        let friction = |a: usize, b: usize| self.pair_friction(a, b);
+        let mut contacts = detect_grain_contacts(&self.grains, systems, detection, dt, &friction);
+        contacts.extend(detect_wall_contacts(
+            &self.grains,
+            systems,
+            &self.walls,
+            &self.grid,
+            detection,
+            dt,
+            self.time + dt,
+        ));
+        contacts.sort_by_key(ContactNode::key);
+        let warm: HashMap<ContactKey, (f64, f64)> = self.contacts.iter().map(|c| (c.key(), (c.f_n, c.f_t))).collect();
+        for c in contacts.iter_mut() {
+            if let Some(&(f_n, f_t)) = warm.get(&c.key()) {
+                (c.f_n, c.f_t) = (f_n, f_t);
+            }
+        }
+        contacts
     }
 
     /// P2G for every grain, reusing last step's symbolic factorisations.
@@ -184,8 +223,14 @@ impl Model {
         }
     }
 
-    /// Applies the contact update to every contact node; returns the relative
-    /// change ‖Δf‖ / max(‖f‖, f_floor). The floor, (ε_R/contact_tol) Σ S_g with
+    /// Applies the contact update to every contact node; returns the larger
+    /// of the relative change of the forces, ‖Δf‖ / max(‖f‖, f_floor), and
+    /// the relative violation of the Signorini and Coulomb conditions by the
+    /// current forces and velocities, ‖f − proj(f − (m*/Δt) v)‖ / max(‖f‖,
+    /// f_floor): the natural residual of eqs. (6–7), zero exactly when the
+    /// graphs of Fig. 2 hold (for the paper's coupling it is the change
+    /// itself; for the compliance update it checks the linearised solution
+    /// against the true grain solve). The floor, (ε_R/contact_tol) Σ S_g with
     /// S_g the size of grain g's Newton residual terms, makes a change that
     /// Newton's own residual guard (ε_R S_g) cannot resolve count as none: it
     /// stops the iteration on round-off forces at nodes that barely touch.
@@ -210,23 +255,29 @@ impl Model {
                 v_alpha - v_beta
             })
             .collect();
-        let proposed: Vec<(f64, f64)> = match params.coupling {
-            Coupling::Paper => contacts
-                .iter()
-                .zip(&v_rel)
-                .map(|(c, v)| {
-                    project(c.f_n, c.f_t, v.dot(&c.normal), v.dot(&c.tangent), c.reduced_mass, dt, c.friction)
-                })
-                .collect(),
+        let local: Vec<(f64, f64)> = contacts
+            .iter()
+            .zip(&v_rel)
+            .map(|(c, v)| project(c.f_n, c.f_t, v.dot(&c.normal), v.dot(&c.tangent), c.reduced_mass, dt, c.friction))
+            .collect();
+        let proposed = match params.coupling {
+            Coupling::Paper => local.clone(),
             Coupling::Delassus => delassus::solve(systems, contacts, &v_rel, dt)?,
         };
-        let (mut d2, mut f2) = (0.0, 0.0);
-        for (c, (f_n, f_t)) in contacts.iter().zip(&proposed) {
-            d2 += (f_n - c.f_n).powi(2) + (f_t - c.f_t).powi(2);
-            f2 += f_n * f_n + f_t * f_t;
-        }
         let floor = params.newton.tol_residual / tol * systems.iter().map(|s| s.force_scale()).sum::<f64>();
-        let change = if d2 == 0.0 { 0.0 } else { d2.sqrt() / f2.sqrt().max(floor).max(f64::MIN_POSITIVE) };
+        let relative = |forces: &[(f64, f64)]| {
+            let (mut d2, mut f2) = (0.0, 0.0);
+            for (c, (f_n, f_t)) in contacts.iter().zip(forces) {
+                d2 += (f_n - c.f_n).powi(2) + (f_t - c.f_t).powi(2);
+                f2 += f_n * f_n + f_t * f_t;
+            }
+            if d2 == 0.0 {
+                0.0
+            } else {
+                d2.sqrt() / f2.sqrt().max(floor).max(f64::MIN_POSITIVE)
+            }
+        };
+        let change = relative(&proposed).max(relative(&local));
         if change > tol {
             for (c, (f_n, f_t)) in contacts.iter_mut().zip(proposed) {
                 (c.f_n, c.f_t) = (f_n, f_t);
@@ -242,10 +293,15 @@ impl Model {
                 wall_forces[w] -= c.force();
             }
         }
+        let mut pairs: Vec<(usize, Body)> =
+            contacts.iter().filter(|c| c.f_n > 0.0).map(|c| (c.alpha, c.beta)).collect();
+        pairs.dedup();
         StepReport {
             newton_iterations,
             contact_iterations,
             active_contact_nodes: contacts.iter().filter(|c| c.f_n > 0.0).count(),
+            active_contacts: pairs.len(),
+            grain_contacts: pairs.iter().filter(|(_, b)| matches!(b, Body::Grain(_))).count(),
             wall_forces,
             timings: Timings::default(),
             contact_seconds: 0.0,

@@ -40,11 +40,18 @@ pub fn solve(
         })
         .collect();
     let blocks = grain_blocks(systems, contacts, &dofs, dt)?;
+    // The (block, local row) of each dof: its grain α and, for a grain pair, β.
+    let mut owners: Vec<Vec<(usize, usize)>> = vec![Vec::new(); dofs.len()];
+    for (k, b) in blocks.iter().enumerate() {
+        for (row, &i) in b.dofs.iter().enumerate() {
+            owners[i].push((k, row));
+        }
+    }
     let dir = |d: &Dof| if d.tangential { contacts[d.contact].tangent } else { contacts[d.contact].normal };
     let mut v: Vec<f64> = dofs.iter().map(|d| v_rel[d.contact].dot(&dir(d))).collect();
     let mut f: Vec<f64> =
         dofs.iter().map(|d| if d.tangential { contacts[d.contact].f_t } else { contacts[d.contact].f_n }).collect();
-    let diag: Vec<f64> = (0..dofs.len()).map(|i| blocks.iter().map(|b| b.entry(i, i)).sum()).collect();
+    let diag: Vec<f64> = owners.iter().map(|o| o.iter().map(|&(k, r)| blocks[k].entry(r, r)).sum()).collect();
     for _ in 0..MAX_SWEEPS {
         let mut largest_change: f64 = 0.0;
         for i in 0..dofs.len() {
@@ -57,8 +64,8 @@ pub fn solve(
             };
             let delta = new - f[i];
             if delta != 0.0 {
-                for b in &blocks {
-                    b.propagate(i, delta, &mut v);
+                for &(k, row) in &owners[i] {
+                    blocks[k].propagate(row, delta, &mut v);
                 }
                 f[i] = new;
                 largest_change = largest_change.max(delta.abs());
@@ -84,26 +91,19 @@ pub fn solve(
 struct GrainBlock {
     /// Global dof of each local row.
     dofs: Vec<usize>,
-    /// Local row of each global dof, if it touches this grain.
-    local: Vec<Option<usize>>,
     w: Vec<f64>,
 }
 
 impl GrainBlock {
-    fn entry(&self, i: usize, j: usize) -> f64 {
-        match (self.local[i], self.local[j]) {
-            (Some(a), Some(b)) => self.w[a * self.dofs.len() + b],
-            _ => 0.0,
-        }
+    fn entry(&self, a: usize, b: usize) -> f64 {
+        self.w[a * self.dofs.len() + b]
     }
 
-    /// v += W[:, i] δ for the dofs of this grain.
-    fn propagate(&self, i: usize, delta: f64, v: &mut [f64]) {
-        if let Some(b) = self.local[i] {
-            let m = self.dofs.len();
-            for (a, &g) in self.dofs.iter().enumerate() {
-                v[g] += self.w[a * m + b] * delta;
-            }
+    /// v += W[:, b] δ for the dofs of this grain (b a local row).
+    fn propagate(&self, b: usize, delta: f64, v: &mut [f64]) {
+        let m = self.dofs.len();
+        for (a, &g) in self.dofs.iter().enumerate() {
+            v[g] += self.w[a * m + b] * delta;
         }
     }
 }
@@ -132,11 +132,7 @@ fn grain_blocks(
         .map(|(system, list)| {
             let dirs: Vec<(usize, Vec2)> = list.iter().map(|&(_, node, dir)| (node, dir)).collect();
             let w = system.compliance(&dirs, dt)?;
-            let mut local = vec![None; dofs.len()];
-            for (a, &(i, _, _)) in list.iter().enumerate() {
-                local[i] = Some(a);
-            }
-            Ok(GrainBlock { dofs: list.iter().map(|&(i, _, _)| i).collect(), local, w })
+            Ok(GrainBlock { dofs: list.iter().map(|&(i, _, _)| i).collect(), w })
         })
         .collect()
 }

@@ -5,14 +5,16 @@ use crate::grain::Grain;
 use crate::grid::{Grid, Vec2};
 use crate::implicit::GrainSystem;
 
-/// Which grid nodes of a grain are potential contact nodes with a wall.
+/// Which grid nodes are potential contact nodes: of a grain with a wall, or
+/// of two grains among the nodes where both have mass.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Detection {
     /// The paper's rule: a node where the grain has mass and that lies on or
     /// beyond the wall plane at t_{n+1}. A grain's nodal mass reaches one
     /// cell beyond its outermost material points, so contact acts up to one
     /// cell before the material touches, over every node of that row at
-    /// once (paper §2, end).
+    /// once (paper §2, end). For two grains: every node where both have
+    /// mass, which reaches up to two cells before they touch.
     Node,
     /// A node carrying a material point whose surface — its centre moved by
     /// its velocity over the step, less its half-size ½√(J V⁰) — reaches the

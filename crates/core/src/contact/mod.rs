@@ -5,10 +5,12 @@
 pub mod delassus;
 mod detect;
 mod law;
+mod pairs;
 mod wall;
 
 pub use detect::{detect_wall_contacts, Detection};
 pub use law::project;
+pub use pairs::detect_grain_contacts;
 pub use wall::Wall;
 
 use crate::grid::{NodeIndex, Vec2};

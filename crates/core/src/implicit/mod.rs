@@ -69,12 +69,16 @@ pub struct GrainSystem {
     pub window: Window,
     /// Common-grid index of each active node.
     pub nodes: Vec<NodeIndex>,
+    /// Active node of each window node, `u32::MAX` where inactive.
+    active_of_local: Vec<u32>,
     /// Shape functions of every material point at x_p^n.
     stencils: Vec<Stencil>,
     /// Active node of each stencil entry (`u32::MAX`: dropped node, N ≈ 0).
     stencil_nodes: Vec<[u32; 4]>,
     /// Lumped nodal mass m_i = Σ_p m_p N_i(x_p) (eq. 4).
     pub mass: Vec<f64>,
+    /// Nodal mass gradient ∇m_i = Σ_p m_p ∇N_i(x_p), for contact normals.
+    pub mass_gradient: Vec<Vec2>,
     /// Nodal velocity at t_n from P2G (eq. 5).
     pub velocity: Vec<Vec2>,
     /// Nodal displacement over the step (the unknown).
@@ -105,12 +109,14 @@ impl GrainSystem {
         let window = Window::enclosing(&stencils);
         let mut mass = vec![0.0; window.len()];
         let mut momentum = vec![Vec2::zeros(); window.len()];
+        let mut mass_gradient = vec![Vec2::zeros(); window.len()];
         for (p, st) in stencils.iter().enumerate() {
             for k in 0..4 {
                 let l = window.local(st.nodes[k]).expect("stencil inside its window");
                 let w = pts.mass[p] * st.n[k];
                 mass[l] += w;
                 momentum[l] += pts.v[p] * w;
+                mass_gradient[l] += st.grad[k] * pts.mass[p];
             }
         }
         let cutoff = MASS_CUTOFF * mass.iter().cloned().fold(0.0, f64::max);
@@ -142,8 +148,10 @@ impl GrainSystem {
             window,
             velocity: active.iter().map(|&l| momentum[l] / mass[l]).collect(),
             mass: active.iter().map(|&l| mass[l]).collect(),
+            mass_gradient: active.iter().map(|&l| mass_gradient[l]).collect(),
             u: vec![Vec2::zeros(); nodes.len()],
             nodes,
+            active_of_local,
             stencils,
             stencil_nodes,
             tangent: Vec::new(),
@@ -196,6 +204,13 @@ impl GrainSystem {
     /// Active nodes of each material point's stencil (`u32::MAX`: no mass).
     pub fn point_nodes(&self, p: usize) -> &[u32; 4] {
         &self.stencil_nodes[p]
+    }
+
+    /// Active node of a common-grid node, if this grain has mass there.
+    pub fn active_node(&self, node: NodeIndex) -> Option<usize> {
+        let l = self.window.local(node)?;
+        let a = self.active_of_local[l];
+        (a != u32::MAX).then_some(a as usize)
     }
 
     /// Condensed compliance of this grain at its contact directions:
