@@ -152,6 +152,20 @@ impl Model {
         Ok(report)
     }
 
+    /// The last step's contact force on each material point of each grain
+    /// (`GrainSystem::to_points`); zero before the first step or when the
+    /// cache does not hold the last step's systems (after a restart).
+    pub fn point_contact_forces(&self, cache: &[Option<GrainSystem>]) -> Vec<Vec<Vec2>> {
+        let systems: Option<Vec<&GrainSystem>> = cache.iter().map(Option::as_ref).collect();
+        match systems {
+            Some(systems) if systems.len() == self.grains.len() && !self.contacts.is_empty() => {
+                let nodal = nodal_contact_forces(&systems, &self.contacts);
+                self.grains.iter().zip(&systems).zip(&nodal).map(|((g, s), f)| s.to_points(g, f)).collect()
+            }
+            _ => self.grains.iter().map(|g| vec![Vec2::zeros(); g.points.len()]).collect(),
+        }
+    }
+
     /// Every potential contact node (grain–grain and grain–wall) in key
     /// order, with the forces of the last step where it was active.
     fn detect(&self, systems: &[GrainSystem], params: &StepParams) -> Vec<ContactNode> {
@@ -310,8 +324,11 @@ impl Model {
 }
 
 /// Contact force on each active node of each grain: +f on α, −f on β.
-fn nodal_contact_forces(systems: &[GrainSystem], contacts: &[ContactNode]) -> Vec<Vec<Vec2>> {
-    let mut f: Vec<Vec<Vec2>> = systems.iter().map(|s| vec![Vec2::zeros(); s.nodes.len()]).collect();
+fn nodal_contact_forces<S: std::borrow::Borrow<GrainSystem>>(
+    systems: &[S],
+    contacts: &[ContactNode],
+) -> Vec<Vec<Vec2>> {
+    let mut f: Vec<Vec<Vec2>> = systems.iter().map(|s| vec![Vec2::zeros(); s.borrow().nodes.len()]).collect();
     for c in contacts {
         f[c.alpha][c.alpha_node] += c.force();
         if let (Body::Grain(b), Some(nb)) = (c.beta, c.beta_node) {

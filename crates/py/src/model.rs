@@ -4,7 +4,7 @@
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use softgrain_core::contact::{Detection, Wall};
+use softgrain_core::contact::{Body, Detection, Wall};
 use softgrain_core::grain::Grain;
 use softgrain_core::grid::{Grid, Vec2};
 use softgrain_core::implicit::{explicit_update, GrainSystem, Kinematics, NewtonParams};
@@ -77,8 +77,10 @@ impl PyModel {
     }
 
     /// Adds a disk grain, its points laid out in `layout` ("rings" or
-    /// "lattice"); returns its index.
+    /// "lattice"), of material number `material_id` (for the pair
+    /// friction); returns its index.
     #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (center, diameter, layout, points_per_cell, density, velocity, model, lam, mu, material_id=0))]
     fn add_disk(
         &mut self,
         center: (f64, f64),
@@ -90,14 +92,16 @@ impl PyModel {
         model: &str,
         lam: f64,
         mu: f64,
+        material_id: usize,
     ) -> PyResult<usize> {
         let m = material(model, lam, mu)?;
         let (c, v, h) = (v2(center), v2(velocity), self.model.grid.h);
-        let grain = match layout {
+        let mut grain = match layout {
             "rings" => Grain::disk_rings(c, diameter, h, points_per_cell, density, v, m),
             "lattice" => Grain::disk(c, diameter, h, points_per_cell, density, v, m),
             other => return Err(value_error(format!("unknown point layout {other:?}"))),
         };
+        grain.material_id = material_id;
         if grain.points.is_empty() {
             return Err(value_error("the grain holds no material point; refine the cell size"));
         }
@@ -108,6 +112,19 @@ impl PyModel {
     fn add_wall(&mut self, name: String, point: (f64, f64), normal: (f64, f64), velocity: (f64, f64), friction: f64) {
         let n = v2(normal).normalize();
         self.model.walls.push(Wall { name, point: v2(point), normal: n, velocity: v2(velocity), friction });
+    }
+
+    /// Coulomb coefficients between grains by material number: a symmetric
+    /// square table (missing entries are 0).
+    fn set_friction(&mut self, table: Vec<Vec<f64>>) -> PyResult<()> {
+        let n = table.len();
+        for (i, row) in table.iter().enumerate() {
+            if row.len() != n || (0..n).any(|j| row[j] != table[j][i] || !(row[j] >= 0.0)) {
+                return Err(value_error("the friction table must be square, symmetric and >= 0"));
+            }
+        }
+        self.model.friction = table;
+        Ok(())
     }
 
     /// Sets the step parameters (see the scenario's [solver] and [time]).
@@ -165,6 +182,8 @@ impl PyModel {
         d.set_item("newton_iterations", report.newton_iterations)?;
         d.set_item("contact_iterations", report.contact_iterations)?;
         d.set_item("active_contact_nodes", report.active_contact_nodes)?;
+        d.set_item("active_contacts", report.active_contacts)?;
+        d.set_item("grain_contacts", report.grain_contacts)?;
         let t = PyDict::new(py);
         t.set_item("transfers", report.timings.transfers)?;
         t.set_item("assembly", report.timings.assembly)?;
@@ -211,7 +230,43 @@ impl PyModel {
         self.model.walls.iter().map(|w| w.displacement(self.model.time)).collect()
     }
 
-    /// Every material point of every grain, concatenated grain by grain.
+    /// The contact nodes of the last step that carry f_n > 0, ordered by
+    /// (α, β, node): `alpha`; `beta_grain` (−1 for a wall) and `beta_wall`
+    /// (−1 for a grain); `node` (common-grid position, m); `normal` (from β
+    /// to α); `f_n`, `f_t` and `force` = f_n n + f_t t, all on α (N/m).
+    fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let (cs, grid) = (&self.model.contacts, &self.model.grid);
+        let d = PyDict::new(py);
+        d.set_item("alpha", PyArray1::from_vec(py, cs.iter().map(|c| c.alpha as i64).collect()))?;
+        let beta = |grain: bool| -> Vec<i64> {
+            cs.iter()
+                .map(|c| match (c.beta, grain) {
+                    (Body::Grain(b), true) | (Body::Wall(b), false) => b as i64,
+                    _ => -1,
+                })
+                .collect()
+        };
+        d.set_item("beta_grain", PyArray1::from_vec(py, beta(true)))?;
+        d.set_item("beta_wall", PyArray1::from_vec(py, beta(false)))?;
+        let vec2 = |f: &dyn Fn(&softgrain_core::contact::ContactNode) -> Vec2| -> Vec<f64> {
+            cs.iter()
+                .flat_map(|c| {
+                    let v = f(c);
+                    [v.x, v.y]
+                })
+                .collect()
+        };
+        d.set_item("node", array2(py, vec2(&|c| grid.node_position(c.node)), 2)?)?;
+        d.set_item("normal", array2(py, vec2(&|c| c.normal), 2)?)?;
+        d.set_item("force", array2(py, vec2(&|c| c.force()), 2)?)?;
+        d.set_item("f_n", PyArray1::from_vec(py, cs.iter().map(|c| c.f_n).collect()))?;
+        d.set_item("f_t", PyArray1::from_vec(py, cs.iter().map(|c| c.f_t).collect()))?;
+        Ok(d)
+    }
+
+    /// Every material point of every grain, concatenated grain by grain;
+    /// `contact_force` is the last step's contact force shared out to the
+    /// points by mass (it sums to each grain's contact force).
     fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let grains = &self.model.grains;
         let each = |f: &dyn Fn(&Grain, usize) -> f64| -> Vec<f64> {
@@ -236,6 +291,13 @@ impl PyModel {
         d.set_item("gamma_eq", PyArray1::from_vec(py, each(&|g, p| equivalent_strain(&g.points.f[p]))))?;
         d.set_item("vol0", PyArray1::from_vec(py, each(&|g, p| g.points.vol0[p])))?;
         d.set_item("mass", PyArray1::from_vec(py, each(&|g, p| g.points.mass[p])))?;
+        let fc: Vec<f64> = self
+            .model
+            .point_contact_forces(&self.cache)
+            .into_iter()
+            .flat_map(|g| g.into_iter().flat_map(|f| [f.x, f.y]))
+            .collect();
+        d.set_item("contact_force", array2(py, fc, 2)?)?;
         d.set_item("energy_density", PyArray1::from_vec(py, each(&|g, p| g.material.energy(&g.points.f[p]))))?;
         Ok(d)
     }

@@ -241,6 +241,24 @@ impl GrainSystem {
         Ok(w)
     }
 
+    /// Shares nodal forces out to the material points by mass,
+    /// f_p = Σ_i (m_p N_i(x_p^n) / m_i) f_i: the shares of a node add up to
+    /// its force, so the point field sums to the nodal total (for ParaView).
+    pub fn to_points(&self, grain: &Grain, nodal: &[Vec2]) -> Vec<Vec2> {
+        let pts = &grain.points;
+        (0..pts.len())
+            .map(|p| {
+                let mut f = Vec2::zeros();
+                for (k, &a) in self.stencil_nodes[p].iter().enumerate() {
+                    if a != u32::MAX {
+                        f += nodal[a as usize] * (pts.mass[p] * self.stencils[p].n[k] / self.mass[a as usize]);
+                    }
+                }
+                f
+            })
+            .collect()
+    }
+
     /// Nodal velocity at t_{n+1}: v = u / Δt (eq. 10).
     pub fn end_velocity(&self, node: usize, dt: f64) -> Vec2 {
         self.u[node] / dt
