@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use rayon::prelude::*;
 
 use crate::contact::{
-    delassus, detect_grain_contacts, detect_wall_contacts, project, Body, ContactNode, Detection, Wall,
+    delassus, detect_grain_contacts, detect_wall_contacts, project, Body, ContactNode, ContactNormal, Detection, Wall,
 };
 use crate::error::SolverError;
 use crate::grain::Grain;
@@ -42,6 +42,8 @@ pub struct StepParams {
     pub contact_max_iterations: usize,
     pub coupling: Coupling,
     pub detection: Detection,
+    /// Normal of a grain–grain contact: per node or per pair.
+    pub normal: ContactNormal,
     /// Standard or F-bar point kinematics.
     pub kinematics: Kinematics,
     /// PIC share of the velocity update (0 = FLIP).
@@ -60,6 +62,7 @@ impl StepParams {
             contact_max_iterations: 500,
             coupling: Coupling::Delassus,
             detection: Detection::Gap,
+            normal: ContactNormal::Pair,
             kinematics: Kinematics::FBar,
             pic_fraction: 0.0,
             gravity: Vec2::zeros(),
@@ -75,6 +78,8 @@ pub struct StepReport {
     pub newton_iterations: usize,
     /// Grain solves in the coupled iteration (1 when the warm start holds).
     pub contact_iterations: usize,
+    /// Potential contact nodes of the step (the size of the contact problem).
+    pub contact_nodes: usize,
     /// Contact nodes carrying f_n > 0.
     pub active_contact_nodes: usize,
     /// Pairs of bodies (grain–grain and grain–wall) with at least one contact
@@ -171,7 +176,7 @@ impl Model {
     fn detect(&self, systems: &[GrainSystem], params: &StepParams) -> Vec<ContactNode> {
         let (dt, detection) = (params.dt, params.detection);
         let friction = |a: usize, b: usize| self.pair_friction(a, b);
-        let mut contacts = detect_grain_contacts(&self.grains, systems, detection, dt, &friction);
+        let mut contacts = detect_grain_contacts(&self.grains, systems, (detection, params.normal), dt, &friction);
         contacts.extend(detect_wall_contacts(
             &self.grains,
             systems,
@@ -313,6 +318,7 @@ impl Model {
         StepReport {
             newton_iterations,
             contact_iterations,
+            contact_nodes: contacts.len(),
             active_contact_nodes: contacts.iter().filter(|c| c.f_n > 0.0).count(),
             active_contacts: pairs.len(),
             grain_contacts: pairs.iter().filter(|(_, b)| matches!(b, Body::Grain(_))).count(),

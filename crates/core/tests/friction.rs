@@ -21,7 +21,7 @@
 mod common;
 
 use common::*;
-use softgrain_core::contact::Wall;
+use softgrain_core::contact::{ContactNormal, Wall};
 use softgrain_core::grain::Grain;
 use softgrain_core::grid::{Grid, Vec2};
 use softgrain_core::step::{Model, StepParams};
@@ -101,4 +101,67 @@ fn block_on_incline_sticks_below_the_friction_angle_and_slides_above() {
     let a = slope(&history[20..]);
     println!("θ = 35°: acceleration {a:.4} m/s² against g(sin θ − μ cos θ) = {expected:.4}");
     assert!((a / expected - 1.0).abs() < 0.05, "acceleration {a:.4} against {expected:.4}");
+}
+
+/// A 10 mm × 5 mm block (material 1) sliding at 0.1 m/s on a 30 mm × 5 mm
+/// block (material 0) that rests on a frictionless wall, μ_f for the pair
+/// (0, 1) and 0 otherwise: the deceleration of the top block and the
+/// acceleration of the bottom one over the sliding phase, and m_top/m_bottom.
+fn block_on_block(mu: f64, normal: ContactNormal) -> (f64, f64, f64) {
+    let v0 = 0.1;
+    let shift = Vec2::new(0.31 * H, 0.17 * H);
+    let mut bottom = block([0, 0], 30, 5, H, 2, RHO, neo_hookean(3e6, 1.5e6));
+    let mut top = block([10, 5], 10, 5, H, 2, RHO, neo_hookean(3e6, 1.5e6));
+    top.material_id = 1;
+    for x in bottom.points.x.iter_mut().chain(top.points.x.iter_mut()) {
+        *x += shift;
+    }
+    top.points.v.iter_mut().for_each(|v| *v = Vec2::new(v0, 0.0));
+    let floor = Wall {
+        name: "floor".into(),
+        point: shift,
+        normal: Vec2::new(0.0, 1.0),
+        velocity: Vec2::zeros(),
+        friction: 0.0,
+    };
+    let mut model = Model::new(Grid { origin: Vec2::zeros(), h: H }, vec![bottom, top], vec![floor]);
+    model.friction = vec![vec![0.0, mu], vec![mu, 0.0]];
+    let params = StepParams { gravity: Vec2::new(0.0, -G), normal, ..StepParams::with_dt(DT) };
+    let mass_ratio = model.grains[1].mass() / model.grains[0].mass();
+    let mut cache = Vec::new();
+    let (mut top_v, mut bottom_v) = (Vec::new(), Vec::new());
+    for step in 1..=200 {
+        model.step(&params, &mut cache).unwrap_or_else(|e| panic!("step {step}: {e}"));
+        let v = |g: &Grain| g.momentum().x / g.mass();
+        let (vt, vb) = (v(&model.grains[1]), v(&model.grains[0]));
+        // Sliding while the relative speed exceeds a fifth of the initial one.
+        if model.time > 2e-3 && vt - vb > 0.2 * v0 {
+            top_v.push((model.time, vt));
+            bottom_v.push((model.time, vb));
+        }
+    }
+    assert!(top_v.len() > 50, "too short a sliding phase: {} samples", top_v.len());
+    (-slope(&top_v), slope(&bottom_v), mass_ratio)
+}
+
+/// Grain–grain friction by material pair: the top block decelerates at μ_f g
+/// and, by action–reaction, the bottom block accelerates at μ_f g m_t/m_b
+/// (Newton's third law; 5 %). With per-node normals the rim of the contact
+/// patch ploughs (`ContactNormal::Node`): checked above 1.1 μ_f g, as its
+/// documentation says.
+#[test]
+fn block_slides_on_block_with_the_pair_friction() {
+    let mu = 0.3;
+    let (a_top, a_bottom, ratio) = block_on_block(mu, ContactNormal::Pair);
+    println!(
+        "pair normal: top decelerates at {a_top:.4} (μg = {:.4}); bottom accelerates at {a_bottom:.4} \
+         (μg m_t/m_b = {:.4})",
+        mu * G,
+        mu * G * ratio
+    );
+    assert!((a_top / (mu * G) - 1.0).abs() < 0.05);
+    assert!((a_bottom / (mu * G * ratio) - 1.0).abs() < 0.05);
+    let (a_top, a_bottom, _) = block_on_block(mu, ContactNormal::Node);
+    println!("node normals: top {:.3} μg, bottom {:.3} μg m_t/m_b", a_top / (mu * G), a_bottom / (mu * G * ratio));
+    assert!(a_top > 1.1 * mu * G, "node normals: top block at {:.3} μg", a_top / (mu * G));
 }

@@ -4,7 +4,7 @@
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use softgrain_core::contact::{Body, Detection, Wall};
+use softgrain_core::contact::{Body, ContactNormal, Detection, Wall};
 use softgrain_core::grain::Grain;
 use softgrain_core::grid::{Grid, Vec2};
 use softgrain_core::implicit::{explicit_update, GrainSystem, Kinematics, NewtonParams};
@@ -129,7 +129,7 @@ impl PyModel {
 
     /// Sets the step parameters (see the scenario's [solver] and [time]).
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, contact_tol, contact_max_iterations, pic_fraction, gravity))]
+    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, contact_tol, contact_max_iterations, pic_fraction, gravity, normal="pair"))]
     fn configure(
         &mut self,
         dt: f64,
@@ -144,6 +144,7 @@ impl PyModel {
         contact_max_iterations: usize,
         pic_fraction: f64,
         gravity: (f64, f64),
+        normal: &str,
     ) -> PyResult<()> {
         let coupling = match coupling {
             "paper" => Coupling::Paper,
@@ -154,6 +155,11 @@ impl PyModel {
             "node" => Detection::Node,
             "gap" => Detection::Gap,
             other => return Err(value_error(format!("unknown contact detection {other:?}"))),
+        };
+        let normal = match normal {
+            "pair" => ContactNormal::Pair,
+            "node" => ContactNormal::Node,
+            other => return Err(value_error(format!("unknown contact normal {other:?}"))),
         };
         let kinematics = match anti_locking {
             "none" => Kinematics::Standard,
@@ -167,6 +173,7 @@ impl PyModel {
             contact_max_iterations,
             coupling,
             detection,
+            normal,
             kinematics,
             pic_fraction,
             gravity: v2(gravity),
@@ -181,6 +188,7 @@ impl PyModel {
         let d = PyDict::new(py);
         d.set_item("newton_iterations", report.newton_iterations)?;
         d.set_item("contact_iterations", report.contact_iterations)?;
+        d.set_item("contact_nodes", report.contact_nodes)?;
         d.set_item("active_contact_nodes", report.active_contact_nodes)?;
         d.set_item("active_contacts", report.active_contacts)?;
         d.set_item("grain_contacts", report.grain_contacts)?;

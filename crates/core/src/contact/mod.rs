@@ -10,7 +10,7 @@ mod wall;
 
 pub use detect::{detect_wall_contacts, Detection};
 pub use law::project;
-pub use pairs::detect_grain_contacts;
+pub use pairs::{detect_grain_contacts, ContactNormal};
 pub use wall::Wall;
 
 use crate::grid::{NodeIndex, Vec2};

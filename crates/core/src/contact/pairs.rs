@@ -2,21 +2,36 @@
 //! common grid where two grains both have mass, found pair by pair, so a node
 //! shared by three grains is a contact node of each of the three pairs.
 //!
-//! The normal at a node is n = (∇m^β − ∇m^α) / ‖∇m^β − ∇m^α‖, with
-//! ∇m_i = Σ_p m_p ∇N_i(x_p) the nodal mass gradient of each grain
+//! Normals come from the nodal mass gradients ∇m_i = Σ_p m_p ∇N_i(x_p)
 //! (Bardenhagen et al. 2000). ∇N_i(x_p) points from the point towards the
 //! node, so ∇m^α points out of α and ∇m^β out of β: −∇m^α and ∇m^β both
-//! point from β to α. Their difference uses both surfaces, and swapping α
-//! and β flips n exactly, so a pair's forces are action–reaction whatever
-//! its order. The usual alternatives are one grain's gradient alone
-//! (biased towards that grain, poor where its mass is a sliver), the larger
-//! of the two, or the line between the grain centres (exact only for rigid
-//! disks). Where the two gradients cancel (a node equally deep in both,
-//! which only a gross overlap produces) the centre line is used.
+//! point from β to α, and their difference d_i = ∇m^β_i − ∇m^α_i uses both
+//! surfaces; swapping α and β flips it exactly, so a pair's forces are
+//! action–reaction whatever its order. `ContactNormal` says where d is
+//! normalised: at each node (the paper's n_i), or summed over the pair's
+//! shared nodes (one normal per pair of grains). Other choices in the
+//! literature: one grain's gradient alone (biased towards that grain, poor
+//! where its mass is a sliver), the larger of the two, or the line between
+//! the grain centres (exact only for rigid disks).
 
 use rayon::prelude::*;
 
 use super::{Body, ContactNode, Detection};
+
+/// Where the contact normal of a pair of grains is taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ContactNormal {
+    /// Each potential contact node its own n_i = d_i/‖d_i‖ (paper §2). At
+    /// the rim of a contact patch d_i tilts towards the patch's edge, so a
+    /// sliding contact ploughs into its own rim: a block sliding on a block
+    /// decelerates at 1.21 μg instead of μg (tests/friction.rs).
+    Node,
+    /// One normal per pair, n = Σ_i d_i / ‖Σ_i d_i‖ over the pair's shared
+    /// nodes: the rim tilts cancel, as for the flat or gently curved face
+    /// between two convex grains. A pair touching at two separate places
+    /// (non-convex grains) would need `Node`.
+    Pair,
+}
 use crate::grain::Grain;
 use crate::grid::Vec2;
 use crate::implicit::GrainSystem;
@@ -26,13 +41,13 @@ use crate::implicit::GrainSystem;
 pub fn detect_grain_contacts(
     grains: &[Grain],
     systems: &[GrainSystem],
-    detection: Detection,
+    (detection, normal): (Detection, ContactNormal),
     dt: f64,
     friction: &(dyn Fn(usize, usize) -> f64 + Sync),
 ) -> Vec<ContactNode> {
     candidate_pairs(systems)
         .into_par_iter()
-        .flat_map_iter(|(a, b)| pair_contacts(grains, systems, a, b, detection, dt, friction(a, b)))
+        .flat_map_iter(|(a, b)| pair_contacts(grains, systems, (a, b), (detection, normal), dt, friction(a, b)))
         .collect()
 }
 
@@ -64,9 +79,8 @@ fn candidate_pairs(systems: &[GrainSystem]) -> Vec<(usize, usize)> {
 fn pair_contacts(
     grains: &[Grain],
     systems: &[GrainSystem],
-    a: usize,
-    b: usize,
-    detection: Detection,
+    (a, b): (usize, usize),
+    (detection, normal): (Detection, ContactNormal),
     dt: f64,
     friction: f64,
 ) -> Vec<ContactNode> {
@@ -76,19 +90,19 @@ fn pair_contacts(
     if shared.is_empty() {
         return Vec::new();
     }
+    // Where the gradients cancel (a node, or a whole pair, equally deep in
+    // both grains: only a gross overlap) the centre line stands in.
     let centre_line = (grains[a].center() - grains[b].center()).normalize();
-    let normals: Vec<Vec2> = shared
-        .iter()
-        .map(|&(ia, ib)| {
-            let d = sb.mass_gradient[ib] - sa.mass_gradient[ia];
-            let norm = d.norm();
-            if norm > 1e-12 * (sa.mass_gradient[ia].norm() + sb.mass_gradient[ib].norm()) {
-                d / norm
-            } else {
-                centre_line
-            }
-        })
-        .collect();
+    let unit = |d: Vec2, size: f64| if d.norm() > 1e-12 * size { d.normalize() } else { centre_line };
+    let d: Vec<Vec2> = shared.iter().map(|&(ia, ib)| sb.mass_gradient[ib] - sa.mass_gradient[ia]).collect();
+    let size = |&(ia, ib): &(usize, usize)| sa.mass_gradient[ia].norm() + sb.mass_gradient[ib].norm();
+    let normals: Vec<Vec2> = match normal {
+        ContactNormal::Node => d.iter().zip(&shared).map(|(d, pair)| unit(*d, size(pair))).collect(),
+        ContactNormal::Pair => {
+            let n = unit(d.iter().sum(), shared.iter().map(size).sum());
+            vec![n; shared.len()]
+        }
+    };
     let keep = match detection {
         Detection::Node => vec![true; shared.len()],
         Detection::Gap => overlapping(grains, systems, (a, b), &shared, &normals, dt),
