@@ -122,3 +122,26 @@ fn contact_activation_distance() {
     assert!(node > 0.5 * H && node <= 2.0 * H, "node rule at {:.3} h", node / H);
     assert!(gap.abs() <= 2e-6 + 1e-12, "gap rule at {gap:.3e} m");
 }
+
+/// A model continued from a copy of its state with no solver cache (what a
+/// restart from a checkpoint has) follows the uninterrupted run bit for bit:
+/// the cache only saves symbolic analyses, and no step reuses the previous
+/// step's factorisation. Reference: equality of every float.
+#[test]
+fn continuing_without_the_cache_is_bitwise_identical() {
+    let mut model = column();
+    let params = StepParams { gravity: Vec2::new(0.0, -G), ..StepParams::with_dt(1e-3) };
+    let mut cache = Vec::new();
+    for _ in 0..40 {
+        model.step(&params, &mut cache).unwrap();
+    }
+    let mut restarted = model.clone();
+    let mut fresh = Vec::new();
+    for step in 0..40 {
+        let a = model.step(&params, &mut cache).unwrap();
+        let b = restarted.step(&params, &mut fresh).unwrap();
+        assert_eq!(a.wall_forces, b.wall_forces, "wall forces differ {step} steps after the restart");
+    }
+    assert_eq!(model.grains, restarted.grains);
+    assert_eq!(model.contacts, restarted.contacts);
+}

@@ -60,6 +60,14 @@ impl LinearSolver {
         }
     }
 
+    /// This solver's symbolic analyses without its last factorisation: what a
+    /// new step on the same pattern inherits, so that no step ever uses the
+    /// previous step's K and a run restarted from a checkpoint (which starts
+    /// with no solver) takes exactly the same path.
+    pub fn symbolic_only(self) -> Self {
+        LinearSolver { last: None, ..self }
+    }
+
     pub fn has_factorisation(&self) -> bool {
         self.last.is_some()
     }

@@ -136,7 +136,7 @@ impl GrainSystem {
         let pattern = Pattern::new(&window, &active_of_local, nodes.len());
         let slots = stencil_nodes.iter().map(|nodes| pattern.point_slots(nodes)).collect();
         let solver = match previous {
-            Some(prev) if prev.window == window && prev.nodes == nodes => prev.solver,
+            Some(prev) if prev.window == window && prev.nodes == nodes => prev.solver.symbolic_only(),
             _ => LinearSolver::new(),
         };
         let timings = Timings { transfers: since(start), ..Default::default() };
