@@ -8,11 +8,12 @@ Typical notebook use::
     series = softgrain.run(scenario)          # dict of numpy arrays, one per column
 """
 
+from . import network
 from .config import Scenario, load_scenario
 from .errors import OutputError, ScenarioError, SoftgrainError, SolverError
 from .simulation import Simulation, run, series_columns
 
 __all__ = [
     "OutputError", "Scenario", "ScenarioError", "Simulation", "SoftgrainError", "SolverError",
-    "load_scenario", "run", "series_columns",
+    "load_scenario", "network", "run", "series_columns",
 ]  # fmt: skip

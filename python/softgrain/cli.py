@@ -12,7 +12,7 @@ from .errors import SoftgrainError
 def _run(args: argparse.Namespace) -> int:
     from .config import load_scenario
     from .io import atomic_write_text, prepare_output_dir
-    from .observers import ParaviewFrames, Progress, SeriesFile
+    from .observers import ContactNetwork, ParaviewFrames, Progress, SeriesFile
     from .simulation import Simulation
 
     overrides = list(args.set or [])
@@ -23,14 +23,14 @@ def _run(args: argparse.Namespace) -> int:
     out = prepare_output_dir(args.output, overwrite=args.overwrite)
     atomic_write_text(out / "scenario.toml", scenario.to_toml())
     series = SeriesFile(out / "series.csv", sim.columns)
-    observers = [series, ParaviewFrames(out, scenario.output.vtk_every)]
+    observers = [series, ParaviewFrames(out, scenario.output.vtk_every), ContactNetwork(out, scenario.output.vtk_every)]
     if not args.quiet:
         observers.append(Progress(scenario.output.progress_every))
     try:
         sim.run(observers)
     finally:
         series.close()
-    print(f"wrote {out / 'series.csv'} and {out / 'points.pvd'}", file=sys.stderr)
+    print(f"wrote {out / 'series.csv'}, {out / 'points.pvd'} and {out / 'contacts'}/", file=sys.stderr)
     return 0
 
 

@@ -22,11 +22,12 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
     [solver]                    optional
       coupling                  -       "delassus" | "paper"; default "delassus"
       contact_detection         -       "gap" | "node"; default "gap"
+      contact_normal            -       "pair" | "node"; default "pair"
       newton_tol_displacement   -       1e-6,  in (0, 1)   eps1 of eq. 16
       newton_tol_energy         -       1e-10, in (0, 1)   eps2 of eq. 16
       newton_tol_residual       -       1e-8,  in (0, 1)   relative residual guard |R|/|R0|
       newton_max_iterations     -       25, >= 1
-      contact_tol               -       1e-6,  in (0, 1)   relative change of contact forces
+      contact_tol               -       1e-6,  in (0, 1)   relative change of contact forces and violation of Signorini/Coulomb
       contact_max_iterations    -       500, >= 1
       threads                   -       0 (= all cores), >= 0
     [discretisation]            required
@@ -41,11 +42,19 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
       lambda                    Pa      required, > -2/3 mu  (bulk modulus > 0)
       mu                        Pa      required, > 0
       density                   kg/m^3  required, > 0
-    [[grain]]                   at least one; disjoint, on the inner side of every wall
+    [[friction]]                may be empty; Coulomb coefficients between grains by pair of materials
+      materials                 -       required, [name, name] of two [[material]]s (may be equal), each pair once
+      coefficient               -       required, >= 0 (pairs not given: 0)
+    [[grain]]                   at least one grain in total with [packing]; disjoint, on the inner side of every wall
       center                    m       required [x, y]
       diameter                  m       required, > 0
       material                  -       required, name of a [[material]]
       velocity                  m/s     [0, 0]
+    [packing]                   optional; more grains, from a CSV file (after the [[grain]]s)
+      file                      -       required, CSV with header x,y,diameter[,material] (m); relative to the
+                                        scenario file's directory (to the working directory for a dict)
+      material                  -       name of a [[material]]; required without a material column
+      velocity                  m/s     [0, 0], initial velocity of every packing grain
     [[wall]]                    may be empty; rigid half-planes
       name                      -       required, unique, ^[A-Za-z][A-Za-z0-9_]*$
       point                     m       required [x, y], a point on the wall line
@@ -58,19 +67,27 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
       progress_every            s       1.0, >= 0   (wall-clock seconds between progress lines)
 
 Problem format: ``(key, value, allowed)`` with ``key`` a dotted path
-(``time.dt``, ``material[0].lambda``, ``grain[2].center``); ``value`` is the
-value as given, or :data:`MISSING` for a required key that is absent.
+(``time.dt``, ``material[0].lambda``, ``grain[2].center``), or ``FILE:LINE``
+(``FILE:LINE.COLUMN``) for a row (a cell) of the packing file; ``value`` is
+the value as given, or :data:`MISSING` for a required key that is absent.
+
+The resolved scenario holds every grain in :attr:`Scenario.grains`, the packing
+file's after the ``[[grain]]``s; :meth:`Scenario.to_toml` writes them all as
+``[[grain]]`` tables (the packing file inlined), so the resolved file needs no
+other file and reproduces the run even if the packing file changes.
 """
 
 from __future__ import annotations
 
+import csv
 import difflib
 import functools
+import io
 import math
 import os
 import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal, Sequence, get_args, get_origin
 
 import numpy as np
@@ -85,9 +102,11 @@ from .errors import ScenarioError
 __all__ = [
     "MISSING",
     "DiscretisationConfig",
+    "FrictionConfig",
     "GrainConfig",
     "MaterialConfig",
     "OutputConfig",
+    "PackingConfig",
     "Scenario",
     "SolverConfig",
     "StopConfig",
@@ -141,8 +160,16 @@ def _vec2(value: object) -> tuple[float, float]:
     return (out[0], out[1])
 
 
+def _name_pair(value: object) -> tuple[str, str]:
+    """Validate ``["a", "b"]``: a list or tuple of two non-empty strings."""
+    if isinstance(value, (list, tuple)) and len(value) == 2 and all(isinstance(v, str) and v for v in value):
+        return (value[0], value[1])
+    raise PydanticCustomError("pair_type", "expected an array of 2 names")
+
+
 Num = Annotated[float, AllowInfNan(False)]  # models are strict: int accepted, bool and str not
 Vec2 = Annotated[tuple[float, float], PlainValidator(_vec2)]
+NamePair = Annotated[tuple[str, str], PlainValidator(_name_pair)]
 NAME_PATTERN = r"^[A-Za-z][A-Za-z0-9_]*$"
 
 
@@ -177,11 +204,14 @@ class SolverConfig(_Section):
     contact_detection: Literal["gap", "node"] = _field(
         "gap", doc="potential contact nodes: node = the paper's rule (grid node beyond the wall), gap = the material reaches the wall"
     )
+    contact_normal: Literal["pair", "node"] = _field(
+        "pair", doc="grain-grain contact normal: node = each node's own (the paper's), pair = one per pair of grains"
+    )
     newton_tol_displacement: Num = _field(1e-6, doc="eps1 of eq. 16", gt=0, lt=1)
     newton_tol_energy: Num = _field(1e-10, doc="eps2 of eq. 16", gt=0, lt=1)
     newton_tol_residual: Num = _field(1e-8, doc="relative residual guard |R|/|R0|", gt=0, lt=1)
     newton_max_iterations: int = _field(25, doc="Newton iterations per step", ge=1)
-    contact_tol: Num = _field(1e-6, doc="relative change of contact forces", gt=0, lt=1)
+    contact_tol: Num = _field(1e-6, doc="relative change of contact forces and violation of Signorini/Coulomb", gt=0, lt=1)
     contact_max_iterations: int = _field(500, doc="grain solves per step in the coupled iteration", ge=1)
     threads: int = _field(0, doc="worker threads, 0 = all cores", ge=0)
 
@@ -209,6 +239,30 @@ class GrainConfig(_Section):
     diameter: Num = _field(unit="m", doc="diameter", gt=0)
     material: str = _field(doc="name of a [[material]]", expect="the name of a [[material]]", min_length=1)
     velocity: Vec2 = _field((0.0, 0.0), unit="m/s", doc="initial velocity [vx, vy]")
+
+
+class FrictionConfig(_Section):
+    materials: NamePair = _field(
+        doc="the two materials of the pair (may be equal)",
+        expect='an array of 2 material names, e.g. ["rubber", "steel"]',
+    )
+    coefficient: Num = _field(doc="Coulomb friction coefficient between grains of these materials", ge=0)
+
+
+#: Columns of a packing file (``material`` is optional).
+PACKING_COLUMNS = ("x", "y", "diameter", "material")
+
+
+class PackingConfig(_Section):
+    file: str = _field(
+        doc="CSV file with the columns x, y, diameter[, material]",
+        expect="a path to a CSV file (relative paths: from the scenario file's directory)",
+        min_length=1,
+    )
+    material: str | None = _field(
+        None, doc="material of the rows without one", expect="the name of a [[material]]", min_length=1
+    )
+    velocity: Vec2 = _field((0.0, 0.0), unit="m/s", doc="initial velocity [vx, vy] of every packing grain")
 
 
 class WallConfig(_Section):
@@ -253,8 +307,10 @@ class _TopLevel(BaseModel):
     solver: dict = _field({}, expect="a table [solver]")
     discretisation: dict = _field(expect="a table [discretisation]")
     material: list[dict] = _field(expect="an array of tables [[material]] (at least one)", min_length=1)
-    grain: list[dict] = _field(expect="an array of tables [[grain]] (at least one)", min_length=1)
+    grain: list[dict] = _field([], expect="an array of tables [[grain]]")
     wall: list[dict] = _field([], expect="an array of tables [[wall]]")
+    friction: list[dict] = _field([], expect="an array of tables [[friction]]")
+    packing: dict | None = _field(None, expect="a table [packing]")
     output: dict = _field({}, expect="a table [output]")
 
 
@@ -265,7 +321,14 @@ _TABLES: dict[str, type[_Section]] = {
     "discretisation": DiscretisationConfig,
     "output": OutputConfig,
 }
-_ARRAYS: dict[str, type[_Section]] = {"material": MaterialConfig, "grain": GrainConfig, "wall": WallConfig}
+_ARRAYS: dict[str, type[_Section]] = {
+    "material": MaterialConfig,
+    "grain": GrainConfig,
+    "wall": WallConfig,
+    "friction": FrictionConfig,
+}
+#: Optional tables that are not part of the resolved Scenario (consumed on load); ``--set`` may create them.
+_INPUT_TABLES = ("packing",)
 
 
 # --------------------------------------------------------------------------- scenario
@@ -285,7 +348,14 @@ def _dump(section: BaseModel) -> dict:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated, fully resolved scenario (defaults filled in, wall normals unit length)."""
+    """A validated, fully resolved scenario (defaults filled in, wall normals unit length).
+
+    ``grains`` holds every grain: the ``[[grain]]`` tables, then the rows of the
+    packing file. ``grain_labels`` says where each came from (``grain[3]``,
+    ``pack.csv:7``) and ``packing`` is the ``[packing]`` table with the file's
+    absolute path; neither takes part in comparisons, and :meth:`to_dict`
+    writes every grain as a ``[[grain]]`` table (the packing file inlined).
+    """
 
     time: TimeConfig
     stop: StopConfig
@@ -296,24 +366,55 @@ class Scenario:
     walls: list[WallConfig]
     output: OutputConfig
     gravity: tuple[float, float] = (0.0, 0.0)
+    frictions: list[FrictionConfig] = field(default_factory=list)
+    grain_labels: tuple[str, ...] = field(default=(), compare=False, repr=False)
+    packing: PackingConfig | None = field(default=None, compare=False, repr=False)
+    packed_grains: int = field(default=0, compare=False, repr=False)
 
     def to_dict(self) -> dict:
-        """Plain, TOML-ready dict with the TOML key names (``lambda``, ``material``, ``grain``, ``wall``)."""
+        """Plain, TOML-ready dict with the TOML key names (``lambda``, ``material``, ``grain``, ``wall``,
+        ``friction``); every grain is a ``[[grain]]`` table, those of the packing file included."""
         out = {"gravity": list(self.gravity)}
         for name in _TABLES:
             out[name] = _dump(getattr(self, name))
         out["material"] = [_dump(m) for m in self.materials]
         out["grain"] = [_dump(g) for g in self.grains]
         out["wall"] = [_dump(w) for w in self.walls]
+        out["friction"] = [_dump(f) for f in self.frictions]
         return out
 
     def to_toml(self) -> str:
-        """The scenario as TOML text; :func:`load_scenario` of it gives an equal Scenario."""
-        return tomli_w.dumps(self.to_dict())
+        """The scenario as TOML text; :func:`load_scenario` of it gives an equal Scenario.
+
+        The grains of a packing file are written as ``[[grain]]`` tables; a
+        comment at the top names the file they came from.
+        """
+        text = tomli_w.dumps(self.to_dict())
+        if self.packing is None:
+            return text
+        first = len(self.grains) - self.packed_grains
+        head = (
+            f"# grain[{first}] to grain[{len(self.grains) - 1}] are the {self.packed_grains} rows of the packing file\n"
+            f"# {self.packing.file}, inlined: this file needs no other file.\n"
+        )
+        return head + text
 
     def material(self, name: str) -> MaterialConfig:
         """The material called ``name`` (ScenarioError if there is none)."""
         return _by_name(self.materials, name, "material")
+
+    def material_index(self, name: str) -> int:
+        """Index of the material called ``name`` in ``materials`` (ScenarioError if there is none)."""
+        return self.materials.index(self.material(name))
+
+    def friction_table(self) -> list[list[float]]:
+        """Coulomb coefficients between grains by material index: symmetric, 0 for pairs not given."""
+        index = {m.name: i for i, m in enumerate(self.materials)}
+        table = [[0.0] * len(self.materials) for _ in self.materials]
+        for f in self.frictions:
+            i, j = index[f.materials[0]], index[f.materials[1]]
+            table[i][j] = table[j][i] = f.coefficient
+        return table
 
     def wall(self, name: str) -> WallConfig:
         """The wall called ``name`` (ScenarioError if there is none)."""
@@ -334,7 +435,9 @@ def load_scenario(source: str | os.PathLike | dict, overrides: Sequence[str] = (
 
     ``overrides`` are ``"dotted.key=value"`` strings (see :func:`parse_override`);
     elements of ``[[material]]`` and ``[[wall]]`` can be chosen by index or by
-    name, elements of ``[[grain]]`` by index.  Raises ScenarioError only.
+    name, elements of ``[[grain]]`` and ``[[friction]]`` by index.  A relative
+    ``packing.file`` is read from the directory of the scenario file (from the
+    working directory when ``source`` is a dict).  Raises ScenarioError only.
     """
     raw, where = _read_source(source)
     overrides = _override_list(overrides, where)
@@ -459,7 +562,7 @@ def _descend(node: Any, part: str, where: str, at_root: bool) -> Any:
     if isinstance(node, list):
         child = node[_element_index(node, part, where)]
     else:
-        if part not in node and at_root and part in _TABLES:
+        if part not in node and at_root and (part in _TABLES or part in _INPUT_TABLES):
             node[part] = {}
         if part not in node:
             known = [str(k) for k, v in node.items() if isinstance(v, (dict, list))]
@@ -514,12 +617,150 @@ def _validate(raw: object, where: str | None) -> Scenario:
             obj, found = _check(model, item, (name, i)) if isinstance(item, dict) else (None, [])
             arrays[name].append(obj)
             problems += found
-    problems += _cross_checks(raw, tables, arrays)
+    packing, packed, found = _packing(raw, where)
+    problems += found
+    labels = [f"grain[{i}]" for i in range(len(arrays["grain"]))] + [label for label, _ in packed]
+    problems += _cross_checks(raw, tables, arrays, [g for _, g in packed], labels)
     if problems:
         raise ScenarioError(_capped(problems), where)
     return Scenario(
-        materials=arrays["material"], grains=arrays["grain"], walls=arrays["wall"], gravity=top.gravity, **tables
+        materials=arrays["material"],
+        grains=arrays["grain"] + [g for _, g in packed],
+        walls=arrays["wall"],
+        gravity=top.gravity,
+        frictions=arrays["friction"],
+        grain_labels=tuple(labels),
+        packing=packing,
+        packed_grains=len(packed),
+        **tables,
     )
+
+
+# --------------------------------------------------------------------------- packing file
+
+def _packing(raw: dict, where: str | None) -> tuple[PackingConfig | None, list[tuple[str, GrainConfig]], list]:
+    """The [packing] table (its file made absolute), its grains as ``(label, grain)``, and the problems."""
+    table = raw.get("packing")
+    if not isinstance(table, dict):
+        return None, [], []  # absent, or the wrong type (reported with the top level)
+    packing, problems = _check(PackingConfig, table, ("packing",))
+    if packing is None:
+        return None, [], problems
+    names = _raw_names(raw, "material")
+    if packing.material is not None and packing.material not in names:
+        problems.append(
+            ("packing.material", packing.material, f"unknown material; {_known_text(packing.material, names)}")
+        )
+    path = packing.file if where is None else os.path.join(os.path.dirname(where), packing.file)
+    packed, found = _read_packing(path, packing, names)
+    resolved = packing.model_copy(update={"file": os.path.abspath(path)})
+    return resolved, packed, problems + found
+
+
+def _read_packing(path: str, packing: PackingConfig, materials: list[str]) -> tuple[list, list[Problem]]:
+    """The grains of the packing file ``path`` as ``(label, GrainConfig)``; problems name the file and line."""
+    key, given = "packing.file", packing.file
+    try:
+        with open(path, encoding="utf-8-sig", newline="") as f:
+            text = f.read()
+    except FileNotFoundError:
+        relative = "" if os.path.isabs(given) else " (a relative path is read from the scenario file's directory)"
+        return [], [(key, given, f"packing file {path} not found{relative}")]
+    except UnicodeDecodeError as e:
+        return [], [(key, given, f"packing file {path} is not UTF-8 text ({e.reason} at byte {e.start})")]
+    except (OSError, ValueError) as e:  # a directory, no permission, a NUL in the name
+        return [], [(key, given, f"cannot read the packing file {path}: {getattr(e, 'strerror', None) or e}")]
+    expect = "a header line x,y,diameter[,material] (SI units, m), then one line per grain"
+    records = []
+    reader = csv.reader(io.StringIO(text), skipinitialspace=True)
+    try:
+        for record in reader:
+            if any(cell.strip() for cell in record):  # blank lines are skipped
+                records.append((reader.line_num, [cell.strip() for cell in record]))
+    except csv.Error as e:
+        return [], [(f"{path}:{reader.line_num}", "", f"not a CSV file ({e}); expected {expect}")]
+    if not records:
+        return [], [(key, given, f"packing file {path} is empty; expected {expect}")]
+    (header_line, header), rows = records[0], records[1:]
+    problems = _packing_header(path, header_line, header, packing)
+    if problems:
+        return [], problems
+    if not rows:
+        return [], [(key, given, f"packing file {path} has a header but no grain; expected {expect}")]
+    column = {name: header.index(name) for name in PACKING_COLUMNS if name in header}
+    known = set(materials)
+    packed = []
+    for line, cells in rows:
+        label = f"{path}:{line}"
+        if len(cells) != len(header):
+            problems.append(
+                (label, ",".join(cells), f"{len(cells)} fields, the header has {len(header)} ({','.join(header)})")
+            )
+            continue
+        values, bad = {}, False
+        for name in ("x", "y", "diameter"):
+            text, positive = cells[column[name]], name == "diameter"
+            value = _csv_number(text)
+            if value is None or (positive and not value > 0):
+                wanted = "a finite number" + (" > 0" if positive else "")
+                allowed = f"column '{name}' of {path}, line {line}: expected {wanted} (m)"
+                problems.append((f"{label}.{name}", text, allowed))
+                bad = True
+            values[name] = value
+        material = cells[column["material"]] if "material" in column else ""
+        if not material:
+            material = packing.material
+            if material is None:
+                problems.append(
+                    (f"{label}.material", MISSING, f"no material in {path}, line {line}, and no packing.material; "
+                     "give the name of a [[material]]")
+                )  # fmt: skip
+                bad = True
+        elif material not in known:
+            allowed = f"unknown material in {path}, line {line}; {_known_text(material, materials)}"
+            problems.append((f"{label}.material", material, allowed))
+            bad = True
+        if not bad:
+            grain = GrainConfig.model_construct(  # every field checked above
+                center=(values["x"], values["y"]),
+                diameter=values["diameter"],
+                material=material,
+                velocity=packing.velocity,
+            )
+            packed.append((label, grain))
+    return packed, problems
+
+
+def _packing_header(path: str, line: int, header: list[str], packing: PackingConfig) -> list[Problem]:
+    key, given = "packing.file", packing.file
+    where = f"the header of {path} (line {line})"
+    columns = ", ".join(PACKING_COLUMNS)
+    problems = []
+    for k, name in enumerate(header):
+        if name not in PACKING_COLUMNS:
+            close = difflib.get_close_matches(name, PACKING_COLUMNS, n=1, cutoff=0.6)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            problems.append((key, given, f"unknown column '{name}' in {where}; {hint}allowed columns: {columns}"))
+        elif name in header[:k]:
+            problems.append((key, given, f"column '{name}' appears twice in {where}"))
+    for name in PACKING_COLUMNS[:3]:
+        if name not in header:
+            must = "the header must name x, y, diameter (and optionally material)"
+            problems.append((key, given, f"missing column '{name}' in {where}: {must}"))
+    if not problems and "material" not in header and packing.material is None:
+        problems.append(
+            ("packing.material", MISSING, f"required: {path} has no material column; give the name of a [[material]]")
+        )
+    return problems
+
+
+def _csv_number(text: str) -> float | None:
+    """A finite number from a CSV cell, or None."""
+    try:
+        value = float(text)
+    except ValueError:
+        return None
+    return value if math.isfinite(value) else None
 
 
 def _check(model: type[BaseModel], raw: dict, prefix: tuple) -> tuple[Any, list[Problem]]:
@@ -649,11 +890,11 @@ def _capped(problems: list[Problem]) -> list[Problem]:
     """At most MAX_LISTED problems per key pattern (``grain[].center``); the last listed says how many more."""
     counts: dict[str, int] = {}
     for key, _, _ in problems:
-        pattern = re.sub(r"\[\d+\]", "[]", key)
+        pattern = _pattern(key)
         counts[pattern] = counts.get(pattern, 0) + 1
     out, seen = [], {}
     for key, value, allowed in problems:
-        pattern = re.sub(r"\[\d+\]", "[]", key)
+        pattern = _pattern(key)
         seen[pattern] = seen.get(pattern, 0) + 1
         if seen[pattern] < MAX_LISTED or counts[pattern] == MAX_LISTED:
             out.append((key, value, allowed))
@@ -663,19 +904,31 @@ def _capped(problems: list[Problem]) -> list[Problem]:
     return out
 
 
+def _pattern(key: str) -> str:
+    """``grain[3].center`` -> ``grain[].center``; ``pack.csv:7.x`` -> ``pack.csv:[].x``."""
+    return re.sub(r":\d+(?=$|\.)", ":[]", re.sub(r"\[\d+\]", "[]", key))
+
+
 # --------------------------------------------------------------------------- cross-field checks
 
-def _cross_checks(raw: dict, tables: dict[str, Any], arrays: dict[str, list]) -> list[Problem]:
-    grains = _GrainArrays.of(arrays["grain"])
+def _cross_checks(
+    raw: dict, tables: dict[str, Any], arrays: dict[str, list], packed: list[GrainConfig], labels: list[str]
+) -> list[Problem]:
+    """Checks across fields. ``packed`` are the packing file's grains; ``labels`` names every grain,
+    the ``[[grain]]``s (``grain[i]``) then the packing file's (``FILE:LINE``)."""
+    grains = _GrainArrays.of(arrays["grain"] + packed, labels)
     walls = [w for w in arrays["wall"] if w is not None]
+    material_names = _raw_names(raw, "material")
     with np.errstate(all="ignore"):
         return (
             _check_stop_condition(raw, tables["time"], tables["stop"])
+            + _check_some_grain(raw)
             + _check_names(arrays["material"], "material")
             + _check_names(arrays["wall"], "wall")
             + _check_stop_wall(tables["stop"], _raw_names(raw, "wall"))
             + _check_lambda(arrays["material"])
-            + _check_grain_materials(arrays["grain"], _raw_names(raw, "material"))
+            + _check_grain_materials(arrays["grain"], material_names)
+            + _check_friction_pairs(arrays["friction"], material_names)
             + _check_cell_size(tables["discretisation"], grains)
             + _check_grain_walls(grains, walls)
             + _check_overlaps(grains)
@@ -684,20 +937,36 @@ def _cross_checks(raw: dict, tables: dict[str, Any], arrays: dict[str, list]) ->
 
 @dataclass(frozen=True)
 class _GrainArrays:
-    """The grains that passed validation as arrays: raw indices, centres (n, 2), diameters."""
+    """The grains that passed validation as arrays: indices into all grains, centres (n, 2), diameters,
+    and their labels (``grain[3]``, or ``FILE:LINE`` for a row of the packing file)."""
 
     index: np.ndarray
     centers: np.ndarray
     diameters: np.ndarray
+    labels: list[str]
 
     @staticmethod
-    def of(grains: list[GrainConfig | None]) -> _GrainArrays:
+    def of(grains: list[GrainConfig | None], labels: list[str]) -> _GrainArrays:
         valid = [(i, g) for i, g in enumerate(grains) if g is not None]
         return _GrainArrays(
             index=np.array([i for i, _ in valid], dtype=np.int64),
             centers=np.array([g.center for _, g in valid], dtype=float).reshape(-1, 2),
             diameters=np.array([g.diameter for _, g in valid], dtype=float),
+            labels=labels,
         )
+
+    def key(self, i: int, what: str) -> str:
+        """The problem key of ``field`` of grain ``i``: ``grain[3].center``, or ``FILE:LINE`` for a packing row
+        (``FILE:LINE.diameter`` for its diameter)."""
+        label = self.labels[i]
+        if label.startswith("grain[") or what == "diameter":
+            return f"{label}.{what}"
+        return label
+
+    def name(self, i: int) -> str:
+        """``grain[3]``, or ``the grain of FILE:LINE``."""
+        label = self.labels[i]
+        return label if label.startswith("grain[") else f"the grain of {label}"
 
 
 def _raw_names(raw: dict, array: str) -> list[str]:
@@ -761,6 +1030,39 @@ def _check_lambda(materials: list[MaterialConfig | None]) -> list[Problem]:
     return problems
 
 
+def _check_some_grain(raw: dict) -> list[Problem]:
+    """At least one grain: a [[grain]] or a [packing] file (whose emptiness is its own problem)."""
+    grains = raw.get("grain", [])
+    if "packing" in raw or not isinstance(grains, list) or grains:
+        return []  # a packing file without grains, or grain of the wrong type, is reported elsewhere
+    expect = "an array of tables [[grain]] (at least one), or a [packing] file: at least one grain in total"
+    if "grain" not in raw:
+        return [("grain", MISSING, f"required key missing; expected {expect}")]
+    return [("grain", raw["grain"], f"expected {expect}")]
+
+
+def _check_friction_pairs(frictions: list[FrictionConfig | None], names: list[str]) -> list[Problem]:
+    """Both materials of a pair are known; each unordered pair is given once."""
+    known, first, problems = set(names), {}, []
+    for i, f in enumerate(frictions):
+        if f is None:
+            continue
+        key = f"friction[{i}].materials"
+        unknown = [m for m in f.materials if m not in known]
+        for m in dict.fromkeys(unknown):
+            problems.append((key, f.materials, f"unknown material '{m}'; {_known_text(m, names)}"))
+        pair = frozenset(f.materials)
+        if unknown:
+            continue
+        if pair in first:
+            problems.append(
+                (key, f.materials, f"duplicate pair; friction[{first[pair]}] gives the same pair (in either order)")
+            )
+        else:
+            first[pair] = i
+    return problems
+
+
 def _check_grain_materials(grains: list[GrainConfig | None], names: list[str]) -> list[Problem]:
     known = set(names)
     return [
@@ -785,7 +1087,7 @@ def _check_cell_size(disc: DiscretisationConfig | None, grains: _GrainArrays) ->
             h,
             f"must be smaller than every grain's diameter, and a grain must span at least "
             f"{MIN_CELLS_PER_DIAMETER:g} cells (cell_size <= diameter/{MIN_CELLS_PER_DIAMETER:g}); "
-            f"grain[{grains.index[worst]}].diameter = {d[worst]:g} m spans only {d[worst] / h:.3g} cells"
+            f"{grains.key(int(grains.index[worst]), 'diameter')} = {d[worst]:g} m spans only {d[worst] / h:.3g} cells"
             + (f" ({count} grains are too small)" if count > 1 else ""),
         )
     ]
@@ -820,9 +1122,9 @@ def _check_grain_walls(grains: _GrainArrays, walls: list[WallConfig]) -> list[Pr
             where = "is behind" if d < 0 else "crosses"
             problems.append(
                 (
-                    f"grain[{i}].center",
+                    grains.key(i, "center"),
                     tuple(grains.centers[k].tolist()),
-                    f"grain {where} wall '{wall.name}': signed distance of the centre from the wall "
+                    f"{grains.name(i)} {where} wall '{wall.name}': signed distance of the centre from the wall "
                     f"{d:g} m must be >= the radius {_unscaled(r[k], e):g} m",
                 )
             )
@@ -855,9 +1157,9 @@ def _check_overlaps(grains: _GrainArrays) -> list[Problem]:
         kj = a[pair] if ia[k] == j else b[pair]
         problems.append(
             (
-                f"grain[{j}].center",
+                grains.key(j, "center"),
                 tuple(grains.centers[kj].tolist()),
-                f"grain[{j}] overlaps grain[{i}]: centre distance {_unscaled(gap[pair], e):g} m "
+                f"{grains.name(j)} overlaps {grains.name(i)}: centre distance {_unscaled(gap[pair], e):g} m "
                 f"< sum of radii {_unscaled(reach[pair], e):g} m",
             )
         )

@@ -182,6 +182,29 @@ class SeriesWriter:
         self.close()
 
 
+def write_table_csv(path: str | os.PathLike, columns: list[str], rows: list[list]) -> None:
+    """Write a whole CSV table (one header line, then ``rows``) atomically.
+
+    Cells are formatted like the series (ints as ints, floats as their
+    shortest exact ``repr``); strings are written as they are and must not
+    hold ``,``, ``"`` or a line break (ValueError).
+    """
+    lines = [",".join(columns)]
+    for row in rows:
+        if len(row) != len(columns):
+            raise ValueError(f"row for {Path(path).name} has {len(row)} cells, the header has {len(columns)}: {row!r}")
+        cells = []
+        for value in row:
+            if isinstance(value, str):
+                if any(ch in value for ch in ',"\n\r'):
+                    raise ValueError(f"text cells must not hold , \" or newlines: {value!r}")
+                cells.append(value)
+            else:
+                cells.append(_format_value(value))
+        lines.append(",".join(cells))
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
 def _read_csv_lines(path: Path) -> tuple[list[str], list[str]]:
     """Header fields and the raw data lines of a series file; OutputError if unreadable."""
     try:
@@ -332,14 +355,14 @@ OWN_OUTPUTS = (
     "fig9_stress_strain.png",
     f".*{TMP_MARKER}*",
 )
-OWN_DIRS = ("frames",)
+OWN_DIRS = ("frames", "contacts")
 
 
 def prepare_output_dir(path: str | os.PathLike, overwrite: bool) -> Path:
     """Create (or reuse) the run directory ``path`` and return it.
 
     An existing non-empty directory is refused unless ``overwrite``; then only
-    softgrain's own outputs (:data:`OWN_OUTPUTS`, the ``frames/`` directory) are
+    softgrain's own outputs (:data:`OWN_OUTPUTS`, the ``frames/`` and ``contacts/`` directories) are
     removed and any other file is left alone. OutputError, naming the path and
     the OS reason, if the directory cannot be created or written.
     """

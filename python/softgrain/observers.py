@@ -1,4 +1,4 @@
-"""Built-in observers: the series file, the ParaView series, progress."""
+"""Built-in observers: the series file, the ParaView series, the contact network, progress."""
 
 from __future__ import annotations
 
@@ -8,7 +8,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import PvdSeries, SeriesWriter, write_points_vtu
+from .io import PvdSeries, SeriesWriter, write_points_vtu, write_table_csv
+from .network import CONTACT_COLUMNS, contact_pairs, contact_rows, grain_centers
+
+
+def frame_due(sim, step: int, vtk_every: int) -> bool:
+    """Whether ``step`` gets a ParaView frame (and a contact network file): the first, every
+    ``vtk_every`` steps, and the last."""
+    return step == 0 or sim.finished() or (vtk_every > 0 and step % vtk_every == 0)
 
 
 class SeriesFile:
@@ -38,8 +45,7 @@ class ParaviewFrames:
 
     def __call__(self, sim, row: dict) -> None:
         step = row["step"]
-        due = step == 0 or sim.finished() or (self.vtk_every > 0 and step % self.vtk_every == 0)
-        if due and step != self.last_step:
+        if frame_due(sim, step, self.vtk_every) and step != self.last_step:
             self.write(sim, step)
 
     def write(self, sim, step: int) -> None:
@@ -51,10 +57,34 @@ class ParaviewFrames:
             "cauchy_stress": pts["cauchy_stress"],
             "J": pts["J"],
             "gamma_eq": pts["gamma_eq"],
+            "contact_force": pts["contact_force"],
         }
         path = self.frames / f"points_{step:08d}.vtu"
         write_points_vtu(path, pts["x"], data)
         self.pvd.add(sim.model.time, path)
+        self.last_step = step
+
+
+class ContactNetwork:
+    """``contacts/contacts_<step>.csv`` at every ParaView frame step: one row per contact pair
+    (:data:`~softgrain.network.CONTACT_COLUMNS`), written atomically."""
+
+    def __init__(self, out: Path, vtk_every: int):
+        self.dir = out / "contacts"
+        self.dir.mkdir(exist_ok=True)
+        self.vtk_every = vtk_every
+        self.last_step = -1
+
+    def __call__(self, sim, row: dict) -> None:
+        step = row["step"]
+        if frame_due(sim, step, self.vtk_every) and step != self.last_step:
+            self.write(sim, step)
+
+    def write(self, sim, step: int) -> None:
+        centers = grain_centers(sim.model.points(), len(sim.scenario.grains))
+        pairs = contact_pairs(sim.model.contacts(), centers)
+        rows = contact_rows(pairs, step, sim.model.time, [w.name for w in sim.scenario.walls])
+        write_table_csv(self.dir / f"contacts_{step:08d}.csv", CONTACT_COLUMNS, rows)
         self.last_step = step
 
 

@@ -3,8 +3,9 @@ stop condition holds, and hand each output step to the observers.
 
 Observers are callables ``observer(sim, row)`` called at every output row
 (``output.every`` steps, plus the first and last); ``row`` is the dict of the
-series columns. The built-in ones write ``series.csv``, the ParaView series
-and the progress line.
+series columns. The built-in ones (:mod:`softgrain.observers`) write
+``series.csv``, the ParaView series, the contact network files and the
+progress line.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ def series_columns(scenario: Scenario) -> list[str]:
     walls = [f"{w.name}_wall_{q}" for w in scenario.walls for q in ("displacement", "force_x", "force_y")]
     return [
         "step", "time", "dt", "newton_iterations", "contact_iterations", "active_contact_nodes",
+        "active_contacts", "coordination_number",
         *walls,
         "kinetic_energy", "strain_energy", "grain_volume", "S_yy_mean", "gamma_yy_mean",
     ]  # fmt: skip
@@ -34,25 +36,28 @@ class Simulation:
     """One run of a validated scenario."""
 
     def __init__(self, scenario: Scenario):
-        if len(scenario.grains) > 1:
-            # Grains would pass through each other silently: refuse instead.
-            allowed = "grain–grain contact is not implemented yet: give exactly one [[grain]]"
-            raise ScenarioError([("grain", f"{len(scenario.grains)} grains", allowed)])
         self.scenario = scenario
         s = scenario.solver
         self.model = _native.Model(scenario.discretisation.cell_size, threads=s.threads)
-        for g in scenario.grains:
+        d = scenario.discretisation
+        labels = scenario.grain_labels or [f"grain[{i}]" for i in range(len(scenario.grains))]
+        for g, label in zip(scenario.grains, labels):
             m = scenario.material(g.material)
-            d = scenario.discretisation
-            self.model.add_disk(
-                g.center, g.diameter, d.point_layout, d.points_per_cell, m.density, g.velocity, m.model, m.lam, m.mu
-            )
+            try:
+                self.model.add_disk(
+                    g.center, g.diameter, d.point_layout, d.points_per_cell, m.density, g.velocity, m.model, m.lam,
+                    m.mu, material_id=scenario.material_index(g.material),
+                )  # fmt: skip
+            except ValueError as e:
+                raise ScenarioError([(label, g.diameter, f"cannot discretise this grain: {e}")]) from None
+        self.model.set_friction(scenario.friction_table())
         for w in scenario.walls:
             self.model.add_wall(w.name, w.point, w.normal, w.velocity, w.friction)
         self.model.configure(
             dt=scenario.time.dt,
             coupling=s.coupling,
             detection=s.contact_detection,
+            normal=s.contact_normal,
             anti_locking=scenario.discretisation.anti_locking,
             tol_displacement=s.newton_tol_displacement,
             tol_energy=s.newton_tol_energy,
@@ -66,6 +71,7 @@ class Simulation:
         self.initial_positions = self.model.points()["x"]
         self.columns = series_columns(scenario)
         self.last_report: dict = {"newton_iterations": 0, "contact_iterations": 0, "active_contact_nodes": 0,
+                                  "active_contacts": 0, "grain_contacts": 0,
                                   "wall_forces": np.zeros((len(scenario.walls), 2))}  # fmt: skip
 
     # -- stop conditions -------------------------------------------------
@@ -104,6 +110,8 @@ class Simulation:
             "newton_iterations": r["newton_iterations"],
             "contact_iterations": r["contact_iterations"],
             "active_contact_nodes": r["active_contact_nodes"],
+            "active_contacts": r["active_contacts"],
+            "coordination_number": 2.0 * r["grain_contacts"] / len(self.scenario.grains),
         }
         for w, disp, force in zip(self.scenario.walls, self.model.wall_displacements(), r["wall_forces"]):
             row[f"{w.name}_wall_displacement"] = disp

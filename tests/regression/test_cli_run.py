@@ -1,7 +1,8 @@
 """`softgrain run` end to end on a test-sized §6.1 grain: the output contract
 (series columns, ParaView files read back by VTK's own reader, the resolved
 scenario), bad input stopping before anything is written, and a failing
-step leaving valid outputs and a non-zero exit code."""
+step leaving valid outputs and a non-zero exit code. Several grains in
+contact: tests/regression/test_grain_contacts.py."""
 
 import xml.etree.ElementTree as ET
 
@@ -57,7 +58,9 @@ def test_paraview_series_reads_back_with_vtk(out):
     n = grid.GetNumberOfPoints()
     assert n > 50
     data = grid.GetPointData()
-    components = {"grain_id": 1, "displacement": 3, "velocity": 3, "cauchy_stress": 9, "J": 1, "gamma_eq": 1}
+    components = {
+        "grain_id": 1, "displacement": 3, "velocity": 3, "cauchy_stress": 9, "J": 1, "gamma_eq": 1, "contact_force": 3,
+    }  # fmt: skip
     for name, k in components.items():
         arr = data.GetArray(name)
         assert arr is not None, name
@@ -67,6 +70,12 @@ def test_paraview_series_reads_back_with_vtk(out):
     # Displacements of the last frame are those of a compressed grain: downwards on top.
     disp = vtk_to_numpy(data.GetArray("displacement"))
     assert disp[:, 1].min() < 0
+    # The contact force on the points sums to the grain's: minus the forces on the two walls.
+    s = read_series(out / "series.csv")
+    total = vtk_to_numpy(data.GetArray("contact_force")).sum(axis=0)
+    walls = s["top_wall_force_y"][-1] + s["bottom_wall_force_y"][-1]
+    assert total[1] == pytest.approx(-walls, rel=1e-9, abs=1e-9 * s["top_wall_force_y"][-1])
+    assert total[2] == 0
 
 
 def test_resolved_scenario_reloads_equal(out):
@@ -102,12 +111,3 @@ def test_failing_step_stops_cleanly(tmp_path, capsys):
     failed = int(re.search(r"step (\d+) \(t = ", err).group(1))
     s = read_series(out / "series.csv")
     assert s["step"][0] == 0 and s["step"][-1] < failed <= s["step"][-1] + 10  # output.every = 10
-
-
-def test_two_grains_are_refused_until_grain_contact_exists(tmp_path, capsys):
-    out = tmp_path / "two"
-    args = ["--set", "grain.0.diameter=0.008", "--set", "grain=[{center=[0.0,0.004],diameter=0.008,material='rubber'},"
-            "{center=[0.0,0.014],diameter=0.008,material='rubber'}]"]  # fmt: skip
-    assert main(["run", str(DEMO), "-o", str(out), *args]) == 2
-    assert "grain–grain contact is not implemented" in capsys.readouterr().err
-    assert not out.exists()

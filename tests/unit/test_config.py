@@ -589,3 +589,271 @@ def test_mutated_scenarios_load_or_raise_scenario_error(data):
         assert all(isinstance(k, str) and isinstance(a, str) for k, _, a in e.problems)
         return
     assert load_scenario(tomllib.loads(s.to_toml())) == s
+
+
+# --------------------------------------------------------------------------- pair friction
+
+def two_materials(raw: dict) -> dict:
+    raw["material"].append({"name": "steel", "model": "linear_elastic", "lambda": 1e11, "mu": 8e10, "density": 7800})
+    return raw
+
+
+def test_friction_table_by_material_index(raw):
+    two_materials(raw)
+    raw["friction"] = [
+        {"materials": ["steel", "rubber"], "coefficient": 0.3},
+        {"materials": ["rubber", "rubber"], "coefficient": 1},
+    ]
+    s = load_scenario(raw)
+    assert s.frictions[0].materials == ("steel", "rubber") and s.frictions[1].coefficient == 1.0
+    assert s.friction_table() == [[1.0, 0.3], [0.3, 0.0]]  # steel-steel not given: 0
+    assert s.material_index("steel") == 1
+    assert load_scenario(tomllib.loads(s.to_toml())) == s
+
+
+def test_no_friction_table_means_frictionless_grains(raw):
+    s = load_scenario(raw)
+    assert s.frictions == [] and s.friction_table() == [[0.0]]
+
+
+def test_friction_with_an_unknown_material(raw):
+    raw["friction"] = [{"materials": ["rubber", "stell"], "coefficient": 0.3}]
+    assert_problem(raw, "friction[0].materials", ("rubber", "stell"), "unknown material 'stell'; known: 'rubber'")
+
+
+def test_duplicate_friction_pair_in_either_order(raw):
+    two_materials(raw)
+    raw["friction"] = [
+        {"materials": ["rubber", "steel"], "coefficient": 0.3},
+        {"materials": ["steel", "rubber"], "coefficient": 0.4},
+    ]
+    assert_problem(raw, "friction[1].materials", ("steel", "rubber"), "duplicate pair; friction[0]")
+
+
+@pytest.mark.parametrize(
+    "materials", [["rubber"], "rubber", ["rubber", 1], ["rubber", "rubber", "rubber"], ["", "rubber"]]
+)
+def test_friction_materials_must_be_two_names(raw, materials):
+    raw["friction"] = [{"materials": materials, "coefficient": 0.3}]
+    assert_problem(raw, "friction[0].materials", materials, "an array of 2 material names")
+
+
+@pytest.mark.parametrize("coefficient", [-0.1, math.nan, "0.3"])
+def test_friction_coefficient_must_be_a_number_ge_0(raw, coefficient):
+    raw["friction"] = [{"materials": ["rubber", "rubber"], "coefficient": coefficient}]
+    assert_problem(raw, "friction[0].coefficient", coefficient, "a finite number >= 0")
+
+
+def test_friction_coefficient_is_required(raw):
+    raw["friction"] = [{"materials": ["rubber", "rubber"]}]
+    assert_problem(raw, "friction[0].coefficient", MISSING, "required")
+
+
+def test_override_of_a_friction_coefficient(raw):
+    raw["friction"] = [{"materials": ["rubber", "rubber"], "coefficient": 0.3}]
+    assert load_scenario(raw, ["friction.0.coefficient=0.7"]).friction_table() == [[0.7]]
+
+
+# --------------------------------------------------------------------------- packing file
+
+def with_packing(tmp_path, raw: dict, csv_text: str, **packing) -> str:
+    """``raw`` with a [packing] table on ``pack.csv`` (text ``csv_text``), written as ``s.toml`` in tmp_path."""
+    import tomli_w
+
+    (tmp_path / "pack.csv").write_text(csv_text)
+    raw["packing"] = {"file": "pack.csv", **packing}
+    (tmp_path / "s.toml").write_text(tomli_w.dumps(raw))
+    return str(tmp_path / "s.toml")
+
+
+def box(raw: dict) -> dict:
+    """``raw`` with a wide box (walls at x = ±0.1, y = 0 and 0.1) and no [[grain]]."""
+    raw["grain"] = []
+    raw["wall"] = [
+        {"name": "bottom", "point": [0.0, 0.0], "normal": [0, 1]},
+        {"name": "top", "point": [0.0, 0.1], "normal": [0, -1], "velocity": [0, -0.5]},
+    ]
+    return raw
+
+
+def test_packing_grains_follow_the_grain_tables(raw, tmp_path):
+    two_materials(raw)
+    raw["wall"][1]["point"] = [0.0, 0.1]
+    path = with_packing(
+        tmp_path, raw, "x,y,diameter,material\n0.03,0.01,0.02,steel\n\n 0.06 , 0.01 ,0.02,\n", material="rubber",
+        velocity=[0, -1],
+    )  # fmt: skip
+    s = load_scenario(path)
+    assert [g.center for g in s.grains] == [(0.0, 0.01), (0.03, 0.01), (0.06, 0.01)]
+    assert [g.material for g in s.grains] == ["rubber", "steel", "rubber"]
+    assert [g.velocity for g in s.grains] == [(0.0, 0.0), (0.0, -1.0), (0.0, -1.0)]
+    pack = str(tmp_path / "pack.csv")
+    assert s.grain_labels == ("grain[0]", f"{pack}:2", f"{pack}:4")  # the blank line 3 is skipped
+    assert s.packing.file == pack and s.packed_grains == 2
+
+
+def test_resolved_scenario_inlines_the_packing(raw, tmp_path):
+    raw = box(raw)
+    path = with_packing(tmp_path, raw, "x,y,diameter\n0.0,0.01,0.02\n0.02,0.01,0.02\n", material="rubber")
+    s = load_scenario(path)
+    text = s.to_toml()
+    assert "packing" not in tomllib.loads(text) and str(tmp_path / "pack.csv") in text  # named in a comment
+    (tmp_path / "pack.csv").unlink()  # the resolved scenario needs no other file
+    (tmp_path / "resolved.toml").write_text(text)
+    again = load_scenario(tmp_path / "resolved.toml")
+    assert again == s and len(again.grains) == 2 and again.packing is None
+
+
+def test_packing_alone_gives_the_grains(raw, tmp_path):
+    del raw["grain"]
+    path = with_packing(tmp_path, raw, "x,y,diameter\n0.0,0.01,0.02\n", material="rubber")
+    assert len(load_scenario(path).grains) == 1
+
+
+def test_packing_of_a_dict_scenario_is_read_from_the_working_directory(raw, tmp_path, monkeypatch):
+    box(raw)
+    with_packing(tmp_path, raw, "x,y,diameter\n0.0,0.01,0.02\n", material="rubber")
+    monkeypatch.chdir(tmp_path)
+    assert load_scenario(raw).packing.file == str(tmp_path / "pack.csv")
+
+
+def test_packing_from_an_override(raw, tmp_path):
+    box(raw)
+    path = with_packing(tmp_path, raw, "x,y,diameter\n0.0,0.01,0.02\n", material="rubber")
+    del raw["packing"]
+    s = load_scenario(raw, [f"packing.file={path.replace('s.toml', 'pack.csv')}", "packing.material=rubber"])
+    assert len(s.grains) == 1
+
+
+def test_packing_file_not_found(raw, tmp_path):
+    raw["packing"] = {"file": "nope.csv", "material": "rubber"}
+    path = tmp_path / "s.toml"
+    import tomli_w
+
+    path.write_text(tomli_w.dumps(raw))
+    _, _, allowed = assert_problem(str(path), "packing.file", "nope.csv", "not found")
+    assert str(tmp_path / "nope.csv") in allowed and "scenario file's directory" in allowed
+
+
+def test_packing_file_is_a_directory(raw, tmp_path):
+    raw["packing"] = {"file": str(tmp_path), "material": "rubber"}
+    assert_problem(raw, "packing.file", str(tmp_path), "cannot read the packing file")
+
+
+@pytest.mark.parametrize("text", ["", "\n\n"])
+def test_empty_packing_file(raw, tmp_path, text):
+    path = with_packing(tmp_path, raw, text, material="rubber")
+    assert_problem(path, "packing.file", "pack.csv", "is empty; expected a header line x,y,diameter[,material]")
+
+
+def test_packing_file_with_a_header_only(raw, tmp_path):
+    path = with_packing(tmp_path, raw, "x,y,diameter\n", material="rubber")
+    assert_problem(path, "packing.file", "pack.csv", "has a header but no grain")
+
+
+def test_packing_file_missing_a_column(raw, tmp_path):
+    path = with_packing(tmp_path, raw, "x,y\n0.0,0.05\n", material="rubber")
+    assert_problem(path, "packing.file", "pack.csv", "missing column 'diameter' in the header of")
+
+
+def test_packing_file_with_an_unknown_column(raw, tmp_path):
+    path = with_packing(tmp_path, raw, "x,y,diamter\n0.0,0.05,0.01\n", material="rubber")
+    assert_problem(path, "packing.file", "pack.csv", "unknown column 'diamter' in the header of")
+    assert_problem(path, "packing.file", "pack.csv", "did you mean 'diameter'?")
+
+
+def test_packing_file_with_a_column_twice(raw, tmp_path):
+    path = with_packing(tmp_path, raw, "x,y,x,diameter\n0.0,0.05,0.0,0.01\n", material="rubber")
+    assert_problem(path, "packing.file", "pack.csv", "column 'x' appears twice")
+
+
+@pytest.mark.parametrize("cell", ["abc", "nan", "inf", ""])
+def test_packing_cell_not_a_number(raw, tmp_path, cell):
+    path = with_packing(tmp_path, raw, f"x,y,diameter\n0.05,0.05,0.01\n{cell},0.05,0.01\n", material="rubber")
+    key = f"{tmp_path / 'pack.csv'}:3.x"
+    _, _, allowed = assert_problem(path, key, cell, "expected a finite number (m)")
+    assert str(tmp_path / "pack.csv") in allowed and "line 3" in allowed
+
+
+@pytest.mark.parametrize("diameter", ["0", "-0.01"])
+def test_packing_diameter_must_be_positive(raw, tmp_path, diameter):
+    path = with_packing(tmp_path, raw, f"x,y,diameter\n0.05,0.05,{diameter}\n", material="rubber")
+    assert_problem(path, f"{tmp_path / 'pack.csv'}:2.diameter", diameter, "expected a finite number > 0 (m)")
+
+
+def test_packing_row_with_too_many_fields(raw, tmp_path):
+    path = with_packing(tmp_path, raw, "x,y,diameter\n0.05,0.05,0.01,1\n", material="rubber")
+    assert_problem(path, f"{tmp_path / 'pack.csv'}:2", "0.05,0.05,0.01,1", "4 fields, the header has 3")
+
+
+def test_packing_row_with_an_unknown_material(raw, tmp_path):
+    path = with_packing(tmp_path, raw, "x,y,diameter,material\n0.05,0.05,0.01,rubbr\n")
+    assert_problem(path, f"{tmp_path / 'pack.csv'}:2.material", "rubbr", "did you mean 'rubber'?")
+
+
+def test_packing_row_without_material_needs_the_default(raw, tmp_path):
+    path = with_packing(tmp_path, raw, "x,y,diameter,material\n0.05,0.05,0.01,\n")
+    assert_problem(path, f"{tmp_path / 'pack.csv'}:2.material", MISSING, "no packing.material")
+
+
+def test_packing_without_a_material_column_needs_the_default(raw, tmp_path):
+    path = with_packing(tmp_path, raw, "x,y,diameter\n0.05,0.05,0.01\n")
+    assert_problem(path, "packing.material", MISSING, "has no material column")
+
+
+def test_packing_default_material_must_exist(raw, tmp_path):
+    path = with_packing(tmp_path, raw, "x,y,diameter,material\n0.05,0.05,0.01,rubber\n", material="steel")
+    assert_problem(path, "packing.material", "steel", "unknown material")
+
+
+@pytest.mark.parametrize(
+    "table, says",
+    [({}, "required"), ({"file": ""}, "a path to a CSV file"), ({"file": "p.csv", "speed": 1}, "unknown key")],
+)
+def test_bad_packing_table(raw, table, says):
+    raw["packing"] = table
+    error = problems_of(raw)
+    assert any(k.startswith("packing.") and says in a for k, _, a in error.problems), error.problems
+
+
+def test_packing_must_be_a_table(raw):
+    raw["packing"] = "pack.csv"
+    assert_problem(raw, "packing", "pack.csv", "expected a table [packing]")
+
+
+def test_packing_grains_overlapping_each_other(raw, tmp_path):
+    path = with_packing(tmp_path, box(raw), "x,y,diameter\n0.0,0.05,0.02\n0.015,0.05,0.02\n", material="rubber")
+    pack = tmp_path / "pack.csv"
+    says = f"the grain of {pack}:3 overlaps the grain of {pack}:2"
+    _, _, allowed = assert_problem(path, f"{pack}:3", (0.015, 0.05), says)
+    assert "0.015 m < sum of radii 0.02 m" in allowed
+
+
+def test_packing_grain_overlapping_a_grain_table(raw, tmp_path):
+    path = with_packing(tmp_path, raw, "x,y,diameter\n0.015,0.01,0.02\n", material="rubber")
+    assert_problem(path, f"{tmp_path / 'pack.csv'}:2", (0.015, 0.01), "overlaps grain[0]")
+
+
+def test_packing_grain_crossing_a_wall(raw, tmp_path):
+    path = with_packing(tmp_path, box(raw), "x,y,diameter\n0.0,0.005,0.02\n", material="rubber")
+    assert_problem(path, f"{tmp_path / 'pack.csv'}:2", (0.0, 0.005), "crosses wall 'bottom'")
+
+
+def test_packing_grain_too_small_for_the_grid(raw, tmp_path):
+    path = with_packing(tmp_path, raw, "x,y,diameter\n0.05,0.01,0.001\n", material="rubber")
+    _, _, allowed = assert_problem(path, "discretisation.cell_size", 1e-3, "at least 2 cells")
+    assert f"{tmp_path / 'pack.csv'}:2.diameter = 0.001 m" in allowed
+
+
+def test_many_bad_packing_rows_are_capped(raw, tmp_path):
+    rows = "".join(f"{0.03 * i},-1.0,abc\n" for i in range(100))
+    path = with_packing(tmp_path, raw, "x,y,diameter\n" + rows, material="rubber")
+    problems = problems_of(path).problems
+    assert len(problems) == MAX_LISTED
+    assert "more problems with" in problems[-1][2] and ":[].diameter" in problems[-1][2]
+
+
+def test_no_grain_at_all(raw):
+    raw["grain"] = []
+    _, _, allowed = assert_problem(raw, "grain", [], "at least one grain in total")
+    assert "[packing]" in allowed

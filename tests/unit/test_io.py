@@ -141,6 +141,24 @@ def test_read_series_errors(tmp_path):
     assert sio.read_series(tmp_path / "empty.csv")["a"].shape == (0,)
 
 
+def test_table_csv_round_trip(tmp_path):
+    import csv
+
+    path = tmp_path / "t.csv"
+    sio.write_table_csv(path, ["step", "name", "f"], [[3, "bottom", 0.1], [3, "", 1.0]])
+    assert path.read_text() == "step,name,f\n3,bottom,0.1\n3,,1.0\n"
+    assert list(csv.DictReader(path.open()))[1] == {"step": "3", "name": "", "f": "1.0"}
+    sio.write_table_csv(path, ["a"], [])
+    assert path.read_text() == "a\n" and _no_temp_files(tmp_path)
+
+
+@pytest.mark.parametrize("row", [[1, "a,b"], [1, 'say "x"'], [1]])
+def test_table_csv_rejects_bad_rows(tmp_path, row):
+    with pytest.raises(ValueError):
+        sio.write_table_csv(tmp_path / "t.csv", ["step", "name"], [row])
+    assert not (tmp_path / "t.csv").exists()
+
+
 # --------------------------------------------------------------------------- VTU / PVD
 def _read_vtu_with_vtk(path):
     vtk = pytest.importorskip("vtk")
@@ -254,6 +272,8 @@ def test_prepare_output_dir_overwrite_removes_only_own_outputs(tmp_path):
         (tmp_path / name).write_text("x")
     (tmp_path / "frames").mkdir()
     (tmp_path / "frames" / "frame_000000.vtu").write_text("x")
+    (tmp_path / "contacts").mkdir()
+    (tmp_path / "contacts" / "contacts_00000000.csv").write_text("x")
     user = ["notes.txt", "data.h5", "series.csv.bak"]
     for name in user:
         (tmp_path / name).write_text("mine")

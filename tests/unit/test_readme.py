@@ -5,11 +5,15 @@ README fails here."""
 from pathlib import Path
 
 from softgrain.config import (
-    DiscretisationConfig, GrainConfig, MaterialConfig, OutputConfig, SolverConfig, StopConfig, TimeConfig, WallConfig,
+    DiscretisationConfig, FrictionConfig, GrainConfig, MaterialConfig, OutputConfig, PackingConfig, SolverConfig,
+    StopConfig, TimeConfig, WallConfig,
 )  # fmt: skip
 
 README = (Path(__file__).resolve().parents[2] / "README.md").read_text()
-SECTIONS = [TimeConfig, StopConfig, SolverConfig, DiscretisationConfig, MaterialConfig, GrainConfig, WallConfig, OutputConfig]
+SECTIONS = [
+    TimeConfig, StopConfig, SolverConfig, DiscretisationConfig, MaterialConfig, FrictionConfig, GrainConfig,
+    PackingConfig, WallConfig, OutputConfig,
+]  # fmt: skip
 
 
 def test_every_scenario_key_has_a_row():
@@ -27,3 +31,11 @@ def test_every_series_column_is_documented():
     for column in series_columns(scenario):
         generic = column.replace("top_wall", "<wall>_wall").replace("bottom_wall", "<wall>_wall")
         assert f"`{generic}`" in README, column
+
+
+def test_every_contact_network_column_is_documented():
+    from softgrain.network import CONTACT_COLUMNS
+
+    section = README[README.index("Columns of `contacts/contacts_NNNNNNNN.csv`") :]
+    for column in CONTACT_COLUMNS:
+        assert f"`{column}`" in section, column
