@@ -3,14 +3,15 @@
 Thirty Neo-Hookean disks (D = 3 mm, λ = 3 MPa, μ = 1.5 MPa, ρ = 990 kg/m³,
 h = D/10, 2×2 points per cell) in a hexagonal stack of 6 rows of 5, each
 touching its neighbours to within 1 µm, in a box whose top wall moves down at
-0.5 m/s; Δt = 1 µs. For a fixed number of steps, prints the material points,
+0.5 m/s; Δt = 1 µs (at 2 m/s, the paper's speed, Newton fails at step 19 for a top-row grain: no line search yet). After `--warmup` steps (the contacts form),
+for a fixed number of steps, prints the material points,
 the potential and active contact nodes per step, contact iterations per step,
 the time per potential contact node per contact iteration, and the share of
 the step spent in contact (detection, compliance, update) against grain
 solves (assembly, factorisation, solves, transfers), for each coupling.
 Prints; asserts nothing.
 
-    .venv/bin/python benchmarks/contact.py [--steps 100] [--threads 1] [--couplings delassus paper]
+    .venv/bin/python benchmarks/contact.py [--warmup 100] [--steps 100] [--threads 1] [--couplings delassus paper]
 """
 
 from __future__ import annotations
@@ -61,8 +62,10 @@ def scenario(coupling: str, steps: int, threads: int) -> dict:
     }
 
 
-def measure(coupling: str, steps: int, threads: int) -> dict:
-    sim = Simulation(load_scenario(scenario(coupling, steps, threads)))
+def measure(coupling: str, warmup: int, steps: int, threads: int) -> dict:
+    sim = Simulation(load_scenario(scenario(coupling, warmup + steps, threads)))
+    for _ in range(warmup):
+        sim.model.step()
     points = len(sim.model.points()["J"])
     grain_s = contact_s = 0.0
     nodes = active = iterations = node_iterations = 0
@@ -86,17 +89,18 @@ def measure(coupling: str, steps: int, threads: int) -> dict:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--steps", type=int, default=100)
+    p.add_argument("--warmup", type=int, default=100, help="steps before measuring")
+    p.add_argument("--steps", type=int, default=100, help="steps measured")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--couplings", nargs="+", default=["delassus", "paper"], choices=["delassus", "paper"])
     args = p.parse_args()
     head = ["coupling", "points", "ms/step", "contact nodes/step", "active/step", "contact it/step",
             "µs/node/it", "contact share", "grain-solve share"]  # fmt: skip
-    print(f"{ROWS * PER_ROW} grains, {args.steps} steps, {args.threads} thread(s)")
+    print(f"{ROWS * PER_ROW} grains, {args.steps} steps after {args.warmup}, {args.threads} thread(s)")
     print(" | ".join(head))
     print(" | ".join("---" for _ in head))
     for c in args.couplings:
-        r = measure(c, args.steps, args.threads)
+        r = measure(c, args.warmup, args.steps, args.threads)
         print(" | ".join([r["coupling"], f"{r['points']}", f"{r['ms_per_step']:.1f}", f"{r['nodes']:.1f}",
                           f"{r['active']:.1f}", f"{r['iterations']:.2f}", f"{r['us_per_node_it']:.2f}",
                           f"{100 * r['contact_share']:.1f} %", f"{100 * r['grain_share']:.1f} %"]))  # fmt: skip
