@@ -3,7 +3,7 @@
 Thirty Neo-Hookean disks (D = 3 mm, λ = 3 MPa, μ = 1.5 MPa, ρ = 990 kg/m³,
 h = D/10, 2×2 points per cell) in a hexagonal stack of 6 rows of 5, each
 touching its neighbours to within 1 µm, in a box whose top wall moves down at
-0.5 m/s; Δt = 1 µs (at 2 m/s, the paper's speed, Newton fails at step 19 for a top-row grain: no line search yet). After `--warmup` steps (the contacts form),
+2 m/s (the paper's); Δt = 1 µs. After `--warmup` steps (the contacts form),
 for a fixed number of steps, prints the material points,
 the potential and active contact nodes per step, contact iterations per step,
 the time per potential contact node per contact iteration, and the share of
@@ -57,7 +57,7 @@ def scenario(coupling: str, steps: int, threads: int) -> dict:
             {"name": "bottom", "point": [0, 0], "normal": [0, 1]},
             {"name": "left", "point": [0, 0], "normal": [1, 0]},
             {"name": "right", "point": [width, 0], "normal": [-1, 0]},
-            {"name": "top", "point": [0, height], "normal": [0, -1], "velocity": [0, -0.5]},
+            {"name": "top", "point": [0, height], "normal": [0, -1], "velocity": [0, -2.0]},
         ],
     }
 

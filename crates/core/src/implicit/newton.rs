@@ -31,6 +31,19 @@ impl Default for NewtonParams {
 /// Backtracking halvings of an increment that inverts a material point.
 const MAX_HALVINGS: usize = 10;
 
+/// Halvings of an increment after which the residual grew (line search).
+const MAX_LINE_SEARCH_HALVINGS: usize = 4;
+
+/// The last Newton increment, kept for the line search: u_prev + α Δu is
+/// the current iterate, and ‖R(u_prev)‖.
+struct LastIncrement {
+    u_prev: Vec<Vec2>,
+    du: Vec<f64>,
+    alpha: f64,
+    halvings: usize,
+    residual_norm: f64,
+}
+
 /// Rounding of Π relative to |𝔸| |F| (a few ε; see `evaluate`).
 const STRESS_ROUND_OFF: f64 = 10.0 * f64::EPSILON;
 
@@ -110,11 +123,21 @@ impl GrainSystem {
         let mut r = vec![0.0; 2 * n];
         let mut values = vec![0.0; self.pattern.nnz()];
         let mut history: Vec<NewtonRecord> = Vec::new();
+        let mut last: Option<LastIncrement> = None;
         loop {
             let start = Instant::now();
             let scales = self.evaluate(grain, dt, f_ext, f_c, &mut r, &mut values)?;
             self.timings.assembly += since(start);
             let rn = norm(&r);
+            if let Some(step) = last.as_mut() {
+                if rn > step.residual_norm && rn > ROUND_OFF * scales.round_off && self.backtrack(grain, step) {
+                    let record = history.last_mut().expect("an increment was recorded");
+                    record.increment_norm *= 0.5;
+                    record.c1 *= 0.5;
+                    record.c2 *= 0.5;
+                    continue;
+                }
+            }
             let reference = *self.reference.get_or_insert(Reference { scale: scales.terms, ..Default::default() });
             let criteria_met = history.last().is_some_and(|h: &NewtonRecord| {
                 let scale = reference.scale.max(scales.terms);
@@ -139,7 +162,9 @@ impl GrainSystem {
             if !du.iter().all(|x| x.is_finite()) {
                 return Err(SolverError::NotFinite { grain: self.grain_id, quantity: "Newton increment" });
             }
-            self.apply_increment(grain, &du)?;
+            let u_prev = self.u.clone();
+            let alpha = self.apply_increment(grain, &du)?;
+            last = Some(LastIncrement { u_prev, du: du.clone(), alpha, halvings: 0, residual_norm: rn });
             let dun = norm(&du);
             let energy = du.iter().zip(&r).map(|(a, b)| a * b).sum::<f64>().abs();
             let reference = self.reference.as_mut().expect("set above");
@@ -156,8 +181,31 @@ impl GrainSystem {
         }
     }
 
-    /// u += α Δu with α halved until no material point is inverted.
-    fn apply_increment(&mut self, grain: &Grain, du: &[f64]) -> Result<(), SolverError> {
+    /// Line search: the increment made the residual grow, so halve it
+    /// (u = u_prev + α/2 Δu), up to `MAX_LINE_SEARCH_HALVINGS` times; false
+    /// when no halving is left (the iterate stands). Newton then goes on from
+    /// the shorter step, which is where the quadratic model of K still holds:
+    /// without it a grain hit at 2 m/s with Δt = 1 µs cycles between iterates.
+    fn backtrack(&mut self, grain: &Grain, step: &mut LastIncrement) -> bool {
+        while step.halvings < MAX_LINE_SEARCH_HALVINGS {
+            step.halvings += 1;
+            step.alpha *= 0.5;
+            let trial: Vec<Vec2> = step
+                .u_prev
+                .iter()
+                .enumerate()
+                .map(|(a, u)| u + Vec2::new(step.du[2 * a], step.du[2 * a + 1]) * step.alpha)
+                .collect();
+            if self.first_inverted_point(grain, &trial).is_none() {
+                self.u = trial;
+                return true;
+            }
+        }
+        false
+    }
+
+    /// u += α Δu with α halved until no material point is inverted; returns α.
+    fn apply_increment(&mut self, grain: &Grain, du: &[f64]) -> Result<f64, SolverError> {
         let mut alpha = 1.0;
         for _ in 0..=MAX_HALVINGS {
             let trial: Vec<Vec2> =
@@ -165,7 +213,7 @@ impl GrainSystem {
             match self.first_inverted_point(grain, &trial) {
                 None => {
                     self.u = trial;
-                    return Ok(());
+                    return Ok(alpha);
                 }
                 Some((point, jacobian)) if alpha < 0.5f64.powi(MAX_HALVINGS as i32 - 1) => {
                     return Err(SolverError::NonPositiveJacobian { grain: self.grain_id, point, jacobian });
