@@ -21,6 +21,7 @@ import math
 import time
 
 from softgrain.config import load_scenario
+from softgrain.errors import SolverError
 from softgrain.simulation import Simulation
 
 D = 3e-3
@@ -63,7 +64,15 @@ def scenario(coupling: str, steps: int, threads: int) -> dict:
 
 
 def measure(coupling: str, warmup: int, steps: int, threads: int) -> dict:
+    """The figures of one coupling, or {"failed": message} if a step fails."""
     sim = Simulation(load_scenario(scenario(coupling, warmup + steps, threads)))
+    try:
+        return run(sim, warmup, steps) | {"coupling": coupling}
+    except SolverError as e:
+        return {"coupling": coupling, "failed": f"step {sim.model.step_count + 1}: {str(e).splitlines()[0]}"}
+
+
+def run(sim: Simulation, warmup: int, steps: int) -> dict:
     for _ in range(warmup):
         sim.model.step()
     points = len(sim.model.points()["J"])
@@ -80,7 +89,7 @@ def measure(coupling: str, warmup: int, steps: int, threads: int) -> dict:
         node_iterations += r["contact_nodes"] * r["contact_iterations"]
     wall = time.perf_counter() - start
     return {
-        "coupling": coupling, "points": points, "ms_per_step": 1e3 * wall / steps,
+        "points": points, "ms_per_step": 1e3 * wall / steps,
         "nodes": nodes / steps, "active": active / steps, "iterations": iterations / steps,
         "us_per_node_it": 1e6 * contact_s / max(node_iterations, 1),
         "contact_share": contact_s / wall, "grain_share": grain_s / wall,
@@ -101,6 +110,9 @@ def main() -> None:
     print(" | ".join("---" for _ in head))
     for c in args.couplings:
         r = measure(c, args.warmup, args.steps, args.threads)
+        if "failed" in r:
+            print(f"{c} | failed: {r['failed']}")
+            continue
         print(" | ".join([r["coupling"], f"{r['points']}", f"{r['ms_per_step']:.1f}", f"{r['nodes']:.1f}",
                           f"{r['active']:.1f}", f"{r['iterations']:.2f}", f"{r['us_per_node_it']:.2f}",
                           f"{100 * r['contact_share']:.1f} %", f"{100 * r['grain_share']:.1f} %"]))  # fmt: skip
