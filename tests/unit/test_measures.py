@@ -1,0 +1,101 @@
+"""The compaction measures (softgrain.measures) on hand-made states.
+
+References: scipy.stats for the moments (equal weights must agree to
+round-off), hand-counted contact networks for the rattler removal, and the
+identity of eq. (20) between the reported columns.
+"""
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from softgrain.measures import (
+    Box,
+    compaction_row,
+    contact_lists,
+    coordination_without_rattlers,
+    find_box,
+    weighted_moments,
+)
+
+
+def test_equal_weights_reproduce_scipy_moments():
+    x = np.random.default_rng(3).gamma(2.0, size=1000)
+    sd, exkurt = weighted_moments(x, np.ones_like(x))
+    assert sd == pytest.approx(np.std(x), rel=1e-12)
+    assert exkurt == pytest.approx(stats.kurtosis(x, fisher=True), rel=1e-10)
+
+
+def test_weights_count_like_repeated_samples():
+    x = np.array([1.0, 2.0, 5.0])
+    sd, exkurt = weighted_moments(x, np.array([1.0, 2.0, 3.0]))
+    repeated = np.array([1.0, 2.0, 2.0, 5.0, 5.0, 5.0])
+    assert sd == pytest.approx(np.std(repeated), rel=1e-12)
+    assert exkurt == pytest.approx(stats.kurtosis(repeated), rel=1e-12)
+
+
+def test_constant_field_has_no_spread():
+    assert weighted_moments(np.full(4, 0.7), np.ones(4))[0] == 0.0
+
+
+def test_find_box_needs_one_wall_per_side():
+    normals = np.array([[0, 1], [1, 0], [-1, 0], [0, -1]])
+    assert find_box(normals) == Box(left=1, right=2, bottom=0, top=3)
+    assert find_box(normals[:3]) is None
+    assert find_box(np.array([[0, 1], [0, 1], [1, 0], [-1, 0], [0, -1]])) is None
+
+
+def contacts(grain_pairs, wall_pairs):
+    alpha = [a for a, _ in grain_pairs] + [a for a, _ in wall_pairs]
+    beta = [b for _, b in grain_pairs] + [-1] * len(wall_pairs)
+    wall = [-1] * len(grain_pairs) + [w for _, w in wall_pairs]
+    return {"alpha": np.array(alpha), "beta_grain": np.array(beta), "beta_wall": np.array(wall)}
+
+
+def test_rattlers_are_removed_iteratively():
+    # A triangle 0-1-2, grain 3 hangs on 2 and grain 4 hangs on 3 only: 4 is a
+    # rattler (1 contact), and then so is 3 (its only other contact is 2).
+    # Node pairs repeat (several contact nodes per pair): counted once.
+    c = contacts([(0, 1), (0, 1), (1, 2), (0, 2), (2, 3), (3, 4)], [])
+    pairs, walls = contact_lists(c, 5)
+    assert pairs == [(0, 1), (0, 2), (1, 2), (2, 3), (3, 4)]
+    assert 2 * len(pairs) / 5 == 2.0
+    assert coordination_without_rattlers(pairs, walls) == pytest.approx(2 * 3 / 3)
+
+
+def test_wall_contacts_keep_a_grain():
+    # Grain 1 touches grain 0 and the wall: 2 contacts, not a rattler.
+    c = contacts([(0, 1)], [(1, 0), (0, 0), (0, 0)])
+    pairs, walls = contact_lists(c, 2)
+    assert walls.tolist() == [1, 1]
+    assert coordination_without_rattlers(pairs, walls) == pytest.approx(1.0)
+    assert coordination_without_rattlers([], np.zeros(3, dtype=np.int64)) == 0.0
+
+
+def test_eq_20_holds_between_the_columns():
+    """ln(V_S/V_Si) = ln(Φ/Φ_i) + ε with the box width fixed."""
+    normals = np.array([[1, 0], [-1, 0], [0, 1], [0, -1]])
+    box = find_box(normals)
+    points = {"vol0": np.ones(3), "gamma_eq": np.array([0.0, 0.1, 0.2]), "J": np.array([1.0, 0.9, 0.95])}
+    empty = contacts([], [])
+
+    def row(height, volume):
+        walls = np.array([[0.0, 0.0], [0.03, 0.0], [0.0, 0.0], [0.0, height]])
+        return compaction_row(box=box, wall_points=walls, initial_height=0.05, bottom_force_y=-30.0,
+                              grain_volume=volume, initial_grain_volume=1.2e-3, pwave_modulus=6e6,
+                              points=points, contacts=empty, n_grains=3)  # fmt: skip
+
+    first, later = row(0.05, 1.2e-3), row(0.041, 1.13e-3)
+    assert first["vertical_strain"] == 0.0 and first["log_volume_ratio"] == 0.0
+    lhs = later["log_volume_ratio"]
+    rhs = np.log(later["phi"] / first["phi"]) + later["vertical_strain"]
+    assert lhs == pytest.approx(rhs, abs=1e-14)
+    assert later["stress"] == pytest.approx(1000.0) and later["stress_over_pwave"] == pytest.approx(1000.0 / 6e6)
+
+
+def test_no_box_gives_nan_for_box_quantities():
+    points = {"vol0": np.ones(2), "gamma_eq": np.zeros(2), "J": np.ones(2)}
+    r = compaction_row(box=None, wall_points=np.zeros((0, 2)), initial_height=1.0, bottom_force_y=0.0,
+                       grain_volume=1.0, initial_grain_volume=1.0, pwave_modulus=1.0, points=points,
+                       contacts=contacts([], []), n_grains=2)  # fmt: skip
+    assert np.isnan(r["phi"]) and np.isnan(r["stress"]) and r["log_volume_ratio"] == 0.0
