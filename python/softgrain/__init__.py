@@ -10,10 +10,10 @@ Typical notebook use::
 
 from . import network
 from .config import Scenario, load_scenario
-from .errors import OutputError, ScenarioError, SoftgrainError, SolverError
-from .simulation import Simulation, run, series_columns
+from .errors import CheckpointError, OutputError, ScenarioError, SoftgrainError, SolverError
+from .simulation import Simulation, StopRequest, run, series_columns, stop_on_signals
 
 __all__ = [
-    "OutputError", "Scenario", "ScenarioError", "Simulation", "SoftgrainError", "SolverError",
-    "load_scenario", "network", "run", "series_columns",
+    "CheckpointError", "OutputError", "Scenario", "ScenarioError", "Simulation", "SoftgrainError", "SolverError",
+    "StopRequest", "load_scenario", "network", "run", "series_columns", "stop_on_signals",
 ]  # fmt: skip

@@ -1,20 +1,39 @@
-"""The ``softgrain`` command line: run, plot."""
+"""The ``softgrain`` command line: run (from a scenario, or ``--restart`` from a checkpoint), plot.
+
+Exit codes: 0 the run got to its end (or a restarted one had nothing left to do); 2 an
+invalid scenario, command line, output directory or checkpoint, or a failed step; 128 + the
+signal's number when SIGINT (130) or SIGTERM (143) stopped the run.
+"""
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import tempfile
 from pathlib import Path
 
-from .errors import SoftgrainError
+from .errors import OutputError, SoftgrainError
+
+#: The checkpoint file of a run, in its output directory.
+CHECKPOINT = "checkpoint.h5"
+
+
+class UsageError(SoftgrainError):
+    """Command-line arguments that do not go together."""
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.restart is not None:
+        return _restart(args)
     from .config import load_scenario
     from .io import atomic_write_text, prepare_output_dir
-    from .observers import ContactNetwork, ParaviewFrames, Progress, SeriesFile
     from .simulation import Simulation
 
+    if args.scenario is None:
+        raise UsageError("give a scenario file (softgrain run SCENARIO -o OUT) or a checkpoint (--restart CHECKPOINT)")
+    if args.output is None:
+        raise UsageError("give the output directory: -o OUT")
     overrides = list(args.set or [])
     if args.threads is not None:
         overrides.append(f"solver.threads={args.threads}")
@@ -22,15 +41,135 @@ def _run(args: argparse.Namespace) -> int:
     sim = Simulation(scenario)
     out = prepare_output_dir(args.output, overwrite=args.overwrite)
     atomic_write_text(out / "scenario.toml", scenario.to_toml())
-    series = SeriesFile(out / "series.csv", sim.columns)
-    observers = [series, ParaviewFrames(out, scenario.output.vtk_every), ContactNetwork(out, scenario.output.vtk_every)]
-    if not args.quiet:
-        observers.append(Progress(scenario.output.progress_every))
+    return run_in_directory(sim, out, quiet=args.quiet)
+
+
+def _restart(args: argparse.Namespace) -> int:
+    from .simulation import Simulation
+
+    given = [what for what, on in (("a scenario file", args.scenario is not None), ("--set", bool(args.set)),
+             ("--threads", args.threads is not None), ("--overwrite", args.overwrite)) if on]  # fmt: skip
+    if given:
+        raise UsageError(
+            f"--restart continues the run of the checkpoint with the scenario stored in it, in place: "
+            f"{' and '.join(given)} cannot go with it"
+        )
+    sim = Simulation.from_checkpoint(args.restart)  # everything is read and checked before anything is written
+    ck = sim.restored_from
+    if sim.finished():
+        print(
+            f"softgrain: the run of {ck.path} got to its end at step {ck.step} (t = {ck.time:.6g} s): "
+            "nothing to continue",
+            file=sys.stderr,
+        )
+        return 0
+    out = Path(args.output) if args.output is not None else ck.path.parent
+    _prepare_restart_dir(out, ck)
+    return run_in_directory(sim, out, quiet=args.quiet, resume=True)
+
+
+def _first_difference(a: object, b: object, key: str = "") -> str | None:
+    """The dotted key of the first difference between two plain TOML-like trees."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in list(a) + [k for k in b if k not in a]:
+            d = _first_difference(a.get(k), b.get(k), f"{key}.{k}" if key else k)
+            if d is not None:
+                return d
+        return None
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        for i, (x, y) in enumerate(zip(a, b)):
+            d = _first_difference(x, y, f"{key}[{i}]")
+            if d is not None:
+                return d
+        return None
+    return None if a == b else (key or "<top level>")
+
+
+def _prepare_restart_dir(out: Path, ck) -> None:
+    """Check that ``out`` can take the continued outputs of checkpoint ``ck``: the directory
+    of the same run (its ``scenario.toml`` is the checkpoint's scenario), or one holding
+    nothing but checkpoints (then the outputs start afresh at the checkpoint's step)."""
+    from .config import load_scenario
+    from .io import atomic_write_text
+
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"output path {out} exists and is not a directory; choose another path")
+    entries = list(out.iterdir()) if out.is_dir() else []
+    if all(e.is_file() and e.name.startswith("checkpoint") and e.suffix == ".h5" for e in entries):
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(out / "scenario.toml", ck.scenario_toml)
+        except OSError as e:
+            raise OutputError(f"cannot create or write output directory {out}: {e.strerror or e}") from e
+        return
+    theirs = out / "scenario.toml"
+    if not theirs.is_file():
+        raise OutputError(
+            f"output directory {out} is not empty and holds no scenario.toml of a softgrain run; "
+            f"continue the run of {ck.path} in its own directory, or in an empty one (-o)"
+        )
     try:
-        sim.run(observers)
-    finally:
-        series.close()
-    print(f"wrote {out / 'series.csv'}, {out / 'points.pvd'} and {out / 'contacts'}/", file=sys.stderr)
+        scenario = load_scenario(theirs)
+    except SoftgrainError as e:
+        raise OutputError(f"output directory {out}: its scenario.toml cannot be read back: {e}") from None
+    if scenario != ck.scenario:
+        key = _first_difference(scenario.to_dict(), ck.scenario.to_dict())
+        raise OutputError(
+            f"output directory {out} holds the outputs of another run: its scenario.toml differs from the "
+            f"scenario of checkpoint {ck.path} (first at {key}); continue in the run's own directory or an empty one"
+        )
+    try:
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as e:
+        raise OutputError(f"cannot write in output directory {out}: {e.strerror or e}") from e
+
+
+def run_in_directory(
+    sim, out: Path, *, quiet: bool = False, resume: bool = False, stop_after_steps: int | None = None
+) -> int:
+    """Run ``sim`` as ``softgrain run`` does: series, ParaView frames, contact network and
+    ``checkpoint.h5`` in ``out`` (``resume``: continuing a restored run's outputs there),
+    SIGINT and SIGTERM stopping it cleanly. Returns the exit code. ``stop_after_steps``
+    stops it like a signal after that many steps, with exit code 0 (tests)."""
+    from .observers import ContactNetwork, ParaviewFrames, Progress, SeriesFile
+    from .simulation import stop_on_signals
+
+    out = Path(out)
+    output = sim.scenario.output
+    again = sim if resume else None
+    series = SeriesFile(out / "series.csv", sim.columns, resume=again)
+    observers = [
+        series, ParaviewFrames(out, output.vtk_every, resume=again), ContactNetwork(out, output.vtk_every, resume=again)
+    ]  # fmt: skip
+    if not quiet:
+        observers.append(Progress(output.progress_every))
+    checkpoint = out / CHECKPOINT
+    with stop_on_signals() as stop:
+        try:
+            finished = sim.run(
+                observers, checkpoint=checkpoint, stop=stop, stop_after_steps=stop_after_steps, resume=resume
+            )
+        except KeyboardInterrupt:
+            signum = stop.again or signal.SIGINT
+            print(
+                f"softgrain: {signal.Signals(signum).name} again: stopped at once, in step {sim.model.step_count + 1}; "
+                f"the outputs written so far are valid and {checkpoint} holds the last checkpoint",
+                file=sys.stderr,
+            )
+            return 128 + signum
+        finally:
+            series.close()
+    if not finished:
+        k, t = sim.model.step_count, sim.model.time
+        how = f"stopped by {signal.Signals(sim.stop_signal).name}" if sim.stop_signal else "stopped"
+        print(
+            f"softgrain: {how} after step {k} (t = {t:.6g} s); the outputs so far and the checkpoint {checkpoint} "
+            f"are written; continue with: softgrain run --restart {checkpoint}",
+            file=sys.stderr,
+        )
+        return 128 + sim.stop_signal if sim.stop_signal else 0
+    print(f"wrote {out / 'series.csv'}, {out / 'points.pvd'}, {out / 'contacts'}/ and {checkpoint}", file=sys.stderr)
     return 0
 
 
@@ -45,9 +184,17 @@ def _plot(args: argparse.Namespace) -> int:
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="softgrain", description="Soft-grain packings: implicit MPM + contact dynamics")
     sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run", help="run a scenario")
-    r.add_argument("scenario", help="scenario TOML file")
-    r.add_argument("-o", "--output", required=True, help="output directory")
+    r = sub.add_parser(
+        "run", help="run a scenario, or continue one from its checkpoint",
+        usage="softgrain run SCENARIO -o OUT [--set KEY=VALUE ...] [--overwrite] [--threads N] [-q]\n"
+              "       softgrain run --restart CHECKPOINT [-o OUT] [-q]",
+    )  # fmt: skip
+    r.add_argument("scenario", nargs="?", help="scenario TOML file")
+    r.add_argument("-o", "--output", help="output directory (with --restart: default, the checkpoint's directory)")
+    r.add_argument(
+        "--restart", metavar="CHECKPOINT",
+        help="continue the run of this checkpoint (its scenario), appending to its outputs",
+    )  # fmt: skip
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario key (repeatable)")
     r.add_argument("--overwrite", action="store_true", help="replace softgrain's outputs in an existing directory")
     r.add_argument("--threads", type=int, help="worker threads (default: solver.threads, 0 = all cores)")

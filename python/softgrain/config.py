@@ -282,6 +282,9 @@ class OutputConfig(_Section):
     every: int = _field(100, unit="steps", doc="steps between rows of series.csv", ge=1)
     vtk_every: int = _field(1000, unit="steps", doc="steps between VTK frames, 0 = first and last only", ge=0)
     progress_every: Num = _field(1.0, unit="s", doc="wall-clock seconds between progress lines", ge=0)
+    checkpoint_every: int = _field(
+        1000, unit="steps", doc="steps between checkpoints, 0 = only at the end, on a signal and at a failed step", ge=0
+    )
 
 
 def _normalised(n: tuple[float, float]) -> tuple[float, float]:

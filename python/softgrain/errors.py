@@ -26,8 +26,14 @@ class ScenarioError(SoftgrainError):
 
 
 class OutputError(SoftgrainError):
-    """An output directory or file cannot be created or would be overwritten."""
+    """An output directory or file cannot be created, read back or would be overwritten."""
 
 
 class SolverError(SoftgrainError):
     """A step failed (Newton or contact non-convergence, J <= 0, NaN)."""
+
+
+class CheckpointError(OutputError):
+    """A checkpoint cannot be read or restored: not a softgrain checkpoint, corrupt or
+    truncated, of another format version, or not matching the model its scenario builds.
+    The message names the file and what is wrong."""

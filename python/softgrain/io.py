@@ -18,7 +18,7 @@ import shutil
 import tempfile
 import time
 import xml.etree.ElementTree as ET
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -164,8 +164,18 @@ class SeriesWriter:
     def drop_rows_after(self, column: str, value: float) -> None:
         """Remove the rows whose ``column`` exceeds ``value`` (on restart from an
         earlier checkpoint, so replayed steps are not recorded twice). Not flushed."""
+        self.drop_rows_where(column, lambda x: x > value)
+
+    def drop_rows_where(self, column: str, drop: Callable[[float], bool]) -> None:
+        """Remove the rows for which ``drop(value of column)`` holds. Not flushed."""
         i = self.columns.index(column)
-        self._lines = [line for line in self._lines if float(line.split(",")[i]) <= value]
+        self._lines = [line for line in self._lines if not drop(float(line.split(",")[i]))]
+
+    def last_value(self, column: str) -> float | None:
+        """The ``column`` of the last row (None if there is no row)."""
+        if not self._lines:
+            return None
+        return float(self._lines[-1].split(",")[self.columns.index(column)])
 
     def flush(self) -> None:
         """Rewrite the whole file (header + all rows) atomically."""

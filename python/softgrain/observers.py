@@ -1,13 +1,21 @@
-"""Built-in observers: the series file, the ParaView series, the contact network, progress."""
+"""Built-in observers: the series file, the ParaView series, the contact network, progress.
+
+Each file writer can continue the outputs of a restarted run (``resume=sim``, a simulation
+restored from a checkpoint at step k): it first removes what the run wrote after step k,
+and what it wrote at step k only because it stopped there (see :func:`replayed`), so that
+the outputs of a run stopped and restarted are those of the run done in one go.
+"""
 
 from __future__ import annotations
 
+import re
 import sys
 import time as wallclock
 from pathlib import Path
 
 import numpy as np
 
+from .errors import OutputError
 from .io import PvdSeries, SeriesWriter, write_points_vtu, write_table_csv
 from .network import CONTACT_COLUMNS, contact_pairs, contact_rows, grain_centers
 
@@ -18,30 +26,101 @@ def frame_due(sim, step: int, vtk_every: int) -> bool:
     return step == 0 or sim.finished() or (vtk_every > 0 and step % vtk_every == 0)
 
 
-class SeriesFile:
-    """Writes every row to ``series.csv`` (atomic rewrites)."""
+def replayed(sim, step: int) -> bool:
+    """Whether the outputs of ``step`` go when ``sim``, restored at step k, continues a run:
+    those after k, which it computes again, and those of k itself unless k is on the
+    ``output.every`` schedule (a row there was the stop row of an interrupted run; the
+    run done in one go has none)."""
+    k = sim.model.step_count
+    return step > k or (step == k and not sim.is_output_step(k))
 
-    def __init__(self, path: Path, columns: list[str]):
-        self.writer = SeriesWriter(path, columns)
+
+def _file_step(path: Path | str, prefix: str) -> int | None:
+    m = re.fullmatch(rf"{prefix}_(\d+)\.\w+", Path(path).name)
+    return int(m.group(1)) if m else None
+
+
+def _remove_replayed(sim, directory: Path, prefix: str, pattern: str) -> None:
+    for f in sorted(directory.glob(pattern)):
+        step = _file_step(f, prefix)
+        if step is not None and replayed(sim, step):
+            try:
+                f.unlink()
+            except OSError as e:
+                raise OutputError(f"cannot remove {f} (written after the checkpoint): {e.strerror or e}") from e
+
+
+class SeriesFile:
+    """Writes every row to ``series.csv`` (atomic rewrites). ``resume=sim``: continue the
+    file of a restored run (its columns must be the run's)."""
+
+    checkpoint_name = "series"
+
+    def __init__(self, path: Path, columns: list[str], resume=None):
+        path = Path(path)
+        if resume is None or not path.exists():
+            self.writer = SeriesWriter(path, columns)
+            return
+        self.writer = SeriesWriter.open_existing(path)
+        if self.writer.columns != list(columns):
+            raise OutputError(
+                f"{path} has other columns than this run's series: {self.writer.columns} "
+                f"instead of {list(columns)}; it belongs to another run"
+            )
+        self.writer.drop_rows_where("step", lambda step: replayed(resume, int(step)))
+        k, every = resume.model.step_count, resume.scenario.output.every
+        last, expected = self.writer.last_value("step"), k // every * every
+        if last is not None and last != expected:
+            raise OutputError(
+                f"{path} ends at step {int(last)}, but the checkpoint is at step {k} (its last row "
+                f"is at step {expected}): the series does not belong to this checkpoint"
+            )
+        self.writer.flush()
 
     def __call__(self, sim, row: dict) -> None:
         self.writer.append(row)
 
+    def flush(self) -> None:
+        self.writer.flush()
+
     def close(self) -> None:
         self.writer.close()
+
+    def checkpoint_state(self) -> dict:
+        return {"rows": len(self.writer)}
 
 
 class ParaviewFrames:
     """A ``.vtu`` frame of the material points every ``vtk_every`` steps (and
     the first and last), collected in ``points.pvd``."""
 
-    def __init__(self, out: Path, vtk_every: int):
+    checkpoint_name = "paraview_frames"
+
+    def __init__(self, out: Path, vtk_every: int, resume=None):
         self.out = out
         self.frames = out / "frames"
         self.frames.mkdir(exist_ok=True)
-        self.pvd = PvdSeries(out / "points.pvd")
         self.vtk_every = vtk_every
         self.last_step = -1
+        path = out / "points.pvd"
+        if resume is None or not path.exists():
+            self.pvd = PvdSeries(path)
+        else:
+            self.pvd = PvdSeries.open_existing(path)
+            t = resume.model.time
+            keep = []
+            for time, file in self.pvd.entries:
+                step = _file_step(file, "points")
+                if not (replayed(resume, step) if step is not None else time > t):
+                    keep.append((time, file))
+            self.pvd.entries = keep
+            self.pvd.write()  # before the files go: the collection never names a missing frame
+        if resume is not None:
+            _remove_replayed(resume, self.frames, "points", "points_*.vtu")
+            self.last_step = int(resume.restored_observers(self.checkpoint_name).get("last_step", -1))
+
+    def checkpoint_state(self) -> dict:
+        return {"last_step": self.last_step, "frames": len(self.pvd.entries)}
 
     def __call__(self, sim, row: dict) -> None:
         step = row["step"]
@@ -69,11 +148,19 @@ class ContactNetwork:
     """``contacts/contacts_<step>.csv`` at every ParaView frame step: one row per contact pair
     (:data:`~softgrain.network.CONTACT_COLUMNS`), written atomically."""
 
-    def __init__(self, out: Path, vtk_every: int):
+    checkpoint_name = "contact_network"
+
+    def __init__(self, out: Path, vtk_every: int, resume=None):
         self.dir = out / "contacts"
         self.dir.mkdir(exist_ok=True)
         self.vtk_every = vtk_every
         self.last_step = -1
+        if resume is not None:
+            _remove_replayed(resume, self.dir, "contacts", "contacts_*.csv")
+            self.last_step = int(resume.restored_observers(self.checkpoint_name).get("last_step", -1))
+
+    def checkpoint_state(self) -> dict:
+        return {"last_step": self.last_step}
 
     def __call__(self, sim, row: dict) -> None:
         step = row["step"]
@@ -90,12 +177,14 @@ class ContactNetwork:
 
 class Progress:
     """A progress line on stderr every ``every_seconds`` of wall time: step,
-    time, Δt, Newton iterations, wall forces, ETA."""
+    time, Δt, Newton iterations, wall forces, ETA (from the pace since the first
+    line, so a restarted run estimates from its own part)."""
 
     def __init__(self, every_seconds: float, stream=None):
         self.every = every_seconds
         self.stream = stream or sys.stderr
         self.start = wallclock.monotonic()
+        self.start_done: float | None = None
         self.last = -float("inf")
 
     def __call__(self, sim, row: dict) -> None:
@@ -104,8 +193,10 @@ class Progress:
             return
         self.last = now
         done = sim.progress()
+        if self.start_done is None:
+            self.start_done = done
         elapsed = now - self.start
-        eta = elapsed * (1 - done) / done if done > 0 else float("nan")
+        eta = elapsed * (1 - done) / (done - self.start_done) if done > self.start_done else float("nan")
         forces = " ".join(f"F_{w.name}={row[f'{w.name}_wall_force_y']:.4g}" for w in sim.scenario.walls)
         print(
             f"step {row['step']:>8d}  t={row['time']:.4e} s  dt={row['dt']:.1e}  newton={row['newton_iterations']}"

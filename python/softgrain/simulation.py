@@ -2,21 +2,30 @@
 stop condition holds, and hand each output step to the observers.
 
 Observers are callables ``observer(sim, row)`` called at every output row
-(``output.every`` steps, plus the first and last); ``row`` is the dict of the
-series columns. The built-in ones (:mod:`softgrain.observers`) write
-``series.csv``, the ParaView series, the contact network files and the
-progress line.
+(``output.every`` steps, plus the first and last, plus the last step done
+when a run stops early); ``row`` is the dict of the series columns. The
+built-in ones (:mod:`softgrain.observers`) write ``series.csv``, the ParaView
+series, the contact network files and the progress line. An observer with a
+``flush()`` method is flushed before every checkpoint, so that a checkpoint
+never holds a state the outputs on disk have not reached; one with a
+``checkpoint_name`` and ``checkpoint_state()`` has that state stored in the
+checkpoint (see :mod:`softgrain.checkpoint`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
+import signal
+import time as wallclock
+from collections.abc import Iterator
 from typing import Callable, Iterable
 
 import numpy as np
 
 from . import _native
 from .config import Scenario
-from .errors import ScenarioError, SolverError
+from .errors import CheckpointError, ScenarioError, SoftgrainError, SolverError
 
 Observer = Callable[["Simulation", dict], None]
 
@@ -68,11 +77,107 @@ class Simulation:
             pic_fraction=scenario.discretisation.pic_fraction,
             gravity=scenario.gravity,
         )
-        self.initial_positions = self.model.points()["x"]
+        pts = self.model.points()
+        self.initial_positions = pts["x"]
+        self.initial_mass = pts["mass"]
         self.columns = series_columns(scenario)
         self.last_report: dict = {"newton_iterations": 0, "contact_iterations": 0, "active_contact_nodes": 0,
                                   "active_contacts": 0, "grain_contacts": 0,
                                   "wall_forces": np.zeros((len(scenario.walls), 2))}  # fmt: skip
+        #: The resolved scenario as TOML text (that of the checkpoint, once restored).
+        self.scenario_toml = scenario.to_toml()
+        #: Step of the last series row handed to the observers (-1: none yet).
+        self.last_row_step = -1
+        #: Wall-clock seconds spent stepping, over every part of a restarted run.
+        self.wall_seconds = 0.0
+        #: The signal that stopped the last :meth:`run` early (None: not stopped by a signal).
+        self.stop_signal: int | None = None
+        #: The checkpoint this simulation was restored from (None: it starts at t = 0).
+        self.restored_from = None
+
+    # -- checkpoints -------------------------------------------------------
+    @classmethod
+    def from_checkpoint(cls, path: str | os.PathLike) -> "Simulation":
+        """The simulation of a checkpoint file, restored to its state (CheckpointError if the
+        file is unreadable or does not match the model its scenario builds)."""
+        from .checkpoint import read_checkpoint
+
+        ck = read_checkpoint(path)
+        try:
+            sim = cls(ck.scenario)
+        except ScenarioError as e:
+            raise CheckpointError(f"checkpoint {ck.path}: its scenario does not build a model: {e}") from None
+        sim.restore(ck)
+        return sim
+
+    def restore(self, ck) -> None:
+        """Restore a :class:`~softgrain.checkpoint.Checkpoint` onto this simulation, or raise
+        CheckpointError naming the first difference between the model the checkpoint holds and
+        the one this scenario builds (grains, point counts, initial positions, masses).
+
+        :meth:`from_checkpoint` builds the simulation from the checkpoint's own scenario. Called
+        on a simulation of another scenario that builds the same points (other solver settings,
+        a smaller ``time.dt`` after a failed step), it continues with that scenario: the run is
+        then no longer the one of the checkpoint."""
+        where = f"checkpoint {ck.path} does not match the model its scenario builds"
+        grain = self.model.points()["grain_id"]
+        built = np.bincount(grain, minlength=self.model.n_grains)
+        counts = np.asarray(ck.state["points_per_grain"], dtype=np.int64)
+        if len(counts) != len(built):
+            grains = lambda n: f"{n} grain" + ("" if n == 1 else "s")  # noqa: E731
+            raise CheckpointError(
+                f"{where}: the checkpoint holds {grains(len(counts))}, the scenario builds {grains(len(built))}"
+            )
+        for g, (a, b) in enumerate(zip(counts, built)):
+            if a != b:
+                raise CheckpointError(
+                    f"{where}: grain[{g}] has {a} material points in the checkpoint, {b} from the scenario"
+                )
+        for name, ours, theirs, unit in (
+            ("initial positions", self.initial_positions, ck.initial_positions, " m"),
+            ("masses", self.initial_mass, ck.mass, " kg/m"),
+        ):
+            if not np.array_equal(ours, theirs):
+                diff = np.abs(np.asarray(ours) - np.asarray(theirs)).reshape(len(grain), -1).max(axis=1)
+                g = int(np.argmax(diff > 0))
+                raise CheckpointError(
+                    f"{where}: the {name} of grain[{g}]'s points differ, by up to {diff[grain == g].max():.3g}{unit}"
+                )
+        st = ck.state
+        try:
+            self.model.set_state(
+                st["time"], st["step"], counts.tolist(), np.ravel(st["x"]).tolist(), np.ravel(st["v"]).tolist(),
+                np.ravel(st["F"]).tolist(), np.ravel(st["contacts"]).tolist(),
+            )  # fmt: skip
+        except ValueError as e:
+            raise CheckpointError(f"{where}: {e}") from None
+        self.last_report = dict(ck.last_report)
+        self.last_row_step = ck.last_row_step
+        self.wall_seconds = ck.wall_seconds
+        if ck.scenario == self.scenario:
+            self.scenario_toml = ck.scenario_toml  # the same text, comments included
+        self.restored_from = ck
+
+    def restored_observers(self, name: str) -> dict:
+        """The state the observer called ``name`` left in the checkpoint restored (``{}`` if none)."""
+        return dict(self.restored_from.observers.get(name, {})) if self.restored_from is not None else {}
+
+    def save_checkpoint(self, path: str | os.PathLike, observers: Iterable = ()) -> None:
+        """Flush the observers, then write the checkpoint of the current state to ``path``
+        (atomically: a crash while writing keeps the previous checkpoint)."""
+        from .checkpoint import write_checkpoint
+
+        observers = list(observers)
+        for obs in observers:
+            flush = getattr(obs, "flush", None)
+            if flush is not None:
+                flush()
+        write_checkpoint(path, self, observers)
+
+    def is_output_step(self, step: int) -> bool:
+        """Whether ``step`` gets a series row in a run that has not finished there
+        (every ``output.every`` steps, from 0)."""
+        return step % self.scenario.output.every == 0
 
     # -- stop conditions -------------------------------------------------
     def progress(self) -> float:
@@ -125,29 +230,133 @@ class Simulation:
         return row
 
     # -- the loop ----------------------------------------------------------
-    def run(self, observers: Iterable[Observer] = ()) -> None:
-        """Steps until a stop condition holds; observers see every output row.
+    def run(
+        self,
+        observers: Iterable[Observer] = (),
+        *,
+        checkpoint: str | os.PathLike | None = None,
+        stop: "StopRequest | None" = None,
+        stop_after_steps: int | None = None,
+        resume: bool = False,
+    ) -> bool:
+        """Steps until a stop condition holds; observers see every output row. Returns True
+        when the run got to its end, False when it stopped early (``stop``, ``stop_after_steps``).
 
-        A failing step raises :class:`SolverError` naming the step and time;
-        the model keeps the last good state.
+        ``checkpoint``: a file written every ``output.checkpoint_every`` steps, at the end, when
+        the run stops early and when a step fails (then with the last good state).
+        ``stop``: a :class:`StopRequest`; once it is set (by a signal, see
+        :func:`stop_on_signals`) the run stops after the current step: the observers get the
+        row of that step, the checkpoint is written, and :attr:`stop_signal` says which signal.
+        ``stop_after_steps``: stop the same way after that many steps of this call (tests).
+        ``resume``: continue a restored run; its row at the current step was handed out before,
+        so the first row comes after the next step.
+
+        A failing step raises :class:`SolverError` naming the step and time; the model keeps
+        the last good state, the observers get its row and the checkpoint holds it.
         """
         observers = list(observers)
         every = self.scenario.output.every
+        checkpoint_every = self.scenario.output.checkpoint_every
+        self.stop_signal = None
 
         def notify() -> None:
             row = self.row()
             for obs in observers:
                 obs(self, row)
+            self.last_row_step = self.model.step_count
 
-        notify()
+        def save() -> None:
+            if checkpoint is not None:
+                self.save_checkpoint(checkpoint, observers)
+
+        def stop_outputs() -> None:
+            if self.last_row_step != self.model.step_count:
+                notify()
+            if checkpoint is not None:
+                save()  # flushes the observers first
+            else:
+                for obs in observers:
+                    getattr(obs, "flush", lambda: None)()
+
+        if not resume:
+            notify()
+        elif not self.is_output_step(self.model.step_count):
+            # A row at this step was the stop row of the interrupted part; the writers that
+            # continue its outputs drop it (observers.replayed), so it is handed out again if
+            # this part stops here too.
+            self.last_row_step = min(self.last_row_step, self.model.step_count // every * every)
+        taken = 0
         while not self.finished():
+            signalled = stop is not None and stop.signum is not None
+            if signalled or (stop_after_steps is not None and taken >= stop_after_steps):
+                self.stop_signal = stop.signum if signalled else None
+                stop_outputs()
+                return False
+            started = wallclock.perf_counter()
             try:
                 self.last_report = self.model.step()
             except SolverError as e:
-                t = self.model.time
-                raise SolverError(f"step {self.model.step_count + 1} (t = {t:.6g} s) failed: {e}") from None
-            if self.model.step_count % every == 0 or self.finished():
+                good, t = self.model.step_count, self.model.time
+                message = f"step {good + 1} (t = {t:.6g} s) failed: {e}"
+                try:
+                    stop_outputs()
+                except (SoftgrainError, OSError) as again:
+                    message += f"\nwriting the outputs of the last good step ({good}) failed too: {again}"
+                else:
+                    if checkpoint is not None:
+                        message += f"\nthe last good state (step {good}, t = {t:.6g} s) is in {checkpoint}"
+                raise SolverError(message) from None
+            self.wall_seconds += wallclock.perf_counter() - started
+            taken += 1
+            step = self.model.step_count
+            if step % every == 0 or self.finished():
                 notify()
+            if checkpoint_every > 0 and step % checkpoint_every == 0 and not self.finished():
+                save()
+        save()
+        return True
+
+
+class StopRequest:
+    """Asks :meth:`Simulation.run` to stop after the current step: set :attr:`signum`
+    (by hand, or by the handlers of :func:`stop_on_signals`)."""
+
+    def __init__(self) -> None:
+        #: The signal that asked to stop (None: not asked).
+        self.signum: int | None = None
+        #: A second signal, which stopped the run at once (KeyboardInterrupt).
+        self.again: int | None = None
+
+    def request(self, signum: int = signal.SIGINT) -> None:
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def stop_on_signals(signums: Iterable[int] = (signal.SIGINT, signal.SIGTERM)) -> Iterator[StopRequest]:
+    """While active, SIGINT and SIGTERM set the yielded :class:`StopRequest` instead of
+    ending the process, so the run stops cleanly after its current step; a second signal
+    raises KeyboardInterrupt at once (outputs stay valid: every file is written atomically).
+    The previous handlers come back on exit. Outside the main thread (where Python allows no
+    handlers) nothing is installed."""
+    request = StopRequest()
+
+    def handler(signum: int, _frame: object) -> None:
+        if request.signum is not None:
+            request.again = signum
+            raise KeyboardInterrupt(f"second signal {signal.Signals(signum).name}")
+        request.signum = signum
+
+    previous: dict[int, object] = {}
+    try:
+        for s in signums:
+            previous[s] = signal.signal(s, handler)
+    except ValueError:  # not the main thread
+        pass
+    try:
+        yield request
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 def run(scenario: Scenario, observers: Iterable[Observer] = ()) -> dict[str, np.ndarray]:

@@ -1,0 +1,198 @@
+"""Runs that lose nothing: a run stopped (by the test hook, SIGINT or SIGTERM) and
+continued with `softgrain run --restart` writes the same files, byte for byte, and ends
+in the same state, bit for bit, as the run done in one go; a restart from an older
+checkpoint first drops what was written after it; a failed step leaves valid outputs
+and a checkpoint of the last good state.
+
+The scenario: the five grains of examples/grain_box at h = 2 mm, 200 steps, settling in
+contact (grain-grain and wall contacts, friction, warm-started contact forces)."""
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from softgrain.checkpoint import read_checkpoint, read_tree
+from softgrain.cli import main, run_in_directory
+from softgrain.config import load_scenario
+from softgrain.io import atomic_write_text, prepare_output_dir, read_series
+from softgrain.simulation import Simulation
+
+from ..conftest import DEMO, ROOT, SMALL
+
+BOX = ROOT / "examples" / "grain_box" / "settle.toml"
+BOX_SMALL = [
+    "discretisation.cell_size=2e-3", "time.end=0.02", "output.every=10", "output.vtk_every=50",
+    "output.checkpoint_every=30",
+]  # fmt: skip
+STEPS = 200
+
+
+def sets(overrides):
+    return sum((["--set", s] for s in overrides), [])
+
+
+def start(out: Path) -> tuple[Simulation, Path]:
+    """A run of BOX_SMALL set up as `softgrain run` does it."""
+    scenario = load_scenario(BOX, BOX_SMALL)
+    out = prepare_output_dir(out, overwrite=False)
+    atomic_write_text(out / "scenario.toml", scenario.to_toml())
+    return Simulation(scenario), out
+
+
+def files(out: Path) -> dict[str, bytes]:
+    """Every output file but the checkpoint, by relative path."""
+    return {
+        p.relative_to(out).as_posix(): p.read_bytes()
+        for p in sorted(out.rglob("*"))
+        if p.is_file() and p.name != "checkpoint.h5"
+    }
+
+
+def model_state(checkpoint: Path) -> dict:
+    """The checkpoint's entries but the wall-clock time and the checksum."""
+    tree = read_tree(checkpoint)
+    return {k: v for k, v in tree.items() if k not in ("loop@wall_seconds", "@sha256")}
+
+
+def assert_same_state(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for k in a:
+        assert np.array_equal(a[k], b[k]) if not isinstance(a[k], str) else a[k] == b[k], k
+
+
+@pytest.fixture(scope="module")
+def one_go(tmp_path_factory):
+    """The run done in one go, in process (its simulation kept for the final points)."""
+    sim, out = start(tmp_path_factory.mktemp("one_go") / "out")
+    assert run_in_directory(sim, out, quiet=True) == 0
+    return sim, out
+
+
+@pytest.mark.parametrize("k", [0, 50, 87])
+def test_stopped_and_restarted_run_is_the_run_done_in_one_go(one_go, tmp_path, k):
+    """k = 87: not an output step (its stop row goes on restart); k = 50: a series row and a
+    frame; k = 0: before the first step."""
+    reference, ref_out = one_go
+    sim, out = start(tmp_path / "out")
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=k) == 0
+    assert read_series(out / "series.csv")["step"][-1] == k  # the row of the last step done
+    assert read_checkpoint(out / "checkpoint.h5").step == k
+    again = Simulation.from_checkpoint(out / "checkpoint.h5")
+    assert again.model.step_count == k
+    assert run_in_directory(again, out, quiet=True, resume=True) == 0
+    assert again.model.step_count == STEPS
+    assert files(out) == files(ref_out)
+    ours, theirs = again.model.points(), reference.model.points()
+    for name in theirs:
+        assert np.array_equal(ours[name], theirs[name]), name
+    assert_same_state(model_state(out / "checkpoint.h5"), model_state(ref_out / "checkpoint.h5"))
+
+
+def test_restart_from_an_older_checkpoint_drops_what_came_after(one_go, tmp_path, capsys):
+    """As after a crash (kill -9) that leaves outputs beyond the last checkpoint: the
+    series rows, frames and contact files after the checkpoint's step go, the rest is
+    computed again, through the command line."""
+    _, ref_out = one_go
+    sim, out = start(tmp_path / "out")
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=120) == 0
+    old = tmp_path / "at120" / "checkpoint.h5"
+    old.parent.mkdir()
+    shutil.copy(out / "checkpoint.h5", old)
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 0  # to the end
+    assert files(out) == files(ref_out)
+    assert main(["run", "--restart", str(old), "-o", str(out), "-q"]) == 0
+    assert files(out) == files(ref_out)
+    assert_same_state(model_state(out / "checkpoint.h5"), model_state(ref_out / "checkpoint.h5"))
+    # A finished run has nothing left to do, and leaves its outputs alone.
+    capsys.readouterr()
+    assert main(["run", "--restart", str(out / "checkpoint.h5")]) == 0
+    assert "nothing to continue" in capsys.readouterr().err
+    assert files(out) == files(ref_out)
+
+
+def test_restart_into_an_empty_directory_starts_the_outputs_there(one_go, tmp_path):
+    ref_sim, ref_out = one_go
+    sim, out = start(tmp_path / "first")
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=95) == 0
+    other = tmp_path / "other"
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-o", str(other), "-q"]) == 0
+    s, ref = read_series(other / "series.csv"), read_series(ref_out / "series.csv")
+    assert s["step"][0] == 100 and s["step"][-1] == STEPS
+    for c in ref:
+        assert np.array_equal(s[c], ref[c][-len(s[c]) :]), c
+    assert (other / "scenario.toml").read_text() == (ref_out / "scenario.toml").read_text()
+    # The same state; only the writers' counts (rows, frames) differ.
+    ours, theirs = (
+        {k: v for k, v in model_state(d / "checkpoint.h5").items() if not k.startswith("observers/")}
+        for d in (other, ref_out)
+    )
+    assert_same_state(ours, theirs)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_stops_cleanly_and_the_restart_completes_the_run(one_go, tmp_path, signum):
+    """`softgrain run` in a subprocess, sent the signal once the first series rows are on
+    disk: it finishes its step, writes the row and the checkpoint, exits 128 + signal; the
+    restart completes the run, identical to the run done in one go."""
+    _, ref_out = one_go
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "softgrain.cli", "run"]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(
+        [*cmd, str(BOX), "-o", str(out), "-q", *sets(BOX_SMALL)], stderr=subprocess.PIPE, text=True, env=env
+    )
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        series = out / "series.csv"
+        if series.exists() and len(series.read_text().splitlines()) >= 3:
+            break
+        time.sleep(0.005)
+    assert proc.poll() is None, "the run ended before it could be signalled"
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signum, err
+    name = signal.Signals(signum).name
+    m = re.search(rf"stopped by {name} after step (\d+) \(t = ", err)
+    assert m, err
+    k = int(m.group(1))
+    assert 0 < k < STEPS
+    assert "--restart" in err and str(out / "checkpoint.h5") in err
+    assert read_checkpoint(out / "checkpoint.h5").step == k
+    assert read_series(out / "series.csv")["step"][-1] == k
+    restart = [*cmd, "--restart", str(out / "checkpoint.h5"), "-q"]
+    done = subprocess.run(restart, capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    assert files(out) == files(ref_out)
+    assert_same_state(model_state(out / "checkpoint.h5"), model_state(ref_out / "checkpoint.h5"))
+
+
+def test_a_failed_step_keeps_valid_outputs_and_a_checkpoint_of_the_last_good_state(tmp_path, capsys):
+    """One Newton iteration cannot meet eq. (16): the first step that needs Newton fails.
+    The series ends with the last good step, the checkpoint holds that state and restores;
+    continuing it fails again at the same step (the run is deterministic)."""
+    out = tmp_path / "fail"
+    args = ["run", str(DEMO), "-o", str(out), "-q", *sets([*SMALL, "solver.newton_max_iterations=1"])]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    failed = int(re.search(r"step (\d+) \(t = ", err).group(1))
+    assert "Newton did not converge" in err
+    assert f"the last good state (step {failed - 1}," in err and str(out / "checkpoint.h5") in err
+    s = read_series(out / "series.csv")
+    assert s["step"][0] == 0 and s["step"][-1] == failed - 1
+    assert np.all(np.diff(s["step"]) > 0)
+    ck = read_checkpoint(out / "checkpoint.h5")
+    assert ck.step == failed - 1 and ck.last_row_step == failed - 1
+    sim = Simulation.from_checkpoint(out / "checkpoint.h5")
+    assert sim.model.step_count == failed - 1
+    assert sim.row() == {c: v for c, v in zip(s, [s[c][-1] for c in s])}
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 2
+    assert f"step {failed} (t = " in capsys.readouterr().err
+    assert read_series(out / "series.csv")["step"][-1] == failed - 1

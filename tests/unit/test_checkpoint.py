@@ -1,0 +1,275 @@
+"""Checkpoint files (softgrain.checkpoint): the round trip, atomic writes, and one clear
+CheckpointError naming the file for every bad input: missing, not HDF5, random bytes,
+truncated, a changed byte, another format version, a missing entry, and a checkpoint whose
+scenario does not build its model. The command line's --restart checks."""
+
+import re
+import tomllib
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import tomli_w
+
+from softgrain import checkpoint as ckpt
+from softgrain.cli import main
+from softgrain.config import load_scenario
+from softgrain.errors import CheckpointError, OutputError
+from softgrain.io import TMP_MARKER
+from softgrain.simulation import Simulation
+
+from ..conftest import DEMO, SMALL
+
+STEPS = 5
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory) -> tuple[Path, Simulation]:
+    """A checkpoint of the test-sized §6.1 grain after a few steps, and its simulation."""
+    path = tmp_path_factory.mktemp("ck") / "checkpoint.h5"
+    sim = Simulation(load_scenario(DEMO, SMALL))
+    assert sim.run(checkpoint=path, stop_after_steps=STEPS) is False
+    return path, sim
+
+
+def rewrite(src: Path, dst: Path, change) -> Path:
+    """``dst``: the checkpoint ``src`` with ``change(tree)`` applied, its checksum updated."""
+    tree = ckpt.read_tree(src)
+    change(tree)
+    ckpt.write_tree(dst, tree)
+    return dst
+
+
+def scenario_change(*overrides):
+    def change(tree):
+        raw = tomllib.loads(tree["scenario"])
+        for key, value in overrides:
+            *parents, last = key.split(".")
+            node = raw
+            for p in parents:
+                node = node[int(p)] if isinstance(node, list) else node[p]
+            node[last] = value
+        tree["scenario"] = tomli_w.dumps(raw)
+
+    return change
+
+
+def error(path) -> str:
+    with pytest.raises(CheckpointError) as e:
+        Simulation.from_checkpoint(path)
+    message = str(e.value)
+    assert f"checkpoint {path}" in message, message
+    return message
+
+
+def test_round_trip_restores_the_state_exactly(good):
+    path, sim = good
+    ck = ckpt.read_checkpoint(path)
+    assert ck.step == STEPS and ck.time == sim.model.time and ck.dt == sim.scenario.time.dt
+    assert ck.scenario == sim.scenario and ck.last_row_step == STEPS
+    restored = Simulation.from_checkpoint(path)
+    a, b = sim.model.state(), restored.model.state()
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    assert np.array_equal(restored.initial_positions, sim.initial_positions)
+    assert restored.row() == sim.row()
+
+
+def test_the_file_documents_itself(good):
+    with h5py.File(good[0], "r") as f:
+        assert f.attrs["format"] == ckpt.FORMAT and f.attrs["format_version"] == ckpt.FORMAT_VERSION
+        assert f.attrs["layout"] == "global" and f.attrs["softgrain_version"]
+        assert f["random"].attrs["generator"] == "none" and "no random numbers" in f["random"].attrs["note"]
+        assert f["model/contacts"].attrs["fields"].split(",") == list(ckpt.CONTACT_FIELDS)
+        assert f["model/F"].shape[1:] == (3, 3)
+        assert "[[grain]]" in f["scenario"].asstr()[()]
+
+
+def test_a_failed_write_keeps_the_previous_checkpoint(good, tmp_path, monkeypatch):
+    path = tmp_path / "checkpoint.h5"
+    path.write_bytes(good[0].read_bytes())
+    before = path.read_bytes()
+
+    def broken(self, name, **kw):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(h5py.Group, "create_dataset", broken)
+    with pytest.raises(OutputError, match="No space left"):
+        ckpt.write_checkpoint(path, good[1])
+    assert path.read_bytes() == before
+    assert not [p for p in tmp_path.iterdir() if TMP_MARKER in p.name]
+
+
+def test_missing_file_and_directory(tmp_path):
+    assert "no such file" in error(tmp_path / "nope.h5")
+    assert "is a directory" in error(tmp_path)
+
+
+RANDOM_BYTES = bytes(np.random.default_rng(1).integers(0, 256, 4096, np.uint8))
+
+
+@pytest.mark.parametrize("content", [b"", b"\x00" * 10, RANDOM_BYTES], ids=["empty", "zeros", "random"])
+def test_not_hdf5(tmp_path, content):
+    path = tmp_path / "checkpoint.h5"
+    path.write_bytes(content)
+    assert "not an HDF5 file" in error(path)
+
+
+@pytest.mark.parametrize("fraction", [0.1, 0.5, 0.99])
+def test_truncated(good, tmp_path, fraction):
+    data = good[0].read_bytes()
+    path = tmp_path / "checkpoint.h5"
+    path.write_bytes(data[: int(len(data) * fraction)])
+    message = error(path)
+    assert "truncated or corrupt" in message or "not an HDF5 file" in message
+
+
+def test_a_changed_byte_in_the_data_is_found(good, tmp_path):
+    with h5py.File(good[0], "r") as f:
+        offset = f["model/x"].id.get_offset()
+    data = bytearray(good[0].read_bytes())
+    data[offset + 3] ^= 0x10
+    path = tmp_path / "checkpoint.h5"
+    path.write_bytes(bytes(data))
+    assert "checksum mismatch" in error(path)
+
+
+def test_any_changed_byte_is_an_error_or_harmless(good, tmp_path):
+    """A flipped bit anywhere either leaves the content as it was (padding, unused space)
+    or gives one CheckpointError; never a wrong state."""
+    data = good[0].read_bytes()
+    reference = Simulation.from_checkpoint(good[0]).model.state()
+    path = tmp_path / "checkpoint.h5"
+    for offset in np.linspace(0, len(data) - 1, 97).astype(int):
+        changed = bytearray(data)
+        changed[offset] ^= 0x04
+        path.write_bytes(bytes(changed))
+        try:
+            state = Simulation.from_checkpoint(path).model.state()
+        except CheckpointError as e:
+            assert f"checkpoint {path}" in str(e)
+        else:
+            for k in reference:
+                assert np.array_equal(state[k], reference[k]), (offset, k)
+
+
+def test_an_hdf5_file_that_is_no_checkpoint(tmp_path):
+    path = tmp_path / "other.h5"
+    with h5py.File(path, "w") as f:
+        f["data"] = np.arange(3)
+    assert "not a softgrain checkpoint" in error(path)
+
+
+def test_another_format_version(good, tmp_path):
+    path = rewrite(good[0], tmp_path / "v2.h5", lambda t: t.update({"@format_version": 2}))
+    message = error(path)
+    assert "format version 2" in message and f"reads format version {ckpt.FORMAT_VERSION} only" in message
+
+
+def test_a_missing_entry(good, tmp_path):
+    path = rewrite(good[0], tmp_path / "part.h5", lambda t: t.pop("model/v"))
+    assert "'model/v' is missing" in error(path)
+
+
+def test_a_wrong_shape(good, tmp_path):
+    path = rewrite(good[0], tmp_path / "shape.h5", lambda t: t.update({"model/x": t["model/x"][:-1]}))
+    assert "'model/x' has shape" in error(path)
+
+
+def test_an_invalid_scenario(good, tmp_path):
+    path = rewrite(good[0], tmp_path / "bad.h5", scenario_change(("material.0.mu", -1.0)))
+    message = error(path)
+    assert "its scenario is not valid" in message and "material[0].mu" in message
+
+
+def test_dt_not_that_of_the_scenario(good, tmp_path):
+    path = rewrite(good[0], tmp_path / "dt.h5", scenario_change(("time.dt", 2e-6)))
+    assert "dt = 1e-06 s differs from its scenario's time.dt = 2e-06 s" in error(path)
+
+
+@pytest.mark.parametrize(
+    "change, expected",
+    [
+        (
+            (("discretisation.cell_size", 1e-3),),
+            r"grain\[0\] has \d+ material points in the checkpoint, \d+ from the scenario",
+        ),
+        ((("grain.0.center", [1e-6, 0.01]),), r"the initial positions of grain\[0\]'s points differ, by up to 1e-06 m"),
+        ((("material.0.density", 1000.0),), r"the masses of grain\[0\]'s points differ"),
+    ],
+    ids=["cell_size", "center", "density"],
+)
+def test_a_scenario_that_builds_another_model(good, tmp_path, change, expected):
+    path = rewrite(good[0], tmp_path / "other.h5", scenario_change(*change))
+    message = error(path)
+    assert "does not match the model its scenario builds" in message
+    assert re.search(expected, message), message
+
+
+def test_another_number_of_grains(good, tmp_path):
+    def two_grains(tree):
+        raw = tomllib.loads(tree["scenario"])
+        raw["grain"][0]["diameter"] = 0.009
+        raw["grain"][0]["center"] = [-0.005, 0.005]
+        raw["grain"].append({**raw["grain"][0], "center": [0.005, 0.005]})
+        tree["scenario"] = tomli_w.dumps(raw)
+
+    path = rewrite(good[0], tmp_path / "two.h5", two_grains)
+    assert "the checkpoint holds 1 grain, the scenario builds 2 grains" in error(path)
+
+
+# --------------------------------------------------------------------------- the command line
+def test_cli_bad_checkpoint_is_one_line_exit_2(tmp_path, capsys):
+    path = tmp_path / "checkpoint.h5"
+    path.write_bytes(b"not a checkpoint at all")
+    assert main(["run", "--restart", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"softgrain: checkpoint {path}: not an HDF5 file") and err.count("\n") == 1
+    assert path.read_bytes() == b"not a checkpoint at all"
+
+
+@pytest.mark.parametrize(
+    "extra, what",
+    [(["--set", "time.dt=1e-7"], "--set"), (["--threads", "2"], "--threads"), (["--overwrite"], "--overwrite"),
+     ([str(DEMO)], "a scenario file")],  # fmt: skip
+)
+def test_cli_restart_refuses_changes(good, capsys, extra, what):
+    assert main(["run", "--restart", str(good[0]), *extra]) == 2
+    err = capsys.readouterr().err
+    assert "--restart continues the run of the checkpoint" in err and what in err
+
+
+def test_cli_needs_a_scenario_or_a_checkpoint(capsys, tmp_path):
+    assert main(["run", "-o", str(tmp_path / "out")]) == 2
+    assert "--restart CHECKPOINT" in capsys.readouterr().err
+    assert main(["run", str(DEMO)]) == 2
+    assert "-o OUT" in capsys.readouterr().err
+
+
+def test_cli_restart_refuses_the_directory_of_another_run(good, tmp_path, capsys):
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "scenario.toml").write_text(load_scenario(DEMO, [*SMALL, "time.dt=2e-6"]).to_toml())
+    (other / "series.csv").write_text("step\n0\n")
+    assert main(["run", "--restart", str(good[0]), "-o", str(other)]) == 2
+    err = capsys.readouterr().err
+    assert "holds the outputs of another run" in err and "time.dt" in err
+    assert (other / "series.csv").read_text() == "step\n0\n"
+    assert main(["run", "--restart", str(good[0]), "-o", str(tmp_path)]) == 2  # not a run directory
+    assert "holds no scenario.toml" in capsys.readouterr().err
+
+
+def test_every_entry_is_documented_in_the_readme(good):
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    section = readme[readme.index("Content of `checkpoint.h5`") :]
+    for key in ckpt.read_tree(good[0]):
+        path, _, attr = key.partition("@")
+        if path.startswith("observers/"):
+            assert "`/observers/<name>`" in section
+            assert f"`{path.removeprefix('observers/')}@{attr}`" in section or attr == "observer", key
+            continue
+        if not attr:
+            assert f"`/{path}`" in section, key
+        else:
+            assert f"`/{key}`" in section or (f"`/{path}" in section and f"`@{attr}`" in section), key
