@@ -18,6 +18,9 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
     [stop]                      optional; the run stops at the first condition met
       wall                      -       name of a [[wall]]; required with wall_displacement
       wall_displacement         m       > 0: stop when that wall has moved this far along its normal
+      phi                       -       in (0, 1): stop when the box's packing fraction reaches it
+      vertical_strain           -       in (-10, 0): stop when ln(h/h_i) of the box falls to it
+      (phi and vertical_strain need a box: four walls with normals +x, -x, +y, -y)
       (give time.end or stop.wall_displacement, or both)
     [solver]                    optional
       coupling                  -       "delassus" | "paper"; default "delassus"
@@ -98,6 +101,7 @@ from pydantic_core import PydanticCustomError
 from scipy.spatial import cKDTree
 
 from .errors import ScenarioError
+from .measures import find_box
 
 __all__ = [
     "MISSING",
@@ -195,6 +199,10 @@ class TimeConfig(_Section):
 class StopConfig(_Section):
     wall: str | None = _field(None, doc="wall whose displacement is watched", expect="the name of a [[wall]]")
     wall_displacement: Num | None = _field(None, unit="m", doc="stop at this displacement along the normal", gt=0)
+    phi: Num | None = _field(None, doc="stop when the packing fraction of the box reaches this", gt=0, lt=1)
+    vertical_strain: Num | None = _field(
+        None, doc="stop when ln(h/h_i) of the box falls to this (negative: compression)", lt=0, gt=-10
+    )
 
 
 class SolverConfig(_Section):
@@ -929,6 +937,7 @@ def _cross_checks(
             + _check_names(arrays["material"], "material")
             + _check_names(arrays["wall"], "wall")
             + _check_stop_wall(tables["stop"], _raw_names(raw, "wall"))
+            + _check_stop_box(tables["stop"], walls)
             + _check_lambda(arrays["material"])
             + _check_grain_materials(arrays["grain"], material_names)
             + _check_friction_pairs(arrays["friction"], material_names)
@@ -987,8 +996,13 @@ def _given(raw: dict, table: str, key: str) -> bool:
 
 def _check_stop_condition(raw: dict, time: TimeConfig | None, stop: StopConfig | None) -> list[Problem]:
     problems = []
-    if not _given(raw, "time", "end") and not _given(raw, "stop", "wall_displacement"):
-        problems.append(("time.end", MISSING, "give time.end or stop.wall_displacement (the run must stop)"))
+    if not _given(raw, "time", "end") and not any(
+        _given(raw, "stop", k) for k in ("wall_displacement", "phi", "vertical_strain")
+    ):
+        problems.append(
+            ("time.end", MISSING, "give time.end or one of stop.wall_displacement, stop.phi, stop.vertical_strain "
+                                  "(the run must stop)")
+        )  # fmt: skip
     if time is not None and time.end is not None and time.end <= time.dt:
         problems.append(("time.end", time.end, f"must be > time.dt = {time.dt:g} s"))
     if stop is not None and stop.wall_displacement is not None and stop.wall is None:
@@ -1000,6 +1014,15 @@ def _check_stop_wall(stop: StopConfig | None, wall_names: list[str]) -> list[Pro
     if stop is None or stop.wall is None or stop.wall in wall_names:
         return []
     return [("stop.wall", stop.wall, f"must name a [[wall]]; {_known_text(stop.wall, wall_names)}")]
+
+
+def _check_stop_box(stop: StopConfig | None, walls: list[WallConfig]) -> list[Problem]:
+    """stop.phi and stop.vertical_strain are measured on the box of four axis-aligned walls."""
+    if stop is None or walls is None or find_box([w.normal for w in walls if w is not None]) is not None:
+        return []
+    box = "four [[wall]]s with normals [1, 0], [-1, 0], [0, 1], [0, -1] (one each) bounding the box"
+    return [(f"stop.{k}", getattr(stop, k), f"needs {box}") for k in ("phi", "vertical_strain")
+            if getattr(stop, k) is not None]  # fmt: skip
 
 
 def _check_names(items: list, array: str) -> list[Problem]:

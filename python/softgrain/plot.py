@@ -1,10 +1,30 @@
 """The paper's figures from run directories (each: ``series.csv`` + ``scenario.toml``).
 
+Single-grain runs (§6.1):
+
 * ``fig7_force_displacement.png`` — paper Fig. 7: the plates' force against the
   displacement of the grain centre, dimensionless (F/(E* D) against d/D) so that
   runs of different moduli overlay, with the paper's line eq. (19) and the
   classical solution (:mod:`softgrain.reference`).
 * ``fig9_stress_strain.png`` — paper Fig. 9: mean S_yy against mean γ_yy.
+
+Compaction runs (§6.2; a run is one when its series has a ``phi`` column with a
+finite value), overlaid with a legend by λ (:func:`plot_compaction`), the fitted
+numbers from :mod:`softgrain.analysis`:
+
+* ``fig10_snapshots.png`` — Fig. 10: the material points of the first run's
+  first frame and of each run's last frame (or the frame nearest a chosen Φ),
+  coloured by γ_eq (or J);
+* ``fig11_strain.png`` — Fig. 11: ε = ln(h/h_i) and ln(V_S/V_Si) against Φ
+  (with eq. 20, ln(Φ/Φ_i) + ε, dotted);
+* ``fig12_coordination.png`` — Fig. 12: (Z − Z0)/(Z1 − Z0) against
+  (Φ − Φ0)/(Φ1 − Φ0) with the fitted power law eq. (21);
+* ``fig13_stress.png`` — Fig. 13: σ/M_p against Φ with the fitted eq. (23);
+* ``fig14_gamma_eq.png``, ``fig15_jacobian.png`` — Figs. 14–15: standard
+  deviation and excess kurtosis of γ_eq and of J against Φ.
+
+:func:`plot_runs` (the ``softgrain plot`` command) picks the figures by the kind
+of each run and, for compaction runs, also writes each run's ``analysis.json``.
 
 Matplotlib is used through :class:`matplotlib.figure.Figure` and the Agg canvas
 only (no pyplot, nothing is shown); PNGs are written atomically.
@@ -14,6 +34,8 @@ from __future__ import annotations
 
 import io
 import logging
+import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +44,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from softgrain import reference
+from softgrain import analysis, reference
 from softgrain.errors import OutputError
 from softgrain.io import atomic_write_bytes, read_series
 
@@ -32,6 +54,18 @@ FIG7 = "fig7_force_displacement.png"
 FIG9 = "fig9_stress_strain.png"
 FIG7_COLUMNS = ("top_wall_displacement", "top_wall_force_y", "bottom_wall_force_y")
 FIG9_COLUMNS = ("gamma_yy_mean", "S_yy_mean")
+FIG10 = "fig10_snapshots.png"
+FIG11 = "fig11_strain.png"
+FIG12 = "fig12_coordination.png"
+FIG13 = "fig13_stress.png"
+FIG14 = "fig14_gamma_eq.png"
+FIG15 = "fig15_jacobian.png"
+COMPACTION_FIGURES = (FIG10, FIG11, FIG12, FIG13, FIG14, FIG15)
+FIG11_COLUMNS = ("phi", "vertical_strain", "log_volume_ratio")
+FIG14_COLUMNS = ("phi", "gamma_eq_std", "gamma_eq_exkurt")
+FIG15_COLUMNS = ("phi", "J_std", "J_exkurt")
+#: Point-data fields Fig. 10 can colour by, with their colour-bar labels.
+SNAPSHOT_FIELDS = {"gamma_eq": r"$\gamma_{eq}$ (equivalent strain, eq. 24)", "J": r"$J = \det F$"}
 
 
 @dataclass
@@ -180,20 +214,345 @@ def _fig9(runs: list[Run], path: Path) -> Path | None:
     return _save(fig, path)
 
 
-def plot_runs(run_dirs: list[Path], out: Path | None = None) -> list[Path]:
-    """Write Fig. 7 and Fig. 9 for the runs into ``out`` (default: the first run dir).
+# --------------------------------------------------------------------------- compaction (§6.2)
+def is_compaction(series: dict[str, np.ndarray]) -> bool:
+    """A compaction series: a ``phi`` column with at least one finite value."""
+    return "phi" in series and bool(np.isfinite(np.asarray(series["phi"], float)).any())
 
-    Returns the figures written. A figure whose columns no run has is skipped
-    with a logged warning; a run dir without series.csv or with an incomplete
-    scenario.toml raises OutputError.
-    """
-    if not run_dirs:
-        raise OutputError("plot_runs needs at least one run directory")
-    runs = [load_run(d) for d in run_dirs]
-    out = Path(out) if out is not None else Path(run_dirs[0])
+
+@dataclass
+class CompactionRun:
+    """One compaction run: its series, its :func:`softgrain.analysis.analyse` result, its frames."""
+
+    path: Path
+    series: dict[str, np.ndarray]
+    result: dict
+    label: str = ""
+
+    @property
+    def lam(self) -> float:
+        return float(self.result["lambda"])
+
+    def col(self, name: str) -> np.ndarray:
+        return np.asarray(self.series[name], float)
+
+    def frames(self) -> dict[int, Path]:
+        """``frames/points_<step>.vtu`` by step."""
+        found = {}
+        for p in (self.path / "frames").glob("points_*.vtu"):
+            m = re.fullmatch(r"points_(\d+)\.vtu", p.name)
+            if m:
+                found[int(m.group(1))] = p
+        return dict(sorted(found.items()))
+
+    def phi_at_step(self, step: int) -> float:
+        if "step" not in self.series:
+            return float("nan")
+        hits = np.flatnonzero(np.asarray(self.series["step"]) == step)
+        return float(self.col("phi")[hits[0]]) if hits.size else float("nan")
+
+
+def load_compaction_run(run_dir: str | Path) -> CompactionRun:
+    """Series and analysis of a compaction run (OutputError/ScenarioError as :func:`analysis.analyse`)."""
+    run_dir = Path(run_dir)
+    result = analysis.analyse(run_dir)
+    return CompactionRun(run_dir, read_series(run_dir / "series.csv"), result)
+
+
+def _label_runs(runs: list[CompactionRun]) -> None:
+    """Legend labels by λ; the run directory's name is added where two runs share a λ."""
+    texts = [f"λ = {r.lam / 1e6:g} MPa" for r in runs]
+    for r, text in zip(runs, texts):
+        r.label = f"{text} ({r.path.name})" if texts.count(text) > 1 else text
+
+
+def read_points_frame(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Material-point positions (N, 2) and point data of a ``.vtu`` frame (meshio)."""
+    import meshio
+
+    try:
+        mesh = meshio.read(path)
+    except Exception as e:  # meshio raises assorted errors on unreadable files
+        raise OutputError(f"cannot read ParaView frame {path}: {e}") from e
+    return np.asarray(mesh.points)[:, :2], {k: np.asarray(v) for k, v in mesh.point_data.items()}
+
+
+def _usable_compaction(runs: list[CompactionRun], columns: tuple[str, ...], figure: str) -> list[CompactionRun]:
+    ok = []
+    for run in runs:
+        missing = [c for c in columns if c not in run.series]
+        if missing:
+            log.warning("%s: run %s lacks columns %s; left out", figure, run.path, missing)
+        else:
+            ok.append(run)
+    if not ok:
+        log.warning("%s skipped: no run has the columns %s", figure, list(columns))
+    return ok
+
+
+def _finite(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    m = np.logical_and.reduce([np.isfinite(a) for a in arrays])
+    return tuple(a[m] for a in arrays)
+
+
+def _snapshot_frame(run: CompactionRun, phi: float | None) -> tuple[int, Path] | None:
+    frames = run.frames()
+    if not frames:
+        return None
+    if phi is None:
+        return next(reversed(frames.items()))
+    dist = {s: abs(run.phi_at_step(s) - phi) for s in frames}
+    known = {s: d for s, d in dist.items() if math.isfinite(d)}
+    if not known:
+        return next(reversed(frames.items()))
+    step = min(known, key=known.get)
+    return step, frames[step]
+
+
+def _fig10(runs: list[CompactionRun], path: Path, field: str, phi: float | None,
+           include_first: bool) -> Path | None:
+    if field not in SNAPSHOT_FIELDS:
+        raise ValueError(f"snapshot field must be one of {sorted(SNAPSHOT_FIELDS)}, got {field!r}")
+    panels = []  # (title, points, values)
+    for run in runs:
+        chosen = _snapshot_frame(run, phi)
+        if chosen is None:
+            log.warning("%s: run %s has no frames/points_*.vtu; left out", FIG10, run.path)
+            continue
+        if include_first and not panels:
+            first_step, first_path = next(iter(run.frames().items()))
+            if first_step != chosen[0]:
+                x, data = read_points_frame(first_path)
+                if field in data:
+                    panels.append((f"initial, Φ = {run.phi_at_step(first_step):.3f}\n({run.label})",
+                                   x, np.asarray(data[field], float).reshape(len(x), -1)[:, 0]))
+        step, frame = chosen
+        x, data = read_points_frame(frame)
+        if field not in data:
+            log.warning("%s: frame %s has no point data %r; left out", FIG10, frame, field)
+            continue
+        panels.append((f"{run.label}\nΦ = {run.phi_at_step(step):.3f} (step {step})", x,
+                       np.asarray(data[field], float).reshape(len(x), -1)[:, 0]))
+    if not panels:
+        log.warning("%s skipped: no run has a readable frame", FIG10)
+        return None
+    ncols = min(len(panels), 4)
+    nrows = math.ceil(len(panels) / ncols)
+    fig = Figure(figsize=(3.4 * ncols + 1.2, 3.4 * nrows + 0.6), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    values = np.concatenate([v for _, _, v in panels])
+    values = values[np.isfinite(values)]
+    vmin, vmax = (float(values.min()), float(values.max())) if values.size else (0.0, 1.0)
+    if vmin == vmax:
+        vmin, vmax = vmin - 0.5, vmax + 0.5
+    sc = None
+    for ax, (title, x, v) in zip(axes.flat, panels):
+        size = max(0.05, min(4.0, 2e4 / max(len(x), 1)))
+        sc = ax.scatter(x[:, 0] * 1e3, x[:, 1] * 1e3, c=v, s=size, linewidths=0, cmap="viridis",
+                        vmin=vmin, vmax=vmax, rasterized=True)
+        ax.set_aspect("equal")
+        ax.set_title(title, fontsize="small")
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("y (mm)")
+    for ax in list(axes.flat)[len(panels):]:
+        ax.set_visible(False)
+    fig.colorbar(sc, ax=list(axes.flat), label=SNAPSHOT_FIELDS[field], shrink=0.8)
+    fig.suptitle("Compaction: material points (paper Fig. 10)")
+    return _save(fig, path)
+
+
+def _fig11(runs: list[CompactionRun], path: Path) -> Path | None:
+    usable = _usable_compaction(runs, FIG11_COLUMNS, FIG11)
+    if not usable:
+        return None
+    fig = Figure(figsize=(11, 4.5))
+    ax1, ax2 = fig.subplots(1, 2)
+    for k, run in enumerate(usable):
+        phi, eps, lv = _finite(run.col("phi"), run.col("vertical_strain"), run.col("log_volume_ratio"))
+        if phi.size == 0:
+            continue
+        ax1.plot(phi, eps, color=f"C{k}", label=run.label)
+        ax2.plot(phi, lv, color=f"C{k}", label=run.label)
+        ax2.plot(phi, np.log(phi / phi[0]) + eps, "k:", lw=1, zorder=3,
+                 label=r"eq. (20): $\ln(\Phi/\Phi_i) + \varepsilon$" if k == 0 else None)
+    ax1.set_xlabel("packing fraction Φ")
+    ax1.set_ylabel(r"vertical strain $\varepsilon = \ln(h/h_i)$")
+    ax2.set_xlabel("packing fraction Φ")
+    ax2.set_ylabel(r"grain volume change $\ln(V_S/V_{Si})$")
+    for ax in (ax1, ax2):
+        ax.legend(fontsize="small")
+        ax.grid(alpha=0.3)
+    fig.suptitle("Compaction: strain and grain volume (paper Fig. 11)")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _fig12(runs: list[CompactionRun], path: Path) -> Path | None:
+    fitted = []
+    for run in runs:
+        r = run.result
+        if not math.isfinite(r["alpha"]):
+            log.warning("%s: run %s has no eq. 21 fit (%s); left out", FIG12, run.path, r["note"])
+        else:
+            fitted.append(run)
+    if not fitted:
+        log.warning("%s skipped: no run has an eq. 21 fit", FIG12)
+        return None
+    fig = Figure(figsize=(6.4, 4.8))
+    ax = fig.subplots()
+    xs = np.linspace(0.0, 1.0, 200)
+    for k, run in enumerate(fitted):
+        r = run.result
+        i0 = r["jamming_row"]
+        phi = run.col("phi")[i0:]
+        z = run.col(r["z_column"])[i0:]
+        x = (phi - r["phi0"]) / (r["phi1"] - r["phi0"])
+        y = (z - r["Z0"]) / (r["Z1"] - r["Z0"])
+        ax.plot(x, y, "o", ms=3, color=f"C{k}", alpha=0.7, label=run.label)
+        ax.plot(xs, analysis.power_law(xs, r["alpha"]), "-", color=f"C{k}",
+                label=f"fit: α = {analysis.format_value(r['alpha'], r['alpha_std'])}")
+    ax.set_xlabel(r"$(\Phi - \Phi_0)/(\Phi_1 - \Phi_0)$")
+    ax.set_ylabel(r"$(Z - Z_0)/(Z_1 - Z_0)$  (Z without rattlers)")
+    ax.set_title(r"Coordination number (paper Fig. 12, eq. 21: $y = x^\alpha$)")
+    ax.legend(fontsize="small")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _stress_over_pwave(run: CompactionRun) -> np.ndarray | None:
+    if "stress" in run.series:
+        return run.col("stress") / run.result["M_p"]
+    if "stress_over_pwave" in run.series:
+        return run.col("stress_over_pwave")
+    return None
+
+
+def _fig13(runs: list[CompactionRun], path: Path) -> Path | None:
+    curves = []
+    for run in runs:
+        s = _stress_over_pwave(run)
+        if s is None or "phi" not in run.series:
+            log.warning("%s: run %s lacks phi or stress/stress_over_pwave; left out", FIG13, run.path)
+        else:
+            curves.append((run, s))
+    if not curves:
+        log.warning("%s skipped: no run has phi and stress", FIG13)
+        return None
+    fig = Figure(figsize=(6.4, 4.8))
+    ax = fig.subplots()
+    for k, (run, s) in enumerate(curves):
+        r = run.result
+        phi, s = _finite(run.col("phi"), s)
+        ax.plot(phi, s, "o", ms=3, color=f"C{k}", alpha=0.7, label=run.label)
+        if math.isfinite(r["c1"]):
+            i0 = r["jamming_row"]
+            rows = slice(i0, None)
+            pf, zf = _finite(run.col("phi")[rows], run.col(r["z_column"])[rows])
+            ax.plot(pf, analysis.stress_model(pf, zf, r["c1"], r["c2"], r["M_p"], r["K_p"]), "-",
+                    color=f"C{k}", label=f"eq. (23): c1 = {analysis.format_value(r['c1'], r['c1_std'])}, "
+                    f"c2 = {analysis.format_value(r['c2'], r['c2_std'])}")
+        if math.isfinite(r["phi0"]):
+            ax.axvline(r["phi0"], color=f"C{k}", ls=":", lw=1)
+    ax.set_xlabel("packing fraction Φ  (dotted: jamming point Φ0)")
+    ax.set_ylabel(r"$\sigma/M_p$  ($M_p = \lambda + 2\mu$; compression positive)")
+    ax.set_title(r"Applied stress (paper Fig. 13, eq. 23: "
+                 r"$\frac{\sigma}{M_p} = \frac{Z\Phi(\ln\Phi + c_2)}{Z + M_p/(c_1 K_p)}$)", fontsize="medium")
+    ax.legend(fontsize="x-small")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _fig_moments(runs: list[CompactionRun], path: Path, columns: tuple[str, str, str],
+                 symbol: str, what: str, number: int) -> Path | None:
+    usable = _usable_compaction(runs, columns, path.name)
+    if not usable:
+        return None
+    fig = Figure(figsize=(11, 4.5))
+    ax1, ax2 = fig.subplots(1, 2)
+    for k, run in enumerate(usable):
+        phi, sd, kurt = (run.col(c) for c in columns)
+        ax1.plot(*_finite(phi, sd), color=f"C{k}", label=run.label)
+        ax2.plot(*_finite(phi, kurt), color=f"C{k}", label=run.label)
+    ax1.set_ylabel(f"standard deviation of {symbol}")
+    ax2.set_ylabel(f"excess kurtosis of {symbol}")
+    for ax in (ax1, ax2):
+        ax.set_xlabel("packing fraction Φ")
+        ax.legend(fontsize="small")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"Distribution of {what} over the material points, volume-weighted (paper Fig. {number})")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _mkdir(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise OutputError(f"cannot create figure directory {out}: {e.strerror or e}") from e
-    written = [_fig7(runs, out / FIG7), _fig9(runs, out / FIG9)]
+
+
+def plot_compaction(run_dirs: list[str | Path], out_dir: str | Path, *, snapshot_field: str = "gamma_eq",
+                    snapshot_phi: float | None = None, include_initial: bool = True) -> list[Path]:
+    """Write the compaction figures (Figs. 10–15, :data:`COMPACTION_FIGURES`) of the
+    runs, overlaid, into ``out_dir``; return the paths written.
+
+    ``snapshot_field``: ``"gamma_eq"`` or ``"J"`` colours Fig. 10; ``snapshot_phi``:
+    show each run's frame nearest this Φ (default: its last frame);
+    ``include_initial``: add the first run's first frame as panel (a). A figure
+    no run can feed (missing columns, no fit, no frames) is skipped with a logged
+    warning. OutputError/ScenarioError for a run dir without series.csv or a valid
+    scenario.toml.
+    """
+    if not run_dirs:
+        raise OutputError("plot_compaction needs at least one run directory")
+    runs = [load_compaction_run(d) for d in run_dirs]
+    _label_runs(runs)
+    out = Path(out_dir)
+    _mkdir(out)
+    written = [
+        _fig10(runs, out / FIG10, snapshot_field, snapshot_phi, include_initial),
+        _fig11(runs, out / FIG11),
+        _fig12(runs, out / FIG12),
+        _fig13(runs, out / FIG13),
+        _fig_moments(runs, out / FIG14, FIG14_COLUMNS, r"$\gamma_{eq}$", "the equivalent strain γ_eq", 14),
+        _fig_moments(runs, out / FIG15, FIG15_COLUMNS, "J", "the Jacobian J", 15),
+    ]
+    return [p for p in written if p is not None]
+
+
+def plot_runs(run_dirs: list[Path], out: Path | None = None) -> list[Path]:
+    """Write the paper's figures for the runs into ``out`` (default: the first run dir).
+
+    Each run is classified by its series (:func:`is_compaction`): single-grain
+    runs get Fig. 7 and Fig. 9, compaction runs Figs. 10–15
+    (:func:`plot_compaction`) and each its ``analysis.json``
+    (:func:`softgrain.analysis.write_analysis`, in its own directory; a failure
+    to write it is logged, not raised). Returns the files written. A figure
+    whose columns no run has is skipped with a logged warning; a run dir
+    without series.csv or with an incomplete scenario.toml raises OutputError
+    (ScenarioError for an invalid compaction scenario).
+    """
+    if not run_dirs:
+        raise OutputError("plot_runs needs at least one run directory")
+    single, compaction = [], []
+    for d in run_dirs:
+        d = Path(d)
+        if not (d / "series.csv").is_file():
+            raise OutputError(f"run directory {d} has no series.csv; is it a softgrain run?")
+        (compaction if is_compaction(read_series(d / "series.csv")) else single).append(d)
+    runs = [load_run(d) for d in single]
+    out = Path(out) if out is not None else Path(run_dirs[0])
+    _mkdir(out)
+    written = []
+    if runs:
+        written += [_fig7(runs, out / FIG7), _fig9(runs, out / FIG9)]
+    if compaction:
+        written += plot_compaction(compaction, out)
+        for d in compaction:
+            try:
+                written.append(analysis.write_analysis(d))
+            except OutputError as e:
+                log.warning("analysis of %s not written: %s", d, e)
     return [p for p in written if p is not None]

@@ -26,6 +26,8 @@ import numpy as np
 from . import _native
 from .config import Scenario
 from .errors import CheckpointError, ScenarioError, SoftgrainError, SolverError
+from .measures import COLUMNS as COMPACTION_COLUMNS
+from .measures import box_size, compaction_row, find_box
 
 Observer = Callable[["Simulation", dict], None]
 
@@ -38,6 +40,7 @@ def series_columns(scenario: Scenario) -> list[str]:
         "active_contacts", "coordination_number",
         *walls,
         "kinetic_energy", "strain_energy", "grain_volume", "S_yy_mean", "gamma_yy_mean",
+        *COMPACTION_COLUMNS,
     ]  # fmt: skip
 
 
@@ -80,6 +83,16 @@ class Simulation:
         pts = self.model.points()
         self.initial_positions = pts["x"]
         self.initial_mass = pts["mass"]
+        #: The box of the compaction measures (None without four axis-aligned walls), its
+        #: initial height, the initial grain volume V_Si = Σ V⁰ (grains start undeformed)
+        #: and the volume-weighted P-wave modulus M_p = λ + 2μ of the grains.
+        self.box = find_box(np.array([w.normal for w in scenario.walls]).reshape(-1, 2))
+        self.initial_height = box_size(self.box, self.wall_points(0.0))[1] if self.box else float("nan")
+        self.initial_grain_volume = float(np.sum(pts["vol0"]))
+        volumes = np.array([np.pi * g.diameter**2 / 4 for g in scenario.grains])
+        moduli = np.array([scenario.material(g.material).lam + 2 * scenario.material(g.material).mu
+                           for g in scenario.grains])  # fmt: skip
+        self.pwave_modulus = float(np.sum(volumes * moduli) / np.sum(volumes))
         self.columns = series_columns(scenario)
         self.last_report: dict = {"newton_iterations": 0, "contact_iterations": 0, "active_contact_nodes": 0,
                                   "active_contacts": 0, "grain_contacts": 0,
@@ -180,6 +193,23 @@ class Simulation:
         return step % self.scenario.output.every == 0
 
     # -- stop conditions -------------------------------------------------
+    def wall_points(self, t: float) -> np.ndarray:
+        """Each wall's point at time t (m)."""
+        return np.array([np.add(w.point, np.multiply(w.velocity, t)) for w in self.scenario.walls]).reshape(-1, 2)
+
+    def phi(self) -> float:
+        """Packing fraction Φ = V_S/V of the box now (NaN without a box)."""
+        if self.box is None:
+            return float("nan")
+        width, height = box_size(self.box, self.wall_points(self.model.time))
+        return self.model.grain_volume() / (width * height)
+
+    def vertical_strain(self) -> float:
+        """ε = ln(h/h_i) of the box now (NaN without a box)."""
+        if self.box is None:
+            return float("nan")
+        return float(np.log(box_size(self.box, self.wall_points(self.model.time))[1] / self.initial_height))
+
     def progress(self) -> float:
         """Fraction of the run done, by the nearest stop condition (0..1)."""
         fractions = []
@@ -189,6 +219,11 @@ class Simulation:
         if stop.wall_displacement is not None:
             i = [w.name for w in self.scenario.walls].index(stop.wall)
             fractions.append(self.model.wall_displacements()[i] / stop.wall_displacement)
+        if stop.phi is not None:
+            phi_i = self.initial_grain_volume / np.prod(box_size(self.box, self.wall_points(0.0)))
+            fractions.append((self.phi() - phi_i) / (stop.phi - phi_i))
+        if stop.vertical_strain is not None:
+            fractions.append(self.vertical_strain() / stop.vertical_strain)
         return min(1.0, max(fractions))
 
     def finished(self) -> bool:
@@ -199,8 +234,11 @@ class Simulation:
         stop = self.scenario.stop
         if stop.wall_displacement is not None:
             i = [w.name for w in self.scenario.walls].index(stop.wall)
-            return self.model.wall_displacements()[i] >= stop.wall_displacement * (1 - 1e-12)
-        return False
+            if self.model.wall_displacements()[i] >= stop.wall_displacement * (1 - 1e-12):
+                return True
+        if stop.phi is not None and self.phi() >= stop.phi:
+            return True
+        return stop.vertical_strain is not None and self.vertical_strain() <= stop.vertical_strain
 
     # -- measurements ----------------------------------------------------
     def row(self) -> dict:
@@ -227,6 +265,12 @@ class Simulation:
         row["grain_volume"] = float(np.sum(vol0 * pts["J"]))
         row["S_yy_mean"] = float(np.sum(vol0 * pts["second_piola"][:, 1, 1]) / np.sum(vol0))
         row["gamma_yy_mean"] = float(np.sum(vol0 * pts["green_lagrange"][:, 1, 1]) / np.sum(vol0))
+        bottom = r["wall_forces"][self.box.bottom][1] if self.box else 0.0
+        row.update(compaction_row(box=self.box, wall_points=self.wall_points(self.model.time),
+                                  initial_height=self.initial_height, bottom_force_y=float(bottom),
+                                  grain_volume=row["grain_volume"], initial_grain_volume=self.initial_grain_volume,
+                                  pwave_modulus=self.pwave_modulus, points=pts, contacts=self.model.contacts(),
+                                  n_grains=len(self.scenario.grains)))  # fmt: skip
         return row
 
     # -- the loop ----------------------------------------------------------

@@ -127,7 +127,7 @@ def test_restart_into_an_empty_directory_starts_the_outputs_there(one_go, tmp_pa
     s, ref = read_series(other / "series.csv"), read_series(ref_out / "series.csv")
     assert s["step"][0] == 100 and s["step"][-1] == STEPS
     for c in ref:
-        assert np.array_equal(s[c], ref[c][-len(s[c]) :]), c
+        assert np.array_equal(s[c], ref[c][-len(s[c]) :], equal_nan=True), c
     assert (other / "scenario.toml").read_text() == (ref_out / "scenario.toml").read_text()
     # The same state; only the writers' counts (rows, frames) differ.
     ours, theirs = (
@@ -192,7 +192,8 @@ def test_a_failed_step_keeps_valid_outputs_and_a_checkpoint_of_the_last_good_sta
     assert ck.step == failed - 1 and ck.last_row_step == failed - 1
     sim = Simulation.from_checkpoint(out / "checkpoint.h5")
     assert sim.model.step_count == failed - 1
-    assert sim.row() == {c: v for c, v in zip(s, [s[c][-1] for c in s])}
+    row = sim.row()
+    assert all(np.array_equal(row[c], s[c][-1], equal_nan=True) for c in s), "the restored row is the last one"
     assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 2
     assert f"step {failed} (t = " in capsys.readouterr().err
     assert read_series(out / "series.csv")["step"][-1] == failed - 1

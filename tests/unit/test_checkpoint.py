@@ -73,7 +73,9 @@ def test_round_trip_restores_the_state_exactly(good):
     for k in a:
         assert np.array_equal(a[k], b[k]), k
     assert np.array_equal(restored.initial_positions, sim.initial_positions)
-    assert restored.row() == sim.row()
+    r, s = restored.row(), sim.row()
+    assert r.keys() == s.keys()
+    assert all(np.array_equal(r[k], s[k], equal_nan=True) for k in r), "rows differ (NaN counts as equal)"
 
 
 def test_the_file_documents_itself(good):

@@ -349,7 +349,18 @@ def test_bad_vector(raw, center):
 
 def test_missing_stop_condition(raw):
     del raw["stop"]
-    assert_problem(raw, "time.end", MISSING, "give time.end or stop.wall_displacement")
+    assert_problem(raw, "time.end", MISSING, "give time.end or one of stop.wall_displacement, stop.phi")
+
+
+def test_phi_stop_needs_a_box(raw):
+    raw["stop"] = {"phi": 0.9}
+    assert_problem(raw, "stop.phi", 0.9, "needs four [[wall]]s with normals")
+
+
+@pytest.mark.parametrize("key, value", [("phi", 1.0), ("phi", 0.0), ("vertical_strain", 0.1)])
+def test_stop_targets_out_of_range(raw, key, value):
+    raw["stop"] = {key: value}
+    assert_problem(raw, f"stop.{key}", value, "")
 
 
 def test_unknown_stop_wall(raw):

@@ -1,4 +1,4 @@
-"""softgrain.plot: Fig. 7 / Fig. 9 from synthetic run directories."""
+"""softgrain.plot: Fig. 7 / Fig. 9 and the compaction Figs. 10–15 from synthetic run directories."""
 
 from __future__ import annotations
 
@@ -119,3 +119,76 @@ def test_plot_runs_missing_series_or_scenario(tmp_path):
         plot.plot_runs([a])
     with pytest.raises(OutputError):
         plot.plot_runs([])
+
+
+# --------------------------------------------------------------------------- compaction (Figs. 10–15)
+def test_compaction_figures_for_two_overlaid_runs(tmp_path):
+    from tests.unit.test_analysis import make_compaction_run
+
+    a = make_compaction_run(tmp_path / "nh_lambda3", 3e6)
+    b = make_compaction_run(tmp_path / "nh_lambda100", 100e6)
+    written = plot.plot_compaction([a, b], tmp_path / "figs")
+    assert [p.name for p in written] == list(plot.COMPACTION_FIGURES) == [
+        "fig10_snapshots.png", "fig11_strain.png", "fig12_coordination.png",
+        "fig13_stress.png", "fig14_gamma_eq.png", "fig15_jacobian.png",
+    ]  # fmt: skip
+    for p in written:
+        assert p.parent == tmp_path / "figs" and p.stat().st_size > 0
+        _assert_png(p)
+    assert not list((tmp_path / "figs").glob(".*sgtmp*"))
+    # J colouring and the frame nearest a packing fraction
+    again = plot.plot_compaction([a], tmp_path / "j", snapshot_field="J", snapshot_phi=0.77,
+                                 include_initial=False)
+    assert (tmp_path / "j" / plot.FIG10) in again
+    with pytest.raises(ValueError, match="snapshot field"):
+        plot.plot_compaction([a], tmp_path / "bad", snapshot_field="velocity")
+
+
+def test_plot_runs_picks_compaction_figures_and_writes_analysis(tmp_path):
+    from tests.unit.test_analysis import make_compaction_run
+
+    a = make_compaction_run(tmp_path / "a", 0.0)
+    b = make_compaction_run(tmp_path / "b", 3e6, frames=False)
+    written = plot.plot_runs([a, b])
+    names = [p.name for p in written]
+    assert names[:6] == list(plot.COMPACTION_FIGURES)
+    assert plot.FIG7 not in names and plot.FIG9 not in names
+    assert a / "analysis.json" in written and b / "analysis.json" in written
+    for p in written:
+        if p.suffix == ".png":
+            assert p.parent == a
+            _assert_png(p)
+
+
+def test_compaction_figures_skip_what_a_run_cannot_feed(tmp_path, caplog):
+    from tests.unit.test_analysis import make_compaction_run
+
+    loose = make_compaction_run(tmp_path / "loose", 3e6, jams=False, frames=False)
+    with caplog.at_level(logging.WARNING, logger="softgrain.plot"):
+        written = plot.plot_compaction([loose], tmp_path / "figs")
+    names = {p.name for p in written}
+    # no frames: no Fig. 10; never jammed: no eq. 21 fit, so no Fig. 12; the rest is drawn
+    assert names == {plot.FIG11, plot.FIG13, plot.FIG14, plot.FIG15}
+    assert "fig10_snapshots.png skipped" in caplog.text and "fig12_coordination.png skipped" in caplog.text
+
+
+def test_mixed_single_grain_and_compaction_runs(tmp_path):
+    from tests.unit.test_analysis import make_compaction_run
+
+    single = _make_run(tmp_path / "single", "neo_hookean", 3e6)
+    comp = make_compaction_run(tmp_path / "comp", 3e6, frames=False)
+    written = plot.plot_runs([single, comp], out=tmp_path / "figs")
+    names = [p.name for p in written]
+    assert names[:2] == [plot.FIG7, plot.FIG9] and plot.FIG13 in names
+    assert comp / "analysis.json" in written
+
+
+def test_read_points_frame_roundtrip(tmp_path):
+    from tests.unit.test_analysis import write_frame
+
+    write_frame(tmp_path / "f.vtu", 0.1)
+    x, data = plot.read_points_frame(tmp_path / "f.vtu")
+    assert x.shape[1] == 2 and {"grain_id", "J", "gamma_eq"} <= set(data)
+    assert len(data["J"]) == len(x)
+    with pytest.raises(OutputError):
+        plot.read_points_frame(tmp_path / "missing.vtu")

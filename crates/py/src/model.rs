@@ -287,6 +287,12 @@ impl PyModel {
         self.model.grains.len()
     }
 
+    /// Current volume of all grains, Σ J V⁰ over every point (m² per unit
+    /// thickness): cheap, for stop conditions checked every step.
+    fn grain_volume(&self) -> f64 {
+        self.model.grains.iter().map(Grain::volume).sum()
+    }
+
     /// Displacement of each wall along its inward normal since t = 0 (m).
     fn wall_displacements(&self) -> Vec<f64> {
         self.model.walls.iter().map(|w| w.displacement(self.model.time)).collect()
