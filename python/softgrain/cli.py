@@ -1,4 +1,5 @@
-"""The ``softgrain`` command line: run (from a scenario, or ``--restart`` from a checkpoint), plot.
+"""The ``softgrain`` command line: pack (a DEM packing), run (from a scenario, or ``--restart`` from a
+checkpoint), plot, analyse.
 
 Exit codes: 0 the run got to its end (or a restarted one had nothing left to do); 2 an
 invalid scenario, command line, output directory or checkpoint, or a failed step; 128 + the
@@ -13,6 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from . import pack
 from .errors import OutputError, SoftgrainError
 
 #: The checkpoint file of a run, in its output directory.
@@ -181,6 +183,16 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _analyse(args: argparse.Namespace) -> int:
+    from .analysis import analyse, format_table, write_analysis
+
+    results = [analyse(Path(run)) for run in args.runs]  # every run is read before anything is written
+    for run, result in zip(args.runs, results):
+        print(f"wrote {write_analysis(Path(run), result)}", file=sys.stderr)
+    print(format_table(results))
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="softgrain", description="Soft-grain packings: implicit MPM + contact dynamics")
     sub = p.add_subparsers(dest="command", required=True)
@@ -200,10 +212,25 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--threads", type=int, help="worker threads (default: solver.threads, 0 = all cores)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     r.set_defaults(func=_run)
-    pl = sub.add_parser("plot", help="draw the paper's figures (Fig. 7, Fig. 9) from one or more runs")
+    pl = sub.add_parser(
+        "plot", help="draw the paper's figures from one or more runs: Figs. 7 and 9 for single grains, "
+                     "Figs. 10-15 for compactions (runs with a box), overlaid",
+    )  # fmt: skip
     pl.add_argument("runs", nargs="+", help="run output directories")
     pl.add_argument("-o", "--output", help="directory for the figures (default: the first run)")
     pl.set_defaults(func=_plot)
+    an = sub.add_parser(
+        "analyse", help="fit the compaction study's numbers (jamming point, eqs. 21 and 23): a table, and "
+                        "analysis.json in each run",
+    )  # fmt: skip
+    an.add_argument("runs", nargs="+", help="run output directories")
+    an.set_defaults(func=_analyse)
+    pk = sub.add_parser(
+        "pack", help="prepare a jammed packing of rigid frictionless disks (DEM): a CSV of x, y, diameter and a "
+                     "JSON of the box and the packing's figures",
+    )  # fmt: skip
+    pack.add_arguments(pk)
+    pk.set_defaults(func=pack.run_from_args)
     return p
 
 

@@ -363,6 +363,8 @@ OWN_OUTPUTS = (
     "checkpoint*.h5",
     "fig7_force_displacement.png",
     "fig9_stress_strain.png",
+    "fig1[0-5]_*.png",
+    "analysis.json",
     f".*{TMP_MARKER}*",
 )
 OWN_DIRS = ("frames", "contacts")
