@@ -1,0 +1,31 @@
+"""Results do not depend on the thread count: the small compaction
+(examples/compaction/small.toml, 300 steps of 1 µs; its grains touch from the start) on 1 and 2
+threads writes the same series.csv and contact network files, byte for byte.
+
+Reference: bitwise equality. Grains are solved independently in parallel,
+contacts are detected pair by pair and sorted by (α, β, node) before the
+contact update, and every reduction runs in a fixed order, so the number of
+threads cannot change a single bit.
+"""
+
+from softgrain.cli import main
+
+from ..conftest import ROOT
+
+SMALL = ROOT / "examples" / "compaction" / "small.toml"
+
+
+def test_one_and_two_threads_agree_bit_for_bit(tmp_path):
+    outs = []
+    for threads in (1, 2):
+        out = tmp_path / f"threads{threads}"
+        args = ["run", str(SMALL), "-o", str(out), "-q", "--threads", str(threads),
+                "--set", "time.end=3e-4", "--set", "output.every=10", "--set", "output.vtk_every=100"]  # fmt: skip
+        assert main(args) == 0
+        outs.append(out)
+    one, two = outs
+    assert (one / "series.csv").read_bytes() == (two / "series.csv").read_bytes()
+    files = sorted(p.name for p in (one / "contacts").iterdir())
+    assert files and files == sorted(p.name for p in (two / "contacts").iterdir())
+    for name in files:
+        assert (one / "contacts" / name).read_bytes() == (two / "contacts" / name).read_bytes(), name
