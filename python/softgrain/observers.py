@@ -177,8 +177,10 @@ class ContactNetwork:
 
 class Progress:
     """A progress line on stderr every ``every_seconds`` of wall time: step,
-    time, Δt, Newton iterations, wall forces, ETA (from the pace since the first
-    line, so a restarted run estimates from its own part)."""
+    time, Δt, Newton and contact iterations, the coordination number (and Φ
+    in a box), the grains' push on each wall along its normal (−F·n, N/m),
+    ETA (from the pace since the first line, so a restarted run estimates
+    from its own part)."""
 
     def __init__(self, every_seconds: float, stream=None):
         self.every = every_seconds
@@ -197,10 +199,13 @@ class Progress:
             self.start_done = done
         elapsed = now - self.start
         eta = elapsed * (1 - done) / (done - self.start_done) if done > self.start_done else float("nan")
-        forces = " ".join(f"F_{w.name}={row[f'{w.name}_wall_force_y']:.4g}" for w in sim.scenario.walls)
+        push = {w.name: -(row[f"{w.name}_wall_force_x"] * w.normal[0] + row[f"{w.name}_wall_force_y"] * w.normal[1])
+                for w in sim.scenario.walls}  # fmt: skip
+        forces = " ".join(f"F_{name}={f + 0.0:.4g}" for name, f in push.items())  # + 0.0: no "-0"
+        packing = f"  Z={row['coordination_number']:.2f}" + (f"  phi={row['phi']:.4f}" if np.isfinite(row["phi"]) else "")
         print(
             f"step {row['step']:>8d}  t={row['time']:.4e} s  dt={row['dt']:.1e}  newton={row['newton_iterations']}"
-            f"  contact={row['contact_iterations']}  {forces} N/m  {100 * done:5.1f}%  ETA {eta:6.0f} s",
+            f"  contact={row['contact_iterations']}{packing}  {forces} N/m  {100 * done:5.1f}%  ETA {eta:6.0f} s",
             file=self.stream,
             flush=True,
         )
