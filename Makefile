@@ -27,7 +27,11 @@ build: $(NATIVE)
 demo: build
 	$(BIN)/softgrain run examples/single_grain/demo.toml -o demo-out --overwrite
 	$(BIN)/softgrain plot demo-out
-	@echo "Open demo-out/points.pvd in ParaView; the figures are demo-out/fig7_force_displacement.png and demo-out/fig9_stress_strain.png"
+	$(BIN)/softgrain run examples/compaction/small.toml -o demo-out/compaction --overwrite
+	$(BIN)/softgrain analyse demo-out/compaction
+	$(BIN)/softgrain plot demo-out/compaction
+	@echo "Single grain: open demo-out/points.pvd in ParaView; figures demo-out/fig7_force_displacement.png, demo-out/fig9_stress_strain.png"
+	@echo "Compaction of 30 grains: open demo-out/compaction/points.pvd; figures demo-out/compaction/fig10_snapshots.png ... fig15_jacobian.png"
 
 test-rust:
 	cargo test --quiet
