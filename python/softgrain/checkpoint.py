@@ -289,7 +289,7 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
     except tomllib.TOMLDecodeError as e:
         raise CheckpointError(f"checkpoint {path}: its scenario is not valid TOML: {e}") from None
     except ScenarioError as e:
-        raise CheckpointError(f"checkpoint {path}: its scenario is not valid: {e}") from None
+        raise CheckpointError(f"checkpoint {path}: its scenario is not valid: {e.one_line()}") from None
     num, whole = "fiu", "iu"
     counts = np.asarray(_require(tree, path, "model/points_per_grain", whole), dtype=np.int64)
     n, w = int(counts.sum()), len(scenario.walls)

@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 
 from . import pack
-from .errors import OutputError, SoftgrainError
+from .errors import OutputError, ScenarioError, SoftgrainError
 
 #: The checkpoint file of a run, in its output directory.
 CHECKPOINT = "checkpoint.h5"
@@ -112,8 +112,8 @@ def _prepare_restart_dir(out: Path, ck) -> None:
         )
     try:
         scenario = load_scenario(theirs)
-    except SoftgrainError as e:
-        raise OutputError(f"output directory {out}: its scenario.toml cannot be read back: {e}") from None
+    except ScenarioError as e:
+        raise OutputError(f"output directory {out}: its scenario.toml cannot be read back: {e.one_line()}") from None
     if scenario != ck.scenario:
         key = _first_difference(scenario.to_dict(), ck.scenario.to_dict())
         raise OutputError(

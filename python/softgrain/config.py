@@ -32,7 +32,7 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
       newton_max_iterations     -       25, >= 1
       contact_tol               -       1e-6,  in (0, 1)   relative change of contact forces and violation of Signorini/Coulomb
       contact_max_iterations    -       500, >= 1
-      threads                   -       0 (= all cores), >= 0
+      threads                   -       0 (= all cores), in [0, 1024]
     [discretisation]            required
       cell_size                 m       required, > 0, at most half the smallest grain diameter
       points_per_cell           -       2, in [1, 8]  (material points per cell per direction)
@@ -48,7 +48,8 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
     [[friction]]                may be empty; Coulomb coefficients between grains by pair of materials
       materials                 -       required, [name, name] of two [[material]]s (may be equal), each pair once
       coefficient               -       required, >= 0 (pairs not given: 0)
-    [[grain]]                   at least one grain in total with [packing]; disjoint, on the inner side of every wall
+    [[grain]]                   at least one grain in total with [packing]; disjoint, on the inner side of every wall,
+                                within 1e9 cells of the origin (|x|, |y| + radius <= 1e9 cell_size)
       center                    m       required [x, y]
       diameter                  m       required, > 0
       material                  -       required, name of a [[material]]
@@ -128,6 +129,11 @@ TOUCH_TOL = 1e-12
 MIN_CELLS_PER_DIAMETER = 2.0
 #: At most this many problems are listed per key pattern (e.g. ``grain[].center``).
 MAX_LISTED = 20
+#: Every grain must lie within this many cells of the origin: beyond, material point positions lose
+#: their precision against the cell size, and far enough (2^63 cells) the grid index overflows.
+MAX_GRID_CELLS = 1e9
+#: At most this many worker threads (the pool spawns every one of them when the model is built).
+MAX_THREADS = 1024
 
 
 class _Missing:
@@ -221,7 +227,7 @@ class SolverConfig(_Section):
     newton_max_iterations: int = _field(25, doc="Newton iterations per step", ge=1)
     contact_tol: Num = _field(1e-6, doc="relative change of contact forces and violation of Signorini/Coulomb", gt=0, lt=1)
     contact_max_iterations: int = _field(500, doc="grain solves per step in the coupled iteration", ge=1)
-    threads: int = _field(0, doc="worker threads, 0 = all cores", ge=0)
+    threads: int = _field(0, doc="worker threads, 0 = all cores", ge=0, le=MAX_THREADS)
 
 
 class DiscretisationConfig(_Section):
@@ -498,8 +504,8 @@ def _read_source(source: object) -> tuple[dict, str | None]:
         raise ScenarioError([(path, path, "file not found")], path) from None
     except UnicodeDecodeError as e:
         raise ScenarioError([(path, path, f"not UTF-8 text ({e.reason} at byte {e.start})")], path) from None
-    except OSError as e:
-        raise ScenarioError([(path, path, f"cannot read the file: {e.strerror or e}")], path) from None
+    except (OSError, ValueError) as e:  # ValueError: a NUL in the path
+        raise ScenarioError([(path, path, f"cannot read the file: {getattr(e, 'strerror', None) or e}")], path) from None
     try:
         return tomllib.loads(text), path
     except tomllib.TOMLDecodeError as e:
@@ -617,7 +623,10 @@ def _validate(raw: object, where: str | None) -> Scenario:
     tables = {}
     for name, model in _TABLES.items():
         value = raw.get(name, {})
-        tables[name], found = _check(model, value, (name,)) if isinstance(value, dict) else (None, [])
+        if name not in raw and _TopLevel.model_fields[name].is_required():
+            tables[name], found = None, []  # reported once, on the table
+        else:
+            tables[name], found = _check(model, value, (name,)) if isinstance(value, dict) else (None, [])
         problems += found
     arrays: dict[str, list] = {}
     for name, model in _ARRAYS.items():
@@ -657,8 +666,8 @@ def _packing(raw: dict, where: str | None) -> tuple[PackingConfig | None, list[t
     packing, problems = _check(PackingConfig, table, ("packing",))
     if packing is None:
         return None, [], problems
-    names = _raw_names(raw, "material")
-    if packing.material is not None and packing.material not in names:
+    names = _material_names(raw)
+    if names is not None and packing.material is not None and packing.material not in names:
         problems.append(
             ("packing.material", packing.material, f"unknown material; {_known_text(packing.material, names)}")
         )
@@ -668,7 +677,7 @@ def _packing(raw: dict, where: str | None) -> tuple[PackingConfig | None, list[t
     return resolved, packed, problems + found
 
 
-def _read_packing(path: str, packing: PackingConfig, materials: list[str]) -> tuple[list, list[Problem]]:
+def _read_packing(path: str, packing: PackingConfig, materials: list[str] | None) -> tuple[list, list[Problem]]:
     """The grains of the packing file ``path`` as ``(label, GrainConfig)``; problems name the file and line."""
     key, given = "packing.file", packing.file
     try:
@@ -683,7 +692,7 @@ def _read_packing(path: str, packing: PackingConfig, materials: list[str]) -> tu
         return [], [(key, given, f"cannot read the packing file {path}: {getattr(e, 'strerror', None) or e}")]
     expect = "a header line x,y,diameter[,material] (SI units, m), then one line per grain"
     records = []
-    reader = csv.reader(io.StringIO(text), skipinitialspace=True)
+    reader = csv.reader(io.StringIO(text, newline=""), skipinitialspace=True)  # \n, \r\n and \r line ends
     try:
         for record in reader:
             if any(cell.strip() for cell in record):  # blank lines are skipped
@@ -699,7 +708,7 @@ def _read_packing(path: str, packing: PackingConfig, materials: list[str]) -> tu
     if not rows:
         return [], [(key, given, f"packing file {path} has a header but no grain; expected {expect}")]
     column = {name: header.index(name) for name in PACKING_COLUMNS if name in header}
-    known = set(materials)
+    known = None if materials is None else set(materials)  # None: not checked
     packed = []
     for line, cells in rows:
         label = f"{path}:{line}"
@@ -727,7 +736,7 @@ def _read_packing(path: str, packing: PackingConfig, materials: list[str]) -> tu
                      "give the name of a [[material]]")
                 )  # fmt: skip
                 bad = True
-        elif material not in known:
+        elif known is not None and material not in known:
             allowed = f"unknown material in {path}, line {line}; {_known_text(material, materials)}"
             problems.append((f"{label}.material", material, allowed))
             bad = True
@@ -746,16 +755,17 @@ def _packing_header(path: str, line: int, header: list[str], packing: PackingCon
     key, given = "packing.file", packing.file
     where = f"the header of {path} (line {line})"
     columns = ", ".join(PACKING_COLUMNS)
-    problems = []
+    problems, suggested = [], set()
     for k, name in enumerate(header):
         if name not in PACKING_COLUMNS:
             close = difflib.get_close_matches(name, PACKING_COLUMNS, n=1, cutoff=0.6)
             hint = f"did you mean '{close[0]}'? " if close else ""
+            suggested.update(close)
             problems.append((key, given, f"unknown column '{name}' in {where}; {hint}allowed columns: {columns}"))
         elif name in header[:k]:
             problems.append((key, given, f"column '{name}' appears twice in {where}"))
     for name in PACKING_COLUMNS[:3]:
-        if name not in header:
+        if name not in header and name not in suggested:  # a misspelt column is reported with its suggestion
             must = "the header must name x, y, diameter (and optionally material)"
             problems.append((key, given, f"missing column '{name}' in {where}: {must}"))
     if not problems and "material" not in header and packing.material is None:
@@ -929,7 +939,7 @@ def _cross_checks(
     the ``[[grain]]``s (``grain[i]``) then the packing file's (``FILE:LINE``)."""
     grains = _GrainArrays.of(arrays["grain"] + packed, labels)
     walls = [w for w in arrays["wall"] if w is not None]
-    material_names = _raw_names(raw, "material")
+    material_names = _material_names(raw)
     with np.errstate(all="ignore"):
         return (
             _check_stop_condition(raw, tables["time"], tables["stop"])
@@ -942,6 +952,7 @@ def _cross_checks(
             + _check_grain_materials(arrays["grain"], material_names)
             + _check_friction_pairs(arrays["friction"], material_names)
             + _check_cell_size(tables["discretisation"], grains)
+            + _check_grid_range(tables["discretisation"], grains)
             + _check_grain_walls(grains, walls)
             + _check_overlaps(grains)
         )
@@ -979,6 +990,13 @@ class _GrainArrays:
         """``grain[3]``, or ``the grain of FILE:LINE``."""
         label = self.labels[i]
         return label if label.startswith("grain[") else f"the grain of {label}"
+
+
+def _material_names(raw: dict) -> list[str] | None:
+    """The names of the raw [[material]]s; None when the array is absent, empty or not an array (a problem
+    of its own), so that references to materials cannot be checked (and are not reported as unknown)."""
+    items = raw.get("material")
+    return _raw_names(raw, "material") if isinstance(items, list) and items else None
 
 
 def _raw_names(raw: dict, array: str) -> list[str]:
@@ -1067,14 +1085,14 @@ def _check_some_grain(raw: dict) -> list[Problem]:
     return [("grain", raw["grain"], f"expected {expect}")]
 
 
-def _check_friction_pairs(frictions: list[FrictionConfig | None], names: list[str]) -> list[Problem]:
-    """Both materials of a pair are known; each unordered pair is given once."""
-    known, first, problems = set(names), {}, []
+def _check_friction_pairs(frictions: list[FrictionConfig | None], names: list[str] | None) -> list[Problem]:
+    """Both materials of a pair are known (``names`` None: not checked); each unordered pair is given once."""
+    known, first, problems = set(names or ()), {}, []
     for i, f in enumerate(frictions):
         if f is None:
             continue
         key = f"friction[{i}].materials"
-        unknown = [m for m in f.materials if m not in known]
+        unknown = [m for m in f.materials if m not in known] if names is not None else []
         for m in dict.fromkeys(unknown):
             problems.append((key, f.materials, f"unknown material '{m}'; {_known_text(m, names)}"))
         pair = frozenset(f.materials)
@@ -1089,7 +1107,9 @@ def _check_friction_pairs(frictions: list[FrictionConfig | None], names: list[st
     return problems
 
 
-def _check_grain_materials(grains: list[GrainConfig | None], names: list[str]) -> list[Problem]:
+def _check_grain_materials(grains: list[GrainConfig | None], names: list[str] | None) -> list[Problem]:
+    if names is None:
+        return []  # no [[material]] to check against: reported on 'material'
     known = set(names)
     return [
         (f"grain[{i}].material", g.material, f"unknown material; {_known_text(g.material, names)}")
@@ -1117,6 +1137,27 @@ def _check_cell_size(disc: DiscretisationConfig | None, grains: _GrainArrays) ->
             + (f" ({count} grains are too small)" if count > 1 else ""),
         )
     ]
+
+
+def _check_grid_range(disc: DiscretisationConfig | None, grains: _GrainArrays) -> list[Problem]:
+    """Every grain within MAX_GRID_CELLS cells of the origin (|x|, |y| of its every point)."""
+    if disc is None or len(grains.diameters) == 0:
+        return []
+    h = disc.cell_size
+    cells = (np.abs(grains.centers).max(axis=1) + 0.5 * grains.diameters) / h
+    problems = []
+    for k in np.flatnonzero(~(cells <= MAX_GRID_CELLS)):
+        i = int(grains.index[k])
+        problems.append(
+            (
+                grains.key(i, "center"),
+                tuple(grains.centers[k].tolist()),
+                f"{grains.name(i)} reaches {cells[k]:.3g} cells (discretisation.cell_size = {h:g} m) from the "
+                f"origin; every grain must lie within {MAX_GRID_CELLS:g} cells of the origin, where the positions "
+                "of its material points keep their precision: move the scenario closer to the origin",
+            )
+        )
+    return problems
 
 
 def _pow2_exponent(*arrays: np.ndarray) -> int:

@@ -24,6 +24,10 @@ class ScenarioError(SoftgrainError):
             lines.append(f"  {key} = {value!r}: {allowed}")
         super().__init__("\n".join(lines))
 
+    def one_line(self) -> str:
+        """The problems on one line, ``key = value: allowed; ...``, for a message that quotes this one."""
+        return "; ".join(f"{key} = {value!r}: {allowed}" for key, value, allowed in self.problems)
+
 
 class OutputError(SoftgrainError):
     """An output directory or file cannot be created, read back or would be overwritten."""

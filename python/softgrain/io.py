@@ -397,10 +397,14 @@ def prepare_output_dir(path: str | os.PathLike, overwrite: bool) -> Path:
                     shutil.rmtree(p / d)
         except OSError as e:
             raise OutputError(f"cannot remove old outputs in {p}: {e.strerror or e}") from e
+    created = not p.exists()
     try:
         p.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=p, prefix=TMP_MARKER):
             pass
     except OSError as e:
+        if created:  # leave nothing behind: the directory made here goes again
+            with contextlib.suppress(OSError):
+                p.rmdir()
         raise OutputError(f"cannot create or write output directory {p}: {e.strerror or e}") from e
     return p

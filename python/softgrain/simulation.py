@@ -119,7 +119,9 @@ class Simulation:
         try:
             sim = cls(ck.scenario)
         except ScenarioError as e:
-            raise CheckpointError(f"checkpoint {ck.path}: its scenario does not build a model: {e}") from None
+            raise CheckpointError(
+                f"checkpoint {ck.path}: its scenario does not build a model: {e.one_line()}"
+            ) from None
         sim.restore(ck)
         return sim
 

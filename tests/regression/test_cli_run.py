@@ -111,3 +111,13 @@ def test_failing_step_stops_cleanly(tmp_path, capsys):
     failed = int(re.search(r"step (\d+) \(t = ", err).group(1))
     s = read_series(out / "series.csv")
     assert s["step"][0] == 0 and s["step"][-1] < failed <= s["step"][-1] + 10  # output.every = 10
+
+
+def test_overflowing_forces_fail_the_step_instead_of_passing_it(tmp_path, capsys):
+    """Gravity of 1e160 m/s² keeps every residual entry finite but overflows its norm; the
+    step must fail with the non-finite error, not exit Newton as if at round-off (it
+    used to: every step did nothing, silently)."""
+    out = tmp_path / "out"
+    args = ["run", str(DEMO), "-o", str(out), "-q", "--set", "gravity=[0, -1e160]", "--set", "time.end=1e-5"]
+    assert main(args) == 2
+    assert "not finite" in capsys.readouterr().err

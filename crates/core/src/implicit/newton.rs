@@ -129,6 +129,11 @@ impl GrainSystem {
             let scales = self.evaluate(grain, dt, f_ext, f_c, &mut r, &mut values)?;
             self.timings.assembly += since(start);
             let rn = norm(&r);
+            // Finite entries can still overflow the norm or the scales (|R| ≳ 1e154): the
+            // round-off exit below would then compare inf with inf and accept anything.
+            if !(rn.is_finite() && scales.round_off.is_finite()) {
+                return Err(SolverError::NotFinite { grain: self.grain_id, quantity: "residual norm" });
+            }
             if let Some(step) = last.as_mut() {
                 if rn > step.residual_norm && rn > ROUND_OFF * scales.round_off && self.backtrack(grain, step) {
                     let record = history.last_mut().expect("an increment was recorded");

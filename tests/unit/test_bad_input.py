@@ -1,0 +1,908 @@
+"""THE catalogue of bad input: every kind of invalid input a user can give, each case
+expecting one clear error that names the key (or the file and the line), and, through
+`softgrain run`, exit code 2, one message and nothing written.
+
+Three tables:
+
+* ``SCENARIO_CASES``: a change to a valid scenario file (its dict, its TOML text, a
+  packing file beside it, ``--set`` overrides). Each is checked twice: by
+  ``load_scenario`` (one ``ScenarioError`` whose problems are exactly the keys listed,
+  each named in the message with the substrings listed) and by ``softgrain run``
+  (exit code 2, ``softgrain: invalid scenario in FILE:`` then one line per problem, no
+  traceback, the output directory never created, no file added or changed).
+* ``OUTPUT_CASES``: output directories that exist, are files, or cannot be written
+  (``OutputError``).
+* ``CHECKPOINT_CASES``: ``softgrain run --restart`` of checkpoints that are missing,
+  not HDF5, truncated, corrupt, of another version or that do not match their model
+  (``CheckpointError``), or into the directory of another run.
+
+Each of the last two is checked through ``softgrain run`` (exit code 2, one line
+``softgrain: ...`` naming the file or directory, nothing under the test's directory
+created or changed, not even an empty output directory) and, where it has one, through
+its Python call (the error type).
+
+The comment beside a case names the deeper test of the same input, where there is one.
+Then property-based tests (``SOFTGRAIN_FUZZ=10`` runs ten times their examples): random
+packing files are accepted or rejected with a ScenarioError, never another exception;
+and random small scenarios that load build a native model and step without any exception
+but softgrain's own (a Rust panic is a ``pyo3_runtime.PanicException``, a BaseException,
+and fails the test).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import h5py
+import numpy as np
+import pytest
+import tomli_w
+from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import strategies as st
+
+from softgrain import checkpoint as ckpt
+from softgrain.cli import main
+from softgrain.config import load_scenario
+from softgrain.errors import CheckpointError, OutputError, ScenarioError, SoftgrainError
+from softgrain.io import prepare_output_dir, read_series
+from softgrain.simulation import Simulation
+
+from ..conftest import DEMO, SMALL
+
+
+def base() -> dict:
+    """A valid scenario that builds in milliseconds: one D = 20 mm rubber grain (316 points
+    at h = 2 mm) between a fixed bottom wall and a top wall moving down."""
+    return {
+        "time": {"dt": 1e-6},
+        "stop": {"wall": "top", "wall_displacement": 2e-3},
+        "discretisation": {"cell_size": 2e-3},
+        "material": [{"name": "rubber", "model": "neo_hookean", "lambda": 100e6, "mu": 1.5e6, "density": 990}],
+        "grain": [{"center": [0.0, 0.01], "diameter": 0.02, "material": "rubber"}],
+        "wall": [
+            {"name": "bottom", "point": [0.0, 0.0], "normal": [0, 1]},
+            {"name": "top", "point": [0.0, 0.02], "normal": [0, -1], "velocity": [0, -0.5]},
+        ],
+    }
+
+
+#: A packing file with one grain that fits beside grain[0], between the two walls.
+GOOD_PACK = "x,y,diameter\n0.05,0.01,0.02\n"
+
+
+@dataclass(frozen=True)
+class Case:
+    """A bad scenario: ``change`` edits the base dict, ``text`` edits its TOML text,
+    ``pack`` is the text (or bytes) of ``pack.csv`` beside it (then a ``[packing]`` table
+    on it, material ``rubber``, is added), ``sets`` are ``--set`` overrides. ``keys``: the
+    problem keys expected, exactly; ``says``: substrings of the message. ``{pack}`` and
+    ``{scenario}`` stand for the paths of the packing and scenario files."""
+
+    change: Callable[[dict], object] | None = None
+    keys: tuple[str, ...] = ()
+    says: tuple[str, ...] = ()
+    sets: tuple[str, ...] = ()
+    pack: str | bytes | None = None
+    text: Callable[[str], str] | None = None
+
+
+def _set(path: str, value: object) -> Callable[[dict], None]:
+    """A change setting the dotted ``path`` (list indices as numbers) to ``value``."""
+
+    def change(raw: dict) -> None:
+        *parents, last = path.split(".")
+        node = raw
+        for p in parents:
+            node = node[int(p)] if isinstance(node, list) else node.setdefault(p, {})
+        node[int(last) if isinstance(node, list) else last] = value
+
+    return change
+
+
+def _delete(path: str) -> Callable[[dict], None]:
+    def change(raw: dict) -> None:
+        *parents, last = path.split(".")
+        node = raw
+        for p in parents:
+            node = node[int(p)] if isinstance(node, list) else node[p]
+        del node[last]
+
+    return change
+
+
+def _grain(center, diameter=0.02, material="rubber") -> Callable[[dict], None]:
+    return lambda raw: raw["grain"].append({"center": list(center), "diameter": diameter, "material": material})
+
+
+def _rename(old: str, new: str) -> Callable[[dict], None]:
+    return lambda raw: raw.__setitem__(new, raw.pop(old))
+
+
+def _friction(materials) -> Callable[[dict], None]:
+    return lambda raw: raw.__setitem__("friction", [{"materials": list(materials), "coefficient": 0.3}])
+
+
+_PACK_LINE = "{pack}, line"
+
+SCENARIO_CASES: dict[str, Case] = {
+    # -- unknown keys --------------------------------------------------------------------
+    "unknown top-level key": Case(  # test_config.py::test_unknown_top_level_key
+        _set("colour", "red"), ("colour",), ("unknown key; allowed keys: gravity, time",)),
+    "unknown key in a table": Case(  # test_config.py::test_unknown_key_in_a_table
+        _set("solver.frobnicate", 1), ("solver.frobnicate",), ("unknown key; allowed keys: coupling",)),
+    "unknown key by --set": Case(  # test_config.py::test_overrides_are_validated
+        sets=("output.colour=1",), keys=("output.colour",), says=("unknown key; allowed keys: every",)),
+    "unknown table by --set": Case(  # test_config.py::test_override_of_unknown_path
+        sets=("tme.dt=1e-6",), keys=("tme.dt",), says=("unknown table 'tme'", "did you mean 'time'?")),
+    "override without =": Case(  # test_config.py::test_parse_override_rejects
+        sets=("time.dt",), keys=("time.dt",), says=("expected an override KEY=VALUE",)),
+    "override of an element out of range": Case(  # test_config.py::test_override_of_unknown_path
+        sets=("grain.3.diameter=0.01",), keys=("grain.3.diameter",), says=("no element '3' in 'grain'", "0..0")),
+    # -- misspelt keys: a suggestion -----------------------------------------------------
+    "misspelt optional key": Case(  # test_config.py::test_misspelt_key_gets_a_suggestion
+        _set("solver.newton_max_iteration", 10), ("solver.newton_max_iteration",),
+        ("did you mean 'newton_max_iterations'?",)),
+    "misspelt required key": Case(  # test_config.py::test_misspelt_key_gets_a_suggestion
+        _set("discretisation", {"cel_size": 2e-3}), ("discretisation.cel_size", "discretisation.cell_size"),
+        ("did you mean 'cell_size'?", "discretisation.cell_size = <missing>: required key missing")),
+    "misspelt key by --set": Case(  # test_config.py::test_overrides_are_validated
+        sets=("time.dtt=1e-6",), keys=("time.dtt",), says=("did you mean 'dt'?",)),
+    "misspelt array of tables": Case(  # test_config.py::test_misspelt_array_of_tables_name
+        _rename("grain", "grains"), ("grains", "grain"), ("grains = [", "unknown key; did you mean 'grain'?",
+                                                           "grain = <missing>: required key missing")),
+    "misspelt wall name in stop.wall": Case(  # test_config.py::test_unknown_stop_wall
+        _set("stop.wall", "tpo"), ("stop.wall",), ("must name a [[wall]]", "did you mean 'top'?")),
+    "misspelt element name by --set": Case(  # test_config.py::test_override_of_unknown_path
+        sets=("material.rubbr.mu=1e6",), keys=("material.rubbr.mu",), says=("did you mean 'rubber'?",)),
+    # -- wrong types ---------------------------------------------------------------------
+    "string for a number": Case(  # test_config.py::test_string_for_a_number
+        _set("time.dt", "1e-6"), ("time.dt",), ("expected a finite number > 0 (s); got a string",)),
+    "boolean for a number": Case(  # test_config.py::test_bool_for_a_number
+        _set("material.0.density", True), ("material[0].density",), ("got a boolean",)),
+    "float for an integer": Case(  # test_config.py::test_float_for_an_integer
+        _set("output.every", 2.5), ("output.every",), ("expected an integer >= 1",)),
+    "number for a vector": Case(  # test_config.py::test_bad_vector
+        _set("grain.0.center", 0.01), ("grain[0].center",), ("expected an array [x, y] of 2 finite numbers",)),
+    "vector of three": Case(  # test_config.py::test_bad_vector
+        _set("wall.1.velocity", [0, -0.5, 0]), ("wall[1].velocity",), ("expected an array [x, y]",)),
+    "table for an array of tables": Case(  # test_config.py::test_single_table_instead_of_array_of_tables
+        lambda raw: raw.__setitem__("grain", raw["grain"][0]), ("grain",), ("expected an array of tables [[grain]]",)),
+    "number for a table": Case(  # test_config.py::test_table_of_the_wrong_type
+        _set("time", 5), ("time",), ("expected a table [time]; got an integer",)),
+    "string for a choice": Case(  # test_config.py::test_unknown_coupling
+        _set("solver.coupling", "fast"), ("solver.coupling",), ("one of 'delassus', 'paper'",)),
+    "unknown constitutive model": Case(  # test_config.py::test_unknown_constitutive_model
+        _set("material.0.model", "hooke"), ("material[0].model",), ("'linear_elastic'",)),
+    "array element not a table": Case(  # test_config.py::test_array_element_not_a_table
+        lambda raw: raw["grain"].append(3), ("grain[1]",), ("expected a table",)),
+    # -- missing required keys -----------------------------------------------------------
+    "missing time.dt": Case(  # test_config.py::test_missing_time_step
+        _delete("time.dt"), ("time.dt",), ("time.dt = <missing>: required key missing; expected a finite number > 0",)),
+    "missing shear modulus": Case(  # test_config.py::test_missing_material_key
+        _delete("material.0.mu"), ("material[0].mu",), ("material[0].mu = <missing>: required key missing",)),
+    "missing grain centre": Case(
+        _delete("grain.0.center"), ("grain[0].center",), ("grain[0].center = <missing>: required key missing",)),
+    "missing wall normal": Case(
+        _delete("wall.0.normal"), ("wall[0].normal",), ("wall[0].normal = <missing>",)),
+    "missing [discretisation]": Case(  # test_config.py::test_missing_required_table
+        _delete("discretisation"), ("discretisation",), ("expected a table [discretisation]",)),
+    "missing [[material]]": Case(  # test_config.py::test_missing_required_table
+        _delete("material"), ("material",), ("material = <missing>: required key missing",)),
+    "no grain at all": Case(  # test_config.py::test_no_grain_at_all
+        _set("grain", []), ("grain",), ("at least one grain in total",)),
+    "no stop condition": Case(  # test_config.py::test_missing_stop_condition
+        _delete("stop"), ("time.end",), ("give time.end or one of stop.wall_displacement",)),
+    "stop displacement without a wall": Case(  # test_config.py::test_stop_displacement_needs_a_wall
+        _delete("stop.wall"), ("stop.wall",), ("required when stop.wall_displacement is given",)),
+    # -- zero or negative sizes, moduli, densities ---------------------------------------
+    "zero cell size": Case(  # test_config.py::test_cell_larger_than_grain (range: _bounds_text)
+        _set("discretisation.cell_size", 0.0), ("discretisation.cell_size",), ("expected a finite number > 0 (m)",)),
+    "negative cell size": Case(
+        _set("discretisation.cell_size", -2e-3), ("discretisation.cell_size",), ("> 0 (m)",)),
+    "zero diameter": Case(
+        _set("grain.0.diameter", 0), ("grain[0].diameter",), ("expected a finite number > 0 (m)",)),
+    "negative diameter": Case(
+        _set("grain.0.diameter", -0.02), ("grain[0].diameter",), ("> 0 (m)",)),
+    "zero shear modulus": Case(  # test_config.py::test_mu_must_be_positive
+        _set("material.0.mu", 0), ("material[0].mu",), ("expected a finite number > 0 (Pa)",)),
+    # test_config.py::test_mu_must_be_positive; test_cli_run.py::test_bad_input_writes_nothing
+    "negative shear modulus": Case(
+        _set("material.0.mu", -1.5e6), ("material[0].mu",), ("> 0 (Pa)",)),
+    "lambda below the bulk bound": Case(  # test_config.py::test_lambda_below_bound
+        _set("material.0.lambda", -2e6), ("material[0].lambda",), ("not above the bound -2/3*mu = -1e+06 Pa",)),
+    "zero density": Case(  # test_config.py::test_density_must_be_positive
+        _set("material.0.density", 0), ("material[0].density",), ("expected a finite number > 0 (kg/m^3)",)),
+    "negative density": Case(  # test_config.py::test_density_must_be_positive
+        _set("material.0.density", -990), ("material[0].density",), ("> 0 (kg/m^3)",)),
+    "nan modulus by --set": Case(
+        sets=("material.rubber.mu=nan",), keys=("material[0].mu",), says=("expected a finite number > 0 (Pa)",)),
+    "infinite density by --set": Case(
+        sets=("material.0.density=inf",), keys=("material[0].density",), says=("finite number",)),
+    "zero wall normal": Case(  # test_config.py::test_zero_normal
+        _set("wall.0.normal", [0, 0]), ("wall[0].normal",), ("must be a non-zero vector",)),
+    "negative wall friction": Case(
+        _set("wall.0.friction", -0.1), ("wall[0].friction",), ("expected a finite number >= 0",)),
+    "negative friction coefficient": Case(  # test_config.py::test_friction_coefficient_must_be_a_number_ge_0
+        lambda raw: raw.__setitem__("friction", [{"materials": ["rubber", "rubber"], "coefficient": -1}]),
+        ("friction[0].coefficient",), (">= 0",)),
+    "points per cell out of range": Case(  # test_config.py::test_integer_out_of_range
+        _set("discretisation.points_per_cell", 0), ("discretisation.points_per_cell",), ("in [1, 8]",)),
+    "negative thread count": Case(
+        sets=("solver.threads=-1",), keys=("solver.threads",), says=("expected an integer in [0, 1024]",)),
+    "absurd thread count": Case(  # would hang building the thread pool (rayon spawns every thread)
+        sets=("solver.threads=100000",), keys=("solver.threads",), says=("in [0, 1024]",)),
+    # -- time step -----------------------------------------------------------------------
+    "zero time step": Case(  # test_config.py::test_dt_must_be_positive
+        _set("time.dt", 0.0), ("time.dt",), ("time.dt = 0.0: expected a finite number > 0 (s)",)),
+    "negative time step": Case(  # test_config.py::test_dt_must_be_positive
+        _set("time.dt", -1e-6), ("time.dt",), ("> 0 (s)",)),
+    "infinite time step by --set": Case(  # test_config.py::test_dt_must_be_finite
+        sets=("time.dt=inf",), keys=("time.dt",), says=("time.dt = inf: expected a finite number > 0 (s)",)),
+    # -- end before start ----------------------------------------------------------------
+    "end equal to dt": Case(  # test_config.py::test_end_must_exceed_dt
+        _set("time.end", 1e-6), ("time.end",), ("time.end = 1e-06: must be > time.dt = 1e-06 s",)),
+    "end below dt": Case(  # test_config.py::test_end_must_exceed_dt
+        _set("time.end", 5e-7), ("time.end",), ("must be > time.dt",)),
+    "zero end": Case(
+        _set("time.end", 0.0), ("time.end",), ("time.end = 0.0: expected a finite number > 0 (s)",)),
+    "negative end": Case(
+        _set("time.end", -1.0), ("time.end",), ("> 0 (s)",)),
+    # -- grains and walls ----------------------------------------------------------------
+    "grain crossing a wall": Case(  # test_config.py::test_grain_crossing_a_wall
+        _set("grain.0.center", [0.0, 0.005]), ("grain[0].center",),
+        ("grain[0] crosses wall 'bottom': signed distance of the centre from the wall 0.005 m must be >= the radius",)),
+    "grain outside the box": Case(  # test_config.py::test_grain_behind_a_wall
+        _set("grain.0.center", [0.0, -0.05]), ("grain[0].center",), ("grain[0] is behind wall 'bottom'",)),
+    "grain too far from the origin": Case(  # built, it panicked in Rust ("stencil inside its window")
+        _set("grain.0.center", [1e300, 0.01]), ("grain[0].center",),
+        ("grain[0] reaches 5e+302 cells (discretisation.cell_size = 0.002 m) from the origin",
+         "within 1e+09 cells of the origin")),
+    "packing grain crossing a wall": Case(  # test_config.py::test_packing_grain_crossing_a_wall
+        pack="x,y,diameter\n0.05,0.015,0.02\n", keys=("{pack}:2",), says=("the grain of {pack}:2 crosses wall 'top'",)),
+    "overlapping grains": Case(  # test_config.py::test_overlapping_grains, test_thirty_thousand_touching_grains
+        _grain([0.015, 0.01]), ("grain[1].center",),
+        ("grain[1] overlaps grain[0]: centre distance 0.015 m < sum of radii 0.02 m",)),
+    "packing grain overlapping a grain": Case(  # test_config.py::test_packing_grain_overlapping_a_grain_table
+        pack="x,y,diameter\n0.015,0.01,0.02\n", keys=("{pack}:2",), says=("the grain of {pack}:2 overlaps grain[0]",)),
+    "packing grains overlapping each other": Case(  # test_config.py::test_packing_grains_overlapping_each_other
+        pack="x,y,diameter\n0.05,0.01,0.02\n0.06,0.01,0.02\n", keys=("{pack}:3",),
+        says=("the grain of {pack}:3 overlaps the grain of {pack}:2",)),
+    # -- too few material points per grain -----------------------------------------------
+    # test_config.py::test_cell_larger_than_grain, test_grain_must_span_two_cells
+    "cell coarser than half a grain": Case(
+        _set("discretisation.cell_size", 0.011), ("discretisation.cell_size",),
+        ("a grain must span at least 2 cells", "grain[0].diameter = 0.02 m spans only 1.82 cells")),
+    "packing grain too small for the grid": Case(  # test_config.py::test_packing_grain_too_small_for_the_grid
+        pack="x,y,diameter\n0.05,0.01,0.003\n", keys=("discretisation.cell_size",),
+        says=("{pack}:2.diameter = 0.003 m spans only 1.5 cells",)),
+    # -- unknown material names ----------------------------------------------------------
+    "unknown material of a grain": Case(  # test_config.py::test_unknown_material_name
+        _set("grain.0.material", "rubbr"), ("grain[0].material",), ("unknown material; did you mean 'rubber'?",)),
+    "unknown material of a friction pair": Case(  # test_config.py::test_friction_with_an_unknown_material
+        _friction(["rubber", "steel"]), ("friction[0].materials",), ("unknown material 'steel'", "known: 'rubber'")),
+    "unknown packing material": Case(  # test_config.py::test_packing_default_material_must_exist
+        lambda raw: raw["packing"].update(material="stel"), ("packing.material",), ("unknown material",),
+        pack=GOOD_PACK),
+    "unknown material in a packing row": Case(  # test_config.py::test_packing_row_with_an_unknown_material
+        pack="x,y,diameter,material\n0.05,0.01,0.02,rubbr\n", keys=("{pack}:2.material",),
+        says=("unknown material in {pack}, line 2; did you mean 'rubber'?",)),
+    # -- packing files -------------------------------------------------------------------
+    "packing file missing a column": Case(  # test_config.py::test_packing_file_missing_a_column
+        pack="x,y\n0.05,0.01\n", keys=("packing.file",),
+        says=("missing column 'diameter' in the header of {pack} (line 1)",)),
+    "packing file with an unknown column": Case(  # test_config.py::test_packing_file_with_an_unknown_column
+        pack="x,y,diamter\n0.05,0.01,0.02\n", keys=("packing.file",),
+        says=("unknown column 'diamter' in the header of {pack} (line 1); did you mean 'diameter'?",)),
+    "packing cell not a number": Case(  # test_config.py::test_packing_cell_not_a_number
+        pack="x,y,diameter\n\n0.05,abc,0.02\n", keys=("{pack}:3.y",),
+        says=("{pack}:3.y = 'abc': column 'y' of {pack}, line 3: expected a finite number (m)",)),
+    "packing cell nan": Case(  # test_config.py::test_packing_cell_not_a_number
+        pack="x,y,diameter\nnan,0.01,0.02\n", keys=("{pack}:2.x",), says=(_PACK_LINE + " 2",)),
+    "packing cell empty": Case(  # test_config.py::test_packing_cell_not_a_number
+        pack="x,y,diameter\n0.05,0.01,\n", keys=("{pack}:2.diameter",), says=("expected a finite number > 0 (m)",)),
+    "packing diameter zero": Case(  # test_config.py::test_packing_diameter_must_be_positive
+        pack="x,y,diameter\n0.05,0.01,0\n", keys=("{pack}:2.diameter",),
+        says=("line 2: expected a finite number > 0",)),
+    "packing row with too many fields": Case(  # test_config.py::test_packing_row_with_too_many_fields
+        pack="x,y,diameter\n0.05,0.01,0.02,1\n", keys=("{pack}:2",), says=("4 fields, the header has 3",)),
+    "empty packing file": Case(  # test_config.py::test_empty_packing_file
+        pack="", keys=("packing.file",), says=("packing file {pack} is empty; expected a header line x,y,diameter",)),
+    "packing file with a header only": Case(  # test_config.py::test_packing_file_with_a_header_only
+        pack="x,y,diameter\n", keys=("packing.file",), says=("has a header but no grain",)),
+    "packing file not UTF-8": Case(
+        pack=b"x,y,diameter\n0.05,0.01,0.02\xff\n", keys=("packing.file",), says=("is not UTF-8 text",)),
+    "packing file with a NUL byte": Case(
+        pack="x,y,diameter\n0.05,0.01\x00,0.02\n", keys=("{pack}:2.y",), says=("'0.01\\x00': column 'y'",)),
+    "packing file not found": Case(  # test_config.py::test_packing_file_not_found
+        lambda raw: raw["packing"].update(file="nope.csv"), ("packing.file",),
+        ("nope.csv not found (a relative path is read from the scenario file's directory)",), pack=GOOD_PACK),
+    "packing without a material": Case(  # test_config.py::test_packing_without_a_material_column_needs_the_default
+        lambda raw: raw["packing"].pop("material"), ("packing.material",), ("has no material column",), pack=GOOD_PACK),
+    # -- the scenario file itself --------------------------------------------------------
+    "TOML syntax error": Case(  # test_config.py::test_toml_syntax_error_names_file_and_line
+        text=lambda t: t.replace("[discretisation]", "[discretisation"), keys=("{scenario}:{line}",),
+        says=("TOML syntax error in {scenario}, line {line}",)),
+}
+
+def _write_case(case: Case, tmp_path: Path) -> tuple[Path, dict[str, str]]:
+    """Write the case's scenario (``s.toml``) and packing file into ``tmp_path/in``;
+    returns the scenario path and the placeholders of its keys and messages."""
+    where = tmp_path / "in"
+    where.mkdir()
+    raw = base()
+    pack = where / "pack.csv"
+    if case.pack is not None:
+        data = case.pack.encode() if isinstance(case.pack, str) else case.pack
+        pack.write_bytes(data)
+        raw["packing"] = {"file": "pack.csv", "material": "rubber"}
+    if case.change is not None:
+        case.change(raw)
+    text = tomli_w.dumps(raw)
+    line = ""
+    if case.text is not None:
+        text = case.text(text)
+        line = str(next(i for i, s in enumerate(text.splitlines(), 1) if s.startswith("[discretisation")))
+    path = where / "s.toml"
+    path.write_text(text)
+    return path, {"pack": str(pack), "scenario": str(path), "line": line}
+
+
+def _tree(root: Path) -> dict[str, bytes | None]:
+    """Every file (bytes) and directory (None) under ``root``, by relative path."""
+    return {
+        p.relative_to(root).as_posix(): (p.read_bytes() if p.is_file() else None) for p in sorted(root.rglob("*"))
+    }
+
+
+@pytest.mark.parametrize("name", list(SCENARIO_CASES))
+def test_scenario_case_is_one_scenario_error_naming_the_key(name, tmp_path):
+    case = SCENARIO_CASES[name]
+    path, subs = _write_case(case, tmp_path)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path, list(case.sets))
+    error = info.value
+    message = str(error)
+    keys = [k.format(**subs) for k in case.keys]
+    assert sorted(p[0] for p in error.problems) == sorted(keys), message  # these problems, each once, no other
+    assert message.startswith(f"invalid scenario in {path}:\n"), message
+    for key in keys:
+        assert f"\n  {key} = " in message, message  # the key, at the start of its line
+    for says in case.says:
+        assert says.format(**subs) in message, message
+    for _, _, allowed in error.problems:
+        assert isinstance(allowed, str) and allowed
+
+
+@pytest.mark.parametrize("name", list(SCENARIO_CASES))
+def test_scenario_case_through_the_command_line_writes_nothing(name, tmp_path, capsys):
+    case = SCENARIO_CASES[name]
+    path, subs = _write_case(case, tmp_path)
+    before = _tree(tmp_path)
+    out = tmp_path / "out"
+    argv = ["run", str(path), "-o", str(out), "-q"] + [a for s in case.sets for a in ("--set", s)]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    err = captured.err
+    lines = err.splitlines()
+    assert lines[0] == f"softgrain: invalid scenario in {path}:", err
+    assert len(lines) == 1 + len(case.keys) and all(line.startswith("  ") for line in lines[1:]), err
+    assert "Traceback" not in err
+    for key in case.keys:
+        assert f"  {key.format(**subs)} = " in err, err
+    assert not out.exists()
+    assert _tree(tmp_path) == before
+
+
+def _latin1(where: Path) -> Path:
+    (where / "latin1.toml").write_bytes("[time]\ndt = 1e-6 # µs\n".encode("latin-1"))
+    return where / "latin1.toml"
+
+
+@pytest.mark.parametrize(
+    "make, says",
+    [
+        (lambda d: d / "nope.toml", "file not found"),  # test_config.py::test_file_not_found
+        (lambda d: d, "cannot read the file: Is a directory"),
+        (_latin1, "not UTF-8 text (invalid start byte at byte 19)"),
+    ],
+    ids=["missing", "a directory", "not UTF-8"],
+)
+def test_unreadable_scenario_file(tmp_path, capsys, make, says):
+    """The scenario file itself: one problem whose key is the path; through softgrain run,
+    exit code 2 and nothing written."""
+    (tmp_path / "in").mkdir()
+    path = make(tmp_path / "in")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert [p[0] for p in info.value.problems] == [str(path)] and says in str(info.value)
+    before = _tree(tmp_path)
+    assert main(["run", str(path), "-o", str(tmp_path / "out")]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 2 and lines[0] == f"softgrain: invalid scenario in {path}:", lines
+    assert lines[1].startswith(f"  {path} = ") and says in lines[1], lines
+    assert _tree(tmp_path) == before
+
+
+def test_scenario_path_with_a_nul_byte():
+    """Was a ValueError (embedded null byte) escaping load_scenario."""
+    with pytest.raises(ScenarioError, match="cannot read the file: embedded null byte"):
+        load_scenario("scenario\0.toml")
+
+
+def test_the_base_scenario_is_valid(tmp_path, capsys):
+    """The control: the scenario every case changes loads, and runs (two steps)."""
+    path, _ = _write_case(Case(pack=GOOD_PACK), tmp_path)
+    assert len(load_scenario(path).grains) == 2
+    out = tmp_path / "out"
+    assert main(["run", str(path), "-o", str(out), "-q", "--set", "time.end=2e-6"]) == 0
+    assert (out / "series.csv").is_file() and (out / "checkpoint.h5").is_file()
+
+
+# --------------------------------------------------------------------------- output directories
+
+@dataclass(frozen=True)
+class FileCase:
+    """A bad output directory or checkpoint: ``setup(tmp, good)`` prepares the files in
+    ``tmp`` (``good``: a valid checkpoint) and returns the ``softgrain`` arguments;
+    ``api(tmp, good)``, where given, is the same through Python and raises ``error``;
+    ``says``: substrings of the one message line (``{tmp}`` stands for ``tmp``)."""
+
+    setup: Callable[[Path, Path], list[str]]
+    api: Callable[[Path, Path], object] | None
+    error: type[SoftgrainError]
+    says: tuple[str, ...]
+    skip: str | None = None
+    patch: bool = False  # the probe write in the output directory fails (PermissionError)
+
+
+def _scenario_args(out: Path, *extra: str) -> list[str]:
+    return ["run", str(DEMO), "-o", str(out), "-q", *[a for s in SMALL for a in ("--set", s)], *extra]
+
+
+def _existing(tmp: Path, _good: Path) -> list[str]:
+    (tmp / "out").mkdir()
+    (tmp / "out" / "series.csv").write_text("step\n0\n")
+    return _scenario_args(tmp / "out")
+
+
+def _a_file(tmp: Path, _good: Path) -> list[str]:
+    (tmp / "out").write_text("not a directory")
+    return _scenario_args(tmp / "out")
+
+
+def _under_a_file(tmp: Path, _good: Path) -> list[str]:
+    (tmp / "file").write_text("x")
+    return _scenario_args(tmp / "file" / "out")
+
+
+def _read_only(tmp: Path, _good: Path) -> list[str]:
+    (tmp / "locked").mkdir()
+    (tmp / "locked").chmod(0o500)
+    return _scenario_args(tmp / "locked" / "out")
+
+
+def _unwritable(tmp: Path, _good: Path) -> list[str]:
+    return _scenario_args(tmp / "out")
+
+
+_IS_ROOT = os.name == "posix" and os.geteuid() == 0
+
+OUTPUT_CASES: dict[str, FileCase] = {
+    "output directory exists": FileCase(  # test_cli_run.py::test_existing_output_is_not_overwritten, test_io.py
+        _existing, lambda tmp, _: prepare_output_dir(tmp / "out", overwrite=False), OutputError,
+        ("output directory {tmp}/out already exists and is not empty; pass --overwrite",)),
+    "output path is a file": FileCase(  # test_io.py::test_prepare_output_dir_parent_is_a_file
+        _a_file, lambda tmp, _: prepare_output_dir(tmp / "out", overwrite=True), OutputError,
+        ("output path {tmp}/out exists and is not a directory",)),
+    "output directory under a file": FileCase(  # test_io.py::test_prepare_output_dir_parent_is_a_file
+        _under_a_file, lambda tmp, _: prepare_output_dir(tmp / "file" / "out", overwrite=False), OutputError,
+        ("cannot create or write output directory {tmp}/file/out: Not a directory",)),
+    "output directory not writable": FileCase(  # test_io.py::test_prepare_output_dir_not_writable
+        _read_only, lambda tmp, _: prepare_output_dir(tmp / "locked" / "out", overwrite=False), OutputError,
+        ("cannot create or write output directory {tmp}/locked/out: Permission denied",),
+        skip="root ignores permissions" if _IS_ROOT else None),
+    # test_io.py::test_prepare_output_dir_unwritable_reports_os_reason
+    "output directory refuses the probe write": FileCase(
+        _unwritable, lambda tmp, _: prepare_output_dir(tmp / "out", overwrite=False), OutputError,
+        ("cannot create or write output directory {tmp}/out: Permission denied",), patch=True),
+}
+
+
+# --------------------------------------------------------------------------- checkpoints
+
+@pytest.fixture(scope="module")
+def good_checkpoint(tmp_path_factory) -> Path:
+    """A checkpoint of the test-sized §6.1 grain after 3 steps."""
+    path = tmp_path_factory.mktemp("good") / "checkpoint.h5"
+    assert Simulation(load_scenario(DEMO, SMALL)).run(checkpoint=path, stop_after_steps=3) is False
+    return path
+
+
+def _checkpoint_from(make: Callable[[Path, Path], None]) -> Callable[[Path, Path], list[str]]:
+    def setup(tmp: Path, good: Path) -> list[str]:
+        (tmp / "run").mkdir()
+        make(tmp / "run" / "checkpoint.h5", good)
+        return ["run", "--restart", str(tmp / "run" / "checkpoint.h5"), "-q"]
+
+    return setup
+
+
+def _bytes(data: Callable[[bytes], bytes]) -> Callable[[Path, Path], None]:
+    return lambda path, good: path.write_bytes(data(good.read_bytes()))
+
+
+def _flip_in_x(path: Path, good: Path) -> None:
+    with h5py.File(good, "r") as f:
+        offset = f["model/x"].id.get_offset()
+    data = bytearray(good.read_bytes())
+    data[offset + 3] ^= 0x10
+    path.write_bytes(bytes(data))
+
+
+def _rewritten(change: Callable[[dict], None]) -> Callable[[Path, Path], None]:
+    def make(path: Path, good: Path) -> None:
+        tree = ckpt.read_tree(good)
+        change(tree)
+        ckpt.write_tree(path, tree)  # a new, valid checksum
+
+    return make
+
+
+def _scenario_key(key: str, value: object) -> Callable[[dict], None]:
+    def change(tree: dict) -> None:
+        raw = tomllib.loads(tree["scenario"])
+        _set(key, value)(raw)
+        tree["scenario"] = tomli_w.dumps(raw)
+
+    return change
+
+
+def _another_run(tmp: Path, good: Path) -> list[str]:
+    other = tmp / "other"
+    other.mkdir()
+    (other / "scenario.toml").write_text(load_scenario(DEMO, [*SMALL, "time.dt=2e-6"]).to_toml())
+    (other / "series.csv").write_text("step\n0\n")
+    return ["run", "--restart", str(good), "-o", str(other), "-q"]
+
+
+def _broken_run(tmp: Path, good: Path) -> list[str]:
+    other = tmp / "other"
+    other.mkdir()
+    (other / "scenario.toml").write_text("[time]\ndt = -1\n")
+    (other / "series.csv").write_text("step\n0\n")
+    return ["run", "--restart", str(good), "-o", str(other), "-q"]
+
+
+def _restored(where: str) -> Callable[[Path, Path], object]:
+    return lambda tmp, good: Simulation.from_checkpoint(tmp / where / "checkpoint.h5" if where else good)
+
+
+_CK = "checkpoint {tmp}/run/checkpoint.h5: "
+
+CHECKPOINT_CASES: dict[str, FileCase] = {
+    "checkpoint missing": FileCase(  # test_checkpoint.py::test_missing_file_and_directory
+        lambda tmp, _: ["run", "--restart", str(tmp / "run" / "checkpoint.h5")], _restored("run"), CheckpointError,
+        (_CK + "no such file",)),
+    "checkpoint empty": FileCase(  # test_checkpoint.py::test_not_hdf5
+        _checkpoint_from(_bytes(lambda d: b"")), _restored("run"), CheckpointError, (_CK + "not an HDF5 file",)),
+    "checkpoint of random bytes": FileCase(  # test_checkpoint.py::test_not_hdf5
+        _checkpoint_from(_bytes(lambda d: bytes(np.random.default_rng(6).integers(0, 256, 4096, np.uint8)))),
+        _restored("run"), CheckpointError, (_CK + "not an HDF5 file",)),
+    "checkpoint truncated": FileCase(  # test_checkpoint.py::test_truncated
+        _checkpoint_from(_bytes(lambda d: d[: len(d) // 2])), _restored("run"), CheckpointError,
+        (_CK + "cannot be read as HDF5 (truncated or corrupt?)",)),
+    "checkpoint with a changed byte": FileCase(  # test_checkpoint.py::test_a_changed_byte_in_the_data_is_found
+        _checkpoint_from(_flip_in_x), _restored("run"), CheckpointError, (_CK + "checksum mismatch",)),
+    "checkpoint of another format version": FileCase(  # test_checkpoint.py::test_another_format_version
+        _checkpoint_from(_rewritten(lambda t: t.update({"@format_version": 2}))), _restored("run"), CheckpointError,
+        (_CK + "format version 2",)),
+    "checkpoint missing an entry": FileCase(  # test_checkpoint.py::test_a_missing_entry
+        _checkpoint_from(_rewritten(lambda t: t.pop("model/v"))), _restored("run"), CheckpointError,
+        (_CK + "malformed: 'model/v' is missing",)),
+    "checkpoint with an invalid scenario": FileCase(  # test_checkpoint.py::test_an_invalid_scenario
+        _checkpoint_from(_rewritten(_scenario_key("material.0.mu", -1.0))), _restored("run"), CheckpointError,
+        (_CK + "its scenario is not valid", "material[0].mu")),
+    "checkpoint not matching its model": FileCase(  # test_checkpoint.py::test_a_scenario_that_builds_another_model
+        _checkpoint_from(_rewritten(_scenario_key("discretisation.cell_size", 1e-3))), _restored("run"),
+        CheckpointError,
+        ("checkpoint {tmp}/run/checkpoint.h5 does not match the model its scenario builds: grain[0] has",)),
+    # test_checkpoint.py::test_cli_restart_refuses_the_directory_of_another_run
+    "checkpoint into another run's directory": FileCase(
+        _another_run, None, OutputError,
+        ("output directory {tmp}/other holds the outputs of another run", "(first at time.dt)")),
+}
+
+CHECKPOINT_CASES["checkpoint into a directory with a bad scenario.toml"] = FileCase(
+    _broken_run, None, OutputError,  # was several lines: the ScenarioError quoted whole
+    ("output directory {tmp}/other: its scenario.toml cannot be read back: ", "time.dt = -1: expected a finite number"),
+)
+
+FILE_CASES = {**OUTPUT_CASES, **CHECKPOINT_CASES}
+
+
+@pytest.mark.parametrize("name", list(FILE_CASES))
+def test_file_case_is_one_line_exit_2_and_writes_nothing(name, tmp_path, good_checkpoint, capsys, monkeypatch):
+    case = FILE_CASES[name]
+    if case.skip:
+        pytest.skip(case.skip)
+    work = tmp_path / "work"
+    work.mkdir()
+    argv = case.setup(work, good_checkpoint)
+    before, good_before = _tree(tmp_path), good_checkpoint.read_bytes()
+    if case.patch:
+        from softgrain import io as sio
+
+        def denied(*args, **kwargs):
+            raise PermissionError(13, "Permission denied")
+
+        monkeypatch.setattr(sio.tempfile, "TemporaryFile", denied)
+    try:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("softgrain: "), err
+        assert "Traceback" not in err
+        for says in case.says:
+            assert says.format(tmp=work) in err, err
+        assert _tree(tmp_path) == before  # not even an empty output directory is left
+        assert good_checkpoint.read_bytes() == good_before
+        if case.api is not None:
+            with pytest.raises(case.error) as info:
+                case.api(work, good_checkpoint)
+            assert case.says[0].format(tmp=work).removeprefix("softgrain: ") in str(info.value)
+    finally:
+        if (work / "locked").exists():
+            (work / "locked").chmod(0o700)
+
+
+def test_an_existing_output_directory_is_reused_with_overwrite(tmp_path):
+    """The control of the first output case: with --overwrite the run goes ahead, replacing
+    softgrain's own files only."""
+    argv = _existing(tmp_path, tmp_path)
+    (tmp_path / "out" / "notes.txt").write_text("mine")
+    assert main([*argv, "--overwrite", "--set", "time.end=2e-6", "--set", "output.every=1"]) == 0
+    assert (tmp_path / "out" / "notes.txt").read_text() == "mine"
+    assert list(read_series(tmp_path / "out" / "series.csv")["step"]) == [0, 1, 2]
+
+
+# --------------------------------------------------------------------------- property: packing files
+
+#: SOFTGRAIN_FUZZ=10 runs ten times the examples of the property-based tests below (a bug hunt).
+FUZZ = float(os.environ.get("SOFTGRAIN_FUZZ", "1"))
+_FIXTURE = HealthCheck.function_scoped_fixture  # tmp_path is only a scratch directory, rewritten each example
+
+_HEADER_NAMES = ["x", "y", "diameter", "material", "X", "diam", "", " x", "x ", '"y"', "z", "\ufeffx", "durchmesser"]
+_CELLS = st.one_of(
+    st.sampled_from(["", " ", "nan", "NaN", "inf", "-inf", "1e309", "-1e309", "1e308", "-0", "0", "5e-324",
+                     "1_0", "0x10", "١٢", "１２", "+.5", ".", "-", "e3", "rubber", "rubbr", "'0.1'", '"0.1"',
+                     "0.01", "0.02", "0.05", "-0.01", "1e-3", "3e-3", "0.015", "0.1", "\u00a0", "é", "💥"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.floats(min_value=-0.2, max_value=0.2).map(repr),
+    st.integers(min_value=-10**30, max_value=10**30).map(str),
+    st.text(st.characters(exclude_categories=("Cs",)), max_size=6),
+)
+
+
+@st.composite
+def packing_files(draw) -> bytes:
+    """CSV text: a header of column names (usually the right ones, in any order), rows of
+    cells, then noise: a BOM, CRLF or CR line ends, blank lines, extra or missing commas,
+    quoting, a trailing line without a newline."""
+    if draw(st.integers(0, 3)) > 0:
+        columns = draw(st.permutations(["x", "y", "diameter"] + (["material"] if draw(st.booleans()) else [])))
+    else:
+        columns = draw(st.lists(st.sampled_from(_HEADER_NAMES), min_size=0, max_size=5))
+    rows = []
+    good = draw(st.booleans())  # rows of valid grains (disjoint, inside the walls), now and then a bad cell
+    for i in range(draw(st.sampled_from([1, 2, 3, 4, 0] if good else [0, 1, 2, 3, 4]))):
+        n = len(columns) + (0 if good else draw(st.sampled_from([0, 0, 0, 0, -1, 1])))
+        cells = [draw(_CELLS) for _ in range(max(n, 0))]
+        if good:
+            value = {"x": 0.03 * i, "y": draw(st.floats(-0.05, 0.15)), "diameter": draw(st.floats(0.004, 0.02)),
+                     "material": draw(st.sampled_from(["", "rubber"]))}  # fmt: skip
+            for k, name in enumerate(columns):
+                if name in value and draw(st.integers(0, 19)) > 0:
+                    v = value[name]
+                    cells[k] = v if isinstance(v, str) else draw(st.sampled_from([repr(v), f" {v:.6e} ", f"{v:+g}"]))
+        rows.append(cells)
+    lines = [",".join(columns)] + [",".join(r) for r in rows]
+    for _ in range(draw(st.sampled_from([0, 0, 0, 1, 2]))):
+        lines.insert(draw(st.integers(0, len(lines))), draw(st.sampled_from(["", " ", ",,,", '"', "#", "x,y"])))
+    end = draw(st.sampled_from(["\n", "\r\n", "\r"]))
+    text = end.join(lines) + (end if draw(st.booleans()) else "")
+    if draw(st.booleans()):
+        text = "\ufeff" + text
+    data = text.encode("utf-8")
+    data += draw(st.sampled_from([b""] * 17 + [b"\xff", b"\x00", b"\xc3"]))  # now and then, not UTF-8 or a NUL
+    return data
+
+
+def _load_with_packing(tmp_path: Path, data: bytes, table: dict | None = None) -> object:
+    (tmp_path / "pack.csv").write_bytes(data)
+    raw = base()
+    raw["wall"] = [
+        {"name": "bottom", "point": [0.0, -0.1], "normal": [0, 1]},
+        {"name": "top", "point": [0.0, 0.2], "normal": [0, -1], "velocity": [0, -0.5]},
+    ]
+    raw["grain"] = []
+    raw["packing"] = table or {"file": "pack.csv", "material": "rubber"}
+    (tmp_path / "s.toml").write_text(tomli_w.dumps(raw))
+    return load_scenario(tmp_path / "s.toml")
+
+
+@pytest.mark.parametrize("end", ["\n", "\r\n", "\r"], ids=["LF", "CRLF", "CR"])
+@pytest.mark.parametrize("bom", ["", "\ufeff"], ids=["", "BOM"])
+def test_packing_file_line_ends_and_bom(tmp_path, end, bom):
+    """Found by the property test below: a file with CR line ends (no LF) was rejected as
+    'not a CSV file (new-line character seen in unquoted field ...)'. Every line end reads,
+    and a problem names the right line."""
+    text = bom + end.join(["x,y,diameter", "0.0,0.05,0.01", "", "0.03,0.05,0.01"]) + end
+    s = _load_with_packing(tmp_path, text.encode())
+    pack = str(tmp_path / "pack.csv")
+    assert s.grain_labels == (f"{pack}:2", f"{pack}:4")
+    with pytest.raises(ScenarioError) as info:
+        _load_with_packing(tmp_path, text.replace("0.03,", "abc,").encode())
+    assert [p[0] for p in info.value.problems] == [f"{pack}:4.x"]
+
+
+@settings(max_examples=int(400 * FUZZ), deadline=None, suppress_health_check=[_FIXTURE])
+@given(data=packing_files(), with_default=st.booleans())
+def test_random_packing_files_load_or_raise_one_scenario_error(tmp_path, data, with_default):
+    table = {"file": "pack.csv", "material": "rubber"} if with_default else {"file": "pack.csv"}
+    try:
+        s = _load_with_packing(tmp_path, data, table)
+    except ScenarioError as e:
+        event("rejected")
+        assert e.problems and all(isinstance(k, str) and isinstance(a, str) and a for k, _, a in e.problems)
+        pack = str(tmp_path / "pack.csv")
+        for key, _, allowed in e.problems:  # a problem of the file names the file
+            assert key.startswith(("packing.", pack, "discretisation.")) or pack in allowed, (key, allowed)
+        return
+    event("accepted")
+    assert s.grains and all(math.isfinite(g.diameter) and g.diameter > 0 for g in s.grains)
+    assert all(math.isfinite(c) for g in s.grains for c in g.center)
+    assert tomllib.loads(s.to_toml())  # and the resolved scenario is TOML
+
+
+# --------------------------------------------------------------------------- property: build and step
+
+_LAYOUTS = st.sampled_from(["rings", "lattice"])
+
+
+_SPEEDS = st.floats(-5, 5) | st.sampled_from([0.0, 1e3, -1e5])  # m/s; now and then far more than a cell a step
+
+
+@st.composite
+def small_scenarios(draw) -> tuple[dict, bytes | None]:
+    """A small scenario, often valid: 1-4 grains of 2-8 cells across (at most ~450 points
+    each) in slots of 9 cells, lengths and times scaled by 10^k, the whole moved off the
+    origin now and then, random models, moduli, densities, solver choices, walls (a box,
+    or random half-planes), velocities, gravity, stop conditions; the last grains from a
+    packing file. Some are invalid (overlaps, walls crossing grains, too far from the
+    origin): they must be rejected with a ScenarioError and never reach the native model."""
+    scale = 10.0 ** draw(st.integers(-6, 4))
+    h = scale * 1e-3
+    ppc = draw(st.integers(1, 3))
+    n = draw(st.integers(1, 4))
+    slot = 9 * h
+    offset = draw(st.sampled_from([0.0] * 6 + [1e3, -1e6, 1e8, 9.9e8, -2e9, 1e12, 1e300])) * h
+    offset = np.array([offset, draw(st.sampled_from([0.0, 1.0, -1.0])) * offset])
+    jitter = st.floats(-3.0, 3.0) if draw(st.integers(0, 4)) == 0 else st.floats(-0.5, 0.5)
+    grains = []
+    for i in range(n):
+        centre = np.array([(i % 2 + 0.5) * slot, (i // 2 + 0.5) * slot]) + h * np.array([draw(jitter), draw(jitter)])
+        grains.append({
+            "center": (centre + offset).tolist(),
+            "diameter": h * draw(st.floats(2.0, 8.0)),
+            "material": draw(st.sampled_from(["a", "b"])),
+            "velocity": [draw(_SPEEDS), draw(_SPEEDS)],
+        })  # fmt: skip
+    width, height = 2 * slot, 2 * slot
+    models = st.sampled_from(["linear_elastic", "saint_venant_kirchhoff", "neo_hookean"])
+    materials = []
+    for name in ("a", "b"):
+        mu = 10.0 ** draw(st.floats(-3, 15))
+        lam = mu * draw(st.sampled_from([-0.6, -0.66, 0.0, 1.0, 30.0, 1000.0, 1e6]))
+        materials.append({"name": name, "model": draw(models), "lambda": lam, "mu": mu,
+                          "density": 10.0 ** draw(st.floats(-3, 8))})  # fmt: skip
+    walls = []
+    kind = draw(st.sampled_from(["box", "none", "random"]))
+    if kind == "box":
+        walls = [
+            {"name": "bottom", "point": [0.0, 0.0], "normal": [0, 1]},
+            {"name": "left", "point": [0.0, 0.0], "normal": [1, 0], "friction": draw(st.floats(0, 1))},
+            {"name": "right", "point": [width, 0.0], "normal": [-1, 0]},
+            {"name": "top", "point": [0.0, height], "normal": [0, -1], "velocity": [0, -abs(draw(_SPEEDS))]},
+        ]
+    elif kind == "random":
+        for k in range(draw(st.integers(1, 3))):
+            angle = draw(st.floats(0, 2 * math.pi))
+            normal = [math.cos(angle), math.sin(angle)]
+            centre = np.array([width / 2, height / 2])
+            point = (centre - np.array(normal) * draw(st.floats(0.5, 3)) * width).tolist()
+            walls.append({"name": f"w{k}", "point": point, "normal": normal, "friction": draw(st.floats(0, 2)),
+                          "velocity": [draw(_SPEEDS), draw(_SPEEDS)]})  # fmt: skip
+    for w in walls:
+        w["point"] = (np.array(w["point"]) + offset).tolist()
+    dt = 10.0 ** draw(st.floats(-10, -2)) * scale
+    raw = {
+        "gravity": [draw(st.floats(-1e4, 1e4)), draw(st.floats(-1e4, 1e4))],
+        "time": {"dt": dt, "end": dt * draw(st.sampled_from([3, 1.5, 1.0001]))},
+        "solver": {
+            "coupling": draw(st.sampled_from(["delassus", "paper"])),
+            "contact_detection": draw(st.sampled_from(["gap", "node"])),
+            "contact_normal": draw(st.sampled_from(["pair", "node"])),
+            "newton_max_iterations": draw(st.integers(1, 25)),
+            "newton_tol_displacement": 10.0 ** draw(st.floats(-12, -0.01)),
+            "contact_max_iterations": draw(st.integers(1, 40)),
+            "contact_tol": 10.0 ** draw(st.floats(-12, -0.01)),
+            "threads": draw(st.sampled_from([1, 1, 2])),
+        },
+        "discretisation": {
+            "cell_size": h, "points_per_cell": ppc, "point_layout": draw(_LAYOUTS),
+            "pic_fraction": draw(st.floats(0, 1)), "anti_locking": draw(st.sampled_from(["fbar", "none"])),
+        },  # fmt: skip
+        "material": materials,
+        "friction": [{"materials": ["a", "b"], "coefficient": draw(st.floats(0, 2))}] if draw(st.booleans()) else [],
+        "grain": grains,
+        "wall": walls,
+        "output": {"every": draw(st.integers(1, 3)), "vtk_every": 0},
+    }
+    if kind == "box":
+        raw["stop"] = draw(st.sampled_from([{}, {"phi": 0.9}, {"vertical_strain": -0.1}, {"phi": 0.01}]))
+    elif walls and draw(st.booleans()):
+        raw["stop"] = {"wall": walls[0]["name"], "wall_displacement": draw(st.floats(1e-9, 1.0)) * h}
+    pack = None
+    if draw(st.booleans()) and len(grains) > 1:  # the last grains from a packing file
+        k = draw(st.integers(1, len(grains) - 1))
+        moved = raw["grain"][k:]
+        raw["grain"] = raw["grain"][:k]
+        rows = [f"{g['center'][0]!r},{g['center'][1]!r},{g['diameter']!r},{g['material']}" for g in moved]
+        pack = ("x,y,diameter,material\n" + "\n".join(rows) + "\n").encode()
+        raw["packing"] = {"file": "pack.csv", "velocity": moved[0]["velocity"]}
+    return raw, pack
+
+
+@settings(max_examples=int(200 * FUZZ), deadline=None, suppress_health_check=[_FIXTURE, HealthCheck.too_slow])
+@given(case=small_scenarios())
+def test_small_scenarios_build_and_step_without_a_panic(tmp_path, case):
+    raw, pack = case
+    if pack is not None:
+        (tmp_path / "pack.csv").write_bytes(pack)
+    (tmp_path / "s.toml").write_text(tomli_w.dumps(raw))
+    try:
+        scenario = load_scenario(tmp_path / "s.toml")
+    except ScenarioError:
+        event("rejected on load")
+        return
+    try:
+        sim = Simulation(scenario)
+        assert len(sim.model.points()["J"]) < 12_000
+        rows = []
+        sim.run([lambda _s, row: rows.append(row)], stop_after_steps=2)
+        sim.progress()
+    except SoftgrainError as e:
+        event(f"built, then {type(e).__name__}")
+        return  # a failed step (SolverError), or a grain the grid cannot hold (ScenarioError)
+    event("stepped")
+    assert rows and rows[0]["step"] == 0
+
+
+@settings(max_examples=int(40 * FUZZ), deadline=None, suppress_health_check=[_FIXTURE])
+@given(data=packing_files())
+def test_random_packing_files_that_load_also_build(tmp_path, data):
+    """(a) then (b): a packing file that loads builds a model (never a panic)."""
+    try:
+        s = _load_with_packing(tmp_path, data)
+    except ScenarioError:
+        return
+    assume(sum(g.diameter**2 for g in s.grains) < 400 * s.discretisation.cell_size**2)  # < ~2000 points
+    try:
+        Simulation(s).model.step()
+    except SoftgrainError:
+        pass
