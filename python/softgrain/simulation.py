@@ -212,6 +212,18 @@ class Simulation:
             return float("nan")
         return float(np.log(box_size(self.box, self.wall_points(self.model.time))[1] / self.initial_height))
 
+    def check_box_ahead(self) -> None:
+        """SolverError if the next step would make the box's opposite walls meet or cross
+        (walls tunnel through grains that fill less than a step's travel)."""
+        if self.box is None:
+            return
+        width, height = box_size(self.box, self.wall_points(self.model.time + self.scenario.time.dt))
+        if width <= 0 or height <= 0:
+            raise SolverError(
+                f"the box's walls would meet or cross in this step (width {width:.4g} m, height {height:.4g} m): "
+                "stop the run before (stop.phi, stop.vertical_strain, time.end) or move the walls slower"
+            )
+
     def progress(self) -> float:
         """Fraction of the run done, by the nearest stop condition (0..1)."""
         fractions = []
@@ -340,6 +352,7 @@ class Simulation:
                 return False
             started = wallclock.perf_counter()
             try:
+                self.check_box_ahead()
                 self.last_report = self.model.step()
             except SolverError as e:
                 good, t = self.model.step_count, self.model.time

@@ -13,7 +13,7 @@ from softgrain.cli import main
 from softgrain.config import load_scenario
 from softgrain.io import read_series
 
-from ..conftest import DEMO, SMALL
+from ..conftest import DEMO, ROOT, SMALL
 
 CONTRACT = [
     "step", "time", "dt", "newton_iterations", "top_wall_displacement", "top_wall_force_y",
@@ -121,3 +121,17 @@ def test_overflowing_forces_fail_the_step_instead_of_passing_it(tmp_path, capsys
     args = ["run", str(DEMO), "-o", str(out), "-q", "--set", "gravity=[0, -1e160]", "--set", "time.end=1e-5"]
     assert main(args) == 2
     assert "not finite" in capsys.readouterr().err
+
+
+def test_box_walls_that_would_cross_fail_the_step(tmp_path, capsys):
+    """A top wall that would pass the bottom one within a step (2000 m/s × 10 µs against a
+    15.7 mm box) stops the run before that step, keeping the last good state (exit 2),
+    instead of tunnelling through the grains and reporting a negative box height."""
+    box = ROOT / "examples" / "compaction" / "small.toml"
+    out = tmp_path / "out"
+    args = ["run", str(box), "-o", str(out), "-q", "--set", "wall.3.velocity=[0, -2000]", "--set", "time.dt=1e-5",
+            "--set", "discretisation.cell_size=5e-4", "--set", "stop.phi=0.99"]  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "walls would meet or cross" in err
+    assert "step 1 (t = 0 s) failed" in err and read_series(out / "series.csv")["step"][-1] == 0
