@@ -17,6 +17,9 @@
 use rayon::prelude::*;
 
 use super::{Body, ContactNode, Detection};
+use crate::grain::Grain;
+use crate::grid::Vec2;
+use crate::implicit::GrainSystem;
 
 /// Where the contact normal of a pair of grains is taken.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -32,9 +35,6 @@ pub enum ContactNormal {
     /// (non-convex grains) would need `Node`.
     Pair,
 }
-use crate::grain::Grain;
-use crate::grid::Vec2;
-use crate::implicit::GrainSystem;
 
 /// Every grain–grain potential contact node, in (α, β, node) order, α < β.
 /// `friction(α, β)` is the Coulomb coefficient of the pair.
