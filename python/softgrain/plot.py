@@ -146,7 +146,8 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def _usable(runs: list[Run], columns: tuple[str, ...], figure: str) -> list[Run]:
+def _usable(runs: list, columns: tuple[str, ...], figure: str) -> list:
+    """The runs (single-grain or compaction) whose series has every column; the others are logged."""
     ok = []
     for run in runs:
         missing = [c for c in columns if c not in run.series]
@@ -277,19 +278,6 @@ def read_points_frame(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarra
     return np.asarray(mesh.points)[:, :2], {k: np.asarray(v) for k, v in mesh.point_data.items()}
 
 
-def _usable_compaction(runs: list[CompactionRun], columns: tuple[str, ...], figure: str) -> list[CompactionRun]:
-    ok = []
-    for run in runs:
-        missing = [c for c in columns if c not in run.series]
-        if missing:
-            log.warning("%s: run %s lacks columns %s; left out", figure, run.path, missing)
-        else:
-            ok.append(run)
-    if not ok:
-        log.warning("%s skipped: no run has the columns %s", figure, list(columns))
-    return ok
-
-
 def _finite(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
     m = np.logical_and.reduce([np.isfinite(a) for a in arrays])
     return tuple(a[m] for a in arrays)
@@ -362,7 +350,7 @@ def _fig10(runs: list[CompactionRun], path: Path, field: str, phi: float | None,
 
 
 def _fig11(runs: list[CompactionRun], path: Path) -> Path | None:
-    usable = _usable_compaction(runs, FIG11_COLUMNS, FIG11)
+    usable = _usable(runs, FIG11_COLUMNS, FIG11)
     if not usable:
         return None
     fig = Figure(figsize=(11, 4.5))
@@ -466,7 +454,7 @@ def _fig13(runs: list[CompactionRun], path: Path) -> Path | None:
 
 def _fig_moments(runs: list[CompactionRun], path: Path, columns: tuple[str, str, str],
                  symbol: str, what: str, number: int) -> Path | None:
-    usable = _usable_compaction(runs, columns, path.name)
+    usable = _usable(runs, columns, path.name)
     if not usable:
         return None
     fig = Figure(figsize=(11, 4.5))
