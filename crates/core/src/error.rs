@@ -24,6 +24,10 @@ pub enum SolverError {
     /// The coupled contact iteration did not converge; history of the contact
     /// residual (the larger of the relative force change and violation).
     ContactNotConverged { history: Vec<f64> },
+    /// The step failed on these other ranks (they report why).
+    OtherRank { ranks: Vec<usize> },
+    /// Moving data between ranks failed.
+    Communication { message: String },
 }
 
 impl fmt::Display for SolverError {
@@ -54,6 +58,8 @@ impl fmt::Display for SolverError {
                 history.len(),
                 history.last().copied().unwrap_or(f64::NAN)
             ),
+            SolverError::OtherRank { ranks } => write!(f, "another rank failed: the step failed on rank(s) {ranks:?}"),
+            SolverError::Communication { message } => write!(f, "communication between ranks failed: {message}"),
         }
     }
 }

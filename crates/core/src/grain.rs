@@ -21,6 +21,11 @@ pub struct MaterialPoints {
 }
 
 impl MaterialPoints {
+    /// No points (a grain stepped by another rank).
+    pub fn empty() -> MaterialPoints {
+        MaterialPoints { x: Vec::new(), v: Vec::new(), f: Vec::new(), vol0: Vec::new(), mass: Vec::new() }
+    }
+
     pub fn len(&self) -> usize {
         self.x.len()
     }

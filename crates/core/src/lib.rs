@@ -1,6 +1,7 @@
 //! softgrain core: implicit finite-strain MPM grains coupled by Contact
 //! Dynamics on a common background grid (Nezamabadi et al., CPC 237, 2019).
-//! Pure Rust: no Python, no MPI, no file formats.
+//! Pure Rust: no Python, no MPI library (ranks talk through `parallel::Comm`),
+//! no file formats.
 
 pub mod contact;
 pub mod error;
@@ -8,4 +9,5 @@ pub mod grain;
 pub mod grid;
 pub mod implicit;
 pub mod material;
+pub mod parallel;
 pub mod step;

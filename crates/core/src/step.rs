@@ -3,19 +3,28 @@
 //!
 //! A step either succeeds and commits the new state, or fails and leaves the
 //! model exactly as it was (the last good state can still be saved).
+//!
+//! Under MPI (paper §5) each rank steps the grains it owns; the pair (α, β)
+//! is detected and updated by α's owner, which receives from β's owner only
+//! contact-side data: β's nodes and surface points near α
+//! (`ContactSide`), β's nodal velocities at the pair's contact nodes and the
+//! rows of β's compliance; β's owner receives the pair's contact nodes and
+//! forces. With one rank (`Serial`) this is the same code.
 
 use std::collections::HashMap;
+use std::time::Instant;
 
 use rayon::prelude::*;
 
 use crate::contact::{
-    delassus, detect_grain_contacts, detect_wall_contacts, project, Body, ContactNode, ContactNormal, Detection, Wall,
+    delassus, pair_contacts, project, read_vec2, wall_contacts, write_vec2, Body, ContactNode, ContactNormal,
+    ContactSide, Detection, Wall,
 };
 use crate::error::SolverError;
-use crate::grain::Grain;
-use crate::grid::{Grid, NodeIndex, Vec2};
+use crate::grain::{Grain, MaterialPoints};
+use crate::grid::{Grid, NodeIndex, Vec2, Window};
 use crate::implicit::{GrainSystem, Kinematics, NewtonParams, Timings};
-use std::time::Instant;
+use crate::parallel::{agree, send_and_receive, sum_over_ranks, Comm, ExactSum, Plan, Reader, Serial, Writer};
 
 /// How contact forces are updated between grain solves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -89,9 +98,9 @@ pub struct StepReport {
     pub grain_contacts: usize,
     /// Force exerted by the grains on each wall (N per unit thickness).
     pub wall_forces: Vec<Vec2>,
-    /// Time of the grain-solver phases, summed over grains (s).
+    /// Time of the grain-solver phases, summed over this rank's grains (s).
     pub timings: Timings,
-    /// Time of contact detection and contact updates (s).
+    /// Time of contact detection and contact updates on this rank (s).
     pub contact_seconds: f64,
 }
 
@@ -101,21 +110,36 @@ type ContactKey = (usize, Body, NodeIndex);
 #[derive(Debug, Clone)]
 pub struct Model {
     pub grid: Grid,
+    /// Every grain; under MPI the grains of other ranks keep no points.
     pub grains: Vec<Grain>,
     pub walls: Vec<Wall>,
     pub time: f64,
     pub step: u64,
-    /// The contact nodes of the last step that carry f_n > 0, in key order:
-    /// the contact network, and the warm start of the next step.
+    /// The contact nodes of the last step that carry f_n > 0 and act on this
+    /// rank's grains, in key order: the contact network, and the warm start
+    /// of the next step (for the pairs whose α this rank owns).
     pub contacts: Vec<ContactNode>,
     /// Coulomb coefficient of two grains by their materials' `material_id`
     /// (symmetric; missing entries are 0).
     pub friction: Vec<Vec<f64>>,
+    /// Rank owning each grain (empty: all on rank 0), and this model's rank.
+    owner: Vec<usize>,
+    rank: usize,
 }
 
 impl Model {
     pub fn new(grid: Grid, grains: Vec<Grain>, walls: Vec<Wall>) -> Model {
-        Model { grid, grains, walls, time: 0.0, step: 0, contacts: Vec::new(), friction: Vec::new() }
+        Model {
+            grid,
+            grains,
+            walls,
+            time: 0.0,
+            step: 0,
+            contacts: Vec::new(),
+            friction: Vec::new(),
+            owner: Vec::new(),
+            rank: 0,
+        }
     }
 
     /// Coulomb coefficient between grains `a` and `b`.
@@ -124,36 +148,86 @@ impl Model {
         self.friction.get(i).and_then(|row| row.get(j)).copied().unwrap_or(0.0)
     }
 
+    /// The rank owning grain `g`.
+    pub fn owner(&self, g: usize) -> usize {
+        self.owner.get(g).copied().unwrap_or(0)
+    }
+
+    /// Whether this rank steps grain `g`.
+    pub fn owns(&self, g: usize) -> bool {
+        self.owner(g) == self.rank
+    }
+
+    /// Makes this model rank `rank`'s part of a run distributed by `owner`
+    /// (the rank of each grain): the other ranks' grains drop their points,
+    /// and the warm start keeps the pairs whose α this rank owns.
+    pub fn set_partition(&mut self, owner: Vec<usize>, rank: usize) -> Result<(), String> {
+        if owner.len() != self.grains.len() {
+            return Err(format!("{} owners given for {} grains", owner.len(), self.grains.len()));
+        }
+        if !owner.contains(&rank) {
+            return Err(format!("rank {rank} owns no grain"));
+        }
+        (self.owner, self.rank) = (owner, rank);
+        for g in 0..self.grains.len() {
+            if !self.owns(g) {
+                self.grains[g].points = MaterialPoints::empty();
+            }
+        }
+        let owner = &self.owner;
+        self.contacts.retain(|c| owner[c.alpha] == rank);
+        Ok(())
+    }
+
     /// Advances the model by one step of `params.dt`.
     pub fn step(
         &mut self,
         params: &StepParams,
         cache: &mut Vec<Option<GrainSystem>>,
     ) -> Result<StepReport, SolverError> {
+        self.step_on(params, cache, &mut Serial)
+    }
+
+    /// One step of this rank's part of the model, collectively with every
+    /// rank of `comm`.
+    pub fn step_on(
+        &mut self,
+        params: &StepParams,
+        cache: &mut Vec<Option<GrainSystem>>,
+        comm: &mut dyn Comm,
+    ) -> Result<StepReport, SolverError> {
+        assert_eq!(comm.rank(), self.rank, "the model is another rank's part");
         let dt = params.dt;
         let mut systems = self.prepare(cache, params.kinematics);
         let start = Instant::now();
-        let mut contacts = self.detect(&systems, params);
-        let f_ext: Vec<Vec<Vec2>> =
-            systems.iter().map(|s| s.mass.iter().map(|m| params.gravity * *m).collect()).collect();
+        let plan = self.plan(&systems, comm)?;
+        let (mut mine, mut foreign) = self.detect(&systems, &plan, params, comm)?;
+        let f_ext: Vec<Vec<Vec2>> = systems
+            .iter()
+            .map(|s| s.as_ref().map_or(Vec::new(), |s| s.mass.iter().map(|m| params.gravity * *m).collect()))
+            .collect();
         let mut contact_seconds = crate::implicit::since(start);
-        systems.par_iter_mut().for_each(|s| s.predict(dt));
+        systems.par_iter_mut().flatten().for_each(|s| s.predict(dt));
+        let mut contacts = Contacts { plan: &plan, mine: &mut mine, foreign: &mut foreign };
         let (newton_iterations, contact_iterations) =
-            self.coupled_iteration(&mut systems, &mut contacts, &f_ext, params, &mut contact_seconds)?;
-        self.grains
-            .par_iter_mut()
-            .zip(systems.par_iter_mut())
-            .for_each(|(g, s)| s.update_points(g, dt, params.pic_fraction));
-        let mut report = self.report(&contacts, newton_iterations, contact_iterations);
+            self.coupled_iteration(&mut systems, &mut contacts, &f_ext, params, &mut contact_seconds, comm)?;
+        self.grains.par_iter_mut().zip(systems.par_iter_mut()).for_each(|(g, s)| {
+            if let Some(s) = s {
+                s.update_points(g, dt, params.pic_fraction);
+            }
+        });
+        let mut report = self.report(&mine, newton_iterations, contact_iterations, comm)?;
         report.contact_seconds = contact_seconds;
-        for s in systems.iter() {
+        for s in systems.iter().flatten() {
             report.timings += s.timings;
         }
-        contacts.retain(|c| c.f_n > 0.0);
-        self.contacts = contacts;
+        mine.append(&mut foreign);
+        mine.retain(|c| c.f_n > 0.0);
+        mine.sort_by_key(ContactNode::key);
+        self.contacts = mine;
         self.time += dt;
         self.step += 1;
-        *cache = systems.into_iter().map(Some).collect();
+        *cache = systems;
         Ok(report)
     }
 
@@ -161,50 +235,129 @@ impl Model {
     /// (`GrainSystem::to_points`); zero before the first step or when the
     /// cache does not hold the last step's systems (after a restart).
     pub fn point_contact_forces(&self, cache: &[Option<GrainSystem>]) -> Vec<Vec<Vec2>> {
-        let systems: Option<Vec<&GrainSystem>> = cache.iter().map(Option::as_ref).collect();
-        match systems {
-            Some(systems) if systems.len() == self.grains.len() && !self.contacts.is_empty() => {
-                let nodal = nodal_contact_forces(&systems, &self.contacts);
-                self.grains.iter().zip(&systems).zip(&nodal).map(|((g, s), f)| s.to_points(g, f)).collect()
-            }
-            _ => self.grains.iter().map(|g| vec![Vec2::zeros(); g.points.len()]).collect(),
+        let complete = cache.len() == self.grains.len() && (0..cache.len()).all(|g| cache[g].is_some() == self.owns(g));
+        if !complete || self.contacts.is_empty() {
+            return self.grains.iter().map(|g| vec![Vec2::zeros(); g.points.len()]).collect();
         }
+        let nodal = nodal_contact_forces(cache, self.contacts.iter());
+        self.grains
+            .iter()
+            .zip(cache)
+            .zip(&nodal)
+            .map(|((g, s), f)| s.as_ref().map_or(Vec::new(), |s| s.to_points(g, f)))
+            .collect()
     }
 
-    /// Every potential contact node (grain–grain and grain–wall) in key
-    /// order, with the forces of the last step where it was active.
-    fn detect(&self, systems: &[GrainSystem], params: &StepParams) -> Vec<ContactNode> {
-        let (dt, detection) = (params.dt, params.detection);
-        let friction = |a: usize, b: usize| self.pair_friction(a, b);
-        let mut contacts = detect_grain_contacts(&self.grains, systems, (detection, params.normal), dt, &friction);
-        contacts.extend(detect_wall_contacts(
-            &self.grains,
-            systems,
-            &self.walls,
-            &self.grid,
-            detection,
-            dt,
-            self.time + dt,
-        ));
-        contacts.sort_by_key(ContactNode::key);
+    /// Every grain's window, gathered from the owners, and the step's plan.
+    fn plan(&self, systems: &[Option<GrainSystem>], comm: &mut dyn Comm) -> Result<Plan, SolverError> {
+        let mut w = Writer::default();
+        for s in systems.iter().flatten() {
+            w.usize(s.grain_id);
+            w.i64(s.window.lower[0]);
+            w.i64(s.window.lower[1]);
+            w.usize(s.window.shape[0]);
+            w.usize(s.window.shape[1]);
+        }
+        let mut windows = vec![Window { lower: [0, 0], shape: [0, 0] }; self.grains.len()];
+        for bytes in comm.allgather(w.into_bytes())? {
+            let mut r = Reader::new(&bytes);
+            while !r.is_empty() {
+                let g = r.usize();
+                windows[g] = Window { lower: [r.i64(), r.i64()], shape: [r.usize(), r.usize()] };
+            }
+        }
+        let owner = (0..self.grains.len()).map(|g| self.owner(g)).collect();
+        Ok(Plan::new(&windows, owner, self.rank, self.walls.len()))
+    }
+
+    /// Every potential contact node (grain–grain and grain–wall) of this
+    /// rank's pairs, in key order with the forces of the last step where it
+    /// was active; and the contact nodes of other ranks' pairs whose β this
+    /// rank owns.
+    fn detect(
+        &self,
+        systems: &[Option<GrainSystem>],
+        plan: &Plan,
+        params: &StepParams,
+        comm: &mut dyn Comm,
+    ) -> Result<(Vec<ContactNode>, Vec<ContactNode>), SolverError> {
+        let dt = params.dt;
+        let side = |g: usize, partner: usize| {
+            let system = systems[g].as_ref().expect("an owned grain");
+            ContactSide::new(&self.grains[g], system, &plan.windows[partner], dt)
+        };
+        let mut out: HashMap<usize, Writer> = HashMap::new();
+        for (k, &(a, b)) in plan.pairs.iter().enumerate() {
+            if plan.owns(b) && !plan.owns(a) {
+                let w = out.entry(plan.owner[a]).or_default();
+                w.usize(k);
+                side(b, a).write(w);
+            }
+        }
+        let mut received: HashMap<usize, ContactSide> = HashMap::new();
+        for bytes in send_and_receive(comm, &plan.to_alpha_owners, out, &plan.from_beta_owners)? {
+            let mut r = Reader::new(&bytes);
+            while !r.is_empty() {
+                let k = r.usize();
+                received.insert(k, ContactSide::read(&mut r));
+            }
+        }
+        let mut mine: Vec<ContactNode> = plan
+            .pairs
+            .par_iter()
+            .filter(|(a, _)| plan.owns(*a))
+            .flat_map_iter(|&(a, b)| {
+                let sb_local = plan.owns(b).then(|| side(b, a));
+                let k = plan.pair_index(a, b).expect("a candidate pair");
+                let sb = sb_local.as_ref().unwrap_or_else(|| &received[&k]);
+                pair_contacts(&side(a, b), sb, (params.detection, params.normal), self.pair_friction(a, b))
+            })
+            .collect();
+        let t_next = self.time + dt;
+        mine.par_extend(systems.par_iter().enumerate().flat_map_iter(|(g, s)| {
+            let walls = |s: &GrainSystem| {
+                wall_contacts((g, &self.grains[g], s), &self.walls, &self.grid, params.detection, dt, t_next)
+            };
+            s.as_ref().map_or(Vec::new(), walls)
+        }));
+        mine.sort_by_key(ContactNode::key);
         let warm: HashMap<ContactKey, (f64, f64)> = self.contacts.iter().map(|c| (c.key(), (c.f_n, c.f_t))).collect();
-        for c in contacts.iter_mut() {
+        for c in mine.iter_mut() {
             if let Some(&(f_n, f_t)) = warm.get(&c.key()) {
                 (c.f_n, c.f_t) = (f_n, f_t);
             }
         }
-        contacts
+        let mut out: HashMap<usize, Writer> = HashMap::new();
+        for c in &mine {
+            if let Body::Grain(b) = c.beta {
+                if !plan.owns(b) {
+                    c.write(out.entry(plan.owner[b]).or_default());
+                }
+            }
+        }
+        let mut foreign = Vec::new();
+        for bytes in send_and_receive(comm, &plan.from_beta_owners, out, &plan.to_alpha_owners)? {
+            let mut r = Reader::new(&bytes);
+            while !r.is_empty() {
+                foreign.push(ContactNode::read(&mut r));
+            }
+        }
+        foreign.sort_by_key(ContactNode::key);
+        Ok((mine, foreign))
     }
 
-    /// P2G for every grain, reusing last step's symbolic factorisations.
-    fn prepare(&self, cache: &mut Vec<Option<GrainSystem>>, kinematics: Kinematics) -> Vec<GrainSystem> {
+    /// P2G for every grain of this rank, reusing last step's symbolic
+    /// factorisations; `None` for the grains of other ranks.
+    fn prepare(&self, cache: &mut Vec<Option<GrainSystem>>, kinematics: Kinematics) -> Vec<Option<GrainSystem>> {
         cache.resize_with(self.grains.len(), || None);
         let previous: Vec<Option<GrainSystem>> = cache.iter_mut().map(Option::take).collect();
         self.grains
             .par_iter()
             .zip(previous.into_par_iter())
             .enumerate()
-            .map(|(g, (grain, prev))| GrainSystem::new(g, grain, &self.grid, prev).with_kinematics(kinematics, grain))
+            .map(|(g, (grain, prev))| {
+                self.owns(g).then(|| GrainSystem::new(g, grain, &self.grid, prev).with_kinematics(kinematics, grain))
+            })
             .collect()
     }
 
@@ -213,24 +366,26 @@ impl Model {
     /// until the forces stop changing. Returns (Newton, contact) iterations.
     fn coupled_iteration(
         &self,
-        systems: &mut [GrainSystem],
-        contacts: &mut [ContactNode],
+        systems: &mut [Option<GrainSystem>],
+        contacts: &mut Contacts,
         f_ext: &[Vec<Vec2>],
         params: &StepParams,
         contact_seconds: &mut f64,
+        comm: &mut dyn Comm,
     ) -> Result<(usize, usize), SolverError> {
         let (mut newton, mut history) = (0, Vec::new());
         loop {
-            let f_c = nodal_contact_forces(systems, contacts);
-            let counts: Vec<usize> = systems
+            let f_c = nodal_contact_forces(systems, contacts.acting());
+            let counts: Result<Vec<usize>, SolverError> = systems
                 .par_iter_mut()
                 .zip(self.grains.par_iter())
                 .zip(f_ext.par_iter().zip(f_c.par_iter()))
-                .map(|((s, g), (fe, fc))| s.solve(g, params.dt, fe, fc, &params.newton).map(|h| h.len()))
-                .collect::<Result<_, _>>()?;
-            newton += counts.into_iter().max().unwrap_or(0);
+                .filter_map(|((s, g), (fe, fc))| s.as_mut().map(|s| (s, g, fe, fc)))
+                .map(|(s, g, fe, fc)| s.solve(g, params.dt, fe, fc, &params.newton).map(|h| h.len()))
+                .collect();
+            newton += agree(comm, counts.map(|c| c.into_iter().max().unwrap_or(0) as f64))? as usize;
             let start = Instant::now();
-            let change = self.update_contacts(systems, contacts, params)?;
+            let change = self.update_contacts(systems, contacts, params, comm)?;
             *contact_seconds += crate::implicit::since(start);
             history.push(change);
             if change <= params.contact_tol {
@@ -255,90 +410,186 @@ impl Model {
     /// stops the iteration on round-off forces at nodes that barely touch.
     /// Forces are only replaced when the change exceeds `contact_tol`, so the
     /// committed forces are exactly those the grains last saw and the grains'
-    /// momentum balances the reported wall forces.
+    /// momentum balances the reported wall forces. The norms are exact sums
+    /// over all ranks, so every rank takes the same decision.
     fn update_contacts(
         &self,
-        systems: &mut [GrainSystem],
-        contacts: &mut [ContactNode],
+        systems: &mut [Option<GrainSystem>],
+        contacts: &mut Contacts,
         params: &StepParams,
+        comm: &mut dyn Comm,
     ) -> Result<f64, SolverError> {
-        let (dt, tol) = (params.dt, params.contact_tol);
-        let v_rel: Vec<Vec2> = contacts
-            .iter()
-            .map(|c| {
-                let v_alpha = systems[c.alpha].end_velocity(c.alpha_node, dt);
-                let v_beta = match c.beta {
-                    Body::Wall(w) => self.walls[w].velocity,
-                    Body::Grain(b) => systems[b].end_velocity(c.beta_node.expect("grain β has a node"), dt),
-                };
-                v_alpha - v_beta
-            })
-            .collect();
-        let local: Vec<(f64, f64)> = contacts
+        let (dt, tol, plan) = (params.dt, params.contact_tol, contacts.plan);
+        let v_rel = self.relative_velocities(systems, contacts, dt, comm)?;
+        let mine = &*contacts.mine;
+        let local: Vec<(f64, f64)> = mine
             .iter()
             .zip(&v_rel)
             .map(|(c, v)| project(c.f_n, c.f_t, v.dot(&c.normal), v.dot(&c.tangent), c.reduced_mass, dt, c.friction))
             .collect();
         let proposed = match params.coupling {
             Coupling::Paper => local.clone(),
-            Coupling::Delassus => delassus::solve(systems, contacts, &v_rel, dt)?,
+            Coupling::Delassus => delassus::solve(systems, plan, (mine, contacts.foreign), &v_rel, dt, comm)?,
         };
-        let floor = params.newton.tol_residual / tol * systems.iter().map(|s| s.force_scale()).sum::<f64>();
-        let relative = |forces: &[(f64, f64)]| {
-            let (mut d2, mut f2) = (0.0, 0.0);
-            for (c, (f_n, f_t)) in contacts.iter().zip(forces) {
-                d2 += (f_n - c.f_n).powi(2) + (f_t - c.f_t).powi(2);
-                f2 += f_n * f_n + f_t * f_t;
+        let norms = |forces: &[(f64, f64)]| {
+            let (mut d2, mut f2) = (ExactSum::default(), ExactSum::default());
+            for (c, (f_n, f_t)) in mine.iter().zip(forces) {
+                d2.add((f_n - c.f_n).powi(2));
+                d2.add((f_t - c.f_t).powi(2));
+                f2.add(f_n * f_n);
+                f2.add(f_t * f_t);
             }
+            [d2, f2]
+        };
+        let scale: ExactSum = systems.iter().flatten().map(GrainSystem::force_scale).collect();
+        let [p_d2, p_f2] = norms(&proposed);
+        let [l_d2, l_f2] = norms(&local);
+        let sums = sum_over_ranks(comm, &[p_d2, p_f2, l_d2, l_f2, scale])?;
+        let floor = params.newton.tol_residual / tol * sums[4];
+        let relative = |d2: f64, f2: f64| {
             if d2 == 0.0 {
                 0.0
             } else {
                 d2.sqrt() / f2.sqrt().max(floor).max(f64::MIN_POSITIVE)
             }
         };
-        let change = relative(&proposed).max(relative(&local));
+        let change = relative(sums[0], sums[1]).max(relative(sums[2], sums[3]));
         if change > tol {
-            for (c, (f_n, f_t)) in contacts.iter_mut().zip(proposed) {
+            for (c, (f_n, f_t)) in contacts.mine.iter_mut().zip(proposed) {
                 (c.f_n, c.f_t) = (f_n, f_t);
             }
+            contacts.share_forces(comm)?;
         }
         Ok(change)
     }
 
-    fn report(&self, contacts: &[ContactNode], newton_iterations: usize, contact_iterations: usize) -> StepReport {
-        let mut wall_forces = vec![Vec2::zeros(); self.walls.len()];
-        for c in contacts {
+    /// v_α − v_β at t_{n+1} at every contact node of this rank's pairs; β's
+    /// owner sends its velocities where β is another rank's grain.
+    fn relative_velocities(
+        &self,
+        systems: &[Option<GrainSystem>],
+        contacts: &Contacts,
+        dt: f64,
+        comm: &mut dyn Comm,
+    ) -> Result<Vec<Vec2>, SolverError> {
+        let plan = contacts.plan;
+        let velocity = |g: usize, node: usize| systems[g].as_ref().expect("an owned grain").end_velocity(node, dt);
+        let mut out: HashMap<usize, Writer> = HashMap::new();
+        for c in contacts.foreign.iter() {
+            let Body::Grain(b) = c.beta else { unreachable!("a foreign contact is between grains") };
+            write_vec2(out.entry(plan.owner[c.alpha]).or_default(), velocity(b, c.beta_node.expect("β node")));
+        }
+        let received = send_and_receive(comm, &plan.to_alpha_owners, out, &plan.from_beta_owners)?;
+        let mut readers: HashMap<usize, Reader> =
+            plan.from_beta_owners.iter().zip(&received).map(|(&r, bytes)| (r, Reader::new(bytes))).collect();
+        Ok(contacts
+            .mine
+            .iter()
+            .map(|c| {
+                let v_beta = match c.beta {
+                    Body::Wall(w) => self.walls[w].velocity,
+                    Body::Grain(b) if plan.owns(b) => velocity(b, c.beta_node.expect("β node")),
+                    Body::Grain(b) => read_vec2(readers.get_mut(&plan.owner[b]).expect("β's owner sent")),
+                };
+                velocity(c.alpha, c.alpha_node) - v_beta
+            })
+            .collect())
+    }
+
+    fn report(
+        &self,
+        mine: &[ContactNode],
+        newton_iterations: usize,
+        contact_iterations: usize,
+        comm: &mut dyn Comm,
+    ) -> Result<StepReport, SolverError> {
+        let mut sums = vec![ExactSum::default(); 4 + 2 * self.walls.len()];
+        for c in mine {
             if let Body::Wall(w) = c.beta {
-                wall_forces[w] -= c.force();
+                sums[4 + 2 * w].add(-c.force().x);
+                sums[5 + 2 * w].add(-c.force().y);
             }
         }
-        let mut pairs: Vec<(usize, Body)> =
-            contacts.iter().filter(|c| c.f_n > 0.0).map(|c| (c.alpha, c.beta)).collect();
+        let mut pairs: Vec<(usize, Body)> = mine.iter().filter(|c| c.f_n > 0.0).map(|c| (c.alpha, c.beta)).collect();
         pairs.dedup();
-        StepReport {
+        let grain_pairs = pairs.iter().filter(|(_, b)| matches!(b, Body::Grain(_))).count();
+        let counts = [mine.len(), mine.iter().filter(|c| c.f_n > 0.0).count(), pairs.len(), grain_pairs];
+        for (s, n) in sums.iter_mut().zip(counts) {
+            s.add(n as f64);
+        }
+        let totals = sum_over_ranks(comm, &sums)?;
+        Ok(StepReport {
             newton_iterations,
             contact_iterations,
-            contact_nodes: contacts.len(),
-            active_contact_nodes: contacts.iter().filter(|c| c.f_n > 0.0).count(),
-            active_contacts: pairs.len(),
-            grain_contacts: pairs.iter().filter(|(_, b)| matches!(b, Body::Grain(_))).count(),
-            wall_forces,
+            contact_nodes: totals[0] as usize,
+            active_contact_nodes: totals[1] as usize,
+            active_contacts: totals[2] as usize,
+            grain_contacts: totals[3] as usize,
+            wall_forces: totals[4..].chunks(2).map(|f| Vec2::new(f[0], f[1])).collect(),
             timings: Timings::default(),
             contact_seconds: 0.0,
-        }
+        })
     }
 }
 
-/// Contact force on each active node of each grain: +f on α, −f on β.
-fn nodal_contact_forces<S: std::borrow::Borrow<GrainSystem>>(
-    systems: &[S],
-    contacts: &[ContactNode],
+/// The contact nodes a rank works with during a step.
+struct Contacts<'a> {
+    plan: &'a Plan,
+    /// Of this rank's pairs (α owned), in key order.
+    mine: &'a mut Vec<ContactNode>,
+    /// Of other ranks' pairs whose β this rank owns, in key order.
+    foreign: &'a mut Vec<ContactNode>,
+}
+
+impl Contacts<'_> {
+    /// Every contact node acting on this rank's grains, in key order (the
+    /// order of the sums of nodal forces, as in a serial run).
+    fn acting(&self) -> impl Iterator<Item = &ContactNode> {
+        let mut all: Vec<&ContactNode> = self.mine.iter().chain(self.foreign.iter()).collect();
+        all.sort_by_key(|c| c.key());
+        all.into_iter()
+    }
+
+    /// Sends the forces of this rank's pairs to β's owners.
+    fn share_forces(&mut self, comm: &mut dyn Comm) -> Result<(), SolverError> {
+        let plan = self.plan;
+        let mut out: HashMap<usize, Writer> = HashMap::new();
+        for c in self.mine.iter() {
+            if let Body::Grain(b) = c.beta {
+                if !plan.owns(b) {
+                    let w = out.entry(plan.owner[b]).or_default();
+                    w.f64(c.f_n);
+                    w.f64(c.f_t);
+                }
+            }
+        }
+        let received = send_and_receive(comm, &plan.from_beta_owners, out, &plan.to_alpha_owners)?;
+        let mut readers: HashMap<usize, Reader> =
+            plan.to_alpha_owners.iter().zip(&received).map(|(&r, bytes)| (r, Reader::new(bytes))).collect();
+        for c in self.foreign.iter_mut() {
+            let r = readers.get_mut(&plan.owner[c.alpha]).expect("α's owner sent");
+            (c.f_n, c.f_t) = (r.f64(), r.f64());
+        }
+        Ok(())
+    }
+}
+
+/// Contact force on each active node of each of this rank's grains: +f on
+/// α, −f on β, summed in the order given.
+fn nodal_contact_forces<'a>(
+    systems: &[Option<GrainSystem>],
+    contacts: impl Iterator<Item = &'a ContactNode>,
 ) -> Vec<Vec<Vec2>> {
-    let mut f: Vec<Vec<Vec2>> = systems.iter().map(|s| vec![Vec2::zeros(); s.borrow().nodes.len()]).collect();
+    let mut f: Vec<Vec<Vec2>> =
+        systems.iter().map(|s| vec![Vec2::zeros(); s.as_ref().map_or(0, |s| s.nodes.len())]).collect();
     for c in contacts {
-        f[c.alpha][c.alpha_node] += c.force();
+        if systems[c.alpha].is_some() {
+            f[c.alpha][c.alpha_node] += c.force();
+        }
         if let (Body::Grain(b), Some(nb)) = (c.beta, c.beta_node) {
-            f[b][nb] -= c.force();
+            if systems[b].is_some() {
+                f[b][nb] -= c.force();
+            }
         }
     }
     f

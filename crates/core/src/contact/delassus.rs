@@ -5,134 +5,342 @@
 //! relation (eqs. 6–7) sees only the nodal mass, W also sees the grain's
 //! stiffness and the coupling between contact nodes, so the coupled iteration
 //! converges in a few passes even at nodes holding a sliver of mass.
+//!
+//! Distributed: the rank owning α updates the pair (α, β). It holds the rows
+//! of W_α and W_β for the pair's unknowns (W_β comes from β's owner) and
+//! the velocity they have accumulated, u_k = W_k[pair rows, :] (f − f⁰), per
+//! grain k. Gauss–Seidel runs colour by colour (`Plan::colour`): the pairs
+//! of a colour share no grain, so their updates commute, and after each
+//! colour the force increments go to the ranks holding rows of the grains
+//! they act on. The sweep order, hence every result, is the same for any
+//! number of ranks.
+
+use std::collections::HashMap;
+
+use rayon::prelude::*;
 
 use super::{Body, ContactNode};
 use crate::error::SolverError;
 use crate::grid::Vec2;
 use crate::implicit::GrainSystem;
-use rayon::prelude::*;
+use crate::parallel::{agree, max_over_ranks, send_and_receive, Comm, Plan, Reader, Writer};
 
 /// PGS sweeps are stopped when the largest force change of a sweep is below
 /// this fraction of the largest force (or after `MAX_SWEEPS`).
 const SWEEP_TOL: f64 = 1e-12;
 const MAX_SWEEPS: usize = 10_000;
 
-/// One contact unknown (normal or tangential force of a contact node).
-struct Dof {
-    contact: usize,
-    tangential: bool,
+/// A pair of bodies: (α, β).
+pub type PairKey = (usize, Body);
+
+/// Rows of grain k's compliance for one pair's unknowns, against every
+/// unknown that acts on k.
+#[derive(Debug, Clone)]
+struct BlockRows {
+    /// First column of each pair acting on k (its unknowns are contiguous).
+    columns: HashMap<PairKey, usize>,
+    width: usize,
+    /// First column of this pair's own unknowns.
+    own: usize,
+    rows: Vec<f64>,
 }
 
-/// The contact forces that solve the linearised contact problem, starting
-/// from the current forces and relative velocities `v_rel` (per contact).
+impl BlockRows {
+    fn write(&self, key: PairKey, w: &mut Writer) {
+        write_key(w, key);
+        w.usize(self.width);
+        w.usize(self.own);
+        let mut columns: Vec<(&PairKey, &usize)> = self.columns.iter().collect();
+        columns.sort_unstable();
+        w.usize(columns.len());
+        for (k, &first) in columns {
+            write_key(w, *k);
+            w.usize(first);
+        }
+        w.usize(self.rows.len());
+        self.rows.iter().for_each(|&x| w.f64(x));
+    }
+
+    fn read(r: &mut Reader) -> (PairKey, BlockRows) {
+        let key = read_key(r);
+        let (width, own) = (r.usize(), r.usize());
+        let columns = (0..r.usize()).map(|_| (read_key(r), r.usize())).collect();
+        let rows = (0..r.usize()).map(|_| r.f64()).collect();
+        (key, BlockRows { columns, width, own, rows })
+    }
+}
+
+fn write_key(w: &mut Writer, (a, b): PairKey) {
+    w.usize(a);
+    w.i64(b.code());
+}
+
+fn read_key(r: &mut Reader) -> PairKey {
+    (r.usize(), Body::from_code(r.i64()))
+}
+
+/// One pair this rank updates.
+struct Pair {
+    key: PairKey,
+    phase: usize,
+    /// (contact within the pair, tangential) of each unknown.
+    dofs: Vec<(usize, bool)>,
+    first_contact: usize,
+    /// α's rows, then β's for a grain β, with their accumulated velocities.
+    sides: Vec<(usize, BlockRows, Vec<f64>)>,
+    v0: Vec<f64>,
+    f: Vec<f64>,
+}
+
+/// The contact forces of this rank's pairs (`mine`, key order) that solve
+/// the linearised contact problem, starting from the current forces and
+/// relative velocities `v_rel` (per contact of `mine`). `foreign`: the
+/// contacts of other ranks' pairs whose β this rank owns.
 pub fn solve(
-    systems: &mut [GrainSystem],
-    contacts: &[ContactNode],
+    systems: &mut [Option<GrainSystem>],
+    plan: &Plan,
+    (mine, foreign): (&[ContactNode], &[ContactNode]),
     v_rel: &[Vec2],
     dt: f64,
+    comm: &mut dyn Comm,
 ) -> Result<Vec<(f64, f64)>, SolverError> {
-    let dofs: Vec<Dof> = contacts
-        .iter()
-        .enumerate()
-        .flat_map(|(c, cn)| {
-            let t = (cn.friction > 0.0).then_some(Dof { contact: c, tangential: true });
-            std::iter::once(Dof { contact: c, tangential: false }).chain(t)
-        })
-        .collect();
-    let blocks = grain_blocks(systems, contacts, &dofs, dt)?;
-    // The (block, local row) of each dof: its grain α and, for a grain pair, β.
-    let mut owners: Vec<Vec<(usize, usize)>> = vec![Vec::new(); dofs.len()];
-    for (k, b) in blocks.iter().enumerate() {
-        for (row, &i) in b.dofs.iter().enumerate() {
-            owners[i].push((k, row));
+    let (blocks, status) = match grain_blocks(systems, plan, mine, foreign, dt).into_iter().collect() {
+        Ok(blocks) => (blocks, Ok(0.0)),
+        Err(e) => (Vec::new(), Err(e)),
+    };
+    agree(comm, status)?;
+    let mut blocks: HashMap<(usize, PairKey), BlockRows> = blocks.into_iter().flatten().collect();
+    // Rows of β's compliance for the pairs whose α another rank owns.
+    let mut out: HashMap<usize, Writer> = HashMap::new();
+    let outgoing: Vec<((usize, PairKey), BlockRows)> = {
+        let mut keys: Vec<(usize, PairKey)> =
+            blocks.keys().filter(|(_, key)| !plan.owns(key.0)).copied().collect();
+        keys.sort_unstable();
+        keys.into_iter().map(|k| (k, blocks.remove(&k).expect("a block"))).collect()
+    };
+    for ((_, key), rows) in outgoing {
+        rows.write(key, out.entry(plan.owner[key.0]).or_default());
+    }
+    for bytes in send_and_receive(comm, &plan.to_alpha_owners, out, &plan.from_beta_owners)? {
+        let mut r = Reader::new(&bytes);
+        while !r.is_empty() {
+            let (key, rows) = BlockRows::read(&mut r);
+            let Body::Grain(b) = key.1 else { unreachable!("wall rows stay with their grain") };
+            blocks.insert((b, key), rows);
         }
     }
-    let dir = |d: &Dof| if d.tangential { contacts[d.contact].tangent } else { contacts[d.contact].normal };
-    let mut v: Vec<f64> = dofs.iter().map(|d| v_rel[d.contact].dot(&dir(d))).collect();
-    let mut f: Vec<f64> =
-        dofs.iter().map(|d| if d.tangential { contacts[d.contact].f_t } else { contacts[d.contact].f_n }).collect();
-    let diag: Vec<f64> = owners.iter().map(|o| o.iter().map(|&(k, r)| blocks[k].entry(r, r)).sum()).collect();
+    let mut pairs = local_pairs(plan, mine, v_rel, blocks);
+    let mut acting: HashMap<usize, Vec<(usize, usize)>> = HashMap::new();
+    for (q, p) in pairs.iter().enumerate() {
+        for (s, (k, _, _)) in p.sides.iter().enumerate() {
+            acting.entry(*k).or_default().push((q, s));
+        }
+    }
+    let mut by_phase: Vec<Vec<usize>> = vec![Vec::new(); plan.colours + 1];
+    for (q, p) in pairs.iter().enumerate() {
+        by_phase[p.phase].push(q);
+    }
     for _ in 0..MAX_SWEEPS {
         let mut largest_change: f64 = 0.0;
-        for i in 0..dofs.len() {
-            let trial = f[i] - v[i] / diag[i];
-            let new = if dofs[i].tangential {
-                let bound = contacts[dofs[i].contact].friction * f[i - 1];
-                trial.clamp(-bound, bound)
-            } else {
-                trial.max(0.0)
-            };
-            let delta = new - f[i];
-            if delta != 0.0 {
-                for &(k, row) in &owners[i] {
-                    blocks[k].propagate(row, delta, &mut v);
+        for (phase, members) in by_phase.iter().enumerate() {
+            let mut deltas: Vec<(PairKey, usize, f64)> = Vec::new();
+            for &q in members {
+                for i in 0..pairs[q].dofs.len() {
+                    let delta = pairs[q].update(i, mine);
+                    if delta != 0.0 {
+                        let key = pairs[q].key;
+                        apply(&mut pairs, &acting, key, i, delta);
+                        deltas.push((key, i, delta));
+                        largest_change = largest_change.max(delta.abs());
+                    }
                 }
-                f[i] = new;
-                largest_change = largest_change.max(delta.abs());
+            }
+            let (send_to, recv_from) = &plan.phases[phase];
+            if send_to.is_empty() && recv_from.is_empty() {
+                continue;
+            }
+            let payloads = send_to.iter().map(|&r| encode_deltas(plan, &deltas, r)).collect();
+            for bytes in comm.exchange(send_to, payloads, recv_from)? {
+                let mut r = Reader::new(&bytes);
+                while !r.is_empty() {
+                    let (key, i, delta) = (read_key(&mut r), r.usize(), r.f64());
+                    apply(&mut pairs, &acting, key, i, delta);
+                }
             }
         }
-        let largest = f.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        if largest_change <= SWEEP_TOL * largest {
+        let largest = pairs.iter().flat_map(|p| &p.f).fold(0.0f64, |m, x| m.max(x.abs()));
+        let global = max_over_ranks(comm, &[largest_change, largest])?;
+        if global[0] <= SWEEP_TOL * global[1] {
             break;
         }
     }
-    let mut out: Vec<(f64, f64)> = contacts.iter().map(|c| (c.f_n, c.f_t)).collect();
-    for (d, value) in dofs.iter().zip(f) {
-        if d.tangential {
-            out[d.contact].1 = value;
+    let mut forces: Vec<(f64, f64)> = mine.iter().map(|c| (c.f_n, c.f_t)).collect();
+    for p in &pairs {
+        for (&(c, tangential), &value) in p.dofs.iter().zip(&p.f) {
+            let slot = &mut forces[p.first_contact + c];
+            if tangential {
+                slot.1 = value;
+            } else {
+                slot.0 = value;
+            }
+        }
+    }
+    Ok(forces)
+}
+
+impl Pair {
+    /// Projected Gauss–Seidel update of unknown `i`; returns its change.
+    fn update(&mut self, i: usize, mine: &[ContactNode]) -> f64 {
+        let (mut v, mut diag) = (self.v0[i], 0.0);
+        for (_, rows, u) in &self.sides {
+            v += u[i];
+            diag += rows.rows[i * rows.width + rows.own + i];
+        }
+        let (c, tangential) = self.dofs[i];
+        let trial = self.f[i] - v / diag;
+        let new = if tangential {
+            let bound = mine[self.first_contact + c].friction * self.f[i - 1];
+            trial.clamp(-bound, bound)
         } else {
-            out[d.contact].0 = value;
+            trial.max(0.0)
+        };
+        let delta = new - self.f[i];
+        self.f[i] = new;
+        delta
+    }
+}
+
+/// u_k += W_k[:, column of (pair, i)] δ for every pair held here that grain
+/// k of `pair` acts on.
+fn apply(pairs: &mut [Pair], acting: &HashMap<usize, Vec<(usize, usize)>>, pair: PairKey, i: usize, delta: f64) {
+    let grains = std::iter::once(pair.0).chain(match pair.1 {
+        Body::Grain(b) => Some(b),
+        Body::Wall(_) => None,
+    });
+    for k in grains {
+        for &(q, s) in acting.get(&k).into_iter().flatten() {
+            let (_, rows, u) = &mut pairs[q].sides[s];
+            let col = rows.columns[&pair] + i;
+            for (r, u) in u.iter_mut().enumerate() {
+                *u += rows.rows[r * rows.width + col] * delta;
+            }
         }
     }
-    Ok(out)
 }
 
-/// One grain's dense compliance over the contact dofs that touch it.
-struct GrainBlock {
-    /// Global dof of each local row.
-    dofs: Vec<usize>,
-    w: Vec<f64>,
-}
-
-impl GrainBlock {
-    fn entry(&self, a: usize, b: usize) -> f64 {
-        self.w[a * self.dofs.len() + b]
-    }
-
-    /// v += W[:, b] δ for the dofs of this grain (b a local row).
-    fn propagate(&self, b: usize, delta: f64, v: &mut [f64]) {
-        let m = self.dofs.len();
-        for (a, &g) in self.dofs.iter().enumerate() {
-            v[g] += self.w[a * m + b] * delta;
+/// The increments of a phase that rank `to` holds rows for.
+fn encode_deltas(plan: &Plan, deltas: &[(PairKey, usize, f64)], to: usize) -> Vec<u8> {
+    let mut w = Writer::default();
+    for &(key, i, delta) in deltas {
+        let beta = match key.1 {
+            Body::Grain(b) => plan.holders[b].contains(&to),
+            Body::Wall(_) => false,
+        };
+        if plan.holders[key.0].contains(&to) || beta {
+            write_key(&mut w, key);
+            w.usize(i);
+            w.f64(delta);
         }
     }
+    w.into_bytes()
 }
 
-/// W_g for every grain with contacts. A force +f on α is −f on β, and v is
-/// v_α − v_β, so both grains add their compliance with the same sign.
+/// This rank's pairs, grouped from `mine`, with their rows and starting state.
+fn local_pairs(
+    plan: &Plan,
+    mine: &[ContactNode],
+    v_rel: &[Vec2],
+    mut blocks: HashMap<(usize, PairKey), BlockRows>,
+) -> Vec<Pair> {
+    let mut pairs: Vec<Pair> = Vec::new();
+    let mut start = 0;
+    while start < mine.len() {
+        let key = (mine[start].alpha, mine[start].beta);
+        let end = start + mine[start..].iter().take_while(|c| (c.alpha, c.beta) == key).count();
+        let contacts = &mine[start..end];
+        let dofs: Vec<(usize, bool)> = contacts
+            .iter()
+            .enumerate()
+            .flat_map(|(c, cn)| std::iter::once((c, false)).chain((cn.friction > 0.0).then_some((c, true))))
+            .collect();
+        let dir = |&(c, t): &(usize, bool)| if t { contacts[c].tangent } else { contacts[c].normal };
+        let v0 = dofs.iter().map(|d| v_rel[start + d.0].dot(&dir(d))).collect();
+        let f = dofs.iter().map(|&(c, t)| if t { contacts[c].f_t } else { contacts[c].f_n }).collect();
+        let grains = std::iter::once(key.0).chain(match key.1 {
+            Body::Grain(b) => Some(b),
+            Body::Wall(_) => None,
+        });
+        let sides = grains
+            .map(|k| {
+                let rows = blocks.remove(&(k, key)).expect("rows of each grain of the pair");
+                (k, rows, vec![0.0; dofs.len()])
+            })
+            .collect();
+        let phase = match key.1 {
+            Body::Grain(b) => plan.colour[plan.pair_index(key.0, b).expect("a candidate pair")],
+            Body::Wall(_) => plan.colours,
+        };
+        pairs.push(Pair { key, phase, dofs, first_contact: start, sides, v0, f });
+        start = end;
+    }
+    pairs
+}
+
+/// For each owned grain k, W_k over every unknown acting on k (key order),
+/// split into the rows of each pair: ((k, pair), rows). A force +f on α is
+/// −f on β, and v is v_α − v_β, so both grains add their compliance with
+/// the same sign.
+type Blocks = Vec<((usize, PairKey), BlockRows)>;
+
 fn grain_blocks(
-    systems: &mut [GrainSystem],
-    contacts: &[ContactNode],
-    dofs: &[Dof],
+    systems: &mut [Option<GrainSystem>],
+    plan: &Plan,
+    mine: &[ContactNode],
+    foreign: &[ContactNode],
     dt: f64,
-) -> Result<Vec<GrainBlock>, SolverError> {
-    let mut per_grain: Vec<Vec<(usize, usize, Vec2)>> = vec![Vec::new(); systems.len()];
-    for (i, d) in dofs.iter().enumerate() {
-        let c = &contacts[d.contact];
-        let dir = if d.tangential { c.tangent } else { c.normal };
-        per_grain[c.alpha].push((i, c.alpha_node, dir));
-        if let (Body::Grain(b), Some(nb)) = (c.beta, c.beta_node) {
-            per_grain[b].push((i, nb, -dir));
+) -> Vec<Result<Blocks, SolverError>> {
+    let mut acting: Vec<Vec<&ContactNode>> = vec![Vec::new(); systems.len()];
+    for c in mine.iter().chain(foreign) {
+        if plan.owns(c.alpha) {
+            acting[c.alpha].push(c);
+        }
+        if let Body::Grain(b) = c.beta {
+            if plan.owns(b) {
+                acting[b].push(c);
+            }
         }
     }
     systems
         .par_iter_mut()
-        .zip(per_grain.into_par_iter())
-        .filter(|(_, list)| !list.is_empty())
-        .map(|(system, list)| {
-            let dirs: Vec<(usize, Vec2)> = list.iter().map(|&(_, node, dir)| (node, dir)).collect();
-            let w = system.compliance(&dirs, dt)?;
-            Ok(GrainBlock { dofs: list.iter().map(|&(i, _, _)| i).collect(), w })
+        .zip(acting.into_par_iter())
+        .enumerate()
+        .filter(|(_, (s, list))| s.is_some() && !list.is_empty())
+        .map(|(k, (system, mut list))| {
+            list.sort_by_key(|c| c.key());
+            let mut dirs: Vec<(usize, Vec2)> = Vec::new();
+            let mut firsts: Vec<(PairKey, usize, usize)> = Vec::new();
+            for c in &list {
+                let key = (c.alpha, c.beta);
+                if firsts.last().map(|f| f.0) != Some(key) {
+                    firsts.push((key, dirs.len(), 0));
+                }
+                let (node, sign) = if c.alpha == k { (c.alpha_node, 1.0) } else { (c.beta_node.expect("β node"), -1.0) };
+                dirs.push((node, c.normal * sign));
+                if c.friction > 0.0 {
+                    dirs.push((node, c.tangent * sign));
+                }
+                firsts.last_mut().expect("a pair").2 += c.dofs();
+            }
+            let w = system.as_mut().expect("an owned grain").compliance(&dirs, dt)?;
+            let width = dirs.len();
+            let columns: HashMap<PairKey, usize> = firsts.iter().map(|&(key, first, _)| (key, first)).collect();
+            Ok(firsts
+                .iter()
+                .map(|&(key, first, n)| {
+                    let rows = w[first * width..(first + n) * width].to_vec();
+                    ((k, key), BlockRows { columns: columns.clone(), width, own: first, rows })
+                })
+                .collect())
         })
         .collect()
 }

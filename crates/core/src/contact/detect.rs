@@ -24,10 +24,9 @@ pub enum Detection {
     Gap,
 }
 
-/// Every (grain, wall, node) potential contact, in grain, wall, node order.
-pub fn detect_wall_contacts(
-    grains: &[Grain],
-    systems: &[GrainSystem],
+/// Every potential contact of grain `g` with the walls, in wall, node order.
+pub fn wall_contacts(
+    (g, grain, sys): (usize, &Grain, &GrainSystem),
     walls: &[Wall],
     grid: &Grid,
     detection: Detection,
@@ -35,29 +34,27 @@ pub fn detect_wall_contacts(
     t_next: f64,
 ) -> Vec<ContactNode> {
     let mut contacts = Vec::new();
-    for (g, (grain, sys)) in grains.iter().zip(systems).enumerate() {
-        for (w, wall) in walls.iter().enumerate() {
-            let flags = match detection {
-                Detection::Node => {
-                    sys.nodes.iter().map(|node| wall.distance(&grid.node_position(*node), t_next) <= 0.0).collect()
-                }
-                Detection::Gap => touched_nodes(grain, sys, grid, wall, dt, t_next),
-            };
-            for (a, node) in sys.nodes.iter().enumerate().filter(|(a, _)| flags[*a]) {
-                contacts.push(ContactNode {
-                    alpha: g,
-                    alpha_node: a,
-                    beta: Body::Wall(w),
-                    beta_node: None,
-                    node: *node,
-                    normal: wall.normal,
-                    tangent: Vec2::new(-wall.normal.y, wall.normal.x),
-                    reduced_mass: sys.mass[a],
-                    friction: wall.friction,
-                    f_n: 0.0,
-                    f_t: 0.0,
-                });
+    for (w, wall) in walls.iter().enumerate() {
+        let flags = match detection {
+            Detection::Node => {
+                sys.nodes.iter().map(|node| wall.distance(&grid.node_position(*node), t_next) <= 0.0).collect()
             }
+            Detection::Gap => touched_nodes(grain, sys, grid, wall, dt, t_next),
+        };
+        for (a, node) in sys.nodes.iter().enumerate().filter(|(a, _)| flags[*a]) {
+            contacts.push(ContactNode {
+                alpha: g,
+                alpha_node: a,
+                beta: Body::Wall(w),
+                beta_node: None,
+                node: *node,
+                normal: wall.normal,
+                tangent: Vec2::new(-wall.normal.y, wall.normal.x),
+                reduced_mass: sys.mass[a],
+                friction: wall.friction,
+                f_n: 0.0,
+                f_t: 0.0,
+            });
         }
     }
     contacts

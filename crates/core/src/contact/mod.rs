@@ -6,14 +6,18 @@ pub mod delassus;
 mod detect;
 mod law;
 mod pairs;
+mod side;
 mod wall;
 
-pub use detect::{detect_wall_contacts, Detection};
+pub use detect::{wall_contacts, Detection};
 pub use law::project;
-pub use pairs::{detect_grain_contacts, ContactNormal};
+pub use pairs::{pair_contacts, ContactNormal};
+pub use side::ContactSide;
+pub(crate) use side::{read_vec2, write_vec2};
 pub use wall::Wall;
 
 use crate::grid::{NodeIndex, Vec2};
+use crate::parallel::{Reader, Writer};
 
 /// The body on the β side of a contact (α is always a grain).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -55,3 +59,57 @@ impl ContactNode {
         (self.alpha, self.beta, self.node)
     }
 }
+
+impl Body {
+    /// One integer for messages: a grain's index, or −1 − a wall's.
+    pub fn code(self) -> i64 {
+        match self {
+            Body::Grain(b) => b as i64,
+            Body::Wall(w) => -1 - w as i64,
+        }
+    }
+
+    pub fn from_code(code: i64) -> Body {
+        if code >= 0 {
+            Body::Grain(code as usize)
+        } else {
+            Body::Wall((-1 - code) as usize)
+        }
+    }
+}
+
+impl ContactNode {
+    pub fn write(&self, w: &mut Writer) {
+        w.usize(self.alpha);
+        w.usize(self.alpha_node);
+        w.i64(self.beta.code());
+        w.i64(self.beta_node.map_or(-1, |b| b as i64));
+        w.i64(self.node[0]);
+        w.i64(self.node[1]);
+        write_vec2(w, self.normal);
+        write_vec2(w, self.tangent);
+        [self.reduced_mass, self.friction, self.f_n, self.f_t].into_iter().for_each(|x| w.f64(x));
+    }
+
+    pub fn read(r: &mut Reader) -> ContactNode {
+        ContactNode {
+            alpha: r.usize(),
+            alpha_node: r.usize(),
+            beta: Body::from_code(r.i64()),
+            beta_node: usize::try_from(r.i64()).ok(),
+            node: [r.i64(), r.i64()],
+            normal: read_vec2(r),
+            tangent: read_vec2(r),
+            reduced_mass: r.f64(),
+            friction: r.f64(),
+            f_n: r.f64(),
+            f_t: r.f64(),
+        }
+    }
+
+    /// Unknowns of the contact problem at this node: f_n, and f_t with friction.
+    pub fn dofs(&self) -> usize {
+        1 + usize::from(self.friction > 0.0)
+    }
+}
+

@@ -14,12 +14,10 @@
 //! where its mass is a sliver), the larger of the two, or the line between
 //! the grain centres (exact only for rigid disks).
 
-use rayon::prelude::*;
+use std::collections::HashMap;
 
-use super::{Body, ContactNode, Detection};
-use crate::grain::Grain;
+use super::{Body, ContactNode, ContactSide, Detection};
 use crate::grid::Vec2;
-use crate::implicit::GrainSystem;
 
 /// Where the contact normal of a pair of grains is taken.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -36,66 +34,27 @@ pub enum ContactNormal {
     Pair,
 }
 
-/// Every grain–grain potential contact node, in (α, β, node) order, α < β.
-/// `friction(α, β)` is the Coulomb coefficient of the pair.
-pub fn detect_grain_contacts(
-    grains: &[Grain],
-    systems: &[GrainSystem],
+/// The potential contact nodes of the pair (α, β) = (`sa.grain`, `sb.grain`),
+/// α < β, in α's node order; `friction` is the pair's Coulomb coefficient.
+pub fn pair_contacts(
+    sa: &ContactSide,
+    sb: &ContactSide,
     (detection, normal): (Detection, ContactNormal),
-    dt: f64,
-    friction: &(dyn Fn(usize, usize) -> f64 + Sync),
-) -> Vec<ContactNode> {
-    candidate_pairs(systems)
-        .into_par_iter()
-        .flat_map_iter(|(a, b)| pair_contacts(grains, systems, (a, b), (detection, normal), dt, friction(a, b)))
-        .collect()
-}
-
-/// Pairs (α, β), α < β, whose windows overlap (sort and sweep along x), sorted.
-fn candidate_pairs(systems: &[GrainSystem]) -> Vec<(usize, usize)> {
-    let mut order: Vec<usize> = (0..systems.len()).filter(|&g| !systems[g].window.is_empty()).collect();
-    order.sort_by_key(|&g| (systems[g].window.lower[0], g));
-    let mut pairs = Vec::new();
-    for (k, &a) in order.iter().enumerate() {
-        let wa = systems[a].window;
-        let a_end = wa.lower[0] + wa.shape[0] as i64;
-        for &b in &order[k + 1..] {
-            let wb = systems[b].window;
-            if wb.lower[0] >= a_end {
-                break;
-            }
-            let overlap_y =
-                wa.lower[1] < wb.lower[1] + wb.shape[1] as i64 && wb.lower[1] < wa.lower[1] + wa.shape[1] as i64;
-            if overlap_y {
-                pairs.push((a.min(b), a.max(b)));
-            }
-        }
-    }
-    pairs.sort_unstable();
-    pairs
-}
-
-/// The potential contact nodes of one pair.
-fn pair_contacts(
-    grains: &[Grain],
-    systems: &[GrainSystem],
-    (a, b): (usize, usize),
-    (detection, normal): (Detection, ContactNormal),
-    dt: f64,
     friction: f64,
 ) -> Vec<ContactNode> {
-    let (sa, sb) = (&systems[a], &systems[b]);
+    let in_b: HashMap<_, usize> = sb.nodes.iter().enumerate().map(|(k, n)| (n.node, k)).collect();
     let shared: Vec<(usize, usize)> =
-        sa.nodes.iter().enumerate().filter_map(|(ia, node)| sb.active_node(*node).map(|ib| (ia, ib))).collect();
+        sa.nodes.iter().enumerate().filter_map(|(ia, n)| in_b.get(&n.node).map(|&ib| (ia, ib))).collect();
     if shared.is_empty() {
         return Vec::new();
     }
     // Where the gradients cancel (a node, or a whole pair, equally deep in
     // both grains: only a gross overlap) the centre line stands in.
-    let centre_line = (grains[a].center() - grains[b].center()).normalize();
+    let centre_line = (sa.center - sb.center).normalize();
     let unit = |d: Vec2, size: f64| if d.norm() > 1e-12 * size { d.normalize() } else { centre_line };
-    let d: Vec<Vec2> = shared.iter().map(|&(ia, ib)| sb.mass_gradient[ib] - sa.mass_gradient[ia]).collect();
-    let size = |&(ia, ib): &(usize, usize)| sa.mass_gradient[ia].norm() + sb.mass_gradient[ib].norm();
+    let (ga, gb) = (|ia: usize| sa.nodes[ia].mass_gradient, |ib: usize| sb.nodes[ib].mass_gradient);
+    let d: Vec<Vec2> = shared.iter().map(|&(ia, ib)| gb(ib) - ga(ia)).collect();
+    let size = |&(ia, ib): &(usize, usize)| ga(ia).norm() + gb(ib).norm();
     let normals: Vec<Vec2> = match normal {
         ContactNormal::Node => d.iter().zip(&shared).map(|(d, pair)| unit(*d, size(pair))).collect(),
         ContactNormal::Pair => {
@@ -105,7 +64,7 @@ fn pair_contacts(
     };
     let keep = match detection {
         Detection::Node => vec![true; shared.len()],
-        Detection::Gap => overlapping(grains, systems, (a, b), &shared, &normals, dt),
+        Detection::Gap => overlapping((sa, sb), &shared, &normals),
     };
     shared
         .iter()
@@ -113,16 +72,16 @@ fn pair_contacts(
         .zip(keep)
         .filter(|(_, keep)| *keep)
         .map(|((&(ia, ib), &n), _)| {
-            let (ma, mb) = (sa.mass[ia], sb.mass[ib]);
+            let (na, nb) = (&sa.nodes[ia], &sb.nodes[ib]);
             ContactNode {
-                alpha: a,
-                alpha_node: ia,
-                beta: Body::Grain(b),
-                beta_node: Some(ib),
-                node: sa.nodes[ia],
+                alpha: sa.grain,
+                alpha_node: na.active,
+                beta: Body::Grain(sb.grain),
+                beta_node: Some(nb.active),
+                node: na.node,
                 normal: n,
                 tangent: Vec2::new(-n.y, n.x),
-                reduced_mass: ma * mb / (ma + mb),
+                reduced_mass: na.mass * nb.mass / (na.mass + nb.mass),
                 friction,
                 f_n: 0.0,
                 f_t: 0.0,
@@ -135,38 +94,27 @@ fn pair_contacts(
 /// the surface of α's points near it (those whose stencil holds it; centre
 /// moved by its velocity over the step, less its half-size ½√(J V⁰)) reaches
 /// the surface of β's points near it.
-fn overlapping(
-    grains: &[Grain],
-    systems: &[GrainSystem],
-    (a, b): (usize, usize),
-    shared: &[(usize, usize)],
-    normals: &[Vec2],
-    dt: f64,
-) -> Vec<bool> {
+fn overlapping((sa, sb): (&ContactSide, &ContactSide), shared: &[(usize, usize)], normals: &[Vec2]) -> Vec<bool> {
     // Lowest α surface and highest β surface along n, per shared node.
     let mut alpha_surface = vec![f64::INFINITY; shared.len()];
     let mut beta_surface = vec![f64::NEG_INFINITY; shared.len()];
-    for (side, g) in [(0, a), (1, b)] {
-        let sys = &systems[g];
-        let mut slot = vec![u32::MAX; sys.nodes.len()];
+    for (side, s) in [(0, sa), (1, sb)] {
+        let mut slot = vec![u32::MAX; s.nodes.len()];
         for (k, pair) in shared.iter().enumerate() {
             slot[if side == 0 { pair.0 } else { pair.1 }] = k as u32;
         }
-        let pts = &grains[g].points;
-        for p in 0..pts.len() {
-            let half_size = 0.5 * (pts.vol0[p] * pts.f[p].determinant()).sqrt();
-            let x = pts.x[p] + pts.v[p] * dt;
-            for &node in sys.point_nodes(p).iter().filter(|&&n| n != u32::MAX) {
+        for p in &s.points {
+            for &node in p.nodes.iter().filter(|&&n| n != u32::MAX) {
                 let k = slot[node as usize];
                 if k == u32::MAX {
                     continue;
                 }
                 let k = k as usize;
-                let along = x.dot(&normals[k]);
+                let along = p.end.dot(&normals[k]);
                 if side == 0 {
-                    alpha_surface[k] = alpha_surface[k].min(along - half_size);
+                    alpha_surface[k] = alpha_surface[k].min(along - p.half_size);
                 } else {
-                    beta_surface[k] = beta_surface[k].max(along + half_size);
+                    beta_surface[k] = beta_surface[k].max(along + p.half_size);
                 }
             }
         }

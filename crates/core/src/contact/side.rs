@@ -1,0 +1,117 @@
+//! One grain's side of a candidate pair: what the pair's contact detection
+//! needs from that grain, and so all that crosses ranks for it (the grain's
+//! nodes inside its partner's window and the surface of the points there).
+
+use crate::grain::Grain;
+use crate::grid::{NodeIndex, Vec2, Window};
+use crate::implicit::GrainSystem;
+use crate::parallel::{Reader, Writer};
+
+/// An active node of the grain inside the partner's window.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SideNode {
+    /// The node's index among the grain's active nodes.
+    pub active: usize,
+    pub node: NodeIndex,
+    pub mass: f64,
+    pub mass_gradient: Vec2,
+}
+
+/// A material point with a stencil node among the side's nodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SidePoint {
+    /// Centre moved by its velocity over the step, x + v Δt.
+    pub end: Vec2,
+    /// Half-size ½√(J V⁰).
+    pub half_size: f64,
+    /// Index into the side's nodes of each stencil node (`u32::MAX`: none).
+    pub nodes: [u32; 4],
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContactSide {
+    pub grain: usize,
+    pub center: Vec2,
+    pub nodes: Vec<SideNode>,
+    pub points: Vec<SidePoint>,
+}
+
+impl ContactSide {
+    /// Grain `system.grain_id`'s side towards a partner with window `partner`.
+    pub fn new(grain: &Grain, system: &GrainSystem, partner: &Window, dt: f64) -> ContactSide {
+        let mut index = vec![u32::MAX; system.nodes.len()];
+        let mut nodes = Vec::new();
+        for (a, node) in system.nodes.iter().enumerate() {
+            if partner.local(*node).is_some() {
+                index[a] = nodes.len() as u32;
+                nodes.push(SideNode {
+                    active: a,
+                    node: *node,
+                    mass: system.mass[a],
+                    mass_gradient: system.mass_gradient[a],
+                });
+            }
+        }
+        let pts = &grain.points;
+        let points = (0..pts.len())
+            .filter_map(|p| {
+                let stencil = system.point_nodes(p).map(|a| if a == u32::MAX { a } else { index[a as usize] });
+                stencil.iter().any(|&k| k != u32::MAX).then(|| SidePoint {
+                    end: pts.x[p] + pts.v[p] * dt,
+                    half_size: 0.5 * (pts.vol0[p] * pts.f[p].determinant()).sqrt(),
+                    nodes: stencil,
+                })
+            })
+            .collect();
+        ContactSide { grain: system.grain_id, center: grain.center(), nodes, points }
+    }
+
+    pub fn write(&self, w: &mut Writer) {
+        w.usize(self.grain);
+        write_vec2(w, self.center);
+        w.usize(self.nodes.len());
+        for n in &self.nodes {
+            w.usize(n.active);
+            w.i64(n.node[0]);
+            w.i64(n.node[1]);
+            w.f64(n.mass);
+            write_vec2(w, n.mass_gradient);
+        }
+        w.usize(self.points.len());
+        for p in &self.points {
+            write_vec2(w, p.end);
+            w.f64(p.half_size);
+            p.nodes.iter().for_each(|&k| w.u64(k as u64));
+        }
+    }
+
+    pub fn read(r: &mut Reader) -> ContactSide {
+        let grain = r.usize();
+        let center = read_vec2(r);
+        let nodes = (0..r.usize())
+            .map(|_| SideNode {
+                active: r.usize(),
+                node: [r.i64(), r.i64()],
+                mass: r.f64(),
+                mass_gradient: read_vec2(r),
+            })
+            .collect();
+        let points = (0..r.usize())
+            .map(|_| SidePoint {
+                end: read_vec2(r),
+                half_size: r.f64(),
+                nodes: [0; 4].map(|_| r.u64() as u32),
+            })
+            .collect();
+        ContactSide { grain, center, nodes, points }
+    }
+}
+
+pub(crate) fn write_vec2(w: &mut Writer, v: Vec2) {
+    w.f64(v.x);
+    w.f64(v.y);
+}
+
+pub(crate) fn read_vec2(r: &mut Reader) -> Vec2 {
+    Vec2::new(r.f64(), r.f64())
+}

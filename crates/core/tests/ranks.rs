@@ -1,0 +1,157 @@
+//! Results do not depend on how the grains are split between ranks: a stack
+//! of disks under a moving wall, with friction, stepped by 1 rank and by 2
+//! and 3 ranks talking through in-process channels, must agree bit for bit
+//! (fixed contact order, colour-ordered Gauss–Seidel, exact reductions).
+
+mod common;
+
+use std::sync::mpsc::{channel, Receiver, Sender};
+
+use common::{neo_hookean, RHO};
+use softgrain_core::contact::{Body, Wall};
+use softgrain_core::error::SolverError;
+use softgrain_core::grain::Grain;
+use softgrain_core::grid::{Grid, Vec2};
+use softgrain_core::parallel::Comm;
+use softgrain_core::step::{Model, StepParams, StepReport};
+
+/// One rank of an in-process run: a channel to and from every other rank.
+struct ThreadComm {
+    rank: usize,
+    to: Vec<Sender<Vec<u8>>>,
+    from: Vec<Receiver<Vec<u8>>>,
+}
+
+fn comms(n: usize) -> Vec<ThreadComm> {
+    let mut senders: Vec<Vec<Option<Sender<Vec<u8>>>>> = (0..n).map(|_| (0..n).map(|_| None).collect()).collect();
+    let mut receivers: Vec<Vec<Option<Receiver<Vec<u8>>>>> = (0..n).map(|_| (0..n).map(|_| None).collect()).collect();
+    for a in 0..n {
+        for b in 0..n {
+            let (s, r) = channel();
+            senders[a][b] = Some(s);
+            receivers[b][a] = Some(r);
+        }
+    }
+    (0..n)
+        .map(|rank| ThreadComm {
+            rank,
+            to: senders[rank].iter_mut().map(|s| s.take().unwrap()).collect(),
+            from: receivers[rank].iter_mut().map(|r| r.take().unwrap()).collect(),
+        })
+        .collect()
+}
+
+impl Comm for ThreadComm {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+
+    fn size(&self) -> usize {
+        self.to.len()
+    }
+
+    fn exchange(&mut self, send_to: &[usize], payloads: Vec<Vec<u8>>, recv_from: &[usize]) -> Result<Vec<Vec<u8>>, SolverError> {
+        for (&r, p) in send_to.iter().zip(payloads) {
+            assert_ne!(r, self.rank);
+            self.to[r].send(p).unwrap();
+        }
+        Ok(recv_from.iter().map(|&r| self.from[r].recv().unwrap()).collect())
+    }
+
+    fn allgather(&mut self, payload: Vec<u8>) -> Result<Vec<Vec<u8>>, SolverError> {
+        for r in (0..self.size()).filter(|&r| r != self.rank) {
+            self.to[r].send(payload.clone()).unwrap();
+        }
+        Ok((0..self.size()).map(|r| if r == self.rank { payload.clone() } else { self.from[r].recv().unwrap() }).collect())
+    }
+}
+
+fn wall(name: &str, point: Vec2, normal: Vec2) -> Wall {
+    Wall { name: name.into(), point, normal, velocity: Vec2::zeros(), friction: 0.3 }
+}
+
+/// 3 rows of 4 disks (D = 3 mm, h = D/8) in a box whose top wall comes down
+/// at 2 m/s; Coulomb 0.3 between grains and on the walls.
+fn stack() -> Model {
+    let (d, gap) = (3e-3, 1e-6);
+    let pitch = d + gap;
+    let rise = pitch * 3f64.sqrt() / 2.0;
+    let mut grains = Vec::new();
+    for row in 0..3 {
+        for k in 0..4 {
+            let x = 0.5 * d + 0.5 * pitch * (row % 2) as f64 + k as f64 * pitch;
+            let c = Vec2::new(x, 0.5 * d + row as f64 * rise);
+            grains.push(Grain::disk_rings(c, d, d / 8.0, 2, RHO, Vec2::zeros(), neo_hookean(3e6, 1.5e6)));
+        }
+    }
+    let width = 3.0 * pitch + 0.5 * pitch + d + gap;
+    let height = 2.0 * rise + d + 0.2 * d;
+    let mut walls = vec![
+        wall("bottom", Vec2::zeros(), Vec2::new(0.0, 1.0)),
+        wall("left", Vec2::zeros(), Vec2::new(1.0, 0.0)),
+        wall("right", Vec2::new(width, 0.0), Vec2::new(-1.0, 0.0)),
+        wall("top", Vec2::new(0.0, height), Vec2::new(0.0, -1.0)),
+    ];
+    walls[3].velocity = Vec2::new(0.0, -2.0);
+    let mut model = Model::new(Grid { origin: Vec2::zeros(), h: d / 8.0 }, grains, walls);
+    model.friction = vec![vec![0.3]];
+    model
+}
+
+const STEPS: usize = 400;
+
+/// Reports without timings, and the final model, of `ranks` ranks.
+fn run(ranks: usize) -> (Vec<StepReport>, Vec<Model>) {
+    let params = StepParams::with_dt(1e-6);
+    let handles: Vec<_> = comms(ranks)
+        .into_iter()
+        .map(|mut comm| {
+            std::thread::spawn(move || {
+                let mut model = stack();
+                if ranks > 1 {
+                    let owner = (0..model.grains.len()).map(|g| g % ranks).collect();
+                    model.set_partition(owner, comm.rank).unwrap();
+                }
+                let mut cache = Vec::new();
+                let reports: Vec<StepReport> = (0..STEPS)
+                    .map(|step| {
+                        let mut r = model.step_on(&params, &mut cache, &mut comm).unwrap_or_else(|e| panic!("step {step}: {e}"));
+                        r.timings = Default::default();
+                        r.contact_seconds = 0.0;
+                        r
+                    })
+                    .collect();
+                (reports, model)
+            })
+        })
+        .collect();
+    let results: Vec<(Vec<StepReport>, Model)> = handles.into_iter().map(|h| h.join().unwrap()).collect();
+    let reports = results[0].0.clone();
+    for (r, _) in &results {
+        assert_eq!(r, &reports, "every rank reports the same step");
+    }
+    (reports, results.into_iter().map(|(_, m)| m).collect())
+}
+
+#[test]
+fn two_and_three_ranks_match_one_bit_for_bit() {
+    let (serial_reports, serial) = run(1);
+    let serial = &serial[0];
+    let grain_contacts: usize = serial_reports.iter().map(|r| r.grain_contacts).sum();
+    assert!(grain_contacts > 0 && serial.contacts.iter().any(|c| c.f_t != 0.0), "the run exercises friction between grains");
+    for ranks in [2, 3] {
+        let (reports, parts) = run(ranks);
+        assert_eq!(reports, serial_reports, "{ranks} ranks: step reports");
+        for (g, grain) in serial.grains.iter().enumerate() {
+            assert_eq!(&parts[g % ranks].grains[g], grain, "{ranks} ranks: grain {g}");
+        }
+        let mut contacts: Vec<_> = parts
+            .iter()
+            .enumerate()
+            .flat_map(|(r, m)| m.contacts.iter().filter(move |c| c.alpha % ranks == r).cloned())
+            .collect();
+        contacts.sort_by_key(|c| c.key());
+        assert_eq!(contacts, serial.contacts, "{ranks} ranks: contact network");
+        assert!(contacts.iter().any(|c| matches!(c.beta, Body::Grain(b) if b % ranks != c.alpha % ranks)));
+    }
+}
