@@ -158,6 +158,11 @@ impl Model {
         self.owner(g) == self.rank
     }
 
+    /// The rank whose part this model is (0 until `set_partition`).
+    pub fn rank(&self) -> usize {
+        self.rank
+    }
+
     /// Makes this model rank `rank`'s part of a run distributed by `owner`
     /// (the rank of each grain): the other ranks' grains drop their points,
     /// and the warm start keeps the pairs whose α this rank owns.
@@ -200,8 +205,10 @@ impl Model {
         let dt = params.dt;
         let mut systems = self.prepare(cache, params.kinematics);
         let start = Instant::now();
-        let plan = self.plan(&systems, comm)?;
-        let (mut mine, mut foreign) = self.detect(&systems, &plan, params, comm)?;
+        let mut plan = self.plan(&systems, comm)?;
+        let mut mine = self.detect(&systems, &plan, params, comm)?;
+        activate(&mut plan, &mine, comm)?;
+        let mut foreign = share_contacts(&plan, &mine, comm)?;
         let f_ext: Vec<Vec<Vec2>> = systems
             .iter()
             .map(|s| s.as_ref().map_or(Vec::new(), |s| s.mass.iter().map(|m| params.gravity * *m).collect()))
@@ -267,20 +274,19 @@ impl Model {
             }
         }
         let owner = (0..self.grains.len()).map(|g| self.owner(g)).collect();
-        Ok(Plan::new(&windows, owner, self.rank, self.walls.len()))
+        Ok(Plan::new(&windows, owner, self.rank))
     }
 
     /// Every potential contact node (grain–grain and grain–wall) of this
     /// rank's pairs, in key order with the forces of the last step where it
-    /// was active; and the contact nodes of other ranks' pairs whose β this
-    /// rank owns.
+    /// was active.
     fn detect(
         &self,
         systems: &[Option<GrainSystem>],
         plan: &Plan,
         params: &StepParams,
         comm: &mut dyn Comm,
-    ) -> Result<(Vec<ContactNode>, Vec<ContactNode>), SolverError> {
+    ) -> Result<Vec<ContactNode>, SolverError> {
         let dt = params.dt;
         let side = |g: usize, partner: usize| {
             let system = systems[g].as_ref().expect("an owned grain");
@@ -327,23 +333,7 @@ impl Model {
                 (c.f_n, c.f_t) = (f_n, f_t);
             }
         }
-        let mut out: HashMap<usize, Writer> = HashMap::new();
-        for c in &mine {
-            if let Body::Grain(b) = c.beta {
-                if !plan.owns(b) {
-                    c.write(out.entry(plan.owner[b]).or_default());
-                }
-            }
-        }
-        let mut foreign = Vec::new();
-        for bytes in send_and_receive(comm, &plan.from_beta_owners, out, &plan.to_alpha_owners)? {
-            let mut r = Reader::new(&bytes);
-            while !r.is_empty() {
-                foreign.push(ContactNode::read(&mut r));
-            }
-        }
-        foreign.sort_by_key(ContactNode::key);
-        Ok((mine, foreign))
+        Ok(mine)
     }
 
     /// P2G for every grain of this rank, reusing last step's symbolic
@@ -530,6 +520,57 @@ impl Model {
             contact_seconds: 0.0,
         })
     }
+}
+
+/// Gathers which pairs have contact nodes (candidate index, or grain for
+/// its walls) and colours them (`Plan::activate`).
+fn activate(plan: &mut Plan, mine: &[ContactNode], comm: &mut dyn Comm) -> Result<(), SolverError> {
+    let mut w = Writer::default();
+    let mut last = None;
+    for c in mine {
+        if last != Some((c.alpha, c.beta)) {
+            last = Some((c.alpha, c.beta));
+            match c.beta {
+                Body::Grain(b) => w.i64(plan.pair_index(c.alpha, b).expect("a candidate pair") as i64),
+                Body::Wall(_) => w.i64(-1 - c.alpha as i64),
+            }
+        }
+    }
+    let (mut active, mut wall_grains) = (Vec::new(), Vec::new());
+    for bytes in comm.allgather(w.into_bytes())? {
+        let mut r = Reader::new(&bytes);
+        while !r.is_empty() {
+            match r.i64() {
+                k if k >= 0 => active.push(k as usize),
+                g => wall_grains.push((-1 - g) as usize),
+            }
+        }
+    }
+    wall_grains.dedup();
+    plan.activate(&active, &wall_grains);
+    Ok(())
+}
+
+/// The contact nodes of other ranks' pairs whose β this rank owns, in key
+/// order, from α's owners (this rank's go to β's owners).
+fn share_contacts(plan: &Plan, mine: &[ContactNode], comm: &mut dyn Comm) -> Result<Vec<ContactNode>, SolverError> {
+    let mut out: HashMap<usize, Writer> = HashMap::new();
+    for c in mine {
+        if let Body::Grain(b) = c.beta {
+            if !plan.owns(b) {
+                c.write(out.entry(plan.owner[b]).or_default());
+            }
+        }
+    }
+    let mut foreign = Vec::new();
+    for bytes in send_and_receive(comm, &plan.from_beta_owners, out, &plan.to_alpha_owners)? {
+        let mut r = Reader::new(&bytes);
+        while !r.is_empty() {
+            foreign.push(ContactNode::read(&mut r));
+        }
+    }
+    foreign.sort_by_key(ContactNode::key);
+    Ok(foreign)
 }
 
 /// The contact nodes a rank works with during a step.

@@ -1,6 +1,7 @@
 //! Thin PyO3 layer over softgrain-core: one class per core concept, one
 //! error mapping, numpy arrays at the boundary, coarse calls only.
 
+mod comm;
 mod errors;
 mod model;
 

@@ -14,6 +14,7 @@ use softgrain_core::material::{
 };
 use softgrain_core::step::{Coupling, Model, StepParams};
 
+use crate::comm::PyComm;
 use crate::errors::{solver_error, value_error};
 
 #[pyclass(name = "Model", module = "softgrain._native", unsendable)]
@@ -108,6 +109,14 @@ fn contact_from_record(r: &[f64]) -> PyResult<ContactNode> {
         f_n: r[13],
         f_t: r[14],
     })
+}
+
+impl PyModel {
+    /// The last step's active contacts of the pairs whose α this rank owns
+    /// (all of them in a serial run).
+    fn own_contacts(&self) -> impl Iterator<Item = &ContactNode> {
+        self.model.contacts.iter().filter(|c| self.model.owns(c.alpha))
+    }
 }
 
 #[pymethods]
@@ -235,10 +244,40 @@ impl PyModel {
         Ok(())
     }
 
-    /// One step; returns its report as a dict. Raises softgrain.errors.SolverError.
-    fn step<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    /// Makes this model rank `rank`'s part of a run distributed by `owner`
+    /// (the rank of each grain): the other ranks' grains drop their points.
+    /// Call it after building the model and after `set_state`.
+    fn set_partition(&mut self, owner: Vec<usize>, rank: usize) -> PyResult<()> {
+        self.model.set_partition(owner, rank).map_err(value_error)?;
+        self.cache.clear();
+        Ok(())
+    }
+
+    /// One step; returns its report as a dict (identical on every rank but
+    /// for `timings`, this rank's). With `comm` (softgrain.parallel.MpiComm:
+    /// `rank`, `size`, `exchange`, `allgather`) it is a collective step of
+    /// every rank. Raises softgrain.errors.SolverError; on the ranks where
+    /// the step did not fail, the message starts "another rank failed".
+    #[pyo3(signature = (comm=None))]
+    fn step<'py>(&mut self, py: Python<'py>, comm: Option<Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyDict>> {
+        let mut comm = match comm {
+            Some(c) => Some(PyComm { rank: c.getattr("rank")?.extract()?, size: c.getattr("size")?.extract()?, object: c.unbind() }),
+            None => None,
+        };
+        if let Some(c) = &comm {
+            if self.model.rank() != c.rank {
+                return Err(value_error(format!("rank {} has no partition: call set_partition first", c.rank)));
+            }
+        }
         let (model, params, cache, pool) = (&mut self.model, &self.params, &mut self.cache, &self.pool);
-        let report = py.detach(|| pool.install(|| model.step(params, cache))).map_err(|e| solver_error(py, e))?;
+        let report = py
+            .detach(|| {
+                pool.install(|| match comm.as_mut() {
+                    Some(c) => model.step_on(params, cache, c),
+                    None => model.step(params, cache),
+                })
+            })
+            .map_err(|e| solver_error(py, e))?;
         let d = PyDict::new(py);
         d.set_item("newton_iterations", report.newton_iterations)?;
         d.set_item("contact_iterations", report.contact_iterations)?;
@@ -293,6 +332,11 @@ impl PyModel {
         self.model.grains.iter().map(Grain::volume).sum()
     }
 
+    /// Each grain's current volume Σ J V⁰ (0 for other ranks' grains).
+    fn grain_volumes(&self) -> Vec<f64> {
+        self.model.grains.iter().map(Grain::volume).collect()
+    }
+
     /// Displacement of each wall along its inward normal since t = 0 (m).
     fn wall_displacements(&self) -> Vec<f64> {
         self.model.walls.iter().map(|w| w.displacement(self.model.time)).collect()
@@ -300,8 +344,9 @@ impl PyModel {
 
     /// Everything a checkpoint needs beyond the scenario: time, step count
     /// and, as flat float64 arrays, every point's x, v, F (3×3) per grain
-    /// (`points_per_grain` says how to split them) and every field of the
-    /// last step's contacts (the warm start). `set_state` restores it.
+    /// (`points_per_grain` says how to split them; 0 for other ranks'
+    /// grains) and every field of the last step's contacts of this rank's
+    /// pairs (the warm start). `set_state` restores it.
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let m = &self.model;
         let d = PyDict::new(py);
@@ -315,7 +360,7 @@ impl PyModel {
         d.set_item("x", PyArray1::from_vec(py, x))?;
         d.set_item("v", PyArray1::from_vec(py, v))?;
         d.set_item("F", array33(py, pts().map(|(g, p)| g.points.f[p]))?)?;
-        let contacts: Vec<f64> = m.contacts.iter().flat_map(contact_record).collect();
+        let contacts: Vec<f64> = self.own_contacts().flat_map(contact_record).collect();
         d.set_item("contacts", array2(py, contacts, CONTACT_FIELDS)?)?;
         Ok(d)
     }
@@ -379,7 +424,7 @@ impl PyModel {
     /// (−1 for a grain); `node` (common-grid position, m); `normal` (from β
     /// to α); `f_n`, `f_t` and `force` = f_n n + f_t t, all on α (N/m).
     fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let (cs, grid) = (&self.model.contacts, &self.model.grid);
+        let (cs, grid): (Vec<&ContactNode>, _) = (self.own_contacts().collect(), &self.model.grid);
         let d = PyDict::new(py);
         d.set_item("alpha", PyArray1::from_vec(py, cs.iter().map(|c| c.alpha as i64).collect()))?;
         let beta = |grain: bool| -> Vec<i64> {

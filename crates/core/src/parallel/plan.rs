@@ -14,43 +14,31 @@ pub struct Plan {
     pub owner: Vec<usize>,
     /// Candidate grain pairs (α < β, windows overlapping), sorted.
     pub pairs: Vec<(usize, usize)>,
-    /// Colour of each candidate pair: pairs of one colour share no grain, so
-    /// their contact updates commute (greedy edge colouring in pair order).
-    /// Grain–wall pairs come after all colours, in phase `colours`.
-    pub colour: Vec<usize>,
-    pub colours: usize,
     /// Owners of α of the candidate pairs whose β this rank owns (β-side
     /// data goes to them), and owners of β of the pairs whose α it owns
     /// (β-side data comes from them; α-side data flows the other way).
     pub to_alpha_owners: Vec<usize>,
     pub from_beta_owners: Vec<usize>,
-    /// Per phase (colours, then walls): ranks to send force increments to,
-    /// and ranks to receive them from (`holders`).
-    pub phases: Vec<(Vec<usize>, Vec<usize>)>,
-    /// Ranks holding compliance rows of each grain: the owners of the
-    /// candidate pairs that touch it (a grain's wall pairs are its owner's).
+    /// Colour of each candidate pair with contact nodes (`usize::MAX`
+    /// without): pairs of one colour share no grain, so their contact
+    /// updates commute (greedy edge colouring in pair order). Grain–wall
+    /// pairs come after all colours, in phase `colours`. Set by `activate`.
+    pub colour: Vec<usize>,
+    pub colours: usize,
+    /// Ranks holding compliance rows of each grain: the owners of the pairs
+    /// with contact nodes that act on it (a grain's wall pairs are its owner's).
     pub holders: Vec<Vec<usize>>,
+    /// Per phase (colours, then walls): ranks to send force increments to,
+    /// and ranks to receive them from.
+    pub phases: Vec<(Vec<usize>, Vec<usize>)>,
 }
 
 impl Plan {
     /// `windows[g]` is grain g's window (empty for a grain without points).
-    pub fn new(windows: &[Window], owner: Vec<usize>, rank: usize, walls: usize) -> Plan {
+    pub fn new(windows: &[Window], owner: Vec<usize>, rank: usize) -> Plan {
         let pairs = candidate_pairs(windows);
-        let (colour, colours) = edge_colouring(&pairs, windows.len());
-        let mut holders: Vec<Vec<usize>> = vec![Vec::new(); windows.len()];
-        for &(a, b) in &pairs {
-            holders[a].push(owner[a]);
-            holders[b].push(owner[a]);
-        }
-        if walls > 0 {
-            for (g, h) in holders.iter_mut().enumerate() {
-                h.push(owner[g]);
-            }
-        }
-        holders.iter_mut().for_each(sorted);
         let (mut to_alpha_owners, mut from_beta_owners) = (Vec::new(), Vec::new());
-        let mut phases: Vec<(Vec<usize>, Vec<usize>)> = vec![(Vec::new(), Vec::new()); colours + 1];
-        for (k, &(a, b)) in pairs.iter().enumerate() {
+        for &(a, b) in &pairs {
             let (oa, ob) = (owner[a], owner[b]);
             if ob == rank && oa != rank {
                 to_alpha_owners.push(oa);
@@ -58,31 +46,60 @@ impl Plan {
             if oa == rank && ob != rank {
                 from_beta_owners.push(ob);
             }
-            let reached = || holders[a].iter().chain(&holders[b]).copied();
-            let phase = &mut phases[colour[k]];
-            if oa == rank {
-                phase.0.extend(reached().filter(|&r| r != rank));
-            } else if reached().any(|r| r == rank) {
-                phase.1.push(oa);
-            }
-        }
-        if walls > 0 {
-            let phase = &mut phases[colours];
-            for (g, h) in holders.iter().enumerate() {
-                if owner[g] == rank {
-                    phase.0.extend(h.iter().copied().filter(|&r| r != rank));
-                } else if h.contains(&rank) {
-                    phase.1.push(owner[g]);
-                }
-            }
         }
         sorted(&mut to_alpha_owners);
         sorted(&mut from_beta_owners);
+        Plan {
+            rank,
+            windows: windows.to_vec(),
+            owner,
+            pairs,
+            to_alpha_owners,
+            from_beta_owners,
+            colour: Vec::new(),
+            colours: 0,
+            holders: Vec::new(),
+            phases: Vec::new(),
+        }
+    }
+
+    /// Colours and exchange phases of the pairs that have contact nodes:
+    /// `active` (candidate pair indices) and the grains in contact with a
+    /// wall, gathered from every rank.
+    pub fn activate(&mut self, active: &[usize], wall_grains: &[usize]) {
+        let (owner, rank) = (&self.owner, self.rank);
+        (self.colour, self.colours) = edge_colouring(&self.pairs, active, owner.len());
+        let mut holders: Vec<Vec<usize>> = vec![Vec::new(); owner.len()];
+        for &k in active {
+            let (a, b) = self.pairs[k];
+            holders[a].push(owner[a]);
+            holders[b].push(owner[a]);
+        }
+        for &g in wall_grains {
+            holders[g].push(owner[g]);
+        }
+        holders.iter_mut().for_each(sorted);
+        let mut phases: Vec<(Vec<usize>, Vec<usize>)> = vec![(Vec::new(), Vec::new()); self.colours + 1];
+        let mut reach = |phase: usize, from: usize, grains: &[usize]| {
+            let reached = grains.iter().flat_map(|&g| holders[g].iter().copied());
+            if from == rank {
+                phases[phase].0.extend(reached.filter(|&r| r != rank));
+            } else if reached.into_iter().any(|r| r == rank) {
+                phases[phase].1.push(from);
+            }
+        };
+        for &k in active {
+            let (a, b) = self.pairs[k];
+            reach(self.colour[k], owner[a], &[a, b]);
+        }
+        for &g in wall_grains {
+            reach(self.colours, owner[g], &[g]);
+        }
         for (send, recv) in phases.iter_mut() {
             sorted(send);
             sorted(recv);
         }
-        Plan { rank, windows: windows.to_vec(), owner, pairs, colour, colours, to_alpha_owners, from_beta_owners, phases, holders }
+        (self.holders, self.phases) = (holders, phases);
     }
 
     pub fn owns(&self, grain: usize) -> bool {
@@ -124,21 +141,23 @@ fn candidate_pairs(windows: &[Window]) -> Vec<(usize, usize)> {
     pairs
 }
 
-/// Greedy edge colouring in pair order: each pair takes the lowest colour
-/// unused by the earlier pairs of its two grains. Returns (colours, count).
-fn edge_colouring(pairs: &[(usize, usize)], grains: usize) -> (Vec<usize>, usize) {
+/// Greedy edge colouring of the `active` pairs in pair order: each takes
+/// the lowest colour unused by the earlier pairs of its two grains.
+/// Returns (colour per pair, `usize::MAX` for the others; colour count).
+fn edge_colouring(pairs: &[(usize, usize)], active: &[usize], grains: usize) -> (Vec<usize>, usize) {
     let mut used: Vec<Vec<usize>> = vec![Vec::new(); grains];
+    let mut colour = vec![usize::MAX; pairs.len()];
     let mut count = 0;
-    let colour = pairs
-        .iter()
-        .map(|&(a, b)| {
-            let c = (0..).find(|c| !used[a].contains(c) && !used[b].contains(c)).expect("a free colour");
-            used[a].push(c);
-            used[b].push(c);
-            count = count.max(c + 1);
-            c
-        })
-        .collect();
+    let mut active = active.to_vec();
+    active.sort_unstable();
+    for k in active {
+        let (a, b) = pairs[k];
+        let c = (0..).find(|c| !used[a].contains(c) && !used[b].contains(c)).expect("a free colour");
+        used[a].push(c);
+        used[b].push(c);
+        count = count.max(c + 1);
+        colour[k] = c;
+    }
     (colour, count)
 }
 
@@ -155,19 +174,23 @@ mod tests {
     #[test]
     fn row_of_windows() {
         let windows = [window(0, 0), window(3, 0), window(6, 0), window(9, 0)];
-        let plan = Plan::new(&windows, vec![0, 1, 0, 1], 0, 0);
+        let mut plan = Plan::new(&windows, vec![0, 1, 0, 1], 0);
         assert_eq!(plan.pairs, vec![(0, 1), (1, 2), (2, 3)]);
+        plan.activate(&[0, 1, 2], &[]);
         assert_eq!((plan.colour.clone(), plan.colours), (vec![0, 1, 0], 2));
-        for (a, b) in &plan.pairs {
-            assert_ne!(plan.colour[plan.pair_index(*a, *b).unwrap()], usize::MAX);
-        }
         assert_eq!(plan.to_alpha_owners, vec![1]);
         assert_eq!(plan.from_beta_owners, vec![1]);
         // Rank 0 owns (0,1) and (2,3) (colour 0); rank 1 owns (1,2) (colour 1).
         assert_eq!(plan.phases[0], (vec![1], vec![]));
         assert_eq!(plan.phases[1], (vec![], vec![1]));
-        let other = Plan::new(&windows, vec![0, 1, 0, 1], 1, 0);
+        let mut other = Plan::new(&windows, vec![0, 1, 0, 1], 1);
+        other.activate(&[0, 1, 2], &[]);
         assert_eq!(other.phases[0], (vec![], vec![0]));
         assert_eq!(other.phases[1], (vec![0], vec![]));
+        // Without contacts at (1, 2) the others share one colour and no rank
+        // holds rows of another's grains beyond those pairs.
+        let mut sparse = Plan::new(&windows, vec![0, 1, 0, 1], 0);
+        sparse.activate(&[0, 2], &[]);
+        assert_eq!((sparse.colour.clone(), sparse.colours), (vec![0, usize::MAX, 0], 1));
     }
 }
