@@ -6,6 +6,11 @@ greedy alone leaves 1–1.7 % imbalance, the swaps take it below 1 %. The
 weight tracks the real cost of a grain: its number of material points (the
 grain solve costs O(points) per Newton iteration; benchmarks/single_grain.py).
 
+The paper's greedy ignores where grains are: neighbours land on different
+workers, and nearly every contact pair crosses between them. ``bisection``
+(recursive coordinate bisection at the weighted median) keeps neighbours
+together instead, at a coarser balance.
+
 The imbalance reported is max(load)/mean(load) − 1.
 """
 
@@ -75,4 +80,37 @@ def balance(weights: np.ndarray, workers: int, max_sweeps: int = 100) -> np.ndar
                 changed = True
         if not changed:
             break
+    return owner
+
+
+def bisection(centres: np.ndarray, weights: np.ndarray, workers: int) -> np.ndarray:
+    """The worker of each grain by recursive coordinate bisection: split the
+    grains across the longer extent of their centres where the weight on each
+    side is closest to its workers' share (workers // 2 on the low side),
+    then split each side the same way. Ties in position go by grain index,
+    so the assignment is a pure function of its inputs."""
+    x = np.asarray(centres, dtype=float).reshape(-1, 2)
+    w = np.asarray(weights, dtype=float)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if workers > len(w):
+        raise ValueError(f"{workers} workers for {len(w)} grains: each worker needs a grain")
+    owner = np.empty(len(w), dtype=np.int64)
+
+    def split(grains: np.ndarray, count: int, first: int) -> None:
+        if count == 1:
+            owner[grains] = first
+            return
+        extent = x[grains].max(axis=0) - x[grains].min(axis=0)
+        axis = int(np.argmax(extent))
+        grains = grains[np.lexsort((grains, x[grains, axis]))]
+        low = count // 2
+        cumulative = np.cumsum(w[grains])
+        # k grains on the low side, leaving at least one grain per worker.
+        k = np.arange(low, len(grains) - (count - low) + 1)
+        best = k[np.argmin(np.abs(cumulative[k - 1] - cumulative[-1] * low / count))]
+        split(grains[:best], low, first)
+        split(grains[best:], count - low, first + low)
+
+    split(np.arange(len(w)), workers, 0)
     return owner

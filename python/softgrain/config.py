@@ -33,6 +33,7 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
       contact_tol               -       1e-6,  in (0, 1)   relative change of contact forces and violation of Signorini/Coulomb
       contact_max_iterations    -       500, >= 1
       threads                   -       0 (= all cores), in [0, 1024]
+      partition                 -       "greedy" | "bisection"; default "greedy" (grains over MPI ranks)
     [discretisation]            required
       cell_size                 m       required, > 0, at most half the smallest grain diameter
       points_per_cell           -       2, in [1, 8]  (material points per cell per direction)
@@ -228,6 +229,9 @@ class SolverConfig(_Section):
     contact_tol: Num = _field(1e-6, doc="relative change of contact forces and violation of Signorini/Coulomb", gt=0, lt=1)
     contact_max_iterations: int = _field(500, doc="grain solves per step in the coupled iteration", ge=1)
     threads: int = _field(0, doc="worker threads, 0 = all cores", ge=0, le=MAX_THREADS)
+    partition: Literal["greedy", "bisection"] = _field(
+        "greedy", doc="grains over MPI ranks: greedy = the paper's largest-first (§5.2), bisection = by position"
+    )
 
 
 class DiscretisationConfig(_Section):
