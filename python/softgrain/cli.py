@@ -4,14 +4,24 @@ checkpoint), plot, analyse.
 Exit codes: 0 the run got to its end (or a restarted one had nothing left to do); 2 an
 invalid scenario, command line, output directory or checkpoint, or a failed step; 128 + the
 signal's number when SIGINT (130) or SIGTERM (143) stopped the run.
+
+Started by an MPI launcher with more than one process (``mpiexec -n N softgrain run ...``),
+``run`` is distributed over the processes (:mod:`softgrain.parallel`): rank 0 alone checks
+the scenario or checkpoint and prepares the output directory, then tells the others to go
+or to stop (an error is printed once, by rank 0); every rank then runs the same loop, rank
+0 writing the files, and every rank exits with the same code. The other commands run on
+rank 0 alone.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import signal
 import sys
 import tempfile
+import traceback
 from pathlib import Path
 
 from . import pack
@@ -26,8 +36,20 @@ class UsageError(SoftgrainError):
 
 
 def _run(args: argparse.Namespace) -> int:
+    prepared = _prepare_run(args)
+    if isinstance(prepared, int):
+        return prepared
+    sim, out, resume = prepared
+    return run_in_directory(sim, out, quiet=args.quiet, resume=resume)
+
+
+def _prepare_run(args: argparse.Namespace, comm=None):
+    """Everything ``softgrain run`` checks and prepares before the first step: the simulation
+    (``comm``: distributed over its ranks), its output directory and whether it resumes a
+    run, or the exit code when there is nothing to run. No communication: in a distributed
+    run, rank 0 calls it alone."""
     if args.restart is not None:
-        return _restart(args)
+        return _prepare_restart(args, comm)
     from .config import load_scenario
     from .io import atomic_write_text, prepare_output_dir
     from .simulation import Simulation
@@ -40,13 +62,13 @@ def _run(args: argparse.Namespace) -> int:
     if args.threads is not None:
         overrides.append(f"solver.threads={args.threads}")
     scenario = load_scenario(args.scenario, overrides)  # validated before anything is written
-    sim = Simulation(scenario)
+    sim = Simulation(scenario, comm=comm)
     out = prepare_output_dir(args.output, overwrite=args.overwrite)
     atomic_write_text(out / "scenario.toml", scenario.to_toml())
-    return run_in_directory(sim, out, quiet=args.quiet)
+    return sim, out, False
 
 
-def _restart(args: argparse.Namespace) -> int:
+def _prepare_restart(args: argparse.Namespace, comm=None):
     from .simulation import Simulation
 
     given = [what for what, on in (("a scenario file", args.scenario is not None), ("--set", bool(args.set)),
@@ -56,7 +78,8 @@ def _restart(args: argparse.Namespace) -> int:
             f"--restart continues the run of the checkpoint with the scenario stored in it, in place: "
             f"{' and '.join(given)} cannot go with it"
         )
-    sim = Simulation.from_checkpoint(args.restart)  # everything is read and checked before anything is written
+    # Everything is read and checked before anything is written.
+    sim = Simulation.from_checkpoint(args.restart, comm=comm)
     ck = sim.restored_from
     if sim.finished():
         print(
@@ -67,7 +90,43 @@ def _restart(args: argparse.Namespace) -> int:
         return 0
     out = Path(args.output) if args.output is not None else ck.path.parent
     _prepare_restart_dir(out, ck)
-    return run_in_directory(sim, out, quiet=args.quiet, resume=True)
+    return sim, out, True
+
+
+def _run_distributed(args: argparse.Namespace, comm) -> int:
+    """``softgrain run`` over the ranks of ``comm`` (an MpiComm of more than one rank)."""
+    from .simulation import Simulation
+
+    if comm.rank == 0:
+        try:
+            prepared = _prepare_run(args, comm)
+        except SoftgrainError as e:
+            print(f"softgrain: {e}", file=sys.stderr)
+            prepared = 2
+        if isinstance(prepared, int):
+            comm.world.bcast(("exit", prepared), root=0)
+            return prepared
+        sim, out, resume = prepared
+        comm.world.bcast(("run", None if resume else sim.scenario, str(out), resume), root=0)
+    else:
+        what = comm.world.bcast(None, root=0)
+        if what[0] == "exit":
+            return what[1]
+        _, scenario, out, resume = what
+    # The others build the same simulation (rank 0 checked that it can be built); each says
+    # whether it could (a checkpoint rank 0 can read but another cannot), before any step.
+    error = None
+    if comm.rank != 0:
+        try:
+            sim = Simulation.from_checkpoint(args.restart, comm=comm) if resume else Simulation(scenario, comm=comm)
+        except SoftgrainError as e:
+            error = f"rank {comm.rank}: {e}"
+    errors = [e for e in comm.world.allgather(error) if e is not None]
+    if errors:
+        if comm.rank == 0:
+            print(f"softgrain: {errors[0]}", file=sys.stderr)
+        return 2
+    return run_in_directory(sim, Path(out), quiet=args.quiet, resume=resume)
 
 
 def _first_difference(a: object, b: object, key: str = "") -> str | None:
@@ -140,12 +199,21 @@ def run_in_directory(
     out = Path(out)
     output = sim.scenario.output
     again = sim if resume else None
-    series = SeriesFile(out / "series.csv", sim.columns, resume=again)
-    observers = [
-        series, ParaviewFrames(out, output.vtk_every, resume=again), ContactNetwork(out, output.vtk_every, resume=again)
-    ]  # fmt: skip
-    if not quiet:
-        observers.append(Progress(output.progress_every))
+    root = sim.is_root  # distributed: rank 0 writes the files and prints, every rank runs the loop
+    series = None
+    observers: list = []
+    if sim.parallel is not None and root and not quiet:
+        print(sim.model.describe(), file=sys.stderr, flush=True)
+
+    def writers() -> None:
+        nonlocal series
+        series = SeriesFile(out / "series.csv", sim.columns, resume=again)
+        observers.extend([series, ParaviewFrames(out, output.vtk_every, resume=again),
+                          ContactNetwork(out, output.vtk_every, resume=again)])  # fmt: skip
+        if not quiet:
+            observers.append(Progress(output.progress_every))
+
+    sim.collectively(writers if root else lambda: None)
     checkpoint = out / CHECKPOINT
     with stop_on_signals() as stop:
         try:
@@ -154,25 +222,40 @@ def run_in_directory(
             )
         except KeyboardInterrupt:
             signum = stop.again or signal.SIGINT
+            where = "" if sim.parallel is None else f" (rank {sim.parallel.rank})"
             print(
-                f"softgrain: {signal.Signals(signum).name} again: stopped at once, in step {sim.model.step_count + 1}; "
-                f"the outputs written so far are valid and {checkpoint} holds the last checkpoint",
+                f"softgrain: {signal.Signals(signum).name} again{where}: stopped at once, in step "
+                f"{sim.model.step_count + 1}; the outputs written so far are valid and {checkpoint} holds the "
+                "last checkpoint",
                 file=sys.stderr,
+                flush=True,
             )
+            if sim.parallel is not None:
+                if series is not None:
+                    series.close()
+                sim.parallel.abort(128 + signum)  # the other ranks may be waiting in a step
             return 128 + signum
         finally:
-            series.close()
+            if series is not None:
+                series.close()
+    if not root:
+        return 128 + sim.stop_signal if sim.stop_signal else 0
     if not finished:
         k, t = sim.model.step_count, sim.model.time
         how = f"stopped by {signal.Signals(sim.stop_signal).name}" if sim.stop_signal else "stopped"
         print(
             f"softgrain: {how} after step {k} (t = {t:.6g} s); the outputs so far and the checkpoint {checkpoint} "
-            f"are written; continue with: softgrain run --restart {checkpoint}",
+            f"are written; continue with: {_continue_command(sim)} --restart {checkpoint}",
             file=sys.stderr,
         )
         return 128 + sim.stop_signal if sim.stop_signal else 0
     print(f"wrote {out / 'series.csv'}, {out / 'points.pvd'}, {out / 'contacts'}/ and {checkpoint}", file=sys.stderr)
     return 0
+
+
+def _continue_command(sim) -> str:
+    """The command that continues a stopped run (on as many processes as it ran on)."""
+    return "softgrain run" if sim.parallel is None else f"mpiexec -n {sim.parallel.size} softgrain run"
 
 
 def _plot(args: argparse.Namespace) -> int:
@@ -235,7 +318,14 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    from .parallel import launched_size
+
+    if launched_size() > 1:  # from the launcher's environment: a serial run never imports mpi4py
+        return _main_distributed(argv)
+    return _serial(parser().parse_args(argv))
+
+
+def _serial(args: argparse.Namespace) -> int:
     try:
         return args.func(args)
     except SoftgrainError as e:
@@ -244,6 +334,57 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("softgrain: interrupted", file=sys.stderr)
         return 130
+
+
+def _main_distributed(argv: list[str] | None) -> int:
+    """``main`` in a process of an MPI launch of more than one: every rank returns the same
+    exit code, and an error is printed once. A rank that cannot go on with the others (an
+    unexpected exception, Ctrl-C outside the loop) ends them all (MPI_Abort) rather than
+    leaving them waiting."""
+    from . import parallel
+
+    try:
+        comm = parallel.MpiComm()
+    except ImportError as e:
+        if parallel.launched_rank() == 0:
+            print(
+                f"softgrain: started by an MPI launcher with {parallel.launched_size()} processes, but mpi4py cannot "
+                f"be imported ({e}); install mpi4py and an MPI library (pip install mpi4py mpich), or run without "
+                "mpiexec",
+                file=sys.stderr,
+            )
+        return 2
+    root = comm.rank == 0
+    silent = contextlib.ExitStack()
+    if not root:  # a command-line error (or --help) is printed once, by rank 0
+        silent.enter_context(contextlib.redirect_stderr(io.StringIO()))
+        silent.enter_context(contextlib.redirect_stdout(io.StringIO()))
+    try:
+        with silent:
+            args = parser().parse_args(argv)
+    except SystemExit as e:  # the same on every rank
+        return e.code if isinstance(e.code, int) else 0 if e.code is None else 2
+    try:
+        if comm.size == 1:
+            return _serial(args)
+        if args.func is _run:
+            return _run_distributed(args, comm)
+        code = _serial(args) if root else None  # plot, analyse, pack: rank 0 alone
+        return comm.world.bcast(code, root=0)
+    except SoftgrainError as e:  # raised on every rank alike: a failed step, an error every rank agreed on
+        if root:
+            print(f"softgrain: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"softgrain: interrupted (rank {comm.rank})", file=sys.stderr, flush=True)
+        comm.abort(130)
+        return 130
+    except BaseException:
+        print(f"softgrain: rank {comm.rank} failed unexpectedly; ending every rank", file=sys.stderr)
+        traceback.print_exc()
+        sys.stderr.flush()
+        comm.abort(1)
+        return 1
 
 
 if __name__ == "__main__":

@@ -10,6 +10,12 @@ series, the contact network files and the progress line. An observer with a
 never holds a state the outputs on disk have not reached; one with a
 ``checkpoint_name`` and ``checkpoint_state()`` has that state stored in the
 checkpoint (see :mod:`softgrain.checkpoint`).
+
+Distributed over MPI ranks (``Simulation(scenario, comm=MPI.COMM_WORLD)``,
+:mod:`softgrain.parallel`), every rank runs the same loop and sees the same
+rows; each rank calls its own observers (give the file writers to rank 0
+only), an error in any rank's observers is raised on every rank, and only
+rank 0 writes checkpoints.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import os
 import signal
 import time as wallclock
 from collections.abc import Iterator
-from typing import Callable, Iterable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 
@@ -47,42 +53,32 @@ def series_columns(scenario: Scenario) -> list[str]:
 class Simulation:
     """One run of a validated scenario."""
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, *, comm: Any = None):
+        """``comm``: an mpi4py communicator (or a :class:`softgrain.parallel.MpiComm`) of more
+        than one rank distributes the run over its ranks (every rank builds the Simulation, then
+        runs it); None or a communicator of one rank runs it in this process."""
         self.scenario = scenario
-        s = scenario.solver
-        self.model = _native.Model(scenario.discretisation.cell_size, threads=s.threads)
-        d = scenario.discretisation
-        labels = scenario.grain_labels or [f"grain[{i}]" for i in range(len(scenario.grains))]
-        for g, label in zip(scenario.grains, labels):
-            m = scenario.material(g.material)
-            try:
-                self.model.add_disk(
-                    g.center, g.diameter, d.point_layout, d.points_per_cell, m.density, g.velocity, m.model, m.lam,
-                    m.mu, material_id=scenario.material_index(g.material),
-                )  # fmt: skip
-            except ValueError as e:
-                raise ScenarioError([(label, g.diameter, f"cannot discretise this grain: {e}")]) from None
-        self.model.set_friction(scenario.friction_table())
-        for w in scenario.walls:
-            self.model.add_wall(w.name, w.point, w.normal, w.velocity, w.friction)
-        self.model.configure(
-            dt=scenario.time.dt,
-            coupling=s.coupling,
-            detection=s.contact_detection,
-            normal=s.contact_normal,
-            anti_locking=scenario.discretisation.anti_locking,
-            tol_displacement=s.newton_tol_displacement,
-            tol_energy=s.newton_tol_energy,
-            tol_residual=s.newton_tol_residual,
-            max_iterations=s.newton_max_iterations,
-            contact_tol=s.contact_tol,
-            contact_max_iterations=s.contact_max_iterations,
-            pic_fraction=scenario.discretisation.pic_fraction,
-            gravity=scenario.gravity,
-        )
-        pts = self.model.points()
+        #: The :class:`~softgrain.parallel.MpiComm` of a distributed run (None: one process).
+        self.parallel = None
+        if comm is not None:
+            from .parallel import as_mpi_comm
+
+            mpi = as_mpi_comm(comm)
+            self.parallel = mpi if mpi.size > 1 else None
+        native = self._build_model()
+        pts = native.points()
+        if self.parallel is not None:
+            from .parallel import DistributedModel
+
+            self.model = DistributedModel(
+                self._build_model, self.parallel, native=native, partition=scenario.solver.partition
+            )
+        else:
+            self.model = native
         self.initial_positions = pts["x"]
         self.initial_mass = pts["mass"]
+        #: Material points of each grain, as the scenario builds them.
+        self.initial_points_per_grain = np.bincount(pts["grain_id"], minlength=len(scenario.grains))
         #: The box of the compaction measures (None without four axis-aligned walls), its
         #: initial height, the initial grain volume V_Si = Σ V⁰ (grains start undeformed)
         #: and the volume-weighted P-wave modulus M_p = λ + 2μ of the grains.
@@ -108,16 +104,64 @@ class Simulation:
         #: The checkpoint this simulation was restored from (None: it starts at t = 0).
         self.restored_from = None
 
+    @property
+    def is_root(self) -> bool:
+        """Whether this process writes the files: rank 0 of a distributed run, or the only one."""
+        return self.parallel is None or self.parallel.rank == 0
+
+    def _build_model(self):
+        """The native model of the whole scenario: every grain, wall and setting."""
+        scenario = self.scenario
+        s = scenario.solver
+        threads = s.threads
+        if threads == 0 and self.parallel is not None:
+            from .parallel import threads_per_rank
+
+            threads = threads_per_rank()
+        model = _native.Model(scenario.discretisation.cell_size, threads=threads)
+        d = scenario.discretisation
+        labels = scenario.grain_labels or [f"grain[{i}]" for i in range(len(scenario.grains))]
+        for g, label in zip(scenario.grains, labels):
+            m = scenario.material(g.material)
+            try:
+                model.add_disk(
+                    g.center, g.diameter, d.point_layout, d.points_per_cell, m.density, g.velocity, m.model, m.lam,
+                    m.mu, material_id=scenario.material_index(g.material),
+                )  # fmt: skip
+            except ValueError as e:
+                raise ScenarioError([(label, g.diameter, f"cannot discretise this grain: {e}")]) from None
+        model.set_friction(scenario.friction_table())
+        for w in scenario.walls:
+            model.add_wall(w.name, w.point, w.normal, w.velocity, w.friction)
+        model.configure(
+            dt=scenario.time.dt,
+            coupling=s.coupling,
+            detection=s.contact_detection,
+            normal=s.contact_normal,
+            anti_locking=scenario.discretisation.anti_locking,
+            tol_displacement=s.newton_tol_displacement,
+            tol_energy=s.newton_tol_energy,
+            tol_residual=s.newton_tol_residual,
+            max_iterations=s.newton_max_iterations,
+            contact_tol=s.contact_tol,
+            contact_max_iterations=s.contact_max_iterations,
+            pic_fraction=scenario.discretisation.pic_fraction,
+            gravity=scenario.gravity,
+        )
+        return model
+
     # -- checkpoints -------------------------------------------------------
     @classmethod
-    def from_checkpoint(cls, path: str | os.PathLike) -> "Simulation":
+    def from_checkpoint(cls, path: str | os.PathLike, *, comm: Any = None) -> "Simulation":
         """The simulation of a checkpoint file, restored to its state (CheckpointError if the
-        file is unreadable or does not match the model its scenario builds)."""
+        file is unreadable or does not match the model its scenario builds). ``comm``: as for
+        the constructor; every rank reads the file (it holds the global state, whatever the
+        number of ranks that wrote it), and none communicates before the first step."""
         from .checkpoint import read_checkpoint
 
         ck = read_checkpoint(path)
         try:
-            sim = cls(ck.scenario)
+            sim = cls(ck.scenario, comm=comm)
         except ScenarioError as e:
             raise CheckpointError(
                 f"checkpoint {ck.path}: its scenario does not build a model: {e.one_line()}"
@@ -135,8 +179,8 @@ class Simulation:
         a smaller ``time.dt`` after a failed step), it continues with that scenario: the run is
         then no longer the one of the checkpoint."""
         where = f"checkpoint {ck.path} does not match the model its scenario builds"
-        grain = self.model.points()["grain_id"]
-        built = np.bincount(grain, minlength=self.model.n_grains)
+        built = self.initial_points_per_grain
+        grain = np.repeat(np.arange(len(built)), built)
         counts = np.asarray(ck.state["points_per_grain"], dtype=np.int64)
         if len(counts) != len(built):
             grains = lambda n: f"{n} grain" + ("" if n == 1 else "s")  # noqa: E731
@@ -179,15 +223,35 @@ class Simulation:
 
     def save_checkpoint(self, path: str | os.PathLike, observers: Iterable = ()) -> None:
         """Flush the observers, then write the checkpoint of the current state to ``path``
-        (atomically: a crash while writing keeps the previous checkpoint)."""
+        (atomically: a crash while writing keeps the previous checkpoint). Distributed: every
+        rank calls it (the state is gathered), rank 0 writes the file."""
         from .checkpoint import write_checkpoint
 
         observers = list(observers)
-        for obs in observers:
-            flush = getattr(obs, "flush", None)
-            if flush is not None:
-                flush()
-        write_checkpoint(path, self, observers)
+        self.model.state()  # distributed: the collective gather, before anything can fail on one rank
+
+        def flush_and_write() -> None:
+            for obs in observers:
+                flush = getattr(obs, "flush", None)
+                if flush is not None:
+                    flush()
+            if self.is_root:
+                write_checkpoint(path, self, observers)
+
+        self.collectively(flush_and_write)
+
+    def collectively(self, action: Callable[[], None]) -> None:
+        """Run ``action`` (this rank's outputs); distributed, an error on any rank is raised
+        on every rank, so that every rank goes on the same way."""
+        if self.parallel is None:
+            action()
+            return
+        error = None
+        try:
+            action()
+        except (SoftgrainError, OSError) as e:
+            error = e
+        self.parallel.agree(error)
 
     def is_output_step(self, step: int) -> bool:
         """Whether ``step`` gets a series row in a run that has not finished there
@@ -304,7 +368,9 @@ class Simulation:
         the run stops early and when a step fails (then with the last good state).
         ``stop``: a :class:`StopRequest`; once it is set (by a signal, see
         :func:`stop_on_signals`) the run stops after the current step: the observers get the
-        row of that step, the checkpoint is written, and :attr:`stop_signal` says which signal.
+        row of that step, the checkpoint is written, and :attr:`stop_signal` says which signal
+        (distributed: the ranks agree on it before every step, so a request on any rank stops
+        every rank after the same step).
         ``stop_after_steps``: stop the same way after that many steps of this call (tests).
         ``resume``: continue a restored run; its row at the current step was handed out before,
         so the first row comes after the next step.
@@ -318,9 +384,8 @@ class Simulation:
         self.stop_signal = None
 
         def notify() -> None:
-            row = self.row()
-            for obs in observers:
-                obs(self, row)
+            row = self.row()  # distributed: gathers the points and contacts (the observers' reads)
+            self.collectively(lambda: [obs(self, row) for obs in observers])
             self.last_row_step = self.model.step_count
 
         def save() -> None:
@@ -333,8 +398,7 @@ class Simulation:
             if checkpoint is not None:
                 save()  # flushes the observers first
             else:
-                for obs in observers:
-                    getattr(obs, "flush", lambda: None)()
+                self.collectively(lambda: [getattr(obs, "flush", lambda: None)() for obs in observers])
 
         if not resume:
             notify()
@@ -345,9 +409,12 @@ class Simulation:
             self.last_row_step = min(self.last_row_step, self.model.step_count // every * every)
         taken = 0
         while not self.finished():
-            signalled = stop is not None and stop.signum is not None
+            signum = stop.signum if stop is not None else None
+            if self.parallel is not None:
+                signum = self.parallel.agree_signal(signum)  # a signal on any rank stops them all here
+            signalled = signum is not None
             if signalled or (stop_after_steps is not None and taken >= stop_after_steps):
-                self.stop_signal = stop.signum if signalled else None
+                self.stop_signal = signum
                 stop_outputs()
                 return False
             started = wallclock.perf_counter()
