@@ -67,7 +67,7 @@ def test_bisection_keeps_neighbours_together(workers):
     centres, radii = table[:, :2], table[:, 2] / 2
     weights = radii**2
     pairs = neighbour_pairs(centres, radii)
-    greedy = balance(weights, workers)
+    greedy = greedy_largest_first(weights, workers)  # the exchanges of `balance` do not regroup neighbours
     spatial = bisection(centres, weights, workers)
     assert sorted(set(spatial)) == list(range(workers))
     cut = lambda owner: int(np.sum(owner[pairs[:, 0]] != owner[pairs[:, 1]]))  # noqa: E731
