@@ -18,8 +18,8 @@ The model of one step on P processes:
 G the grain work of a step (wall time on one process and thread, less its contact time),
 shared out by the balance of softgrain.balance on the real weights (material points per
 grain); C(P) = c_whole + c_shared / P the contact time of a step, split by the contact
-time measured on 2 processes (the slowest rank's: what it does not save is kept whole at
-every P); L, B the ping-pong latency and bandwidth. The core exchanges contact data only
+time measured on 2 processes (the slowest rank's, less its time in communication calls,
+which the core reports apart: what it does not save is kept whole at every P); L, B the ping-pong latency and bandwidth. The core exchanges contact data only
 between ranks whose grains are candidate pairs (overlapping windows), so the busiest rank's
 messages are m(P) = fill · (exchange calls per step) · (its peer ranks), the peers counted
 from the grains' windows and the partition at each P (all the other ranks at P = 2..4,
@@ -106,7 +106,7 @@ def worker(steps: int, threads: int, pingpong: bool, partition: str) -> None:
     rank, size = (mpi.rank, mpi.size) if mpi else (0, 1)
     points = int(np.sum(sim.initial_points_per_grain))
     sim.model.step()  # untimed: partition, solver caches
-    walls, contact, grain, traffic, newton, iterations = [], [], [], [], [], []
+    walls, contact, waiting, grain, traffic, newton, iterations = [], [], [], [], [], [], []
     for _ in range(steps):
         if mpi:
             mpi.world.Barrier()
@@ -114,12 +114,14 @@ def worker(steps: int, threads: int, pingpong: bool, partition: str) -> None:
         r = sim.model.step()
         walls.append(time.perf_counter() - start)
         t = r["timings"]
-        contact.append(t["contact"])
+        contact.append(t["contact"])  # the core's contact work, less its communication
+        waiting.append(t["communication"])  # moving data and waiting for other ranks
         grain.append(sum(t[k] for k in ("assembly", "factorisation", "solve", "transfers")))
         newton.append(r["newton_iterations"])
         iterations.append(r["contact_iterations"])
         traffic.append(mpi.step.as_dict() if mpi else {})
-    mine = {"rank": rank, "wall": walls, "contact": contact, "grain": grain, "traffic": traffic}
+    mine = {"rank": rank, "wall": walls, "contact": contact, "communication": waiting, "grain": grain,
+            "traffic": traffic}
     everyone = mpi.world.gather(mine, root=0) if mpi else [mine]
     extra = _pingpong(mpi.world) if (mpi and pingpong and size >= 2) else {}
     if rank == 0:
@@ -320,16 +322,18 @@ def main() -> None:
     t1 = per_step(runs["1p1t"])
     print(f"\n{runs['1p1t']['grains']} grains, {runs['1p1t']['points']} material points; "
           f"{runs['2p1t'].get('partition', '')}")  # fmt: skip
-    print(f"\n{'configuration':>24} {'s/step':>9} {'speedup':>8} {'efficiency':>10} {'contact s/step':>15}")
+    print(f"\n{'configuration':>24} {'s/step':>9} {'speedup':>8} {'efficiency':>10} {'contact s/step':>15} "
+          f"{'comm s/step':>12}  (rank 0)")  # fmt: skip
     measured = []
     timing = {}
     for key, label, workers in (("1p1t", "1 process, 1 thread", 1), ("1p2t", "1 process, 2 threads", 2),
                                 ("2p1t", "2 processes, 1 thread", 2)):  # fmt: skip
         t = per_step(runs[key])
         c = float(np.mean(runs[key]["ranks"][0]["contact"]))
+        w = float(np.mean(runs[key]["ranks"][0]["communication"]))
         timing[key] = {"label": label, "seconds_per_step": t, "speedup": t1 / t, "efficiency": t1 / (workers * t),
-                       "contact_seconds_per_step_rank0": c}  # fmt: skip
-        print(f"{label:>24} {t:9.3f} {t1 / t:8.2f} {t1 / (workers * t):10.2f} {c:15.3f}")
+                       "contact_seconds_per_step_rank0": c, "comm_seconds_per_step_rank0": w}  # fmt: skip
+        print(f"{label:>24} {t:9.3f} {t1 / t:8.2f} {t1 / (workers * t):10.2f} {c:15.3f} {w:12.3f}")
         if workers > 1:
             measured.append((label, workers, t1 / t))
 

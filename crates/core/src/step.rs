@@ -24,7 +24,7 @@ use crate::error::SolverError;
 use crate::grain::{Grain, MaterialPoints};
 use crate::grid::{Grid, NodeIndex, Vec2, Window};
 use crate::implicit::{GrainSystem, Kinematics, NewtonParams, Timings};
-use crate::parallel::{agree, send_and_receive, sum_over_ranks, Comm, ExactSum, Plan, Reader, Serial, Writer};
+use crate::parallel::{agree, send_and_receive, sum_over_ranks, Comm, ExactSum, Plan, Reader, Serial, Timed, Writer};
 
 /// How contact forces are updated between grain solves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -100,8 +100,12 @@ pub struct StepReport {
     pub wall_forces: Vec<Vec2>,
     /// Time of the grain-solver phases, summed over this rank's grains (s).
     pub timings: Timings,
-    /// Time of contact detection and contact updates on this rank (s).
+    /// Time of contact detection and contact updates on this rank, less
+    /// the communication within them (s).
     pub contact_seconds: f64,
+    /// Time in communication calls on this rank: moving data and waiting
+    /// for the other ranks (s; 0 in a serial run but for the call overhead).
+    pub comm_seconds: f64,
 }
 
 type ContactKey = (usize, Body, NodeIndex);
@@ -202,6 +206,7 @@ impl Model {
         comm: &mut dyn Comm,
     ) -> Result<StepReport, SolverError> {
         assert_eq!(comm.rank(), self.rank, "the model is another rank's part");
+        let comm = &mut Timed::new(comm);
         let dt = params.dt;
         let mut systems = self.prepare(cache, params.kinematics);
         let start = Instant::now();
@@ -213,7 +218,7 @@ impl Model {
             .iter()
             .map(|s| s.as_ref().map_or(Vec::new(), |s| s.mass.iter().map(|m| params.gravity * *m).collect()))
             .collect();
-        let mut contact_seconds = crate::implicit::since(start);
+        let mut contact_seconds = crate::implicit::since(start) - comm.seconds;
         systems.par_iter_mut().flatten().for_each(|s| s.predict(dt));
         let mut contacts = Contacts { plan: &plan, mine: &mut mine, foreign: &mut foreign };
         let (newton_iterations, contact_iterations) =
@@ -225,6 +230,7 @@ impl Model {
         });
         let mut report = self.report(&mine, newton_iterations, contact_iterations, comm)?;
         report.contact_seconds = contact_seconds;
+        report.comm_seconds = comm.seconds;
         for s in systems.iter().flatten() {
             report.timings += s.timings;
         }
@@ -292,13 +298,18 @@ impl Model {
             let system = systems[g].as_ref().expect("an owned grain");
             ContactSide::new(&self.grains[g], system, &plan.windows[partner], dt)
         };
+        let remote: Vec<(usize, usize, ContactSide)> = plan
+            .pairs
+            .par_iter()
+            .enumerate()
+            .filter(|(_, &(a, b))| plan.owns(b) && !plan.owns(a))
+            .map(|(k, &(a, b))| (k, a, side(b, a)))
+            .collect();
         let mut out: HashMap<usize, Writer> = HashMap::new();
-        for (k, &(a, b)) in plan.pairs.iter().enumerate() {
-            if plan.owns(b) && !plan.owns(a) {
-                let w = out.entry(plan.owner[a]).or_default();
-                w.usize(k);
-                side(b, a).write(w);
-            }
+        for (k, a, s) in remote {
+            let w = out.entry(plan.owner[a]).or_default();
+            w.usize(k);
+            s.write(w);
         }
         let mut received: HashMap<usize, ContactSide> = HashMap::new();
         for bytes in send_and_receive(comm, &plan.to_alpha_owners, out, &plan.from_beta_owners)? {
@@ -361,7 +372,7 @@ impl Model {
         f_ext: &[Vec<Vec2>],
         params: &StepParams,
         contact_seconds: &mut f64,
-        comm: &mut dyn Comm,
+        comm: &mut Timed,
     ) -> Result<(usize, usize), SolverError> {
         let (mut newton, mut history) = (0, Vec::new());
         loop {
@@ -374,9 +385,9 @@ impl Model {
                 .map(|(s, g, fe, fc)| s.solve(g, params.dt, fe, fc, &params.newton).map(|h| h.len()))
                 .collect();
             newton += agree(comm, counts.map(|c| c.into_iter().max().unwrap_or(0) as f64))? as usize;
-            let start = Instant::now();
+            let (start, waited) = (Instant::now(), comm.seconds);
             let change = self.update_contacts(systems, contacts, params, comm)?;
-            *contact_seconds += crate::implicit::since(start);
+            *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
             history.push(change);
             if change <= params.contact_tol {
                 return Ok((newton, history.len()));
@@ -518,6 +529,7 @@ impl Model {
             wall_forces: totals[4..].chunks(2).map(|f| Vec2::new(f[0], f[1])).collect(),
             timings: Timings::default(),
             contact_seconds: 0.0,
+            comm_seconds: 0.0,
         })
     }
 }

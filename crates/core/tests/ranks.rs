@@ -118,6 +118,7 @@ fn run(ranks: usize) -> (Vec<StepReport>, Vec<Model>) {
                         let mut r = model.step_on(&params, &mut cache, &mut comm).unwrap_or_else(|e| panic!("step {step}: {e}"));
                         r.timings = Default::default();
                         r.contact_seconds = 0.0;
+                        r.comm_seconds = 0.0;
                         r
                     })
                     .collect();

@@ -291,6 +291,7 @@ impl PyModel {
         t.set_item("factorisation", report.timings.factorisation)?;
         t.set_item("solve", report.timings.solve)?;
         t.set_item("contact", report.contact_seconds)?;
+        t.set_item("communication", report.comm_seconds)?;
         d.set_item("timings", t)?;
         let forces: Vec<f64> = report.wall_forces.iter().flat_map(|f| [f.x, f.y]).collect();
         d.set_item("wall_forces", array2(py, forces, 2)?)?;

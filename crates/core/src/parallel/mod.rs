@@ -60,6 +60,48 @@ impl Comm for Serial {
     }
 }
 
+/// A `Comm` that adds up the wall time of its calls: the time a step spends
+/// moving data and waiting for other ranks.
+pub struct Timed<'a> {
+    comm: &'a mut dyn Comm,
+    pub seconds: f64,
+}
+
+impl<'a> Timed<'a> {
+    pub fn new(comm: &'a mut dyn Comm) -> Timed<'a> {
+        Timed { comm, seconds: 0.0 }
+    }
+}
+
+impl Comm for Timed<'_> {
+    fn rank(&self) -> usize {
+        self.comm.rank()
+    }
+
+    fn size(&self) -> usize {
+        self.comm.size()
+    }
+
+    fn exchange(
+        &mut self,
+        send_to: &[usize],
+        payloads: Vec<Vec<u8>>,
+        recv_from: &[usize],
+    ) -> Result<Vec<Vec<u8>>, SolverError> {
+        let start = std::time::Instant::now();
+        let out = self.comm.exchange(send_to, payloads, recv_from);
+        self.seconds += start.elapsed().as_secs_f64();
+        out
+    }
+
+    fn allgather(&mut self, payload: Vec<u8>) -> Result<Vec<Vec<u8>>, SolverError> {
+        let start = std::time::Instant::now();
+        let out = self.comm.allgather(payload);
+        self.seconds += start.elapsed().as_secs_f64();
+        out
+    }
+}
+
 /// The largest of every rank's `values`, element by element (exact, so
 /// split-independent).
 pub fn max_over_ranks(comm: &mut dyn Comm, values: &[f64]) -> Result<Vec<f64>, SolverError> {
