@@ -374,7 +374,7 @@ impl Model {
         contact_seconds: &mut f64,
         comm: &mut Timed,
     ) -> Result<(usize, usize), SolverError> {
-        let (mut newton, mut history) = (0, Vec::new());
+        let (mut newton, mut history, mut rows) = (0, Vec::new(), None);
         loop {
             let f_c = nodal_contact_forces(systems, contacts.acting());
             let counts: Result<Vec<usize>, SolverError> = systems
@@ -386,7 +386,7 @@ impl Model {
                 .collect();
             newton += agree(comm, counts.map(|c| c.into_iter().max().unwrap_or(0) as f64))? as usize;
             let (start, waited) = (Instant::now(), comm.seconds);
-            let change = self.update_contacts(systems, contacts, params, comm)?;
+            let change = self.update_contacts(systems, contacts, &mut rows, params, comm)?;
             *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
             history.push(change);
             if change <= params.contact_tol {
@@ -417,6 +417,7 @@ impl Model {
         &self,
         systems: &mut [Option<GrainSystem>],
         contacts: &mut Contacts,
+        rows: &mut Option<delassus::Rows>,
         params: &StepParams,
         comm: &mut dyn Comm,
     ) -> Result<f64, SolverError> {
@@ -430,7 +431,12 @@ impl Model {
             .collect();
         let proposed = match params.coupling {
             Coupling::Paper => local.clone(),
-            Coupling::Delassus => delassus::solve(systems, plan, (mine, contacts.foreign), &v_rel, dt, comm)?,
+            Coupling::Delassus => {
+                if rows.is_none() {
+                    *rows = Some(delassus::compliance_rows(systems, plan, (mine, contacts.foreign), dt, comm)?);
+                }
+                delassus::solve(rows.as_ref().expect("computed"), plan, mine, &v_rel, comm)?
+            }
         };
         let norms = |forces: &[(f64, f64)]| {
             let (mut d2, mut f2) = (ExactSum::default(), ExactSum::default());

@@ -92,18 +92,22 @@ struct Pair {
     f: Vec<f64>,
 }
 
-/// The contact forces of this rank's pairs (`mine`, key order) that solve
-/// the linearised contact problem, starting from the current forces and
-/// relative velocities `v_rel` (per contact of `mine`). `foreign`: the
-/// contacts of other ranks' pairs whose β this rank owns.
-pub fn solve(
+/// The rows of the grains' compliance for each of this rank's pairs:
+/// W_k[pair's unknowns, every unknown acting on k] for its grain(s) k, from
+/// the factorisations of the grains' last Newton iterations. Computed once a
+/// step and kept through its contact iterations: W only steers the contact
+/// iteration, whose fixed point is checked against true grain solves.
+pub struct Rows(HashMap<(usize, PairKey), BlockRows>);
+
+/// `Rows` for this rank's pairs (`mine`, key order); `foreign`: the contacts
+/// of other ranks' pairs whose β this rank owns (their rows go to α's owner).
+pub fn compliance_rows(
     systems: &mut [Option<GrainSystem>],
     plan: &Plan,
     (mine, foreign): (&[ContactNode], &[ContactNode]),
-    v_rel: &[Vec2],
     dt: f64,
     comm: &mut dyn Comm,
-) -> Result<Vec<(f64, f64)>, SolverError> {
+) -> Result<Rows, SolverError> {
     let (blocks, status) = match grain_blocks(systems, plan, mine, foreign, dt).into_iter().collect() {
         Ok(blocks) => (blocks, Ok(0.0)),
         Err(e) => (Vec::new(), Err(e)),
@@ -129,7 +133,20 @@ pub fn solve(
             blocks.insert((b, key), rows);
         }
     }
-    let mut pairs = local_pairs(plan, mine, v_rel, blocks);
+    Ok(Rows(blocks))
+}
+
+/// The contact forces of this rank's pairs (`mine`, key order) that solve
+/// the linearised contact problem with compliance `rows`, starting from the
+/// current forces and relative velocities `v_rel` (per contact of `mine`).
+pub fn solve(
+    rows: &Rows,
+    plan: &Plan,
+    mine: &[ContactNode],
+    v_rel: &[Vec2],
+    comm: &mut dyn Comm,
+) -> Result<Vec<(f64, f64)>, SolverError> {
+    let mut pairs = local_pairs(plan, mine, v_rel, &rows.0);
     let mut acting: HashMap<usize, Vec<(usize, usize)>> = HashMap::new();
     for (q, p) in pairs.iter().enumerate() {
         for (s, (k, _, _)) in p.sides.iter().enumerate() {
@@ -250,7 +267,7 @@ fn local_pairs(
     plan: &Plan,
     mine: &[ContactNode],
     v_rel: &[Vec2],
-    mut blocks: HashMap<(usize, PairKey), BlockRows>,
+    blocks: &HashMap<(usize, PairKey), BlockRows>,
 ) -> Vec<Pair> {
     let mut pairs: Vec<Pair> = Vec::new();
     let mut start = 0;
@@ -272,7 +289,7 @@ fn local_pairs(
         });
         let sides = grains
             .map(|k| {
-                let rows = blocks.remove(&(k, key)).expect("rows of each grain of the pair");
+                let rows = blocks[&(k, key)].clone();
                 (k, rows, vec![0.0; dofs.len()])
             })
             .collect();
