@@ -82,3 +82,41 @@ pub fn tight_newton() -> NewtonParams {
 pub fn max_stress(grain: &Grain) -> f64 {
     grain.points.f.iter().map(|f| grain.material.first_piola(f).norm()).fold(0.0, f64::max)
 }
+
+/// `rows` rows of `per_row` disks of diameter `d` (3 MPa, 1.5 MPa Neo-Hookean,
+/// rings layout, h = d / `cells_per_d`) in hexagonal order, 1 µm apart, in a
+/// box of four walls with Coulomb coefficient `friction` (also between the
+/// grains), the top wall `headroom` above the top row, coming down at 2 m/s.
+pub fn hex_stack(rows: usize, per_row: usize, d: f64, cells_per_d: f64, friction: f64, headroom: f64) -> Model {
+    let gap = 1e-6;
+    let pitch = d + gap;
+    let rise = pitch * 3f64.sqrt() / 2.0;
+    let h = d / cells_per_d;
+    let mut grains = Vec::new();
+    for row in 0..rows {
+        for k in 0..per_row {
+            let x = 0.5 * d + 0.5 * pitch * (row % 2) as f64 + k as f64 * pitch;
+            let c = Vec2::new(x, 0.5 * d + row as f64 * rise);
+            grains.push(Grain::disk_rings(c, d, h, 2, RHO, Vec2::zeros(), neo_hookean(3e6, 1.5e6)));
+        }
+    }
+    let width = (per_row - 1) as f64 * pitch + 0.5 * pitch + d + gap;
+    let height = (rows - 1) as f64 * rise + d + headroom;
+    let wall = |name: &str, point: Vec2, normal: Vec2, velocity: Vec2| Wall {
+        name: name.into(),
+        point,
+        normal,
+        velocity,
+        friction,
+    };
+    let walls = vec![
+        wall("bottom", Vec2::zeros(), Vec2::new(0.0, 1.0), Vec2::zeros()),
+        wall("left", Vec2::zeros(), Vec2::new(1.0, 0.0), Vec2::zeros()),
+        wall("right", Vec2::new(width, 0.0), Vec2::new(-1.0, 0.0), Vec2::zeros()),
+        wall("top", Vec2::new(0.0, height), Vec2::new(0.0, -1.0), Vec2::new(0.0, -2.0)),
+    ];
+    let mut model = Model::new(Grid { origin: Vec2::zeros(), h }, grains, walls);
+    model.friction = vec![vec![friction]];
+    model
+}
+

@@ -153,27 +153,7 @@ fn continuing_without_the_cache_is_bitwise_identical() {
 /// Reference: the step must converge (the solver's own criteria).
 #[test]
 fn stack_hit_at_two_metres_per_second_converges() {
-    let (d, gap) = (3e-3, 1e-6);
-    let (pitch, rows, per_row) = (d + gap, 6, 5);
-    let rise = pitch * 3f64.sqrt() / 2.0;
-    let mut grains = Vec::new();
-    for row in 0..rows {
-        for k in 0..per_row {
-            let x = 0.5 * d + 0.5 * pitch * (row % 2) as f64 + k as f64 * pitch;
-            let c = Vec2::new(x, 0.5 * d + row as f64 * rise);
-            grains.push(Grain::disk_rings(c, d, d / 10.0, 2, RHO, Vec2::zeros(), neo_hookean(3e6, 1.5e6)));
-        }
-    }
-    let width = (per_row - 1) as f64 * pitch + 0.5 * pitch + d + gap;
-    let height = (rows - 1) as f64 * rise + d + gap;
-    let mut walls = vec![
-        wall("bottom", Vec2::zeros(), Vec2::new(0.0, 1.0)),
-        wall("left", Vec2::zeros(), Vec2::new(1.0, 0.0)),
-        wall("right", Vec2::new(width, 0.0), Vec2::new(-1.0, 0.0)),
-        wall("top", Vec2::new(0.0, height), Vec2::new(0.0, -1.0)),
-    ];
-    walls[3].velocity = Vec2::new(0.0, -2.0);
-    let mut model = Model::new(Grid { origin: Vec2::zeros(), h: d / 10.0 }, grains, walls);
+    let mut model = hex_stack(6, 5, 3e-3, 10.0, 0.0, 1e-6);
     let params = StepParams::with_dt(1e-6);
     let mut cache = Vec::new();
     for step in 1..=25 {

@@ -7,11 +7,9 @@ mod common;
 
 use std::sync::mpsc::{channel, Receiver, Sender};
 
-use common::{neo_hookean, RHO};
-use softgrain_core::contact::{Body, Wall};
+use common::hex_stack;
+use softgrain_core::contact::Body;
 use softgrain_core::error::SolverError;
-use softgrain_core::grain::Grain;
-use softgrain_core::grid::{Grid, Vec2};
 use softgrain_core::parallel::Comm;
 use softgrain_core::step::{Model, StepParams, StepReport};
 
@@ -66,36 +64,10 @@ impl Comm for ThreadComm {
     }
 }
 
-fn wall(name: &str, point: Vec2, normal: Vec2) -> Wall {
-    Wall { name: name.into(), point, normal, velocity: Vec2::zeros(), friction: 0.3 }
-}
-
 /// 3 rows of 4 disks (D = 3 mm, h = D/8) in a box whose top wall comes down
 /// at 2 m/s; Coulomb 0.3 between grains and on the walls.
 fn stack() -> Model {
-    let (d, gap) = (3e-3, 1e-6);
-    let pitch = d + gap;
-    let rise = pitch * 3f64.sqrt() / 2.0;
-    let mut grains = Vec::new();
-    for row in 0..3 {
-        for k in 0..4 {
-            let x = 0.5 * d + 0.5 * pitch * (row % 2) as f64 + k as f64 * pitch;
-            let c = Vec2::new(x, 0.5 * d + row as f64 * rise);
-            grains.push(Grain::disk_rings(c, d, d / 8.0, 2, RHO, Vec2::zeros(), neo_hookean(3e6, 1.5e6)));
-        }
-    }
-    let width = 3.0 * pitch + 0.5 * pitch + d + gap;
-    let height = 2.0 * rise + d + 0.2 * d;
-    let mut walls = vec![
-        wall("bottom", Vec2::zeros(), Vec2::new(0.0, 1.0)),
-        wall("left", Vec2::zeros(), Vec2::new(1.0, 0.0)),
-        wall("right", Vec2::new(width, 0.0), Vec2::new(-1.0, 0.0)),
-        wall("top", Vec2::new(0.0, height), Vec2::new(0.0, -1.0)),
-    ];
-    walls[3].velocity = Vec2::new(0.0, -2.0);
-    let mut model = Model::new(Grid { origin: Vec2::zeros(), h: d / 8.0 }, grains, walls);
-    model.friction = vec![vec![0.3]];
-    model
+    hex_stack(3, 4, 3e-3, 8.0, 0.3, 0.2 * 3e-3)
 }
 
 const STEPS: usize = 400;
