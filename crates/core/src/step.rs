@@ -17,8 +17,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::contact::{
-    delassus, pair_contacts, project, read_vec2, wall_contacts, write_vec2, Body, ContactNode, ContactNormal,
-    ContactSide, Detection, Wall,
+    delassus, pair_contacts, project, wall_contacts, Body, ContactNode, ContactNormal, ContactSide, Detection, Wall,
 };
 use crate::error::SolverError;
 use crate::grain::{Grain, MaterialPoints};
@@ -484,7 +483,7 @@ impl Model {
         let mut out: HashMap<usize, Writer> = HashMap::new();
         for c in contacts.foreign.iter() {
             let Body::Grain(b) = c.beta else { unreachable!("a foreign contact is between grains") };
-            write_vec2(out.entry(plan.owner[c.alpha]).or_default(), velocity(b, c.beta_node.expect("β node")));
+            out.entry(plan.owner[c.alpha]).or_default().vec2(velocity(b, c.beta_node.expect("β node")));
         }
         let received = send_and_receive(comm, &plan.to_alpha_owners, out, &plan.from_beta_owners)?;
         let mut readers: HashMap<usize, Reader> =
@@ -496,7 +495,7 @@ impl Model {
                 let v_beta = match c.beta {
                     Body::Wall(w) => self.walls[w].velocity,
                     Body::Grain(b) if plan.owns(b) => velocity(b, c.beta_node.expect("β node")),
-                    Body::Grain(b) => read_vec2(readers.get_mut(&plan.owner[b]).expect("β's owner sent")),
+                    Body::Grain(b) => readers.get_mut(&plan.owner[b]).expect("β's owner sent").vec2(),
                 };
                 velocity(c.alpha, c.alpha_node) - v_beta
             })

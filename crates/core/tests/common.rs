@@ -119,4 +119,3 @@ pub fn hex_stack(rows: usize, per_row: usize, d: f64, cells_per_d: f64, friction
     model.friction = vec![vec![friction]];
     model
 }
-

@@ -48,7 +48,12 @@ impl Comm for ThreadComm {
         self.to.len()
     }
 
-    fn exchange(&mut self, send_to: &[usize], payloads: Vec<Vec<u8>>, recv_from: &[usize]) -> Result<Vec<Vec<u8>>, SolverError> {
+    fn exchange(
+        &mut self,
+        send_to: &[usize],
+        payloads: Vec<Vec<u8>>,
+        recv_from: &[usize],
+    ) -> Result<Vec<Vec<u8>>, SolverError> {
         for (&r, p) in send_to.iter().zip(payloads) {
             assert_ne!(r, self.rank);
             self.to[r].send(p).unwrap();
@@ -60,7 +65,9 @@ impl Comm for ThreadComm {
         for r in (0..self.size()).filter(|&r| r != self.rank) {
             self.to[r].send(payload.clone()).unwrap();
         }
-        Ok((0..self.size()).map(|r| if r == self.rank { payload.clone() } else { self.from[r].recv().unwrap() }).collect())
+        Ok((0..self.size())
+            .map(|r| if r == self.rank { payload.clone() } else { self.from[r].recv().unwrap() })
+            .collect())
     }
 }
 
@@ -87,7 +94,9 @@ fn run(ranks: usize) -> (Vec<StepReport>, Vec<Model>) {
                 let mut cache = Vec::new();
                 let reports: Vec<StepReport> = (0..STEPS)
                     .map(|step| {
-                        let mut r = model.step_on(&params, &mut cache, &mut comm).unwrap_or_else(|e| panic!("step {step}: {e}"));
+                        let mut r = model
+                            .step_on(&params, &mut cache, &mut comm)
+                            .unwrap_or_else(|e| panic!("step {step}: {e}"));
                         r.timings = Default::default();
                         r.contact_seconds = 0.0;
                         r.comm_seconds = 0.0;
@@ -111,7 +120,10 @@ fn two_and_three_ranks_match_one_bit_for_bit() {
     let (serial_reports, serial) = run(1);
     let serial = &serial[0];
     let grain_contacts: usize = serial_reports.iter().map(|r| r.grain_contacts).sum();
-    assert!(grain_contacts > 0 && serial.contacts.iter().any(|c| c.f_t != 0.0), "the run exercises friction between grains");
+    assert!(
+        grain_contacts > 0 && serial.contacts.iter().any(|c| c.f_t != 0.0),
+        "the run exercises friction between grains"
+    );
     for ranks in [2, 3] {
         let (reports, parts) = run(ranks);
         assert_eq!(reports, serial_reports, "{ranks} ranks: step reports");

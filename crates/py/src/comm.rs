@@ -37,7 +37,8 @@ impl Comm for PyComm {
     ) -> Result<Vec<Vec<u8>>, SolverError> {
         Python::attach(|py| {
             let payloads: Vec<Bound<PyBytes>> = payloads.iter().map(|p| PyBytes::new(py, p)).collect();
-            let got = self.object.bind(py).call_method1("exchange", (send_to.to_vec(), payloads, recv_from.to_vec()))?;
+            let got =
+                self.object.bind(py).call_method1("exchange", (send_to.to_vec(), payloads, recv_from.to_vec()))?;
             to_bytes(got)
         })
         .map_err(failed)

@@ -261,7 +261,11 @@ impl PyModel {
     #[pyo3(signature = (comm=None))]
     fn step<'py>(&mut self, py: Python<'py>, comm: Option<Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyDict>> {
         let mut comm = match comm {
-            Some(c) => Some(PyComm { rank: c.getattr("rank")?.extract()?, size: c.getattr("size")?.extract()?, object: c.unbind() }),
+            Some(c) => Some(PyComm {
+                rank: c.getattr("rank")?.extract()?,
+                size: c.getattr("size")?.extract()?,
+                object: c.unbind(),
+            }),
             None => None,
         };
         if let Some(c) = &comm {

@@ -117,8 +117,7 @@ pub fn compliance_rows(
     // Rows of β's compliance for the pairs whose α another rank owns.
     let mut out: HashMap<usize, Writer> = HashMap::new();
     let outgoing: Vec<((usize, PairKey), BlockRows)> = {
-        let mut keys: Vec<(usize, PairKey)> =
-            blocks.keys().filter(|(_, key)| !plan.owns(key.0)).copied().collect();
+        let mut keys: Vec<(usize, PairKey)> = blocks.keys().filter(|(_, key)| !plan.owns(key.0)).copied().collect();
         keys.sort_unstable();
         keys.into_iter().map(|k| (k, blocks.remove(&k).expect("a block"))).collect()
     };
@@ -341,7 +340,8 @@ fn grain_blocks(
                 if firsts.last().map(|f| f.0) != Some(key) {
                     firsts.push((key, dirs.len(), 0));
                 }
-                let (node, sign) = if c.alpha == k { (c.alpha_node, 1.0) } else { (c.beta_node.expect("β node"), -1.0) };
+                let (node, sign) =
+                    if c.alpha == k { (c.alpha_node, 1.0) } else { (c.beta_node.expect("β node"), -1.0) };
                 dirs.push((node, c.normal * sign));
                 if c.friction > 0.0 {
                     dirs.push((node, c.tangent * sign));

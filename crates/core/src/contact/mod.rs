@@ -13,7 +13,6 @@ pub use detect::{wall_contacts, Detection};
 pub use law::project;
 pub use pairs::{pair_contacts, ContactNormal};
 pub use side::ContactSide;
-pub(crate) use side::{read_vec2, write_vec2};
 pub use wall::Wall;
 
 use crate::grid::{NodeIndex, Vec2};
@@ -86,8 +85,8 @@ impl ContactNode {
         w.i64(self.beta_node.map_or(-1, |b| b as i64));
         w.i64(self.node[0]);
         w.i64(self.node[1]);
-        write_vec2(w, self.normal);
-        write_vec2(w, self.tangent);
+        w.vec2(self.normal);
+        w.vec2(self.tangent);
         [self.reduced_mass, self.friction, self.f_n, self.f_t].into_iter().for_each(|x| w.f64(x));
     }
 
@@ -98,8 +97,8 @@ impl ContactNode {
             beta: Body::from_code(r.i64()),
             beta_node: usize::try_from(r.i64()).ok(),
             node: [r.i64(), r.i64()],
-            normal: read_vec2(r),
-            tangent: read_vec2(r),
+            normal: r.vec2(),
+            tangent: r.vec2(),
             reduced_mass: r.f64(),
             friction: r.f64(),
             f_n: r.f64(),
@@ -112,4 +111,3 @@ impl ContactNode {
         1 + usize::from(self.friction > 0.0)
     }
 }
-

@@ -68,18 +68,18 @@ impl ContactSide {
 
     pub fn write(&self, w: &mut Writer) {
         w.usize(self.grain);
-        write_vec2(w, self.center);
+        w.vec2(self.center);
         w.usize(self.nodes.len());
         for n in &self.nodes {
             w.usize(n.active);
             w.i64(n.node[0]);
             w.i64(n.node[1]);
             w.f64(n.mass);
-            write_vec2(w, n.mass_gradient);
+            w.vec2(n.mass_gradient);
         }
         w.usize(self.points.len());
         for p in &self.points {
-            write_vec2(w, p.end);
+            w.vec2(p.end);
             w.f64(p.half_size);
             p.nodes.iter().for_each(|&k| w.u64(k as u64));
         }
@@ -87,31 +87,13 @@ impl ContactSide {
 
     pub fn read(r: &mut Reader) -> ContactSide {
         let grain = r.usize();
-        let center = read_vec2(r);
+        let center = r.vec2();
         let nodes = (0..r.usize())
-            .map(|_| SideNode {
-                active: r.usize(),
-                node: [r.i64(), r.i64()],
-                mass: r.f64(),
-                mass_gradient: read_vec2(r),
-            })
+            .map(|_| SideNode { active: r.usize(), node: [r.i64(), r.i64()], mass: r.f64(), mass_gradient: r.vec2() })
             .collect();
         let points = (0..r.usize())
-            .map(|_| SidePoint {
-                end: read_vec2(r),
-                half_size: r.f64(),
-                nodes: [0; 4].map(|_| r.u64() as u32),
-            })
+            .map(|_| SidePoint { end: r.vec2(), half_size: r.f64(), nodes: [0; 4].map(|_| r.u64() as u32) })
             .collect();
         ContactSide { grain, center, nodes, points }
     }
-}
-
-pub(crate) fn write_vec2(w: &mut Writer, v: Vec2) {
-    w.f64(v.x);
-    w.f64(v.y);
-}
-
-pub(crate) fn read_vec2(r: &mut Reader) -> Vec2 {
-    Vec2::new(r.f64(), r.f64())
 }

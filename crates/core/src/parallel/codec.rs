@@ -1,5 +1,7 @@
 //! Little-endian encoding of the numbers ranks exchange.
 
+use crate::grid::Vec2;
+
 /// Appends numbers to a message.
 #[derive(Default)]
 pub struct Writer(Vec<u8>);
@@ -19,6 +21,11 @@ impl Writer {
 
     pub fn i64(&mut self, x: i64) {
         self.0.extend_from_slice(&x.to_le_bytes());
+    }
+
+    pub fn vec2(&mut self, v: Vec2) {
+        self.f64(v.x);
+        self.f64(v.y);
     }
 
     pub fn into_bytes(self) -> Vec<u8> {
@@ -57,6 +64,10 @@ impl<'a> Reader<'a> {
 
     pub fn i64(&mut self) -> i64 {
         i64::from_le_bytes(self.take())
+    }
+
+    pub fn vec2(&mut self) -> Vec2 {
+        Vec2::new(self.f64(), self.f64())
     }
 
     pub fn is_empty(&self) -> bool {

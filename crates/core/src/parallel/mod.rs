@@ -50,7 +50,12 @@ impl Comm for Serial {
         1
     }
 
-    fn exchange(&mut self, send_to: &[usize], _: Vec<Vec<u8>>, recv_from: &[usize]) -> Result<Vec<Vec<u8>>, SolverError> {
+    fn exchange(
+        &mut self,
+        send_to: &[usize],
+        _: Vec<Vec<u8>>,
+        recv_from: &[usize],
+    ) -> Result<Vec<Vec<u8>>, SolverError> {
         assert!(send_to.is_empty() && recv_from.is_empty(), "a serial run has no other rank");
         Ok(Vec::new())
     }
