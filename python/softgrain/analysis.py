@@ -333,14 +333,30 @@ def _num(v) -> float:
     return _NAN if v is None else float(v)
 
 
+# A value is never shown to more significant digits than this: a noise-free fit's
+# uncertainty is round-off, and digits below it would depend on the machine's last bits.
+MAX_SIGNIFICANT_DIGITS = 6
+
+
 def format_value(value, std=None) -> str:
-    """``value ± std`` with two significant digits of ``std``; ``-`` for NaN/None."""
+    """``value ± std``, both to the decimal place of ``std``'s second significant
+    digit, but never past the value's :data:`MAX_SIGNIFICANT_DIGITS`-th; a ``std``
+    below one unit of that last digit is shown as ``± <`` that unit. ``-`` for a
+    NaN/None value; the value alone (6 significant digits) when ``std`` is NaN/None."""
     v, u = _num(value), _num(std)
     if not math.isfinite(v):
         return "-"
-    if not math.isfinite(u) or u <= 0:
+    if not math.isfinite(u) or u < 0:
         return f"{v:.6g}"
-    digits = max(0, 1 - math.floor(math.log10(u)))
+    if v == 0 and u == 0:
+        return "0 ± 0"
+    places = [math.floor(math.log10(u)) - 1] if u > 0 else []
+    if v != 0:
+        places.append(math.floor(math.log10(abs(v))) - (MAX_SIGNIFICANT_DIGITS - 1))
+    place = max(places)
+    digits = max(0, -place)
+    if u < 10.0**place:
+        return f"{v:.{digits}f} ± <{10.0**place:.0e}"
     return f"{v:.{digits}f} ± {u:.{digits}f}"
 
 

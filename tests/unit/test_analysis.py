@@ -242,15 +242,29 @@ def test_write_analysis_and_table(tmp_path):
     table = analysis.format_table([analysis.analyse(a), analysis.analyse(b)])
     assert "nh_lambda3 (λ = 3 MPa)" in table and "nh_lambda100 (λ = 100 MPa)" in table
     assert "α (eq. 21)" in table and "c2 (eq. 23)" in table
-    assert "0.550000" in table  # noise-free α, shown with its (tiny) uncertainty or plainly
+    assert "0.550000 ± <1e-06" in table  # noise-free α: its round-off uncertainty is below 6 digits
 
 
 def test_format_value():
-    assert analysis.format_value(0.51234, 0.0123) == "0.512 ± 0.012"
-    assert analysis.format_value(12.3456, 1.5) == "12.3 ± 1.5"
-    assert analysis.format_value(float("nan"), 0.1) == "-"
-    assert analysis.format_value(None) == "-"
-    assert analysis.format_value(2.5, float("nan")) == "2.5"
+    """Value and uncertainty to the uncertainty's second significant digit, at most
+    six significant digits of the value, whatever the round-off in either."""
+    f = analysis.format_value
+    assert f(0.51234, 0.0123) == "0.512 ± 0.012"
+    assert f(12.3456, 1.5) == "12.3 ± 1.5"
+    assert f(-12.3456, 1.5) == "-12.3 ± 1.5"
+    assert f(1234.5, 56.0) == "1234 ± 56"
+    assert f(0.02, 0.5) == "0.02 ± 0.50"  # uncertainty larger than the value
+    # Round-off-size uncertainties: the same text on any machine's last bits.
+    assert f(0.549999999999999933, 4.1e-17) == "0.550000 ± <1e-06"
+    assert f(0.5500000000000001, 3e-16) == "0.550000 ± <1e-06"
+    assert f(0.55, 0.0) == "0.550000 ± <1e-06"
+    assert f(3.9e6, 1e-9) == "3900000 ± <1e+01"
+    assert f(0.55, 1.2e-6) == "0.550000 ± 0.000001"  # rounded to the value's sixth digit
+    assert f(0.0, 0.0) == "0 ± 0"
+    assert f(0.0, 0.0123) == "0.000 ± 0.012"
+    assert f(float("nan"), 0.1) == "-"
+    assert f(None) == "-"
+    assert f(2.5, float("nan")) == "2.5"
 
 
 def test_missing_files(tmp_path):
