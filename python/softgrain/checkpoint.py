@@ -25,6 +25,12 @@ version 1, as HDF5 paths (``@`` marks an attribute)::
     /loop@wall_seconds       wall-clock seconds spent stepping, over all parts of the run
     /loop/last_report@...    the last step's report (Newton and contact iterations,
                              contact counts) and /loop/last_report/wall_forces (W, 2)
+    /loop/time_step@dt, @last, @streak, @retries
+                             the adaptive Δt (:mod:`softgrain.timestep`): the next
+                             attempt's Δt, the last step's, the steps since the last
+                             change, the retries so far. Absent in checkpoints of
+                             softgrain before adaptive Δt, whose runs kept time.dt:
+                             such a checkpoint continues as if just started at time.dt
     /observers/<name>@...    state of the output writers (e.g. the last frame step)
     /random@generator        "none": softgrain draws no random numbers yet; a future
                              generator's state goes in this group
@@ -189,6 +195,7 @@ class Checkpoint:
     last_row_step: int
     wall_seconds: float
     observers: dict[str, dict] = field(default_factory=dict)
+    time_step: dict | None = None  # TimeStep.state(), None in checkpoints from before adaptive Δt
 
     @property
     def step(self) -> int:
@@ -231,6 +238,8 @@ def snapshot(sim: Any, observers: Any = ()) -> dict[str, Any]:
     }
     for k in REPORT_COUNTS:
         tree[f"loop/last_report@{k}"] = int(sim.last_report[k])
+    for k, v in sim.time_step.state().items():
+        tree[f"loop/time_step@{k}"] = v
     for obs in observers:
         name = getattr(obs, "checkpoint_name", None)
         if name is None:
@@ -326,6 +335,11 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
             observers.setdefault(name, {})[attr] = value.item() if isinstance(value, np.generic) else value
     report = {k: int(_require(tree, path, f"loop/last_report@{k}", whole)) for k in REPORT_COUNTS}
     report["wall_forces"] = arrays["loop/last_report/wall_forces"]
+    time_step = None
+    if any(k.startswith("loop/time_step@") for k in tree):
+        kinds = {"largest": num, "smallest": num, "max_cell_fraction": num, "dt": num, "last": num,
+                 "streak": whole, "retries": whole}  # fmt: skip
+        time_step = {k: np.asarray(_require(tree, path, f"loop/time_step@{k}", v)).item() for k, v in kinds.items()}
     return Checkpoint(
         path=path,
         scenario=scenario,
@@ -342,4 +356,5 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
         last_row_step=int(_require(tree, path, "loop@last_row_step", whole)),
         wall_seconds=float(_require(tree, path, "loop@wall_seconds", num)),
         observers=observers,
+        time_step=time_step,
     )

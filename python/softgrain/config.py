@@ -13,8 +13,13 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
     gravity = [gx, gy]          m/s^2   default [0, 0]
 
     [time]                      required
-      dt                        s       required, finite, > 0
+      dt                        s       required, finite, > 0: the first step (the largest unless dt_max)
       end                       s       optional, > dt
+      dt_max                    s       default dt; >= dt: the largest step
+      dt_min                    s       default dt / 1024; in (0, dt]: a failed step is retried at half
+                                        its size while that stays >= dt_min
+      max_cell_fraction         -       0.5, in (0, 1]: a step in which a material point moves more than
+                                        this many cells is retried at half (the MPM CFL rule)
     [stop]                      optional; the run stops at the first condition met
       wall                      -       name of a [[wall]]; required with wall_displacement
       wall_displacement         m       > 0: stop when that wall has moved this far along its normal
@@ -198,9 +203,32 @@ class _Section(BaseModel):
 
 # --------------------------------------------------------------------------- sections
 
+#: Halvings of time.dt that the default time.dt_min allows.
+DEFAULT_HALVINGS = 10
+
+
 class TimeConfig(_Section):
-    dt: Num = _field(unit="s", doc="time step", gt=0)
+    dt: Num = _field(unit="s", doc="first time step (and the largest unless dt_max is given)", gt=0)
     end: Num | None = _field(None, unit="s", doc="end time (optional)", gt=0)
+    dt_max: Num | None = _field(None, unit="s", doc="largest time step; default time.dt", gt=0)
+    dt_min: Num | None = _field(
+        None, unit="s", doc=f"smallest time step a failed step is retried at; default time.dt / 2^{DEFAULT_HALVINGS}",
+        gt=0,
+    )  # fmt: skip
+    max_cell_fraction: Num = _field(
+        0.5, doc="MPM CFL rule: a step in which a material point moves more than this many cells is retried at half",
+        gt=0, le=1,
+    )  # fmt: skip
+
+    @property
+    def largest(self) -> float:
+        """The largest Δt (s): time.dt_max, or time.dt."""
+        return self.dt if self.dt_max is None else self.dt_max
+
+    @property
+    def smallest(self) -> float:
+        """The smallest Δt (s): time.dt_min, or time.dt / 2^DEFAULT_HALVINGS."""
+        return self.dt / 2**DEFAULT_HALVINGS if self.dt_min is None else self.dt_min
 
 
 class StopConfig(_Section):
@@ -1027,6 +1055,10 @@ def _check_stop_condition(raw: dict, time: TimeConfig | None, stop: StopConfig |
         )  # fmt: skip
     if time is not None and time.end is not None and time.end <= time.dt:
         problems.append(("time.end", time.end, f"must be > time.dt = {time.dt:g} s"))
+    if time is not None and time.dt_max is not None and time.dt_max < time.dt:
+        problems.append(("time.dt_max", time.dt_max, f"must be >= time.dt = {time.dt:g} s"))
+    if time is not None and time.dt_min is not None and time.dt_min > time.dt:
+        problems.append(("time.dt_min", time.dt_min, f"must be <= time.dt = {time.dt:g} s"))
     if stop is not None and stop.wall_displacement is not None and stop.wall is None:
         problems.append(("stop.wall", MISSING, "required when stop.wall_displacement is given: name a [[wall]]"))
     return problems

@@ -57,11 +57,13 @@ def weighted_moments(values: np.ndarray, weights: np.ndarray) -> tuple[float, fl
     w = np.asarray(weights, dtype=float) / np.sum(weights)
     x = np.asarray(values, dtype=float)
     d = x - np.sum(w * x)
-    m2 = float(np.sum(w * d * d))
-    if m2 <= 0.0:
+    scale = float(np.max(np.abs(d))) if d.size else 0.0
+    if scale == 0.0:
         return 0.0, float("nan")
+    d = d / scale  # m2² of deviations of 1e-80 would underflow to 0
+    m2 = float(np.sum(w * d * d))
     m4 = float(np.sum(w * d**4))
-    return float(np.sqrt(m2)), m4 / (m2 * m2) - 3.0
+    return scale * float(np.sqrt(m2)), m4 / (m2 * m2) - 3.0
 
 
 def contact_lists(contacts: dict, n_grains: int) -> tuple[list[tuple[int, int]], np.ndarray]:

@@ -21,6 +21,7 @@ rank 0 writes checkpoints.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import signal
 import time as wallclock
@@ -34,6 +35,7 @@ from .config import Scenario
 from .errors import CheckpointError, ScenarioError, SoftgrainError, SolverError
 from .measures import COLUMNS as COMPACTION_COLUMNS
 from .measures import box_size, compaction_row, find_box
+from .timestep import TimeStep
 
 Observer = Callable[["Simulation", dict], None]
 
@@ -42,7 +44,7 @@ def series_columns(scenario: Scenario) -> list[str]:
     """Columns of series.csv, in order (units in the README)."""
     walls = [f"{w.name}_wall_{q}" for w in scenario.walls for q in ("displacement", "force_x", "force_y")]
     return [
-        "step", "time", "dt", "newton_iterations", "contact_iterations", "active_contact_nodes",
+        "step", "time", "dt", "retries", "newton_iterations", "contact_iterations", "active_contact_nodes",
         "active_contacts", "coordination_number",
         *walls,
         "kinetic_energy", "strain_energy", "grain_volume", "S_yy_mean", "gamma_yy_mean",
@@ -90,6 +92,8 @@ class Simulation:
                            for g in scenario.grains])  # fmt: skip
         self.pwave_modulus = float(np.sum(volumes * moduli) / np.sum(volumes))
         self.columns = series_columns(scenario)
+        #: The adaptive Δt (:mod:`softgrain.timestep`).
+        self.time_step = TimeStep.of(scenario.time)
         self.last_report: dict = {"newton_iterations": 0, "contact_iterations": 0, "active_contact_nodes": 0,
                                   "active_contacts": 0, "grain_contacts": 0,
                                   "wall_forces": np.zeros((len(scenario.walls), 2))}  # fmt: skip
@@ -147,6 +151,7 @@ class Simulation:
             contact_max_iterations=s.contact_max_iterations,
             pic_fraction=scenario.discretisation.pic_fraction,
             gravity=scenario.gravity,
+            max_cell_fraction=scenario.time.max_cell_fraction,
         )
         return model
 
@@ -213,6 +218,11 @@ class Simulation:
         self.last_report = dict(ck.last_report)
         self.last_row_step = ck.last_row_step
         self.wall_seconds = ck.wall_seconds
+        if ck.time_step is not None:
+            if ck.scenario.time == self.scenario.time:
+                self.time_step.restore(ck.time_step)
+            else:  # other [time] settings: Δt starts afresh from them; the count of retries goes on
+                self.time_step.retries = int(ck.time_step["retries"])
         if ck.scenario == self.scenario:
             self.scenario_toml = ck.scenario_toml  # the same text, comments included
         self.restored_from = ck
@@ -276,12 +286,12 @@ class Simulation:
             return float("nan")
         return float(np.log(box_size(self.box, self.wall_points(self.model.time))[1] / self.initial_height))
 
-    def check_box_ahead(self) -> None:
-        """SolverError if the next step would make the box's opposite walls meet or cross
+    def check_box_ahead(self, dt: float) -> None:
+        """SolverError if a step of ``dt`` would make the box's opposite walls meet or cross
         (walls tunnel through grains that fill less than a step's travel)."""
         if self.box is None:
             return
-        width, height = box_size(self.box, self.wall_points(self.model.time + self.scenario.time.dt))
+        width, height = box_size(self.box, self.wall_points(self.model.time + dt))
         if width <= 0 or height <= 0:
             raise SolverError(
                 f"the box's walls would meet or cross in this step (width {width:.4g} m, height {height:.4g} m): "
@@ -304,10 +314,40 @@ class Simulation:
             fractions.append(self.vertical_strain() / stop.vertical_strain)
         return min(1.0, max(fractions))
 
+    def time_to_stop(self) -> float:
+        """Time (s) until the nearest stop condition that follows from the walls' prescribed
+        motion (time.end, stop.wall_displacement, stop.vertical_strain); inf if none. Not
+        stop.phi: Φ depends on the grain volume a step ends with, and a step cut by the box's
+        motion at the current grain volume lands short where grains compress, then again and
+        again by ever shorter steps."""
+        t, stop, walls = self.model.time, self.scenario.stop, self.scenario.walls
+        times = [math.inf]
+        if self.scenario.time.end is not None:
+            times.append(self.scenario.time.end - t)
+        if stop.wall_displacement is not None:
+            i = [w.name for w in walls].index(stop.wall)
+            speed = float(np.dot(walls[i].velocity, walls[i].normal))
+            if speed > 0:
+                times.append((stop.wall_displacement - self.model.wall_displacements()[i]) / speed)
+        if self.box is not None and stop.vertical_strain is not None:
+            # The box is affine in time: its height changes at the rate box_size gives for the velocities.
+            height = box_size(self.box, self.wall_points(t))[1]
+            rate = box_size(self.box, np.array([w.velocity for w in walls]).reshape(-1, 2))[1]
+            if rate < 0:
+                times.append((self.initial_height * math.exp(stop.vertical_strain) - height) / rate)
+        return min(x for x in times if x > 0) if any(x > 0 for x in times) else 0.0
+
+    def next_dt(self) -> float:
+        """Δt of the next attempt: the adaptive one, cut to land on the nearest stop condition
+        (a cut of less than a relative 1e-9 is round-off of t and is not made)."""
+        dt = self.time_step.dt
+        remaining = self.time_to_stop()
+        return remaining if 0 < remaining < dt * (1 - 1e-9) else dt
+
     def finished(self) -> bool:
-        # Half a step of slack so that accumulated round-off in t never adds a step.
+        # A relative 1e-9 of a step of slack, so that round-off in t never adds a step.
         end = self.scenario.time.end
-        if end is not None and self.model.time >= end - 0.5 * self.scenario.time.dt:
+        if end is not None and self.model.time >= end - 1e-9 * self.time_step.last:
             return True
         stop = self.scenario.stop
         if stop.wall_displacement is not None:
@@ -316,7 +356,8 @@ class Simulation:
                 return True
         if stop.phi is not None and self.phi() >= stop.phi:
             return True
-        return stop.vertical_strain is not None and self.vertical_strain() <= stop.vertical_strain
+        # Landed on by a cut step (next_dt), to round-off of the box height.
+        return stop.vertical_strain is not None and self.vertical_strain() <= stop.vertical_strain * (1 - 1e-12)
 
     # -- measurements ----------------------------------------------------
     def row(self) -> dict:
@@ -327,7 +368,8 @@ class Simulation:
         row = {
             "step": self.model.step_count,
             "time": self.model.time,
-            "dt": self.scenario.time.dt,
+            "dt": self.time_step.last,
+            "retries": self.time_step.retries,
             "newton_iterations": r["newton_iterations"],
             "contact_iterations": r["contact_iterations"],
             "active_contact_nodes": r["active_contact_nodes"],
@@ -418,20 +460,20 @@ class Simulation:
                 stop_outputs()
                 return False
             started = wallclock.perf_counter()
+            dt = self.next_dt()
             try:
-                self.check_box_ahead()
+                self.check_box_ahead(dt)
+            except SolverError as e:
+                self.fail(e, checkpoint, stop_outputs)
+            try:
+                self.model.set_dt(dt)
                 self.last_report = self.model.step()
             except SolverError as e:
-                good, t = self.model.step_count, self.model.time
-                message = f"step {good + 1} (t = {t:.6g} s) failed: {e}"
-                try:
-                    stop_outputs()
-                except (SoftgrainError, OSError) as again:
-                    message += f"\nwriting the outputs of the last good step ({good}) failed too: {again}"
-                else:
-                    if checkpoint is not None:
-                        message += f"\nthe last good state (step {good}, t = {t:.6g} s) is in {checkpoint}"
-                raise SolverError(message) from None
+                self.wall_seconds += wallclock.perf_counter() - started
+                if self.time_step.failed(dt):
+                    continue
+                self.fail(e, checkpoint, stop_outputs, dt=dt)
+            self.time_step.succeeded(dt, self.last_report["largest_move"])
             self.wall_seconds += wallclock.perf_counter() - started
             taken += 1
             step = self.model.step_count
@@ -441,6 +483,23 @@ class Simulation:
                 save()
         save()
         return True
+
+    def fail(self, error: SolverError, checkpoint, stop_outputs: Callable[[], None], dt: float | None = None):
+        """Raise the SolverError of a failed step that is not retried, after writing the
+        outputs (and checkpoint) of the last good state. ``dt``: the Δt the step failed at."""
+        good, t = self.model.step_count, self.model.time
+        message = f"step {good + 1} (t = {t:.6g} s) failed: {error}"
+        if dt is not None and dt < self.time_step.largest:
+            message += (f"\n(at Δt = {dt:.4g} s, after {self.time_step.retries} retries in the run; "
+                        f"half of it is below time.dt_min = {self.time_step.smallest:.4g} s)")  # fmt: skip
+        try:
+            stop_outputs()
+        except (SoftgrainError, OSError) as again:
+            message += f"\nwriting the outputs of the last good step ({good}) failed too: {again}"
+        else:
+            if checkpoint is not None:
+                message += f"\nthe last good state (step {good}, t = {t:.6g} s) is in {checkpoint}"
+        raise SolverError(message) from None
 
 
 class StopRequest:

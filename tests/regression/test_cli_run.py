@@ -101,11 +101,12 @@ def test_failing_step_stops_cleanly(tmp_path, capsys):
     """One Newton iteration cannot meet eq. (16) (C1 = 1 at the first), so the
     first step that needs Newton at all (once the top plate pushes) fails: the
     run must stop naming that step, exit 2, and leave a readable series whose
-    rows end before it."""
+    rows end before it. Retries are off (time.dt_min = time.dt): at a smaller Δt one
+    iteration can be enough."""
     import re
 
     out = tmp_path / "fail"
-    assert run(["-o", str(out), "--set", "solver.newton_max_iterations=1"]) == 2
+    assert run(["-o", str(out), "--set", "solver.newton_max_iterations=1", "--set", "time.dt_min=1e-6"]) == 2
     err = capsys.readouterr().err
     assert "Newton did not converge" in err
     failed = int(re.search(r"step (\d+) \(t = ", err).group(1))
@@ -130,7 +131,7 @@ def test_box_walls_that_would_cross_fail_the_step(tmp_path, capsys):
     box = ROOT / "examples" / "compaction" / "small.toml"
     out = tmp_path / "out"
     args = ["run", str(box), "-o", str(out), "-q", "--set", "wall.3.velocity=[0, -2000]", "--set", "time.dt=1e-5",
-            "--set", "discretisation.cell_size=5e-4", "--set", "stop.phi=0.99"]  # fmt: skip
+            "--set", "discretisation.cell_size=5e-4", "--set", "time.end=1e-4"]  # fmt: skip
     assert main(args) == 2
     err = capsys.readouterr().err
     assert "walls would meet or cross" in err

@@ -237,8 +237,8 @@ def test_a_bad_scenario_checkpoint_or_process_count_is_reported_once_without_a_h
 def test_a_failing_step_stops_every_rank_with_the_serial_message(tmp_path):
     """Three Newton iterations are too few for grain 23 at step 26 (one rank's grain): every
     rank stops there with the message of the run on one process, exit code 2, the series
-    and the checkpoint at the last good step."""
-    failing = [*SHORT, "solver.newton_max_iterations=3", "output.checkpoint_every=1000"]
+    and the checkpoint at the last good step. Retries are off (time.dt_min = time.dt)."""
+    failing = [*SHORT, "solver.newton_max_iterations=3", "output.checkpoint_every=1000", "time.dt_min=1e-6"]
     outs, messages = {}, {}
     for ranks in (1, 2):
         out = tmp_path / f"ranks{ranks}"
@@ -254,3 +254,18 @@ def test_a_failing_step_stops_every_rank_with_the_serial_message(tmp_path):
     assert read_series(outs[2] / "series.csv")["step"][-1] == failed - 1
     assert_same_run(outs[2], outs[1])
     assert np.all(np.diff(read_series(outs[2] / "series.csv")["step"]) > 0)
+
+
+def test_retried_steps_are_the_same_on_every_rank(tmp_path):
+    """With retries on, the step that three Newton iterations cannot do at 1 µs is retried at
+    half (from the unchanged state, on every rank alike, since a failure fails every rank):
+    the run gets to its end, and 2 ranks write what 1 does, byte for byte."""
+    retried = [*SHORT, "solver.newton_max_iterations=3"]
+    outs = {}
+    for ranks in (1, 2):
+        outs[ranks] = tmp_path / f"ranks{ranks}"
+        done = run(ranks, outs[ranks], overrides=retried)
+        assert done.returncode == 0, done.stderr
+    series = read_series(outs[1] / "series.csv")
+    assert series["retries"][-1] > 0 and series["dt"].min() < 1e-6
+    assert_same_run(outs[2], outs[1])

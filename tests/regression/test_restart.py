@@ -177,9 +177,10 @@ def test_a_signal_stops_cleanly_and_the_restart_completes_the_run(one_go, tmp_pa
 def test_a_failed_step_keeps_valid_outputs_and_a_checkpoint_of_the_last_good_state(tmp_path, capsys):
     """One Newton iteration cannot meet eq. (16): the first step that needs Newton fails.
     The series ends with the last good step, the checkpoint holds that state and restores;
-    continuing it fails again at the same step (the run is deterministic)."""
+    continuing it fails again at the same step (the run is deterministic). Retries are off
+    (time.dt_min = time.dt)."""
     out = tmp_path / "fail"
-    args = ["run", str(DEMO), "-o", str(out), "-q", *sets([*SMALL, "solver.newton_max_iterations=1"])]
+    args = ["run", str(DEMO), "-o", str(out), "-q", *sets([*SMALL, "solver.newton_max_iterations=1", "time.dt_min=1e-6"])]
     assert main(args) == 2
     err = capsys.readouterr().err
     failed = int(re.search(r"step (\d+) \(t = ", err).group(1))

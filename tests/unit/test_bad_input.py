@@ -252,6 +252,17 @@ SCENARIO_CASES: dict[str, Case] = {
         _set("time.end", 0.0), ("time.end",), ("time.end = 0.0: expected a finite number > 0 (s)",)),
     "negative end": Case(
         _set("time.end", -1.0), ("time.end",), ("> 0 (s)",)),
+    # -- adaptive time step --------------------------------------------------------------
+    "largest step below the first": Case(
+        _set("time.dt_max", 5e-7), ("time.dt_max",), ("time.dt_max = 5e-07: must be >= time.dt = 1e-06 s",)),
+    "smallest step above the first": Case(
+        _set("time.dt_min", 2e-6), ("time.dt_min",), ("time.dt_min = 2e-06: must be <= time.dt = 1e-06 s",)),
+    "zero smallest step": Case(
+        _set("time.dt_min", 0.0), ("time.dt_min",), ("time.dt_min = 0.0: expected a finite number > 0 (s)",)),
+    "zero cell fraction": Case(
+        _set("time.max_cell_fraction", 0.0), ("time.max_cell_fraction",), ("time.max_cell_fraction = 0.0: expected a finite number in (0, 1]",)),
+    "cell fraction above one cell": Case(
+        sets=("time.max_cell_fraction=1.5",), keys=("time.max_cell_fraction",), says=("time.max_cell_fraction = 1.5: expected a finite number in (0, 1]",)),
     # -- grains and walls ----------------------------------------------------------------
     "grain crossing a wall": Case(  # test_config.py::test_grain_crossing_a_wall
         _set("grain.0.center", [0.0, 0.005]), ("grain[0].center",),

@@ -38,6 +38,17 @@ def test_constant_field_has_no_spread():
     assert weighted_moments(np.full(4, 0.7), np.ones(4))[0] == 0.0
 
 
+def test_tiny_spreads_keep_their_moments():
+    """The moments are scale-invariant (kurtosis) and scale-equivariant (SD): deviations
+    of 1e-139 (a field of round-off, as a fuzzed grain at rest has) must give the moments of
+    the same field times 1e139, where m2² would underflow without rescaling."""
+    x = np.array([4.30607503e-155, 0.0, 4.30607503e-155, 1.88048684e-139])
+    sd, exkurt = weighted_moments(x, np.ones(4))
+    sd_big, exkurt_big = weighted_moments(x * 1e139, np.ones(4))
+    assert sd == pytest.approx(sd_big * 1e-139, rel=1e-12)
+    assert exkurt == pytest.approx(exkurt_big, rel=1e-12) and exkurt == pytest.approx(stats.kurtosis(x * 1e139))
+
+
 def test_find_box_needs_one_wall_per_side():
     normals = np.array([[0, 1], [1, 0], [-1, 0], [0, -1]])
     assert find_box(normals) == Box(left=1, right=2, bottom=0, top=3)

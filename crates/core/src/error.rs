@@ -24,6 +24,9 @@ pub enum SolverError {
     /// The coupled contact iteration did not converge; history of the contact
     /// residual (the larger of the relative force change and violation).
     ContactNotConverged { history: Vec<f64> },
+    /// A material point would move more than `limit` cells in the step (the
+    /// MPM CFL rule); the step is not committed.
+    StepTooLarge { largest_move: f64, limit: f64 },
     /// The step failed on these other ranks (they report why).
     OtherRank { ranks: Vec<usize> },
     /// Moving data between ranks failed.
@@ -57,6 +60,11 @@ impl fmt::Display for SolverError {
                  reduce time.dt or raise solver.contact_max_iterations",
                 history.len(),
                 history.last().copied().unwrap_or(f64::NAN)
+            ),
+            SolverError::StepTooLarge { largest_move, limit } => write!(
+                f,
+                "a material point would move {largest_move:.3} cells in this step, more than \
+                 time.max_cell_fraction = {limit}; reduce time.dt"
             ),
             SolverError::OtherRank { ranks } => write!(f, "another rank failed: the step failed on rank(s) {ranks:?}"),
             SolverError::Communication { message } => write!(f, "communication between ranks failed: {message}"),

@@ -58,6 +58,10 @@ pub struct StepParams {
     pub pic_fraction: f64,
     /// Body force per unit mass (m/s²).
     pub gravity: Vec2,
+    /// The MPM CFL rule: a step in which a material point would move more
+    /// than this many cells fails (`SolverError::StepTooLarge`) before it
+    /// commits, so that the caller can retry it at a smaller Δt.
+    pub max_cell_fraction: f64,
 }
 
 impl StepParams {
@@ -74,6 +78,7 @@ impl StepParams {
             kinematics: Kinematics::FBar,
             pic_fraction: 0.0,
             gravity: Vec2::zeros(),
+            max_cell_fraction: 0.5,
         }
     }
 }
@@ -105,6 +110,9 @@ pub struct StepReport {
     /// Time in communication calls on this rank: moving data and waiting
     /// for the other ranks (s; 0 in a serial run but for the call overhead).
     pub comm_seconds: f64,
+    /// The largest displacement of a material point in the step, in cells
+    /// (what `StepParams::max_cell_fraction` bounds).
+    pub largest_move: f64,
 }
 
 type ContactKey = (usize, Body, NodeIndex);
@@ -222,6 +230,10 @@ impl Model {
         let mut contacts = Contacts { plan: &plan, mine: &mut mine, foreign: &mut foreign };
         let (newton_iterations, contact_iterations) =
             self.coupled_iteration(&mut systems, &mut contacts, &f_ext, params, &mut contact_seconds, comm)?;
+        let largest_move = self.largest_move(&systems, comm)?;
+        if largest_move > params.max_cell_fraction {
+            return Err(SolverError::StepTooLarge { largest_move, limit: params.max_cell_fraction });
+        }
         self.grains.par_iter_mut().zip(systems.par_iter_mut()).for_each(|(g, s)| {
             if let Some(s) = s {
                 s.update_points(g, dt, params.pic_fraction);
@@ -230,6 +242,7 @@ impl Model {
         let mut report = self.report(&mine, newton_iterations, contact_iterations, comm)?;
         report.contact_seconds = contact_seconds;
         report.comm_seconds = comm.seconds;
+        report.largest_move = largest_move;
         for s in systems.iter().flatten() {
             report.timings += s.timings;
         }
@@ -258,6 +271,13 @@ impl Model {
             .zip(&nodal)
             .map(|((g, s), f)| s.as_ref().map_or(Vec::new(), |s| s.to_points(g, f)))
             .collect()
+    }
+
+    /// The largest displacement of a material point of any rank's grains over
+    /// the step, in cells (the same on every rank).
+    fn largest_move(&self, systems: &[Option<GrainSystem>], comm: &mut dyn Comm) -> Result<f64, SolverError> {
+        let local = systems.par_iter().flatten().map(GrainSystem::largest_point_displacement).reduce(|| 0.0, f64::max);
+        Ok(agree(comm, Ok(local))? / self.grid.h)
     }
 
     /// Every grain's window, gathered from the owners, and the step's plan.
@@ -535,6 +555,7 @@ impl Model {
             timings: Timings::default(),
             contact_seconds: 0.0,
             comm_seconds: 0.0,
+            largest_move: 0.0,
         })
     }
 }

@@ -9,6 +9,7 @@
 mod common;
 
 use common::*;
+use softgrain_core::error::SolverError;
 use softgrain_core::grain::Grain;
 use softgrain_core::grid::{Grid, Vec2};
 use softgrain_core::step::Model;
@@ -204,4 +205,37 @@ fn large_rotation_steps_do_not_accumulate_linearisation_stress() {
     println!("rotation ω = {omega}, Δt = {dt:e}: peak ‖Π‖ = {s:.3e} Pa, bound {bound:.3e}, accumulated would be {accumulated:.3e}");
     assert!(s <= bound, "peak stress {s:.3e} above the bound {bound:.3e}");
     check_conservation(&r);
+}
+
+/// The MPM CFL rule (`StepParams::max_cell_fraction`). Reference: in rigid
+/// translation every point moves by exactly v Δt (see the first test), so the
+/// reported largest move is |v| Δt / h to round-off (1e-12 relative: the sums
+/// of four weights that are one to a few ε). A step that would move a point
+/// further than the limit fails before it commits: time, step count and every
+/// point are bitwise as before, and the same step passes under a larger limit.
+#[test]
+fn a_step_that_moves_a_point_more_than_the_cell_fraction_fails_without_committing() {
+    let (h, v) = (2e-3, Vec2::new(0.6, -0.8)); // |v| = 1 m/s
+    let mut grain = Grain::disk(Vec2::new(0.0013, -0.0007), D, h, 2, RHO, Vec2::zeros(), neo_hookean(LAMBDA, MU));
+    grain.points.v.iter_mut().for_each(|p| *p = v);
+    let mut model = Model::new(Grid { origin: Vec2::zeros(), h }, vec![grain], vec![]);
+    let mut cache = Vec::new();
+    let mut p = params(0.25 * h); // a quarter cell at 1 m/s
+    p.newton = tight_newton();
+    let report = model.step(&p, &mut cache).expect("a quarter-cell step");
+    assert!((report.largest_move - 0.25).abs() < 1e-12, "largest move {} cells, expected 0.25", report.largest_move);
+    let before = model.clone();
+    p.dt = 0.75 * h; // three quarters of a cell, above the default limit of one half
+    match model.step(&p, &mut cache) {
+        Err(SolverError::StepTooLarge { largest_move, limit }) => {
+            assert!((largest_move - 0.75).abs() < 1e-12 && limit == 0.5, "{largest_move} cells, limit {limit}")
+        }
+        other => panic!("expected StepTooLarge, got {other:?}"),
+    }
+    assert_eq!((model.time.to_bits(), model.step), (before.time.to_bits(), before.step));
+    assert_eq!(model.grains[0].points.x, before.grains[0].points.x);
+    assert_eq!(model.grains[0].points.v, before.grains[0].points.v);
+    p.max_cell_fraction = 1.0;
+    let report = model.step(&p, &mut cache).expect("allowed under a limit of one cell");
+    assert!((report.largest_move - 0.75).abs() < 1e-12);
 }

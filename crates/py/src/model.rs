@@ -192,7 +192,7 @@ impl PyModel {
 
     /// Sets the step parameters (see the scenario's [solver] and [time]).
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, contact_tol, contact_max_iterations, pic_fraction, gravity, normal="pair"))]
+    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, contact_tol, contact_max_iterations, pic_fraction, gravity, max_cell_fraction, normal="pair"))]
     fn configure(
         &mut self,
         dt: f64,
@@ -207,6 +207,7 @@ impl PyModel {
         contact_max_iterations: usize,
         pic_fraction: f64,
         gravity: (f64, f64),
+        max_cell_fraction: f64,
         normal: &str,
     ) -> PyResult<()> {
         let coupling = match coupling {
@@ -240,7 +241,17 @@ impl PyModel {
             kinematics,
             pic_fraction,
             gravity: v2(gravity),
+            max_cell_fraction,
         };
+        Ok(())
+    }
+
+    /// Sets Δt of the next steps (s; the adaptive step of the Python loop).
+    fn set_dt(&mut self, dt: f64) -> PyResult<()> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(value_error(format!("dt must be finite and > 0, got {dt}")));
+        }
+        self.params.dt = dt;
         Ok(())
     }
 
@@ -289,6 +300,7 @@ impl PyModel {
         d.set_item("active_contact_nodes", report.active_contact_nodes)?;
         d.set_item("active_contacts", report.active_contacts)?;
         d.set_item("grain_contacts", report.grain_contacts)?;
+        d.set_item("largest_move", report.largest_move)?;
         let t = PyDict::new(py);
         t.set_item("transfers", report.timings.transfers)?;
         t.set_item("assembly", report.timings.assembly)?;

@@ -310,4 +310,15 @@ impl GrainSystem {
         grain.points.f = deformed.f_new;
         self.timings.transfers += since(start);
     }
+
+    /// The largest displacement of a material point over the step, max_p |Σ_i N_i u_i| (m):
+    /// what the MPM CFL rule bounds.
+    pub fn largest_point_displacement(&self) -> f64 {
+        let moved = |(st, nodes): (&Stencil, &[u32; 4])| {
+            (0..4)
+                .filter(|&k| nodes[k] != u32::MAX)
+                .fold(Vec2::zeros(), |du, k| du + self.u[nodes[k] as usize] * st.n[k])
+        };
+        self.stencils.iter().zip(&self.stencil_nodes).map(|p| moved(p).norm()).fold(0.0, f64::max)
+    }
 }

@@ -1,0 +1,73 @@
+"""Adaptive Δt: retry a failed step at half its size, grow Δt back after easy steps.
+
+The native step either commits or leaves the model exactly as it was (a Newton or
+contact iteration that does not converge, an inverted point, or a material point
+that would move more than ``time.max_cell_fraction`` cells: the MPM CFL rule). So
+a failed step is retried from the unchanged state at half its Δt, down to
+``time.dt_min``; after :data:`GROW_AFTER` steps in a row without a retry, Δt
+doubles, up to ``time.dt_max``, unless the last step's largest point move,
+scaled to the doubled Δt, would break the CFL rule.
+
+The controller is deterministic and its inputs (a step's success, its Δt and its
+largest move) are the same on every MPI rank, so every rank takes the same Δt.
+Its state is part of a checkpoint, so a restarted run takes the steps the
+uninterrupted one takes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from .config import TimeConfig
+
+#: Steps in a row without a retry after which Δt doubles.
+GROW_AFTER = 8
+
+
+@dataclass
+class TimeStep:
+    """The state of the adaptive Δt of a run."""
+
+    largest: float
+    smallest: float
+    max_cell_fraction: float
+    #: Δt of the next attempt (s), before it is cut to land on a stop condition.
+    dt: float
+    #: Δt of the last step taken (s; the first step's before any).
+    last: float
+    #: Steps taken since the last retry or growth.
+    streak: int = 0
+    #: Failed attempts retried since the run began.
+    retries: int = 0
+
+    @classmethod
+    def of(cls, time: TimeConfig) -> "TimeStep":
+        return cls(time.largest, time.smallest, time.max_cell_fraction, dt=time.dt, last=time.dt)
+
+    def succeeded(self, dt: float, largest_move: float) -> None:
+        """A step of ``dt`` committed, its points moving at most ``largest_move`` cells."""
+        self.last = dt
+        self.streak += 1
+        if self.streak < GROW_AFTER or self.dt >= self.largest:
+            return
+        grown = min(2.0 * self.dt, self.largest)
+        if largest_move * (grown / dt) <= self.max_cell_fraction:
+            self.dt, self.streak = grown, 0
+
+    def failed(self, dt: float) -> bool:
+        """A step of ``dt`` failed: the next attempt is at ``dt``/2. False, changing
+        nothing, when that is below ``time.dt_min`` (the run must fail)."""
+        half = 0.5 * dt
+        if half < self.smallest:
+            return False
+        self.dt, self.streak = half, 0
+        self.retries += 1
+        return True
+
+    def state(self) -> dict:
+        """What a checkpoint stores (``restore`` takes it back)."""
+        return asdict(self)
+
+    def restore(self, state: dict) -> None:
+        self.dt, self.last = float(state["dt"]), float(state["last"])
+        self.streak, self.retries = int(state["streak"]), int(state["retries"])

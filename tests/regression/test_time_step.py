@@ -1,0 +1,112 @@
+"""Adaptive Δt on the §6.1 grain at h = D/10 (the README's [time] section).
+
+References: a retried step leaves no trace, so a run that retries must equal, bit for bit,
+a run that is handed the same sequence of Δt and never fails; the walls' motion is
+prescribed, so the stop conditions that follow from it (time.end, stop.wall_displacement)
+are landed on to round-off of t (a few ulps); the CFL rule bounds every step's largest point
+move; a run stopped and restarted takes the uninterrupted run's steps."""
+
+import math
+
+import numpy as np
+import pytest
+
+from softgrain.config import load_scenario
+from softgrain.errors import SolverError
+from softgrain.simulation import Simulation
+
+from ..conftest import DEMO
+
+# 1 mm of top-wall travel at 0.5 m/s: 2 ms. Δt = 1 ms fails on its second step (0.25 cells
+# of wall travel per step) and is retried.
+COARSE = ["discretisation.cell_size=2e-3", "stop.wall_displacement=1e-3", "output.every=1", "output.vtk_every=0"]
+
+
+def rows_of(overrides):
+    sim = Simulation(load_scenario(DEMO, [*COARSE, *overrides]))
+    rows = []
+    sim.run([lambda _s, row: rows.append(row)])
+    return sim, {c: np.array([r[c] for r in rows]) for c in sim.columns}
+
+
+def test_a_failed_step_is_retried_from_the_unchanged_state():
+    sim, s = rows_of(["time.dt=1e-3"])
+    assert s["retries"][-1] >= 1, "the case no longer makes a step fail"
+    dts = s["dt"][1:]
+    # Each row's time is the last plus its Δt (t accumulates in the core: a relative 1e-12).
+    np.testing.assert_allclose(np.diff(s["time"]), dts, rtol=1e-12)
+    # Replay: the same Δt sequence, stepped by hand, never fails and ends in the same state.
+    replay = Simulation(load_scenario(DEMO, [*COARSE, "time.dt=1e-3"]))
+    for dt in dts:
+        replay.model.set_dt(float(dt))
+        replay.model.step()
+    for key in ("x", "v", "F"):
+        assert np.array_equal(replay.model.points()[key], sim.model.points()[key]), key
+
+
+def test_the_last_step_lands_on_the_wall_displacement_and_on_time_end():
+    _, s = rows_of(["time.dt=3e-4"])  # 2 ms is 6 steps of 0.3 ms and one of 0.2 ms
+    assert s["top_wall_displacement"][-1] == pytest.approx(1e-3, rel=1e-14, abs=0)
+    assert s["dt"][-1] == pytest.approx(2e-4, rel=1e-9) and list(s["step"]) == list(range(8))
+    _, s = rows_of(["time.dt=3e-4", "time.end=7e-4"])  # 0.3 + 0.3 + 0.1 ms
+    assert s["time"][-1] == pytest.approx(7e-4, rel=1e-14, abs=0)
+    assert list(s["step"]) == [0, 1, 2, 3]
+
+
+def test_dt_grows_after_easy_steps_within_dt_max_and_the_cfl_rule():
+    # At 50 µs the top wall moves 0.0125 cells a step: every step converges.
+    _, s = rows_of(["time.dt=5e-5", "time.dt_max=2e-4"])
+    assert s["retries"][-1] == 0
+    assert s["dt"][1:9].tolist() == [5e-5] * 8 and s["dt"][9] == 1e-4 and s["dt"].max() == 2e-4
+    # A CFL limit of 0.02 cells: the wall alone would move 0.025 cells at 0.1 ms, so Δt stays.
+    _, s = rows_of(["time.dt=5e-5", "time.dt_max=2e-4", "time.max_cell_fraction=0.02"])
+    assert s["retries"][-1] == 0 and s["dt"].tolist() == [5e-5] * len(s["dt"])
+
+
+def test_the_cfl_rule_rejects_a_step_and_retries_it():
+    # 0.025 cells at 0.1 ms, against a limit of 0.01: retried at 50 µs (0.0125) and 25 µs.
+    sim, s = rows_of(["time.dt=1e-4", "time.max_cell_fraction=0.01", "stop.wall_displacement=1e-4"])
+    assert s["retries"][1] == 2 and s["dt"][1] == 2.5e-5
+    assert np.all(s["dt"][1:] <= 2.5e-5 * (1 + 1e-12))
+    assert sim.last_report["largest_move"] <= 0.01
+
+
+def test_below_dt_min_the_run_fails_naming_the_step_and_the_retries():
+    scenario = load_scenario(DEMO, [*COARSE, "time.dt=1e-4", "time.dt_min=2.5e-5", "solver.newton_max_iterations=1"])
+    sim = Simulation(scenario)
+    with pytest.raises(SolverError) as e:
+        sim.run()
+    message = str(e.value)
+    assert message.startswith("step 1 (t = 0 s) failed: Newton did not converge"), message
+    assert "at Δt = 2.5e-05 s, after 2 retries" in message and "time.dt_min = 2.5e-05 s" in message
+    assert sim.model.step_count == 0 and sim.time_step.retries == 2
+
+
+def test_a_run_stopped_and_restarted_takes_the_uninterrupted_steps(tmp_path):
+    """Stopped mid-streak, after a retry, the checkpoint carries Δt, the streak and the retries."""
+    overrides = [*COARSE, "time.dt=1e-3", "time.dt_max=2e-3", "stop.wall_displacement=2e-3"]
+    whole, s = rows_of(overrides[len(COARSE):])
+    part = Simulation(load_scenario(DEMO, overrides))
+    rows = []
+    checkpoint = tmp_path / "checkpoint.h5"
+    assert not part.run([lambda _s, row: rows.append(row)], checkpoint=checkpoint, stop_after_steps=20)
+    rest = Simulation.from_checkpoint(checkpoint)
+    assert rest.time_step == part.time_step
+    rest.run([lambda _s, row: rows.append(row)], resume=True)
+    assert [r["step"] for r in rows] == list(s["step"])
+    for c in ("time", "dt", "retries", "top_wall_force_y"):
+        assert np.array_equal([r[c] for r in rows], s[c]), c
+    assert np.array_equal(rest.model.points()["x"], whole.model.points()["x"])
+    assert math.isfinite(rest.time_step.dt)
+
+
+def test_the_last_step_lands_on_the_vertical_strain():
+    """The box of the 30-grain compaction closes at a prescribed rate: ε = ln(h/h_i) = −0.002
+    is reached by a cut last step (1 µs steps do not divide the 31 µm of travel), to
+    round-off of h (1e-12 relative)."""
+    small = DEMO.parents[1] / "compaction" / "small.toml"
+    sim = Simulation(load_scenario(small, ["stop.vertical_strain=-0.002", "output.every=1", "solver.threads=1"]))
+    rows = []
+    sim.run([lambda _s, row: rows.append(row)])
+    assert rows[-1]["vertical_strain"] == pytest.approx(-0.002, rel=1e-12, abs=0)
+    assert rows[-1]["dt"] < 1e-6 and all(r["dt"] == 1e-6 for r in rows[1:-1])

@@ -1,0 +1,87 @@
+"""The adaptive Δt controller (softgrain.timestep) on its own: the rules of the README's
+[time] section, step by step."""
+
+from softgrain.config import TimeConfig
+from softgrain.timestep import GROW_AFTER, TimeStep
+
+
+def control(**time) -> TimeStep:
+    return TimeStep.of(TimeConfig(**{"dt": 1e-6, **time}))
+
+
+def test_a_failure_halves_until_dt_min_and_then_changes_nothing():
+    ts = control(dt_min=2.5e-7)
+    assert ts.failed(1e-6) and ts.dt == 5e-7 and ts.retries == 1
+    assert ts.failed(5e-7) and ts.dt == 2.5e-7 and ts.retries == 2
+    before = ts.state()
+    assert not ts.failed(2.5e-7)  # 1.25e-7 < dt_min
+    assert ts.state() == before
+
+
+def test_default_dt_min_allows_ten_halvings():
+    ts = control()
+    dt = 1e-6
+    for _ in range(10):
+        assert ts.failed(dt)
+        dt = ts.dt
+    assert dt == 1e-6 / 1024 and not ts.failed(dt)
+
+
+def test_dt_grows_after_a_streak_of_easy_steps_up_to_dt_max():
+    ts = control(dt_max=3e-6)
+    for _ in range(GROW_AFTER - 1):
+        ts.succeeded(1e-6, largest_move=0.01)
+    assert ts.dt == 1e-6
+    ts.succeeded(1e-6, largest_move=0.01)
+    assert ts.dt == 2e-6 and ts.streak == 0 and ts.last == 1e-6
+    for _ in range(GROW_AFTER):
+        ts.succeeded(2e-6, largest_move=0.02)
+    assert ts.dt == 3e-6  # capped at dt_max
+    for _ in range(GROW_AFTER):
+        ts.succeeded(3e-6, largest_move=0.03)
+    assert ts.dt == 3e-6
+
+
+def test_without_dt_max_the_first_step_is_the_largest():
+    ts = control()
+    for _ in range(3 * GROW_AFTER):
+        ts.succeeded(1e-6, largest_move=0.0)
+    assert ts.dt == 1e-6
+
+
+def test_growth_waits_while_the_doubled_step_would_break_the_cfl_rule():
+    ts = control(dt_max=4e-6, max_cell_fraction=0.5)
+    for _ in range(GROW_AFTER):
+        ts.succeeded(1e-6, largest_move=0.3)  # 0.6 cells at 2 µs
+    assert ts.dt == 1e-6
+    ts.succeeded(1e-6, largest_move=0.25)  # exactly 0.5 cells at 2 µs: allowed
+    assert ts.dt == 2e-6
+
+
+def test_a_short_landing_step_scales_the_cfl_estimate():
+    ts = control(dt_max=4e-6)
+    for _ in range(GROW_AFTER - 1):
+        ts.succeeded(1e-6, largest_move=0.0)
+    ts.succeeded(1e-7, largest_move=0.03)  # a cut step: 0.03 cells in 0.1 µs is 0.6 cells at 2 µs
+    assert ts.dt == 1e-6
+
+
+def test_a_failure_restarts_the_streak():
+    ts = control(dt_max=4e-6)
+    for _ in range(GROW_AFTER - 1):
+        ts.succeeded(1e-6, largest_move=0.0)
+    assert ts.failed(1e-6)
+    for _ in range(GROW_AFTER - 1):
+        ts.succeeded(5e-7, largest_move=0.0)
+    assert ts.dt == 5e-7
+    ts.succeeded(5e-7, largest_move=0.0)
+    assert ts.dt == 1e-6
+
+
+def test_state_round_trip():
+    ts = control(dt_max=4e-6)
+    ts.failed(1e-6)
+    ts.succeeded(5e-7, largest_move=0.1)
+    other = control(dt_max=4e-6)
+    other.restore(ts.state())
+    assert other == ts
