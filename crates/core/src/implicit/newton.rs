@@ -1,4 +1,14 @@
 //! Newton iteration on a grain's nodal displacement (eqs. 14–16, A.2–A.4).
+//!
+//! Backward Euler for one grain with its external and contact forces fixed is
+//! the minimisation of the incremental potential
+//! E(u) = Σ_i m_i |u_i − Δt v_i|² / (2Δt²) + Σ_p V⁰_p W(F_p(u)) − (f_ext + f_c)·u,
+//! whose gradient is −R (Gast et al. 2015; Wang et al. 2020). Each Newton
+//! increment is therefore a descent direction of E whenever K is positive
+//! definite, and the line search accepts a step only when E decreases
+//! (Armijo), which makes every iteration progress however large Δt is. Where
+//! K is not positive definite and the Newton direction does not descend, K
+//! is shifted towards the inertia term, K + τ M/Δt², until it does.
 
 use super::assembly::{point_force_and_stiffness, point_internal_force, point_stiffness, pulled_gradients};
 use super::fbar;
@@ -28,21 +38,15 @@ impl Default for NewtonParams {
     }
 }
 
-/// Backtracking halvings of an increment that inverts a material point.
-const MAX_HALVINGS: usize = 10;
+/// Halvings of the line search (an inverted point counts as E = ∞).
+const MAX_HALVINGS: usize = 30;
 
-/// Halvings of an increment after which the residual grew (line search).
-const MAX_LINE_SEARCH_HALVINGS: usize = 4;
+/// Armijo's sufficient-decrease constant: E(u + αΔu) ≤ E(u) − c α Δu·R.
+const ARMIJO: f64 = 1e-4;
 
-/// The last Newton increment, kept for the line search: u_prev + α Δu is
-/// the current iterate, and ‖R(u_prev)‖.
-struct LastIncrement {
-    u_prev: Vec<Vec2>,
-    du: Vec<f64>,
-    alpha: f64,
-    halvings: usize,
-    residual_norm: f64,
-}
+/// Shifts K + τ M/Δt² tried, τ = 10^k, when the Newton direction of K
+/// does not descend; past them the direction is the mass-scaled residual.
+const MAX_SHIFTS: i32 = 8;
 
 /// Rounding of Π relative to |𝔸| |F| (a few ε; see `evaluate`).
 const STRESS_ROUND_OFF: f64 = 10.0 * f64::EPSILON;
@@ -123,7 +127,6 @@ impl GrainSystem {
         let mut r = vec![0.0; 2 * n];
         let mut values = vec![0.0; self.pattern.nnz()];
         let mut history: Vec<NewtonRecord> = Vec::new();
-        let mut last: Option<LastIncrement> = None;
         loop {
             let start = Instant::now();
             let scales = self.evaluate(grain, dt, f_ext, f_c, &mut r, &mut values)?;
@@ -133,15 +136,6 @@ impl GrainSystem {
             // round-off exit below would then compare inf with inf and accept anything.
             if !(rn.is_finite() && scales.round_off.is_finite()) {
                 return Err(SolverError::NotFinite { grain: self.grain_id, quantity: "residual norm" });
-            }
-            if let Some(step) = last.as_mut() {
-                if rn > step.residual_norm && rn > ROUND_OFF * scales.round_off && self.backtrack(grain, step) {
-                    let record = history.last_mut().expect("an increment was recorded");
-                    record.increment_norm *= 0.5;
-                    record.c1 *= 0.5;
-                    record.c2 *= 0.5;
-                    continue;
-                }
             }
             let reference = *self.reference.get_or_insert(Reference { scale: scales.terms, ..Default::default() });
             let criteria_met = history.last().is_some_and(|h: &NewtonRecord| {
@@ -155,21 +149,9 @@ impl GrainSystem {
             if history.len() >= params.max_iterations {
                 return Err(SolverError::NewtonNotConverged { grain: self.grain_id, history });
             }
-            let mut du = r.clone();
-            let start = Instant::now();
-            self.solver
-                .factorise(&self.pattern, &values)
-                .map_err(|message| SolverError::Factorisation { grain: self.grain_id, message })?;
-            self.timings.factorisation += since(start);
-            let start = Instant::now();
-            self.solver.solve_last(&mut du);
-            self.timings.solve += since(start);
-            if !du.iter().all(|x| x.is_finite()) {
-                return Err(SolverError::NotFinite { grain: self.grain_id, quantity: "Newton increment" });
-            }
-            let u_prev = self.u.clone();
-            let alpha = self.apply_increment(grain, &du)?;
-            last = Some(LastIncrement { u_prev, du: du.clone(), alpha, halvings: 0, residual_norm: rn });
+            let du = self.descent_direction(&values, &r, dt)?;
+            let alpha = self.line_search(grain, dt, (f_ext, f_c), &du, &r)?;
+            let du: Vec<f64> = du.iter().map(|x| x * alpha).collect();
             let dun = norm(&du);
             let energy = du.iter().zip(&r).map(|(a, b)| a * b).sum::<f64>().abs();
             let reference = self.reference.as_mut().expect("set above");
@@ -186,47 +168,111 @@ impl GrainSystem {
         }
     }
 
-    /// Line search: the increment made the residual grow, so halve it
-    /// (u = u_prev + α/2 Δu), up to `MAX_LINE_SEARCH_HALVINGS` times; false
-    /// when no halving is left (the iterate stands). Newton then goes on from
-    /// the shorter step, which is where the quadratic model of K still holds:
-    /// without it a grain hit at 2 m/s with Δt = 1 µs cycles between iterates.
-    fn backtrack(&mut self, grain: &Grain, step: &mut LastIncrement) -> bool {
-        while step.halvings < MAX_LINE_SEARCH_HALVINGS {
-            step.halvings += 1;
-            step.alpha *= 0.5;
-            let trial: Vec<Vec2> = step
-                .u_prev
-                .iter()
-                .enumerate()
-                .map(|(a, u)| u + Vec2::new(step.du[2 * a], step.du[2 * a + 1]) * step.alpha)
-                .collect();
-            if self.first_inverted_point(grain, &trial).is_none() {
-                self.u = trial;
-                return true;
+    /// The Newton increment K⁻¹R if it descends E (Δu·R > 0); else that of
+    /// K + τ M/Δt² for τ = 1, 10, …, and past `MAX_SHIFTS` the mass-scaled
+    /// residual Δt² R/m, which always descends.
+    fn descent_direction(&mut self, values: &[f64], r: &[f64], dt: f64) -> Result<Vec<f64>, SolverError> {
+        let mut shifted = values.to_vec();
+        for k in 0..=MAX_SHIFTS {
+            if k > 0 {
+                let tau = 10f64.powi(k - 1) - if k > 1 { 10f64.powi(k - 2) } else { 0.0 };
+                let scaled: Vec<f64> = self.mass.iter().map(|m| m * tau).collect();
+                self.pattern.add_mass(&mut shifted, &scaled, dt);
+            }
+            let start = Instant::now();
+            let factorised = self.solver.factorise(&self.pattern, &shifted);
+            self.timings.factorisation += since(start);
+            if let Err(message) = factorised {
+                if k == 0 {
+                    return Err(SolverError::Factorisation { grain: self.grain_id, message });
+                }
+                continue;
+            }
+            let mut du = r.to_vec();
+            let start = Instant::now();
+            self.solver.solve_last(&mut du);
+            self.timings.solve += since(start);
+            if !du.iter().all(|x| x.is_finite()) {
+                if k == 0 {
+                    return Err(SolverError::NotFinite { grain: self.grain_id, quantity: "Newton increment" });
+                }
+                continue;
+            }
+            if du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>() > 0.0 {
+                return Ok(du);
             }
         }
-        false
+        Ok(r.iter().enumerate().map(|(i, x)| x * dt * dt / self.mass[i / 2]).collect())
     }
 
-    /// u += α Δu with α halved until no material point is inverted; returns α.
-    fn apply_increment(&mut self, grain: &Grain, du: &[f64]) -> Result<f64, SolverError> {
+    /// Backtracking on E from the current u along `du`: the first α = 2⁻ᵏ with
+    /// E(u + α du) ≤ E(u) − c α du·R (Armijo), or α = 1 when E cannot resolve
+    /// the predicted decrease (du·R below E's round-off: the quadratic regime,
+    /// where Newton's own criteria take over). Moves u; returns α.
+    fn line_search(
+        &mut self,
+        grain: &Grain,
+        dt: f64,
+        forces: (&[Vec2], &[Vec2]),
+        du: &[f64],
+        r: &[f64],
+    ) -> Result<f64, SolverError> {
+        let trial = |alpha: f64| -> Vec<Vec2> {
+            self.u.iter().enumerate().map(|(a, u)| u + Vec2::new(du[2 * a], du[2 * a + 1]) * alpha).collect()
+        };
+        let slope = du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>();
+        let (e0, e_scale) = self.energy(grain, dt, forces, &self.u).unwrap_or((f64::INFINITY, f64::INFINITY));
+        let resolvable = slope > ROUND_OFF * e_scale;
         let mut alpha = 1.0;
+        let mut inverted = None;
         for _ in 0..=MAX_HALVINGS {
-            let trial: Vec<Vec2> =
-                self.u.iter().enumerate().map(|(a, u)| u + Vec2::new(du[2 * a], du[2 * a + 1]) * alpha).collect();
-            match self.first_inverted_point(grain, &trial) {
-                None => {
-                    self.u = trial;
+            let u = trial(alpha);
+            match self.energy(grain, dt, forces, &u) {
+                Err(point) => inverted = Some(point),
+                Ok((e, _)) if !resolvable || e <= e0 - ARMIJO * alpha * slope => {
+                    self.u = u;
                     return Ok(alpha);
                 }
-                Some((point, jacobian)) if alpha < 0.5f64.powi(MAX_HALVINGS as i32 - 1) => {
-                    return Err(SolverError::NonPositiveJacobian { grain: self.grain_id, point, jacobian });
-                }
-                Some(_) => alpha *= 0.5,
+                Ok(_) => inverted = None,
             }
+            alpha *= 0.5;
         }
-        unreachable!("the last halving returns")
+        let shortest = 2.0 * alpha;
+        match (inverted, self.energy(grain, dt, forces, &trial(shortest))) {
+            (Some((point, jacobian)), _) => {
+                Err(SolverError::NonPositiveJacobian { grain: self.grain_id, point, jacobian })
+            }
+            (None, Ok((e, _))) if e.is_finite() => {
+                self.u = trial(shortest); // E is flat to round-off along du: take the shortest step
+                Ok(shortest)
+            }
+            _ => Err(SolverError::NotFinite { grain: self.grain_id, quantity: "incremental potential" }),
+        }
+    }
+
+    /// E(u) of the module docs and the sum of the magnitudes of its terms
+    /// (its round-off scale); Err with the first inverted point.
+    fn energy(
+        &self,
+        grain: &Grain,
+        dt: f64,
+        (f_ext, f_c): (&[Vec2], &[Vec2]),
+        u: &[Vec2],
+    ) -> Result<(f64, f64), (usize, f64)> {
+        let deformed = self.deformations(grain, u)?;
+        let pts = &grain.points;
+        let (mut e, mut scale) = (0.0, 0.0);
+        for (p, f) in deformed.f_new.iter().enumerate() {
+            e += pts.vol0[p] * grain.material.energy(f);
+            scale += pts.vol0[p] * grain.material.energy_scale(f);
+        }
+        for a in 0..u.len() {
+            let inertia = self.mass[a] / (2.0 * dt * dt);
+            let work = (f_ext[a] + f_c[a]).dot(&u[a]);
+            e += inertia * (u[a] - self.velocity[a] * dt).norm_squared() - work;
+            scale += inertia * (u[a].norm_squared() + (self.velocity[a] * dt).norm_squared()) + work.abs();
+        }
+        Ok(if e.is_finite() { (e, scale) } else { (f64::INFINITY, f64::INFINITY) })
     }
 
     /// Per point h_p = ∂ ln ΔJ_p/∂u, and per cell H̄_c = ∂ΔJ̄_c/∂u and
@@ -248,11 +294,6 @@ impl GrainSystem {
             d.h.push(h);
         }
         d
-    }
-
-    /// The first point with J ≤ 0 (or NaN) for displacement `u`.
-    pub(crate) fn first_inverted_point(&self, grain: &Grain, u: &[Vec2]) -> Option<(usize, f64)> {
-        self.deformations(grain, u).err()
     }
 
     /// Residual R = f_ext + f_int(u) + f_c − M a(u) (eq. A.4, a from eq. 12)
@@ -362,6 +403,47 @@ mod tests {
     use crate::grid::Grid;
     use crate::implicit::Kinematics;
     use crate::material::{Lame, Material, NeoHookean};
+
+    /// The incremental potential E (module docs) against the residual: −∇E = R,
+    /// by central differences of E along a few directions, for both kinematics,
+    /// with external and contact forces. Reference: R is derived as −∂E/∂u
+    /// (eq. A.4), so the line search descends what Newton solves. Step 1e-9 m
+    /// on displacements of ~1e-5 m: truncation ~1e-8 relative; round-off
+    /// ~ε|E|/(1e-9 |R·d|) ~ 1e-6; a wrong or missing term is O(1): 1e-4.
+    #[test]
+    fn residual_is_minus_the_gradient_of_the_incremental_potential() {
+        let h = 2e-3;
+        let m = Material::NeoHookean(NeoHookean(Lame { lambda: 3e6, mu: 1.5e6 }));
+        let c = Vec2::new(0.0, 0.01);
+        for kinematics in [Kinematics::Standard, Kinematics::FBar] {
+            let mut grain = Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
+            grain.points.v.iter_mut().enumerate().for_each(|(p, v)| *v = Vec2::new(0.3, -0.1 * (p % 5) as f64));
+            let grid = Grid { origin: Vec2::zeros(), h };
+            let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(kinematics, &grain);
+            let n = sys.nodes.len();
+            for (a, u) in sys.u.iter_mut().enumerate() {
+                let x = grid.node_position(sys.nodes[a]) - c;
+                *u = Vec2::new(2e-4 * x.x + 1e-4 * x.y, -3e-4 * x.y + 5e-7 * (a % 7) as f64);
+            }
+            let f_ext: Vec<Vec2> = (0..n).map(|a| Vec2::new(0.0, -9.81 * sys.mass[a])).collect();
+            let f_c: Vec<Vec2> = (0..n).map(|a| Vec2::new(if a % 11 == 0 { 5.0 } else { 0.0 }, 0.0)).collect();
+            let dt = 1e-5;
+            let (mut r, mut values) = (vec![0.0; 2 * n], vec![0.0; sys.pattern.nnz()]);
+            sys.evaluate(&grain, dt, &f_ext, &f_c, &mut r, &mut values).unwrap();
+            let eps = 1e-9;
+            for seed in 0..4 {
+                let d: Vec<Vec2> = (0..n)
+                    .map(|a| Vec2::new(((a * 7 + seed) % 5) as f64 - 2.0, ((a * 3 + seed) % 7) as f64 - 3.0))
+                    .collect();
+                let shifted = |s: f64| -> Vec<Vec2> { sys.u.iter().zip(&d).map(|(u, d)| u + d * s).collect() };
+                let e = |u: &[Vec2]| sys.energy(&grain, dt, (&f_ext, &f_c), u).unwrap().0;
+                let slope = (e(&shifted(eps)) - e(&shifted(-eps))) / (2.0 * eps);
+                let r_d: f64 = (0..n).map(|a| r[2 * a] * d[a].x + r[2 * a + 1] * d[a].y).sum();
+                println!("{kinematics:?} direction {seed}: dE/ds = {slope:.6e}, −R·d = {:.6e}", -r_d);
+                assert!((slope + r_d).abs() < 1e-4 * r_d.abs(), "{kinematics:?}: dE/ds {slope:e} vs −R·d {:e}", -r_d);
+            }
+        }
+    }
 
     /// The tangent K = −∂R/∂u against central differences of the residual,
     /// for both kinematics (step 1e-9 m on displacements of ~1e-5 m:

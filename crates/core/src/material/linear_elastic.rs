@@ -43,4 +43,9 @@ impl Hyperelastic for LinearElastic {
         let eps = Self::strain(f);
         0.5 * lambda * eps.trace().powi(2) + mu * eps.component_mul(&eps).sum()
     }
+
+    /// W, and ‖σ‖ ‖F‖: ε = sym(F − I) carries the rounding of F.
+    fn energy_scale(&self, f: &Tensor2) -> f64 {
+        self.energy(f).abs() + self.first_piola(f).norm() * f.norm()
+    }
 }

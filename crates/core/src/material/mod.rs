@@ -36,6 +36,11 @@ pub trait Hyperelastic {
     fn stress_and_tangent(&self, f: &Tensor2) -> (Tensor2, Tensor4);
     /// Stored energy density W (J/m³ of reference volume).
     fn energy(&self, f: &Tensor2) -> f64;
+    /// The size of the terms `energy` computes W from, before they cancel
+    /// (J/m³): W's rounding error is a few ε times this. Near F = I, W is a
+    /// difference of terms of order the stress, so this is what says whether
+    /// a change of W is resolved at all.
+    fn energy_scale(&self, f: &Tensor2) -> f64;
 }
 
 /// The materials a scenario can name. Adding one touches only this module.
@@ -68,6 +73,10 @@ impl Hyperelastic for Material {
     #[inline]
     fn energy(&self, f: &Tensor2) -> f64 {
         self.law().energy(f)
+    }
+    #[inline]
+    fn energy_scale(&self, f: &Tensor2) -> f64 {
+        self.law().energy_scale(f)
     }
 }
 

@@ -51,4 +51,16 @@ impl Hyperelastic for NeoHookean {
         let ln_j = f.determinant().ln();
         0.5 * mu * ((f.transpose() * f).trace() - 3.0) - mu * ln_j + 0.5 * lambda * ln_j * ln_j
     }
+
+    /// μ/2 (tr C + 3), μ |ln J| and λ/2 (ln J)², and ∂W/∂J times the
+    /// rounding of J (of order ‖F‖³).
+    fn energy_scale(&self, f: &Tensor2) -> f64 {
+        let Lame { lambda, mu } = self.0;
+        let j = f.determinant();
+        let ln_j = j.ln().abs();
+        0.5 * mu * ((f.transpose() * f).trace() + 3.0)
+            + mu * ln_j
+            + 0.5 * lambda.abs() * ln_j * ln_j
+            + (mu + lambda.abs() * ln_j) * f.norm().powi(3) / j
+    }
 }

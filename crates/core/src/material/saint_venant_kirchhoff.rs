@@ -49,4 +49,9 @@ impl Hyperelastic for SaintVenantKirchhoff {
         let g = green_lagrange(f);
         0.5 * lambda * g.trace().powi(2) + mu * g.component_mul(&g).sum()
     }
+
+    /// W, and ‖S‖ ‖C‖: γ = ½(C − I) carries the rounding of C.
+    fn energy_scale(&self, f: &Tensor2) -> f64 {
+        self.energy(f).abs() + self.second_piola(f).norm() * (f.transpose() * f).norm()
+    }
 }
