@@ -466,7 +466,7 @@ class Simulation:
             except SolverError as e:
                 self.fail(e, checkpoint, stop_outputs)
             try:
-                self.model.set_dt(dt)
+                self.model.set_dt(dt, give_up_on_stall=self.time_step.can_retry(dt))
                 self.last_report = self.model.step()
             except SolverError as e:
                 self.wall_seconds += wallclock.perf_counter() - started

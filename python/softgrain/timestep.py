@@ -54,13 +54,16 @@ class TimeStep:
         if largest_move * (grown / dt) <= self.max_cell_fraction:
             self.dt, self.streak = grown, 0
 
+    def can_retry(self, dt: float) -> bool:
+        """Whether a failed step of ``dt`` would be retried (at ``dt``/2 ≥ ``time.dt_min``)."""
+        return 0.5 * dt >= self.smallest
+
     def failed(self, dt: float) -> bool:
         """A step of ``dt`` failed: the next attempt is at ``dt``/2. False, changing
         nothing, when that is below ``time.dt_min`` (the run must fail)."""
-        half = 0.5 * dt
-        if half < self.smallest:
+        if not self.can_retry(dt):
             return False
-        self.dt, self.streak = half, 0
+        self.dt, self.streak = 0.5 * dt, 0
         self.retries += 1
         return True
 

@@ -48,6 +48,10 @@ pub struct StepParams {
     /// (`Model::update_contacts`).
     pub contact_tol: f64,
     pub contact_max_iterations: usize,
+    /// The caller retries a failed step at a smaller Δt: a contact iteration
+    /// that stalls (`STALL_WINDOW`) fails at once instead of using up
+    /// `contact_max_iterations`.
+    pub give_up_on_stall: bool,
     pub coupling: Coupling,
     pub detection: Detection,
     /// Normal of a grain–grain contact: per node or per pair.
@@ -72,6 +76,7 @@ impl StepParams {
             newton: NewtonParams::default(),
             contact_tol: 1e-6,
             contact_max_iterations: 500,
+            give_up_on_stall: false,
             coupling: Coupling::Delassus,
             detection: Detection::Gap,
             normal: ContactNormal::Pair,
@@ -116,6 +121,18 @@ pub struct StepReport {
 }
 
 type ContactKey = (usize, Body, NodeIndex);
+
+/// A contact iteration stalls when its last `STALL_WINDOW` residuals are none
+/// below half the smallest one before them. A linearly converging iteration
+/// (the paper's coupling gains a factor 10 in about 15 iterations) passes; one
+/// that cycles between active sets, as at too large a Δt, does not.
+const STALL_WINDOW: usize = 20;
+
+fn stalled(history: &[f64]) -> bool {
+    let Some(split) = history.len().checked_sub(STALL_WINDOW) else { return false };
+    let best = |h: &[f64]| h.iter().copied().fold(f64::INFINITY, f64::min);
+    split > 0 && best(&history[split..]) > 0.5 * best(&history[..split])
+}
 
 /// Grains, walls and the common grid: all state needed to continue a run.
 #[derive(Debug, Clone)]
@@ -411,7 +428,7 @@ impl Model {
             if change <= params.contact_tol {
                 return Ok((newton, history.len()));
             }
-            if history.len() >= params.contact_max_iterations {
+            if history.len() >= params.contact_max_iterations || (params.give_up_on_stall && stalled(&history)) {
                 return Err(SolverError::ContactNotConverged { history });
             }
         }
@@ -672,4 +689,21 @@ fn nodal_contact_forces<'a>(
         }
     }
     f
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{stalled, STALL_WINDOW};
+
+    /// A residual falling by 0.85 per iteration (slower than the paper's
+    /// coupling) never stalls; one cycling between two values does, once the
+    /// window has passed; a short history never does.
+    #[test]
+    fn stall_detection() {
+        let linear: Vec<f64> = (0..200).map(|k| 0.85f64.powi(k)).collect();
+        assert!((1..=linear.len()).all(|n| !stalled(&linear[..n])));
+        let cycling: Vec<f64> = (0..60).map(|k| if k % 2 == 0 { 0.3 } else { 0.5 }).collect();
+        assert!(!stalled(&cycling[..STALL_WINDOW]));
+        assert!(stalled(&cycling[..STALL_WINDOW + 1]));
+    }
 }

@@ -242,16 +242,21 @@ impl PyModel {
             pic_fraction,
             gravity: v2(gravity),
             max_cell_fraction,
+            give_up_on_stall: false,
         };
         Ok(())
     }
 
-    /// Sets Δt of the next steps (s; the adaptive step of the Python loop).
-    fn set_dt(&mut self, dt: f64) -> PyResult<()> {
+    /// Sets Δt of the next steps (s; the adaptive step of the Python loop);
+    /// `give_up_on_stall`: a failed step will be retried at a smaller Δt, so a
+    /// stalling contact iteration fails at once.
+    #[pyo3(signature = (dt, give_up_on_stall=false))]
+    fn set_dt(&mut self, dt: f64, give_up_on_stall: bool) -> PyResult<()> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(value_error(format!("dt must be finite and > 0, got {dt}")));
         }
         self.params.dt = dt;
+        self.params.give_up_on_stall = give_up_on_stall;
         Ok(())
     }
 

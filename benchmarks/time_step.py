@@ -1,0 +1,121 @@
+"""Time to solution against Δt, with the curve differences beside each time.
+
+Runs the §6.1 single grain (examples/single_grain/demo.toml: h = D/20, λ = 100 MPa,
+2 mm of top-wall travel) and the 30-grain compaction (examples/compaction/small.toml,
+to Φ = 0.88) at a reference Δt and at larger ones, each with the adaptive step
+(``time.dt`` = ``time.dt_max`` = the Δt of the row; failed steps are retried at half).
+``--paper`` adds the paper's scheme (coupling "paper", node detection and normals) at the
+reference Δt. Prints one table per case and writes benchmark-results/time_step.json.
+
+The curve differences are taken on window means, since contact rows switch on one at a
+time and the force steps with them (issue 12): for the grain, the plate force
+F = (F_top − F_bottom)/2 averaged over windows of 0.25 mm of top-wall travel from 0.5 to
+2 mm, as a largest relative difference to the reference's windows; for the compaction,
+σ/M_p and the rattler-free Z averaged over windows of 0.01 in Φ from 0.80 to 0.87, as the
+largest difference relative to the reference's last window (σ/M_p) and the largest absolute
+difference (Z). Asserts nothing.
+
+    .venv/bin/python benchmarks/time_step.py [--grain-dts 1e-6 1e-5 1e-4 3e-4]
+        [--compaction-dts 1e-6 1e-5 5e-5 1e-4] [--paper] [--threads 2]
+        [--results benchmark-results/time_step.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from softgrain.config import load_scenario
+from softgrain.io import atomic_write_text
+from softgrain.simulation import Simulation
+
+ROOT = Path(__file__).resolve().parents[1]
+GRAIN = ROOT / "examples" / "single_grain" / "demo.toml"
+COMPACTION = ROOT / "examples" / "compaction" / "small.toml"
+PAPER = ["solver.coupling=paper", "solver.contact_detection=node", "solver.contact_normal=node"]
+
+
+def run(path: Path, dt: float, overrides: list[str], threads: int) -> dict:
+    sets = [f"time.dt={dt!r}", "output.every=1", "output.vtk_every=0", f"solver.threads={threads}", *overrides]
+    sim = Simulation(load_scenario(path, sets))
+    rows: list[dict] = []
+    start = time.perf_counter()
+    try:
+        sim.run([lambda _s, row: rows.append(row)])
+        failed = None
+    except Exception as e:  # a failed run is a result too: say where it stopped
+        failed = str(e).splitlines()[0]
+    wall = time.perf_counter() - start
+    series = {c: np.array([r[c] for r in rows]) for c in sim.columns}
+    return {"dt": dt, "wall_s": wall, "steps": int(series["step"][-1]), "retries": int(series["retries"][-1]),
+            "smallest_dt": float(series["dt"].min()), "failed": failed, "series": series}  # fmt: skip
+
+
+def window_means(x: np.ndarray, y: np.ndarray, centres: np.ndarray, half: float) -> np.ndarray:
+    return np.array([y[np.abs(x - c) <= half].mean() if np.any(np.abs(x - c) <= half) else np.nan for c in centres])
+
+
+def grain_curve(series: dict) -> np.ndarray:
+    force = (series["top_wall_force_y"] - series["bottom_wall_force_y"]) / 2
+    return window_means(series["top_wall_displacement"], force, np.arange(0.5e-3, 2.01e-3, 0.25e-3), 0.125e-3)
+
+
+def compaction_curves(series: dict) -> tuple[np.ndarray, np.ndarray]:
+    centres = np.arange(0.80, 0.871, 0.01)
+    phi = series["phi"]
+    return (window_means(phi, series["stress_over_pwave"], centres, 0.005),
+            window_means(phi, series["coordination_number_no_rattlers"], centres, 0.005))
+
+
+def table(title: str, runs: list[dict], columns: list[str]) -> None:
+    print(f"\n{title}")
+    print("  " + "  ".join(f"{c:>14}" for c in columns))
+    for r in runs:
+        cells = [r.get(c) for c in columns]
+        print("  " + "  ".join(f"{c:>14.4g}" if isinstance(c, float) else f"{str(c):>14}" for c in cells))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--grain-dts", type=float, nargs="+", default=[1e-6, 1e-5, 1e-4, 3e-4])
+    ap.add_argument("--compaction-dts", type=float, nargs="+", default=[1e-6, 1e-5, 5e-5, 1e-4])
+    ap.add_argument("--paper", action="store_true", help="also the paper's scheme at the reference Δt")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--results", type=Path, default=ROOT / "benchmark-results" / "time_step.json")
+    args = ap.parse_args()
+
+    results = {}
+    for name, path, dts, stats in (("single_grain", GRAIN, args.grain_dts, "grain"),
+                                   ("compaction_small", COMPACTION, args.compaction_dts, "compaction")):  # fmt: skip
+        runs = [run(path, dt, [], args.threads) for dt in dts]
+        if args.paper:
+            runs.append({**run(path, dts[0], PAPER, args.threads), "scheme": "paper"})
+        ref = runs[0]
+        for r in runs:
+            r.setdefault("scheme", "default")
+            r["speedup"] = ref["wall_s"] / r["wall_s"]
+            if stats == "grain":
+                f, f_ref = grain_curve(r["series"]), grain_curve(ref["series"])
+                r["force_diff"] = float(np.nanmax(np.abs(f / f_ref - 1)))
+            else:
+                (s, z), (s_ref, z_ref) = compaction_curves(r["series"]), compaction_curves(ref["series"])
+                r["stress_diff"] = float(np.nanmax(np.abs(s - s_ref)) / abs(s_ref[~np.isnan(s_ref)][-1]))
+                r["Z_diff"] = float(np.nanmax(np.abs(z - z_ref)))
+        diffs = ["force_diff"] if stats == "grain" else ["stress_diff", "Z_diff"]
+        table(f"{name} (reference: Δt = {dts[0]:g} s, the first row)", runs,
+              ["scheme", "dt", "wall_s", "speedup", "steps", "retries", "smallest_dt", *diffs])  # fmt: skip
+        for r in runs:
+            if r["failed"]:
+                print(f"  Δt = {r['dt']:g} s ({r['scheme']}) failed: {r['failed']}")
+        results[name] = [{k: v for k, v in r.items() if k != "series"} for r in runs]
+    args.results.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.results, json.dumps(results, indent=2) + "\n")
+    print(f"\nwrote {args.results}")
+
+
+if __name__ == "__main__":
+    main()
