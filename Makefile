@@ -8,7 +8,7 @@ DEPS := $(VENV)/.deps-installed
 NATIVE := $(VENV)/.native-built
 RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml pyproject.toml
 
-.PHONY: demo test test-rust test-python build clean
+.PHONY: demo test test-rust test-python check build clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -40,6 +40,11 @@ test-python: build
 	$(BIN)/python -m pytest -q
 
 test: test-rust test-python
+
+# The one-minute loop for development: the core's unit tests and the Python unit tests.
+check: build
+	cargo test --quiet --lib
+	$(BIN)/python -m pytest -q tests/unit
 
 clean:
 	rm -rf $(VENV) target demo-out

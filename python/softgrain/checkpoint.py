@@ -25,10 +25,11 @@ version 1, as HDF5 paths (``@`` marks an attribute)::
     /loop@wall_seconds       wall-clock seconds spent stepping, over all parts of the run
     /loop/last_report@...    the last step's report (Newton and contact iterations,
                              contact counts) and /loop/last_report/wall_forces (W, 2)
-    /loop/time_step@dt, @last, @streak, @retries
+    /loop/time_step@dt, @last, @streak, @retries, @grow_after
                              the adaptive Δt (:mod:`softgrain.timestep`): the next
                              attempt's Δt, the last step's, the steps since the last
-                             change, the retries so far. Absent in checkpoints of
+                             change, the retries so far, the steps growth waits
+                             for (and the run's limits). Absent in checkpoints of
                              softgrain before adaptive Δt, whose runs kept time.dt:
                              such a checkpoint continues as if just started at time.dt
     /observers/<name>@...    state of the output writers (e.g. the last frame step)
@@ -338,7 +339,7 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
     time_step = None
     if any(k.startswith("loop/time_step@") for k in tree):
         kinds = {"largest": num, "smallest": num, "max_cell_fraction": num, "dt": num, "last": num,
-                 "streak": whole, "retries": whole}  # fmt: skip
+                 "streak": whole, "retries": whole, "grow_after": whole}  # fmt: skip
         time_step = {k: np.asarray(_require(tree, path, f"loop/time_step@{k}", v)).item() for k, v in kinds.items()}
     return Checkpoint(
         path=path,

@@ -335,14 +335,14 @@ class Simulation:
             rate = box_size(self.box, np.array([w.velocity for w in walls]).reshape(-1, 2))[1]
             if rate < 0:
                 times.append((self.initial_height * math.exp(stop.vertical_strain) - height) / rate)
-        return min(x for x in times if x > 0) if any(x > 0 for x in times) else 0.0
+        return min(x for x in times if x > 0)
 
     def next_dt(self) -> float:
         """Δt of the next attempt: the adaptive one, cut to land on the nearest stop condition
         (a cut of less than a relative 1e-9 is round-off of t and is not made)."""
         dt = self.time_step.dt
         remaining = self.time_to_stop()
-        return remaining if 0 < remaining < dt * (1 - 1e-9) else dt
+        return remaining if remaining < dt * (1 - 1e-9) else dt
 
     def finished(self) -> bool:
         # A relative 1e-9 of a step of slack, so that round-off in t never adds a step.

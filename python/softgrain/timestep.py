@@ -6,7 +6,10 @@ that would move more than ``time.max_cell_fraction`` cells: the MPM CFL rule). S
 a failed step is retried from the unchanged state at half its Δt, down to
 ``time.dt_min``; after :data:`GROW_AFTER` steps in a row without a retry, Δt
 doubles, up to ``time.dt_max``, unless the last step's largest point move,
-scaled to the doubled Δt, would break the CFL rule.
+scaled to the doubled Δt, would break the CFL rule. Each failure doubles the
+steps that growth then waits for (up to :data:`MAX_GROW_AFTER`), and each growth
+halves them again (down to :data:`GROW_AFTER`): a run whose larger Δt keeps
+failing tries it less and less often, instead of failing every few steps.
 
 The controller is deterministic and its inputs (a step's success, its Δt and its
 largest move) are the same on every MPI rank, so every rank takes the same Δt.
@@ -20,8 +23,9 @@ from dataclasses import asdict, dataclass
 
 from .config import TimeConfig
 
-#: Steps in a row without a retry after which Δt doubles.
+#: Steps in a row without a retry after which Δt doubles, at least and at most.
 GROW_AFTER = 8
+MAX_GROW_AFTER = 512
 
 
 @dataclass
@@ -39,6 +43,8 @@ class TimeStep:
     streak: int = 0
     #: Failed attempts retried since the run began.
     retries: int = 0
+    #: Steps in a row without a retry that the next growth waits for.
+    grow_after: int = GROW_AFTER
 
     @classmethod
     def of(cls, time: TimeConfig) -> "TimeStep":
@@ -48,11 +54,12 @@ class TimeStep:
         """A step of ``dt`` committed, its points moving at most ``largest_move`` cells."""
         self.last = dt
         self.streak += 1
-        if self.streak < GROW_AFTER or self.dt >= self.largest:
+        if self.streak < self.grow_after or self.dt >= self.largest:
             return
         grown = min(2.0 * self.dt, self.largest)
         if largest_move * (grown / dt) <= self.max_cell_fraction:
             self.dt, self.streak = grown, 0
+            self.grow_after = max(GROW_AFTER, self.grow_after // 2)
 
     def can_retry(self, dt: float) -> bool:
         """Whether a failed step of ``dt`` would be retried (at ``dt``/2 ≥ ``time.dt_min``)."""
@@ -65,6 +72,7 @@ class TimeStep:
             return False
         self.dt, self.streak = 0.5 * dt, 0
         self.retries += 1
+        self.grow_after = min(MAX_GROW_AFTER, 2 * self.grow_after)
         return True
 
     def state(self) -> dict:
@@ -74,3 +82,4 @@ class TimeStep:
     def restore(self, state: dict) -> None:
         self.dt, self.last = float(state["dt"]), float(state["last"])
         self.streak, self.retries = int(state["streak"]), int(state["retries"])
+        self.grow_after = int(state["grow_after"])

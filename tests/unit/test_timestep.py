@@ -2,7 +2,7 @@
 [time] section, step by step."""
 
 from softgrain.config import TimeConfig
-from softgrain.timestep import GROW_AFTER, TimeStep
+from softgrain.timestep import GROW_AFTER, MAX_GROW_AFTER, TimeStep
 
 
 def control(**time) -> TimeStep:
@@ -66,16 +66,25 @@ def test_a_short_landing_step_scales_the_cfl_estimate():
     assert ts.dt == 1e-6
 
 
-def test_a_failure_restarts_the_streak():
+def test_a_failure_restarts_the_streak_and_doubles_the_wait():
     ts = control(dt_max=4e-6)
     for _ in range(GROW_AFTER - 1):
         ts.succeeded(1e-6, largest_move=0.0)
-    assert ts.failed(1e-6)
-    for _ in range(GROW_AFTER - 1):
+    assert ts.failed(1e-6) and ts.grow_after == 2 * GROW_AFTER
+    for _ in range(2 * GROW_AFTER - 1):
         ts.succeeded(5e-7, largest_move=0.0)
     assert ts.dt == 5e-7
     ts.succeeded(5e-7, largest_move=0.0)
-    assert ts.dt == 1e-6
+    assert ts.dt == 1e-6 and ts.grow_after == GROW_AFTER  # the growth halves the wait again
+
+
+def test_the_wait_is_bounded():
+    ts = control(dt_min=1e-12)
+    dt = 1e-6
+    for _ in range(10):  # 8 · 2^10 would be 8192
+        assert ts.failed(dt)
+        dt = ts.dt
+    assert ts.grow_after == MAX_GROW_AFTER
 
 
 def test_state_round_trip():
