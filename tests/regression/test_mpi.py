@@ -235,10 +235,10 @@ def test_a_bad_scenario_checkpoint_or_process_count_is_reported_once_without_a_h
 
 
 def test_a_failing_step_stops_every_rank_with_the_serial_message(tmp_path):
-    """Three Newton iterations are too few for grain 23 at step 26 (one rank's grain): every
-    rank stops there with the message of the run on one process, exit code 2, the series
-    and the checkpoint at the last good step. Retries are off (time.dt_min = time.dt)."""
-    failing = [*SHORT, "solver.newton_max_iterations=3", "output.checkpoint_every=1000", "time.dt_min=1e-6"]
+    """A CFL limit of 0.006 cells is first broken at step 43, by a grain of one rank: every rank
+    stops there with the message of the run on one process, exit code 2, the series and the
+    checkpoint at the last good step. Retries are off (time.dt_min = time.dt)."""
+    failing = [*SHORT, "time.max_cell_fraction=0.006", "output.checkpoint_every=1000", "time.dt_min=1e-6"]
     outs, messages = {}, {}
     for ranks in (1, 2):
         out = tmp_path / f"ranks{ranks}"
@@ -248,7 +248,7 @@ def test_a_failing_step_stops_every_rank_with_the_serial_message(tmp_path):
         messages[ranks] = done.stderr.replace(str(out), "OUT")
         outs[ranks] = out
     assert messages[2] == messages[1]
-    failed = int(re.search(r"step (\d+) \(t = [^)]*\) failed: Newton did not converge", messages[1]).group(1))
+    failed = int(re.search(r"step (\d+) \(t = [^)]*\) failed: a material point would move", messages[1]).group(1))
     assert failed > 1
     assert read_checkpoint(outs[2] / "checkpoint.h5").step == failed - 1
     assert read_series(outs[2] / "series.csv")["step"][-1] == failed - 1
@@ -257,10 +257,10 @@ def test_a_failing_step_stops_every_rank_with_the_serial_message(tmp_path):
 
 
 def test_retried_steps_are_the_same_on_every_rank(tmp_path):
-    """With retries on, the step that three Newton iterations cannot do at 1 µs is retried at
-    half (from the unchanged state, on every rank alike, since a failure fails every rank):
-    the run gets to its end, and 2 ranks write what 1 does, byte for byte."""
-    retried = [*SHORT, "solver.newton_max_iterations=3"]
+    """With retries on, the steps that move a point more than 0.004 cells at 1 µs (the CFL
+    rule, an agreed maximum over the ranks) are retried at half, from the unchanged state, on
+    every rank alike: the run gets to its end, and 2 ranks write what 1 does, byte for byte."""
+    retried = [*SHORT, "time.max_cell_fraction=0.004"]
     outs = {}
     for ranks in (1, 2):
         outs[ranks] = tmp_path / f"ranks{ranks}"

@@ -58,9 +58,10 @@ def test_dt_grows_after_easy_steps_within_dt_max_and_the_cfl_rule():
     _, s = rows_of(["time.dt=5e-5", "time.dt_max=2e-4"])
     assert s["retries"][-1] == 0
     assert s["dt"][1:9].tolist() == [5e-5] * 8 and s["dt"][9] == 1e-4 and s["dt"].max() == 2e-4
-    # A CFL limit of 0.02 cells: the wall alone would move 0.025 cells at 0.1 ms, so Δt stays.
+    # A CFL limit of 0.02 cells: the wall alone would move 0.025 cells at 0.1 ms, so Δt never
+    # grows (a step in which a point outruns the wall may still be retried at half).
     _, s = rows_of(["time.dt=5e-5", "time.dt_max=2e-4", "time.max_cell_fraction=0.02"])
-    assert s["retries"][-1] == 0 and s["dt"].tolist() == [5e-5] * len(s["dt"])
+    assert s["dt"].max() == 5e-5
 
 
 def test_the_cfl_rule_rejects_a_step_and_retries_it():
@@ -84,12 +85,12 @@ def test_below_dt_min_the_run_fails_naming_the_step_and_the_retries():
 
 def test_a_run_stopped_and_restarted_takes_the_uninterrupted_steps(tmp_path):
     """Stopped mid-streak, after a retry, the checkpoint carries Δt, the streak and the retries."""
-    overrides = [*COARSE, "time.dt=1e-3", "time.dt_max=2e-3", "stop.wall_displacement=2e-3"]
+    overrides = [*COARSE, "time.dt=1e-3", "time.dt_max=2e-3", "stop.wall_displacement=2e-3"]  # a retry at step 2
     whole, s = rows_of(overrides[len(COARSE):])
     part = Simulation(load_scenario(DEMO, overrides))
     rows = []
     checkpoint = tmp_path / "checkpoint.h5"
-    assert not part.run([lambda _s, row: rows.append(row)], checkpoint=checkpoint, stop_after_steps=20)
+    assert not part.run([lambda _s, row: rows.append(row)], checkpoint=checkpoint, stop_after_steps=5)
     rest = Simulation.from_checkpoint(checkpoint)
     assert rest.time_step == part.time_step
     rest.run([lambda _s, row: rows.append(row)], resume=True)

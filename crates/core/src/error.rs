@@ -63,7 +63,7 @@ impl fmt::Display for SolverError {
             ),
             SolverError::StepTooLarge { largest_move, limit } => write!(
                 f,
-                "a material point would move {largest_move:.3} cells in this step, more than \
+                "a material point would move {largest_move:.4e} cells in this step, more than \
                  time.max_cell_fraction = {limit}; reduce time.dt"
             ),
             SolverError::OtherRank { ranks } => write!(f, "another rank failed: the step failed on rank(s) {ranks:?}"),

@@ -1,6 +1,6 @@
 //! Potential contact nodes.
 
-use super::{Body, ContactNode, Wall};
+use super::{Body, ContactNode, Wall, CONTACT_WEIGHT};
 use crate::grain::Grain;
 use crate::grid::{Grid, Vec2};
 use crate::implicit::GrainSystem;
@@ -18,9 +18,11 @@ pub enum Detection {
     Node,
     /// A node carrying a material point whose surface — its centre moved by
     /// its velocity over the step, less its half-size ½√(J V⁰) — reaches the
-    /// wall plane at t_{n+1}, among that point's nodes on the wall side of it
-    /// (the nodes behind it are inside the grain). Contact then starts when
-    /// the material touches, and the contact patch grows with the indentation.
+    /// wall plane at t_{n+1}, among that point's nodes on the wall side of its
+    /// inner surface (less than its half-size behind its centre; the nodes
+    /// further behind are inside the grain) that carry at least
+    /// `CONTACT_WEIGHT` of it. Contact then starts when the material touches,
+    /// and the contact patch grows with the indentation.
     Gap,
 }
 
@@ -67,9 +69,10 @@ fn touched_nodes(grain: &Grain, sys: &GrainSystem, grid: &Grid, wall: &Wall, dt:
     for p in 0..pts.len() {
         let half_size = 0.5 * (pts.vol0[p] * pts.f[p].determinant()).sqrt();
         if wall.distance(&(pts.x[p] + pts.v[p] * dt), t_next) - half_size <= 0.0 {
-            for &a in sys.point_nodes(p).iter().filter(|&&a| a != u32::MAX) {
-                let towards_wall = (grid.node_position(sys.nodes[a as usize]) - pts.x[p]).dot(&wall.normal) <= 0.0;
-                flags[a as usize] |= towards_wall;
+            for (&a, &n) in sys.point_nodes(p).iter().zip(sys.point_weights(p)).filter(|(&a, _)| a != u32::MAX) {
+                let towards_wall =
+                    (grid.node_position(sys.nodes[a as usize]) - pts.x[p]).dot(&wall.normal) <= half_size;
+                flags[a as usize] |= towards_wall && n >= CONTACT_WEIGHT;
             }
         }
     }

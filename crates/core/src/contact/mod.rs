@@ -18,6 +18,17 @@ pub use wall::Wall;
 use crate::grid::{NodeIndex, Vec2};
 use crate::parallel::{Reader, Writer};
 
+/// With `Detection::Gap`, a material point that reaches its partner makes
+/// contact nodes only of the nodes of its stencil that carry at least this
+/// share N_i(x_p) of it. A point a hair beyond a grid line weighs on the far
+/// row of nodes with a sliver (0.1–0.3 % of a full node's mass on the §6.1
+/// grain once it is pressed onto a wall that lies on a grid line): holding
+/// the point there takes forces of thousands of N/m on nearly massless nodes,
+/// and the coupled iteration cycles between active sets from Δt ≈ 25 µs on.
+/// The nearer row, which carries the point, is a contact node through the
+/// point's own extent (`detect`, `pairs`).
+pub const CONTACT_WEIGHT: f64 = 0.02;
+
 /// The body on the β side of a contact (α is always a grain).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Body {

@@ -2,6 +2,7 @@
 //! needs from that grain, and so all that crosses ranks for it (the grain's
 //! nodes inside its partner's window and the surface of the points there).
 
+use super::CONTACT_WEIGHT;
 use crate::grain::Grain;
 use crate::grid::{NodeIndex, Vec2, Window};
 use crate::implicit::GrainSystem;
@@ -17,14 +18,16 @@ pub struct SideNode {
     pub mass_gradient: Vec2,
 }
 
-/// A material point with a stencil node among the side's nodes.
+/// A material point with a stencil node among the side's nodes that carries
+/// at least `CONTACT_WEIGHT` of it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SidePoint {
     /// Centre moved by its velocity over the step, x + v Δt.
     pub end: Vec2,
     /// Half-size ½√(J V⁰).
     pub half_size: f64,
-    /// Index into the side's nodes of each stencil node (`u32::MAX`: none).
+    /// Index into the side's nodes of each stencil node (`u32::MAX`: none, or
+    /// a node carrying less than `CONTACT_WEIGHT` of the point).
     pub nodes: [u32; 4],
 }
 
@@ -55,7 +58,11 @@ impl ContactSide {
         let pts = &grain.points;
         let points = (0..pts.len())
             .filter_map(|p| {
-                let stencil = system.point_nodes(p).map(|a| if a == u32::MAX { a } else { index[a as usize] });
+                let weights = system.point_weights(p);
+                let stencil: [u32; 4] = std::array::from_fn(|k| match system.point_nodes(p)[k] {
+                    a if a == u32::MAX || weights[k] < CONTACT_WEIGHT => u32::MAX,
+                    a => index[a as usize],
+                });
                 stencil.iter().any(|&k| k != u32::MAX).then(|| SidePoint {
                     end: pts.x[p] + pts.v[p] * dt,
                     half_size: 0.5 * (pts.vol0[p] * pts.f[p].determinant()).sqrt(),

@@ -206,6 +206,12 @@ impl GrainSystem {
         &self.stencil_nodes[p]
     }
 
+    /// Shape-function weights N_i(x_p^n) of material point `p`'s stencil, in the
+    /// order of `point_nodes`.
+    pub fn point_weights(&self, p: usize) -> &[f64; 4] {
+        &self.stencils[p].n
+    }
+
     /// Active node of a common-grid node, if this grain has mass there.
     pub fn active_node(&self, node: NodeIndex) -> Option<usize> {
         let l = self.window.local(node)?;
