@@ -26,7 +26,7 @@ import os
 import signal
 import time as wallclock
 from collections.abc import Iterator
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, NoReturn
 
 import numpy as np
 
@@ -464,7 +464,7 @@ class Simulation:
             try:
                 self.check_box_ahead(dt)
             except SolverError as e:
-                self.fail(e, checkpoint, stop_outputs)
+                self._fail(e, checkpoint, stop_outputs)
             try:
                 self.model.set_dt(dt, give_up_on_stall=self.time_step.can_retry(dt))
                 self.last_report = self.model.step()
@@ -472,7 +472,7 @@ class Simulation:
                 self.wall_seconds += wallclock.perf_counter() - started
                 if self.time_step.failed(dt):
                     continue
-                self.fail(e, checkpoint, stop_outputs, dt=dt)
+                self._fail(e, checkpoint, stop_outputs, dt=dt)
             self.time_step.succeeded(dt, self.last_report["largest_move"])
             self.wall_seconds += wallclock.perf_counter() - started
             taken += 1
@@ -484,7 +484,9 @@ class Simulation:
         save()
         return True
 
-    def fail(self, error: SolverError, checkpoint, stop_outputs: Callable[[], None], dt: float | None = None):
+    def _fail(
+        self, error: SolverError, checkpoint, stop_outputs: Callable[[], None], dt: float | None = None
+    ) -> NoReturn:
         """Raise the SolverError of a failed step that is not retried, after writing the
         outputs (and checkpoint) of the last good state. ``dt``: the Δt the step failed at."""
         good, t = self.model.step_count, self.model.time

@@ -25,8 +25,14 @@ use crate::parallel::{Reader, Writer};
 /// grain once it is pressed onto a wall that lies on a grid line): holding
 /// the point there takes forces of thousands of N/m on nearly massless nodes,
 /// and the coupled iteration cycles between active sets from Δt ≈ 25 µs on.
-/// The nearer row, which carries the point, is a contact node through the
-/// point's own extent (`detect`, `pairs`).
+/// The nearer row, which carries the point, stays a contact node (against a
+/// wall, the nodes less than the point's half-size behind its centre count as
+/// on its wall side). 2 % lies well above those slivers and below the smallest
+/// weight of a point at its initial place with 2 points per cell (1/16; with
+/// more points per cell a point near a cell's edge may drop a far corner,
+/// which its neighbours still hold). Measured: the §6.1 force stays within
+/// 3.2 % of the classical solution at h = D/10 and D/20, and that grain steps
+/// at Δt = 100 µs without a retry (`benchmarks/time_step.py`).
 pub const CONTACT_WEIGHT: f64 = 0.02;
 
 /// The body on the β side of a contact (α is always a grain).

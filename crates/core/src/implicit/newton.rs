@@ -172,12 +172,13 @@ impl GrainSystem {
     /// K + τ M/Δt² for τ = 1, 10, …, and past `MAX_SHIFTS` the mass-scaled
     /// residual Δt² R/m, which always descends.
     fn descent_direction(&mut self, values: &[f64], r: &[f64], dt: f64) -> Result<Vec<f64>, SolverError> {
-        let mut shifted = values.to_vec();
+        let (mut shifted, mut tau) = (values.to_vec(), 0.0);
         for k in 0..=MAX_SHIFTS {
             if k > 0 {
-                let tau = 10f64.powi(k - 1) - if k > 1 { 10f64.powi(k - 2) } else { 0.0 };
-                let scaled: Vec<f64> = self.mass.iter().map(|m| m * tau).collect();
-                self.pattern.add_mass(&mut shifted, &scaled, dt);
+                let next = 10f64.powi(k - 1);
+                let added: Vec<f64> = self.mass.iter().map(|m| m * (next - tau)).collect();
+                self.pattern.add_mass(&mut shifted, &added, dt);
+                tau = next;
             }
             let start = Instant::now();
             let factorised = self.solver.factorise(&self.pattern, &shifted);
