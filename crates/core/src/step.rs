@@ -123,9 +123,11 @@ pub struct StepReport {
 type ContactKey = (usize, Body, NodeIndex);
 
 /// A contact iteration stalls when its last `STALL_WINDOW` residuals are none
-/// below half the smallest one before them. A linearly converging iteration
-/// (the paper's coupling gains a factor 10 in about 15 iterations) passes; one
-/// that cycles between active sets, as at too large a Δt, does not.
+/// below half the smallest one before them: an iteration that contracts by
+/// 0.966 per pass or better passes (the compliance update takes about 2
+/// passes to 1e-6); one that cycles between active sets, as at too large a
+/// Δt, does not, and neither does the paper's update where it crawls (0.99 per
+/// pass at sliver nodes): a step that will be retried is better retried.
 const STALL_WINDOW: usize = 20;
 
 fn stalled(history: &[f64]) -> bool {
