@@ -64,7 +64,8 @@ impl fmt::Display for SolverError {
             SolverError::StepTooLarge { largest_move, limit } => write!(
                 f,
                 "a material point would move {largest_move:.4e} cells in this step, more than \
-                 time.max_cell_fraction = {limit}; reduce time.dt"
+                 time.max_cell_fraction = {limit}; reduce time.dt (or time.dt_min, so that the step \
+                 can be retried at half), or allow more with time.max_cell_fraction"
             ),
             SolverError::OtherRank { ranks } => write!(f, "another rank failed: the step failed on rank(s) {ranks:?}"),
             SolverError::Communication { message } => write!(f, "communication between ranks failed: {message}"),

@@ -127,6 +127,8 @@ impl GrainSystem {
         let mut r = vec![0.0; 2 * n];
         let mut values = vec![0.0; self.pattern.nnz()];
         let mut history: Vec<NewtonRecord> = Vec::new();
+        // E and its round-off scale at the current u, once the line search has evaluated them.
+        let mut current: Option<(f64, f64)> = None;
         loop {
             let start = Instant::now();
             let scales = self.evaluate(grain, dt, f_ext, f_c, &mut r, &mut values)?;
@@ -150,7 +152,8 @@ impl GrainSystem {
                 return Err(SolverError::NewtonNotConverged { grain: self.grain_id, history });
             }
             let du = self.descent_direction(&values, &r, dt)?;
-            let alpha = self.line_search(grain, dt, (f_ext, f_c), &du, &r)?;
+            let (alpha, accepted) = self.line_search(grain, dt, (f_ext, f_c), &du, &r, current)?;
+            current = Some(accepted);
             let du: Vec<f64> = du.iter().map(|x| x * alpha).collect();
             let dun = norm(&du);
             let energy = du.iter().zip(&r).map(|(a, b)| a * b).sum::<f64>().abs();
@@ -209,7 +212,8 @@ impl GrainSystem {
     /// Backtracking on E from the current u along `du`: the first α = 2⁻ᵏ with
     /// E(u + α du) ≤ E(u) − c α du·R (Armijo), or α = 1 when E cannot resolve
     /// the predicted decrease (du·R below E's round-off: the quadratic regime,
-    /// where Newton's own criteria take over). Moves u; returns α.
+    /// where Newton's own criteria take over). `current`: E and its scale at
+    /// the current u if already known. Moves u; returns α and E, scale there.
     fn line_search(
         &mut self,
         grain: &Grain,
@@ -217,12 +221,14 @@ impl GrainSystem {
         forces: (&[Vec2], &[Vec2]),
         du: &[f64],
         r: &[f64],
-    ) -> Result<f64, SolverError> {
+        current: Option<(f64, f64)>,
+    ) -> Result<(f64, (f64, f64)), SolverError> {
         let trial = |alpha: f64| -> Vec<Vec2> {
             self.u.iter().enumerate().map(|(a, u)| u + Vec2::new(du[2 * a], du[2 * a + 1]) * alpha).collect()
         };
         let slope = du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>();
-        let (e0, e_scale) = self.energy(grain, dt, forces, &self.u).unwrap_or((f64::INFINITY, f64::INFINITY));
+        let (e0, e_scale) = current
+            .unwrap_or_else(|| self.energy(grain, dt, forces, &self.u).unwrap_or((f64::INFINITY, f64::INFINITY)));
         let resolvable = slope > ROUND_OFF * e_scale;
         let mut alpha = 1.0;
         let mut inverted = None;
@@ -230,9 +236,9 @@ impl GrainSystem {
             let u = trial(alpha);
             match self.energy(grain, dt, forces, &u) {
                 Err(point) => inverted = Some(point),
-                Ok((e, _)) if !resolvable || e <= e0 - ARMIJO * alpha * slope => {
+                Ok((e, scale)) if !resolvable || e <= e0 - ARMIJO * alpha * slope => {
                     self.u = u;
-                    return Ok(alpha);
+                    return Ok((alpha, (e, scale)));
                 }
                 Ok(_) => inverted = None,
             }
@@ -243,9 +249,9 @@ impl GrainSystem {
             (Some((point, jacobian)), _) => {
                 Err(SolverError::NonPositiveJacobian { grain: self.grain_id, point, jacobian })
             }
-            (None, Ok((e, _))) if e.is_finite() => {
+            (None, Ok((e, scale))) if e.is_finite() => {
                 self.u = trial(shortest); // E is flat to round-off along du: take the shortest step
-                Ok(shortest)
+                Ok((shortest, (e, scale)))
             }
             _ => Err(SolverError::NotFinite { grain: self.grain_id, quantity: "incremental potential" }),
         }
