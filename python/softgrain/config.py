@@ -20,6 +20,8 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
                                         its size while that stays >= dt_min
       max_cell_fraction         -       0.5, in (0, 1]: a step in which a material point moves more than
                                         this many cells is retried at half (the MPM CFL rule)
+      integrator                -       "dynamic" | "quasi_static"; default "dynamic" (quasi_static: every
+                                        step starts from rest, walls move by velocity * dt per step)
     [stop]                      optional; the run stops at the first condition met
       wall                      -       name of a [[wall]]; required with wall_displacement
       wall_displacement         m       > 0: stop when that wall has moved this far along its normal
@@ -219,6 +221,10 @@ class TimeConfig(_Section):
         0.5, doc="MPM CFL rule: a step in which a material point moves more than this many cells is retried at half",
         gt=0, le=1,
     )  # fmt: skip
+
+    integrator: Literal["dynamic", "quasi_static"] = _field(
+        "dynamic", doc="dynamic = backward Euler; quasi_static = every step starts from rest (no inertia carried)"
+    )
 
     @property
     def largest(self) -> float:

@@ -152,6 +152,7 @@ class Simulation:
             pic_fraction=scenario.discretisation.pic_fraction,
             gravity=scenario.gravity,
             max_cell_fraction=scenario.time.max_cell_fraction,
+            integrator=scenario.time.integrator,
         )
         return model
 

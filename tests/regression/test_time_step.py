@@ -17,8 +17,7 @@ from softgrain.simulation import Simulation
 
 from ..conftest import DEMO
 
-# 1 mm of top-wall travel at 0.5 m/s: 2 ms. Δt = 1 ms fails on its second step (0.25 cells
-# of wall travel per step) and is retried.
+# 1 mm of top-wall travel at 0.5 m/s: 2 ms; Δt = 1 ms moves the top wall 0.25 cells a step.
 COARSE = ["discretisation.cell_size=2e-3", "stop.wall_displacement=1e-3", "output.every=1", "output.vtk_every=0"]
 
 
@@ -30,13 +29,14 @@ def rows_of(overrides):
 
 
 def test_a_failed_step_is_retried_from_the_unchanged_state():
-    sim, s = rows_of(["time.dt=1e-3"])
+    failing = ["time.dt=1e-3", "time.max_cell_fraction=0.2"]  # the CFL rule fails the first step
+    sim, s = rows_of(failing)
     assert s["retries"][-1] >= 1, "the case no longer makes a step fail"
     dts = s["dt"][1:]
     # Each row's time is the last plus its Δt (t accumulates in the core: a relative 1e-12).
     np.testing.assert_allclose(np.diff(s["time"]), dts, rtol=1e-12)
     # Replay: the same Δt sequence, stepped by hand, never fails and ends in the same state.
-    replay = Simulation(load_scenario(DEMO, [*COARSE, "time.dt=1e-3"]))
+    replay = Simulation(load_scenario(DEMO, [*COARSE, *failing]))
     for dt in dts:
         replay.model.set_dt(float(dt))
         replay.model.step()
@@ -85,8 +85,10 @@ def test_below_dt_min_the_run_fails_naming_the_step_and_the_retries():
 
 def test_a_run_stopped_and_restarted_takes_the_uninterrupted_steps(tmp_path):
     """Stopped mid-streak, after a retry, the checkpoint carries Δt, the streak and the retries."""
-    overrides = [*COARSE, "time.dt=1e-3", "time.dt_max=2e-3", "stop.wall_displacement=2e-3"]  # a retry at step 2
+    # The CFL rule retries step 1 at 0.5 ms (0.25 cells of wall travel at 1 ms).
+    overrides = [*COARSE, "time.dt=1e-3", "time.max_cell_fraction=0.2", "stop.wall_displacement=2e-3"]
     whole, s = rows_of(overrides[len(COARSE):])
+    assert s["retries"][-1] >= 1, "the case no longer retries a step"
     part = Simulation(load_scenario(DEMO, overrides))
     rows = []
     checkpoint = tmp_path / "checkpoint.h5"

@@ -263,6 +263,8 @@ SCENARIO_CASES: dict[str, Case] = {
         _set("time.max_cell_fraction", 0.0), ("time.max_cell_fraction",), ("time.max_cell_fraction = 0.0: expected a finite number in (0, 1]",)),
     "cell fraction above one cell": Case(
         sets=("time.max_cell_fraction=1.5",), keys=("time.max_cell_fraction",), says=("time.max_cell_fraction = 1.5: expected a finite number in (0, 1]",)),
+    "unknown integrator": Case(
+        sets=("time.integrator=implicit",), keys=("time.integrator",), says=("one of 'dynamic', 'quasi_static'",)),
     # -- grains and walls ----------------------------------------------------------------
     "grain crossing a wall": Case(  # test_config.py::test_grain_crossing_a_wall
         _set("grain.0.center", [0.0, 0.005]), ("grain[0].center",),

@@ -22,7 +22,7 @@ use crate::contact::{
 use crate::error::SolverError;
 use crate::grain::{Grain, MaterialPoints};
 use crate::grid::{Grid, NodeIndex, Vec2, Window};
-use crate::implicit::{GrainSystem, Kinematics, NewtonParams, Timings};
+use crate::implicit::{GrainSystem, Integrator, Kinematics, NewtonParams, Timings};
 use crate::parallel::{agree, send_and_receive, sum_over_ranks, Comm, ExactSum, Plan, Reader, Serial, Timed, Writer};
 
 /// How contact forces are updated between grain solves.
@@ -58,6 +58,8 @@ pub struct StepParams {
     pub normal: ContactNormal,
     /// Standard or F-bar point kinematics.
     pub kinematics: Kinematics,
+    /// Dynamic or quasi-static steps.
+    pub integrator: Integrator,
     /// PIC share of the velocity update (0 = FLIP).
     pub pic_fraction: f64,
     /// Body force per unit mass (m/s²).
@@ -81,6 +83,7 @@ impl StepParams {
             detection: Detection::Gap,
             normal: ContactNormal::Pair,
             kinematics: Kinematics::FBar,
+            integrator: Integrator::Dynamic,
             pic_fraction: 0.0,
             gravity: Vec2::zeros(),
             max_cell_fraction: 0.5,
@@ -234,7 +237,7 @@ impl Model {
         assert_eq!(comm.rank(), self.rank, "the model is another rank's part");
         let comm = &mut Timed::new(comm);
         let dt = params.dt;
-        let mut systems = self.prepare(cache, params.kinematics);
+        let mut systems = self.prepare(cache, params);
         let start = Instant::now();
         let mut plan = self.plan(&systems, comm)?;
         let mut mine = self.detect(&systems, &plan, params, comm)?;
@@ -387,7 +390,7 @@ impl Model {
 
     /// P2G for every grain of this rank, reusing last step's symbolic
     /// factorisations; `None` for the grains of other ranks.
-    fn prepare(&self, cache: &mut Vec<Option<GrainSystem>>, kinematics: Kinematics) -> Vec<Option<GrainSystem>> {
+    fn prepare(&self, cache: &mut Vec<Option<GrainSystem>>, params: &StepParams) -> Vec<Option<GrainSystem>> {
         cache.resize_with(self.grains.len(), || None);
         let previous: Vec<Option<GrainSystem>> = cache.iter_mut().map(Option::take).collect();
         self.grains
@@ -395,7 +398,11 @@ impl Model {
             .zip(previous.into_par_iter())
             .enumerate()
             .map(|(g, (grain, prev))| {
-                self.owns(g).then(|| GrainSystem::new(g, grain, &self.grid, prev).with_kinematics(kinematics, grain))
+                self.owns(g).then(|| {
+                    GrainSystem::new(g, grain, &self.grid, prev)
+                        .with_kinematics(params.kinematics, grain)
+                        .with_integrator(params.integrator)
+                })
             })
             .collect()
     }
@@ -412,7 +419,7 @@ impl Model {
         contact_seconds: &mut f64,
         comm: &mut Timed,
     ) -> Result<(usize, usize), SolverError> {
-        let (mut newton, mut history, mut rows) = (0, Vec::new(), None);
+        let (mut newton, mut history) = (0, Vec::new());
         loop {
             let f_c = nodal_contact_forces(systems, contacts.acting());
             let counts: Result<Vec<usize>, SolverError> = systems
@@ -424,7 +431,7 @@ impl Model {
                 .collect();
             newton += agree(comm, counts.map(|c| c.into_iter().max().unwrap_or(0) as f64))? as usize;
             let (start, waited) = (Instant::now(), comm.seconds);
-            let change = self.update_contacts(systems, contacts, &mut rows, params, comm)?;
+            let change = self.update_contacts(systems, contacts, params, comm)?;
             *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
             history.push(change);
             if change <= params.contact_tol {
@@ -455,7 +462,6 @@ impl Model {
         &self,
         systems: &mut [Option<GrainSystem>],
         contacts: &mut Contacts,
-        rows: &mut Option<delassus::Rows>,
         params: &StepParams,
         comm: &mut dyn Comm,
     ) -> Result<f64, SolverError> {
@@ -470,10 +476,8 @@ impl Model {
         let proposed = match params.coupling {
             Coupling::Paper => local.clone(),
             Coupling::Delassus => {
-                if rows.is_none() {
-                    *rows = Some(delassus::compliance_rows(systems, plan, (mine, contacts.foreign), dt, comm)?);
-                }
-                delassus::solve(rows.as_ref().expect("computed"), plan, mine, &v_rel, comm)?
+                let rows = delassus::compliance_rows(systems, plan, (mine, contacts.foreign), dt, comm)?;
+                delassus::solve(&rows, plan, mine, &v_rel, comm)?
             }
         };
         let norms = |forces: &[(f64, f64)]| {

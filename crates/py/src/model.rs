@@ -7,7 +7,7 @@ use pyo3::types::PyDict;
 use softgrain_core::contact::{Body, ContactNode, ContactNormal, Detection, Wall};
 use softgrain_core::grain::Grain;
 use softgrain_core::grid::{Grid, Vec2};
-use softgrain_core::implicit::{explicit_update, GrainSystem, Kinematics, NewtonParams};
+use softgrain_core::implicit::{explicit_update, GrainSystem, Integrator, Kinematics, NewtonParams};
 use softgrain_core::material::{
     cauchy, equivalent_strain, green_lagrange, second_piola, Hyperelastic, Lame, LinearElastic, Material, NeoHookean,
     SaintVenantKirchhoff, Tensor2,
@@ -192,7 +192,7 @@ impl PyModel {
 
     /// Sets the step parameters (see the scenario's [solver] and [time]).
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, contact_tol, contact_max_iterations, pic_fraction, gravity, max_cell_fraction, normal="pair"))]
+    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, contact_tol, contact_max_iterations, pic_fraction, gravity, max_cell_fraction, normal="pair", integrator="dynamic"))]
     fn configure(
         &mut self,
         dt: f64,
@@ -209,6 +209,7 @@ impl PyModel {
         gravity: (f64, f64),
         max_cell_fraction: f64,
         normal: &str,
+        integrator: &str,
     ) -> PyResult<()> {
         let coupling = match coupling {
             "paper" => Coupling::Paper,
@@ -225,6 +226,11 @@ impl PyModel {
             "node" => ContactNormal::Node,
             other => return Err(value_error(format!("unknown contact normal {other:?}"))),
         };
+        let integrator = match integrator {
+            "dynamic" => Integrator::Dynamic,
+            "quasi_static" => Integrator::QuasiStatic,
+            other => return Err(value_error(format!("unknown integrator {other:?}"))),
+        };
         let kinematics = match anti_locking {
             "none" => Kinematics::Standard,
             "fbar" => Kinematics::FBar,
@@ -239,6 +245,7 @@ impl PyModel {
             detection,
             normal,
             kinematics,
+            integrator,
             pic_fraction,
             gravity: v2(gravity),
             max_cell_fraction,

@@ -94,9 +94,12 @@ struct Pair {
 
 /// The rows of the grains' compliance for each of this rank's pairs:
 /// W_k[pair's unknowns, every unknown acting on k] for its grain(s) k, from
-/// the factorisations of the grains' last Newton iterations. Computed once a
-/// step and kept through its contact iterations: W only steers the contact
-/// iteration, whose fixed point is checked against true grain solves.
+/// the factorisations of the grains' last Newton iterations. Computed anew at
+/// every contact iteration, so that the update is a Newton step of the contact
+/// problem about the current grain solves: a W kept from the step's first
+/// solve misses how far a large step deforms the grains, and the coupled
+/// iteration then stalls (quasi-static steps of the 30-grain compaction at
+/// Δt = 0.125–0.5 ms: contact residual 2e-3 to 0.5 after 20 passes).
 pub struct Rows(HashMap<(usize, PairKey), BlockRows>);
 
 /// `Rows` for this rank's pairs (`mine`, key order); `foreign`: the contacts

@@ -167,3 +167,53 @@ pub fn point_force_and_stiffness(pi: &Tensor2, a4: &Tensor4, b: &[[f64; 8]; 4], 
     }
     (force, k8)
 }
+
+/// The nearest positive semi-definite matrix to a point's symmetric 8×8
+/// stiffness: its eigendecomposition with negative eigenvalues set to zero
+/// (Teran et al., *Robust quasistatic finite elements and flesh simulation*,
+/// SCA 2005). A sum of such blocks plus M/Δt² is positive definite, so the
+/// Newton direction it gives descends the incremental potential.
+pub fn project_positive(k8: &mut [f64; 64]) {
+    let k = nalgebra::SMatrix::<f64, 8, 8>::from_row_slice(k8);
+    let k = (k + k.transpose()) * 0.5;
+    let eigen = k.symmetric_eigen();
+    if eigen.eigenvalues.iter().all(|&l| l >= 0.0) {
+        return;
+    }
+    let clamped = eigen.eigenvalues.map(|l| l.max(0.0));
+    let projected =
+        eigen.eigenvectors * nalgebra::SMatrix::<f64, 8, 8>::from_diagonal(&clamped) * eigen.eigenvectors.transpose();
+    for i in 0..8 {
+        for j in 0..8 {
+            k8[i * 8 + j] = projected[(i, j)];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::project_positive;
+
+    /// A symmetric 8×8 block with eigenvalues −3, −1, 0.5, 1, …, 6 in a
+    /// rotated basis: the projection keeps the positive part (the same
+    /// matrix with −3, −1 set to 0, to round-off 1e-12 of its size) and
+    /// leaves a positive semi-definite block exactly as it was.
+    #[test]
+    fn projection_clamps_the_negative_eigenvalues_only() {
+        let eigenvalues = [-3.0, -1.0, 0.5, 1.0, 2.0, 3.0, 5.0, 6.0];
+        let q = nalgebra::SMatrix::<f64, 8, 8>::from_fn(|i, j| ((i * 3 + j * 5) as f64 * 0.7).sin()).qr().q();
+        let block = |l: &[f64; 8]| {
+            let m = q * nalgebra::SMatrix::<f64, 8, 8>::from_diagonal(&nalgebra::SVector::from(*l)) * q.transpose();
+            std::array::from_fn::<f64, 64, _>(|k| m[(k / 8, k % 8)])
+        };
+        let mut k8 = block(&eigenvalues);
+        project_positive(&mut k8);
+        let expected = block(&eigenvalues.map(|l: f64| l.max(0.0)));
+        let error = k8.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(error < 1e-12 * 6.0, "projection off by {error:e}");
+        let positive = block(&eigenvalues.map(|l: f64| l.abs()));
+        let mut unchanged = positive;
+        project_positive(&mut unchanged);
+        assert_eq!(unchanged, positive);
+    }
+}

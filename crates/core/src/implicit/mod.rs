@@ -35,6 +35,19 @@ pub(crate) struct Deformed {
     pub dj_bar: Vec<f64>,
 }
 
+/// How a step treats inertia.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrator {
+    /// Backward Euler (eqs. 10–12): the step carries the momentum of t_n.
+    Dynamic,
+    /// Quasi-static loading: every step starts from rest, so E of
+    /// `newton` keeps only Σ m_i |u_i|² / (2Δt²) of the inertia — a
+    /// proximal term that holds grains without contacts in place and whose
+    /// force, the out-of-balance M u/Δt², vanishes as (t_e/Δt)² for a grain
+    /// of elastic time t_e. Points leave the step at the rate u/Δt (PIC).
+    QuasiStatic,
+}
+
 /// Wall time spent in the phases of the grain solver (s), for benchmarks.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Timings {
@@ -88,6 +101,7 @@ pub struct GrainSystem {
     pub timings: Timings,
     /// How F follows u, and the cells of F-bar.
     kinematics: Kinematics,
+    integrator: Integrator,
     cells: Option<fbar::Cells>,
     /// References of eq. (16) for the current step.
     reference: Option<newton::Reference>,
@@ -144,6 +158,7 @@ impl GrainSystem {
             grain_id,
             timings,
             kinematics: Kinematics::Standard,
+            integrator: Integrator::Dynamic,
             cells: None,
             window,
             velocity: active.iter().map(|&l| momentum[l] / mass[l]).collect(),
@@ -171,6 +186,21 @@ impl GrainSystem {
             fbar::Cells::new(&self.stencils, &volumes)
         });
         self
+    }
+
+    /// Sets how the step treats inertia (dynamic by default).
+    pub fn with_integrator(mut self, integrator: Integrator) -> GrainSystem {
+        self.integrator = integrator;
+        self
+    }
+
+    /// The nodal velocity whose momentum the step carries: v_n, or zero in
+    /// a quasi-static step.
+    pub(crate) fn carried_velocity(&self, node: usize) -> Vec2 {
+        match self.integrator {
+            Integrator::Dynamic => self.velocity[node],
+            Integrator::QuasiStatic => Vec2::zeros(),
+        }
     }
 
     /// F_{n+1} of every point for displacement `u`, with the increments and
@@ -290,10 +320,11 @@ impl GrainSystem {
     }
 
     /// G2P: positions x += Σ N_i u_i, velocities by the FLIP increment blended
-    /// with PIC (`pic_fraction` ∈ [0, 1]), F ← F_{n+1} of the kinematics
-    /// (volume follows as J V⁰).
+    /// with PIC (`pic_fraction` ∈ [0, 1]; always PIC in a quasi-static step),
+    /// F ← F_{n+1} of the kinematics (volume follows as J V⁰).
     pub fn update_points(&mut self, grain: &mut Grain, dt: f64, pic_fraction: f64) {
         let start = Instant::now();
+        let pic_fraction = if self.integrator == Integrator::QuasiStatic { 1.0 } else { pic_fraction };
         let pts = &mut grain.points;
         for p in 0..pts.len() {
             let st = &self.stencils[p];

@@ -3,15 +3,20 @@
 //! Backward Euler for one grain with its external and contact forces fixed is
 //! the minimisation of the incremental potential
 //! E(u) = Σ_i m_i |u_i − Δt v_i|² / (2Δt²) + Σ_p V⁰_p W(F_p(u)) − (f_ext + f_c)·u,
-//! whose gradient is −R (Gast et al. 2015; Wang et al. 2020). Each Newton
+//! whose gradient is −R (Gast et al. 2015; Wang et al. 2020); a quasi-static
+//! step takes v_i = 0 there (`Integrator`). Each Newton
 //! increment is therefore a descent direction of E whenever K is positive
 //! definite, and the line search accepts a step only when E decreases
 //! (Armijo), which makes every iteration progress however large Δt is. Where
-//! K is not positive definite and the Newton direction does not descend, K
-//! is shifted towards the inertia term, K + τ M/Δt², until it does.
+//! K is not positive definite (its Cholesky factorisation fails), the
+//! direction comes from K with each point's block projected to positive
+//! semi-definite (Teran et al. 2005), which is.
 
-use super::assembly::{point_force_and_stiffness, point_internal_force, point_stiffness, pulled_gradients};
+use super::assembly::{
+    point_force_and_stiffness, point_internal_force, point_stiffness, project_positive, pulled_gradients,
+};
 use super::fbar;
+use super::linear_solve::Factorisation;
 use super::{since, GrainSystem};
 use crate::error::{NewtonRecord, SolverError};
 use crate::grain::Grain;
@@ -50,6 +55,15 @@ const MAX_SHIFTS: i32 = 8;
 
 /// Rounding of Π relative to |𝔸| |F| (a few ε; see `evaluate`).
 const STRESS_ROUND_OFF: f64 = 10.0 * f64::EPSILON;
+
+/// Which stiffness `evaluate` assembles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Tangent {
+    /// K = −∂R/∂u.
+    Consistent,
+    /// Each point's block projected to positive semi-definite.
+    Projected,
+}
 
 /// Derivatives of the volume changes for F-bar (see `jacobian_derivatives`).
 #[derive(Default)]
@@ -97,7 +111,8 @@ fn norm(v: &[f64]) -> f64 {
 }
 
 impl GrainSystem {
-    /// Constant-velocity predictor u = Δt v_n, the start of Newton in a step.
+    /// Constant-velocity predictor u = Δt v_n, the start of Newton in a step
+    /// (in a quasi-static step v_n is the last step's rate: a guess only).
     /// Also resets the references of eq. (16): within a step, C1 and C2 are
     /// relative to the step's largest and first increments, across all the
     /// solves of the coupled iteration.
@@ -131,7 +146,7 @@ impl GrainSystem {
         let mut current: Option<(f64, f64)> = None;
         loop {
             let start = Instant::now();
-            let scales = self.evaluate(grain, dt, f_ext, f_c, &mut r, &mut values)?;
+            let scales = self.evaluate(grain, dt, (f_ext, f_c), &mut r, &mut values, Tangent::Consistent)?;
             self.timings.assembly += since(start);
             let rn = norm(&r);
             // Finite entries can still overflow the norm or the scales (|R| ≳ 1e154): the
@@ -151,7 +166,7 @@ impl GrainSystem {
             if history.len() >= params.max_iterations {
                 return Err(SolverError::NewtonNotConverged { grain: self.grain_id, history });
             }
-            let du = self.descent_direction(&values, &r, dt)?;
+            let du = self.descent_direction(grain, dt, (f_ext, f_c), &values, &r)?;
             let (alpha, accepted) = self.line_search(grain, dt, (f_ext, f_c), &du, &r, current)?;
             current = Some(accepted);
             let du: Vec<f64> = du.iter().map(|x| x * alpha).collect();
@@ -171,42 +186,65 @@ impl GrainSystem {
         }
     }
 
-    /// The Newton increment K⁻¹R if it descends E (Δu·R > 0); else that of
-    /// K + τ M/Δt² for τ = 1, 10, …, and past `MAX_SHIFTS` the mass-scaled
-    /// residual Δt² R/m, which always descends.
-    fn descent_direction(&mut self, values: &[f64], r: &[f64], dt: f64) -> Result<Vec<f64>, SolverError> {
-        let (mut shifted, mut tau) = (values.to_vec(), 0.0);
+    /// The Newton increment K⁻¹R where K is positive definite; else that of
+    /// K with each point's block projected to positive semi-definite
+    /// (`project_positive`), which descends E; should that fail to
+    /// factorise or descend, that of K + τ M/Δt² for τ = 1, 10, …, and past
+    /// `MAX_SHIFTS` the mass-scaled residual Δt² R/m, which always descends.
+    fn descent_direction(
+        &mut self,
+        grain: &Grain,
+        dt: f64,
+        forces: (&[Vec2], &[Vec2]),
+        values: &[f64],
+        r: &[f64],
+    ) -> Result<Vec<f64>, SolverError> {
+        let start = Instant::now();
+        let factorised = self.solver.factorise(&self.pattern, values);
+        self.timings.factorisation += since(start);
+        match factorised {
+            Ok(Factorisation::Cholesky) => return self.solve_direction(r),
+            Err(message) => return Err(SolverError::Factorisation { grain: self.grain_id, message }),
+            Ok(Factorisation::Lu) => {}
+        }
+        let mut projected = vec![0.0; values.len()];
+        let mut scratch = vec![0.0; r.len()];
+        let start = Instant::now();
+        self.evaluate(grain, dt, forces, &mut scratch, &mut projected, Tangent::Projected)?;
+        self.timings.assembly += since(start);
+        let mut tau = 0.0;
         for k in 0..=MAX_SHIFTS {
             if k > 0 {
                 let next = 10f64.powi(k - 1);
                 let added: Vec<f64> = self.mass.iter().map(|m| m * (next - tau)).collect();
-                self.pattern.add_mass(&mut shifted, &added, dt);
+                self.pattern.add_mass(&mut projected, &added, dt);
                 tau = next;
             }
             let start = Instant::now();
-            let factorised = self.solver.factorise(&self.pattern, &shifted);
+            let factorised = self.solver.factorise(&self.pattern, &projected);
             self.timings.factorisation += since(start);
-            if let Err(message) = factorised {
-                if k == 0 {
-                    return Err(SolverError::Factorisation { grain: self.grain_id, message });
-                }
+            if factorised.is_err() {
                 continue;
             }
-            let mut du = r.to_vec();
-            let start = Instant::now();
-            self.solver.solve_last(&mut du);
-            self.timings.solve += since(start);
-            if !du.iter().all(|x| x.is_finite()) {
-                if k == 0 {
-                    return Err(SolverError::NotFinite { grain: self.grain_id, quantity: "Newton increment" });
+            if let Ok(du) = self.solve_direction(r) {
+                if du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>() > 0.0 {
+                    return Ok(du);
                 }
-                continue;
-            }
-            if du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>() > 0.0 {
-                return Ok(du);
             }
         }
         Ok(r.iter().enumerate().map(|(i, x)| x * dt * dt / self.mass[i / 2]).collect())
+    }
+
+    /// K⁻¹R with the last factorisation.
+    fn solve_direction(&mut self, r: &[f64]) -> Result<Vec<f64>, SolverError> {
+        let mut du = r.to_vec();
+        let start = Instant::now();
+        self.solver.solve_last(&mut du);
+        self.timings.solve += since(start);
+        if !du.iter().all(|x| x.is_finite()) {
+            return Err(SolverError::NotFinite { grain: self.grain_id, quantity: "Newton increment" });
+        }
+        Ok(du)
     }
 
     /// Backtracking on E from the current u along `du`: the first α = 2⁻ᵏ with
@@ -276,8 +314,9 @@ impl GrainSystem {
         for a in 0..u.len() {
             let inertia = self.mass[a] / (2.0 * dt * dt);
             let work = (f_ext[a] + f_c[a]).dot(&u[a]);
-            e += inertia * (u[a] - self.velocity[a] * dt).norm_squared() - work;
-            scale += inertia * (u[a].norm_squared() + (self.velocity[a] * dt).norm_squared()) + work.abs();
+            let carried = self.carried_velocity(a) * dt;
+            e += inertia * (u[a] - carried).norm_squared() - work;
+            scale += inertia * (u[a].norm_squared() + carried.norm_squared()) + work.abs();
         }
         Ok(if e.is_finite() { (e, scale) } else { (f64::INFINITY, f64::INFINITY) })
     }
@@ -310,10 +349,10 @@ impl GrainSystem {
         &self,
         grain: &Grain,
         dt: f64,
-        f_ext: &[Vec2],
-        f_c: &[Vec2],
+        (f_ext, f_c): (&[Vec2], &[Vec2]),
         r: &mut [f64],
         values: &mut [f64],
+        tangent: Tangent,
     ) -> Result<Scales, SolverError> {
         let pts = &grain.points;
         let n = self.nodes.len();
@@ -354,6 +393,10 @@ impl GrainSystem {
                     (f, k)
                 }
             };
+            let mut kp = kp;
+            if tangent == Tangent::Projected {
+                project_positive(&mut kp);
+            }
             // Near F = I, where Π cancels, its rounding error is a few ε times
             // the stiffness |𝔸| |F|, not ε |Π|.
             let stiffness = a4.norm() * f_new.norm();
@@ -375,9 +418,9 @@ impl GrainSystem {
         let (mut s_ext, mut s_c, mut s_int, mut s_inertia, mut s_abs, mut s_stiff) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let (mut s_displacement, mut s_momentum) = (0.0, 0.0);
         for a in 0..n {
-            let inertia = (self.u[a] / (dt * dt) - self.velocity[a] / dt) * self.mass[a];
+            let inertia = (self.u[a] / (dt * dt) - self.carried_velocity(a) / dt) * self.mass[a];
             s_displacement += (self.u[a] * (self.mass[a] / (dt * dt))).norm_squared();
-            s_momentum += (self.velocity[a] * (self.mass[a] / dt)).norm_squared();
+            s_momentum += (self.carried_velocity(a) * (self.mass[a] / dt)).norm_squared();
             let ra = f_ext[a] + f_int[a] + f_c[a] - inertia;
             r[2 * a] = ra.x;
             r[2 * a + 1] = ra.y;
@@ -436,7 +479,7 @@ mod tests {
             let f_c: Vec<Vec2> = (0..n).map(|a| Vec2::new(if a % 11 == 0 { 5.0 } else { 0.0 }, 0.0)).collect();
             let dt = 1e-5;
             let (mut r, mut values) = (vec![0.0; 2 * n], vec![0.0; sys.pattern.nnz()]);
-            sys.evaluate(&grain, dt, &f_ext, &f_c, &mut r, &mut values).unwrap();
+            sys.evaluate(&grain, dt, (&f_ext, &f_c), &mut r, &mut values, Tangent::Consistent).unwrap();
             let eps = 1e-9;
             for seed in 0..4 {
                 let d: Vec<Vec2> = (0..n)
@@ -484,17 +527,17 @@ mod tests {
             }
             let zero = vec![Vec2::zeros(); n];
             let (mut r, mut values) = (vec![0.0; 2 * n], vec![0.0; sys.pattern.nnz()]);
-            sys.evaluate(&grain, 1e-6, &zero, &zero, &mut r, &mut values).unwrap();
+            sys.evaluate(&grain, 1e-6, (&zero, &zero), &mut r, &mut values, Tangent::Consistent).unwrap();
             let eps = 1e-9;
             let mut worst: f64 = 0.0;
             for j in (0..2 * n).step_by(7) {
                 let (mut rp, mut rm, mut scratch) = (vec![0.0; 2 * n], vec![0.0; 2 * n], values.clone());
                 let u0 = sys.u.clone();
                 sys.u[j / 2][j % 2] += eps;
-                sys.evaluate(&grain, 1e-6, &zero, &zero, &mut rp, &mut scratch).unwrap();
+                sys.evaluate(&grain, 1e-6, (&zero, &zero), &mut rp, &mut scratch, Tangent::Consistent).unwrap();
                 sys.u = u0.clone();
                 sys.u[j / 2][j % 2] -= eps;
-                sys.evaluate(&grain, 1e-6, &zero, &zero, &mut rm, &mut scratch).unwrap();
+                sys.evaluate(&grain, 1e-6, (&zero, &zero), &mut rm, &mut scratch, Tangent::Consistent).unwrap();
                 sys.u = u0;
                 let mut col = vec![0.0; 2 * n];
                 let (s, e) = (sys.pattern.col_ptr[j] as usize, sys.pattern.col_ptr[j + 1] as usize);

@@ -1,0 +1,71 @@
+//! Quasi-static steps (`Integrator::QuasiStatic`): every step starts from
+//! rest, so a grain carries no momentum from one step to the next and comes
+//! to static equilibrium with its contacts.
+//!
+//! References: (a) a quasi-static step of a free grain is the minimum of
+//! Σ m_i |u_i|²/(2Δt²) + Σ_p V⁰_p W(F_p), which is u = 0 whatever the
+//! grain's velocity; (b) statics: a grain at rest on a floor under gravity
+//! presses it with its weight m g, the floor's force balancing it exactly
+//! once the drag M u/Δt² of the step has died out.
+
+mod common;
+
+use common::*;
+use softgrain_core::grain::Grain;
+use softgrain_core::grid::{Grid, Vec2};
+use softgrain_core::implicit::Integrator;
+use softgrain_core::step::{Model, StepParams};
+
+fn quasi_static(dt: f64) -> StepParams {
+    StepParams { integrator: Integrator::QuasiStatic, newton: tight_newton(), ..params(dt) }
+}
+
+/// (a): a grain launched at 0.3 m/s does not move in a quasi-static step
+/// (its points to Newton's tolerance, 1e-9 of the 0.3 mm a dynamic step
+/// moves it), and it leaves the step at rest; a dynamic step moves it by
+/// v Δt (the control: the set-up does carry a velocity).
+#[test]
+fn a_free_grain_carries_no_momentum_into_a_quasi_static_step() {
+    let h = 1e-3;
+    let v = Vec2::new(0.3, -0.1);
+    let grain = Grain::disk(Vec2::new(0.0, 0.0), 0.01, h, 2, RHO, v, neo_hookean(3e6, 1.5e6));
+    let dt = 1e-3;
+    for (integrator, expected) in [(Integrator::Dynamic, v * dt), (Integrator::QuasiStatic, Vec2::zeros())] {
+        let mut model = Model::new(Grid { origin: Vec2::zeros(), h }, vec![grain.clone()], Vec::new());
+        let params = StepParams { integrator, ..quasi_static(dt) };
+        model.step(&params, &mut Vec::new()).expect("a free grain steps");
+        let pts = &model.grains[0].points;
+        let worst = (0..pts.len()).map(|p| (pts.x[p] - grain.points.x[p] - expected).norm()).fold(0.0, f64::max);
+        println!("{integrator:?}: largest deviation from x + {expected:?}: {worst:.3e} m");
+        assert!(worst < 1e-9 * (v * dt).norm(), "{integrator:?}: points off by {worst:e} m");
+        if integrator == Integrator::QuasiStatic {
+            let fastest = pts.v.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            assert!(fastest < 1e-9 * v.norm(), "leaves the step at {fastest:e} m/s");
+        }
+    }
+}
+
+/// (b): a disk (D = 10 mm, h = 1 mm) touching a floor under gravity, in
+/// quasi-static steps of 1 ms (about 25 elastic times of the disk). Each
+/// step relaxes the drag by about the ratio of M/Δt² to the contact
+/// stiffness (the move falls some 70-fold a step here), so after 20 steps
+/// the floor force is the weight to well within 1e-4, the contact
+/// iteration's own tolerance being 1e-6.
+#[test]
+fn a_grain_at_rest_on_a_floor_presses_it_with_its_weight() {
+    let (d, h, g) = (0.01, 1e-3, 9.81);
+    let mut model = compression(d, h, 2, neo_hookean(3e6, 1.5e6), 0.0);
+    model.walls.truncate(1);
+    let weight = g * model.grains[0].points.mass.iter().sum::<f64>();
+    let params = StepParams { gravity: Vec2::new(0.0, -g), ..quasi_static(1e-3) };
+    let mut cache = Vec::new();
+    let mut last = Vec2::zeros();
+    for step in 0..20 {
+        let report = model.step(&params, &mut cache).expect("a quasi-static step");
+        last = report.wall_forces[0];
+        println!("step {step}: floor force {:.6e} N/m, largest move {:.3e} cells", last.y, report.largest_move);
+    }
+    let error = (last + Vec2::new(0.0, weight)).norm() / weight;
+    println!("weight {weight:.6e} N/m, relative imbalance {error:.2e}");
+    assert!(error < 1e-4, "the floor carries {last:?} for a weight of {weight:e} N/m");
+}
