@@ -69,3 +69,48 @@ fn a_grain_at_rest_on_a_floor_presses_it_with_its_weight() {
     println!("weight {weight:.6e} N/m, relative imbalance {error:.2e}");
     assert!(error < 1e-4, "the floor carries {last:?} for a weight of {weight:e} N/m");
 }
+
+/// (c) at large strain: the §6.1 grain (D = 20 mm, h = D/10, λ = 100 MPa,
+/// μ = 1.5 MPa) pressed by the top wall in 5 quasi-static steps of 0.1 mm
+/// (Δt = 1 ms, some 16 elastic times of the disk). A quasi-static step
+/// balances, with the drag of its proximal term, Σ_i (f_int + f_c)_i =
+/// Σ_i m_i u_i/Δt² = M Δx_c/Δt² (Σ f_int = 0), so the walls' forces add up
+/// to −M Δx_c/Δt² exactly, to the contact tolerance (1e-6 of the force,
+/// asserted at 1e-5); by symmetry the centre moves at half the wall's rate,
+/// so the drag is M (v/2)/Δt (asserted within 10 %: the grain's mass
+/// centre is not its geometric centre to a cell). The slow limit: the force
+/// at 0.5 mm of travel is that of a dynamic run at the same wall speed
+/// (0.1 m/s, Δt = 10 µs, its mean over 0.475–0.525 mm to average its
+/// elastic waves) within 3 %, a margin over the quasi-static drag (1 % of
+/// the force) and the dynamic run's remaining waves.
+#[test]
+fn the_single_grain_compressed_quasi_statically_balances_its_walls_to_the_drag() {
+    let (d, h, lambda, mu, speed) = (0.02, 2e-3, 100e6, 1.5e6, 0.1);
+    let dynamic = {
+        let mut model = compression(d, h, 2, neo_hookean(lambda, mu), speed);
+        let (params, mut cache) = (params(1e-5), Vec::new());
+        let forces: Vec<f64> = (0..525).map(|_| model.step(&params, &mut cache).unwrap().wall_forces[1].y).collect();
+        forces[475..].iter().sum::<f64>() / 50.0
+    };
+    let dt = 1e-3;
+    let mut model = compression(d, h, 2, neo_hookean(lambda, mu), speed);
+    let mass: f64 = model.grains[0].points.mass.iter().sum();
+    let params = StepParams { integrator: Integrator::QuasiStatic, ..params(dt) };
+    let mut cache = Vec::new();
+    let mut top = Vec2::zeros();
+    for step in 1..=5 {
+        let before = model.grains[0].center();
+        let report = model.step(&params, &mut cache).unwrap_or_else(|e| panic!("step {step}: {e}"));
+        let drag = (model.grains[0].center() - before) * (mass / (dt * dt));
+        let bottom = report.wall_forces[0];
+        top = report.wall_forces[1];
+        println!("step {step}: F_top = {:.5e}, F_bottom = {:.5e}, drag {:.4e} N/m", top.y, bottom.y, drag.y);
+        let imbalance = (top + bottom + drag).norm();
+        assert!(imbalance <= 1e-5 * top.norm(), "step {step}: walls {top:?} + {bottom:?} against the drag {drag:?}");
+        let expected = mass * 0.5 * speed / dt;
+        assert!((drag.norm() - expected).abs() <= 0.1 * expected, "step {step}: drag {drag:?}, not {expected:e} N/m");
+    }
+    let difference = (top.y - dynamic).abs() / dynamic;
+    println!("at 0.5 mm: quasi-static {:.5e}, dynamic {dynamic:.5e} N/m: {:.2} %", top.y, 100.0 * difference);
+    assert!(difference < 0.03, "quasi-static {:e} against dynamic {dynamic:e} N/m", top.y);
+}

@@ -10,7 +10,8 @@
 //! (Armijo), which makes every iteration progress however large Δt is. Where
 //! K is not positive definite (its Cholesky factorisation fails), the
 //! direction comes from K with each point's block projected to positive
-//! semi-definite (Teran et al. 2005), which is.
+//! semi-definite (Teran et al. 2005): with M/Δt² added that is positive
+//! definite, so its direction descends too.
 
 use super::assembly::{
     point_force_and_stiffness, point_internal_force, point_stiffness, project_positive, pulled_gradients,
@@ -49,8 +50,9 @@ const MAX_HALVINGS: usize = 30;
 /// Armijo's sufficient-decrease constant: E(u + αΔu) ≤ E(u) − c α Δu·R.
 const ARMIJO: f64 = 1e-4;
 
-/// Shifts K + τ M/Δt² tried, τ = 10^k, when the Newton direction of K
-/// does not descend; past them the direction is the mass-scaled residual.
+/// Shifts K + τ M/Δt² of the projected K tried, τ = 10^k, should it fail to
+/// factorise or descend (round-off); past them the direction is the
+/// mass-scaled residual.
 const MAX_SHIFTS: i32 = 8;
 
 /// Rounding of Π relative to |𝔸| |F| (a few ε; see `evaluate`).
