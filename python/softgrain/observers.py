@@ -180,7 +180,8 @@ class Progress:
     time, Δt, Newton and contact iterations, the coordination number (and Φ
     in a box), the grains' push on each wall along its normal (−F·n, N/m),
     ETA (from the pace since the first line, so a restarted run estimates
-    from its own part)."""
+    from its own part); before it, a line for each step retried since the
+    last one, saying what failed."""
 
     def __init__(self, every_seconds: float, stream=None):
         self.every = every_seconds
@@ -188,12 +189,16 @@ class Progress:
         self.start = wallclock.monotonic()
         self.start_done: float | None = None
         self.last = -float("inf")
+        self.retries_told = 0
 
     def __call__(self, sim, row: dict) -> None:
         now = wallclock.monotonic()
         if now - self.last < self.every and not sim.finished():
             return
         self.last = now
+        for step, dt, why in sim.retried[self.retries_told:]:
+            print(f"retried step {step} at dt={dt:.1e}: {why}", file=self.stream)
+        self.retries_told = len(sim.retried)
         done = sim.progress()
         if self.start_done is None:
             self.start_done = done

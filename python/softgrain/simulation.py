@@ -94,6 +94,8 @@ class Simulation:
         self.columns = series_columns(scenario)
         #: The adaptive Δt (:mod:`softgrain.timestep`).
         self.time_step = TimeStep.of(scenario.time)
+        #: The retried attempts of this process, as (step, Δt, the first line of the failure).
+        self.retried: list[tuple[int, float, str]] = []
         self.last_report: dict = {"newton_iterations": 0, "contact_iterations": 0, "active_contact_nodes": 0,
                                   "active_contacts": 0, "grain_contacts": 0,
                                   "wall_forces": np.zeros((len(scenario.walls), 2))}  # fmt: skip
@@ -472,6 +474,7 @@ class Simulation:
             except SolverError as e:
                 self.wall_seconds += wallclock.perf_counter() - started
                 if self.time_step.failed(dt):
+                    self.retried.append((self.model.step_count + 1, dt, str(e).splitlines()[0]))
                     continue
                 self._fail(e, checkpoint, stop_outputs, dt=dt)
             self.time_step.succeeded(dt, self.last_report["largest_move"])

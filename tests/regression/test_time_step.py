@@ -6,6 +6,7 @@ prescribed, so the stop conditions that follow from it (time.end, stop.wall_disp
 are landed on to round-off of t (a few ulps); the CFL rule bounds every step's largest point
 move; a run stopped and restarted takes the uninterrupted run's steps."""
 
+import io
 import math
 
 import numpy as np
@@ -13,6 +14,7 @@ import pytest
 
 from softgrain.config import load_scenario
 from softgrain.errors import SolverError
+from softgrain.observers import Progress
 from softgrain.simulation import Simulation
 
 from ..conftest import DEMO
@@ -42,6 +44,19 @@ def test_a_failed_step_is_retried_from_the_unchanged_state():
         replay.model.step()
     for key in ("x", "v", "F"):
         assert np.array_equal(replay.model.points()[key], sim.model.points()[key]), key
+
+
+def test_the_progress_says_which_steps_were_retried_and_why():
+    sim = Simulation(load_scenario(DEMO, [*COARSE, "time.dt=1e-3", "time.max_cell_fraction=0.2"]))
+    stream = io.StringIO()
+    sim.run([Progress(0.0, stream)])
+    lines = stream.getvalue().splitlines()
+    retried = [line for line in lines if line.startswith("retried")]
+    assert len(retried) == sim.time_step.retries >= 1
+    assert retried[0].startswith("retried step 1 at dt=1.0e-03: a material point would move 2.")
+    assert "more than time.max_cell_fraction = 0.2" in retried[0]
+    told = lines.index(retried[0])  # after the row of step 0, before that of the retried step
+    assert lines[told - 1].split()[:2] == ["step", "0"] and lines[told + 1].split()[:2] == ["step", "1"]
 
 
 def test_the_last_step_lands_on_the_wall_displacement_and_on_time_end():
