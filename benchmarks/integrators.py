@@ -5,8 +5,9 @@ quasi-static integrator and with the dynamic one at top-wall speeds of 2, 0.5 an
 each with the adaptive step from the listed Δt. For each run it prints the wall time, the
 steps and retries, the kinetic over the strain energy at the end, the bottom-wall force
 over the top-wall force at the end (1 in static equilibrium; the bottom wall lags the top
-in an impact), and the curve differences against the quasi-static run: σ/M_p and the
-rattler-free Z on windows of 0.01 in Φ from 0.80 to 0.87, as in benchmarks/time_step.py.
+in an impact), and the curve differences against the slowest dynamic run (0.1 m/s, the
+nearest to equilibrium by both measures): σ/M_p and the rattler-free Z on windows of 0.01
+in Φ from 0.80 to 0.87, as in benchmarks/time_step.py.
 Asserts nothing; writes benchmark-results/integrators.json.
 
     .venv/bin/python benchmarks/integrators.py [--threads 2]
@@ -49,14 +50,14 @@ def main() -> None:
                  bottom_over_top=float(s["bottom_wall_force_y"][-1] / -s["top_wall_force_y"][-1]),
                  curves=compaction_curves(s))  # fmt: skip
         runs.append(r)
-    stress_ref, z_ref = runs[0]["curves"]
+    stress_ref, z_ref = runs[-1]["curves"]
     for r in runs:
         stress, z = r["curves"]
         r["stress_difference"] = float(np.nanmax(np.abs(stress - stress_ref)) / abs(stress_ref[-1]))
         r["z_difference"] = float(np.nanmax(np.abs(z - z_ref)))
-    columns = ["case", "wall_s", "steps", "retries", "kinetic_over_strain", "bottom_over_top",
+    columns = ["case", "wall_s", "steps", "retries", "smallest_dt", "kinetic_over_strain", "bottom_over_top",
                "stress_difference", "z_difference", "failed"]  # fmt: skip
-    table("30 grains to Φ = 0.88 (differences against the quasi-static run)", runs, columns)
+    table("30 grains to Φ = 0.88 (differences against the dynamic run at 0.1 m/s)", runs, columns)
     keep = [{k: v for k, v in r.items() if k not in ("series", "curves")} for r in runs]
     args.results.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.results, json.dumps(keep, indent=2) + "\n")

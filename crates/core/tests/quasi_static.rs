@@ -46,7 +46,7 @@ fn a_free_grain_carries_no_momentum_into_a_quasi_static_step() {
 }
 
 /// (b): a disk (D = 10 mm, h = 1 mm) touching a floor under gravity, in
-/// quasi-static steps of 1 ms (about 25 elastic times of the disk). Each
+/// quasi-static steps of 1 ms (about 8 elastic times D/c_p of the disk). Each
 /// step relaxes the drag by about the ratio of M/Δt² to the contact
 /// stiffness (the move falls some 70-fold a step here), so after 20 steps
 /// the floor force is the weight to well within 1e-4, the contact
