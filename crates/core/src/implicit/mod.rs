@@ -43,8 +43,9 @@ pub enum Integrator {
     /// Quasi-static loading: every step starts from rest, so E of
     /// `newton` keeps only Σ m_i |u_i|² / (2Δt²) of the inertia — a
     /// proximal term that holds grains without contacts in place and whose
-    /// force, the out-of-balance M u/Δt², vanishes as (t_e/Δt)² for a grain
-    /// of elastic time t_e. Points leave the step at the rate u/Δt (PIC).
+    /// force, the out-of-balance M u/Δt², falls as (t_e/Δt)² against the
+    /// elastic forces of a grain of elastic time t_e, at a fixed displacement
+    /// per step. Points leave the step at the rate u/Δt (PIC).
     QuasiStatic,
 }
 
