@@ -17,7 +17,7 @@ mkdir -p "$work"
 for lam in $lambdas; do
     extra=()
     # Nearly incompressible grains need more Newton iterations at 20 µs: with the default 25
-    # most of the run's retries are Newton failures and it spends most steps at 2.5-5 µs.
+    # its first retries are Newton failures on single grains and it spends most steps at 2.5-5 µs.
     if [ "$lam" = 100 ]; then extra=(--set solver.newton_max_iterations=60); fi
     start=$SECONDS
     .venv/bin/softgrain run examples/compaction/lambda_$lam.toml \
