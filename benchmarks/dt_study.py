@@ -20,10 +20,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from time_step import COMPACTION, ROOT, compaction_curves, run, table  # noqa: E402
+from time_step import COMPACTION, ROOT, compaction_curves, compaction_differences, run, table  # noqa: E402
 
 from softgrain.io import atomic_write_text  # noqa: E402
 
@@ -36,12 +34,6 @@ def packing(seed: int, directory: Path) -> list[str]:
                    capture_output=True)  # fmt: skip
     box = json.loads(csv.with_suffix(".json").read_text())
     return [f"packing.file={csv}", f"wall.right.point=[{box['width']!r},0.0]", f"wall.top.point=[0.0,{box['height']!r}]"]
-
-
-def differences(r: dict, ref: dict) -> dict:
-    (stress, z), (stress_ref, z_ref) = r["curves"], ref["curves"]
-    return {"stress_difference": float(np.nanmax(np.abs(stress - stress_ref)) / abs(stress_ref[-1])),
-            "z_difference": float(np.nanmax(np.abs(z - z_ref)))}  # fmt: skip
 
 
 def main() -> None:
@@ -57,7 +49,7 @@ def main() -> None:
         r.update(case=f"dt {dt:.3g}", curves=compaction_curves(r["series"]))
         steps.append(r)
     for r in steps:
-        r.update(differences(r, steps[-1]))
+        r["stress_difference"], r["z_difference"] = compaction_differences(r["curves"], steps[-1]["curves"])
     seeds = [dict(steps[-1], case="seed 1")]
     with tempfile.TemporaryDirectory() as tmp:
         for seed in args.seeds:
@@ -66,7 +58,7 @@ def main() -> None:
             r.update(case=f"seed {seed}", curves=compaction_curves(r["series"]))
             seeds.append(r)
     for r in seeds:
-        r.update(differences(r, seeds[0]))
+        r["stress_difference"], r["z_difference"] = compaction_differences(r["curves"], seeds[0]["curves"])
     columns = ["case", "wall_s", "steps", "retries", "stress_difference", "z_difference", "failed"]
     table("30 grains to Φ = 0.88: each Δt against Δt/4", steps, columns)
     table(f"the same at Δt = {args.dt / 4:.3g} s: each seed against seed 1", seeds, columns)

@@ -20,10 +20,8 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from time_step import COMPACTION, ROOT, compaction_curves, run, table  # noqa: E402
+from time_step import COMPACTION, ROOT, compaction_curves, compaction_differences, run, table  # noqa: E402
 
 from softgrain.io import atomic_write_text  # noqa: E402
 
@@ -50,11 +48,8 @@ def main() -> None:
                  bottom_over_top=float(s["bottom_wall_force_y"][-1] / -s["top_wall_force_y"][-1]),
                  curves=compaction_curves(s))  # fmt: skip
         runs.append(r)
-    stress_ref, z_ref = runs[-1]["curves"]
     for r in runs:
-        stress, z = r["curves"]
-        r["stress_difference"] = float(np.nanmax(np.abs(stress - stress_ref)) / abs(stress_ref[-1]))
-        r["z_difference"] = float(np.nanmax(np.abs(z - z_ref)))
+        r["stress_difference"], r["z_difference"] = compaction_differences(r["curves"], runs[-1]["curves"])
     columns = ["case", "wall_s", "steps", "retries", "smallest_dt", "kinetic_over_strain", "bottom_over_top",
                "stress_difference", "z_difference", "failed"]  # fmt: skip
     table("30 grains to Φ = 0.88 (differences against the dynamic run at 0.1 m/s)", runs, columns)

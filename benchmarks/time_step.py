@@ -71,6 +71,13 @@ def compaction_curves(series: dict) -> tuple[np.ndarray, np.ndarray]:
             window_means(phi, series["coordination_number_no_rattlers"], centres, 0.005))
 
 
+def compaction_differences(curves: tuple, reference: tuple) -> tuple[float, float]:
+    """The largest difference of σ/M_p relative to the reference's last window, and of Z."""
+    (s, z), (s_ref, z_ref) = curves, reference
+    return (float(np.nanmax(np.abs(s - s_ref)) / abs(s_ref[~np.isnan(s_ref)][-1])),
+            float(np.nanmax(np.abs(z - z_ref))))  # fmt: skip
+
+
 def table(title: str, runs: list[dict], columns: list[str]) -> None:
     print(f"\n{title}")
     print("  " + "  ".join(f"{c:>14}" for c in columns))
@@ -102,9 +109,8 @@ def main() -> None:
                 f, f_ref = grain_curve(r["series"]), grain_curve(ref["series"])
                 r["force_diff"] = float(np.nanmax(np.abs(f / f_ref - 1)))
             else:
-                (s, z), (s_ref, z_ref) = compaction_curves(r["series"]), compaction_curves(ref["series"])
-                r["stress_diff"] = float(np.nanmax(np.abs(s - s_ref)) / abs(s_ref[~np.isnan(s_ref)][-1]))
-                r["Z_diff"] = float(np.nanmax(np.abs(z - z_ref)))
+                curves = compaction_curves(r["series"]), compaction_curves(ref["series"])
+                r["stress_diff"], r["Z_diff"] = compaction_differences(*curves)
         diffs = ["force_diff"] if stats == "grain" else ["stress_diff", "Z_diff"]
         table(f"{name} (reference: Δt = {dts[0]:g} s, the first row)", runs,
               ["scheme", "dt", "wall_s", "speedup", "steps", "retries", "smallest_dt", *diffs])  # fmt: skip
