@@ -142,16 +142,21 @@ pub fn point_stiffness(a4: &Tensor4, g: &[Vec2; 4], vol0: f64) -> [f64; 64] {
     k8
 }
 
-/// Internal force and stiffness of one point for a general ∂F/∂u (`b`, rows
-/// (a, D) = 2a + D, columns (k, c) = 2k + c):  f_kc = −V⁰ Σ Π_aD b[aD][kc],
-/// K[(k,c),(l,e)] = V⁰ Σ b[aD][kc] 𝔸_aDbE b[bE][le].
-pub fn point_force_and_stiffness(pi: &Tensor2, a4: &Tensor4, b: &[[f64; 8]; 4], vol0: f64) -> ([Vec2; 4], [f64; 64]) {
-    let row = |r: usize| ij(r / 2, r % 2);
+/// Internal force of one point for a general ∂F/∂u (`b`, rows (a, D) =
+/// 2a + D, columns (k, c) = 2k + c): f_kc = −V⁰ Σ Π_aD b[aD][kc].
+pub fn point_force(pi: &Tensor2, b: &[[f64; 8]; 4], vol0: f64) -> [Vec2; 4] {
     let mut force = [Vec2::zeros(); 4];
     for col in 0..8 {
         let f: f64 = (0..4).map(|r| pi[(r / 2, r % 2)] * b[r][col]).sum();
         force[col / 2][col % 2] = -vol0 * f;
     }
+    force
+}
+
+/// Stiffness of one point for a general ∂F/∂u (`b` as in `point_force`):
+/// K[(k,c),(l,e)] = V⁰ Σ b[aD][kc] 𝔸_aDbE b[bE][le].
+pub fn point_stiffness_of(a4: &Tensor4, b: &[[f64; 8]; 4], vol0: f64) -> [f64; 64] {
+    let row = |r: usize| ij(r / 2, r % 2);
     // ab[r][le] = Σ_s 𝔸[r, s] b[s][le]
     let mut ab = [[0.0; 8]; 4];
     for r in 0..4 {
@@ -165,7 +170,7 @@ pub fn point_force_and_stiffness(pi: &Tensor2, a4: &Tensor4, b: &[[f64; 8]; 4], 
             k8[i * 8 + j] = vol0 * (0..4).map(|r| b[r][i] * ab[r][j]).sum::<f64>();
         }
     }
-    (force, k8)
+    k8
 }
 
 /// The nearest positive semi-definite matrix to a point's symmetric 8×8

@@ -14,11 +14,11 @@
 //! definite, so its direction descends too.
 
 use super::assembly::{
-    point_force_and_stiffness, point_internal_force, point_stiffness, project_positive, pulled_gradients,
+    point_force, point_internal_force, point_stiffness, point_stiffness_of, project_positive, pulled_gradients,
 };
 use super::fbar;
 use super::linear_solve::Factorisation;
-use super::{since, GrainSystem};
+use super::{since, Deformed, GrainSystem};
 use crate::error::{NewtonRecord, SolverError};
 use crate::grain::Grain;
 use crate::grid::Vec2;
@@ -55,10 +55,10 @@ const ARMIJO: f64 = 1e-4;
 /// mass-scaled residual.
 const MAX_SHIFTS: i32 = 8;
 
-/// Rounding of Π relative to |𝔸| |F| (a few ε; see `evaluate`).
+/// Rounding of Π relative to |𝔸| |F| (a few ε; see `residual`).
 const STRESS_ROUND_OFF: f64 = 10.0 * f64::EPSILON;
 
-/// Which stiffness `evaluate` assembles.
+/// Which stiffness `stiffness` assembles.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Tangent {
     /// K = −∂R/∂u.
@@ -73,6 +73,14 @@ struct JacobianDerivatives {
     h: Vec<[f64; 8]>,
     h_bar: Vec<[f64; 8]>,
     g_bar: Vec<[f64; 64]>,
+}
+
+/// An iterate of Newton: the deformation of its u, E there and E's
+/// round-off scale.
+struct Iterate {
+    deformed: Deformed,
+    energy: f64,
+    energy_scale: f64,
 }
 
 /// The references of eq. (16) and of the residual guard within one step.
@@ -132,6 +140,10 @@ impl GrainSystem {
 
     /// Solves R(u) = 0 for this grain with external and contact nodal forces
     /// fixed, starting from the current `u`. Returns the iteration history.
+    ///
+    /// Each iterate's deformation is computed once, by the line search that
+    /// accepts it (E needs it); its residual follows from it, and its tangent
+    /// only when a Newton step is taken from it.
     pub fn solve(
         &mut self,
         grain: &Grain,
@@ -140,15 +152,15 @@ impl GrainSystem {
         f_c: &[Vec2],
         params: &NewtonParams,
     ) -> Result<Vec<NewtonRecord>, SolverError> {
-        let n = self.nodes.len();
-        let mut r = vec![0.0; 2 * n];
-        let mut values = vec![0.0; self.pattern.nnz()];
+        let forces = (f_ext, f_c);
+        let mut r = vec![0.0; 2 * self.nodes.len()];
         let mut history: Vec<NewtonRecord> = Vec::new();
-        // E and its round-off scale at the current u, once the line search has evaluated them.
-        let mut current: Option<(f64, f64)> = None;
+        let start = Instant::now();
+        let mut at = self.iterate(grain, dt, forces, &self.u).map_err(|e| self.inverted(e))?;
+        self.timings.assembly += since(start);
         loop {
             let start = Instant::now();
-            let scales = self.evaluate(grain, dt, (f_ext, f_c), &mut r, &mut values, Tangent::Consistent)?;
+            let scales = self.residual(grain, dt, forces, &at.deformed, &mut r)?;
             self.timings.assembly += since(start);
             let rn = norm(&r);
             // Finite entries can still overflow the norm or the scales (|R| ≳ 1e154): the
@@ -162,15 +174,18 @@ impl GrainSystem {
                 h.c1 < params.tol_displacement && h.c2 < params.tol_energy && rn <= params.tol_residual * scale
             });
             if rn <= ROUND_OFF * scales.round_off || criteria_met {
-                self.tangent = values;
+                if !self.solver.has_factorisation() {
+                    // No Newton step this step: the contact compliance needs K here.
+                    self.tangent = self.timed_stiffness(grain, dt, &at.deformed, Tangent::Consistent);
+                }
                 return Ok(history);
             }
             if history.len() >= params.max_iterations {
                 return Err(SolverError::NewtonNotConverged { grain: self.grain_id, history });
             }
-            let du = self.descent_direction(grain, dt, (f_ext, f_c), &values, &r)?;
-            let (alpha, accepted) = self.line_search(grain, dt, (f_ext, f_c), &du, &r, current)?;
-            current = Some(accepted);
+            let du = self.descent_direction(grain, dt, &at.deformed, &r)?;
+            let (alpha, accepted) = self.line_search(grain, dt, forces, &du, &r, &at)?;
+            at = accepted;
             let du: Vec<f64> = du.iter().map(|x| x * alpha).collect();
             let dun = norm(&du);
             let energy = du.iter().zip(&r).map(|(a, b)| a * b).sum::<f64>().abs();
@@ -188,6 +203,11 @@ impl GrainSystem {
         }
     }
 
+    /// The error of a deformation with a non-positive Jacobian at `point`.
+    fn inverted(&self, (point, jacobian): (usize, f64)) -> SolverError {
+        SolverError::NonPositiveJacobian { grain: self.grain_id, point, jacobian }
+    }
+
     /// The Newton increment K⁻¹R where K is positive definite; else that of
     /// K with each point's block projected to positive semi-definite
     /// (`project_positive`), which descends E; should that fail to
@@ -197,23 +217,19 @@ impl GrainSystem {
         &mut self,
         grain: &Grain,
         dt: f64,
-        forces: (&[Vec2], &[Vec2]),
-        values: &[f64],
+        deformed: &Deformed,
         r: &[f64],
     ) -> Result<Vec<f64>, SolverError> {
+        let values = self.timed_stiffness(grain, dt, deformed, Tangent::Consistent);
         let start = Instant::now();
-        let factorised = self.solver.factorise(&self.pattern, values);
+        let factorised = self.solver.factorise(&self.pattern, &values);
         self.timings.factorisation += since(start);
         match factorised {
             Ok(Factorisation::Cholesky) => return self.solve_direction(r),
             Err(message) => return Err(SolverError::Factorisation { grain: self.grain_id, message }),
             Ok(Factorisation::Lu) => {}
         }
-        let mut projected = vec![0.0; values.len()];
-        let mut scratch = vec![0.0; r.len()];
-        let start = Instant::now();
-        self.evaluate(grain, dt, forces, &mut scratch, &mut projected, Tangent::Projected)?;
-        self.timings.assembly += since(start);
+        let mut projected = self.timed_stiffness(grain, dt, deformed, Tangent::Projected);
         let mut tau = 0.0;
         for k in 0..=MAX_SHIFTS {
             if k > 0 {
@@ -237,6 +253,14 @@ impl GrainSystem {
         Ok(r.iter().enumerate().map(|(i, x)| x * dt * dt / self.mass[i / 2]).collect())
     }
 
+    /// `stiffness`, its time counted as assembly.
+    fn timed_stiffness(&mut self, grain: &Grain, dt: f64, deformed: &Deformed, tangent: Tangent) -> Vec<f64> {
+        let start = Instant::now();
+        let values = self.stiffness(grain, dt, deformed, tangent);
+        self.timings.assembly += since(start);
+        values
+    }
+
     /// K⁻¹R with the last factorisation.
     fn solve_direction(&mut self, r: &[f64]) -> Result<Vec<f64>, SolverError> {
         let mut du = r.to_vec();
@@ -249,11 +273,11 @@ impl GrainSystem {
         Ok(du)
     }
 
-    /// Backtracking on E from the current u along `du`: the first α = 2⁻ᵏ with
-    /// E(u + α du) ≤ E(u) − c α du·R (Armijo), or α = 1 when E cannot resolve
-    /// the predicted decrease (du·R below E's round-off: the quadratic regime,
-    /// where Newton's own criteria take over). `current`: E and its scale at
-    /// the current u if already known. Moves u; returns α and E, scale there.
+    /// Backtracking on E from the current iterate `at` along `du`: the first
+    /// α = 2⁻ᵏ with E(u + α du) ≤ E(u) − c α du·R (Armijo), or α = 1 when E
+    /// cannot resolve the predicted decrease (du·R below E's round-off: the
+    /// quadratic regime, where Newton's own criteria take over). Moves u;
+    /// returns α and the new iterate.
     fn line_search(
         &mut self,
         grain: &Grain,
@@ -261,51 +285,60 @@ impl GrainSystem {
         forces: (&[Vec2], &[Vec2]),
         du: &[f64],
         r: &[f64],
-        current: Option<(f64, f64)>,
-    ) -> Result<(f64, (f64, f64)), SolverError> {
+        at: &Iterate,
+    ) -> Result<(f64, Iterate), SolverError> {
         let trial = |alpha: f64| -> Vec<Vec2> {
             self.u.iter().enumerate().map(|(a, u)| u + Vec2::new(du[2 * a], du[2 * a + 1]) * alpha).collect()
         };
         let slope = du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>();
-        let (e0, e_scale) = current
-            .unwrap_or_else(|| self.energy(grain, dt, forces, &self.u).unwrap_or((f64::INFINITY, f64::INFINITY)));
-        let resolvable = slope > ROUND_OFF * e_scale;
+        let resolvable = slope > ROUND_OFF * at.energy_scale;
+        let start = Instant::now();
         let mut alpha = 1.0;
         let mut inverted = None;
+        let mut accepted = None;
         for _ in 0..=MAX_HALVINGS {
             let u = trial(alpha);
-            match self.energy(grain, dt, forces, &u) {
+            match self.iterate(grain, dt, forces, &u) {
                 Err(point) => inverted = Some(point),
-                Ok((e, scale)) if !resolvable || e <= e0 - ARMIJO * alpha * slope => {
-                    self.u = u;
-                    return Ok((alpha, (e, scale)));
+                Ok(next) if !resolvable || next.energy <= at.energy - ARMIJO * alpha * slope => {
+                    accepted = Some((u, alpha, next));
+                    break;
                 }
                 Ok(_) => inverted = None,
             }
             alpha *= 0.5;
         }
-        let shortest = 2.0 * alpha;
-        match (inverted, self.energy(grain, dt, forces, &trial(shortest))) {
-            (Some((point, jacobian)), _) => {
-                Err(SolverError::NonPositiveJacobian { grain: self.grain_id, point, jacobian })
+        let accepted = match accepted {
+            Some(found) => Some(found),
+            // E is flat to round-off along du: take the shortest step.
+            None if inverted.is_none() => {
+                let shortest = 2.0 * alpha;
+                let u = trial(shortest);
+                self.iterate(grain, dt, forces, &u).ok().filter(|next| next.energy.is_finite()).map(|n| (u, shortest, n))
             }
-            (None, Ok((e, scale))) if e.is_finite() => {
-                self.u = trial(shortest); // E is flat to round-off along du: take the shortest step
-                Ok((shortest, (e, scale)))
+            None => None,
+        };
+        self.timings.assembly += since(start);
+        match (accepted, inverted) {
+            (Some((u, alpha, next)), _) => {
+                self.u = u;
+                Ok((alpha, next))
             }
-            _ => Err(SolverError::NotFinite { grain: self.grain_id, quantity: "incremental potential" }),
+            (None, Some(point)) => Err(self.inverted(point)),
+            (None, None) => Err(SolverError::NotFinite { grain: self.grain_id, quantity: "incremental potential" }),
         }
     }
 
-    /// E(u) of the module docs and the sum of the magnitudes of its terms
-    /// (its round-off scale); Err with the first inverted point.
-    fn energy(
+    /// The deformation of `u` and E(u) of the module docs with the sum of the
+    /// magnitudes of its terms (its round-off scale); E = ∞ where it
+    /// overflows. Err with the first inverted point.
+    fn iterate(
         &self,
         grain: &Grain,
         dt: f64,
         (f_ext, f_c): (&[Vec2], &[Vec2]),
         u: &[Vec2],
-    ) -> Result<(f64, f64), (usize, f64)> {
+    ) -> Result<Iterate, (usize, f64)> {
         let deformed = self.deformations(grain, u)?;
         let pts = &grain.points;
         let (mut e, mut scale) = (0.0, 0.0);
@@ -320,17 +353,19 @@ impl GrainSystem {
             e += inertia * (u[a] - carried).norm_squared() - work;
             scale += inertia * (u[a].norm_squared() + carried.norm_squared()) + work.abs();
         }
-        Ok(if e.is_finite() { (e, scale) } else { (f64::INFINITY, f64::INFINITY) })
+        let (energy, energy_scale) = if e.is_finite() { (e, scale) } else { (f64::INFINITY, f64::INFINITY) };
+        Ok(Iterate { deformed, energy, energy_scale })
     }
 
-    /// Per point h_p = ∂ ln ΔJ_p/∂u, and per cell H̄_c = ∂ΔJ̄_c/∂u and
-    /// Ḡ_c = ∂²ΔJ̄_c/∂u² over the cell's four nodes (F-bar; empty otherwise).
-    fn jacobian_derivatives(&self, deformed: &super::Deformed) -> JacobianDerivatives {
+    /// Per point h_p = ∂ ln ΔJ_p/∂u, and per cell H̄_c = ∂ΔJ̄_c/∂u and, for
+    /// the tangent (`with_hessian`), Ḡ_c = ∂²ΔJ̄_c/∂u² over the cell's four
+    /// nodes (F-bar; empty otherwise).
+    fn jacobian_derivatives(&self, deformed: &Deformed, with_hessian: bool) -> JacobianDerivatives {
         let Some(cells) = &self.cells else { return JacobianDerivatives::default() };
         let mut d = JacobianDerivatives {
             h: Vec::with_capacity(cells.of_point.len()),
             h_bar: vec![[0.0; 8]; cells.count],
-            g_bar: vec![[0.0; 64]; cells.count],
+            g_bar: if with_hessian { vec![[0.0; 64]; cells.count] } else { Vec::new() },
         };
         for (p, &c) in cells.of_point.iter().enumerate() {
             let h = fbar::log_jacobian_gradient(&deformed.finc[p], &self.stencils[p].grad);
@@ -338,82 +373,55 @@ impl GrainSystem {
             for (acc, hk) in d.h_bar[c].iter_mut().zip(h) {
                 *acc += w * hk;
             }
-            fbar::add_jacobian_hessian(&mut d.g_bar[c], &h, w);
+            if with_hessian {
+                fbar::add_jacobian_hessian(&mut d.g_bar[c], &h, w);
+            }
             d.h.push(h);
         }
         d
     }
 
+    /// ∂F_{n+1}/∂u of point `p` under F-bar (`fbar::deformation_gradient_derivative`).
+    fn fbar_derivative(&self, p: usize, g: &[Vec2; 4], deformed: &Deformed, jd: &JacobianDerivatives) -> [[f64; 8]; 4] {
+        let c = self.cells.as_ref().expect("F-bar cells").of_point[p];
+        let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
+        fbar::deformation_gradient_derivative(beta, g, &deformed.f_new[p], &jd.h_bar[c], deformed.dj_bar[c], &jd.h[p])
+    }
+
     /// Residual R = f_ext + f_int(u) + f_c − M a(u) (eq. A.4, a from eq. 12)
-    /// into `r`, and the tangent K (eq. A.3) into `values`. Returns the force
-    /// scales of R (`Scales`).
-    fn evaluate(
+    /// of the displacement `u` deformed as `deformed`, into `r`. Returns the
+    /// force scales of R (`Scales`).
+    fn residual(
         &self,
         grain: &Grain,
         dt: f64,
         (f_ext, f_c): (&[Vec2], &[Vec2]),
+        deformed: &Deformed,
         r: &mut [f64],
-        values: &mut [f64],
-        tangent: Tangent,
     ) -> Result<Scales, SolverError> {
         let pts = &grain.points;
         let n = self.nodes.len();
         let mut f_int = vec![Vec2::zeros(); n];
         let mut f_abs = vec![Vec2::zeros(); n];
         let mut f_stiff = vec![0.0; n];
-        values.iter_mut().for_each(|v| *v = 0.0);
-        self.pattern.add_mass(values, &self.mass, dt);
-        let deformed = self
-            .deformations(grain, &self.u)
-            .map_err(|(point, jacobian)| SolverError::NonPositiveJacobian { grain: self.grain_id, point, jacobian })?;
-        let jd = self.jacobian_derivatives(&deformed);
+        let jd = self.jacobian_derivatives(deformed, false);
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
             let (pi, a4) = grain.material.stress_and_tangent(&f_new);
             let g = pulled_gradients(&pts.f[p], &self.stencils[p].grad);
-            let (fp, kp) = match &self.cells {
-                None => (point_internal_force(&pi, &g, pts.vol0[p]), point_stiffness(&a4, &g, pts.vol0[p])),
-                Some(cells) => {
-                    let c = cells.of_point[p];
-                    let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
-                    let h_p = jd.h[p];
-                    let dj_bar = deformed.dj_bar[c];
-                    let b = fbar::deformation_gradient_derivative(beta, &g, &f_new, &jd.h_bar[c], dj_bar, &h_p);
-                    let (f, mut k) = point_force_and_stiffness(&pi, &a4, &b, pts.vol0[p]);
-                    let geo = fbar::geometric_stiffness(
-                        &pi,
-                        &f_new,
-                        beta,
-                        &g,
-                        &h_p,
-                        &jd.h_bar[c],
-                        &jd.g_bar[c],
-                        dj_bar,
-                        pts.vol0[p],
-                    );
-                    k.iter_mut().zip(geo).for_each(|(k, g)| *k += g);
-                    (f, k)
-                }
+            let fp = match &self.cells {
+                None => point_internal_force(&pi, &g, pts.vol0[p]),
+                Some(_) => point_force(&pi, &self.fbar_derivative(p, &g, deformed, &jd), pts.vol0[p]),
             };
-            let mut kp = kp;
-            if tangent == Tangent::Projected {
-                project_positive(&mut kp);
-            }
             // Near F = I, where Π cancels, its rounding error is a few ε times
             // the stiffness |𝔸| |F|, not ε |Π|.
             let stiffness = a4.norm() * f_new.norm();
-            let slots = &self.slots[p];
             for k in 0..4 {
                 let a = self.stencil_nodes[p][k];
                 if a != u32::MAX {
                     f_int[a as usize] += fp[k];
                     f_abs[a as usize] += fp[k].abs();
                     f_stiff[a as usize] += pts.vol0[p] * stiffness * g[k].norm();
-                }
-            }
-            for (s, kv) in slots.iter().zip(kp.iter()) {
-                if *s != u32::MAX {
-                    values[*s as usize] += kv;
                 }
             }
         }
@@ -446,6 +454,51 @@ impl GrainSystem {
                 + s_momentum.sqrt()
                 + STRESS_ROUND_OFF / ROUND_OFF * s_stiff.sqrt(),
         })
+    }
+
+    /// The tangent K = M/Δt² + Σ_p V⁰_p Gᵀ 𝔸̃ G (eq. A.3) at the displacement
+    /// deformed as `deformed`, or with each point's block projected.
+    fn stiffness(&self, grain: &Grain, dt: f64, deformed: &Deformed, tangent: Tangent) -> Vec<f64> {
+        let pts = &grain.points;
+        let mut values = vec![0.0; self.pattern.nnz()];
+        self.pattern.add_mass(&mut values, &self.mass, dt);
+        let jd = self.jacobian_derivatives(deformed, true);
+        for p in 0..pts.len() {
+            let f_new = deformed.f_new[p];
+            let (pi, a4) = grain.material.stress_and_tangent(&f_new);
+            let g = pulled_gradients(&pts.f[p], &self.stencils[p].grad);
+            let mut kp = match &self.cells {
+                None => point_stiffness(&a4, &g, pts.vol0[p]),
+                Some(cells) => {
+                    let c = cells.of_point[p];
+                    let b = self.fbar_derivative(p, &g, deformed, &jd);
+                    let mut k = point_stiffness_of(&a4, &b, pts.vol0[p]);
+                    let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
+                    let geo = fbar::geometric_stiffness(
+                        &pi,
+                        &f_new,
+                        beta,
+                        &g,
+                        &jd.h[p],
+                        &jd.h_bar[c],
+                        &jd.g_bar[c],
+                        deformed.dj_bar[c],
+                        pts.vol0[p],
+                    );
+                    k.iter_mut().zip(geo).for_each(|(k, g)| *k += g);
+                    k
+                }
+            };
+            if tangent == Tangent::Projected {
+                project_positive(&mut kp);
+            }
+            for (s, kv) in self.slots[p].iter().zip(kp.iter()) {
+                if *s != u32::MAX {
+                    values[*s as usize] += kv;
+                }
+            }
+        }
+        values
     }
 }
 
@@ -480,15 +533,16 @@ mod tests {
             let f_ext: Vec<Vec2> = (0..n).map(|a| Vec2::new(0.0, -9.81 * sys.mass[a])).collect();
             let f_c: Vec<Vec2> = (0..n).map(|a| Vec2::new(if a % 11 == 0 { 5.0 } else { 0.0 }, 0.0)).collect();
             let dt = 1e-5;
-            let (mut r, mut values) = (vec![0.0; 2 * n], vec![0.0; sys.pattern.nnz()]);
-            sys.evaluate(&grain, dt, (&f_ext, &f_c), &mut r, &mut values, Tangent::Consistent).unwrap();
+            let mut r = vec![0.0; 2 * n];
+            let at = sys.iterate(&grain, dt, (&f_ext, &f_c), &sys.u).unwrap();
+            sys.residual(&grain, dt, (&f_ext, &f_c), &at.deformed, &mut r).unwrap();
             let eps = 1e-9;
             for seed in 0..4 {
                 let d: Vec<Vec2> = (0..n)
                     .map(|a| Vec2::new(((a * 7 + seed) % 5) as f64 - 2.0, ((a * 3 + seed) % 7) as f64 - 3.0))
                     .collect();
                 let shifted = |s: f64| -> Vec<Vec2> { sys.u.iter().zip(&d).map(|(u, d)| u + d * s).collect() };
-                let e = |u: &[Vec2]| sys.energy(&grain, dt, (&f_ext, &f_c), u).unwrap().0;
+                let e = |u: &[Vec2]| sys.iterate(&grain, dt, (&f_ext, &f_c), u).unwrap().energy;
                 let slope = (e(&shifted(eps)) - e(&shifted(-eps))) / (2.0 * eps);
                 let r_d: f64 = (0..n).map(|a| r[2 * a] * d[a].x + r[2 * a + 1] * d[a].y).sum();
                 println!("{kinematics:?} direction {seed}: dE/ds = {slope:.6e}, −R·d = {:.6e}", -r_d);
@@ -528,18 +582,23 @@ mod tests {
                 );
             }
             let zero = vec![Vec2::zeros(); n];
-            let (mut r, mut values) = (vec![0.0; 2 * n], vec![0.0; sys.pattern.nnz()]);
-            sys.evaluate(&grain, 1e-6, (&zero, &zero), &mut r, &mut values, Tangent::Consistent).unwrap();
+            let residual = |sys: &GrainSystem| {
+                let mut r = vec![0.0; 2 * n];
+                let at = sys.iterate(&grain, 1e-6, (&zero, &zero), &sys.u).unwrap();
+                sys.residual(&grain, 1e-6, (&zero, &zero), &at.deformed, &mut r).unwrap();
+                r
+            };
+            let at = sys.iterate(&grain, 1e-6, (&zero, &zero), &sys.u).unwrap();
+            let values = sys.stiffness(&grain, 1e-6, &at.deformed, Tangent::Consistent);
             let eps = 1e-9;
             let mut worst: f64 = 0.0;
             for j in (0..2 * n).step_by(7) {
-                let (mut rp, mut rm, mut scratch) = (vec![0.0; 2 * n], vec![0.0; 2 * n], values.clone());
                 let u0 = sys.u.clone();
                 sys.u[j / 2][j % 2] += eps;
-                sys.evaluate(&grain, 1e-6, (&zero, &zero), &mut rp, &mut scratch, Tangent::Consistent).unwrap();
+                let rp = residual(&sys);
                 sys.u = u0.clone();
                 sys.u[j / 2][j % 2] -= eps;
-                sys.evaluate(&grain, 1e-6, (&zero, &zero), &mut rm, &mut scratch, Tangent::Consistent).unwrap();
+                let rm = residual(&sys);
                 sys.u = u0;
                 let mut col = vec![0.0; 2 * n];
                 let (s, e) = (sys.pattern.col_ptr[j] as usize, sys.pattern.col_ptr[j + 1] as usize);
