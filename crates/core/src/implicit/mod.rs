@@ -12,6 +12,7 @@ pub use explicit::explicit_update;
 pub use fbar::Kinematics;
 pub use newton::NewtonParams;
 
+use std::collections::HashMap;
 use std::time::Instant;
 
 use crate::error::SolverError;
@@ -108,8 +109,10 @@ pub struct GrainSystem {
     reference: Option<newton::Reference>,
     /// K at the last converged solve (for the contact compliance).
     tangent: Vec<f64>,
-    /// Tangent entries of each point's 8×8 block (see `Pattern::point_slots`).
+    /// Tangent entries of the 8×8 block of each cell holding points (see
+    /// `Pattern::point_slots`), and the cell of each point.
     slots: Vec<[u32; 64]>,
+    slots_of_point: Vec<u32>,
     solver: LinearSolver,
 }
 
@@ -149,7 +152,17 @@ impl GrainSystem {
             .map(|st| std::array::from_fn(|k| active_of_local[window.local(st.nodes[k]).unwrap()]))
             .collect();
         let pattern = Pattern::new(&window, &active_of_local, nodes.len());
-        let slots = stencil_nodes.iter().map(|nodes| pattern.point_slots(nodes)).collect();
+        let (mut slots, mut cells) = (Vec::new(), HashMap::new());
+        let slots_of_point = stencils
+            .iter()
+            .zip(&stencil_nodes)
+            .map(|(st, nodes)| {
+                *cells.entry(st.nodes[0]).or_insert_with(|| {
+                    slots.push(pattern.point_slots(nodes));
+                    slots.len() as u32 - 1
+                })
+            })
+            .collect();
         let solver = match previous {
             Some(prev) if prev.window == window && prev.nodes == nodes => prev.solver.symbolic_only(),
             _ => LinearSolver::new(),
@@ -174,6 +187,7 @@ impl GrainSystem {
             reference: None,
             pattern,
             slots,
+            slots_of_point,
             solver,
         }
     }

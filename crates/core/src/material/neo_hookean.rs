@@ -1,7 +1,7 @@
 //! Compressible Neo-Hookean: S = (λ ln J − μ) C⁻¹ + μ I (eq. 18), so
 //! Π = F S = μ (F − F⁻ᵀ) + λ ln J F⁻ᵀ.
 
-use super::{ij, Hyperelastic, Lame, Tensor2, Tensor4};
+use super::{Hyperelastic, Lame, Tensor2, Tensor4};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NeoHookean(pub Lame);
@@ -27,20 +27,17 @@ impl Hyperelastic for NeoHookean {
         let Lame { lambda, mu } = self.0;
         let (inv, ln_j) = Self::inverse_and_log_j(f);
         let c = mu - lambda * ln_j;
-        let mut a = Tensor4::zeros();
-        for i in 0..3 {
-            for j in 0..3 {
-                for k in 0..3 {
-                    for l in 0..3 {
-                        let mut v = c * inv[(j, k)] * inv[(l, i)] + lambda * inv[(j, i)] * inv[(l, k)];
-                        if i == k && j == l {
-                            v += mu;
-                        }
-                        a[(ij(i, j), ij(k, l))] = v;
-                    }
-                }
+        let columns: [[f64; 3]; 3] = inv.into();
+        let f_inv = |r: usize, s: usize| columns[s][r];
+        let a = Tensor4::from_fn(|row, col| {
+            let (i, j, k, l) = (row / 3, row % 3, col / 3, col % 3);
+            let v = c * f_inv(j, k) * f_inv(l, i) + lambda * f_inv(j, i) * f_inv(l, k);
+            if i == k && j == l {
+                v + mu
+            } else {
+                v
             }
-        }
+        });
         let pi = (f - inv.transpose()) * mu + inv.transpose() * (lambda * ln_j);
         (pi, a)
     }
