@@ -37,6 +37,7 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
       newton_tol_energy         -       1e-10, in (0, 1)   eps2 of eq. 16
       newton_tol_residual       -       1e-8,  in (0, 1)   relative residual guard |R|/|R0|
       newton_max_iterations     -       25, >= 1
+      newton_reuse_contraction  -       0.25, in [0, 1)  reuse K while |R| falls below this fraction per iteration; 0 = plain Newton
       contact_tol               -       1e-6,  in (0, 1)   relative change of contact forces and violation of Signorini/Coulomb
       contact_max_iterations    -       500, >= 1
       threads                   -       0 (= all cores), in [0, 1024]
@@ -260,6 +261,13 @@ class SolverConfig(_Section):
     newton_tol_energy: Num = _field(1e-10, doc="eps2 of eq. 16", gt=0, lt=1)
     newton_tol_residual: Num = _field(1e-8, doc="relative residual guard |R|/|R0|", gt=0, lt=1)
     newton_max_iterations: int = _field(25, doc="Newton iterations per step", ge=1)
+    newton_reuse_contraction: Num = _field(
+        0.25,
+        doc="a Newton iteration reuses the step's last factorised K while the previous one cut |R| below this "
+        "fraction; 0 = a fresh K every iteration (plain Newton)",
+        ge=0,
+        lt=1,
+    )
     contact_tol: Num = _field(1e-6, doc="relative change of contact forces and violation of Signorini/Coulomb", gt=0, lt=1)
     contact_max_iterations: int = _field(500, doc="grain solves per step in the coupled iteration", ge=1)
     threads: int = _field(0, doc="worker threads, 0 = all cores", ge=0, le=MAX_THREADS)

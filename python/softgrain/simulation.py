@@ -149,6 +149,7 @@ class Simulation:
             tol_energy=s.newton_tol_energy,
             tol_residual=s.newton_tol_residual,
             max_iterations=s.newton_max_iterations,
+            reuse_contraction=s.newton_reuse_contraction,
             contact_tol=s.contact_tol,
             contact_max_iterations=s.contact_max_iterations,
             pic_fraction=scenario.discretisation.pic_fraction,

@@ -379,7 +379,7 @@ impl Model {
             s.as_ref().map_or(Vec::new(), walls)
         }));
         mine.sort_by_key(ContactNode::key);
-        let warm: HashMap<ContactKey, (f64, f64)> = self.contacts.iter().map(|c| (c.key(), (c.f_n, c.f_t))).collect();
+        let warm: rustc_hash::FxHashMap<ContactKey, (f64, f64)> = self.contacts.iter().map(|c| (c.key(), (c.f_n, c.f_t))).collect();
         for c in mine.iter_mut() {
             if let Some(&(f_n, f_t)) = warm.get(&c.key()) {
                 (c.f_n, c.f_t) = (f_n, f_t);

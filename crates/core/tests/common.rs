@@ -75,7 +75,13 @@ pub fn block(lower: [i64; 2], nx: usize, ny: usize, h: f64, ppc: usize, density:
 /// Newton tolerances far below the defaults, for tests that compare with
 /// round-off-level references.
 pub fn tight_newton() -> NewtonParams {
-    NewtonParams { tol_displacement: 1e-9, tol_energy: 1e-18, tol_residual: 1e-9, max_iterations: 30 }
+    NewtonParams {
+        tol_displacement: 1e-9,
+        tol_energy: 1e-18,
+        tol_residual: 1e-9,
+        max_iterations: 30,
+        ..NewtonParams::default()
+    }
 }
 
 /// Largest Frobenius norm of the first Piola stress over a grain's points.

@@ -44,7 +44,13 @@ fn residual_history(material: Material, a: f64, a_spin: f64, kinematics: Kinemat
     let mut system = GrainSystem::new(0, &grain, &grid, None).with_kinematics(kinematics, &grain);
     system.predict(dt);
     let zero = vec![Vec2::zeros(); system.nodes.len()];
-    let params = NewtonParams { tol_displacement: 1e-14, tol_energy: 1e-28, tol_residual: 1e-14, max_iterations: 30 };
+    let params = NewtonParams {
+        tol_displacement: 1e-14,
+        tol_energy: 1e-28,
+        tol_residual: 1e-14,
+        max_iterations: 30,
+        reuse_contraction: 0.0,
+    };
     let (history, converged) = match system.solve(&grain, dt, &zero, &zero, &params) {
         Ok(h) => (h, true),
         Err(SolverError::NewtonNotConverged { history, .. }) => (history, false),

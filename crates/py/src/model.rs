@@ -192,7 +192,7 @@ impl PyModel {
 
     /// Sets the step parameters (see the scenario's [solver] and [time]).
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, contact_tol, contact_max_iterations, pic_fraction, gravity, max_cell_fraction, normal="pair", integrator="dynamic"))]
+    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, reuse_contraction, contact_tol, contact_max_iterations, pic_fraction, gravity, max_cell_fraction, normal="pair", integrator="dynamic"))]
     fn configure(
         &mut self,
         dt: f64,
@@ -203,6 +203,7 @@ impl PyModel {
         tol_energy: f64,
         tol_residual: f64,
         max_iterations: usize,
+        reuse_contraction: f64,
         contact_tol: f64,
         contact_max_iterations: usize,
         pic_fraction: f64,
@@ -238,7 +239,7 @@ impl PyModel {
         };
         self.params = StepParams {
             dt,
-            newton: NewtonParams { tol_displacement, tol_energy, tol_residual, max_iterations },
+            newton: NewtonParams { tol_displacement, tol_energy, tol_residual, max_iterations, reuse_contraction },
             contact_tol,
             contact_max_iterations,
             coupling,

@@ -17,6 +17,8 @@
 
 use std::collections::HashMap;
 
+use rustc_hash::FxHashMap;
+
 use rayon::prelude::*;
 
 use super::{Body, ContactNode};
@@ -38,7 +40,7 @@ pub type PairKey = (usize, Body);
 #[derive(Debug, Clone)]
 struct BlockRows {
     /// First column of each pair acting on k (its unknowns are contiguous).
-    columns: HashMap<PairKey, usize>,
+    columns: FxHashMap<PairKey, usize>,
     width: usize,
     /// First column of this pair's own unknowns.
     own: usize,
@@ -100,7 +102,7 @@ struct Pair {
 /// solve misses how far a large step deforms the grains, and the coupled
 /// iteration then stalls (quasi-static steps of the 30-grain compaction at
 /// Δt = 0.125–0.5 ms: contact residual 2e-3 to 0.5 after 20 passes).
-pub struct Rows(HashMap<(usize, PairKey), BlockRows>);
+pub struct Rows(FxHashMap<(usize, PairKey), BlockRows>);
 
 /// `Rows` for this rank's pairs (`mine`, key order); `foreign`: the contacts
 /// of other ranks' pairs whose β this rank owns (their rows go to α's owner).
@@ -116,7 +118,7 @@ pub fn compliance_rows(
         Err(e) => (Vec::new(), Err(e)),
     };
     agree(comm, status)?;
-    let mut blocks: HashMap<(usize, PairKey), BlockRows> = blocks.into_iter().flatten().collect();
+    let mut blocks: FxHashMap<(usize, PairKey), BlockRows> = blocks.into_iter().flatten().collect();
     // Rows of β's compliance for the pairs whose α another rank owns.
     let mut out: HashMap<usize, Writer> = HashMap::new();
     let outgoing: Vec<((usize, PairKey), BlockRows)> = {
@@ -149,7 +151,7 @@ pub fn solve(
     comm: &mut dyn Comm,
 ) -> Result<Vec<(f64, f64)>, SolverError> {
     let mut pairs = local_pairs(plan, mine, v_rel, &rows.0);
-    let mut acting: HashMap<usize, Vec<(usize, usize)>> = HashMap::new();
+    let mut acting: FxHashMap<usize, Vec<(usize, usize)>> = FxHashMap::default();
     for (q, p) in pairs.iter().enumerate() {
         for (s, (k, _, _)) in p.sides.iter().enumerate() {
             acting.entry(*k).or_default().push((q, s));
@@ -231,7 +233,7 @@ impl Pair {
 
 /// u_k += W_k[:, column of (pair, i)] δ for every pair held here that grain
 /// k of `pair` acts on.
-fn apply(pairs: &mut [Pair], acting: &HashMap<usize, Vec<(usize, usize)>>, pair: PairKey, i: usize, delta: f64) {
+fn apply(pairs: &mut [Pair], acting: &FxHashMap<usize, Vec<(usize, usize)>>, pair: PairKey, i: usize, delta: f64) {
     let grains = std::iter::once(pair.0).chain(match pair.1 {
         Body::Grain(b) => Some(b),
         Body::Wall(_) => None,
@@ -269,7 +271,7 @@ fn local_pairs(
     plan: &Plan,
     mine: &[ContactNode],
     v_rel: &[Vec2],
-    blocks: &HashMap<(usize, PairKey), BlockRows>,
+    blocks: &FxHashMap<(usize, PairKey), BlockRows>,
 ) -> Vec<Pair> {
     let mut pairs: Vec<Pair> = Vec::new();
     let mut start = 0;
@@ -353,7 +355,7 @@ fn grain_blocks(
             }
             let w = system.as_mut().expect("an owned grain").compliance(&dirs, dt)?;
             let width = dirs.len();
-            let columns: HashMap<PairKey, usize> = firsts.iter().map(|&(key, first, _)| (key, first)).collect();
+            let columns: FxHashMap<PairKey, usize> = firsts.iter().map(|&(key, first, _)| (key, first)).collect();
             Ok(firsts
                 .iter()
                 .map(|&(key, first, n)| {

@@ -14,7 +14,7 @@
 //! where its mass is a sliver), the larger of the two, or the line between
 //! the grain centres (exact only for rigid disks).
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use super::{Body, ContactNode, ContactSide, Detection};
 use crate::grid::Vec2;
@@ -42,7 +42,7 @@ pub fn pair_contacts(
     (detection, normal): (Detection, ContactNormal),
     friction: f64,
 ) -> Vec<ContactNode> {
-    let in_b: HashMap<_, usize> = sb.nodes.iter().enumerate().map(|(k, n)| (n.node, k)).collect();
+    let in_b: FxHashMap<_, usize> = sb.nodes.iter().enumerate().map(|(k, n)| (n.node, k)).collect();
     let shared: Vec<(usize, usize)> =
         sa.nodes.iter().enumerate().filter_map(|(ia, n)| in_b.get(&n.node).map(|&ib| (ia, ib))).collect();
     if shared.is_empty() {

@@ -31,7 +31,7 @@ pub struct Cells {
 impl Cells {
     /// Points share a cell when their stencils do (same lower-left node).
     pub fn new(stencils: &[Stencil], volumes: &[f64]) -> Cells {
-        let mut ids: std::collections::HashMap<NodeIndex, usize> = Default::default();
+        let mut ids: rustc_hash::FxHashMap<NodeIndex, usize> = Default::default();
         let of_point: Vec<usize> = stencils
             .iter()
             .map(|st| {

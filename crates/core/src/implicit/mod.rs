@@ -12,8 +12,9 @@ pub use explicit::explicit_update;
 pub use fbar::Kinematics;
 pub use newton::NewtonParams;
 
-use std::collections::HashMap;
 use std::time::Instant;
+
+use rustc_hash::FxHashMap;
 
 use crate::error::SolverError;
 use crate::grain::Grain;
@@ -152,7 +153,7 @@ impl GrainSystem {
             .map(|st| std::array::from_fn(|k| active_of_local[window.local(st.nodes[k]).unwrap()]))
             .collect();
         let pattern = Pattern::new(&window, &active_of_local, nodes.len());
-        let (mut slots, mut cells) = (Vec::new(), HashMap::new());
+        let (mut slots, mut cells) = (Vec::new(), FxHashMap::default());
         let slots_of_point = stencils
             .iter()
             .zip(&stencil_nodes)

@@ -36,11 +36,24 @@ pub struct NewtonParams {
     /// so that C1 and C2 cannot accept a step whose forces do not balance.
     pub tol_residual: f64,
     pub max_iterations: usize,
+    /// A Newton iteration reuses the last factorisation of the step (a chord
+    /// step: no tangent assembled or factorised) while the previous
+    /// iteration cut ‖R‖ below this fraction, in the first half of
+    /// `max_iterations`; 0 refreshes K at every iteration (plain Newton,
+    /// quadratic near the solution). The old K still contracts fast there,
+    /// and a Newton iteration costs mostly its tangent and factorisation.
+    pub reuse_contraction: f64,
 }
 
 impl Default for NewtonParams {
     fn default() -> Self {
-        NewtonParams { tol_displacement: 1e-6, tol_energy: 1e-10, tol_residual: 1e-8, max_iterations: 25 }
+        NewtonParams {
+            tol_displacement: 1e-6,
+            tol_energy: 1e-10,
+            tol_residual: 1e-8,
+            max_iterations: 25,
+            reuse_contraction: 0.25,
+        }
     }
 }
 
@@ -183,7 +196,10 @@ impl GrainSystem {
             if history.len() >= params.max_iterations {
                 return Err(SolverError::NewtonNotConverged { grain: self.grain_id, history });
             }
-            let du = self.descent_direction(grain, dt, &at.deformed, &r)?;
+            let reuse = self.solver.has_factorisation()
+                && 2 * history.len() < params.max_iterations
+                && history.last().is_none_or(|h| rn < params.reuse_contraction * h.residual_norm);
+            let du = self.descent_direction(grain, dt, (&at.deformed, at.energy_scale), &r, reuse)?;
             let (alpha, accepted) = self.line_search(grain, dt, forces, &du, &r, &at)?;
             at = accepted;
             let du: Vec<f64> = du.iter().map(|x| x * alpha).collect();
@@ -208,7 +224,10 @@ impl GrainSystem {
         SolverError::NonPositiveJacobian { grain: self.grain_id, point, jacobian }
     }
 
-    /// The Newton increment K⁻¹R where K is positive definite; else that of
+    /// With `reuse`, the direction of the last factorisation (K of an earlier
+    /// iterate of this step) where it descends E by more than E's round-off.
+    /// Else the Newton increment
+    /// K⁻¹R where K is positive definite; else that of
     /// K with each point's block projected to positive semi-definite
     /// (`project_positive`), which descends E; should that fail to
     /// factorise or descend, that of K + τ M/Δt² for τ = 1, 10, …, and past
@@ -217,9 +236,20 @@ impl GrainSystem {
         &mut self,
         grain: &Grain,
         dt: f64,
-        deformed: &Deformed,
+        (deformed, energy_scale): (&Deformed, f64),
         r: &[f64],
+        reuse: bool,
     ) -> Result<Vec<f64>, SolverError> {
+        let descends = |du: &[f64]| du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>() > 0.0;
+        if reuse {
+            if let Ok(du) = self.solve_direction(r) {
+                // Only where the line search can check the decrease of E: in its
+                // round-off regime Newton's quadratic steps are what converge.
+                if du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>() > ROUND_OFF * energy_scale {
+                    return Ok(du);
+                }
+            }
+        }
         let values = self.timed_stiffness(grain, dt, deformed, Tangent::Consistent);
         let start = Instant::now();
         let factorised = self.solver.factorise(&self.pattern, &values);
@@ -245,7 +275,7 @@ impl GrainSystem {
                 continue;
             }
             if let Ok(du) = self.solve_direction(r) {
-                if du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>() > 0.0 {
+                if descends(&du) {
                     return Ok(du);
                 }
             }
@@ -314,7 +344,10 @@ impl GrainSystem {
             None if inverted.is_none() => {
                 let shortest = 2.0 * alpha;
                 let u = trial(shortest);
-                self.iterate(grain, dt, forces, &u).ok().filter(|next| next.energy.is_finite()).map(|n| (u, shortest, n))
+                self.iterate(grain, dt, forces, &u)
+                    .ok()
+                    .filter(|next| next.energy.is_finite())
+                    .map(|n| (u, shortest, n))
             }
             None => None,
         };
