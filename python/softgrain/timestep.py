@@ -9,7 +9,9 @@ doubles, up to ``time.dt_max``, unless the last step's largest point move,
 scaled to the doubled Δt, would break the CFL rule. Each failure doubles the
 steps that growth then waits for (up to :data:`MAX_GROW_AFTER`), and each growth
 halves them again (down to :data:`GROW_AFTER`): a run whose larger Δt keeps
-failing tries it less and less often, instead of failing every few steps.
+failing tries it less often, instead of failing every few steps, and a run
+whose hard moment has passed is back at its largest Δt within a few dozen
+steps.
 
 The controller is deterministic and its inputs (a step's success, its Δt and its
 largest move) are the same on every MPI rank, so every rank takes the same Δt.
@@ -24,8 +26,12 @@ from dataclasses import asdict, dataclass
 from .config import TimeConfig
 
 #: Steps in a row without a retry after which Δt doubles, at least and at most.
+#: A failed attempt costs a few steps (a contact iteration gives up after
+#: 20 stalled passes; a step takes about 5), so trying the larger Δt at most
+#: every 32 steps wastes some 15 % at worst, while a larger bound left the
+#: λ = 100 MPa compaction at 2.5 µs for its last 40 steps after 15 retries.
 GROW_AFTER = 8
-MAX_GROW_AFTER = 512
+MAX_GROW_AFTER = 32
 
 
 @dataclass

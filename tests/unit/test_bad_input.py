@@ -263,6 +263,10 @@ SCENARIO_CASES: dict[str, Case] = {
         _set("time.max_cell_fraction", 0.0), ("time.max_cell_fraction",), ("time.max_cell_fraction = 0.0: expected a finite number in (0, 1]",)),
     "cell fraction above one cell": Case(
         sets=("time.max_cell_fraction=1.5",), keys=("time.max_cell_fraction",), says=("time.max_cell_fraction = 1.5: expected a finite number in (0, 1]",)),
+    "chord reuse at no contraction": Case(
+        sets=("solver.newton_reuse_contraction=1",), keys=("solver.newton_reuse_contraction",), says=("solver.newton_reuse_contraction = 1: expected a finite number in [0, 1)",)),
+    "negative chord contraction": Case(
+        sets=("solver.newton_reuse_contraction=-0.1",), keys=("solver.newton_reuse_contraction",), says=("solver.newton_reuse_contraction = -0.1: expected a finite number in [0, 1)",)),
     "unknown integrator": Case(
         sets=("time.integrator=implicit",), keys=("time.integrator",), says=("one of 'dynamic', 'quasi_static'",)),
     # -- grains and walls ----------------------------------------------------------------

@@ -72,6 +72,7 @@ def test_valid_scenario_loads_with_defaults(raw):
     assert s.solver.newton_tol_energy == 1e-10
     assert s.solver.newton_tol_residual == 1e-8
     assert s.solver.newton_max_iterations == 25
+    assert s.solver.newton_reuse_contraction == 0.25
     assert s.solver.contact_tol == 1e-6
     assert s.solver.contact_max_iterations == 500
     assert s.solver.threads == 0
