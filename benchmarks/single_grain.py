@@ -43,8 +43,9 @@ def measure(cell: float, travel: float, threads: int) -> dict:
     wall = time.perf_counter() - start
     # The explicit yardstick runs on a copy of the final state; its cost does not
     # depend on Δt, so a Δt far below its stability limit keeps the copy intact.
+    # The fastest of five trials: a 20 ms measurement is easily slowed by anything else running.
     repeats = 200
-    explicit = sim.model.time_explicit_update(0, 1e-12, repeats) / repeats
+    explicit = min(sim.model.time_explicit_update(0, 1e-12, repeats) for _ in range(5)) / repeats
     per = 1e6 / (n_points * newton)  # µs per point per Newton iteration
     return {
         "cell": cell, "points": n_points, "steps": steps, "steps_per_s": steps / wall,

@@ -23,7 +23,9 @@ use crate::error::SolverError;
 use crate::grain::{Grain, MaterialPoints};
 use crate::grid::{Grid, NodeIndex, Vec2, Window};
 use crate::implicit::{GrainSystem, Integrator, Kinematics, NewtonParams, Timings};
-use crate::parallel::{agree, send_and_receive, sum_over_ranks, Comm, ExactSum, Plan, Reader, Serial, Timed, Writer};
+use crate::parallel::{
+    agree, max_over_ranks, send_and_receive, sum_over_ranks, Comm, ExactSum, Plan, Reader, Serial, Timed, Writer,
+};
 
 /// How contact forces are updated between grain solves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -97,7 +99,8 @@ pub struct StepReport {
     /// Newton iterations of the step: per contact iteration, the largest
     /// count over grains (the critical path), summed over contact iterations.
     pub newton_iterations: usize,
-    /// Grain solves in the coupled iteration (1 when the warm start holds).
+    /// Grain solves in the coupled iteration (1 when the warm start holds),
+    /// the damped contact update's trials included.
     pub contact_iterations: usize,
     /// Potential contact nodes of the step (the size of the contact problem).
     pub contact_nodes: usize,
@@ -379,7 +382,8 @@ impl Model {
             s.as_ref().map_or(Vec::new(), walls)
         }));
         mine.sort_by_key(ContactNode::key);
-        let warm: rustc_hash::FxHashMap<ContactKey, (f64, f64)> = self.contacts.iter().map(|c| (c.key(), (c.f_n, c.f_t))).collect();
+        let warm: rustc_hash::FxHashMap<ContactKey, (f64, f64)> =
+            self.contacts.iter().map(|c| (c.key(), (c.f_n, c.f_t))).collect();
         for c in mine.iter_mut() {
             if let Some(&(f_n, f_t)) = warm.get(&c.key()) {
                 (c.f_n, c.f_t) = (f_n, f_t);
@@ -409,7 +413,27 @@ impl Model {
 
     /// The paper's scheme: grains solve with the current contact forces, then
     /// every contact force is updated from the relative velocities (eqs. 6–7),
-    /// until the forces stop changing. Returns (Newton, contact) iterations.
+    /// until the forces stop changing. Returns (Newton iterations, grain solves).
+    ///
+    /// With the compliance update and no friction, the update is a projected
+    /// Newton step of the dual problem, and it is damped so that the dual
+    /// function rises (`DualSearch`): for each grain, u(f) minimises
+    /// E(u) − f·D u, so g(f) = Σ_grains min_u E + Σ_walls Δt f·v_wall is
+    /// concave in the contact forces f, its gradient is −Δt times the relative
+    /// velocities at the contact nodes and its Hessian −Δt W, with W the
+    /// Delassus operator (`delassus`). The contact solution maximises g over
+    /// f_n ≥ 0 (its optimality conditions are velocity Signorini). The update f̂
+    /// maximises g's quadratic model at the current forces over f_n ≥ 0 (the
+    /// linearised problem that `delassus::solve` solves), so f̂ − f is an ascent
+    /// direction (∇g·(f̂ − f) ≥ ½ Δt (f̂ − f)ᵀ W (f̂ − f) > 0), the segment to f̂
+    /// stays feasible, and backtracking along it until Armijo's condition holds
+    /// makes g rise at every accepted update: a feasible-direction method on a
+    /// concave function with Lipschitz gradient, whose limit points are
+    /// maxima (Bertsekas, *Nonlinear Programming*, 1999, §2.2), where each
+    /// grain's E is convex (M/Δt² makes it so near equilibrium and at small
+    /// Δt). With friction the Coulomb law is not the maximum of g over the cone
+    /// (that would be an associated, dilatant law), so the update is taken
+    /// whole, as before, and the stall detection guards it.
     fn coupled_iteration(
         &self,
         systems: &mut [Option<GrainSystem>],
@@ -419,7 +443,9 @@ impl Model {
         contact_seconds: &mut f64,
         comm: &mut Timed,
     ) -> Result<(usize, usize), SolverError> {
-        let (mut newton, mut history) = (0, Vec::new());
+        let (mut newton, mut solves, mut history) = (0, 0, Vec::new());
+        let damped = params.coupling == Coupling::Delassus && self.frictionless(contacts.mine, comm)?;
+        let mut search: Option<DualSearch> = None;
         loop {
             let f_c = nodal_contact_forces(systems, contacts.acting());
             let counts: Result<Vec<usize>, SolverError> = systems
@@ -430,21 +456,71 @@ impl Model {
                 .map(|(s, g, fe, fc)| s.solve(g, params.dt, fe, fc, &params.newton).map(|h| h.len()))
                 .collect();
             newton += agree(comm, counts.map(|c| c.into_iter().max().unwrap_or(0) as f64))? as usize;
+            solves += 1;
             let (start, waited) = (Instant::now(), comm.seconds);
-            let change = self.update_contacts(systems, contacts, params, comm)?;
-            *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
-            history.push(change);
-            if change <= params.contact_tol {
-                return Ok((newton, history.len()));
+            let dual = if damped { Some(self.dual(systems, contacts.mine, params.dt, comm)?) } else { None };
+            if let (Some(s), Some(value)) = (search.as_mut(), dual) {
+                if !s.accepts(value) {
+                    s.step *= 0.5;
+                    contacts.set_forces(&s.trial(), comm)?;
+                    *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
+                    if solves >= params.contact_max_iterations {
+                        return Err(SolverError::ContactNotConverged { history });
+                    }
+                    continue;
+                }
             }
-            if history.len() >= params.contact_max_iterations || (params.give_up_on_stall && stalled(&history)) {
+            let update = self.update_contacts(systems, contacts, params, comm)?;
+            *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
+            history.push(update.change);
+            if update.change <= params.contact_tol {
+                return Ok((newton, solves));
+            }
+            if solves >= params.contact_max_iterations || (params.give_up_on_stall && stalled(&history)) {
                 return Err(SolverError::ContactNotConverged { history });
             }
+            let base: Vec<(f64, f64)> = contacts.mine.iter().map(|c| (c.f_n, c.f_t)).collect();
+            contacts.set_forces(&update.proposed, comm)?;
+            search =
+                dual.map(|value| DualSearch { base, proposed: update.proposed, value, slope: update.slope, step: 1.0 });
         }
     }
 
-    /// Applies the contact update to every contact node; returns the larger
-    /// of the relative change of the forces, ‖Δf‖ / max(‖f‖, f_floor), and
+    /// Whether no contact node of any rank has friction.
+    fn frictionless(&self, mine: &[ContactNode], comm: &mut dyn Comm) -> Result<bool, SolverError> {
+        let local = mine.iter().map(|c| c.friction).fold(0.0, f64::max);
+        Ok(max_over_ranks(comm, &[local])?[0] <= 0.0)
+    }
+
+    /// The dual function g of `coupled_iteration` at the grains' last solves,
+    /// and the size of its terms (its round-off scale), exact over all ranks.
+    fn dual(
+        &self,
+        systems: &[Option<GrainSystem>],
+        mine: &[ContactNode],
+        dt: f64,
+        comm: &mut dyn Comm,
+    ) -> Result<Dual, SolverError> {
+        let (mut value, mut scale) = (ExactSum::default(), ExactSum::default());
+        for s in systems.iter().flatten() {
+            let (e, e_scale) = s.potential();
+            value.add(e);
+            scale.add(e_scale);
+        }
+        for c in mine {
+            if let Body::Wall(w) = c.beta {
+                let work = dt * c.force().dot(&self.walls[w].velocity);
+                value.add(work);
+                scale.add(work.abs());
+            }
+        }
+        let sums = sum_over_ranks(comm, &[value, scale])?;
+        Ok(Dual { value: sums[0], scale: sums[1] })
+    }
+
+    /// The contact update of every contact node (`Update`): the proposed
+    /// forces, the larger of the relative change of the forces,
+    /// ‖Δf‖ / max(‖f‖, f_floor), and
     /// the relative violation of the Signorini and Coulomb conditions by the
     /// current forces and velocities, ‖f − proj(f − (m*/Δt) v)‖ / max(‖f‖,
     /// f_floor): the natural residual of eqs. (6–7), zero exactly when the
@@ -454,17 +530,18 @@ impl Model {
     /// S_g the size of grain g's Newton residual terms, makes a change that
     /// Newton's own residual guard (ε_R S_g) cannot resolve count as none: it
     /// stops the iteration on round-off forces at nodes that barely touch.
-    /// Forces are only replaced when the change exceeds `contact_tol`, so the
-    /// committed forces are exactly those the grains last saw and the grains'
-    /// momentum balances the reported wall forces. The norms are exact sums
-    /// over all ranks, so every rank takes the same decision.
+    /// The caller only replaces the forces when the change exceeds
+    /// `contact_tol`, so the committed forces are exactly those the grains
+    /// last saw and the grains' momentum balances the reported wall forces.
+    /// The norms are exact sums over all ranks, so every rank takes the same
+    /// decision.
     fn update_contacts(
         &self,
         systems: &mut [Option<GrainSystem>],
         contacts: &mut Contacts,
         params: &StepParams,
         comm: &mut dyn Comm,
-    ) -> Result<f64, SolverError> {
+    ) -> Result<Update, SolverError> {
         let (dt, tol, plan) = (params.dt, params.contact_tol, contacts.plan);
         let v_rel = self.relative_velocities(systems, contacts, dt, comm)?;
         let mine = &*contacts.mine;
@@ -490,10 +567,15 @@ impl Model {
             }
             [d2, f2]
         };
+        // ∇g·(f̂ − f) = −Δt Σ (f̂ − f)·v_rel (`coupled_iteration`).
+        let mut slope = ExactSum::default();
+        for ((c, v), (f_n, f_t)) in mine.iter().zip(&v_rel).zip(&proposed) {
+            slope.add(-dt * ((f_n - c.f_n) * v.dot(&c.normal) + (f_t - c.f_t) * v.dot(&c.tangent)));
+        }
         let scale: ExactSum = systems.iter().flatten().map(GrainSystem::force_scale).collect();
         let [p_d2, p_f2] = norms(&proposed);
         let [l_d2, l_f2] = norms(&local);
-        let sums = sum_over_ranks(comm, &[p_d2, p_f2, l_d2, l_f2, scale])?;
+        let sums = sum_over_ranks(comm, &[p_d2, p_f2, l_d2, l_f2, scale, slope])?;
         let floor = params.newton.tol_residual / tol * sums[4];
         let relative = |d2: f64, f2: f64| {
             if d2 == 0.0 {
@@ -503,13 +585,7 @@ impl Model {
             }
         };
         let change = relative(sums[0], sums[1]).max(relative(sums[2], sums[3]));
-        if change > tol {
-            for (c, (f_n, f_t)) in contacts.mine.iter_mut().zip(proposed) {
-                (c.f_n, c.f_t) = (f_n, f_t);
-            }
-            contacts.share_forces(comm)?;
-        }
-        Ok(change)
+        Ok(Update { proposed, change, slope: sums[5] })
     }
 
     /// v_α − v_β at t_{n+1} at every contact node of this rank's pairs; β's
@@ -634,6 +710,64 @@ fn share_contacts(plan: &Plan, mine: &[ContactNode], comm: &mut dyn Comm) -> Res
     Ok(foreign)
 }
 
+/// One contact update (`Model::update_contacts`).
+struct Update {
+    /// The new forces of this rank's pairs, in the order of `Contacts::mine`.
+    proposed: Vec<(f64, f64)>,
+    /// The contact criterion's measure.
+    change: f64,
+    /// ∇g·(f̂ − f) of the dual function (`Model::coupled_iteration`), over all ranks.
+    slope: f64,
+}
+
+/// The dual function of `Model::coupled_iteration` at one set of forces.
+#[derive(Debug, Clone, Copy)]
+struct Dual {
+    value: f64,
+    /// Σ of the magnitudes of its terms: g is resolved to about `DUAL_ROUND_OFF` of this.
+    scale: f64,
+}
+
+/// Armijo's sufficient-increase constant of the damped contact update.
+const DUAL_ARMIJO: f64 = 1e-4;
+
+/// Rounding of the dual function relative to the size of its terms: each
+/// grain's E sums thousands of point energies and inertia terms (see
+/// `implicit::newton::ROUND_OFF` for the same margin).
+const DUAL_ROUND_OFF: f64 = 1e3 * f64::EPSILON;
+
+/// Halvings of the damped contact update before its shortest step is taken
+/// as it is (the stall detection then judges the iteration).
+const DUAL_MIN_STEP: f64 = 1.0 / 64.0;
+
+/// The backtracking of a contact update along f + θ (f̂ − f).
+struct DualSearch {
+    /// f and f̂ of this rank's pairs.
+    base: Vec<(f64, f64)>,
+    proposed: Vec<(f64, f64)>,
+    /// g(f) and ∇g·(f̂ − f).
+    value: Dual,
+    slope: f64,
+    /// θ of the trial the grains were last solved with.
+    step: f64,
+}
+
+impl DualSearch {
+    /// Whether the grains' solve at the trial forces raised g enough:
+    /// Armijo, or a rise that g cannot resolve, or the shortest step.
+    fn accepts(&self, trial: Dual) -> bool {
+        let round_off = DUAL_ROUND_OFF * (self.value.scale + trial.scale);
+        let predicted = DUAL_ARMIJO * self.step * self.slope;
+        self.step <= DUAL_MIN_STEP || self.slope <= round_off || trial.value - self.value.value >= predicted - round_off
+    }
+
+    /// The forces f + θ (f̂ − f).
+    fn trial(&self) -> Vec<(f64, f64)> {
+        let t = self.step;
+        self.base.iter().zip(&self.proposed).map(|(b, p)| (b.0 + t * (p.0 - b.0), b.1 + t * (p.1 - b.1))).collect()
+    }
+}
+
 /// The contact nodes a rank works with during a step.
 struct Contacts<'a> {
     plan: &'a Plan,
@@ -650,6 +784,15 @@ impl Contacts<'_> {
         let mut all: Vec<&ContactNode> = self.mine.iter().chain(self.foreign.iter()).collect();
         all.sort_by_key(|c| c.key());
         all.into_iter()
+    }
+
+    /// Sets the forces of this rank's pairs (in the order of `mine`) and
+    /// sends them to β's owners.
+    fn set_forces(&mut self, forces: &[(f64, f64)], comm: &mut dyn Comm) -> Result<(), SolverError> {
+        for (c, &(f_n, f_t)) in self.mine.iter_mut().zip(forces) {
+            (c.f_n, c.f_t) = (f_n, f_t);
+        }
+        self.share_forces(comm)
     }
 
     /// Sends the forces of this rank's pairs to β's owners.

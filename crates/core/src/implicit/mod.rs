@@ -108,6 +108,8 @@ pub struct GrainSystem {
     cells: Option<fbar::Cells>,
     /// References of eq. (16) for the current step.
     reference: Option<newton::Reference>,
+    /// E and its round-off scale at the last solve's solution.
+    potential: (f64, f64),
     /// K at the last converged solve (for the contact compliance).
     tangent: Vec<f64>,
     /// Tangent entries of the 8×8 block of each cell holding points (see
@@ -185,6 +187,7 @@ impl GrainSystem {
             stencils,
             stencil_nodes,
             tangent: Vec::new(),
+            potential: (0.0, 0.0),
             reference: None,
             pattern,
             slots,

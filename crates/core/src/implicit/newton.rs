@@ -146,6 +146,12 @@ impl GrainSystem {
         self.reference = None;
     }
 
+    /// E of the module docs at the last solve's solution and its round-off
+    /// scale (J per unit thickness; zeros before a solve).
+    pub fn potential(&self) -> (f64, f64) {
+        self.potential
+    }
+
     /// Size of the terms of R at the step's first iterate (N per unit thickness).
     pub fn force_scale(&self) -> f64 {
         self.reference.map_or(0.0, |r| r.scale)
@@ -187,6 +193,7 @@ impl GrainSystem {
                 h.c1 < params.tol_displacement && h.c2 < params.tol_energy && rn <= params.tol_residual * scale
             });
             if rn <= ROUND_OFF * scales.round_off || criteria_met {
+                self.potential = (at.energy, at.energy_scale);
                 if !self.solver.has_factorisation() {
                     // No Newton step this step: the contact compliance needs K here.
                     self.tangent = self.timed_stiffness(grain, dt, &at.deformed, Tangent::Consistent);
