@@ -24,6 +24,10 @@ pub enum SolverError {
     /// The coupled contact iteration did not converge; history of the contact
     /// residual (the larger of the relative force change and violation).
     ContactNotConverged { history: Vec<f64> },
+    /// The damped contact update found no rise of the dual function along
+    /// an ascent direction at its shortest step (`Model::coupled_iteration`):
+    /// a grain's solution at fixed contact forces is not unique at this Δt.
+    NoDualAscent { updates: usize },
     /// A material point would move more than `limit` cells in the step (the
     /// MPM CFL rule); the step is not committed.
     StepTooLarge { largest_move: f64, limit: f64 },
@@ -60,6 +64,12 @@ impl fmt::Display for SolverError {
                  reduce time.dt or raise solver.contact_max_iterations",
                 history.len(),
                 history.last().copied().unwrap_or(f64::NAN)
+            ),
+            SolverError::NoDualAscent { updates } => write!(
+                f,
+                "the contact update could not raise the dual function after {updates} updates, \
+                 though its gradient says it must: at this Δt the grains' incremental problems \
+                 under fixed contact forces are not convex; reduce time.dt"
             ),
             SolverError::StepTooLarge { largest_move, limit } => write!(
                 f,

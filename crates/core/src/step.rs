@@ -124,6 +124,10 @@ pub struct StepReport {
     /// The largest displacement of a material point in the step, in cells
     /// (what `StepParams::max_cell_fraction` bounds).
     pub largest_move: f64,
+    /// The dual function g of the damped contact update and its round-off
+    /// scale at each accepted update (`Model::coupled_iteration`; empty
+    /// where the update is not damped): g rises along them.
+    pub dual: Vec<(f64, f64)>,
 }
 
 type ContactKey = (usize, Body, NodeIndex);
@@ -253,7 +257,7 @@ impl Model {
         let mut contact_seconds = crate::implicit::since(start) - comm.seconds;
         systems.par_iter_mut().flatten().for_each(|s| s.predict(dt));
         let mut contacts = Contacts { plan: &plan, mine: &mut mine, foreign: &mut foreign };
-        let (newton_iterations, contact_iterations) =
+        let (newton_iterations, contact_iterations, dual) =
             self.coupled_iteration(&mut systems, &mut contacts, &f_ext, params, &mut contact_seconds, comm)?;
         let largest_move = self.largest_move(&systems, comm)?;
         if largest_move > params.max_cell_fraction {
@@ -268,6 +272,7 @@ impl Model {
         report.contact_seconds = contact_seconds;
         report.comm_seconds = comm.seconds;
         report.largest_move = largest_move;
+        report.dual = dual;
         for s in systems.iter().flatten() {
             report.timings += s.timings;
         }
@@ -413,7 +418,8 @@ impl Model {
 
     /// The paper's scheme: grains solve with the current contact forces, then
     /// every contact force is updated from the relative velocities (eqs. 6–7),
-    /// until the forces stop changing. Returns (Newton iterations, grain solves).
+    /// until the forces stop changing. Returns the Newton iterations, the
+    /// grain solves and the dual function at the accepted updates.
     ///
     /// With the compliance update and no friction, the update is a projected
     /// Newton step of the dual problem, and it is damped so that the dual
@@ -442,8 +448,8 @@ impl Model {
         params: &StepParams,
         contact_seconds: &mut f64,
         comm: &mut Timed,
-    ) -> Result<(usize, usize), SolverError> {
-        let (mut newton, mut solves, mut history) = (0, 0, Vec::new());
+    ) -> Result<(usize, usize, Vec<(f64, f64)>), SolverError> {
+        let (mut newton, mut solves, mut history, mut accepted) = (0, 0, Vec::new(), Vec::new());
         let damped = params.coupling == Coupling::Delassus && self.frictionless(contacts.mine, comm)?;
         let mut search: Option<DualSearch> = None;
         loop {
@@ -461,6 +467,9 @@ impl Model {
             let dual = if damped { Some(self.dual(systems, contacts.mine, params.dt, comm)?) } else { None };
             if let (Some(s), Some(value)) = (search.as_mut(), dual) {
                 if !s.accepts(value) {
+                    if s.step <= DUAL_MIN_STEP {
+                        return Err(SolverError::NoDualAscent { updates: history.len() });
+                    }
                     s.step *= 0.5;
                     contacts.set_forces(&s.trial(), comm)?;
                     *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
@@ -470,11 +479,14 @@ impl Model {
                     continue;
                 }
             }
+            if let Some(d) = dual {
+                accepted.push((d.value, d.scale));
+            }
             let update = self.update_contacts(systems, contacts, params, comm)?;
             *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
             history.push(update.change);
             if update.change <= params.contact_tol {
-                return Ok((newton, solves));
+                return Ok((newton, solves, accepted));
             }
             if solves >= params.contact_max_iterations || (params.give_up_on_stall && stalled(&history)) {
                 return Err(SolverError::ContactNotConverged { history });
@@ -655,6 +667,7 @@ impl Model {
             contact_seconds: 0.0,
             comm_seconds: 0.0,
             largest_move: 0.0,
+            dual: Vec::new(),
         })
     }
 }
@@ -736,8 +749,10 @@ const DUAL_ARMIJO: f64 = 1e-4;
 /// `implicit::newton::ROUND_OFF` for the same margin).
 const DUAL_ROUND_OFF: f64 = 1e3 * f64::EPSILON;
 
-/// Halvings of the damped contact update before its shortest step is taken
-/// as it is (the stall detection then judges the iteration).
+/// The shortest step of the damped contact update: a direction along which
+/// g does not rise even at θ = 1/64 of f̂ − f, though ∇g says it must, shows
+/// the premise of the argument broken (a grain's E not convex at this Δt),
+/// and the step fails, to be retried at a smaller Δt.
 const DUAL_MIN_STEP: f64 = 1.0 / 64.0;
 
 /// The backtracking of a contact update along f + θ (f̂ − f).
@@ -754,11 +769,11 @@ struct DualSearch {
 
 impl DualSearch {
     /// Whether the grains' solve at the trial forces raised g enough:
-    /// Armijo, or a rise that g cannot resolve, or the shortest step.
+    /// Armijo, or a rise that g cannot resolve.
     fn accepts(&self, trial: Dual) -> bool {
         let round_off = DUAL_ROUND_OFF * (self.value.scale + trial.scale);
         let predicted = DUAL_ARMIJO * self.step * self.slope;
-        self.step <= DUAL_MIN_STEP || self.slope <= round_off || trial.value - self.value.value >= predicted - round_off
+        self.slope <= round_off || trial.value - self.value.value >= predicted - round_off
     }
 
     /// The forces f + θ (f̂ − f).

@@ -1,0 +1,49 @@
+//! The damped contact update of the frictionless compliance coupling
+//! (`Model::coupled_iteration`): the dual function of the contact forces
+//! rises at every accepted update, the property its convergence rests on.
+
+mod common;
+
+use common::*;
+use softgrain_core::step::StepParams;
+
+/// Nine frictionless disks (D = 3 mm, h = D/6, λ = 3 MPa) in a box whose top
+/// wall comes down at 2 m/s, stepped from Δt = 20 µs (the compaction study's
+/// largest step) for 1.2 ms, into compression; a step that fails is retried
+/// from the unchanged model at half its Δt, as a run does.
+///
+/// Reference: the Armijo condition the damping enforces at every accepted
+/// update, g(f_{k+1}) ≥ g(f_k) + c θ ∇g·(f̂ − f_k) with ∇g·(f̂ − f_k) > 0, so g
+/// never falls by more than its own rounding, 1e3 ε of the size of its terms
+/// (which the step reports beside g); where the damping cannot raise g the
+/// step fails (`NoDualAscent`) and is retried. The test only says something if the
+/// iteration takes several updates in some steps: it asserts that too.
+#[test]
+fn the_dual_function_rises_at_every_accepted_contact_update() {
+    let mut model = hex_stack(3, 3, 3e-3, 6.0, 0.0, 5e-5);
+    let mut cache = Vec::new();
+    let (mut updates, mut retries, mut worst) = (0, 0, f64::INFINITY);
+    let mut dt = 2e-5;
+    while model.time < 1.2e-3 - 1e-12 {
+        let params = StepParams { give_up_on_stall: true, ..StepParams::with_dt(dt) };
+        let report = match model.step(&params, &mut cache) {
+            Ok(report) => report,
+            Err(e) if dt > 2e-5 / 16.0 => {
+                println!("t = {:.4e} s: retried at Δt = {:.1e} s: {e}", model.time, 0.5 * dt);
+                (dt, retries) = (0.5 * dt, retries + 1);
+                continue;
+            }
+            Err(e) => panic!("t = {:.4e} s at Δt = {dt:.1e} s: {e}", model.time),
+        };
+        for w in report.dual.windows(2) {
+            let ((g0, s0), (g1, s1)) = (w[0], w[1]);
+            let rise = (g1 - g0) / (1e3 * f64::EPSILON * (s0 + s1));
+            worst = worst.min(rise);
+            assert!(rise >= -1.0, "t = {:.4e} s: g fell from {g0:e} to {g1:e} (scales {s0:e}, {s1:e})", model.time);
+        }
+        updates = updates.max(report.dual.len());
+        dt = 2e-5;
+    }
+    println!("most updates in a step: {updates}; retries: {retries}; smallest rise: {worst:.3e} × g's rounding");
+    assert!(updates >= 3, "no step needed more than {updates} contact updates: the test checks nothing");
+}
