@@ -257,7 +257,7 @@ impl Model {
         let mut contact_seconds = crate::implicit::since(start) - comm.seconds;
         systems.par_iter_mut().flatten().for_each(|s| s.predict(dt));
         let mut contacts = Contacts { plan: &plan, mine: &mut mine, foreign: &mut foreign };
-        let (newton_iterations, contact_iterations, dual) =
+        let coupled =
             self.coupled_iteration(&mut systems, &mut contacts, &f_ext, params, &mut contact_seconds, comm)?;
         let largest_move = self.largest_move(&systems, comm)?;
         if largest_move > params.max_cell_fraction {
@@ -268,11 +268,11 @@ impl Model {
                 s.update_points(g, dt, params.pic_fraction);
             }
         });
-        let mut report = self.report(&mine, newton_iterations, contact_iterations, comm)?;
+        let mut report = self.report(&mine, coupled.newton, coupled.solves, comm)?;
         report.contact_seconds = contact_seconds;
         report.comm_seconds = comm.seconds;
         report.largest_move = largest_move;
-        report.dual = dual;
+        report.dual = coupled.dual;
         for s in systems.iter().flatten() {
             report.timings += s.timings;
         }
@@ -418,8 +418,7 @@ impl Model {
 
     /// The paper's scheme: grains solve with the current contact forces, then
     /// every contact force is updated from the relative velocities (eqs. 6–7),
-    /// until the forces stop changing. Returns the Newton iterations, the
-    /// grain solves and the dual function at the accepted updates.
+    /// until the forces stop changing.
     ///
     /// With the compliance update and no friction, the update is a projected
     /// Newton step of the dual problem, and it is damped so that the dual
@@ -437,7 +436,9 @@ impl Model {
     /// concave function with Lipschitz gradient, whose limit points are
     /// maxima (Bertsekas, *Nonlinear Programming*, 1999, §2.2), where each
     /// grain's E is convex (M/Δt² makes it so near equilibrium and at small
-    /// Δt). With friction the Coulomb law is not the maximum of g over the cone
+    /// Δt). Where g does not rise even at the shortest step, that premise is
+    /// broken and the step fails (`NoDualAscent`), to be retried at a smaller
+    /// Δt. With friction the Coulomb law is not the maximum of g over the cone
     /// (that would be an associated, dilatant law), so the update is taken
     /// whole, as before, and the stall detection guards it.
     fn coupled_iteration(
@@ -448,7 +449,7 @@ impl Model {
         params: &StepParams,
         contact_seconds: &mut f64,
         comm: &mut Timed,
-    ) -> Result<(usize, usize, Vec<(f64, f64)>), SolverError> {
+    ) -> Result<Coupled, SolverError> {
         let (mut newton, mut solves, mut history, mut accepted) = (0, 0, Vec::new(), Vec::new());
         let damped = params.coupling == Coupling::Delassus && self.frictionless(contacts.mine, comm)?;
         let mut search: Option<DualSearch> = None;
@@ -486,7 +487,7 @@ impl Model {
             *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
             history.push(update.change);
             if update.change <= params.contact_tol {
-                return Ok((newton, solves, accepted));
+                return Ok(Coupled { newton, solves, dual: accepted });
             }
             if solves >= params.contact_max_iterations || (params.give_up_on_stall && stalled(&history)) {
                 return Err(SolverError::ContactNotConverged { history });
@@ -721,6 +722,16 @@ fn share_contacts(plan: &Plan, mine: &[ContactNode], comm: &mut dyn Comm) -> Res
     }
     foreign.sort_by_key(ContactNode::key);
     Ok(foreign)
+}
+
+/// What a converged coupled iteration did (`Model::coupled_iteration`).
+struct Coupled {
+    /// Newton iterations: per grain solve, the largest count over grains.
+    newton: usize,
+    /// Grain solves, the damped update's trials included.
+    solves: usize,
+    /// The dual function and its round-off scale at each accepted update.
+    dual: Vec<(f64, f64)>,
 }
 
 /// One contact update (`Model::update_contacts`).

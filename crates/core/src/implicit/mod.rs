@@ -272,8 +272,8 @@ impl GrainSystem {
     /// W_ij = d_iᵀ K⁻¹ d_j / Δt, the change of the velocity along d_i per unit
     /// force along d_j (Delassus operator), with the factorisation of the last
     /// Newton iteration: W only steers the contact iteration, whose fixed
-    /// point is checked against true grain solves, so a tangent one iterate
-    /// old costs nothing in accuracy. `dirs` are (active node, direction);
+    /// point is checked against true grain solves, so a tangent some iterates
+    /// old (`NewtonParams::reuse_contraction`) costs nothing in accuracy. `dirs` are (active node, direction);
     /// returns W row-major. Its cost counts as contact time, not in `timings`.
     pub fn compliance(&mut self, dirs: &[(usize, Vec2)], dt: f64) -> Result<Vec<f64>, SolverError> {
         if !self.solver.has_factorisation() {

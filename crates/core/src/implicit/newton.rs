@@ -11,7 +11,10 @@
 //! K is not positive definite (its Cholesky factorisation fails), the
 //! direction comes from K with each point's block projected to positive
 //! semi-definite (Teran et al. 2005): with M/Δt² added that is positive
-//! definite, so its direction descends too.
+//! definite, so its direction descends too. An iteration that follows a fast
+//! one may reuse the last factorisation instead (a chord step,
+//! `NewtonParams::reuse_contraction`), taken only where it descends E by more
+//! than E's round-off, and the line search still guards E.
 
 use super::assembly::{
     point_force, point_internal_force, point_stiffness, point_stiffness_of, project_positive, pulled_gradients,
@@ -233,9 +236,8 @@ impl GrainSystem {
 
     /// With `reuse`, the direction of the last factorisation (K of an earlier
     /// iterate of this step) where it descends E by more than E's round-off.
-    /// Else the Newton increment
-    /// K⁻¹R where K is positive definite; else that of
-    /// K with each point's block projected to positive semi-definite
+    /// Else the Newton increment K⁻¹R where K is positive definite; else that
+    /// of K with each point's block projected to positive semi-definite
     /// (`project_positive`), which descends E; should that fail to
     /// factorise or descend, that of K + τ M/Δt² for τ = 1, 10, …, and past
     /// `MAX_SHIFTS` the mass-scaled residual Δt² R/m, which always descends.
@@ -247,12 +249,12 @@ impl GrainSystem {
         r: &[f64],
         reuse: bool,
     ) -> Result<Vec<f64>, SolverError> {
-        let descends = |du: &[f64]| du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>() > 0.0;
+        let slope = |du: &[f64]| du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>();
         if reuse {
             if let Ok(du) = self.solve_direction(r) {
                 // Only where the line search can check the decrease of E: in its
                 // round-off regime Newton's quadratic steps are what converge.
-                if du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>() > ROUND_OFF * energy_scale {
+                if slope(&du) > ROUND_OFF * energy_scale {
                     return Ok(du);
                 }
             }
@@ -282,7 +284,7 @@ impl GrainSystem {
                 continue;
             }
             if let Ok(du) = self.solve_direction(r) {
-                if descends(&du) {
+                if slope(&du) > 0.0 {
                     return Ok(du);
                 }
             }
