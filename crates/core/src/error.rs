@@ -26,7 +26,8 @@ pub enum SolverError {
     ContactNotConverged { history: Vec<f64> },
     /// The damped contact update found no rise of the dual function along
     /// an ascent direction at its shortest step (`Model::coupled_iteration`):
-    /// a grain's solution at fixed contact forces is not unique at this Δt.
+    /// the grains' incremental problems under fixed contact forces are not
+    /// convex at this Δt.
     NoDualAscent { updates: usize },
     /// A material point would move more than `limit` cells in the step (the
     /// MPM CFL rule); the step is not committed.

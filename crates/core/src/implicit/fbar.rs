@@ -9,7 +9,7 @@
 //! A nearly incompressible grain then has one volume constraint per cell
 //! instead of one per point.
 
-use crate::grid::{NodeIndex, Stencil, Vec2};
+use crate::grid::Vec2;
 use crate::material::Tensor2;
 
 /// How a point's F follows the nodal displacement.
@@ -23,28 +23,22 @@ pub enum Kinematics {
 
 /// The points of each cell and their volume weights V_q^n / Σ V^n.
 pub struct Cells {
+    /// The cell of each point (`GrainSystem` numbers them).
     pub of_point: Vec<usize>,
     pub weight: Vec<f64>,
     pub count: usize,
 }
 
 impl Cells {
-    /// Points share a cell when their stencils do (same lower-left node).
-    pub fn new(stencils: &[Stencil], volumes: &[f64]) -> Cells {
-        let mut ids: rustc_hash::FxHashMap<NodeIndex, usize> = Default::default();
-        let of_point: Vec<usize> = stencils
-            .iter()
-            .map(|st| {
-                let next = ids.len();
-                *ids.entry(st.nodes[0]).or_insert(next)
-            })
-            .collect();
-        let mut total = vec![0.0; ids.len()];
+    /// The weights of the points in their cells (`cell_of_point`, of `count` cells).
+    pub fn new(cell_of_point: &[usize], count: usize, volumes: &[f64]) -> Cells {
+        let of_point = cell_of_point.to_vec();
+        let mut total = vec![0.0; count];
         for (p, &c) in of_point.iter().enumerate() {
             total[c] += volumes[p];
         }
         let weight = of_point.iter().enumerate().map(|(p, &c)| volumes[p] / total[c]).collect();
-        Cells { of_point, weight, count: ids.len() }
+        Cells { of_point, weight, count }
     }
 
     /// ΔJ̄ of every cell from the points' ΔJ.

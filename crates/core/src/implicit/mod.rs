@@ -112,10 +112,11 @@ pub struct GrainSystem {
     potential: (f64, f64),
     /// K at the last converged solve (for the contact compliance).
     tangent: Vec<f64>,
-    /// Tangent entries of the 8×8 block of each cell holding points (see
-    /// `Pattern::point_slots`), and the cell of each point.
+    /// The grid cell of each point (points share a cell when their stencils
+    /// do), numbered in order of first appearance.
+    cell_of_point: Vec<usize>,
+    /// Tangent entries of each cell's 8×8 block (see `Pattern::point_slots`).
     slots: Vec<[u32; 64]>,
-    slots_of_point: Vec<u32>,
     solver: LinearSolver,
 }
 
@@ -156,13 +157,13 @@ impl GrainSystem {
             .collect();
         let pattern = Pattern::new(&window, &active_of_local, nodes.len());
         let (mut slots, mut cells) = (Vec::new(), FxHashMap::default());
-        let slots_of_point = stencils
+        let cell_of_point = stencils
             .iter()
             .zip(&stencil_nodes)
             .map(|(st, nodes)| {
                 *cells.entry(st.nodes[0]).or_insert_with(|| {
                     slots.push(pattern.point_slots(nodes));
-                    slots.len() as u32 - 1
+                    slots.len() - 1
                 })
             })
             .collect();
@@ -190,8 +191,8 @@ impl GrainSystem {
             potential: (0.0, 0.0),
             reference: None,
             pattern,
+            cell_of_point,
             slots,
-            slots_of_point,
             solver,
         }
     }
@@ -202,7 +203,7 @@ impl GrainSystem {
         self.cells = (kinematics == Kinematics::FBar).then(|| {
             let pts = &grain.points;
             let volumes: Vec<f64> = pts.f.iter().zip(&pts.vol0).map(|(f, v)| f.determinant() * v).collect();
-            fbar::Cells::new(&self.stencils, &volumes)
+            fbar::Cells::new(&self.cell_of_point, self.slots.len(), &volumes)
         });
         self
     }
@@ -273,8 +274,8 @@ impl GrainSystem {
     /// force along d_j (Delassus operator), with the factorisation of the last
     /// Newton iteration: W only steers the contact iteration, whose fixed
     /// point is checked against true grain solves, so a tangent some iterates
-    /// old (`NewtonParams::reuse_contraction`) costs nothing in accuracy. `dirs` are (active node, direction);
-    /// returns W row-major. Its cost counts as contact time, not in `timings`.
+    /// old (`NewtonParams::reuse_contraction`) costs nothing in accuracy.
+    /// `dirs` are (active node, direction); returns W row-major. Its cost counts as contact time, not in `timings`.
     pub fn compliance(&mut self, dirs: &[(usize, Vec2)], dt: f64) -> Result<Vec<f64>, SolverError> {
         if !self.solver.has_factorisation() {
             self.solver

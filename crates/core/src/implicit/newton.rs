@@ -534,7 +534,7 @@ impl GrainSystem {
             if tangent == Tangent::Projected {
                 project_positive(&mut kp);
             }
-            for (s, kv) in self.slots[self.slots_of_point[p] as usize].iter().zip(kp.iter()) {
+            for (s, kv) in self.slots[self.cell_of_point[p]].iter().zip(kp.iter()) {
                 if *s != u32::MAX {
                     values[*s as usize] += kv;
                 }
