@@ -21,10 +21,9 @@ pub enum Kinematics {
     FBar,
 }
 
-/// The points of each cell and their volume weights V_q^n / Σ V^n.
+/// The volume weights V_q^n / Σ V^n of the points in their cells (the cell
+/// of each point is `GrainSystem`'s).
 pub struct Cells {
-    /// The cell of each point (`GrainSystem` numbers them).
-    pub of_point: Vec<usize>,
     pub weight: Vec<f64>,
     pub count: usize,
 }
@@ -32,19 +31,18 @@ pub struct Cells {
 impl Cells {
     /// The weights of the points in their cells (`cell_of_point`, of `count` cells).
     pub fn new(cell_of_point: &[usize], count: usize, volumes: &[f64]) -> Cells {
-        let of_point = cell_of_point.to_vec();
         let mut total = vec![0.0; count];
-        for (p, &c) in of_point.iter().enumerate() {
+        for (p, &c) in cell_of_point.iter().enumerate() {
             total[c] += volumes[p];
         }
-        let weight = of_point.iter().enumerate().map(|(p, &c)| volumes[p] / total[c]).collect();
-        Cells { of_point, weight, count }
+        let weight = cell_of_point.iter().enumerate().map(|(p, &c)| volumes[p] / total[c]).collect();
+        Cells { weight, count }
     }
 
     /// ΔJ̄ of every cell from the points' ΔJ.
-    pub fn mean(&self, dj: &[f64]) -> Vec<f64> {
+    pub fn mean(&self, cell_of_point: &[usize], dj: &[f64]) -> Vec<f64> {
         let mut m = vec![0.0; self.count];
-        for (p, &c) in self.of_point.iter().enumerate() {
+        for (p, &c) in cell_of_point.iter().enumerate() {
             m[c] += self.weight[p] * dj[p];
         }
         m

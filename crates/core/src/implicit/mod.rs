@@ -236,13 +236,13 @@ impl GrainSystem {
             let f_new = finc.iter().zip(&pts.f).map(|(fi, f)| fi * f).collect();
             return Ok(Deformed { finc, f_new, dj, dj_bar: Vec::new() });
         };
-        let dj_bar = cells.mean(&dj);
-        if let Some(p) = (0..pts.len()).find(|&p| !(dj_bar[cells.of_point[p]] > 0.0)) {
-            return Err((p, dj_bar[cells.of_point[p]] * pts.f[p].determinant()));
+        let dj_bar = cells.mean(&self.cell_of_point, &dj);
+        if let Some(p) = (0..pts.len()).find(|&p| !(dj_bar[self.cell_of_point[p]] > 0.0)) {
+            return Err((p, dj_bar[self.cell_of_point[p]] * pts.f[p].determinant()));
         }
         let f_new = (0..pts.len())
             .map(|p| {
-                let beta = (dj_bar[cells.of_point[p]] / dj[p]).sqrt();
+                let beta = (dj_bar[self.cell_of_point[p]] / dj[p]).sqrt();
                 let mut fbar = finc[p] * beta;
                 fbar[(2, 2)] = 1.0;
                 fbar * pts.f[p]

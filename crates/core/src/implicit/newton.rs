@@ -405,11 +405,11 @@ impl GrainSystem {
     fn jacobian_derivatives(&self, deformed: &Deformed, with_hessian: bool) -> JacobianDerivatives {
         let Some(cells) = &self.cells else { return JacobianDerivatives::default() };
         let mut d = JacobianDerivatives {
-            h: Vec::with_capacity(cells.of_point.len()),
+            h: Vec::with_capacity(self.cell_of_point.len()),
             h_bar: vec![[0.0; 8]; cells.count],
             g_bar: if with_hessian { vec![[0.0; 64]; cells.count] } else { Vec::new() },
         };
-        for (p, &c) in cells.of_point.iter().enumerate() {
+        for (p, &c) in self.cell_of_point.iter().enumerate() {
             let h = fbar::log_jacobian_gradient(&deformed.finc[p], &self.stencils[p].grad);
             let w = cells.weight[p] * deformed.dj[p];
             for (acc, hk) in d.h_bar[c].iter_mut().zip(h) {
@@ -425,7 +425,7 @@ impl GrainSystem {
 
     /// ∂F_{n+1}/∂u of point `p` under F-bar (`fbar::deformation_gradient_derivative`).
     fn fbar_derivative(&self, p: usize, g: &[Vec2; 4], deformed: &Deformed, jd: &JacobianDerivatives) -> [[f64; 8]; 4] {
-        let c = self.cells.as_ref().expect("F-bar cells").of_point[p];
+        let c = self.cell_of_point[p];
         let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
         fbar::deformation_gradient_derivative(beta, g, &deformed.f_new[p], &jd.h_bar[c], deformed.dj_bar[c], &jd.h[p])
     }
@@ -511,8 +511,8 @@ impl GrainSystem {
             let g = pulled_gradients(&pts.f[p], &self.stencils[p].grad);
             let mut kp = match &self.cells {
                 None => point_stiffness(&a4, &g, pts.vol0[p]),
-                Some(cells) => {
-                    let c = cells.of_point[p];
+                Some(_) => {
+                    let c = self.cell_of_point[p];
                     let b = self.fbar_derivative(p, &g, deformed, &jd);
                     let mut k = point_stiffness_of(&a4, &b, pts.vol0[p]);
                     let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
