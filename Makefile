@@ -33,8 +33,11 @@ demo: build
 	@echo "Single grain: open demo-out/points.pvd in ParaView; figures demo-out/fig7_force_displacement.png, demo-out/fig9_stress_strain.png"
 	@echo "Compaction of 30 grains: open demo-out/compaction/points.pvd; figures demo-out/compaction/fig10_snapshots.png ... fig15_jacobian.png"
 
-test-rust:
-	cargo test --quiet
+# In release mode and over the whole workspace, so that cargo resolves the
+# same dependency features as maturin's build and reuses its optimised faer and
+# nalgebra instead of compiling them a second time (minutes on two cores).
+test-rust: build
+	PYO3_PYTHON=$(abspath $(BIN)/python) cargo test --release --workspace --quiet
 
 test-python: build
 	$(BIN)/python -m pytest -q
@@ -43,7 +46,7 @@ test: test-rust test-python
 
 # The one-minute loop for development: the core's unit tests and the Python unit tests.
 check: build
-	cargo test --quiet --lib
+	PYO3_PYTHON=$(abspath $(BIN)/python) cargo test --release --workspace --quiet --lib
 	$(BIN)/python -m pytest -q tests/unit
 
 clean:
