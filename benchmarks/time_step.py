@@ -5,7 +5,13 @@ Runs the §6.1 single grain (examples/single_grain/demo.toml: h = D/20, λ = 100
 to Φ = 0.88) at a reference Δt and at larger ones, each with the adaptive step
 (``time.dt`` = ``time.dt_max`` = the Δt of the row; failed steps are retried at half).
 ``--paper`` adds the paper's scheme (coupling "paper", node detection and normals) at the
-reference Δt. Prints one table per case and writes benchmark-results/time_step.json.
+reference Δt. Prints each run as it finishes, then one table per case, and writes
+benchmark-results/time_step.json.
+
+The paper's scheme at 0.1 µs takes tens of minutes, so every finished run is kept under
+``--cache`` (its series and wall time, keyed by case, scheme, Δt, threads and the commit)
+and an interrupted benchmark started again with the same arguments on the same clean
+commit picks up where it stopped.
 
 The curve differences are taken on window means, since contact rows switch on one at a
 time and the force steps with them (issue 12): for the grain, the plate force
@@ -16,14 +22,15 @@ largest difference relative to the reference's last window (σ/M_p) and the larg
 difference (Z). Asserts nothing.
 
     .venv/bin/python benchmarks/time_step.py [--grain-dts 1e-6 1e-5 1e-4 3e-4]
-        [--compaction-dts 1e-6 1e-5 5e-5 1e-4] [--paper] [--threads 2]
-        [--results benchmark-results/time_step.json]
+        [--compaction-dts 1e-6 1e-5 5e-5 1e-4] [--paper] [--threads 2] [--cases grain compaction]
+        [--results benchmark-results/time_step.json] [--cache benchmark-results/time_step]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import time
 from pathlib import Path
 
@@ -37,6 +44,36 @@ ROOT = Path(__file__).resolve().parents[1]
 GRAIN = ROOT / "examples" / "single_grain" / "demo.toml"
 COMPACTION = ROOT / "examples" / "compaction" / "small.toml"
 PAPER = ["solver.coupling=paper", "solver.contact_detection=node", "solver.contact_normal=node"]
+
+
+def commit() -> str:
+    """The commit the runs are of: a cached run is reused only by the same, clean commit."""
+    git = ["git", "-C", str(ROOT)]
+    try:
+        dirty = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True)
+        head = subprocess.run([*git, "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True)
+    except OSError:
+        return "uncommitted"
+    return head.stdout.strip() if head.returncode == 0 and not dirty.stdout.strip() else "uncommitted"
+
+
+COMMIT = commit()
+
+
+def cached_run(cache: Path, case: str, scheme: str, path: Path, dt: float, threads: int) -> dict:
+    """``run``, or the copy of it kept under ``cache`` by an earlier, interrupted benchmark."""
+    file = cache / f"{case}-{scheme}-dt{dt!r}-threads{threads}-{COMMIT}.npz"
+    if COMMIT != "uncommitted" and file.exists():
+        with np.load(file, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            return {**meta, "series": {k[len("series/"):]: z[k] for k in z.files if k.startswith("series/")}}
+    r = {**run(path, dt, PAPER if scheme == "paper" else [], threads), "scheme": scheme}
+    cache.mkdir(parents=True, exist_ok=True)
+    meta = json.dumps({k: v for k, v in r.items() if k != "series"})
+    tmp = file.with_suffix(".tmp.npz")
+    np.savez(tmp, meta=meta, **{f"series/{k}": v for k, v in r["series"].items()})
+    tmp.replace(file)
+    return r
 
 
 def run(path: Path, dt: float, overrides: list[str], threads: int) -> dict:
@@ -92,18 +129,25 @@ def main() -> None:
     ap.add_argument("--compaction-dts", type=float, nargs="+", default=[1e-6, 1e-5, 5e-5, 1e-4])
     ap.add_argument("--paper", action="store_true", help="also the paper's scheme at the reference Δt")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--cases", nargs="+", choices=["grain", "compaction"], default=["grain", "compaction"])
     ap.add_argument("--results", type=Path, default=ROOT / "benchmark-results" / "time_step.json")
+    ap.add_argument("--cache", type=Path, default=ROOT / "benchmark-results" / "time_step")
     args = ap.parse_args()
 
     results = {}
     for name, path, dts, stats in (("single_grain", GRAIN, args.grain_dts, "grain"),
                                    ("compaction_small", COMPACTION, args.compaction_dts, "compaction")):  # fmt: skip
-        runs = [run(path, dt, [], args.threads) for dt in dts]
-        if args.paper:
-            runs.append({**run(path, dts[0], PAPER, args.threads), "scheme": "paper"})
+        if stats not in args.cases:
+            continue
+        plan = [("default", dt) for dt in dts] + ([("paper", dts[0])] if args.paper else [])
+        runs = []
+        for scheme, dt in plan:
+            runs.append(cached_run(args.cache, name, scheme, path, dt, args.threads))
+            r = runs[-1]
+            print(f"{name} {scheme} Δt = {dt:g} s: {r['wall_s']:.1f} s, {r['steps']} steps, {r['retries']} retries"
+                  + (f", failed: {r['failed']}" if r["failed"] else ""), flush=True)  # fmt: skip
         ref = runs[0]
         for r in runs:
-            r.setdefault("scheme", "default")
             r["speedup"] = ref["wall_s"] / r["wall_s"]
             if stats == "grain":
                 f, f_ref = grain_curve(r["series"]), grain_curve(ref["series"])
