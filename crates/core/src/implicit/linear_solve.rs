@@ -72,10 +72,11 @@ impl LinearSolver {
         self.last.is_some()
     }
 
-    /// Solves K x = rhs in place with the last factorisation (None before the first).
-    pub fn solve_last(&self, rhs: &mut [f64]) -> Option<()> {
-        let n = rhs.len();
-        let x = MatMut::from_column_major_slice_mut(rhs, n, 1);
+    /// Solves K X = rhs in place with the last factorisation (None before the
+    /// first), for the columns of `rhs` (column-major, `n` rows each): one
+    /// pass through the factor serves them all.
+    pub fn solve_last(&self, rhs: &mut [f64], n: usize) -> Option<()> {
+        let x = MatMut::from_column_major_slice_mut(rhs, n, rhs.len() / n);
         match self.last.as_ref()? {
             Factor::Llt(f) => f.solve_in_place(x),
             Factor::Lu(f) => f.solve_in_place(x),

@@ -282,16 +282,19 @@ impl GrainSystem {
                 .factorise(&self.pattern, &self.tangent)
                 .map_err(|message| SolverError::Factorisation { grain: self.grain_id, message })?;
         }
-        let m = dirs.len();
-        let mut w = vec![0.0; m * m];
-        let mut x = vec![0.0; 2 * self.nodes.len()];
+        let (m, n) = (dirs.len(), 2 * self.nodes.len());
+        // Column j of x is K⁻¹ d_j.
+        let mut x = vec![0.0; n * m];
         for (j, (nj, dj)) in dirs.iter().enumerate() {
-            x.iter_mut().for_each(|v| *v = 0.0);
-            x[2 * nj] = dj.x;
-            x[2 * nj + 1] = dj.y;
-            self.solver.solve_last(&mut x);
+            x[j * n + 2 * nj] = dj.x;
+            x[j * n + 2 * nj + 1] = dj.y;
+        }
+        self.solver.solve_last(&mut x, n);
+        let mut w = vec![0.0; m * m];
+        for j in 0..m {
+            let xj = &x[j * n..(j + 1) * n];
             for (i, (ni, di)) in dirs.iter().enumerate() {
-                w[i * m + j] = (di.x * x[2 * ni] + di.y * x[2 * ni + 1]) / dt;
+                w[i * m + j] = (di.x * xj[2 * ni] + di.y * xj[2 * ni + 1]) / dt;
             }
         }
         Ok(w)

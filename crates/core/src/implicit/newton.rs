@@ -25,7 +25,7 @@ use super::{since, Deformed, GrainSystem};
 use crate::error::{NewtonRecord, SolverError};
 use crate::grain::Grain;
 use crate::grid::Vec2;
-use crate::material::Hyperelastic;
+use crate::material::{Hyperelastic, Tensor2, Tensor4};
 use std::time::Instant;
 
 /// Tolerances of eq. (16) and the residual guard.
@@ -89,6 +89,15 @@ struct JacobianDerivatives {
     h: Vec<[f64; 8]>,
     h_bar: Vec<[f64; 8]>,
     g_bar: Vec<[f64; 64]>,
+}
+
+/// The material's response at each point of an iterate: Π and 𝔸 = ∂Π/∂F,
+/// and with F-bar ∂F̄/∂u. The residual computes it and the tangent at the
+/// same iterate reuses it.
+struct Response {
+    stress_and_tangent: Vec<(Tensor2, Tensor4)>,
+    /// ∂F̄/∂u per point (F-bar only).
+    derivative: Vec<[[f64; 8]; 4]>,
 }
 
 /// An iterate of Newton: the deformation of its u, E there and E's
@@ -182,7 +191,7 @@ impl GrainSystem {
         self.timings.assembly += since(start);
         loop {
             let start = Instant::now();
-            let scales = self.residual(grain, dt, forces, &at.deformed, &mut r)?;
+            let (scales, response) = self.residual(grain, dt, forces, &at.deformed, &mut r)?;
             self.timings.assembly += since(start);
             let rn = norm(&r);
             // Finite entries can still overflow the norm or the scales (|R| ≳ 1e154): the
@@ -199,7 +208,7 @@ impl GrainSystem {
                 self.potential = (at.energy, at.energy_scale);
                 if !self.solver.has_factorisation() {
                     // No Newton step this step: the contact compliance needs K here.
-                    self.tangent = self.timed_stiffness(grain, dt, &at.deformed, Tangent::Consistent);
+                    self.tangent = self.timed_stiffness(grain, dt, (&at.deformed, &response), Tangent::Consistent);
                 }
                 return Ok(history);
             }
@@ -209,7 +218,7 @@ impl GrainSystem {
             let reuse = self.solver.has_factorisation()
                 && 2 * history.len() < params.max_iterations
                 && history.last().is_none_or(|h| rn < params.reuse_contraction * h.residual_norm);
-            let du = self.descent_direction(grain, dt, (&at.deformed, at.energy_scale), &r, reuse)?;
+            let du = self.descent_direction(grain, dt, (&at.deformed, &response, at.energy_scale), &r, reuse)?;
             let (alpha, accepted) = self.line_search(grain, dt, forces, &du, &r, &at)?;
             at = accepted;
             let du: Vec<f64> = du.iter().map(|x| x * alpha).collect();
@@ -245,7 +254,7 @@ impl GrainSystem {
         &mut self,
         grain: &Grain,
         dt: f64,
-        (deformed, energy_scale): (&Deformed, f64),
+        (deformed, response, energy_scale): (&Deformed, &Response, f64),
         r: &[f64],
         reuse: bool,
     ) -> Result<Vec<f64>, SolverError> {
@@ -259,7 +268,7 @@ impl GrainSystem {
                 }
             }
         }
-        let values = self.timed_stiffness(grain, dt, deformed, Tangent::Consistent);
+        let values = self.timed_stiffness(grain, dt, (deformed, response), Tangent::Consistent);
         let start = Instant::now();
         let factorised = self.solver.factorise(&self.pattern, &values);
         self.timings.factorisation += since(start);
@@ -268,7 +277,7 @@ impl GrainSystem {
             Err(message) => return Err(SolverError::Factorisation { grain: self.grain_id, message }),
             Ok(Factorisation::Lu) => {}
         }
-        let mut projected = self.timed_stiffness(grain, dt, deformed, Tangent::Projected);
+        let mut projected = self.timed_stiffness(grain, dt, (deformed, response), Tangent::Projected);
         let mut tau = 0.0;
         for k in 0..=MAX_SHIFTS {
             if k > 0 {
@@ -293,9 +302,9 @@ impl GrainSystem {
     }
 
     /// `stiffness`, its time counted as assembly.
-    fn timed_stiffness(&mut self, grain: &Grain, dt: f64, deformed: &Deformed, tangent: Tangent) -> Vec<f64> {
+    fn timed_stiffness(&mut self, grain: &Grain, dt: f64, at: (&Deformed, &Response), tangent: Tangent) -> Vec<f64> {
         let start = Instant::now();
-        let values = self.stiffness(grain, dt, deformed, tangent);
+        let values = self.stiffness(grain, dt, at, tangent);
         self.timings.assembly += since(start);
         values
     }
@@ -304,7 +313,7 @@ impl GrainSystem {
     fn solve_direction(&mut self, r: &[f64]) -> Result<Vec<f64>, SolverError> {
         let mut du = r.to_vec();
         let start = Instant::now();
-        self.solver.solve_last(&mut du);
+        self.solver.solve_last(&mut du, r.len());
         self.timings.solve += since(start);
         if !du.iter().all(|x| x.is_finite()) {
             return Err(SolverError::NotFinite { grain: self.grain_id, quantity: "Newton increment" });
@@ -432,7 +441,7 @@ impl GrainSystem {
 
     /// Residual R = f_ext + f_int(u) + f_c − M a(u) (eq. A.4, a from eq. 12)
     /// of the displacement `u` deformed as `deformed`, into `r`. Returns the
-    /// force scales of R (`Scales`).
+    /// force scales of R (`Scales`) and the material's response there.
     fn residual(
         &self,
         grain: &Grain,
@@ -440,24 +449,32 @@ impl GrainSystem {
         (f_ext, f_c): (&[Vec2], &[Vec2]),
         deformed: &Deformed,
         r: &mut [f64],
-    ) -> Result<Scales, SolverError> {
+    ) -> Result<(Scales, Response), SolverError> {
         let pts = &grain.points;
         let n = self.nodes.len();
         let mut f_int = vec![Vec2::zeros(); n];
         let mut f_abs = vec![Vec2::zeros(); n];
         let mut f_stiff = vec![0.0; n];
         let jd = self.jacobian_derivatives(deformed, false);
+        let mut response = Response {
+            stress_and_tangent: Vec::with_capacity(pts.len()),
+            derivative: Vec::with_capacity(if self.cells.is_some() { pts.len() } else { 0 }),
+        };
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
             let (pi, a4) = grain.material.stress_and_tangent(&f_new);
             let g = pulled_gradients(&pts.f[p], &self.stencils[p].grad);
             let fp = match &self.cells {
                 None => point_internal_force(&pi, &g, pts.vol0[p]),
-                Some(_) => point_force(&pi, &self.fbar_derivative(p, &g, deformed, &jd), pts.vol0[p]),
+                Some(_) => {
+                    response.derivative.push(self.fbar_derivative(p, &g, deformed, &jd));
+                    point_force(&pi, &response.derivative[p], pts.vol0[p])
+                }
             };
             // Near F = I, where Π cancels, its rounding error is a few ε times
             // the stiffness |𝔸| |F|, not ε |Π|.
             let stiffness = a4.norm() * f_new.norm();
+            response.stress_and_tangent.push((pi, a4));
             for k in 0..4 {
                 let a = self.stencil_nodes[p][k];
                 if a != u32::MAX {
@@ -487,7 +504,7 @@ impl GrainSystem {
             return Err(SolverError::NotFinite { grain: self.grain_id, quantity: "residual" });
         }
         let (s_ext, s_c, s_int) = (s_ext.sqrt(), s_c.sqrt(), s_int.sqrt());
-        Ok(Scales {
+        let scales = Scales {
             terms: s_ext + s_c + s_int + s_inertia.sqrt(),
             round_off: s_ext
                 + s_c
@@ -495,29 +512,36 @@ impl GrainSystem {
                 + s_displacement.sqrt()
                 + s_momentum.sqrt()
                 + STRESS_ROUND_OFF / ROUND_OFF * s_stiff.sqrt(),
-        })
+        };
+        Ok((scales, response))
     }
 
     /// The tangent K = M/Δt² + Σ_p V⁰_p Gᵀ 𝔸̃ G (eq. A.3) at the displacement
-    /// deformed as `deformed`, or with each point's block projected.
-    fn stiffness(&self, grain: &Grain, dt: f64, deformed: &Deformed, tangent: Tangent) -> Vec<f64> {
+    /// deformed as `deformed`, with the material's `response` there, or with
+    /// each point's block projected.
+    fn stiffness(
+        &self,
+        grain: &Grain,
+        dt: f64,
+        (deformed, response): (&Deformed, &Response),
+        tangent: Tangent,
+    ) -> Vec<f64> {
         let pts = &grain.points;
         let mut values = vec![0.0; self.pattern.nnz()];
         self.pattern.add_mass(&mut values, &self.mass, dt);
         let jd = self.jacobian_derivatives(deformed, true);
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
-            let (pi, a4) = grain.material.stress_and_tangent(&f_new);
+            let (pi, a4) = &response.stress_and_tangent[p];
             let g = pulled_gradients(&pts.f[p], &self.stencils[p].grad);
             let mut kp = match &self.cells {
-                None => point_stiffness(&a4, &g, pts.vol0[p]),
+                None => point_stiffness(a4, &g, pts.vol0[p]),
                 Some(_) => {
                     let c = self.cell_of_point[p];
-                    let b = self.fbar_derivative(p, &g, deformed, &jd);
-                    let mut k = point_stiffness_of(&a4, &b, pts.vol0[p]);
+                    let mut k = point_stiffness_of(a4, &response.derivative[p], pts.vol0[p]);
                     let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
                     let geo = fbar::geometric_stiffness(
-                        &pi,
+                        pi,
                         &f_new,
                         beta,
                         &g,
@@ -631,7 +655,9 @@ mod tests {
                 r
             };
             let at = sys.iterate(&grain, 1e-6, (&zero, &zero), &sys.u).unwrap();
-            let values = sys.stiffness(&grain, 1e-6, &at.deformed, Tangent::Consistent);
+            let mut r = vec![0.0; 2 * n];
+            let (_, response) = sys.residual(&grain, 1e-6, (&zero, &zero), &at.deformed, &mut r).unwrap();
+            let values = sys.stiffness(&grain, 1e-6, (&at.deformed, &response), Tangent::Consistent);
             let eps = 1e-9;
             let mut worst: f64 = 0.0;
             for j in (0..2 * n).step_by(7) {
