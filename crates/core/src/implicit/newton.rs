@@ -88,16 +88,16 @@ enum Tangent {
 struct JacobianDerivatives {
     h: Vec<[f64; 8]>,
     h_bar: Vec<[f64; 8]>,
-    g_bar: Vec<[f64; 64]>,
 }
 
 /// The material's response at each point of an iterate: Π and 𝔸 = ∂Π/∂F,
-/// and with F-bar ∂F̄/∂u. The residual computes it and the tangent at the
-/// same iterate reuses it.
+/// and with F-bar ∂F̄/∂u and the volume changes' derivatives. The residual
+/// computes it and the tangent at the same iterate reuses it.
 struct Response {
     stress_and_tangent: Vec<(Tensor2, Tensor4)>,
     /// ∂F̄/∂u per point (F-bar only).
     derivative: Vec<[[f64; 8]; 4]>,
+    jacobian: JacobianDerivatives,
 }
 
 /// An iterate of Newton: the deformation of its u, E there and E's
@@ -408,28 +408,31 @@ impl GrainSystem {
         Ok(Iterate { deformed, energy, energy_scale })
     }
 
-    /// Per point h_p = ∂ ln ΔJ_p/∂u, and per cell H̄_c = ∂ΔJ̄_c/∂u and, for
-    /// the tangent (`with_hessian`), Ḡ_c = ∂²ΔJ̄_c/∂u² over the cell's four
-    /// nodes (F-bar; empty otherwise).
-    fn jacobian_derivatives(&self, deformed: &Deformed, with_hessian: bool) -> JacobianDerivatives {
+    /// Per point h_p = ∂ ln ΔJ_p/∂u and per cell H̄_c = ∂ΔJ̄_c/∂u over the
+    /// cell's four nodes (F-bar; empty otherwise).
+    fn jacobian_derivatives(&self, deformed: &Deformed) -> JacobianDerivatives {
         let Some(cells) = &self.cells else { return JacobianDerivatives::default() };
-        let mut d = JacobianDerivatives {
-            h: Vec::with_capacity(self.cell_of_point.len()),
-            h_bar: vec![[0.0; 8]; cells.count],
-            g_bar: if with_hessian { vec![[0.0; 64]; cells.count] } else { Vec::new() },
-        };
+        let mut d =
+            JacobianDerivatives { h: Vec::with_capacity(self.cell_of_point.len()), h_bar: vec![[0.0; 8]; cells.count] };
         for (p, &c) in self.cell_of_point.iter().enumerate() {
             let h = fbar::log_jacobian_gradient(&deformed.finc[p], &self.stencils[p].grad);
             let w = cells.weight[p] * deformed.dj[p];
             for (acc, hk) in d.h_bar[c].iter_mut().zip(h) {
                 *acc += w * hk;
             }
-            if with_hessian {
-                fbar::add_jacobian_hessian(&mut d.g_bar[c], &h, w);
-            }
             d.h.push(h);
         }
         d
+    }
+
+    /// Per cell Ḡ_c = ∂²ΔJ̄_c/∂u², from the points' h_p (F-bar only).
+    fn jacobian_hessians(&self, deformed: &Deformed, h: &[[f64; 8]]) -> Vec<[f64; 64]> {
+        let Some(cells) = &self.cells else { return Vec::new() };
+        let mut g_bar = vec![[0.0; 64]; cells.count];
+        for (p, &c) in self.cell_of_point.iter().enumerate() {
+            fbar::add_jacobian_hessian(&mut g_bar[c], &h[p], cells.weight[p] * deformed.dj[p]);
+        }
+        g_bar
     }
 
     /// ∂F_{n+1}/∂u of point `p` under F-bar (`fbar::deformation_gradient_derivative`).
@@ -455,10 +458,10 @@ impl GrainSystem {
         let mut f_int = vec![Vec2::zeros(); n];
         let mut f_abs = vec![Vec2::zeros(); n];
         let mut f_stiff = vec![0.0; n];
-        let jd = self.jacobian_derivatives(deformed, false);
         let mut response = Response {
             stress_and_tangent: Vec::with_capacity(pts.len()),
             derivative: Vec::with_capacity(if self.cells.is_some() { pts.len() } else { 0 }),
+            jacobian: self.jacobian_derivatives(deformed),
         };
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
@@ -467,7 +470,7 @@ impl GrainSystem {
             let fp = match &self.cells {
                 None => point_internal_force(&pi, &g, pts.vol0[p]),
                 Some(_) => {
-                    response.derivative.push(self.fbar_derivative(p, &g, deformed, &jd));
+                    response.derivative.push(self.fbar_derivative(p, &g, deformed, &response.jacobian));
                     point_force(&pi, &response.derivative[p], pts.vol0[p])
                 }
             };
@@ -529,7 +532,8 @@ impl GrainSystem {
         let pts = &grain.points;
         let mut values = vec![0.0; self.pattern.nnz()];
         self.pattern.add_mass(&mut values, &self.mass, dt);
-        let jd = self.jacobian_derivatives(deformed, true);
+        let jd = &response.jacobian;
+        let g_bar = self.jacobian_hessians(deformed, &jd.h);
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
             let (pi, a4) = &response.stress_and_tangent[p];
@@ -547,7 +551,7 @@ impl GrainSystem {
                         &g,
                         &jd.h[p],
                         &jd.h_bar[c],
-                        &jd.g_bar[c],
+                        &g_bar[c],
                         deformed.dj_bar[c],
                         pts.vol0[p],
                     );
