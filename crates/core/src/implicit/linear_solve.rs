@@ -1,25 +1,38 @@
 //! Sparse direct solve of K Δu = R with faer: Cholesky (K is symmetric and,
 //! while M/Δt² dominates, positive definite), LU where a pivot is not positive.
 //! The symbolic analysis depends only on the pattern, so it is done once and
-//! kept while the grain's active nodes do not change.
+//! kept while the grain's active nodes do not change; so are the factor's
+//! storage and the factorisation's workspace.
 
 use super::assembly::Pattern;
+use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, Lu, SymbolicLlt, SymbolicLu};
-use faer::sparse::linalg::LltError;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+};
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{MatMut, Side};
+use faer::{Conj, MatMut, Par, Side};
 
 #[derive(Default)]
 pub struct LinearSolver {
-    llt: Option<SymbolicLlt<u32>>,
+    llt: Option<Cholesky>,
     lu: Option<SymbolicLu<u32>>,
-    /// The last numeric factorisation, kept for the contact compliance.
+    /// Which factorisation holds K's last values (kept for the contact compliance).
     last: Option<Factor>,
 }
 
+/// The symbolic Cholesky factor of the pattern, storage for L's values and
+/// the workspace of the numeric factorisation.
+struct Cholesky {
+    symbolic: SymbolicCholesky<u32>,
+    values: Vec<f64>,
+    workspace: MemBuffer,
+}
+
 enum Factor {
-    Llt(Llt<u32, f64>),
+    Llt,
     Lu(Lu<u32, f64>),
 }
 
@@ -28,6 +41,40 @@ enum Factor {
 pub enum Factorisation {
     Cholesky,
     Lu,
+}
+
+/// Grains of at least this many dofs are factorised supernodally (dense
+/// blocks of L), smaller ones column by column (simplicial). On the §6.1
+/// grain (`benchmarks/single_grain.py`, 316, 1258 and 5030 material points at
+/// h = 2, 1 and 0.5 mm) supernodal factorises 2.4× faster at h = 0.5 mm (about
+/// 2700 dofs) and a Newton iteration costs 30 % less; at h = 1 mm (about 800
+/// dofs) it factorises 1.5× faster, 9 % per iteration, and at h = 2 mm (about
+/// 220 dofs) its slower triangular solves cancel the gain. faer's own rule (a
+/// flop count per entry of L above 40) picks simplicial for all three. The
+/// threshold sits above the grains of the paper's study (200–830 dofs), which
+/// keep the factorisation their committed results were computed with.
+const SUPERNODAL_MIN_DOFS: usize = 1000;
+
+impl Cholesky {
+    fn analyse(sym: SymbolicSparseColMatRef<'_, u32>) -> Result<Self, String> {
+        let threshold = if sym.nrows() >= SUPERNODAL_MIN_DOFS {
+            SupernodalThreshold::FORCE_SUPERNODAL
+        } else {
+            SupernodalThreshold::FORCE_SIMPLICIAL
+        };
+        let params = CholeskySymbolicParams { supernodal_flop_ratio_threshold: threshold, ..Default::default() };
+        let symbolic = factorize_symbolic_cholesky(sym, Side::Lower, SymmetricOrdering::Amd, params)
+            .map_err(|e| format!("{e:?}"))?;
+        let workspace = MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()))
+            .map_err(|e| format!("{e:?}"))?;
+        Ok(Cholesky { values: vec![0.0; symbolic.len_val()], symbolic, workspace })
+    }
+
+    #[cfg(test)]
+    fn is_supernodal(&self) -> bool {
+        use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
+        matches!(self.symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_))
+    }
 }
 
 impl LinearSolver {
@@ -41,14 +88,25 @@ impl LinearSolver {
         let sym = SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
         let k = SparseColMatRef::new(sym, values);
         if self.llt.is_none() {
-            self.llt = Some(SymbolicLlt::try_new(sym, Side::Lower).map_err(|e| format!("{e:?}"))?);
+            self.llt = Some(Cholesky::analyse(sym)?);
         }
-        match Llt::try_new_with_symbolic(self.llt.clone().unwrap(), k, Side::Lower) {
-            Ok(llt) => {
-                self.last = Some(Factor::Llt(llt));
+        let c = self.llt.as_mut().expect("analysed above");
+        let numeric = c.symbolic.factorize_numeric_llt(
+            &mut c.values,
+            k,
+            Side::Lower,
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut c.workspace),
+            Default::default(),
+        );
+        match numeric {
+            Ok(_) => {
+                self.last = Some(Factor::Llt);
                 Ok(Factorisation::Cholesky)
             }
-            Err(LltError::Numeric(_)) => {
+            // The only error of the numeric factorisation: a pivot that is not positive.
+            Err(_) => {
                 if self.lu.is_none() {
                     self.lu = Some(SymbolicLu::try_new(sym).map_err(|e| format!("{e:?}"))?);
                 }
@@ -56,7 +114,6 @@ impl LinearSolver {
                 self.last = Some(Factor::Lu(lu));
                 Ok(Factorisation::Lu)
             }
-            Err(e) => Err(format!("{e:?}")),
         }
     }
 
@@ -72,13 +129,29 @@ impl LinearSolver {
         self.last.is_some()
     }
 
+    /// Whether the Cholesky factor is supernodal (`SUPERNODAL_MIN_DOFS`).
+    #[cfg(test)]
+    pub fn is_supernodal(&self) -> bool {
+        self.llt.as_ref().is_some_and(Cholesky::is_supernodal)
+    }
+
     /// Solves K X = rhs in place with the last factorisation (None before the
     /// first), for the columns of `rhs` (column-major, `n` rows each): one
     /// pass through the factor serves them all.
     pub fn solve_last(&self, rhs: &mut [f64], n: usize) -> Option<()> {
         let x = MatMut::from_column_major_slice_mut(rhs, n, rhs.len() / n);
         match self.last.as_ref()? {
-            Factor::Llt(f) => f.solve_in_place(x),
+            Factor::Llt => {
+                let c = self.llt.as_ref()?;
+                let scratch = c.symbolic.solve_in_place_scratch::<f64>(x.ncols(), Par::Seq);
+                let mut workspace = MemBuffer::new(scratch);
+                LltRef::new(&c.symbolic, &c.values).solve_in_place_with_conj(
+                    Conj::No,
+                    x,
+                    Par::Seq,
+                    MemStack::new(&mut workspace),
+                );
+            }
             Factor::Lu(f) => f.solve_in_place(x),
         }
         Some(())

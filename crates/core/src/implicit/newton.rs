@@ -621,6 +621,47 @@ mod tests {
         }
     }
 
+    /// K x = R solved by the factorisation, for a grain factorised column by
+    /// column (h = 2 mm, 218 dofs) and one factorised supernodally (h = 0.5 mm,
+    /// 2738 dofs): ‖K x − R‖ against ‖R‖. A backward-stable solve leaves
+    /// ‖K x − R‖ ≈ ε ‖K‖ ‖x‖, a few 1e-16 ‖R‖ here (printed); 1e-9 is far
+    /// above that and far below the O(1) of a wrong or mispermuted solve.
+    #[test]
+    fn both_cholesky_variants_solve_the_tangent_system() {
+        let m = Material::NeoHookean(NeoHookean(Lame { lambda: 100e6, mu: 1.5e6 }));
+        let c = Vec2::new(0.0, 0.01);
+        for (h, supernodal) in [(2e-3, false), (0.5e-3, true)] {
+            let grain = Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
+            let grid = Grid { origin: Vec2::zeros(), h };
+            let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(Kinematics::FBar, &grain);
+            let n = sys.nodes.len();
+            for (a, u) in sys.u.iter_mut().enumerate() {
+                let x = grid.node_position(sys.nodes[a]) - c;
+                *u = Vec2::new(2e-4 * x.x + 1e-4 * x.y, -3e-4 * x.y + 5e-7 * (a % 7) as f64);
+            }
+            let zero = vec![Vec2::zeros(); n];
+            let dt = 1e-5;
+            let at = sys.iterate(&grain, dt, (&zero, &zero), &sys.u).unwrap();
+            let mut r = vec![0.0; 2 * n];
+            let (_, response) = sys.residual(&grain, dt, (&zero, &zero), &at.deformed, &mut r).unwrap();
+            let values = sys.stiffness(&grain, dt, (&at.deformed, &response), Tangent::Consistent);
+            assert_eq!(sys.solver.factorise(&sys.pattern, &values), Ok(Factorisation::Cholesky));
+            assert_eq!(sys.solver.is_supernodal(), supernodal, "{} dofs", 2 * n);
+            let mut x = r.clone();
+            sys.solver.solve_last(&mut x, 2 * n).unwrap();
+            let mut kx = vec![0.0; 2 * n];
+            for j in 0..2 * n {
+                for k in sys.pattern.col_ptr[j] as usize..sys.pattern.col_ptr[j + 1] as usize {
+                    // The pattern holds both triangles.
+                    kx[sys.pattern.row_idx[k] as usize] += values[k] * x[j];
+                }
+            }
+            let err = kx.iter().zip(&r).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt() / norm(&r);
+            println!("h = {h}: {} dofs, supernodal {supernodal}: ‖Kx − R‖/‖R‖ = {err:.1e}", 2 * n);
+            assert!(err < 1e-9, "h = {h}: relative residual {err:e}");
+        }
+    }
+
     /// The tangent K = −∂R/∂u against central differences of the residual,
     /// for both kinematics (step 1e-9 m on displacements of ~1e-5 m:
     /// truncation ~1e-8 relative, round-off ~ε|R|/1e-9 ~ 1e-7 relative; a
