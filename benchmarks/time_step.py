@@ -5,7 +5,11 @@ Runs the §6.1 single grain (examples/single_grain/demo.toml: h = D/20, λ = 100
 to Φ = 0.88) at a reference Δt and at larger ones, each with the adaptive step
 (``time.dt`` = ``time.dt_max`` = the Δt of the row; failed steps are retried at half).
 ``--paper`` adds the paper's scheme (coupling "paper", node detection and normals) at the
-reference Δt. Prints each run as it finishes, then one table per case, and writes
+reference Δt, fixed as in the paper (``time.dt_min`` = Δt: a step that fails ends the run).
+A run that stops early reports how far it got (``reached``: its last time over the
+reference's) and the wall time it would take at its own pace to the end (``projected_s``,
+its wall time over ``reached``); ``vs_paper`` is the paper's scheme's projected time over
+each run's. Prints each run as it finishes, then one table per case, and writes
 benchmark-results/time_step.json.
 
 The paper's scheme at 0.1 µs takes tens of minutes, so every finished run is kept under
@@ -67,7 +71,8 @@ def cached_run(cache: Path, case: str, scheme: str, path: Path, dt: float, threa
         with np.load(file, allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
             return {**meta, "series": {k[len("series/"):]: z[k] for k in z.files if k.startswith("series/")}}
-    r = {**run(path, dt, PAPER if scheme == "paper" else [], threads), "scheme": scheme}
+    overrides = [*PAPER, f"time.dt_min={dt!r}"] if scheme == "paper" else []
+    r = {**run(path, dt, overrides, threads), "scheme": scheme}
     cache.mkdir(parents=True, exist_ok=True)
     meta = json.dumps({k: v for k, v in r.items() if k != "series"})
     tmp = file.with_suffix(".tmp.npz")
@@ -149,6 +154,11 @@ def main() -> None:
         ref = runs[0]
         for r in runs:
             r["speedup"] = ref["wall_s"] / r["wall_s"]
+            r["reached"] = float(r["series"]["time"][-1] / ref["series"]["time"][-1])
+            r["projected_s"] = r["wall_s"] / r["reached"]
+        paper = [r for r in runs if r["scheme"] == "paper"]
+        for r in runs:
+            r["vs_paper"] = paper[0]["projected_s"] / r["wall_s"] if paper else float("nan")
             if stats == "grain":
                 f, f_ref = grain_curve(r["series"]), grain_curve(ref["series"])
                 r["force_diff"] = float(np.nanmax(np.abs(f / f_ref - 1)))
@@ -157,7 +167,8 @@ def main() -> None:
                 r["stress_diff"], r["Z_diff"] = compaction_differences(*curves)
         diffs = ["force_diff"] if stats == "grain" else ["stress_diff", "Z_diff"]
         table(f"{name} (reference: Δt = {dts[0]:g} s, the first row)", runs,
-              ["scheme", "dt", "wall_s", "speedup", "steps", "retries", "smallest_dt", *diffs])  # fmt: skip
+              ["scheme", "dt", "wall_s", "speedup", "vs_paper", "steps", "retries", "smallest_dt", "reached",
+               "projected_s", *diffs])  # fmt: skip
         for r in runs:
             if r["failed"]:
                 print(f"  Δt = {r['dt']:g} s ({r['scheme']}) failed: {r['failed']}")
