@@ -48,7 +48,7 @@ from hypothesis import strategies as st
 from softgrain import checkpoint as ckpt
 from softgrain.cli import main
 from softgrain.config import load_scenario
-from softgrain.errors import CheckpointError, OutputError, ScenarioError, SoftgrainError
+from softgrain.errors import CheckpointError, OutputError, ScenarioError, SoftgrainError, SolverError
 from softgrain.io import prepare_output_dir, read_series
 from softgrain.simulation import Simulation
 
@@ -888,6 +888,10 @@ def small_scenarios(draw) -> tuple[dict, bytes | None]:
 @settings(max_examples=int(200 * FUZZ), deadline=None, suppress_health_check=[_FIXTURE, HealthCheck.too_slow])
 @given(case=small_scenarios())
 def test_small_scenarios_build_and_step_without_a_panic(tmp_path, case):
+    """A small random scenario that loads either builds and steps twice, or fails with one
+    of the two errors that only the model can find: a grain the grid cannot discretise
+    (ScenarioError) or a step that fails (SolverError, with a message). Any other error,
+    or a panic, fails the test."""
     raw, pack = case
     if pack is not None:
         (tmp_path / "pack.csv").write_bytes(pack)
@@ -899,13 +903,19 @@ def test_small_scenarios_build_and_step_without_a_panic(tmp_path, case):
         return
     try:
         sim = Simulation(scenario)
-        assert len(sim.model.points()["J"]) < 12_000
-        rows = []
+    except ScenarioError as e:  # the one check that needs the grid: a grain it cannot hold
+        assert e.problems and all("cannot discretise this grain" in allowed for _, _, allowed in e.problems), e
+        event("rejected on build")
+        return
+    assert len(sim.model.points()["J"]) < 12_000
+    rows = []
+    try:
         sim.run([lambda _s, row: rows.append(row)], stop_after_steps=2)
-        sim.progress()
-    except SoftgrainError as e:
-        event(f"built, then {type(e).__name__}")
-        return  # a failed step (SolverError), or a grain the grid cannot hold (ScenarioError)
+    except SolverError as e:  # a failed step: it says which and what to do
+        assert str(e).strip(), "a solver error with no message"
+        event("built, then SolverError")
+        return
+    sim.progress()
     event("stepped")
     assert rows and rows[0]["step"] == 0
 
@@ -913,13 +923,20 @@ def test_small_scenarios_build_and_step_without_a_panic(tmp_path, case):
 @settings(max_examples=int(40 * FUZZ), deadline=None, suppress_health_check=[_FIXTURE])
 @given(data=packing_files())
 def test_random_packing_files_that_load_also_build(tmp_path, data):
-    """(a) then (b): a packing file that loads builds a model (never a panic)."""
+    """(a) then (b): a packing file that loads builds a model and steps, or fails with a
+    grain the grid cannot discretise (ScenarioError) or a failed step (SolverError); never
+    a panic or another error."""
     try:
         s = _load_with_packing(tmp_path, data)
     except ScenarioError:
         return
     assume(sum(g.diameter**2 for g in s.grains) < 400 * s.discretisation.cell_size**2)  # < ~2000 points
     try:
-        Simulation(s).model.step()
-    except SoftgrainError:
-        pass
+        sim = Simulation(s)
+    except ScenarioError as e:  # a grain the grid cannot hold
+        assert e.problems and all("cannot discretise this grain" in allowed for _, _, allowed in e.problems), e
+        return
+    try:
+        sim.model.step()
+    except SolverError as e:
+        assert str(e).strip(), "a solver error with no message"
