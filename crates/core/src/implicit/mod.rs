@@ -120,6 +120,9 @@ pub struct GrainSystem {
     solver: LinearSolver,
 }
 
+/// Contact directions solved together by `GrainSystem::compliance`.
+const COMPLIANCE_BLOCK: usize = 64;
+
 impl GrainSystem {
     /// P2G: window, active nodes, masses, momenta (eq. 5) and the sparsity
     /// pattern of the tangent. `previous` donates its symbolic factorisation
@@ -283,18 +286,22 @@ impl GrainSystem {
                 .map_err(|message| SolverError::Factorisation { grain: self.grain_id, message })?;
         }
         let (m, n) = (dirs.len(), 2 * self.nodes.len());
-        // Column j of x is K⁻¹ d_j.
-        let mut x = vec![0.0; n * m];
-        for (j, (nj, dj)) in dirs.iter().enumerate() {
-            x[j * n + 2 * nj] = dj.x;
-            x[j * n + 2 * nj + 1] = dj.y;
-        }
-        self.solver.solve_last(&mut x, n);
         let mut w = vec![0.0; m * m];
-        for j in 0..m {
-            let xj = &x[j * n..(j + 1) * n];
-            for (i, (ni, di)) in dirs.iter().enumerate() {
-                w[i * m + j] = (di.x * xj[2 * ni] + di.y * xj[2 * ni + 1]) / dt;
+        // K⁻¹ d_j for a block of directions at a time: one pass through the
+        // factor per block, and memory of n × COMPLIANCE_BLOCK however many
+        // contacts press the grain.
+        for first in (0..m).step_by(COMPLIANCE_BLOCK) {
+            let block = &dirs[first..m.min(first + COMPLIANCE_BLOCK)];
+            let mut x = vec![0.0; n * block.len()];
+            for (j, (nj, dj)) in block.iter().enumerate() {
+                x[j * n + 2 * nj] = dj.x;
+                x[j * n + 2 * nj + 1] = dj.y;
+            }
+            self.solver.solve_last(&mut x, n);
+            for (j, xj) in x.chunks_exact(n).enumerate() {
+                for (i, (ni, di)) in dirs.iter().enumerate() {
+                    w[i * m + first + j] = (di.x * xj[2 * ni] + di.y * xj[2 * ni + 1]) / dt;
+                }
             }
         }
         Ok(w)
