@@ -278,7 +278,8 @@ impl GrainSystem {
     /// Newton iteration: W only steers the contact iteration, whose fixed
     /// point is checked against true grain solves, so a tangent some iterates
     /// old (`NewtonParams::reuse_contraction`) costs nothing in accuracy.
-    /// `dirs` are (active node, direction); returns W row-major. Its cost counts as contact time, not in `timings`.
+    /// `dirs` are (active node, direction); returns W row-major. Its cost
+    /// counts as contact time, not in `timings`.
     pub fn compliance(&mut self, dirs: &[(usize, Vec2)], dt: f64) -> Result<Vec<f64>, SolverError> {
         if !self.solver.has_factorisation() {
             self.solver
