@@ -15,6 +15,9 @@ version 1, as HDF5 paths (``@`` marks an attribute)::
     /model@time, @step, @dt
     /model/points_per_grain  (G,) int64: how the point arrays split into grains
     /model/x, /model/v       (N, 2) float64: positions (m) and velocities (m/s)
+    /model/B                 (N, 2, 2) float64: affine velocities (m²/s, APIC; zero under
+                             FLIP). Absent in checkpoints of softgrain before APIC, whose
+                             runs were all FLIP: read as zero
     /model/F                 (N, 3, 3) float64: deformation gradients
     /model/contacts          (M, 15) float64: the last step's contact nodes (the warm
                              start); @fields names the columns
@@ -226,6 +229,7 @@ def snapshot(sim: Any, observers: Any = ()) -> dict[str, Any]:
         "model/points_per_grain": np.asarray(st["points_per_grain"], dtype=np.int64),
         "model/x": np.asarray(st["x"]).reshape(n, 2),
         "model/v": np.asarray(st["v"]).reshape(n, 2),
+        "model/B": np.asarray(st["B"]).reshape(n, 2, 2),
         "model/F": np.asarray(st["F"]).reshape(n, 3, 3),
         "model/contacts": np.asarray(st["contacts"]).reshape(-1, len(CONTACT_FIELDS)),
         "model/contacts@fields": ",".join(CONTACT_FIELDS),
@@ -316,6 +320,12 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
                 f"({n} points in {len(counts)} grains, {w} walls)"
             )
         arrays[key] = a
+    affine = np.asarray(tree.get("model/B", np.zeros((n, 2, 2))))
+    if affine.dtype.kind not in num or affine.shape != (n, 2, 2):
+        raise CheckpointError(
+            f"checkpoint {path}: malformed: 'model/B' has shape {affine.shape} and type {affine.dtype}, "
+            f"expected ({n}, 2, 2) float64"
+        )
     contacts = np.asarray(_require(tree, path, "model/contacts", num), dtype=np.float64)
     if contacts.ndim != 2 or contacts.shape[1] != len(CONTACT_FIELDS):
         raise CheckpointError(
@@ -349,7 +359,7 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
         dt=dt,
         state={
             "time": time, "step": step, "points_per_grain": counts, "x": arrays["model/x"], "v": arrays["model/v"],
-            "F": arrays["model/F"], "contacts": contacts,
+            "B": affine.astype(np.float64), "F": arrays["model/F"], "contacts": contacts,
         },  # fmt: skip
         initial_positions=arrays["reference/initial_positions"],
         mass=arrays["reference/mass"],

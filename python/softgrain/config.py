@@ -46,7 +46,8 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
       cell_size                 m       required, > 0, at most half the smallest grain diameter
       points_per_cell           -       2, in [1, 8]  (material points per cell per direction)
       point_layout              -       "rings" | "lattice"; default "rings"
-      pic_fraction              -       0.0, in [0, 1]  (0 = pure FLIP, 1 = pure PIC)
+      transfer                  -       "flip" | "apic"; default "flip" (apic: affine transfers, conserve angular momentum)
+      pic_fraction              -       0.0, in [0, 1]  (0 = pure FLIP, 1 = pure PIC); transfer = "flip" only
       anti_locking              -       "fbar" | "none"; default "fbar"
     [[material]]                at least one
       name                      -       required, non-empty, unique
@@ -63,11 +64,13 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
       diameter                  m       required, > 0
       material                  -       required, name of a [[material]]
       velocity                  m/s     [0, 0]
+      angular_velocity          rad/s   0.0, finite (counter-clockwise, about the grain's centre of mass)
     [packing]                   optional; more grains, from a CSV file (after the [[grain]]s)
       file                      -       required, CSV with header x,y,diameter[,material] (m); relative to the
                                         scenario file's directory (to the working directory for a dict)
       material                  -       name of a [[material]]; required without a material column
       velocity                  m/s     [0, 0], initial velocity of every packing grain
+      angular_velocity          rad/s   0.0, finite, initial angular velocity of every packing grain
     [[wall]]                    may be empty; rigid half-planes
       name                      -       required, unique, ^[A-Za-z][A-Za-z0-9_]*$
       point                     m       required [x, y], a point on the wall line
@@ -282,7 +285,10 @@ class DiscretisationConfig(_Section):
     point_layout: Literal["rings", "lattice"] = _field(
         "rings", doc="rings = concentric rings of width h/points_per_cell; lattice = sub-cell centres"
     )
-    pic_fraction: Num = _field(0.0, doc="0 = pure FLIP, 1 = pure PIC", ge=0, le=1)
+    transfer: Literal["flip", "apic"] = _field(
+        "flip", doc="point-grid velocity transfer: flip = FLIP/PIC blend, apic = affine (conserves angular momentum)"
+    )
+    pic_fraction: Num = _field(0.0, doc="0 = pure FLIP, 1 = pure PIC (transfer = flip)", ge=0, le=1)
     anti_locking: Literal["fbar", "none"] = _field("fbar", doc="volumetric anti-locking: fbar = cell-averaged volume change")
 
 
@@ -299,6 +305,7 @@ class GrainConfig(_Section):
     diameter: Num = _field(unit="m", doc="diameter", gt=0)
     material: str = _field(doc="name of a [[material]]", expect="the name of a [[material]]", min_length=1)
     velocity: Vec2 = _field((0.0, 0.0), unit="m/s", doc="initial velocity [vx, vy]")
+    angular_velocity: Num = _field(0.0, unit="rad/s", doc="initial angular velocity about the centre of mass")
 
 
 class FrictionConfig(_Section):
@@ -323,6 +330,7 @@ class PackingConfig(_Section):
         None, doc="material of the rows without one", expect="the name of a [[material]]", min_length=1
     )
     velocity: Vec2 = _field((0.0, 0.0), unit="m/s", doc="initial velocity [vx, vy] of every packing grain")
+    angular_velocity: Num = _field(0.0, unit="rad/s", doc="initial angular velocity of every packing grain")
 
 
 class WallConfig(_Section):
@@ -792,6 +800,7 @@ def _read_packing(path: str, packing: PackingConfig, materials: list[str] | None
                 diameter=values["diameter"],
                 material=material,
                 velocity=packing.velocity,
+                angular_velocity=packing.angular_velocity,
             )
             packed.append((label, grain))
     return packed, problems
@@ -998,6 +1007,7 @@ def _cross_checks(
             + _check_grain_materials(arrays["grain"], material_names)
             + _check_friction_pairs(arrays["friction"], material_names)
             + _check_cell_size(tables["discretisation"], grains)
+            + _check_transfer(tables["discretisation"])
             + _check_grid_range(tables["discretisation"], grains)
             + _check_grain_walls(grains, walls)
             + _check_overlaps(grains)
@@ -1187,6 +1197,13 @@ def _check_cell_size(disc: DiscretisationConfig | None, grains: _GrainArrays) ->
             + (f" ({count} grains are too small)" if count > 1 else ""),
         )
     ]
+
+
+def _check_transfer(disc: DiscretisationConfig | None) -> list[Problem]:
+    if disc is None or disc.transfer == "flip" or disc.pic_fraction == 0:
+        return []
+    allowed = 'only with transfer = "flip" (APIC takes the grid velocity and its affine part); leave it out'
+    return [("discretisation.pic_fraction", disc.pic_fraction, allowed)]
 
 
 def _check_grid_range(disc: DiscretisationConfig | None, grains: _GrainArrays) -> list[Problem]:

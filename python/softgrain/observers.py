@@ -133,6 +133,7 @@ class ParaviewFrames:
             "grain_id": pts["grain_id"],
             "displacement": pts["x"] - sim.initial_positions,
             "velocity": pts["v"],
+            "angular_velocity": pts["angular_velocity"],
             "cauchy_stress": pts["cauchy_stress"],
             "J": pts["J"],
             "gamma_eq": pts["gamma_eq"],

@@ -380,7 +380,7 @@ class DistributedModel:
             raise SolverError("\n".join(dict.fromkeys(real)) if real else failure)
         return report
 
-    def set_state(self, time, step, points_per_grain, x, v, F, contacts) -> None:  # noqa: N803
+    def set_state(self, time, step, points_per_grain, x, v, B, F, contacts) -> None:  # noqa: N803
         """Restore a global state (``state()`` of any run of this scenario, on any number of
         ranks): onto the whole model, rebuilt if it was partitioned; the partition follows at
         the next step. No communication."""
@@ -388,7 +388,7 @@ class DistributedModel:
             self.native = self._build()
             self.partitioned = False
         self._cache.clear()
-        self.native.set_state(time, step, points_per_grain, x, v, F, contacts)
+        self.native.set_state(time, step, points_per_grain, x, v, B, F, contacts)
 
     # -- global answers ----------------------------------------------------
     def _fetch(self) -> None:
@@ -478,6 +478,7 @@ def _merge_states(parts: list[dict], n_grains: int) -> dict:
         "points_per_grain": counts,
         "x": points("x", (2,)).ravel(),
         "v": points("v", (2,)).ravel(),
+        "B": points("B", (2, 2)).ravel(),
         "F": points("F", (3, 3)),
         "contacts": contacts[np.argsort(contacts[:, 0], kind="stable")] if len(contacts) else contacts,
     }

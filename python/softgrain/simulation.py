@@ -47,7 +47,7 @@ def series_columns(scenario: Scenario) -> list[str]:
         "step", "time", "dt", "retries", "newton_iterations", "contact_iterations", "active_contact_nodes",
         "active_contacts", "coordination_number",
         *walls,
-        "kinetic_energy", "strain_energy", "grain_volume", "S_yy_mean", "gamma_yy_mean",
+        "kinetic_energy", "angular_momentum", "strain_energy", "grain_volume", "S_yy_mean", "gamma_yy_mean",
         *COMPACTION_COLUMNS,
     ]  # fmt: skip
 
@@ -125,20 +125,7 @@ class Simulation:
 
             threads = threads_per_rank()
         model = _native.Model(scenario.discretisation.cell_size, threads=threads)
-        d = scenario.discretisation
-        labels = scenario.grain_labels or [f"grain[{i}]" for i in range(len(scenario.grains))]
-        for g, label in zip(scenario.grains, labels):
-            m = scenario.material(g.material)
-            try:
-                model.add_disk(
-                    g.center, g.diameter, d.point_layout, d.points_per_cell, m.density, g.velocity, m.model, m.lam,
-                    m.mu, material_id=scenario.material_index(g.material),
-                )  # fmt: skip
-            except ValueError as e:
-                raise ScenarioError([(label, g.diameter, f"cannot discretise this grain: {e}")]) from None
-        model.set_friction(scenario.friction_table())
-        for w in scenario.walls:
-            model.add_wall(w.name, w.point, w.normal, w.velocity, w.friction)
+        # Before the grains: a grain's initial spin is carried as the transfer carries it.
         model.configure(
             dt=scenario.time.dt,
             coupling=s.coupling,
@@ -156,7 +143,22 @@ class Simulation:
             gravity=scenario.gravity,
             max_cell_fraction=scenario.time.max_cell_fraction,
             integrator=scenario.time.integrator,
+            transfer=scenario.discretisation.transfer,
         )
+        d = scenario.discretisation
+        labels = scenario.grain_labels or [f"grain[{i}]" for i in range(len(scenario.grains))]
+        for g, label in zip(scenario.grains, labels):
+            m = scenario.material(g.material)
+            try:
+                model.add_disk(
+                    g.center, g.diameter, d.point_layout, d.points_per_cell, m.density, g.velocity, m.model, m.lam,
+                    m.mu, material_id=scenario.material_index(g.material), angular_velocity=g.angular_velocity,
+                )  # fmt: skip
+            except ValueError as e:
+                raise ScenarioError([(label, g.diameter, f"cannot discretise this grain: {e}")]) from None
+        model.set_friction(scenario.friction_table())
+        for w in scenario.walls:
+            model.add_wall(w.name, w.point, w.normal, w.velocity, w.friction)
         return model
 
     # -- checkpoints -------------------------------------------------------
@@ -215,7 +217,7 @@ class Simulation:
         try:
             self.model.set_state(
                 st["time"], st["step"], counts.tolist(), np.ravel(st["x"]).tolist(), np.ravel(st["v"]).tolist(),
-                np.ravel(st["F"]).tolist(), np.ravel(st["contacts"]).tolist(),
+                np.ravel(st["B"]).tolist(), np.ravel(st["F"]).tolist(), np.ravel(st["contacts"]).tolist(),
             )  # fmt: skip
         except ValueError as e:
             raise CheckpointError(f"{where}: {e}") from None
@@ -385,6 +387,9 @@ class Simulation:
             row[f"{w.name}_wall_force_x"] = float(force[0])
             row[f"{w.name}_wall_force_y"] = float(force[1])
         row["kinetic_energy"] = float(0.5 * np.sum(pts["mass"] * np.sum(pts["v"] ** 2, axis=1)))
+        x, v, b = pts["x"], pts["v"], pts["B"]
+        spin = x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0] + b[:, 1, 0] - b[:, 0, 1]
+        row["angular_momentum"] = float(np.sum(pts["mass"] * spin))  # Grain::angular_momentum about the origin
         row["strain_energy"] = float(np.sum(vol0 * pts["energy_density"]))
         row["grain_volume"] = float(np.sum(vol0 * pts["J"]))
         row["S_yy_mean"] = float(np.sum(vol0 * pts["second_piola"][:, 1, 1]) / np.sum(vol0))

@@ -163,6 +163,17 @@ def test_a_run_on_several_ranks_is_the_serial_run_bit_for_bit(serial, tmp_path, 
     assert_same_run(out, serial, same_scenario=partition == "greedy")
 
 
+def test_an_apic_run_on_two_ranks_is_the_serial_run_bit_for_bit(tmp_path):
+    """The affine velocities travel with their grains: an APIC run, whose P2G reads them,
+    is the same on 2 ranks as on one, outputs and checkpoint (B included)."""
+    apic = [*SHORT, "discretisation.transfer=apic"]
+    for n in (1, 2):
+        done = run(n, tmp_path / f"n{n}", overrides=apic)
+        assert done.returncode == 0, done.stderr
+    assert np.any(read_checkpoint(tmp_path / "n1" / "checkpoint.h5").state["B"] != 0)
+    assert_same_run(tmp_path / "n2", tmp_path / "n1")
+
+
 @pytest.mark.parametrize("ranks", [2, 3, 1])
 def test_a_run_stopped_on_two_ranks_continues_on_any_number_of_ranks(serial, stopped, tmp_path, ranks):
     """The checkpoint holds the global state: written by 2 ranks, it restarts on 2, 3 or 1, and

@@ -39,9 +39,9 @@ def sets(overrides):
     return sum((["--set", s] for s in overrides), [])
 
 
-def start(out: Path) -> tuple[Simulation, Path]:
-    """A run of BOX_SMALL set up as `softgrain run` does it."""
-    scenario = load_scenario(BOX, BOX_SMALL)
+def start(out: Path, extra: tuple[str, ...] = ()) -> tuple[Simulation, Path]:
+    """A run of BOX_SMALL (and ``extra`` overrides) set up as `softgrain run` does it."""
+    scenario = load_scenario(BOX, [*BOX_SMALL, *extra])
     out = prepare_output_dir(out, overwrite=False)
     atomic_write_text(out / "scenario.toml", scenario.to_toml())
     return Simulation(scenario), out
@@ -93,6 +93,21 @@ def test_stopped_and_restarted_run_is_the_run_done_in_one_go(one_go, tmp_path, k
     ours, theirs = again.model.points(), reference.model.points()
     for name in theirs:
         assert np.array_equal(ours[name], theirs[name]), name
+    assert_same_state(model_state(out / "checkpoint.h5"), model_state(ref_out / "checkpoint.h5"))
+
+
+def test_an_apic_run_restarts_bit_for_bit(tmp_path):
+    """Under APIC the next P2G reads each point's affine velocity B: the checkpoint holds it,
+    and a run stopped at step 50 continues to the files and state of the run in one go."""
+    apic = ("discretisation.transfer=apic", "time.end=0.01")
+    reference, ref_out = start(tmp_path / "one_go", apic)
+    assert run_in_directory(reference, ref_out, quiet=True) == 0
+    sim, out = start(tmp_path / "out", apic)
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=50) == 0
+    assert np.any(read_checkpoint(out / "checkpoint.h5").state["B"] != 0)
+    again = Simulation.from_checkpoint(out / "checkpoint.h5")
+    assert run_in_directory(again, out, quiet=True, resume=True) == 0
+    assert files(out) == files(ref_out)
     assert_same_state(model_state(out / "checkpoint.h5"), model_state(ref_out / "checkpoint.h5"))
 
 

@@ -174,6 +174,13 @@ SCENARIO_CASES: dict[str, Case] = {
         lambda raw: raw.__setitem__("grain", raw["grain"][0]), ("grain",), ("expected an array of tables [[grain]]",)),
     "number for a table": Case(  # test_config.py::test_table_of_the_wrong_type
         _set("time", 5), ("time",), ("expected a table [time]; got an integer",)),
+    "unknown transfer": Case(
+        _set("discretisation.transfer", "affine"), ("discretisation.transfer",), ("one of 'flip', 'apic'",)),
+    "PIC blend with APIC": Case(
+        sets=("discretisation.transfer=apic", "discretisation.pic_fraction=0.5"), keys=("discretisation.pic_fraction",),
+        says=('only with transfer = "flip"',)),
+    "infinite angular velocity": Case(
+        _set("grain.0.angular_velocity", math.inf), ("grain[0].angular_velocity",), ("expected a finite number",)),
     "string for a choice": Case(  # test_config.py::test_unknown_coupling
         _set("solver.coupling", "fast"), ("solver.coupling",), ("one of 'delassus', 'paper'",)),
     "unknown constitutive model": Case(  # test_config.py::test_unknown_constitutive_model
@@ -818,6 +825,7 @@ def small_scenarios(draw) -> tuple[dict, bytes | None]:
             "diameter": h * draw(st.floats(2.0, 8.0)),
             "material": draw(st.sampled_from(["a", "b"])),
             "velocity": [draw(_SPEEDS), draw(_SPEEDS)],
+            "angular_velocity": draw(_SPEEDS) / h,
         })  # fmt: skip
     width, height = 2 * slot, 2 * slot
     models = st.sampled_from(["linear_elastic", "saint_venant_kirchhoff", "neo_hookean"])
@@ -881,7 +889,10 @@ def small_scenarios(draw) -> tuple[dict, bytes | None]:
         raw["grain"] = raw["grain"][:k]
         rows = [f"{g['center'][0]!r},{g['center'][1]!r},{g['diameter']!r},{g['material']}" for g in moved]
         pack = ("x,y,diameter,material\n" + "\n".join(rows) + "\n").encode()
-        raw["packing"] = {"file": "pack.csv", "velocity": moved[0]["velocity"]}
+        raw["packing"] = {"file": "pack.csv", "velocity": moved[0]["velocity"],
+                          "angular_velocity": moved[0]["angular_velocity"]}  # fmt: skip
+    if draw(st.booleans()):
+        raw["discretisation"].update(transfer="apic", pic_fraction=0.0)
     return raw, pack
 
 

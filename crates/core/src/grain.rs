@@ -2,8 +2,23 @@
 //! carrying a fixed mass, its reference volume, position, velocity and
 //! deformation gradient with respect to the initial state.
 
-use crate::grid::Vec2;
+use crate::grid::{Grid, Mat2, Vec2};
 use crate::material::{Hyperelastic, Material, Tensor2};
+
+/// What a material point's velocity carries between the grid and the points
+/// (P2G and G2P, `implicit::GrainSystem`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Transfer {
+    /// The point keeps its velocity and gains the grid's increment (FLIP),
+    /// blended with the grid's velocity by `pic_fraction` ∈ [0, 1] (PIC).
+    /// Conserves linear momentum; angular momentum drifts, since P2G drops the
+    /// rotation of a point's neighbourhood.
+    Flip { pic_fraction: f64 },
+    /// The point takes the grid's velocity and its affine part B_p (APIC,
+    /// Jiang et al. 2015), which P2G gives back to the nodes: conserves linear
+    /// and angular momentum and moves affine velocity fields exactly.
+    Apic,
+}
 
 /// Material points of one grain, stored as parallel arrays.
 #[derive(Debug, Clone, PartialEq)]
@@ -12,6 +27,10 @@ pub struct MaterialPoints {
     pub x: Vec<Vec2>,
     /// Velocity v_p (m/s).
     pub v: Vec<Vec2>,
+    /// Affine velocity B_p (`Transfer::Apic`; m²/s): near the point the
+    /// velocity is v_p + B_p D_p⁻¹ (y − x_p) (`Grid::affine_inertia`).
+    /// Zero under FLIP.
+    pub b: Vec<Mat2>,
     /// Deformation gradient F_p with respect to the initial state (F₃₃ = 1).
     pub f: Vec<Tensor2>,
     /// Reference volume V⁰_p (m² per unit thickness).
@@ -23,7 +42,14 @@ pub struct MaterialPoints {
 impl MaterialPoints {
     /// No points (a grain stepped by another rank).
     pub fn empty() -> MaterialPoints {
-        MaterialPoints { x: Vec::new(), v: Vec::new(), f: Vec::new(), vol0: Vec::new(), mass: Vec::new() }
+        MaterialPoints {
+            x: Vec::new(),
+            v: Vec::new(),
+            b: Vec::new(),
+            f: Vec::new(),
+            vol0: Vec::new(),
+            mass: Vec::new(),
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -86,6 +112,7 @@ impl Grain {
         let points = MaterialPoints {
             x,
             v: vec![velocity; n],
+            b: vec![Mat2::zeros(); n],
             f: vec![Tensor2::identity(); n],
             mass: vol0.iter().map(|v| density * v).collect(),
             vol0,
@@ -125,6 +152,49 @@ impl Grain {
             }
         }
         Grain::undeformed(x, vol0, density, velocity, material)
+    }
+
+    /// Adds a rigid rotation at `omega` (rad/s, counter-clockwise) about the
+    /// centre of mass c: v_p += ω ẑ × (x_p − c), and under APIC B_p += W D_p
+    /// with W the spin of ω, the affine part that APIC transfers exactly.
+    pub fn spin(&mut self, omega: f64, grid: &Grid, transfer: Transfer) {
+        let c = self.center();
+        let w = Mat2::new(0.0, -omega, omega, 0.0);
+        let pts = &mut self.points;
+        for p in 0..pts.len() {
+            pts.v[p] += w * (pts.x[p] - c);
+            if transfer == Transfer::Apic {
+                pts.b[p] += w * grid.affine_inertia(&pts.x[p]);
+            }
+        }
+    }
+
+    /// Angular momentum about `origin` (kg m²/s per unit thickness):
+    /// Σ_p m_p ((x_p − o) × v_p + B_p,yx − B_p,xy), what P2G gives the grid
+    /// (B_p is zero under FLIP).
+    pub fn angular_momentum(&self, origin: Vec2) -> f64 {
+        let pts = &self.points;
+        (0..pts.len())
+            .map(|p| {
+                let (d, v, b) = (pts.x[p] - origin, pts.v[p], pts.b[p]);
+                pts.mass[p] * (d.x * v.y - d.y * v.x + b[(1, 0)] - b[(0, 1)])
+            })
+            .sum()
+    }
+
+    /// Mean angular velocity (rad/s): the rate of the rigid rotation that
+    /// fits the point velocities best in mass-weighted least squares,
+    /// ω = Σ m_p (x_p − c) × v_p / Σ m_p |x_p − c|². Exact for a rigid motion
+    /// under either transfer (G2P reproduces a rigid grid field at the points).
+    pub fn angular_velocity(&self) -> f64 {
+        let (c, pts) = (self.center(), &self.points);
+        let (mut l, mut inertia) = (0.0, 0.0);
+        for p in 0..pts.len() {
+            let (d, v) = (pts.x[p] - c, pts.v[p]);
+            l += pts.mass[p] * (d.x * v.y - d.y * v.x);
+            inertia += pts.mass[p] * d.norm_squared();
+        }
+        l / inertia
     }
 
     /// Current volume Σ J_p V⁰_p (eq. 13 accumulated).

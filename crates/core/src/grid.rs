@@ -6,6 +6,9 @@ use nalgebra::Vector2;
 
 pub type Vec2 = Vector2<f64>;
 
+/// A 2×2 matrix (the affine velocity of APIC).
+pub type Mat2 = nalgebra::Matrix2<f64>;
+
 /// Integer coordinates of a node of the common grid.
 pub type NodeIndex = [i64; 2];
 
@@ -55,6 +58,21 @@ impl Grid {
             }
         }
         st
+    }
+
+    /// The inertia of the shape functions at `x`, D = Σ_i N_i(x) (x_i − x) ⊗ (x_i − x)
+    /// (APIC, Jiang et al., *The affine particle-in-cell method*, ACM TOG 2015, §5):
+    /// an affine velocity field v_p + C (y − x) transfers to the nodes with the
+    /// point's affine velocity B = C D. Bilinear N give D = h² diag(ξ(1 − ξ), η(1 − η)),
+    /// zero on a grid line, and N_i (x_i − x) = D ∇N_i, so that P2G never needs D⁻¹.
+    pub fn affine_inertia(&self, x: &Vec2) -> Mat2 {
+        let st = self.stencil(x);
+        (0..4)
+            .map(|k| {
+                let d = self.node_position(st.nodes[k]) - x;
+                d * d.transpose() * st.n[k]
+            })
+            .sum()
     }
 }
 
@@ -132,6 +150,25 @@ mod tests {
             assert!((xr - x).norm() < 1e-13);
             assert!((grad_x - nalgebra::Matrix2::identity()).norm() < 1e-11);
             assert!(sum_grad.norm() < 1e-9);
+        }
+    }
+
+    /// APIC's identity for bilinear shape functions, N_i (x_i − x) = D ∇N_i
+    /// (`Grid::affine_inertia`), and D's closed form: round-off of sums of
+    /// four terms of size h².
+    #[test]
+    fn affine_inertia_maps_shape_gradients_to_weighted_offsets() {
+        let grid = Grid { origin: Vec2::new(-0.013, 0.002), h: 1.7e-3 };
+        for x in [Vec2::new(0.0031, -0.0211), Vec2::new(-0.5, 0.25), Vec2::new(0.0, 0.0)] {
+            let (st, d) = (grid.stencil(&x), grid.affine_inertia(&x));
+            let s = (x - grid.origin) / grid.h;
+            let (xi, eta) = (s.x - s.x.floor(), s.y - s.y.floor());
+            let closed = Mat2::new(xi * (1.0 - xi), 0.0, 0.0, eta * (1.0 - eta)) * grid.h * grid.h;
+            assert!((d - closed).norm() < 1e-12 * grid.h * grid.h, "D = {d} vs {closed}");
+            for k in 0..4 {
+                let offset = (grid.node_position(st.nodes[k]) - x) * st.n[k];
+                assert!((offset - d * st.grad[k]).norm() < 1e-12 * grid.h, "node {k}");
+            }
         }
     }
 

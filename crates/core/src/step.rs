@@ -20,7 +20,7 @@ use crate::contact::{
     delassus, pair_contacts, project, wall_contacts, Body, ContactNode, ContactNormal, ContactSide, Detection, Wall,
 };
 use crate::error::SolverError;
-use crate::grain::{Grain, MaterialPoints};
+use crate::grain::{Grain, MaterialPoints, Transfer};
 use crate::grid::{Grid, NodeIndex, Vec2, Window};
 use crate::implicit::{GrainSystem, Integrator, Kinematics, NewtonParams, Timings};
 use crate::parallel::{
@@ -62,8 +62,8 @@ pub struct StepParams {
     pub kinematics: Kinematics,
     /// Dynamic or quasi-static steps.
     pub integrator: Integrator,
-    /// PIC share of the velocity update (0 = FLIP).
-    pub pic_fraction: f64,
+    /// What the points' velocities carry between grid and points.
+    pub transfer: Transfer,
     /// Body force per unit mass (m/s²).
     pub gravity: Vec2,
     /// The MPM CFL rule: a step in which a material point would move more
@@ -86,7 +86,7 @@ impl StepParams {
             normal: ContactNormal::Pair,
             kinematics: Kinematics::FBar,
             integrator: Integrator::Dynamic,
-            pic_fraction: 0.0,
+            transfer: Transfer::Flip { pic_fraction: 0.0 },
             gravity: Vec2::zeros(),
             max_cell_fraction: 0.5,
         }
@@ -263,9 +263,10 @@ impl Model {
         if largest_move > params.max_cell_fraction {
             return Err(SolverError::StepTooLarge { largest_move, limit: params.max_cell_fraction });
         }
+        let grid = &self.grid;
         self.grains.par_iter_mut().zip(systems.par_iter_mut()).for_each(|(g, s)| {
             if let Some(s) = s {
-                s.update_points(g, dt, params.pic_fraction);
+                s.update_points(g, grid, dt);
             }
         });
         let mut report = self.report(&mine, coupled.newton, coupled.solves, comm)?;
@@ -411,6 +412,7 @@ impl Model {
                     GrainSystem::new(g, grain, &self.grid, prev)
                         .with_kinematics(params.kinematics, grain)
                         .with_integrator(params.integrator)
+                        .with_transfer(params.transfer, grain)
                 })
             })
             .collect()

@@ -3,7 +3,7 @@
 
 use softgrain_core::contact::Wall;
 use softgrain_core::grain::{Grain, MaterialPoints};
-use softgrain_core::grid::{Grid, Vec2};
+use softgrain_core::grid::{Grid, Mat2, Vec2};
 use softgrain_core::implicit::{Kinematics, NewtonParams};
 use softgrain_core::material::{Hyperelastic, Lame, Material, NeoHookean, Tensor2};
 use softgrain_core::step::{Model, StepParams};
@@ -65,6 +65,7 @@ pub fn block(lower: [i64; 2], nx: usize, ny: usize, h: f64, ppc: usize, density:
     let points = MaterialPoints {
         x,
         v: vec![Vec2::zeros(); n],
+        b: vec![Mat2::zeros(); n],
         f: vec![Tensor2::identity(); n],
         vol0: vec![dx * dx; n],
         mass: vec![density * dx * dx; n],

@@ -177,8 +177,8 @@ fn rigid_rotation_spurious_stress_is_bounded_and_converges_with_h() {
             s / bound,
             RHO * omega * omega * 1e-4
         );
-        // Not asserted: FLIP with bilinear transfers does not conserve
-        // angular momentum; the loss is printed for the record.
+        // Not asserted: FLIP does not conserve angular momentum (APIC
+        // does: tests/rotation.rs); the loss is printed for the record.
         let (l0, l1) = (angular_momentum(&r.initial), angular_momentum(&r.model.grains[0]));
         println!("  angular momentum after {steps} steps: {:+.3e} relative", l1 / l0 - 1.0);
         assert!(s <= bound, "h = {h}: peak stress {s:.3e} above the bound {bound:.3e}");

@@ -94,7 +94,7 @@ fn imposed_affine_displacement_gives_homogeneous_f_and_analytic_stress() {
             let x = grid.node_position(*node);
             *u = (a - Matrix2::identity()) * x;
         }
-        system.update_points(&mut grain, dt, 0.0);
+        system.update_points(&mut grain, &grid, dt);
         let pi_exact = analytic_piola(law, &a);
         for p in 0..grain.points.len() {
             let f = grain.points.f[p];

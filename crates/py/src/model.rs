@@ -5,8 +5,8 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use softgrain_core::contact::{Body, ContactNode, ContactNormal, Detection, Wall};
-use softgrain_core::grain::Grain;
-use softgrain_core::grid::{Grid, Vec2};
+use softgrain_core::grain::{Grain, Transfer};
+use softgrain_core::grid::{Grid, Mat2, Vec2};
 use softgrain_core::implicit::{explicit_update, GrainSystem, Integrator, Kinematics, NewtonParams};
 use softgrain_core::material::{
     cauchy, equivalent_strain, green_lagrange, second_piola, Hyperelastic, Lame, LinearElastic, Material, NeoHookean,
@@ -55,6 +55,10 @@ fn array33<'py>(py: Python<'py>, t: impl Iterator<Item = Tensor2>) -> PyResult<B
     }
     let n = data.len() / 9;
     Ok(PyArray1::from_vec(py, data).reshape([n, 3, 3])?.into_any())
+}
+
+fn mat2_row_major(m: &Mat2) -> [f64; 4] {
+    [m[(0, 0)], m[(0, 1)], m[(1, 0)], m[(1, 1)]]
 }
 
 /// Floats per contact in a checkpoint (see `contact_record`).
@@ -141,9 +145,11 @@ impl PyModel {
 
     /// Adds a disk grain, its points laid out in `layout` ("rings" or
     /// "lattice"), of material number `material_id` (for the pair
-    /// friction); returns its index.
+    /// friction), moving at `velocity` and spinning at `angular_velocity`
+    /// (rad/s, about its centre of mass, carried as `configure`'s transfer
+    /// carries it: call that first); returns its index.
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (center, diameter, layout, points_per_cell, density, velocity, model, lam, mu, material_id=0))]
+    #[pyo3(signature = (center, diameter, layout, points_per_cell, density, velocity, model, lam, mu, material_id=0, angular_velocity=0.0))]
     fn add_disk(
         &mut self,
         center: (f64, f64),
@@ -156,6 +162,7 @@ impl PyModel {
         lam: f64,
         mu: f64,
         material_id: usize,
+        angular_velocity: f64,
     ) -> PyResult<usize> {
         let m = material(model, lam, mu)?;
         let (c, v, h) = (v2(center), v2(velocity), self.model.grid.h);
@@ -167,6 +174,9 @@ impl PyModel {
         grain.material_id = material_id;
         if grain.points.is_empty() {
             return Err(value_error("the grain holds no material point; refine the cell size"));
+        }
+        if angular_velocity != 0.0 {
+            grain.spin(angular_velocity, &self.model.grid, self.params.transfer);
         }
         self.model.grains.push(grain);
         Ok(self.model.grains.len() - 1)
@@ -192,7 +202,7 @@ impl PyModel {
 
     /// Sets the step parameters (see the scenario's [solver] and [time]).
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, reuse_contraction, contact_tol, contact_max_iterations, pic_fraction, gravity, max_cell_fraction, normal="pair", integrator="dynamic"))]
+    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, reuse_contraction, contact_tol, contact_max_iterations, pic_fraction, gravity, max_cell_fraction, normal="pair", integrator="dynamic", transfer="flip"))]
     fn configure(
         &mut self,
         dt: f64,
@@ -211,6 +221,7 @@ impl PyModel {
         max_cell_fraction: f64,
         normal: &str,
         integrator: &str,
+        transfer: &str,
     ) -> PyResult<()> {
         let coupling = match coupling {
             "paper" => Coupling::Paper,
@@ -232,6 +243,11 @@ impl PyModel {
             "quasi_static" => Integrator::QuasiStatic,
             other => return Err(value_error(format!("unknown integrator {other:?}"))),
         };
+        let transfer = match transfer {
+            "flip" => Transfer::Flip { pic_fraction },
+            "apic" => Transfer::Apic,
+            other => return Err(value_error(format!("unknown transfer {other:?}"))),
+        };
         let kinematics = match anti_locking {
             "none" => Kinematics::Standard,
             "fbar" => Kinematics::FBar,
@@ -247,7 +263,7 @@ impl PyModel {
             normal,
             kinematics,
             integrator,
-            pic_fraction,
+            transfer,
             gravity: v2(gravity),
             max_cell_fraction,
             give_up_on_stall: false,
@@ -373,7 +389,7 @@ impl PyModel {
     }
 
     /// Everything a checkpoint needs beyond the scenario: time, step count
-    /// and, as flat float64 arrays, every point's x, v, F (3×3) per grain
+    /// and, as flat float64 arrays, every point's x, v, B (2×2), F (3×3) per grain
     /// (`points_per_grain` says how to split them; 0 for other ranks'
     /// grains) and every field of the last step's contacts of this rank's
     /// pairs (the warm start). `set_state` restores it.
@@ -387,8 +403,10 @@ impl PyModel {
         let pts = || m.grains.iter().flat_map(|g| (0..g.points.len()).map(move |p| (g, p)));
         let x: Vec<f64> = pts().flat_map(|(g, p)| [g.points.x[p].x, g.points.x[p].y]).collect();
         let v: Vec<f64> = pts().flat_map(|(g, p)| [g.points.v[p].x, g.points.v[p].y]).collect();
+        let b: Vec<f64> = pts().flat_map(|(g, p)| mat2_row_major(&g.points.b[p])).collect();
         d.set_item("x", PyArray1::from_vec(py, x))?;
         d.set_item("v", PyArray1::from_vec(py, v))?;
+        d.set_item("B", PyArray1::from_vec(py, b))?;
         d.set_item("F", array33(py, pts().map(|(g, p)| g.points.f[p]))?)?;
         let contacts: Vec<f64> = self.own_contacts().flat_map(contact_record).collect();
         d.set_item("contacts", array2(py, contacts, CONTACT_FIELDS)?)?;
@@ -404,6 +422,7 @@ impl PyModel {
         points_per_grain: Vec<i64>,
         x: Vec<f64>,
         v: Vec<f64>,
+        b: Vec<f64>,
         f: Vec<f64>,
         contacts: Vec<f64>,
     ) -> PyResult<()> {
@@ -418,7 +437,8 @@ impl PyModel {
             )));
         }
         let n: usize = counts.iter().sum::<i64>() as usize;
-        if x.len() != 2 * n || v.len() != 2 * n || f.len() != 9 * n || contacts.len() % CONTACT_FIELDS != 0 {
+        let sizes = x.len() != 2 * n || v.len() != 2 * n || b.len() != 4 * n || f.len() != 9 * n;
+        if sizes || contacts.len() % CONTACT_FIELDS != 0 {
             return Err(value_error("the checkpoint's arrays do not match its point and contact counts"));
         }
         let mut k = 0;
@@ -426,6 +446,7 @@ impl PyModel {
             for p in 0..g.points.len() {
                 g.points.x[p] = Vec2::new(x[2 * k], x[2 * k + 1]);
                 g.points.v[p] = Vec2::new(v[2 * k], v[2 * k + 1]);
+                g.points.b[p] = Mat2::from_row_slice(&b[4 * k..4 * k + 4]);
                 g.points.f[p] = Tensor2::from_row_slice(&f[9 * k..9 * k + 9]);
                 k += 1;
             }
@@ -485,7 +506,9 @@ impl PyModel {
 
     /// Every material point of every grain, concatenated grain by grain;
     /// `contact_force` is the last step's contact force shared out to the
-    /// points by mass (it sums to each grain's contact force).
+    /// points by mass (it sums to each grain's contact force); `B` the
+    /// affine velocity (zero under FLIP); `angular_velocity` the mean
+    /// angular velocity of the point's grain (`Grain::angular_velocity`).
     fn points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let grains = &self.model.grains;
         let each = |f: &dyn Fn(&Grain, usize) -> f64| -> Vec<f64> {
@@ -499,6 +522,17 @@ impl PyModel {
         d.set_item("x", array2(py, xs, 2)?)?;
         let vs: Vec<f64> = grains.iter().flat_map(|g| g.points.v.iter().flat_map(|v| [v.x, v.y])).collect();
         d.set_item("v", array2(py, vs, 2)?)?;
+        let bs: Vec<f64> = grains.iter().flat_map(|g| g.points.b.iter().flat_map(mat2_row_major)).collect();
+        let n = bs.len() / 4;
+        d.set_item("B", PyArray1::from_vec(py, bs).reshape([n, 2, 2])?)?;
+        let spins: Vec<f64> = grains
+            .iter()
+            .flat_map(|g| {
+                let omega = if g.points.is_empty() { 0.0 } else { g.angular_velocity() };
+                std::iter::repeat_n(omega, g.points.len())
+            })
+            .collect();
+        d.set_item("angular_velocity", PyArray1::from_vec(py, spins))?;
         let fs = || grains.iter().flat_map(|g| g.points.f.iter().copied());
         d.set_item("F", array33(py, fs())?)?;
         let stress = |g: &Grain, f: &Tensor2| (g.material.first_piola(f), *f);

@@ -17,8 +17,8 @@ use std::time::Instant;
 use rustc_hash::FxHashMap;
 
 use crate::error::SolverError;
-use crate::grain::Grain;
-use crate::grid::{Grid, NodeIndex, Stencil, Vec2, Window};
+use crate::grain::{Grain, Transfer};
+use crate::grid::{Grid, Mat2, NodeIndex, Stencil, Vec2, Window};
 use crate::material::Tensor2;
 use assembly::Pattern;
 use linear_solve::LinearSolver;
@@ -105,6 +105,7 @@ pub struct GrainSystem {
     /// How F follows u, and the cells of F-bar.
     kinematics: Kinematics,
     integrator: Integrator,
+    transfer: Transfer,
     cells: Option<fbar::Cells>,
     /// References of eq. (16) for the current step.
     reference: Option<newton::Reference>,
@@ -180,6 +181,7 @@ impl GrainSystem {
             timings,
             kinematics: Kinematics::Standard,
             integrator: Integrator::Dynamic,
+            transfer: Transfer::Flip { pic_fraction: 0.0 },
             cells: None,
             window,
             velocity: active.iter().map(|&l| momentum[l] / mass[l]).collect(),
@@ -214,6 +216,30 @@ impl GrainSystem {
     /// Sets how the step treats inertia (dynamic by default).
     pub fn with_integrator(mut self, integrator: Integrator) -> GrainSystem {
         self.integrator = integrator;
+        self
+    }
+
+    /// Sets what the points' velocities carry (FLIP without PIC by default).
+    /// APIC adds each point's affine momentum to its nodes,
+    /// m_i v_i += Σ_p m_p B_p ∇N_i(x_p): with B_p = C D_p that is
+    /// Σ_p N_i m_p C (x_i − x_p) (`Grid::affine_inertia`), which keeps
+    /// Σ_i m_i v_i and adds the points' affine spin to Σ_i x_i × m_i v_i.
+    pub fn with_transfer(mut self, transfer: Transfer, grain: &Grain) -> GrainSystem {
+        self.transfer = transfer;
+        if transfer == Transfer::Apic {
+            let pts = &grain.points;
+            let mut affine = vec![Vec2::zeros(); self.nodes.len()];
+            for (p, st) in self.stencils.iter().enumerate() {
+                for (k, &a) in self.stencil_nodes[p].iter().enumerate() {
+                    if a != u32::MAX {
+                        affine[a as usize] += pts.b[p] * st.grad[k] * pts.mass[p];
+                    }
+                }
+            }
+            for ((v, a), m) in self.velocity.iter_mut().zip(&affine).zip(&self.mass) {
+                *v += a / *m;
+            }
+        }
         self
     }
 
@@ -350,16 +376,17 @@ impl GrainSystem {
         finc
     }
 
-    /// G2P: positions x += Σ N_i u_i, velocities by the FLIP increment blended
-    /// with PIC (`pic_fraction` ∈ [0, 1]; always PIC in a quasi-static step),
+    /// G2P: positions x += Σ N_i u_i; velocities by the transfer — FLIP's
+    /// increment blended with PIC (`Transfer::Flip`; always PIC in a
+    /// quasi-static step), or APIC's v_p = Σ N_i v_i and
+    /// B_p = Σ N_i v_i ⊗ (x_i − x_p) at x_p^n, v_i = u_i/Δt (`Transfer::Apic`);
     /// F ← F_{n+1} of the kinematics (volume follows as J V⁰).
-    pub fn update_points(&mut self, grain: &mut Grain, dt: f64, pic_fraction: f64) {
+    pub fn update_points(&mut self, grain: &mut Grain, grid: &Grid, dt: f64) {
         let start = Instant::now();
-        let pic_fraction = if self.integrator == Integrator::QuasiStatic { 1.0 } else { pic_fraction };
         let pts = &mut grain.points;
         for p in 0..pts.len() {
             let st = &self.stencils[p];
-            let (mut du, mut v_new, mut v_old) = (Vec2::zeros(), Vec2::zeros(), Vec2::zeros());
+            let (mut du, mut v_new, mut v_old, mut b) = (Vec2::zeros(), Vec2::zeros(), Vec2::zeros(), Mat2::zeros());
             for k in 0..4 {
                 let a = self.stencil_nodes[p][k];
                 if a == u32::MAX {
@@ -369,9 +396,18 @@ impl GrainSystem {
                 du += self.u[a] * st.n[k];
                 v_new += self.u[a] * (st.n[k] / dt);
                 v_old += self.velocity[a] * st.n[k];
+                if self.transfer == Transfer::Apic {
+                    b += self.u[a] * ((grid.node_position(st.nodes[k]) - pts.x[p]) * (st.n[k] / dt)).transpose();
+                }
             }
-            let flip = pts.v[p] + v_new - v_old;
-            pts.v[p] = flip * (1.0 - pic_fraction) + v_new * pic_fraction;
+            match self.transfer {
+                Transfer::Apic => (pts.v[p], pts.b[p]) = (v_new, b),
+                Transfer::Flip { pic_fraction } => {
+                    let pic = if self.integrator == Integrator::QuasiStatic { 1.0 } else { pic_fraction };
+                    let flip = pts.v[p] + v_new - v_old;
+                    pts.v[p] = flip * (1.0 - pic) + v_new * pic;
+                }
+            }
             pts.x[p] += du;
         }
         let deformed = self.deformations(grain, &self.u).expect("a converged step inverts no point");

@@ -1,0 +1,273 @@
+//! Rotation of grains: what the point–grid transfers carry, and disks that
+//! roll. Neo-Hookean λ = 3 MPa, μ = 1.5 MPa, ρ = 990 kg/m³ (the issue's disk).
+//!
+//! References:
+//! - the APIC transfers (Jiang et al. 2015) conserve linear and angular
+//!   momentum exactly and carry an affine velocity field exactly: P2G gives
+//!   Σ_i m_i v_i = Σ_p m_p v_p and Σ_i x_i × m_i v_i = Σ_p m_p (x_p × v_p +
+//!   B_yx − B_xy) (`Grain::angular_momentum`), G2P gives them back from the
+//!   grid's end velocities;
+//! - backward Euler itself changes the angular momentum of a free body by
+//!   Δt Σ_i x_i × f_i = −Δt Σ_i u_i × f_i per step (its internal forces have no
+//!   torque about the moved nodes x_i + u_i): for a rigid spin ω whose
+//!   centripetal force the stress supplies, that is −(ωΔt)² L per step;
+//! - rigid-body mechanics of a uniform disk (I = m R²/2) on a plane of
+//!   Coulomb coefficient μ_f: launched without spin at v0 it ends rolling at
+//!   2 v0/3; on an incline θ it rolls with a = (2/3) g sin θ while
+//!   tan θ < 3 μ_f and slides with a = g (sin θ − μ_f cos θ) beyond.
+
+mod common;
+
+use common::*;
+use softgrain_core::contact::Wall;
+use softgrain_core::grain::{Grain, Transfer};
+use softgrain_core::grid::{Grid, Vec2};
+use softgrain_core::implicit::GrainSystem;
+use softgrain_core::step::{Model, StepParams};
+
+const D: f64 = 0.01;
+const G: f64 = 9.81;
+const APIC: Transfer = Transfer::Apic;
+const FLIP: Transfer = Transfer::Flip { pic_fraction: 0.0 };
+
+fn disk(center: Vec2, h: f64) -> Grain {
+    Grain::disk_rings(center, D, h, 2, RHO, Vec2::zeros(), neo_hookean(3e6, 1.5e6))
+}
+
+fn cross(a: Vec2, b: Vec2) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+/// Linear and angular momentum (about the origin) of a grain's grid, Σ m_i v_i
+/// and Σ m_i x_i × v_i, for nodal velocities `v`.
+fn grid_momenta(s: &GrainSystem, grid: &Grid, v: &[Vec2]) -> (Vec2, f64) {
+    let (mut p, mut l) = (Vec2::zeros(), 0.0);
+    for ((node, m), v) in s.nodes.iter().zip(&s.mass).zip(v) {
+        p += v * *m;
+        l += m * cross(grid.node_position(*node), *v);
+    }
+    (p, l)
+}
+
+/// A disk translating at v and spinning at ω: APIC's P2G gives every node the
+/// rigid field v + ω × (x_i − c) to round-off, boundary nodes included (FLIP
+/// gives boundary nodes the field at their points' weighted centroid, up to
+/// ωh off), with the points' momenta; G2P of an arbitrary end displacement
+/// gives the points the grid's momenta. Tolerances: sums of ~10³ terms of
+/// size m|v| and m|x||v|, 1e-12 relative (~10⁴ ε); FLIP's G2P misses the
+/// angular momentum by far more, which the last assertion shows.
+#[test]
+fn apic_transfers_conserve_linear_and_angular_momentum() {
+    let grid = Grid { origin: Vec2::new(0.37e-3, -0.21e-3), h: 1e-3 };
+    let (v, omega, dt) = (Vec2::new(0.3, -0.1), 40.0, 1e-5);
+    let g2p = |transfer: Transfer| -> (f64, f64) {
+        let mut grain = disk(Vec2::new(0.0123, 0.0071), grid.h);
+        grain.points.v.iter_mut().for_each(|u| *u = v);
+        grain.spin(omega, &grid, transfer);
+        let c = grain.center();
+        let s = GrainSystem::new(0, &grain, &grid, None).with_transfer(transfer, &grain);
+        let (p, l) = grid_momenta(&s, &grid, &s.velocity);
+        let scale_p: f64 = grain.points.v.iter().zip(&grain.points.mass).map(|(v, m)| m * v.norm()).sum();
+        let scale_l = scale_p * grain.points.x.iter().map(|x| x.norm()).fold(0.0, f64::max);
+        assert!((p - grain.momentum()).norm() < 1e-12 * scale_p, "P2G linear momentum {p} vs {}", grain.momentum());
+        let lp = grain.angular_momentum(Vec2::zeros());
+        assert!((l - lp).abs() < 1e-12 * scale_l, "P2G angular momentum {l:e} vs {lp:e}");
+        let field = |x: Vec2| v + Vec2::new(-omega * (x - c).y, omega * (x - c).x);
+        let worst = s
+            .nodes
+            .iter()
+            .zip(&s.velocity)
+            .map(|(n, vi)| (vi - field(grid.node_position(*n))).norm())
+            .fold(0.0, f64::max);
+        if transfer == APIC {
+            assert!(worst < 1e-12 * (v.norm() + omega * D), "APIC node velocity off the rigid field by {worst:e} m/s");
+        } else {
+            assert!(worst > 0.05 * omega * grid.h, "FLIP's boundary nodes on the rigid field ({worst:e} m/s)");
+        }
+        // G2P of an end displacement that is not rigid: the field plus a shear.
+        let mut s = s;
+        let u: Vec<Vec2> = s
+            .nodes
+            .iter()
+            .map(|n| {
+                let x = grid.node_position(*n);
+                (field(x) + Vec2::new(3.0 * (x.y - c.y), 0.0)) * dt
+            })
+            .collect();
+        s.u.clone_from(&u);
+        let end: Vec<Vec2> = u.iter().map(|u| u / dt).collect();
+        let (p_end, l_end) = grid_momenta(&s, &grid, &end);
+        s.update_points(&mut grain, &grid, dt);
+        assert!((grain.momentum() - p_end).norm() < 1e-12 * scale_p, "G2P linear momentum");
+        let l_points = grain.angular_momentum(Vec2::zeros());
+        ((l_points - l_end).abs() / scale_l, l_end)
+    };
+    let (apic, _) = g2p(APIC);
+    assert!(apic < 1e-12, "APIC's G2P changes the angular momentum by {apic:e} (relative)");
+    let (flip, _) = g2p(FLIP);
+    println!("G2P angular momentum error, relative: APIC {apic:.1e}, FLIP {flip:.1e}");
+    assert!(flip > 1e-6, "FLIP's G2P should lose angular momentum ({flip:e})");
+}
+
+/// A free disk spinning at ω over `steps` steps of Δt; the relative change
+/// of its angular momentum about its centre.
+fn free_spin(transfer: Transfer, omega: f64, h: f64, dt: f64, steps: usize) -> f64 {
+    let grid = Grid { origin: Vec2::new(0.37e-3, -0.21e-3), h };
+    let mut grain = disk(Vec2::new(0.0123, 0.0071), h);
+    grain.spin(omega, &grid, transfer);
+    let l0 = grain.angular_momentum(grain.center());
+    let mut model = Model::new(grid, vec![grain], vec![]);
+    let params = StepParams { transfer, newton: tight_newton(), ..params(dt) };
+    let mut cache = Vec::new();
+    for step in 1..=steps {
+        model.step(&params, &mut cache).unwrap_or_else(|e| panic!("step {step}: {e}"));
+    }
+    let g = &model.grains[0];
+    g.angular_momentum(g.center()) / l0 - 1.0
+}
+
+/// ω = 40 rad/s (the rolling disk's spin below), ωΔt = 4e-4, 200 steps: under
+/// APIC the angular momentum changes only by backward Euler's −(ωΔt)² per
+/// step once the stress carries the centripetal force; the bound allows
+/// twice that (the stress overshoots when the spin starts from a
+/// stress-free state) plus round-off, 2 N (ωΔt)² + 1e-12 = 6.4e-5. FLIP's
+/// loss is printed for the record (about −1 % over 200 steps at h = 2 mm).
+#[test]
+fn a_free_spinning_disk_keeps_its_angular_momentum() {
+    let (omega, h, dt, steps) = (40.0, 1e-3, 1e-5, 200);
+    let apic = free_spin(APIC, omega, h, dt, steps);
+    let flip = free_spin(FLIP, omega, h, dt, steps);
+    let bound = 2.0 * steps as f64 * (omega * dt).powi(2) + 1e-12;
+    println!("free spin, {steps} steps: ΔL/L = {apic:+.2e} (APIC, bound {bound:.1e}), {flip:+.2e} (FLIP)");
+    assert!(apic.abs() <= bound, "APIC: ΔL/L = {apic:e} beyond {bound:e}");
+    assert!(apic <= 0.0, "backward Euler can only lose angular momentum here ({apic:e})");
+}
+
+/// What a disk on a floor did: per step (t, v, ω R), v the centre's velocity
+/// along the floor and ω R its spin times the radius (both positive when it
+/// rolls forward, +x).
+struct Roll {
+    samples: Vec<(f64, f64, f64)>,
+}
+
+/// The disk (h = D/`cells_per_d`) resting on a floor y = 0 of Coulomb
+/// coefficient `friction`, launched at `v0` along +x without spin, under
+/// gravity tilted by `theta` (the floor is then an incline going down to
+/// +x), for `time` at Δt.
+fn roll(transfer: Transfer, cells_per_d: f64, friction: f64, theta: f64, v0: f64, dt: f64, time: f64) -> Roll {
+    let h = D / cells_per_d;
+    let grid = Grid { origin: Vec2::new(0.37 * h, -0.21 * h), h };
+    let mut grain = disk(Vec2::new(0.0123, 0.5 * D), h);
+    grain.points.v.iter_mut().for_each(|v| *v = Vec2::new(v0, 0.0));
+    let floor = Wall {
+        name: "floor".into(),
+        point: Vec2::zeros(),
+        normal: Vec2::new(0.0, 1.0),
+        velocity: Vec2::zeros(),
+        friction,
+    };
+    let mut model = Model::new(grid, vec![grain], vec![floor]);
+    let gravity = Vec2::new(theta.sin(), -theta.cos()) * G;
+    let params = StepParams { transfer, gravity, ..StepParams::with_dt(dt) };
+    let mut cache = Vec::new();
+    let mut samples = Vec::new();
+    for step in 1..=(time / dt).round() as usize {
+        model.step(&params, &mut cache).unwrap_or_else(|e| panic!("step {step}: {e}"));
+        let g = &model.grains[0];
+        let v = g.momentum().x / g.mass();
+        samples.push((model.time, v, -g.angular_velocity() * 0.5 * D));
+    }
+    Roll { samples }
+}
+
+impl Roll {
+    /// Mean of (v, ωR) over the samples with t in [from, to].
+    fn mean(&self, from: f64, to: f64) -> (f64, f64) {
+        let inside: Vec<_> = self.samples.iter().filter(|s| s.0 >= from && s.0 <= to).collect();
+        let n = inside.len() as f64;
+        inside.iter().fold((0.0, 0.0), |(v, w), s| (v + s.1 / n, w + s.2 / n))
+    }
+
+    /// Least-squares slope of v(t) over t in [from, to].
+    fn acceleration(&self, from: f64, to: f64) -> f64 {
+        self.slope(from, to, |s| s.1)
+    }
+
+    /// Least-squares slope of ω R (t) over t in [from, to].
+    fn spin_acceleration(&self, from: f64, to: f64) -> f64 {
+        self.slope(from, to, |s| s.2)
+    }
+
+    fn slope(&self, from: f64, to: f64, of: impl Fn(&(f64, f64, f64)) -> f64) -> f64 {
+        let inside: Vec<(f64, f64)> =
+            self.samples.iter().filter(|s| s.0 >= from && s.0 <= to).map(|s| (s.0, of(s))).collect();
+        let n = inside.len() as f64;
+        let (mt, mv) = inside.iter().fold((0.0, 0.0), |(a, b), (t, v)| (a + t / n, b + v / n));
+        let (num, den) =
+            inside.iter().fold((0.0, 0.0), |(a, b), (t, v)| (a + (t - mt) * (v - mv), b + (t - mt).powi(2)));
+        num / den
+    }
+}
+
+/// Resolutions of the rolling studies, cells per diameter.
+const RESOLUTIONS: [f64; 3] = [10.0, 20.0, 40.0];
+
+/// The issue's disk (D = 10 mm) launched at v0 = 0.2 m/s without spin on a
+/// floor of μ_f = 0.5: friction decelerates it at μ_f g and spins it up at
+/// 2 μ_f g (in ω R) until v = ω R, at t = v0 / (3 μ_f g) = 13.6 ms, and it
+/// rolls on at 2 v0/3. Measured: v the centre of mass's velocity (momentum
+/// over mass), ω the grain's mean angular velocity (`Grain::angular_velocity`);
+/// the spin-up over the deceleration is the ratio of least-squares slopes
+/// over 1–10 ms (2 for a uniform disk), the final speed the mean over
+/// 20–27 ms, printed with the rolling test below for the record.
+///
+/// The ratio is low at first order in h, and not because of the transfers
+/// (FLIP gives the same final speed within 0.3 %): the disk is held by one or
+/// two nodes of the floor, and the node that stops the descending front
+/// carries the normal force ahead of the centre (0.1–0.7 h ahead at D/h =
+/// 20), a torque against the spin: a polygon of side h rolling. Asserted:
+/// each halving of h divides its error by at least 1.6 (first order gives
+/// 2), and the Richardson extrapolation of the two finest grids is within
+/// the issue's 1 % of 2.
+#[test]
+fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids() {
+    let (v0, mu) = (0.2, 0.5);
+    let runs = RESOLUTIONS.map(|cells| roll(APIC, cells, mu, 0.0, v0, 5e-5, 27e-3));
+    let ratio = runs.each_ref().map(|r| r.spin_acceleration(1e-3, 10e-3) / -r.acceleration(1e-3, 10e-3));
+    let errors = ratio.map(|q| q / 2.0 - 1.0);
+    let extrapolated = 2.0 * ratio[2] - ratio[1];
+    let speed = runs.each_ref().map(|r| r.mean(20e-3, 27e-3).0 / v0);
+    println!(
+        "spin-up / deceleration: {:.4}, {:.4}, {:.4} at D/h = 10, 20, 40 (extrapolated {extrapolated:.4}); \
+         final speed {:.4}, {:.4}, {:.4} v0 (2/3 = 0.6667)",
+        ratio[0], ratio[1], ratio[2], speed[0], speed[1], speed[2]
+    );
+    for k in 0..2 {
+        assert!(errors[k + 1].abs() * 1.6 <= errors[k].abs(), "not first order: {:?}", errors);
+    }
+    assert!((extrapolated / 2.0 - 1.0).abs() < 0.01, "extrapolated ratio {extrapolated}");
+}
+
+/// The disk released at rest on an incline of μ_f = 0.2 (3 μ_f = 0.6) at
+/// θ = 40° (tan θ = 0.84) slides at a = g (sin θ − μ_f cos θ): within 2 %
+/// (what the normal force's ringing leaves in a least-squares slope over
+/// 2–20 ms). At θ = 20° (tan θ = 0.36) it should roll at (2/3) g sin θ; the
+/// grid's rolling resistance (above) makes that 2–12 % slower, not monotone
+/// in h, so it is printed for the record, not asserted.
+#[test]
+fn a_disk_on_an_incline_steeper_than_tan_theta_3_mu_slides() {
+    let mu = 0.2;
+    let slides = 40f64.to_radians();
+    let a = roll(APIC, 20.0, mu, slides, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
+    let expected = G * (slides.sin() - mu * slides.cos());
+    let rolls = 20f64.to_radians();
+    let rolling = RESOLUTIONS.map(|cells| roll(APIC, cells, mu, rolls, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3));
+    let reference = 2.0 / 3.0 * G * rolls.sin();
+    println!(
+        "incline 40°: a = {a:.4} m/s² vs {expected:.4}; 20°: a / ((2/3) g sin θ) = {:.4}, {:.4}, {:.4} at D/h = 10, 20, 40",
+        rolling[0] / reference,
+        rolling[1] / reference,
+        rolling[2] / reference
+    );
+    assert!((a / expected - 1.0).abs() < 0.02, "θ = 40°: a = {a} m/s², expected {expected}");
+}
