@@ -473,7 +473,7 @@ class Simulation:
             try:
                 self.check_box_ahead(dt)
             except SolverError as e:
-                self._fail(e, checkpoint, stop_outputs)
+                self._fail(e, checkpoint, stop_outputs, dt)
             try:
                 self.model.set_dt(dt, give_up_on_stall=self.time_step.can_retry(dt))
                 self.last_report = self.model.step()
@@ -482,7 +482,7 @@ class Simulation:
                 if self.time_step.failed(dt):
                     self.retried.append((self.model.step_count + 1, dt, str(e).splitlines()[0]))
                     continue
-                self._fail(e, checkpoint, stop_outputs, dt=dt)
+                self._fail(e, checkpoint, stop_outputs, dt, in_solver=True)
             self.time_step.succeeded(dt, self.last_report["largest_move"])
             self.wall_seconds += wallclock.perf_counter() - started
             taken += 1
@@ -495,13 +495,14 @@ class Simulation:
         return True
 
     def _fail(
-        self, error: SolverError, checkpoint, stop_outputs: Callable[[], None], dt: float | None = None
+        self, error: SolverError, checkpoint, stop_outputs: Callable[[], None], dt: float, in_solver: bool = False
     ) -> NoReturn:
         """Raise the SolverError of a failed step that is not retried, after writing the
-        outputs (and checkpoint) of the last good state. ``dt``: the Δt the step failed at."""
+        outputs (and checkpoint) of the last good state. ``dt``: the Δt the step failed at;
+        ``in_solver``: the solver failed it, at the smallest Δt the retries allow."""
         good, t = self.model.step_count, self.model.time
-        message = f"step {good + 1} (t = {t:.6g} s) failed: {error}"
-        if dt is not None and dt < self.time_step.largest:
+        message = f"step {good + 1} (t = {t:.6g} to {t + dt:.6g} s) failed: {error}"
+        if in_solver and dt < self.time_step.largest:
             message += (f"\n(at Δt = {dt:.4g} s, after {self.time_step.retries} retries in the run; "
                         f"half of it is below time.dt_min = {self.time_step.smallest:.4g} s)")  # fmt: skip
         try:

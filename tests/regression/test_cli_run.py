@@ -135,4 +135,4 @@ def test_box_walls_that_would_cross_fail_the_step(tmp_path, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert "walls would meet or cross" in err
-    assert "step 1 (t = 0 s) failed" in err and read_series(out / "series.csv")["step"][-1] == 0
+    assert "step 1 (t = 0 to 1e-05 s) failed" in err and read_series(out / "series.csv")["step"][-1] == 0

@@ -4,8 +4,10 @@ threads writes the same series.csv and contact network files, byte for byte.
 
 Reference: bitwise equality. Grains are solved independently in parallel,
 contacts are detected pair by pair and sorted by (α, β, node) before the
-contact update, and every reduction runs in a fixed order, so the number of
-threads cannot change a single bit.
+contact update, the pairs of one colour of the Gauss–Seidel sweeps (which share
+no grain) update in parallel without touching each other's data, and every
+reduction runs in a fixed order, so the number of threads cannot change a
+single bit.
 """
 
 from softgrain.cli import main

@@ -93,7 +93,7 @@ def test_below_dt_min_the_run_fails_naming_the_step_and_the_retries():
     with pytest.raises(SolverError) as e:
         sim.run()
     message = str(e.value)
-    assert message.startswith("step 1 (t = 0 s) failed: Newton did not converge"), message
+    assert message.startswith("step 1 (t = 0 to 2.5e-05 s) failed: Newton did not converge"), message
     assert "at Δt = 2.5e-05 s, after 2 retries" in message and "time.dt_min = 2.5e-05 s" in message
     assert sim.model.step_count == 0 and sim.time_step.retries == 2
 

@@ -38,6 +38,9 @@ pub enum SolverError {
     Communication { message: String },
 }
 
+/// Passes of a contact iteration's history shown at its start and at its end.
+const CONTACT_HISTORY_SHOWN: usize = 5;
+
 impl fmt::Display for SolverError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -59,13 +62,30 @@ impl fmt::Display for SolverError {
             SolverError::Factorisation { grain, message } => {
                 write!(f, "the tangent of grain {grain} could not be factorised: {message}")
             }
-            SolverError::ContactNotConverged { history } => write!(
-                f,
-                "contact iteration did not converge in {} iterations (last contact residual {:.3e}); \
-                 reduce time.dt or raise solver.contact_max_iterations",
-                history.len(),
-                history.last().copied().unwrap_or(f64::NAN)
-            ),
+            SolverError::ContactNotConverged { history } => {
+                write!(
+                    f,
+                    "contact iteration did not converge in {} iterations (contact residual per pass",
+                    history.len()
+                )?;
+                // A long history is a stall: its start and end say how it got there.
+                let shown: Vec<usize> = if history.len() <= 2 * CONTACT_HISTORY_SHOWN {
+                    (0..history.len()).collect()
+                } else {
+                    (0..CONTACT_HISTORY_SHOWN).chain(history.len() - CONTACT_HISTORY_SHOWN..history.len()).collect()
+                };
+                if shown.len() < history.len() {
+                    write!(f, ", the first and last {CONTACT_HISTORY_SHOWN}")?;
+                }
+                write!(f, "):")?;
+                for (n, &k) in shown.iter().enumerate() {
+                    if n > 0 && k != shown[n - 1] + 1 {
+                        write!(f, "\n  ...")?;
+                    }
+                    write!(f, "\n  {:>3}: {:.3e}", k + 1, history[k])?;
+                }
+                write!(f, "\nreduce time.dt or raise solver.contact_max_iterations")
+            }
             SolverError::NoDualAscent { updates } => write!(
                 f,
                 "the contact update could not raise the dual function after {updates} updates, \

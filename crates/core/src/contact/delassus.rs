@@ -10,12 +10,14 @@
 //! of W_α and W_β for the pair's unknowns (W_β comes from β's owner) and
 //! the velocity they have accumulated, u_k = W_k[pair rows, :] (f − f⁰), per
 //! grain k. Gauss–Seidel runs colour by colour (`Plan::colour`): the pairs
-//! of a colour share no grain, so their updates commute, and after each
+//! of a colour share no grain, so their updates commute (and run on the
+//! rank's threads in parallel, `Sides`), and after each
 //! colour the force increments go to the ranks holding rows of the grains
 //! they act on. The sweep order, hence every result, is the same for any
 //! number of ranks.
 
 use std::collections::HashMap;
+use std::sync::{Mutex, MutexGuard};
 
 use rustc_hash::FxHashMap;
 
@@ -88,10 +90,75 @@ struct Pair {
     /// (contact within the pair, tangential) of each unknown.
     dofs: Vec<(usize, bool)>,
     first_contact: usize,
-    /// α's rows, then β's for a grain β, with their accumulated velocities.
-    sides: Vec<(usize, BlockRows, Vec<f64>)>,
+    /// Where α's side, then β's for a grain β, is in `Sides`: (grain slot,
+    /// index among the sides of that grain).
+    sides: Vec<(usize, usize)>,
     v0: Vec<f64>,
     f: Vec<f64>,
+}
+
+/// One grain's part of a pair: its compliance rows for the pair's unknowns,
+/// the same stored by column (`add_column` reads one at every update, and a
+/// row-major column is strided by the width of the grain's whole block),
+/// and the velocity u_k they have accumulated.
+struct Side {
+    rows: BlockRows,
+    /// `rows.rows` column-major: entry (r, c) at c × (the pair's unknowns) + r.
+    by_column: Vec<f64>,
+    u: Vec<f64>,
+}
+
+impl Side {
+    fn new(rows: BlockRows) -> Side {
+        let n = rows.rows.len() / rows.width;
+        let by_column = (0..rows.width * n).map(|k| rows.rows[(k % n) * rows.width + k / n]).collect();
+        Side { rows, by_column, u: vec![0.0; n] }
+    }
+
+    /// W_k[i, i] of the pair's unknown i.
+    fn diagonal(&self, i: usize) -> f64 {
+        self.rows.rows[i * self.rows.width + self.rows.own + i]
+    }
+
+    /// u += W_k[:, column of (pair, i)] δ.
+    fn add_column(&mut self, pair: &PairKey, i: usize, delta: f64) {
+        let n = self.u.len();
+        let col = self.rows.columns[pair] + i;
+        for (u, w) in self.u.iter_mut().zip(&self.by_column[col * n..(col + 1) * n]) {
+            *u += w * delta;
+        }
+    }
+}
+
+/// The sides of every pair held here, grouped by grain: a pair's update
+/// reads and changes only the sides on its own grains, so pairs that share
+/// no grain (those of one colour) update in parallel, each holding its
+/// grains' locks, and every side sees the same sequence of changes as in a
+/// serial sweep.
+struct Sides {
+    slot: FxHashMap<usize, usize>,
+    of_grain: Vec<Mutex<Vec<Side>>>,
+}
+
+impl Sides {
+    /// u += W[:, (pair, i)] δ on every side held here of the pair's grains.
+    fn apply(&self, pair: &PairKey, i: usize, delta: f64) {
+        for k in grains_of(pair) {
+            if let Some(&slot) = self.slot.get(&k) {
+                for side in self.of_grain[slot].lock().expect("a side lock").iter_mut() {
+                    side.add_column(pair, i, delta);
+                }
+            }
+        }
+    }
+}
+
+/// α, and β if it is a grain.
+fn grains_of(pair: &PairKey) -> impl Iterator<Item = usize> {
+    std::iter::once(pair.0).chain(match pair.1 {
+        Body::Grain(b) => Some(b),
+        Body::Wall(_) => None,
+    })
 }
 
 /// The rows of the grains' compliance for each of this rank's pairs:
@@ -150,32 +217,26 @@ pub fn solve(
     v_rel: &[Vec2],
     comm: &mut dyn Comm,
 ) -> Result<Vec<(f64, f64)>, SolverError> {
-    let mut pairs = local_pairs(plan, mine, v_rel, &rows.0);
-    let mut acting: FxHashMap<usize, Vec<(usize, usize)>> = FxHashMap::default();
-    for (q, p) in pairs.iter().enumerate() {
-        for (s, (k, _, _)) in p.sides.iter().enumerate() {
-            acting.entry(*k).or_default().push((q, s));
-        }
-    }
-    let mut by_phase: Vec<Vec<usize>> = vec![Vec::new(); plan.colours + 1];
-    for (q, p) in pairs.iter().enumerate() {
-        by_phase[p.phase].push(q);
-    }
+    let (mut pairs, sides) = local_pairs(plan, mine, v_rel, &rows.0);
+    // Phase by phase; a stable sort keeps key order within each.
+    pairs.sort_by_key(|p| p.phase);
     for _ in 0..MAX_SWEEPS {
         let mut largest_change: f64 = 0.0;
-        for (phase, members) in by_phase.iter().enumerate() {
-            let mut deltas: Vec<(PairKey, usize, f64)> = Vec::new();
-            for &q in members {
-                for i in 0..pairs[q].dofs.len() {
-                    let delta = pairs[q].update(i, mine);
-                    if delta != 0.0 {
-                        let key = pairs[q].key;
-                        apply(&mut pairs, &acting, key, i, delta);
-                        deltas.push((key, i, delta));
-                        largest_change = largest_change.max(delta.abs());
-                    }
-                }
-            }
+        let mut rest = &mut pairs[..];
+        for phase in 0..=plan.colours {
+            let n = rest.iter().take_while(|p| p.phase == phase).count();
+            let (members, after) = std::mem::take(&mut rest).split_at_mut(n);
+            rest = after;
+            // Pairs of a colour share no grain; wall pairs (the last phase) may.
+            let sweep = |p: &mut Pair| p.sweep(&sides, mine);
+            let changes: Vec<Vec<(usize, f64)>> = if phase < plan.colours {
+                members.par_iter_mut().map(sweep).collect()
+            } else {
+                members.iter_mut().map(sweep).collect()
+            };
+            let deltas: Vec<(PairKey, usize, f64)> =
+                members.iter().zip(&changes).flat_map(|(p, c)| c.iter().map(|&(i, delta)| (p.key, i, delta))).collect();
+            largest_change = deltas.iter().fold(largest_change, |m, d| m.max(d.2.abs()));
             let (send_to, recv_from) = &plan.phases[phase];
             if send_to.is_empty() && recv_from.is_empty() {
                 continue;
@@ -185,7 +246,7 @@ pub fn solve(
                 let mut r = Reader::new(&bytes);
                 while !r.is_empty() {
                     let (key, i, delta) = (read_key(&mut r), r.usize(), r.f64());
-                    apply(&mut pairs, &acting, key, i, delta);
+                    sides.apply(&key, i, delta);
                 }
             }
         }
@@ -210,42 +271,37 @@ pub fn solve(
 }
 
 impl Pair {
-    /// Projected Gauss–Seidel update of unknown `i`; returns its change.
-    fn update(&mut self, i: usize, mine: &[ContactNode]) -> f64 {
-        let (mut v, mut diag) = (self.v0[i], 0.0);
-        for (_, rows, u) in &self.sides {
-            v += u[i];
-            diag += rows.rows[i * rows.width + rows.own + i];
-        }
-        let (c, tangential) = self.dofs[i];
-        let trial = self.f[i] - v / diag;
-        let new = if tangential {
-            let bound = mine[self.first_contact + c].friction * self.f[i - 1];
-            trial.clamp(-bound, bound)
-        } else {
-            trial.max(0.0)
-        };
-        let delta = new - self.f[i];
-        self.f[i] = new;
-        delta
-    }
-}
-
-/// u_k += W_k[:, column of (pair, i)] δ for every pair held here that grain
-/// k of `pair` acts on.
-fn apply(pairs: &mut [Pair], acting: &FxHashMap<usize, Vec<(usize, usize)>>, pair: PairKey, i: usize, delta: f64) {
-    let grains = std::iter::once(pair.0).chain(match pair.1 {
-        Body::Grain(b) => Some(b),
-        Body::Wall(_) => None,
-    });
-    for k in grains {
-        for &(q, s) in acting.get(&k).into_iter().flatten() {
-            let (_, rows, u) = &mut pairs[q].sides[s];
-            let col = rows.columns[&pair] + i;
-            for (r, u) in u.iter_mut().enumerate() {
-                *u += rows.rows[r * rows.width + col] * delta;
+    /// One projected Gauss–Seidel pass over this pair's unknowns, each update
+    /// applied at once to every side of its grains; returns the changes
+    /// (unknown, δ).
+    fn sweep(&mut self, sides: &Sides, mine: &[ContactNode]) -> Vec<(usize, f64)> {
+        let mut held: Vec<MutexGuard<Vec<Side>>> =
+            self.sides.iter().map(|&(slot, _)| sides.of_grain[slot].lock().expect("a side lock")).collect();
+        let mut changes = Vec::new();
+        for i in 0..self.dofs.len() {
+            let (mut v, mut diag) = (self.v0[i], 0.0);
+            for (&(_, index), grain) in self.sides.iter().zip(&held) {
+                v += grain[index].u[i];
+                diag += grain[index].diagonal(i);
+            }
+            let (c, tangential) = self.dofs[i];
+            let trial = self.f[i] - v / diag;
+            let new = if tangential {
+                let bound = mine[self.first_contact + c].friction * self.f[i - 1];
+                trial.clamp(-bound, bound)
+            } else {
+                trial.max(0.0)
+            };
+            let delta = new - self.f[i];
+            self.f[i] = new;
+            if delta != 0.0 {
+                for grain in held.iter_mut() {
+                    grain.iter_mut().for_each(|side| side.add_column(&self.key, i, delta));
+                }
+                changes.push((i, delta));
             }
         }
+        changes
     }
 }
 
@@ -272,8 +328,9 @@ fn local_pairs(
     mine: &[ContactNode],
     v_rel: &[Vec2],
     blocks: &FxHashMap<(usize, PairKey), BlockRows>,
-) -> Vec<Pair> {
+) -> (Vec<Pair>, Sides) {
     let mut pairs: Vec<Pair> = Vec::new();
+    let (mut slot, mut of_grain): (FxHashMap<usize, usize>, Vec<Vec<Side>>) = Default::default();
     let mut start = 0;
     while start < mine.len() {
         let key = (mine[start].alpha, mine[start].beta);
@@ -287,14 +344,14 @@ fn local_pairs(
         let dir = |&(c, t): &(usize, bool)| if t { contacts[c].tangent } else { contacts[c].normal };
         let v0 = dofs.iter().map(|d| v_rel[start + d.0].dot(&dir(d))).collect();
         let f = dofs.iter().map(|&(c, t)| if t { contacts[c].f_t } else { contacts[c].f_n }).collect();
-        let grains = std::iter::once(key.0).chain(match key.1 {
-            Body::Grain(b) => Some(b),
-            Body::Wall(_) => None,
-        });
-        let sides = grains
+        let sides = grains_of(&key)
             .map(|k| {
-                let rows = blocks[&(k, key)].clone();
-                (k, rows, vec![0.0; dofs.len()])
+                let s = *slot.entry(k).or_insert_with(|| {
+                    of_grain.push(Vec::new());
+                    of_grain.len() - 1
+                });
+                of_grain[s].push(Side::new(blocks[&(k, key)].clone()));
+                (s, of_grain[s].len() - 1)
             })
             .collect();
         let phase = match key.1 {
@@ -304,7 +361,7 @@ fn local_pairs(
         pairs.push(Pair { key, phase, dofs, first_contact: start, sides, v0, f });
         start = end;
     }
-    pairs
+    (pairs, Sides { slot, of_grain: of_grain.into_iter().map(Mutex::new).collect() })
 }
 
 /// For each owned grain k, W_k over every unknown acting on k (key order),

@@ -21,6 +21,9 @@ pub struct LinearSolver {
     lu: Option<SymbolicLu<u32>>,
     /// Which factorisation holds K's last values (kept for the contact compliance).
     last: Option<Factor>,
+    /// Numeric factorisations so far: what the last one is, for those that
+    /// keep results of it (`GrainSystem::compliance`).
+    generation: u64,
 }
 
 /// The symbolic Cholesky factor of the pattern, storage for L's values and
@@ -90,6 +93,7 @@ impl LinearSolver {
         if self.llt.is_none() {
             self.llt = Some(Cholesky::analyse(sym)?);
         }
+        self.generation += 1;
         let c = self.llt.as_mut().expect("analysed above");
         let numeric = c.symbolic.factorize_numeric_llt(
             &mut c.values,
@@ -127,6 +131,11 @@ impl LinearSolver {
 
     pub fn has_factorisation(&self) -> bool {
         self.last.is_some()
+    }
+
+    /// Changes whenever the factorisation does.
+    pub fn generation(&self) -> u64 {
+        self.generation
     }
 
     /// Whether the Cholesky factor is supernodal (`SUPERNODAL_MIN_DOFS`).

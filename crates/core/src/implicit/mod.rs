@@ -113,6 +113,9 @@ pub struct GrainSystem {
     potential: (f64, f64),
     /// K at the last converged solve (for the contact compliance).
     tangent: Vec<f64>,
+    /// The last compliance: the factorisation it came from (`LinearSolver::generation`),
+    /// its directions and Δt, and W.
+    compliance: Option<(u64, Vec<(usize, Vec2)>, f64, Vec<f64>)>,
     /// The grid cell of each point (points share a cell when their stencils
     /// do), numbered in order of first appearance.
     cell_of_point: Vec<usize>,
@@ -193,6 +196,7 @@ impl GrainSystem {
             stencils,
             stencil_nodes,
             tangent: Vec::new(),
+            compliance: None,
             potential: (0.0, 0.0),
             reference: None,
             pattern,
@@ -305,12 +309,20 @@ impl GrainSystem {
     /// point is checked against true grain solves, so a tangent some iterates
     /// old (`NewtonParams::reuse_contraction`) costs nothing in accuracy.
     /// `dirs` are (active node, direction); returns W row-major. Its cost
-    /// counts as contact time, not in `timings`.
+    /// counts as contact time, not in `timings`. A grain whose factorisation
+    /// has not changed since the last call (its Newton took no step, or only
+    /// chord steps) gets the same W again without a solve.
     pub fn compliance(&mut self, dirs: &[(usize, Vec2)], dt: f64) -> Result<Vec<f64>, SolverError> {
         if !self.solver.has_factorisation() {
             self.solver
                 .factorise(&self.pattern, &self.tangent)
                 .map_err(|message| SolverError::Factorisation { grain: self.grain_id, message })?;
+        }
+        let generation = self.solver.generation();
+        if let Some((g, d, t, w)) = &self.compliance {
+            if *g == generation && d == dirs && *t == dt {
+                return Ok(w.clone());
+            }
         }
         let (m, n) = (dirs.len(), 2 * self.nodes.len());
         let mut w = vec![0.0; m * m];
@@ -331,6 +343,7 @@ impl GrainSystem {
                 }
             }
         }
+        self.compliance = Some((generation, dirs.to_vec(), dt, w.clone()));
         Ok(w)
     }
 
