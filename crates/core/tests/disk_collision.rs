@@ -32,7 +32,7 @@
 mod common;
 
 use common::*;
-use softgrain_core::grain::Grain;
+use softgrain_core::grain::{Grain, Transfer};
 use softgrain_core::grid::{Grid, Vec2};
 use softgrain_core::step::{Model, StepParams};
 
@@ -71,9 +71,9 @@ struct Outcome {
     rebound: f64,
 }
 
-fn collide(dt: f64) -> Outcome {
+fn collide(dt: f64, transfer: Transfer) -> Outcome {
     let mut model = two_disks();
-    let params = StepParams::with_dt(dt);
+    let params = StepParams { transfer, ..StepParams::with_dt(dt) };
     let mut cache = Vec::new();
     let e0: f64 = model.grains.iter().map(Grain::kinetic_energy).sum();
     let p_one = model.grains[0].momentum().norm();
@@ -103,7 +103,7 @@ fn collide(dt: f64) -> Outcome {
         rebound: model.grains[0].momentum().x / model.grains[0].mass(),
     };
     println!(
-        "Δt = {dt}: last contact at t = {:.3}; rebound velocity {:.4} (impact {SPEED}); KE/E0 = {:.4}, \
+        "{transfer:?}, Δt = {dt}: last contact at t = {:.3}; rebound velocity {:.4} (impact {SPEED}); KE/E0 = {:.4}, \
          (KE+SE)/E0 = {:.4}; largest overlap of point centres {:.3} h; momentum {worst_momentum:.2e}; \
          mirror {worst_mirror:.2e} R",
         last_contact as f64 * dt,
@@ -120,8 +120,19 @@ fn collide(dt: f64) -> Outcome {
 
 #[test]
 fn disks_rebound_symmetrically_conserving_momentum() {
-    let coarse = collide(DT);
-    let fine = collide(0.5 * DT);
+    rebound(Transfer::Flip { pic_fraction: 0.0 });
+}
+
+/// The same figures with the affine transfer (`Transfer::Apic`), whose
+/// momentum conservation and mirror symmetry are those of FLIP.
+#[test]
+fn disks_rebound_symmetrically_conserving_momentum_under_apic() {
+    rebound(Transfer::Apic);
+}
+
+fn rebound(transfer: Transfer) {
+    let coarse = collide(DT, transfer);
+    let fine = collide(0.5 * DT, transfer);
     assert!(coarse.rebound < 0.0 && fine.rebound < 0.0, "the left disk moves back to the left");
     assert!(coarse.total > 0.7, "energy kept {:.4}", coarse.total);
     assert!(
