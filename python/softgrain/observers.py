@@ -63,6 +63,12 @@ class SeriesFile:
             return
         self.writer = SeriesWriter.open_existing(path)
         if self.writer.columns != list(columns):
+            missing = [c for c in columns if c not in self.writer.columns]
+            if missing and set(self.writer.columns) < set(columns):
+                raise OutputError(
+                    f"{path} lacks the column(s) {', '.join(missing)} that this softgrain writes: it was "
+                    f"written by an earlier softgrain; continue the run with that version, or run it again"
+                )
             raise OutputError(
                 f"{path} has other columns than this run's series: {self.writer.columns} "
                 f"instead of {list(columns)}; it belongs to another run"

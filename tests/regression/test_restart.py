@@ -111,6 +111,23 @@ def test_an_apic_run_restarts_bit_for_bit(tmp_path):
     assert_same_state(model_state(out / "checkpoint.h5"), model_state(ref_out / "checkpoint.h5"))
 
 
+def test_a_series_of_an_earlier_softgrain_is_named_as_such_on_restart(tmp_path, capsys):
+    """A run begun by a softgrain whose series.csv lacked a column this one writes
+    (angular_momentum came later) cannot be continued by this one: the error says which
+    column and why, instead of calling the file another run's, and leaves the file as it was."""
+    sim, out = start(tmp_path / "out")
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=20) == 0
+    series = out / "series.csv"
+    rows = [line.split(",") for line in series.read_text().splitlines()]
+    k = rows[0].index("angular_momentum")
+    series.write_text("".join(",".join(r[:k] + r[k + 1 :]) + "\n" for r in rows))
+    before = series.read_bytes()
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "lacks the column(s) angular_momentum" in err and "earlier softgrain" in err, err
+    assert series.read_bytes() == before
+
+
 def test_restart_from_an_older_checkpoint_drops_what_came_after(one_go, tmp_path, capsys):
     """As after a crash (kill -9) that leaves outputs beyond the last checkpoint: the
     series rows, frames and contact files after the checkpoint's step go, the rest is
