@@ -415,6 +415,7 @@ impl PyModel {
 
     /// Restores `state()` onto a model built from the same scenario; a
     /// mismatch (grain or point counts, array sizes) is a ValueError.
+    #[allow(clippy::too_many_arguments)]
     fn set_state(
         &mut self,
         time: f64,

@@ -113,15 +113,23 @@ pub struct GrainSystem {
     potential: (f64, f64),
     /// K at the last converged solve (for the contact compliance).
     tangent: Vec<f64>,
-    /// The last compliance: the factorisation it came from (`LinearSolver::generation`),
-    /// its directions and Δt, and W.
-    compliance: Option<(u64, Vec<(usize, Vec2)>, f64, Vec<f64>)>,
+    /// The last compliance, kept while its inputs stay the same.
+    compliance: Option<Compliance>,
     /// The grid cell of each point (points share a cell when their stencils
     /// do), numbered in order of first appearance.
     cell_of_point: Vec<usize>,
     /// Tangent entries of each cell's 8×8 block (see `Pattern::point_slots`).
     slots: Vec<[u32; 64]>,
     solver: LinearSolver,
+}
+
+/// A compliance W and what it was computed from: the factorisation
+/// (`LinearSolver::generation`), the contact directions and Δt.
+struct Compliance {
+    generation: u64,
+    dirs: Vec<(usize, Vec2)>,
+    dt: f64,
+    w: Vec<f64>,
 }
 
 /// Contact directions solved together by `GrainSystem::compliance`.
@@ -319,9 +327,9 @@ impl GrainSystem {
                 .map_err(|message| SolverError::Factorisation { grain: self.grain_id, message })?;
         }
         let generation = self.solver.generation();
-        if let Some((g, d, t, w)) = &self.compliance {
-            if *g == generation && d == dirs && *t == dt {
-                return Ok(w.clone());
+        if let Some(c) = &self.compliance {
+            if c.generation == generation && c.dirs == dirs && c.dt == dt {
+                return Ok(c.w.clone());
             }
         }
         let (m, n) = (dirs.len(), 2 * self.nodes.len());
@@ -343,7 +351,7 @@ impl GrainSystem {
                 }
             }
         }
-        self.compliance = Some((generation, dirs.to_vec(), dt, w.clone()));
+        self.compliance = Some(Compliance { generation, dirs: dirs.to_vec(), dt, w: w.clone() });
         Ok(w)
     }
 
