@@ -1,6 +1,7 @@
 //! A grain: a continuum body discretised by material points (paper §2), each
-//! carrying a fixed mass, its reference volume, position, velocity and
-//! deformation gradient with respect to the initial state.
+//! carrying a fixed mass, its reference volume, position, velocity (and,
+//! under APIC, an affine velocity) and deformation gradient with respect to
+//! the initial state.
 
 use crate::grid::{Grid, Mat2, Vec2};
 use crate::material::{Hyperelastic, Material, Tensor2};
