@@ -1,0 +1,147 @@
+"""An independent reference for paper §6.1: a finite-strain finite-element solution
+of a hyperelastic disk pressed quasi-statically between two rigid, frictionless plates.
+
+Nothing here is shared with softgrain's core: the grain is a triangulated
+quarter disk (symmetry about both axes) with quadratic (P2) displacement
+elements, assembled by scikit-fem (a test-only dependency); the plate is a
+node-on-plane Signorini constraint solved by an active set; the load is
+applied in increments of the centre displacement d, and each increment is
+solved by Newton on the consistent tangent. Plane strain, per unit thickness.
+
+Materials, with W the stored energy per reference area (paper eqs. 17–18):
+- ``neo_hookean``: W = μ/2 (I₁ − 3) − μ ln J + λ/2 (ln J)², I₁ = tr C + 1,
+  P = μ F + (λ ln J − μ) F⁻ᵀ;
+- ``saint_venant_kirchhoff``: W = λ/2 (tr γ)² + μ γ:γ, P = F S, S = λ tr γ I + 2μ γ.
+
+The force F(d) is the plate's reaction per unit thickness (N/m): twice the
+sum of the quarter's contact reactions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse.linalg import splu
+from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, FacetBasis, LinearForm, MeshQuad, asm
+from skfem.helpers import ddot, det, grad, identity, inv, mul, transpose
+
+
+MAX_INCREMENT = 0.005
+"""The largest load increment, as a fraction of D: Newton converges from the last
+increment's solution in 3–5 iterations."""
+
+
+def quarter_disk(radius: float, n: int) -> MeshQuad:
+    """n × n quadrilaterals of the unit square mapped onto the quarter disk
+    x, y ≥ 0, x² + y² ≤ R² by the elliptical map (s, t) ↦ (s√(1 − t²/2), t√(1 − s²/2)),
+    which takes the square's edges s = 1 and t = 1 onto the arc, then split
+    into triangles along the diagonal that keeps the arc's corner cell sound."""
+    s = np.linspace(0.0, 1.0, n + 1)
+    quads = MeshQuad.init_tensor(s, s)
+    x, y = quads.p
+    mapped = np.vstack([x * np.sqrt(1 - y**2 / 2), y * np.sqrt(1 - x**2 / 2)]) * radius
+    tris = MeshQuad(mapped, quads.t).to_meshtri()
+    a, b, c = (tris.p[:, tris.t[k]] for k in range(3))
+    area = 0.5 * np.abs((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0])
+    if area.min() < 1e-3 * area.mean():
+        tris = MeshQuad(mapped, quads.t[[1, 2, 3, 0]]).to_meshtri()
+    return tris
+
+
+def _piola(F, lam: float, mu: float, model: str):
+    if model == "neo_hookean":
+        J = det(F)
+        return mu * F + (lam * np.log(J) - mu) * transpose(inv(F))
+    gamma = 0.5 * (mul(transpose(F), F) - identity(F))
+    S = lam * (gamma[0, 0] + gamma[1, 1]) * identity(F) + 2 * mu * gamma
+    return mul(F, S)
+
+
+def _tangent(F, du, dv, lam: float, mu: float, model: str):
+    """dv : (∂P/∂F) : du for the material."""
+    if model == "neo_hookean":
+        J = det(F)
+        Finv = inv(F)
+        Fit = transpose(Finv)
+        return (mu * ddot(dv, du) + lam * ddot(Fit, du) * ddot(Fit, dv)
+                - (lam * np.log(J) - mu) * ddot(mul(dv, Finv), transpose(mul(du, Finv))))  # fmt: skip
+    gamma = 0.5 * (mul(transpose(F), F) - identity(F))
+    S = lam * (gamma[0, 0] + gamma[1, 1]) * identity(F) + 2 * mu * gamma
+    dgamma = 0.5 * (mul(transpose(du), F) + mul(transpose(F), du))
+    dS = lam * (dgamma[0, 0] + dgamma[1, 1]) * identity(F) + 2 * mu * dgamma
+    return ddot(dv, mul(du, S) + mul(F, dS))
+
+
+def plate_force(d_values, diameter: float, lam: float, mu: float, **options) -> np.ndarray:
+    """F (N/m) at each centre displacement in the increasing sequence ``d_values`` (m);
+    ``options`` as for :func:`compress`."""
+    return np.array([force for _, force, _ in compress(d_values, diameter, lam, mu, **options)])
+
+
+def compress(d_values, diameter: float, lam: float, mu: float, n: int = 24,
+             model: str = "neo_hookean", penalty: float | None = None):  # fmt: skip
+    """Yield (d, F, (basis, u)) at each centre displacement in the increasing sequence
+    ``d_values`` (m): F in N/m, u the quarter's nodal displacements on ``basis``.
+
+    The plate y = R − d acts by a penalty k⟨y + u_y − (R − d)⟩₊ per unit length of
+    the arc, integrated at the arc's quadrature points; k defaults to 10⁴ (λ + 2μ)/R,
+    so the penetration is 10⁻⁴ R times the contact pressure over the P-wave modulus."""
+    radius = diameter / 2
+    mesh = quarter_disk(radius, n)
+    element = ElementVector(ElementTriP2())
+    basis = Basis(mesh, element, intorder=4)
+    arc = mesh.facets_satisfying(lambda x: (x[0] > 1e-9 * radius) & (x[1] > 1e-9 * radius), boundaries_only=True)
+    rim = FacetBasis(mesh, element, facets=arc, intorder=8)
+    k = penalty if penalty is not None else 1e4 * (lam + 2 * mu) / radius
+    plate = [radius]
+
+    @LinearForm
+    def internal(v, w):
+        return ddot(_piola(grad(w["u"]) + identity(grad(w["u"])), lam, mu, model), grad(v))
+
+    @BilinearForm
+    def stiffness(du, dv, w):
+        return _tangent(grad(w["u"]) + identity(grad(w["u"])), grad(du), grad(dv), lam, mu, model)
+
+    @LinearForm
+    def contact(v, w):
+        return k * np.maximum(w.x[1] + w["u"][1] - plate[0], 0.0) * v[1]
+
+    @BilinearForm
+    def contact_stiffness(du, dv, w):
+        return k * (w.x[1] + w["u"][1] > plate[0]) * du[1] * dv[1]
+
+    symmetric = np.concatenate([basis.get_dofs(lambda x: x[0] < 1e-12 * radius).all("u^1"),
+                                basis.get_dofs(lambda x: x[1] < 1e-12 * radius).all("u^2")])  # fmt: skip
+    free = np.setdiff1d(np.arange(basis.N), symmetric)
+    u = np.zeros(basis.N)
+    residual = lambda u: asm(internal, basis, u=basis.interpolate(u)) + asm(contact, rim, u=rim.interpolate(u))  # noqa: E731
+    tangent = lambda u: asm(stiffness, basis, u=basis.interpolate(u)) + asm(contact_stiffness, rim, u=rim.interpolate(u))  # noqa: E731
+    reached = 0.0
+    for d in d_values:
+        for sub in np.linspace(reached, d, 1 + int(np.ceil((d - reached) / (MAX_INCREMENT * diameter))))[1:]:
+            plate[0] = radius - sub
+            u = _newton(residual, tangent, basis, u, free)
+        reached = d
+        yield d, 2 * asm(contact, rim, u=rim.interpolate(u)).sum(), (basis, u)
+
+
+def _newton(residual, tangent, basis, u, free, tol=1e-10, max_iterations=60):
+    """Newton on the free dofs, halving a step that would invert an element or raise ‖R‖ tenfold."""
+    r = residual(u)[free]
+    r0 = np.linalg.norm(r)
+    for _ in range(max_iterations):
+        if np.linalg.norm(r) <= tol * r0 or r0 == 0.0:
+            return u
+        du = splu(tangent(u).tocsr()[free][:, free].tocsc()).solve(r)
+        step = 1.0
+        while True:
+            trial = u.copy()
+            trial[free] -= step * du
+            F = grad(basis.interpolate(trial)) + identity(grad(basis.interpolate(trial)))
+            if np.all(det(F) > 0):
+                r_trial = residual(trial)[free]
+                if np.linalg.norm(r_trial) < 10 * np.linalg.norm(r) or step < 1e-3:
+                    break
+            step /= 2
+        u, r = trial, r_trial
+    raise RuntimeError(f"Newton did not converge: ‖R‖ = {np.linalg.norm(r):.3e} from {r0:.3e}")
