@@ -49,6 +49,7 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
       transfer                  -       "flip" | "apic"; default "flip" (apic: affine transfers, conserve angular momentum)
       pic_fraction              -       0.0, in [0, 1]  (0 = pure FLIP, 1 = pure PIC); transfer = "flip" only
       anti_locking              -       "fbar" | "none"; default "fbar"
+      shape_functions           -       "bilinear" | "quadratic_bspline"; default "bilinear"
     [[material]]                at least one
       name                      -       required, non-empty, unique
       model                     -       required: linear_elastic | saint_venant_kirchhoff | neo_hookean
@@ -290,6 +291,9 @@ class DiscretisationConfig(_Section):
     )
     pic_fraction: Num = _field(0.0, doc="0 = pure FLIP, 1 = pure PIC (transfer = flip)", ge=0, le=1)
     anti_locking: Literal["fbar", "none"] = _field("fbar", doc="volumetric anti-locking: fbar = cell-averaged volume change")
+    shape_functions: Literal["bilinear", "quadratic_bspline"] = _field(
+        "bilinear", doc="grid shape functions: bilinear = the paper's, quadratic_bspline = C1, 3 x 3 nodes per point"
+    )
 
 
 class MaterialConfig(_Section):

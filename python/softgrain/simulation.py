@@ -132,6 +132,7 @@ class Simulation:
             detection=s.contact_detection,
             normal=s.contact_normal,
             anti_locking=scenario.discretisation.anti_locking,
+            shape_functions=scenario.discretisation.shape_functions,
             tol_displacement=s.newton_tol_displacement,
             tol_energy=s.newton_tol_energy,
             tol_residual=s.newton_tol_residual,

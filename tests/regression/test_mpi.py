@@ -174,6 +174,16 @@ def test_an_apic_run_on_two_ranks_is_the_serial_run_bit_for_bit(tmp_path):
     assert_same_run(tmp_path / "n2", tmp_path / "n1")
 
 
+def test_a_quadratic_b_spline_run_on_two_ranks_is_the_serial_run_bit_for_bit(tmp_path):
+    """With 3 × 3 stencils the contact sides that cross ranks carry nine nodes per point:
+    the run is the same on 2 ranks as on one, outputs and checkpoint."""
+    spline = [*SHORT, "discretisation.shape_functions=quadratic_bspline"]
+    for n in (1, 2):
+        done = run(n, tmp_path / f"n{n}", overrides=spline)
+        assert done.returncode == 0, done.stderr
+    assert_same_run(tmp_path / "n2", tmp_path / "n1")
+
+
 @pytest.mark.parametrize("ranks", [2, 3, 1])
 def test_a_run_stopped_on_two_ranks_continues_on_any_number_of_ranks(serial, stopped, tmp_path, ranks):
     """The checkpoint holds the global state: written by 2 ranks, it restarts on 2, 3 or 1, and

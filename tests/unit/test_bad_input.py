@@ -174,6 +174,9 @@ SCENARIO_CASES: dict[str, Case] = {
         lambda raw: raw.__setitem__("grain", raw["grain"][0]), ("grain",), ("expected an array of tables [[grain]]",)),
     "number for a table": Case(  # test_config.py::test_table_of_the_wrong_type
         _set("time", 5), ("time",), ("expected a table [time]; got an integer",)),
+    "unknown shape functions": Case(
+        _set("discretisation.shape_functions", "gimp"), ("discretisation.shape_functions",),
+        ("one of 'bilinear', 'quadratic_bspline'",)),
     "unknown transfer": Case(
         _set("discretisation.transfer", "affine"), ("discretisation.transfer",), ("one of 'flip', 'apic'",)),
     "PIC blend with APIC": Case(
@@ -871,6 +874,7 @@ def small_scenarios(draw) -> tuple[dict, bytes | None]:
         "discretisation": {
             "cell_size": h, "points_per_cell": ppc, "point_layout": draw(_LAYOUTS),
             "pic_fraction": draw(st.floats(0, 1)), "anti_locking": draw(st.sampled_from(["fbar", "none"])),
+            "shape_functions": draw(st.sampled_from(["bilinear", "quadratic_bspline"])),
         },  # fmt: skip
         "material": materials,
         "friction": [{"materials": ["a", "b"], "coefficient": draw(st.floats(0, 2))}] if draw(st.booleans()) else [],

@@ -19,6 +19,8 @@ sum of the quarter's contact reactions.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.sparse.linalg import splu
 from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, FacetBasis, LinearForm, MeshQuad, asm
@@ -75,6 +77,16 @@ def plate_force(d_values, diameter: float, lam: float, mu: float, **options) -> 
     """F (N/m) at each centre displacement in the increasing sequence ``d_values`` (m);
     ``options`` as for :func:`compress`."""
     return np.array([force for _, force, _ in compress(d_values, diameter, lam, mu, **options)])
+
+
+REFERENCE_D_OVER = (0.01, 0.02, 0.05, 0.08, 0.1)
+"""The d/D of `reference_force`."""
+
+
+@lru_cache
+def reference_force(lam: float, n: int = 16, diameter: float = 0.02, mu: float = 1.5e6) -> np.ndarray:
+    """F (N/m) at d/D = `REFERENCE_D_OVER` for Neo-Hookean, computed once per session."""
+    return plate_force(np.array(REFERENCE_D_OVER) * diameter, diameter, lam, mu, n=n)
 
 
 def compress(d_values, diameter: float, lam: float, mu: float, n: int = 24,

@@ -11,15 +11,16 @@ import pytest
 
 from softgrain.reference import cylinder_plates_force
 
-from .fe_disk import plate_force
+from .fe_disk import REFERENCE_D_OVER, plate_force, reference_force
 
 D, MU = 0.02, 1.5e6
-D_OVER = np.array([0.01, 0.02, 0.05, 0.1])
+D_OVER = np.array(REFERENCE_D_OVER)
+LATE = D_OVER >= 0.05
 
 
 @pytest.fixture(scope="module")
 def forces():
-    return {(lam, n): plate_force(D_OVER * D, D, lam, MU, n=n) for lam in (100e6, 3e6) for n in (8, 16)}
+    return {(lam, n): reference_force(lam, n) for lam in (100e6, 3e6) for n in (8, 16)}
 
 
 @pytest.mark.parametrize("lam", [100e6, 3e6])
@@ -37,15 +38,14 @@ def test_two_meshes_agree(forces, lam):
     """Halving the elements' size changes F by less than 1 % from d/D = 0.05 on (measured
     0.2–0.6 % from 8 × 8 to 16 × 16 quadrilaterals per quarter; 32 × 32 moves the 16 × 16 result
     by 0.14–0.17 % at 0.05 and 0.01–0.07 % at 0.1), so 16 × 16 is a reference to about 0.3 %."""
-    change = forces[(lam, 16)][2:] / forces[(lam, 8)][2:] - 1
-    print(f"\nλ = {lam:.0e}: F(n = 16)/F(n = 8) − 1 at d/D = 0.05, 0.1:", np.round(change, 5))
+    change = forces[(lam, 16)][LATE] / forces[(lam, 8)][LATE] - 1
+    print(f"\nλ = {lam:.0e}: F(n = 16)/F(n = 8) − 1 at d/D =", D_OVER[LATE], np.round(change, 5))
     assert np.all(np.abs(change) < 0.01)
 
 
 def test_the_penalty_is_stiff_enough():
     """Ten times the plate's penalty moves F by less than 0.05 % (measured 0.01 %):
     the penetration it allows is negligible."""
-    d = D_OVER[2:] * D
-    base = plate_force(d, D, 100e6, MU, n=8)
-    stiff = plate_force(d, D, 100e6, MU, n=8, penalty=1e5 * (100e6 + 2 * MU) / (D / 2))
+    base = reference_force(100e6, 8)[LATE]
+    stiff = plate_force(D_OVER[LATE] * D, D, 100e6, MU, n=8, penalty=1e5 * (100e6 + 2 * MU) / (D / 2))
     assert np.all(np.abs(stiff / base - 1) < 5e-4)

@@ -12,68 +12,139 @@ pub type Mat2 = nalgebra::Matrix2<f64>;
 /// Integer coordinates of a node of the common grid.
 pub type NodeIndex = [i64; 2];
 
+/// The shape functions N_i of the common grid (one choice for every grain).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ShapeFunctions {
+    /// The paper's: bilinear on each cell, 2 × 2 nodes per point. ∇N jumps
+    /// where a point crosses a cell edge.
+    #[default]
+    Bilinear,
+    /// Tensor products of the quadratic B-spline (Steffen, Kirby & Berzins,
+    /// *Analysis and reduction of quadrature errors in the material point
+    /// method*, IJNME 76, 2008): C¹, 3 × 3 nodes per point, so ∇N is
+    /// continuous as points move through the grid.
+    QuadraticBSpline,
+}
+
+impl ShapeFunctions {
+    /// How many nodes apart two nodes of one stencil can be, per direction.
+    pub fn reach(self) -> i64 {
+        match self {
+            ShapeFunctions::Bilinear => 1,
+            ShapeFunctions::QuadraticBSpline => 2,
+        }
+    }
+}
+
+/// The most nodes a point's shape functions reach (3 × 3, quadratic B-splines).
+pub const MAX_STENCIL: usize = 9;
+
 /// The common grid: node (i, j) sits at `origin + h (i, j)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Grid {
     pub origin: Vec2,
     /// Node spacing h (m).
     pub h: f64,
+    pub shape: ShapeFunctions,
 }
 
-/// Bilinear shape functions of one point: the four nodes of its cell with
-/// their weights N_i(x) and gradients ∇N_i(x).
+/// The shape functions of one point: the nodes it reaches with their weights
+/// N_i(x) and gradients ∇N_i(x); the first `len` entries are used.
 #[derive(Debug, Clone, Copy)]
 pub struct Stencil {
-    pub nodes: [NodeIndex; 4],
-    pub n: [f64; 4],
-    pub grad: [Vec2; 4],
+    pub len: usize,
+    pub nodes: [NodeIndex; MAX_STENCIL],
+    pub n: [f64; MAX_STENCIL],
+    pub grad: [Vec2; MAX_STENCIL],
 }
 
 impl Grid {
+    /// A grid with bilinear shape functions.
+    pub fn new(origin: Vec2, h: f64) -> Grid {
+        Grid { origin, h, shape: ShapeFunctions::Bilinear }
+    }
+
+    pub fn with_shape(self, shape: ShapeFunctions) -> Grid {
+        Grid { shape, ..self }
+    }
+
     pub fn node_position(&self, node: NodeIndex) -> Vec2 {
         self.origin + Vec2::new(node[0] as f64, node[1] as f64) * self.h
     }
 
-    /// The cell holding `x` (lower-left node) and the local coordinates in [0, 1)².
-    fn cell_of(&self, x: &Vec2) -> (NodeIndex, [f64; 2]) {
-        let s = (x - self.origin) / self.h;
-        let c = [s.x.floor(), s.y.floor()];
-        ([c[0] as i64, c[1] as i64], [s.x - c[0], s.y - c[1]])
-    }
-
-    /// Bilinear (four-node quadrangle) shape functions at `x`; nodes are in the
-    /// order (0,0), (1,0), (0,1), (1,1) of the cell.
+    /// The shape functions at `x`: nodes in x-fastest order from the lowest.
     pub fn stencil(&self, x: &Vec2) -> Stencil {
-        let (c, [xi, eta]) = self.cell_of(x);
-        let wx = [1.0 - xi, xi];
-        let wy = [1.0 - eta, eta];
-        let dx = [-1.0 / self.h, 1.0 / self.h];
-        let mut st = Stencil { nodes: [[0; 2]; 4], n: [0.0; 4], grad: [Vec2::zeros(); 4] };
-        for b in 0..2 {
-            for a in 0..2 {
-                let k = 2 * b + a;
-                st.nodes[k] = [c[0] + a as i64, c[1] + b as i64];
-                st.n[k] = wx[a] * wy[b];
-                st.grad[k] = Vec2::new(dx[a] * wy[b], wx[a] * dx[b]);
+        let s = (x - self.origin) / self.h;
+        match self.shape {
+            ShapeFunctions::Bilinear => {
+                // the cell holding x and its local coordinates in [0, 1)²
+                let c = [s.x.floor(), s.y.floor()];
+                let (xi, eta) = (s.x - c[0], s.y - c[1]);
+                let weights = |t: f64| ([1.0 - t, t], [-1.0 / self.h, 1.0 / self.h]);
+                tensor_stencil([c[0] as i64, c[1] as i64], weights(xi), weights(eta))
+            }
+            ShapeFunctions::QuadraticBSpline => {
+                // nodes base, base + 1, base + 2 with base the node below x − h/2
+                let c = [(s.x - 0.5).floor(), (s.y - 0.5).floor()];
+                let weights = |t: f64| {
+                    // t = s − base ∈ [0.5, 1.5): distances t, t − 1, 2 − t from the three nodes
+                    let (a, b, c) = (1.5 - t, t - 1.0, t - 0.5);
+                    ([0.5 * a * a, 0.75 - b * b, 0.5 * c * c], [-a / self.h, -2.0 * b / self.h, c / self.h])
+                };
+                tensor_stencil([c[0] as i64, c[1] as i64], weights(s.x - c[0]), weights(s.y - c[1]))
             }
         }
-        st
     }
 
     /// The inertia of the shape functions at `x`, D = Σ_i N_i(x) (x_i − x) ⊗ (x_i − x)
     /// (APIC, Jiang et al., *The affine particle-in-cell method*, ACM TOG 2015, §5):
     /// an affine velocity field v_p + C (y − x) transfers to the nodes with the
     /// point's affine velocity B = C D. Bilinear N give D = h² diag(ξ(1 − ξ), η(1 − η)),
-    /// zero on a grid line, and N_i (x_i − x) = D ∇N_i, so that P2G never needs D⁻¹.
+    /// zero on a grid line; quadratic B-splines D = h²/4 I.
     pub fn affine_inertia(&self, x: &Vec2) -> Mat2 {
         let st = self.stencil(x);
-        (0..4)
+        (0..st.len)
             .map(|k| {
                 let d = self.node_position(st.nodes[k]) - x;
                 d * d.transpose() * st.n[k]
             })
             .sum()
     }
+
+    /// The vectors a_i with which APIC's P2G adds m_p B_p a_i to node i's
+    /// momentum, a_i = N_i D⁻¹ (x_i − x). For bilinear N, N_i (x_i − x) = D ∇N_i,
+    /// so a_i = ∇N_i and D⁻¹, singular on grid lines, is never formed.
+    pub fn affine_weights(&self, x: &Vec2, st: &Stencil) -> [Vec2; MAX_STENCIL] {
+        match self.shape {
+            ShapeFunctions::Bilinear => st.grad,
+            ShapeFunctions::QuadraticBSpline => {
+                let scale = 4.0 / (self.h * self.h);
+                std::array::from_fn(|k| {
+                    if k < st.len {
+                        (self.node_position(st.nodes[k]) - x) * (st.n[k] * scale)
+                    } else {
+                        Vec2::zeros()
+                    }
+                })
+            }
+        }
+    }
+}
+
+/// The tensor-product stencil from the lowest node and each direction's
+/// weights and derivatives (nodes in x-fastest order).
+fn tensor_stencil<const M: usize>(lowest: NodeIndex, (wx, dx): ([f64; M], [f64; M]), (wy, dy): ([f64; M], [f64; M])) -> Stencil {
+    let mut st =
+        Stencil { len: M * M, nodes: [[0; 2]; MAX_STENCIL], n: [0.0; MAX_STENCIL], grad: [Vec2::zeros(); MAX_STENCIL] };
+    for b in 0..M {
+        for a in 0..M {
+            let k = M * b + a;
+            st.nodes[k] = [lowest[0] + a as i64, lowest[1] + b as i64];
+            st.n[k] = wx[a] * wy[b];
+            st.grad[k] = Vec2::new(dx[a] * wy[b], wx[a] * dy[b]);
+        }
+    }
+    st
 }
 
 /// A rectangular block of common-grid nodes: a grain's own grid for one step.
@@ -88,7 +159,7 @@ impl Window {
     pub fn enclosing<'a>(stencils: impl IntoIterator<Item = &'a Stencil>) -> Window {
         let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
         for st in stencils {
-            for node in &st.nodes {
+            for node in &st.nodes[..st.len] {
                 for d in 0..2 {
                     lo[d] = lo[d].min(node[d]);
                     hi[d] = hi[d].max(node[d]);
@@ -129,45 +200,83 @@ impl Window {
 mod tests {
     use super::*;
 
-    /// Bilinear shape functions are a partition of unity and reproduce linear
-    /// fields exactly (Σ N_i x_i = x, Σ ∇N_i ⊗ x_i = I): round-off tolerance.
+    const SHAPES: [ShapeFunctions; 2] = [ShapeFunctions::Bilinear, ShapeFunctions::QuadraticBSpline];
+    const POINTS: [[f64; 2]; 4] = [[0.0031, -0.0211], [-0.5, 0.25], [0.0, 0.0], [-0.013 + 0.85e-3, 0.002]];
+
+    /// Both kinds of shape functions are a partition of unity and reproduce
+    /// linear fields exactly (Σ N_i x_i = x, Σ ∇N_i ⊗ x_i = I), at cell
+    /// centres and on grid lines too: round-off tolerance.
     #[test]
     fn shape_functions_reproduce_linear_fields() {
-        let grid = Grid { origin: Vec2::new(-0.013, 0.002), h: 1.7e-3 };
-        for x in [Vec2::new(0.0031, -0.0211), Vec2::new(-0.5, 0.25), Vec2::new(0.0, 0.0)] {
-            let st = grid.stencil(&x);
-            let sum_n: f64 = st.n.iter().sum();
-            let mut xr = Vec2::zeros();
-            let mut grad_x = nalgebra::Matrix2::<f64>::zeros();
-            let mut sum_grad = Vec2::zeros();
-            for k in 0..4 {
-                let xi = grid.node_position(st.nodes[k]);
-                xr += xi * st.n[k];
-                grad_x += xi * st.grad[k].transpose();
-                sum_grad += st.grad[k];
+        for shape in SHAPES {
+            let grid = Grid::new(Vec2::new(-0.013, 0.002), 1.7e-3).with_shape(shape);
+            for x in POINTS.map(|[a, b]| Vec2::new(a, b)) {
+                let st = grid.stencil(&x);
+                let sum_n: f64 = st.n[..st.len].iter().sum();
+                let mut xr = Vec2::zeros();
+                let mut grad_x = nalgebra::Matrix2::<f64>::zeros();
+                let mut sum_grad = Vec2::zeros();
+                for k in 0..st.len {
+                    let xi = grid.node_position(st.nodes[k]);
+                    xr += xi * st.n[k];
+                    grad_x += xi * st.grad[k].transpose();
+                    sum_grad += st.grad[k];
+                }
+                assert!((sum_n - 1.0).abs() < 1e-14, "{shape:?}");
+                assert!((xr - x).norm() < 1e-13, "{shape:?}");
+                assert!((grad_x - nalgebra::Matrix2::identity()).norm() < 1e-11, "{shape:?}");
+                assert!(sum_grad.norm() < 1e-9, "{shape:?}");
             }
-            assert!((sum_n - 1.0).abs() < 1e-14);
-            assert!((xr - x).norm() < 1e-13);
-            assert!((grad_x - nalgebra::Matrix2::identity()).norm() < 1e-11);
-            assert!(sum_grad.norm() < 1e-9);
         }
     }
 
-    /// APIC's identity for bilinear shape functions, N_i (x_i − x) = D ∇N_i
-    /// (`Grid::affine_inertia`), and D's closed form: round-off of sums of
-    /// four terms of size h².
+    /// The quadratic B-spline and its gradient are continuous where a point
+    /// crosses from one stencil to the next (x − h/2 on a grid line), unlike
+    /// the bilinear gradient: the field Σ N_i f_i of arbitrary nodal values
+    /// and its gradient, just below and above the switch, agree to 1e-9 of
+    /// their size (the step taken is 1e-12 h), while the bilinear gradient jumps.
     #[test]
-    fn affine_inertia_maps_shape_gradients_to_weighted_offsets() {
-        let grid = Grid { origin: Vec2::new(-0.013, 0.002), h: 1.7e-3 };
-        for x in [Vec2::new(0.0031, -0.0211), Vec2::new(-0.5, 0.25), Vec2::new(0.0, 0.0)] {
-            let (st, d) = (grid.stencil(&x), grid.affine_inertia(&x));
-            let s = (x - grid.origin) / grid.h;
-            let (xi, eta) = (s.x - s.x.floor(), s.y - s.y.floor());
-            let closed = Mat2::new(xi * (1.0 - xi), 0.0, 0.0, eta * (1.0 - eta)) * grid.h * grid.h;
-            assert!((d - closed).norm() < 1e-12 * grid.h * grid.h, "D = {d} vs {closed}");
-            for k in 0..4 {
-                let offset = (grid.node_position(st.nodes[k]) - x) * st.n[k];
-                assert!((offset - d * st.grad[k]).norm() < 1e-12 * grid.h, "node {k}");
+    fn quadratic_b_spline_gradients_are_continuous() {
+        let f = |node: NodeIndex| ((node[0] * 7 + node[1] * 3) as f64 * 0.37).sin();
+        let field = |grid: &Grid, x: Vec2| {
+            let st = grid.stencil(&x);
+            (0..st.len).fold((0.0, Vec2::zeros()), |(v, g), k| (v + st.n[k] * f(st.nodes[k]), g + st.grad[k] * f(st.nodes[k])))
+        };
+        let (h, eps) = (1.7e-3, 1e-12 * 1.7e-3);
+        let spline = Grid::new(Vec2::zeros(), h).with_shape(ShapeFunctions::QuadraticBSpline);
+        let switch = Vec2::new(2.5 * h, 0.3 * h);
+        let (below, above) = (field(&spline, switch - Vec2::new(eps, 0.0)), field(&spline, switch + Vec2::new(eps, 0.0)));
+        assert!((below.0 - above.0).abs() < 1e-9);
+        assert!((below.1 - above.1).norm() < 1e-9 / h, "{} vs {}", below.1, above.1);
+        let bilinear = Grid::new(Vec2::zeros(), h);
+        let line = Vec2::new(2.0 * h, 0.3 * h);
+        let (below, above) = (field(&bilinear, line - Vec2::new(eps, 0.0)), field(&bilinear, line + Vec2::new(eps, 0.0)));
+        assert!((below.1 - above.1).norm() > 0.1 / h);
+    }
+
+    /// APIC's weights: a_i = N_i D⁻¹ (x_i − x) reproduce D a_i = N_i (x_i − x) for
+    /// both shapes (for bilinear N, a_i = ∇N_i), and D has its closed form
+    /// (bilinear h² diag(ξ(1 − ξ), η(1 − η)); quadratic B-spline h²/4 I):
+    /// round-off of sums of nine terms of size h².
+    #[test]
+    fn affine_weights_map_to_weighted_offsets() {
+        for shape in SHAPES {
+            let grid = Grid::new(Vec2::new(-0.013, 0.002), 1.7e-3).with_shape(shape);
+            for x in POINTS[..3].iter().map(|&[a, b]| Vec2::new(a, b)) {
+                let (st, d) = (grid.stencil(&x), grid.affine_inertia(&x));
+                let s = (x - grid.origin) / grid.h;
+                let (xi, eta) = (s.x - s.x.floor(), s.y - s.y.floor());
+                let closed = match shape {
+                    ShapeFunctions::Bilinear => Mat2::new(xi * (1.0 - xi), 0.0, 0.0, eta * (1.0 - eta)),
+                    ShapeFunctions::QuadraticBSpline => Mat2::identity() * 0.25,
+                } * grid.h
+                    * grid.h;
+                assert!((d - closed).norm() < 1e-12 * grid.h * grid.h, "{shape:?}: D = {d} vs {closed}");
+                let a = grid.affine_weights(&x, &st);
+                for k in 0..st.len {
+                    let offset = (grid.node_position(st.nodes[k]) - x) * st.n[k];
+                    assert!((offset - d * a[k]).norm() < 1e-12 * grid.h, "{shape:?} node {k}");
+                }
             }
         }
     }

@@ -412,7 +412,7 @@ impl Model {
                     GrainSystem::new(g, grain, &self.grid, prev)
                         .with_kinematics(params.kinematics, grain)
                         .with_integrator(params.integrator)
-                        .with_transfer(params.transfer, grain)
+                        .with_transfer(params.transfer, grain, &self.grid)
                 })
             })
             .collect()

@@ -23,7 +23,7 @@ pub fn params(dt: f64) -> StepParams {
 /// The §6.1 set-up: a disk of diameter `d` resting on a fixed bottom wall at
 /// y = 0 and touching a top wall at y = d that moves down at `speed`.
 pub fn compression(d: f64, h: f64, ppc: usize, material: Material, speed: f64) -> Model {
-    let grid = Grid { origin: Vec2::zeros(), h };
+    let grid = Grid::new(Vec2::zeros(), h);
     let grain = Grain::disk(Vec2::new(0.0, 0.5 * d), d, h, ppc, RHO, Vec2::zeros(), material);
     let walls = vec![
         Wall {
@@ -122,7 +122,7 @@ pub fn hex_stack(rows: usize, per_row: usize, d: f64, cells_per_d: f64, friction
         wall("right", Vec2::new(width, 0.0), Vec2::new(-1.0, 0.0), Vec2::zeros()),
         wall("top", Vec2::new(0.0, height), Vec2::new(0.0, -1.0), Vec2::new(0.0, -2.0)),
     ];
-    let mut model = Model::new(Grid { origin: Vec2::zeros(), h }, grains, walls);
+    let mut model = Model::new(Grid::new(Vec2::zeros(), h), grains, walls);
     model.friction = vec![vec![friction]];
     model
 }

@@ -53,7 +53,7 @@ fn two_disks() -> Model {
         Grain::disk_rings(Vec2::new(x, 0.29 * H), 2.0 * R, H, 2, DENSITY, Vec2::new(v, 0.0), neo_hookean(lambda, mu))
     };
     let x0 = R + 0.5123 * H;
-    Model::new(Grid { origin: Vec2::zeros(), h: H }, vec![disk(-x0, SPEED), disk(x0, -SPEED)], Vec::new())
+    Model::new(Grid::new(Vec2::zeros(), H), vec![disk(-x0, SPEED), disk(x0, -SPEED)], Vec::new())
 }
 
 /// Largest x of the left disk's points minus smallest x of the right disk's.

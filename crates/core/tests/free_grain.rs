@@ -39,7 +39,7 @@ fn run(center: Vec2, h: f64, dt: f64, steps: usize, velocity: impl Fn(Vec2) -> V
     }
     let initial = grain.clone();
     let momentum_scale = grain.points.v.iter().zip(&grain.points.mass).map(|(v, m)| m * v.norm()).sum();
-    let mut model = Model::new(Grid { origin: Vec2::zeros(), h }, vec![grain], vec![]);
+    let mut model = Model::new(Grid::new(Vec2::zeros(), h), vec![grain], vec![]);
     let mut p = params(dt);
     p.newton = tight_newton();
     let mut cache = Vec::new();
@@ -218,7 +218,7 @@ fn a_step_that_moves_a_point_more_than_the_cell_fraction_fails_without_committin
     let (h, v) = (2e-3, Vec2::new(0.6, -0.8)); // |v| = 1 m/s
     let mut grain = Grain::disk(Vec2::new(0.0013, -0.0007), D, h, 2, RHO, Vec2::zeros(), neo_hookean(LAMBDA, MU));
     grain.points.v.iter_mut().for_each(|p| *p = v);
-    let mut model = Model::new(Grid { origin: Vec2::zeros(), h }, vec![grain], vec![]);
+    let mut model = Model::new(Grid::new(Vec2::zeros(), h), vec![grain], vec![]);
     let mut cache = Vec::new();
     let mut p = params(0.25 * h); // a quarter cell at 1 m/s
     p.newton = tight_newton();

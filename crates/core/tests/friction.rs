@@ -45,7 +45,7 @@ fn block_on_incline(theta: f64, friction: f64, speed: f64) -> Model {
     }
     let wall =
         Wall { name: "incline".into(), point: shift, normal: Vec2::new(s, c), velocity: Vec2::zeros(), friction };
-    Model::new(Grid { origin: Vec2::zeros(), h: H }, vec![grain], vec![wall])
+    Model::new(Grid::new(Vec2::zeros(), H), vec![grain], vec![wall])
 }
 
 /// Downhill velocity of the block's centre of mass at each step (time, v).
@@ -124,7 +124,7 @@ fn block_on_block(mu: f64, normal: ContactNormal) -> (f64, f64, f64) {
         velocity: Vec2::zeros(),
         friction: 0.0,
     };
-    let mut model = Model::new(Grid { origin: Vec2::zeros(), h: H }, vec![bottom, top], vec![floor]);
+    let mut model = Model::new(Grid::new(Vec2::zeros(), H), vec![bottom, top], vec![floor]);
     model.friction = vec![vec![0.0, mu], vec![mu, 0.0]];
     let params = StepParams { gravity: Vec2::new(0.0, -G), normal, ..StepParams::with_dt(DT) };
     let mass_ratio = model.grains[1].mass() / model.grains[0].mass();

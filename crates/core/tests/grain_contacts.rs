@@ -33,7 +33,7 @@ fn column() -> Model {
         wall("left", Vec2::new(x - 0.5 * D - 2e-4, 0.0), Vec2::new(1.0, 0.0)),
         wall("right", Vec2::new(x + 0.5 * D + 2e-4, 0.0), Vec2::new(-1.0, 0.0)),
     ];
-    Model::new(Grid { origin: Vec2::zeros(), h: H }, grains, walls)
+    Model::new(Grid::new(Vec2::zeros(), H), grains, walls)
 }
 
 /// A column at rest under gravity carries its weight on the bottom wall.
@@ -87,7 +87,7 @@ fn activation_gap(detection: Detection) -> f64 {
     let disk =
         |x: f64, v: f64| Grain::disk_rings(Vec2::new(x, y), D, H, 2, RHO, Vec2::new(v, 0.0), neo_hookean(3e6, 1.5e6));
     let x0 = 0.5 * D + 1.25 * H + 0.013 * H;
-    let mut model = Model::new(Grid { origin: Vec2::zeros(), h: H }, vec![disk(-x0, v), disk(x0, -v)], Vec::new());
+    let mut model = Model::new(Grid::new(Vec2::zeros(), H), vec![disk(-x0, v), disk(x0, -v)], Vec::new());
     let params = StepParams { detection, ..StepParams::with_dt(1e-5) };
     let mut cache = Vec::new();
     let surface_gap = |m: &Model| {

@@ -40,7 +40,7 @@ fn residual_history(material: Material, a: f64, a_spin: f64, kinematics: Kinemat
         let d = x - c;
         *v = d * a + Vec2::new(-d.y, d.x) * (0.3 * a_spin);
     }
-    let grid = Grid { origin: Vec2::zeros(), h };
+    let grid = Grid::new(Vec2::zeros(), h);
     let mut system = GrainSystem::new(0, &grain, &grid, None).with_kinematics(kinematics, &grain);
     system.predict(dt);
     let zero = vec![Vec2::zeros(); system.nodes.len()];

@@ -81,7 +81,7 @@ fn material(law: &str) -> Material {
 #[test]
 fn imposed_affine_displacement_gives_homogeneous_f_and_analytic_stress() {
     let a = imposed();
-    let grid = Grid { origin: Vec2::zeros(), h: H };
+    let grid = Grid::new(Vec2::zeros(), H);
     let dt = 1e-5;
     for (kinematics, law) in
         [Kinematics::Standard, Kinematics::FBar].into_iter().flat_map(|k| ["nh", "svk", "linear"].map(|l| (k, l)))
@@ -154,7 +154,7 @@ fn residual_at_rest(system: &mut GrainSystem, grain: &softgrain_core::grain::Gra
 fn uniformly_stressed_patch_is_in_equilibrium_inside() {
     let a = imposed();
     let j = a.determinant();
-    let grid = Grid { origin: Vec2::zeros(), h: H };
+    let grid = Grid::new(Vec2::zeros(), H);
     for law in ["nh", "svk", "linear"] {
         let mut grain = block(LOWER, NX, NY, H, 2, RHO, material(law));
         for p in 0..grain.points.len() {

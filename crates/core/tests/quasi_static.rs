@@ -31,7 +31,7 @@ fn a_free_grain_carries_no_momentum_into_a_quasi_static_step() {
     let grain = Grain::disk(Vec2::new(0.0, 0.0), 0.01, h, 2, RHO, v, neo_hookean(3e6, 1.5e6));
     let dt = 1e-3;
     for (integrator, expected) in [(Integrator::Dynamic, v * dt), (Integrator::QuasiStatic, Vec2::zeros())] {
-        let mut model = Model::new(Grid { origin: Vec2::zeros(), h }, vec![grain.clone()], Vec::new());
+        let mut model = Model::new(Grid::new(Vec2::zeros(), h), vec![grain.clone()], Vec::new());
         let params = StepParams { integrator, ..quasi_static(dt) };
         model.step(&params, &mut Vec::new()).expect("a free grain steps");
         let pts = &model.grains[0].points;

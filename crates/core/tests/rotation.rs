@@ -21,7 +21,7 @@ mod common;
 use common::*;
 use softgrain_core::contact::Wall;
 use softgrain_core::grain::{Grain, Transfer};
-use softgrain_core::grid::{Grid, Vec2};
+use softgrain_core::grid::{Grid, ShapeFunctions, Vec2};
 use softgrain_core::implicit::GrainSystem;
 use softgrain_core::step::{Model, StepParams};
 
@@ -55,17 +55,23 @@ fn grid_momenta(s: &GrainSystem, grid: &Grid, v: &[Vec2]) -> (Vec2, f64) {
 /// ωh off), with the points' momenta; G2P of an arbitrary end displacement
 /// gives the points the grid's momenta. Tolerances: sums of ~10³ terms of
 /// size m|v| and m|x||v|, 1e-12 relative (~10⁴ ε); FLIP's G2P misses the
-/// angular momentum by far more, which the last assertion shows.
+/// angular momentum by far more, which the last assertion shows. Both kinds
+/// of shape functions.
 #[test]
 fn apic_transfers_conserve_linear_and_angular_momentum() {
-    let grid = Grid { origin: Vec2::new(0.37e-3, -0.21e-3), h: 1e-3 };
+    for shape in [ShapeFunctions::Bilinear, ShapeFunctions::QuadraticBSpline] {
+        transfers_conserve_momenta(Grid::new(Vec2::new(0.37e-3, -0.21e-3), 1e-3).with_shape(shape));
+    }
+}
+
+fn transfers_conserve_momenta(grid: Grid) {
     let (v, omega, dt) = (Vec2::new(0.3, -0.1), 40.0, 1e-5);
     let g2p = |transfer: Transfer| -> (f64, f64) {
         let mut grain = disk(Vec2::new(0.0123, 0.0071), grid.h);
         grain.points.v.iter_mut().for_each(|u| *u = v);
         grain.spin(omega, &grid, transfer);
         let c = grain.center();
-        let s = GrainSystem::new(0, &grain, &grid, None).with_transfer(transfer, &grain);
+        let s = GrainSystem::new(0, &grain, &grid, None).with_transfer(transfer, &grain, &grid);
         let (p, l) = grid_momenta(&s, &grid, &s.velocity);
         let scale_p: f64 = grain.points.v.iter().zip(&grain.points.mass).map(|(v, m)| m * v.norm()).sum();
         let scale_l = scale_p * grain.points.x.iter().map(|x| x.norm()).fold(0.0, f64::max);
@@ -105,14 +111,14 @@ fn apic_transfers_conserve_linear_and_angular_momentum() {
     let (apic, _) = g2p(APIC);
     assert!(apic < 1e-12, "APIC's G2P changes the angular momentum by {apic:e} (relative)");
     let (flip, _) = g2p(FLIP);
-    println!("G2P angular momentum error, relative: APIC {apic:.1e}, FLIP {flip:.1e}");
+    println!("{:?}: G2P angular momentum error, relative: APIC {apic:.1e}, FLIP {flip:.1e}", grid.shape);
     assert!(flip > 1e-6, "FLIP's G2P should lose angular momentum ({flip:e})");
 }
 
 /// A free disk spinning at ω over `steps` steps of Δt; the relative change
 /// of its angular momentum about its centre.
 fn free_spin(transfer: Transfer, omega: f64, h: f64, dt: f64, steps: usize) -> f64 {
-    let grid = Grid { origin: Vec2::new(0.37e-3, -0.21e-3), h };
+    let grid = Grid::new(Vec2::new(0.37e-3, -0.21e-3), h);
     let mut grain = disk(Vec2::new(0.0123, 0.0071), h);
     grain.spin(omega, &grid, transfer);
     let l0 = grain.angular_momentum(grain.center());
@@ -156,7 +162,7 @@ struct Roll {
 /// +x), for `time` at Δt.
 fn roll(transfer: Transfer, cells_per_d: f64, friction: f64, theta: f64, v0: f64, dt: f64, time: f64) -> Roll {
     let h = D / cells_per_d;
-    let grid = Grid { origin: Vec2::new(0.37 * h, -0.21 * h), h };
+    let grid = Grid::new(Vec2::new(0.37 * h, -0.21 * h), h);
     let mut grain = disk(Vec2::new(0.0123, 0.5 * D), h);
     grain.points.v.iter_mut().for_each(|v| *v = Vec2::new(v0, 0.0));
     let floor = Wall {

@@ -91,7 +91,7 @@ fn bar(n_cells: usize, steps_per_period: f64) -> Measured {
         right / nr - left / nl
     };
     let length0 = length(&grain);
-    let mut model = Model::new(Grid { origin: Vec2::zeros(), h }, vec![grain], vec![]);
+    let mut model = Model::new(Grid::new(Vec2::zeros(), h), vec![grain], vec![]);
     let mut p = params(dt);
     p.newton = tight_newton();
     let mut cache = Vec::new();

@@ -6,7 +6,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use softgrain_core::contact::{Body, ContactNode, ContactNormal, Detection, Wall};
 use softgrain_core::grain::{Grain, Transfer};
-use softgrain_core::grid::{Grid, Mat2, Vec2};
+use softgrain_core::grid::{Grid, Mat2, ShapeFunctions, Vec2};
 use softgrain_core::implicit::{explicit_update, GrainSystem, Integrator, Kinematics, NewtonParams};
 use softgrain_core::material::{
     cauchy, equivalent_strain, green_lagrange, second_piola, Hyperelastic, Lame, LinearElastic, Material, NeoHookean,
@@ -136,7 +136,7 @@ impl PyModel {
         let pool =
             rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| value_error(e.to_string()))?;
         Ok(PyModel {
-            model: Model::new(Grid { origin: Vec2::zeros(), h: cell_size }, Vec::new(), Vec::new()),
+            model: Model::new(Grid::new(Vec2::zeros(), cell_size), Vec::new(), Vec::new()),
             params: StepParams::with_dt(1e-7),
             cache: Vec::new(),
             pool,
@@ -202,7 +202,7 @@ impl PyModel {
 
     /// Sets the step parameters (see the scenario's [solver] and [time]).
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, reuse_contraction, contact_tol, contact_max_iterations, pic_fraction, gravity, max_cell_fraction, normal="pair", integrator="dynamic", transfer="flip"))]
+    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, reuse_contraction, contact_tol, contact_max_iterations, pic_fraction, gravity, max_cell_fraction, normal="pair", integrator="dynamic", transfer="flip", shape_functions="bilinear"))]
     fn configure(
         &mut self,
         dt: f64,
@@ -222,6 +222,7 @@ impl PyModel {
         normal: &str,
         integrator: &str,
         transfer: &str,
+        shape_functions: &str,
     ) -> PyResult<()> {
         let coupling = match coupling {
             "paper" => Coupling::Paper,
@@ -248,6 +249,15 @@ impl PyModel {
             "apic" => Transfer::Apic,
             other => return Err(value_error(format!("unknown transfer {other:?}"))),
         };
+        let shape = match shape_functions {
+            "bilinear" => ShapeFunctions::Bilinear,
+            "quadratic_bspline" => ShapeFunctions::QuadraticBSpline,
+            other => return Err(value_error(format!("unknown shape functions {other:?}"))),
+        };
+        if shape != self.model.grid.shape && !self.model.grains.is_empty() {
+            return Err(value_error("the shape functions are set before the grains are added".to_string()));
+        }
+        self.model.grid.shape = shape;
         let kinematics = match anti_locking {
             "none" => Kinematics::Standard,
             "fbar" => Kinematics::FBar,

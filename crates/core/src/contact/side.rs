@@ -4,7 +4,7 @@
 
 use super::CONTACT_WEIGHT;
 use crate::grain::Grain;
-use crate::grid::{NodeIndex, Vec2, Window};
+use crate::grid::{NodeIndex, Vec2, Window, MAX_STENCIL};
 use crate::implicit::GrainSystem;
 use crate::parallel::{Reader, Writer};
 
@@ -27,8 +27,10 @@ pub struct SidePoint {
     /// Half-size ½√(J V⁰).
     pub half_size: f64,
     /// Index into the side's nodes of each stencil node (`u32::MAX`: none, or
-    /// a node carrying less than `CONTACT_WEIGHT` of the point).
-    pub nodes: [u32; 4],
+    /// a node carrying less than `CONTACT_WEIGHT` of the point); the first
+    /// `len` entries are the stencil's.
+    pub nodes: [u32; MAX_STENCIL],
+    pub len: usize,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -58,15 +60,16 @@ impl ContactSide {
         let pts = &grain.points;
         let points = (0..pts.len())
             .filter_map(|p| {
-                let weights = system.point_weights(p);
-                let stencil: [u32; 4] = std::array::from_fn(|k| match system.point_nodes(p)[k] {
-                    a if a == u32::MAX || weights[k] < CONTACT_WEIGHT => u32::MAX,
-                    a => index[a as usize],
+                let (nodes, weights) = (system.point_nodes(p), system.point_weights(p));
+                let stencil: [u32; MAX_STENCIL] = std::array::from_fn(|k| match nodes.get(k) {
+                    Some(&a) if a != u32::MAX && weights[k] >= CONTACT_WEIGHT => index[a as usize],
+                    _ => u32::MAX,
                 });
                 stencil.iter().any(|&k| k != u32::MAX).then(|| SidePoint {
                     end: pts.x[p] + pts.v[p] * dt,
                     half_size: 0.5 * (pts.vol0[p] * pts.f[p].determinant()).sqrt(),
                     nodes: stencil,
+                    len: nodes.len(),
                 })
             })
             .collect();
@@ -88,7 +91,8 @@ impl ContactSide {
         for p in &self.points {
             w.vec2(p.end);
             w.f64(p.half_size);
-            p.nodes.iter().for_each(|&k| w.u64(k as u64));
+            w.usize(p.len);
+            p.nodes[..p.len].iter().for_each(|&k| w.u64(k as u64));
         }
     }
 
@@ -99,7 +103,11 @@ impl ContactSide {
             .map(|_| SideNode { active: r.usize(), node: [r.i64(), r.i64()], mass: r.f64(), mass_gradient: r.vec2() })
             .collect();
         let points = (0..r.usize())
-            .map(|_| SidePoint { end: r.vec2(), half_size: r.f64(), nodes: [0; 4].map(|_| r.u64() as u32) })
+            .map(|_| {
+                let (end, half_size, len) = (r.vec2(), r.f64(), r.usize());
+                let nodes = std::array::from_fn(|k| if k < len { r.u64() as u32 } else { u32::MAX });
+                SidePoint { end, half_size, nodes, len }
+            })
             .collect();
         ContactSide { grain, center, nodes, points }
     }

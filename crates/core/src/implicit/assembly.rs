@@ -1,12 +1,24 @@
 //! Sparsity pattern of a grain's tangent and its assembly (Appendix A):
 //! K = M/Δt² + Σ_p V⁰_p Gᵀ 𝔸̃ G, with 𝔸̃ the tangent ∂Π/∂F pushed by F_n.
 //!
-//! Two nodes couple when they share a cell, so each node's column holds its
-//! active neighbours in the 3×3 block around it. The pattern stores both
+//! Two nodes couple when one point's stencil holds both, so each node's column
+//! holds its active neighbours in the (2r + 1)² block around it, r the reach
+//! of a stencil (1 bilinear, 2 quadratic B-spline). The pattern stores both
 //! triangles (Cholesky reads the lower one; the LU fallback needs both).
+//!
+//! A point's unknowns are (k, c) = 2k + c for its k-th stencil node and
+//! component c; its blocks are stored with row stride `MAX_DOFS` whatever its
+//! stencil's length n, and only the first 2n rows and columns are used.
 
-use crate::grid::{Vec2, Window};
+use crate::grid::{Vec2, Window, MAX_STENCIL};
 use crate::material::{ij, Tensor2, Tensor4};
+
+/// The most unknowns of one point.
+pub const MAX_DOFS: usize = 2 * MAX_STENCIL;
+/// One value per unknown of a point.
+pub type Dofs = [f64; MAX_DOFS];
+/// A point's block over its unknowns, [(2k + c) MAX_DOFS + 2l + d].
+pub type Block = [f64; MAX_DOFS * MAX_DOFS];
 
 pub struct Pattern {
     /// CSC column pointers and row indices over dofs 2a + c (node a, component c).
@@ -17,7 +29,7 @@ pub struct Pattern {
 }
 
 impl Pattern {
-    pub fn new(window: &Window, active_of_local: &[u32], n_active: usize) -> Pattern {
+    pub fn new(window: &Window, active_of_local: &[u32], n_active: usize, reach: i64) -> Pattern {
         let mut col_ptr = vec![0u32];
         let mut row_idx = Vec::new();
         let mut diag = vec![0u32; 2 * n_active];
@@ -28,9 +40,9 @@ impl Pattern {
                 if a == u32::MAX {
                     continue;
                 }
-                let mut neighbours = Vec::with_capacity(9);
-                for dj in -1i64..=1 {
-                    for di in -1i64..=1 {
+                let mut neighbours = Vec::with_capacity(((2 * reach + 1) * (2 * reach + 1)) as usize);
+                for dj in -reach..=reach {
+                    for di in -reach..=reach {
                         let (ii, jj) = (i as i64 + di, j as i64 + dj);
                         if ii < 0 || jj < 0 || ii >= nx as i64 || jj >= ny as i64 {
                             continue;
@@ -73,10 +85,10 @@ impl Pattern {
         (s + k) as u32
     }
 
-    /// Slots of the 8×8 block of one point's four nodes (`u32::MAX` when a
-    /// node is inactive), indexed [(2k + c) * 8 + (2l + d)] for rows (k, c), columns (l, d).
-    pub fn point_slots(&self, nodes: &[u32; 4]) -> [u32; 64] {
-        let mut slots = [u32::MAX; 64];
+    /// Slots of the block of one point's stencil nodes (`u32::MAX` when a
+    /// node is inactive), indexed as a `Block`.
+    pub fn point_slots(&self, nodes: &[u32]) -> [u32; MAX_DOFS * MAX_DOFS] {
+        let mut slots = [u32::MAX; MAX_DOFS * MAX_DOFS];
         for (k, &a) in nodes.iter().enumerate() {
             for (l, &b) in nodes.iter().enumerate() {
                 if a == u32::MAX || b == u32::MAX {
@@ -84,7 +96,7 @@ impl Pattern {
                 }
                 for c in 0..2 {
                     for d in 0..2 {
-                        slots[(2 * k + c) * 8 + 2 * l + d] = self.slot(2 * a + c as u32, 2 * b + d as u32);
+                        slots[(2 * k + c) * MAX_DOFS + 2 * l + d] = self.slot(2 * a + c as u32, 2 * b + d as u32);
                     }
                 }
             }
@@ -101,103 +113,117 @@ impl Pattern {
     }
 }
 
-/// In-plane g_i = F_nᵀ ∇N_i(x_p^n) for the four nodes of a point.
-pub fn pulled_gradients(f_n: &Tensor2, grad: &[Vec2; 4]) -> [Vec2; 4] {
-    std::array::from_fn(|k| {
-        let g = grad[k];
-        Vec2::new(f_n[(0, 0)] * g.x + f_n[(1, 0)] * g.y, f_n[(0, 1)] * g.x + f_n[(1, 1)] * g.y)
-    })
+/// In-plane g_i = F_nᵀ ∇N_i(x_p^n) for the stencil nodes of a point.
+pub fn pulled_gradients(f_n: &Tensor2, grad: &[Vec2]) -> [Vec2; MAX_STENCIL] {
+    let mut g = [Vec2::zeros(); MAX_STENCIL];
+    for (gk, d) in g.iter_mut().zip(grad) {
+        *gk = Vec2::new(f_n[(0, 0)] * d.x + f_n[(1, 0)] * d.y, f_n[(0, 1)] * d.x + f_n[(1, 1)] * d.y);
+    }
+    g
 }
 
-/// Internal force of one point on its nodes: f_int,i = −V⁰ Π g_i (DESIGN §1).
-pub fn point_internal_force(pi: &Tensor2, g: &[Vec2; 4], vol0: f64) -> [Vec2; 4] {
-    std::array::from_fn(|k| {
-        let gk = g[k];
-        -vol0 * Vec2::new(pi[(0, 0)] * gk.x + pi[(0, 1)] * gk.y, pi[(1, 0)] * gk.x + pi[(1, 1)] * gk.y)
-    })
+/// Internal force of one point on its `g.len()` nodes: f_int,i = −V⁰ Π g_i (DESIGN §1).
+pub fn point_internal_force(pi: &Tensor2, g: &[Vec2], vol0: f64) -> [Vec2; MAX_STENCIL] {
+    let mut force = [Vec2::zeros(); MAX_STENCIL];
+    for (f, gk) in force.iter_mut().zip(g) {
+        *f = -vol0 * Vec2::new(pi[(0, 0)] * gk.x + pi[(0, 1)] * gk.y, pi[(1, 0)] * gk.x + pi[(1, 1)] * gk.y);
+    }
+    force
 }
 
 /// Stiffness block of one point: K[(k,a),(l,b)] = V⁰ Σ_{D,E} g_k,D 𝔸_aDbE g_l,E.
-pub fn point_stiffness(a4: &Tensor4, g: &[Vec2; 4], vol0: f64) -> [f64; 64] {
+pub fn point_stiffness(a4: &Tensor4, g: &[Vec2], vol0: f64) -> Block {
+    let dofs = 2 * g.len();
     // t[(a,D)][(l,b)] = Σ_E 𝔸_aDbE g_l,E
-    let mut t = [[0.0; 8]; 4];
+    let mut t = [[0.0; MAX_DOFS]; 4];
     for a in 0..2 {
         for d in 0..2 {
-            for l in 0..4 {
+            for (l, gl) in g.iter().enumerate() {
                 for b in 0..2 {
-                    t[2 * a + d][2 * l + b] = a4[(ij(a, d), ij(b, 0))] * g[l].x + a4[(ij(a, d), ij(b, 1))] * g[l].y;
+                    t[2 * a + d][2 * l + b] = a4[(ij(a, d), ij(b, 0))] * gl.x + a4[(ij(a, d), ij(b, 1))] * gl.y;
                 }
             }
         }
     }
-    let mut k8 = [0.0; 64];
-    for k in 0..4 {
+    let mut block = [0.0; MAX_DOFS * MAX_DOFS];
+    for (k, gk) in g.iter().enumerate() {
         for a in 0..2 {
-            let row = &mut k8[(2 * k + a) * 8..(2 * k + a) * 8 + 8];
+            let row = &mut block[(2 * k + a) * MAX_DOFS..(2 * k + a) * MAX_DOFS + dofs];
             for (col, v) in row.iter_mut().enumerate() {
-                *v = vol0 * (g[k].x * t[2 * a][col] + g[k].y * t[2 * a + 1][col]);
+                *v = vol0 * (gk.x * t[2 * a][col] + gk.y * t[2 * a + 1][col]);
             }
         }
     }
-    k8
+    block
 }
 
-/// Internal force of one point for a general ∂F/∂u (`b`, rows (a, D) =
-/// 2a + D, columns (k, c) = 2k + c): f_kc = −V⁰ Σ Π_aD b[aD][kc].
-pub fn point_force(pi: &Tensor2, b: &[[f64; 8]; 4], vol0: f64) -> [Vec2; 4] {
-    let mut force = [Vec2::zeros(); 4];
-    for col in 0..8 {
+/// Internal force of one point on its `n` nodes for a general ∂F/∂u (`b`,
+/// rows (a, D) = 2a + D, columns (k, c) = 2k + c): f_kc = −V⁰ Σ Π_aD b[aD][kc].
+pub fn point_force(pi: &Tensor2, b: &[Dofs; 4], vol0: f64, n: usize) -> [Vec2; MAX_STENCIL] {
+    let mut force = [Vec2::zeros(); MAX_STENCIL];
+    for col in 0..2 * n {
         let f: f64 = (0..4).map(|r| pi[(r / 2, r % 2)] * b[r][col]).sum();
         force[col / 2][col % 2] = -vol0 * f;
     }
     force
 }
 
-/// Stiffness of one point for a general ∂F/∂u (`b` as in `point_force`):
-/// K[(k,c),(l,e)] = V⁰ Σ b[aD][kc] 𝔸_aDbE b[bE][le].
-pub fn point_stiffness_of(a4: &Tensor4, b: &[[f64; 8]; 4], vol0: f64) -> [f64; 64] {
+/// Stiffness of one point on its `n` nodes for a general ∂F/∂u (`b` as in
+/// `point_force`): K[(k,c),(l,e)] = V⁰ Σ b[aD][kc] 𝔸_aDbE b[bE][le].
+pub fn point_stiffness_of(a4: &Tensor4, b: &[Dofs; 4], vol0: f64, n: usize) -> Block {
     let row = |r: usize| ij(r / 2, r % 2);
     // ab[r][le] = Σ_s 𝔸[r, s] b[s][le]
-    let mut ab = [[0.0; 8]; 4];
+    let mut ab = [[0.0; MAX_DOFS]; 4];
     for r in 0..4 {
-        for col in 0..8 {
+        for col in 0..2 * n {
             ab[r][col] = (0..4).map(|s| a4[(row(r), row(s))] * b[s][col]).sum();
         }
     }
-    let mut k8 = [0.0; 64];
-    for i in 0..8 {
-        for j in 0..8 {
-            k8[i * 8 + j] = vol0 * (0..4).map(|r| b[r][i] * ab[r][j]).sum::<f64>();
+    let mut block = [0.0; MAX_DOFS * MAX_DOFS];
+    for i in 0..2 * n {
+        for j in 0..2 * n {
+            block[i * MAX_DOFS + j] = vol0 * (0..4).map(|r| b[r][i] * ab[r][j]).sum::<f64>();
         }
     }
-    k8
+    block
 }
 
-/// The nearest positive semi-definite matrix to a point's symmetric 8×8
-/// stiffness: its eigendecomposition with negative eigenvalues set to zero
-/// (Teran et al., *Robust quasistatic finite elements and flesh simulation*,
-/// SCA 2005). A sum of such blocks plus M/Δt² is positive definite, so the
-/// Newton direction it gives descends the incremental potential.
-pub fn project_positive(k8: &mut [f64; 64]) {
-    let k = nalgebra::SMatrix::<f64, 8, 8>::from_row_slice(k8);
-    let k = (k + k.transpose()) * 0.5;
-    let eigen = k.symmetric_eigen();
-    if eigen.eigenvalues.iter().all(|&l| l >= 0.0) {
-        return;
+/// The nearest positive semi-definite matrix to a point's symmetric
+/// stiffness over its `n` nodes: its eigendecomposition with negative
+/// eigenvalues set to zero (Teran et al., *Robust quasistatic finite elements
+/// and flesh simulation*, SCA 2005). A sum of such blocks plus M/Δt² is
+/// positive definite, so the Newton direction it gives descends the
+/// incremental potential.
+pub fn project_positive(block: &mut Block, n: usize) {
+    macro_rules! project {
+        ($m:literal) => {{
+            let k = nalgebra::SMatrix::<f64, $m, $m>::from_fn(|i, j| block[i * MAX_DOFS + j]);
+            let k = (k + k.transpose()) * 0.5;
+            let eigen = k.symmetric_eigen();
+            if eigen.eigenvalues.iter().all(|&l| l >= 0.0) {
+                return;
+            }
+            let clamped = eigen.eigenvalues.map(|l| l.max(0.0));
+            let projected = eigen.eigenvectors
+                * nalgebra::SMatrix::<f64, $m, $m>::from_diagonal(&clamped)
+                * eigen.eigenvectors.transpose();
+            for i in 0..$m {
+                for j in 0..$m {
+                    block[i * MAX_DOFS + j] = projected[(i, j)];
+                }
+            }
+        }};
     }
-    let clamped = eigen.eigenvalues.map(|l| l.max(0.0));
-    let projected =
-        eigen.eigenvectors * nalgebra::SMatrix::<f64, 8, 8>::from_diagonal(&clamped) * eigen.eigenvectors.transpose();
-    for i in 0..8 {
-        for j in 0..8 {
-            k8[i * 8 + j] = projected[(i, j)];
-        }
+    match n {
+        4 => project!(8),
+        9 => project!(18),
+        _ => unreachable!("stencils have 4 or 9 nodes"),
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::project_positive;
+    use super::{project_positive, Block, MAX_DOFS};
 
     /// A symmetric 8×8 block with eigenvalues −3, −1, 0.5, 1, …, 6 in a
     /// rotated basis: the projection keeps the positive part (the same
@@ -207,18 +233,18 @@ mod tests {
     fn projection_clamps_the_negative_eigenvalues_only() {
         let eigenvalues = [-3.0, -1.0, 0.5, 1.0, 2.0, 3.0, 5.0, 6.0];
         let q = nalgebra::SMatrix::<f64, 8, 8>::from_fn(|i, j| ((i * 3 + j * 5) as f64 * 0.7).sin()).qr().q();
-        let block = |l: &[f64; 8]| {
+        let block = |l: &[f64; 8]| -> Block {
             let m = q * nalgebra::SMatrix::<f64, 8, 8>::from_diagonal(&nalgebra::SVector::from(*l)) * q.transpose();
-            std::array::from_fn::<f64, 64, _>(|k| m[(k / 8, k % 8)])
+            std::array::from_fn(|k| if k % MAX_DOFS < 8 && k / MAX_DOFS < 8 { m[(k / MAX_DOFS, k % MAX_DOFS)] } else { 0.0 })
         };
         let mut k8 = block(&eigenvalues);
-        project_positive(&mut k8);
+        project_positive(&mut k8, 4);
         let expected = block(&eigenvalues.map(|l: f64| l.max(0.0)));
         let error = k8.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         assert!(error < 1e-12 * 6.0, "projection off by {error:e}");
         let positive = block(&eigenvalues.map(|l: f64| l.abs()));
         let mut unchanged = positive;
-        project_positive(&mut unchanged);
+        project_positive(&mut unchanged, 4);
         assert_eq!(unchanged, positive);
     }
 }

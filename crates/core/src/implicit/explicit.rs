@@ -18,9 +18,9 @@ pub fn explicit_update(grain: &mut Grain, grid: &Grid, dt: f64) {
     for (p, st) in stencils.iter().enumerate() {
         let pi = grain.material.first_piola(&pts.f[p]);
         // Pulled back to t_n with F_inc = I, the force kernel is f_i = −V⁰ Π Fᵀ∇N_i.
-        let g = pulled_gradients(&pts.f[p], &st.grad);
-        let fp = point_internal_force(&pi, &g, pts.vol0[p]);
-        for k in 0..4 {
+        let g = pulled_gradients(&pts.f[p], &st.grad[..st.len]);
+        let fp = point_internal_force(&pi, &g[..st.len], pts.vol0[p]);
+        for k in 0..st.len {
             let l = window.local(st.nodes[k]).expect("stencil inside its window");
             mass[l] += pts.mass[p] * st.n[k];
             momentum[l] += pts.v[p] * (pts.mass[p] * st.n[k]);
@@ -33,7 +33,7 @@ pub fn explicit_update(grain: &mut Grain, grid: &Grid, dt: f64) {
         (0..window.len()).map(|l| if mass[l] > 0.0 { momentum[l] / mass[l] + dv[l] } else { Vec2::zeros() }).collect();
     for (p, st) in stencils.iter().enumerate() {
         let mut grad_v = Tensor2::zeros();
-        for k in 0..4 {
+        for k in 0..st.len {
             let l = window.local(st.nodes[k]).unwrap();
             pts.v[p] += dv[l] * st.n[k];
             pts.x[p] += v_new[l] * (st.n[k] * dt);

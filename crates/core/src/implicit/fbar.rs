@@ -9,6 +9,7 @@
 //! A nearly incompressible grain then has one volume constraint per cell
 //! instead of one per point.
 
+use super::assembly::{Block, Dofs, MAX_DOFS};
 use crate::grid::Vec2;
 use crate::material::Tensor2;
 
@@ -49,14 +50,15 @@ impl Cells {
     }
 }
 
-/// h_q[k, b] = ∂ ln ΔJ_q / ∂u_kb = Σ_B (ΔF_q⁻¹)_Bb ∇N_k,B(x_q), in-plane.
-pub fn log_jacobian_gradient(finc: &Tensor2, grad: &[Vec2; 4]) -> [f64; 8] {
+/// h_q[k, b] = ∂ ln ΔJ_q / ∂u_kb = Σ_B (ΔF_q⁻¹)_Bb ∇N_k,B(x_q), in-plane,
+/// for the `grad.len()` nodes of the point's stencil.
+pub fn log_jacobian_gradient(finc: &Tensor2, grad: &[Vec2]) -> Dofs {
     let det = finc[(0, 0)] * finc[(1, 1)] - finc[(0, 1)] * finc[(1, 0)];
     let inv = [[finc[(1, 1)] / det, -finc[(0, 1)] / det], [-finc[(1, 0)] / det, finc[(0, 0)] / det]];
-    let mut h = [0.0; 8];
-    for k in 0..4 {
+    let mut h = [0.0; MAX_DOFS];
+    for (k, g) in grad.iter().enumerate() {
         for b in 0..2 {
-            h[2 * k + b] = inv[0][b] * grad[k].x + inv[1][b] * grad[k].y;
+            h[2 * k + b] = inv[0][b] * g.x + inv[1][b] * g.y;
         }
     }
     h
@@ -67,16 +69,16 @@ pub fn log_jacobian_gradient(finc: &Tensor2, grad: &[Vec2; 4]) -> [f64; 8] {
 /// with g_k = F_nᵀ ∇N_k, β = (ΔJ̄/ΔJ_p)^{1/2} and H̄ = ∂ΔJ̄/∂u.
 pub fn deformation_gradient_derivative(
     beta: f64,
-    g: &[Vec2; 4],
+    g: &[Vec2],
     f_new: &Tensor2,
-    h_bar: &[f64; 8],
+    h_bar: &Dofs,
     dj_bar: f64,
-    h_p: &[f64; 8],
-) -> [[f64; 8]; 4] {
-    let mut b = [[0.0; 8]; 4];
+    h_p: &Dofs,
+) -> [Dofs; 4] {
+    let mut b = [[0.0; MAX_DOFS]; 4];
     for a in 0..2 {
         for d in 0..2 {
-            for k in 0..4 {
+            for k in 0..g.len() {
                 for c in 0..2 {
                     let col = 2 * k + c;
                     let mut v = f_new[(a, d)] * 0.5 * (h_bar[col] / dj_bar - h_p[col]);
@@ -92,12 +94,12 @@ pub fn deformation_gradient_derivative(
 }
 
 /// Ḡ_c[kb, le] = ∂H̄_kb/∂u_le = Σ_q w_q ΔJ_q (h_q,kb h_q,le − h_q,ke h_q,lb),
-/// one point's contribution (weight `w` = w_q ΔJ_q).
-pub fn add_jacobian_hessian(g_bar: &mut [f64; 64], h: &[f64; 8], w: f64) {
-    for i in 0..8 {
-        for j in 0..8 {
+/// one point's contribution (weight `w` = w_q ΔJ_q) over its `n` nodes.
+pub fn add_jacobian_hessian(g_bar: &mut Block, h: &Dofs, w: f64, n: usize) {
+    for i in 0..2 * n {
+        for j in 0..2 * n {
             let (k, b, l, e) = (i / 2, i % 2, j / 2, j % 2);
-            g_bar[i * 8 + j] += w * (h[i] * h[j] - h[2 * k + e] * h[2 * l + b]);
+            g_bar[i * MAX_DOFS + j] += w * (h[i] * h[j] - h[2 * k + e] * h[2 * l + b]);
         }
     }
 }
@@ -114,27 +116,34 @@ pub fn geometric_stiffness(
     pi: &Tensor2,
     f_new: &Tensor2,
     beta: f64,
-    g: &[Vec2; 4],
-    h_p: &[f64; 8],
-    h_bar: &[f64; 8],
-    g_bar: &[f64; 64],
+    g: &[Vec2],
+    h_p: &Dofs,
+    h_bar: &Dofs,
+    g_bar: &Block,
     dj_bar: f64,
     vol0: f64,
-) -> [f64; 64] {
+) -> Block {
+    let dofs = 2 * g.len();
     let pi_f: f64 = (0..2).flat_map(|a| (0..2).map(move |d| (a, d))).map(|(a, d)| pi[(a, d)] * f_new[(a, d)]).sum();
-    let gamma: [f64; 8] = std::array::from_fn(|i| 0.5 * (h_bar[i] / dj_bar - h_p[i]));
+    let gamma: Dofs = std::array::from_fn(|i| if i < dofs { 0.5 * (h_bar[i] / dj_bar - h_p[i]) } else { 0.0 });
     // (Π g_k)_b for every (k, b)
-    let pg: [f64; 8] = std::array::from_fn(|i| pi[(i % 2, 0)] * g[i / 2].x + pi[(i % 2, 1)] * g[i / 2].y);
-    let mut k8 = [0.0; 64];
-    for i in 0..8 {
-        for j in 0..8 {
+    let pg: Dofs = std::array::from_fn(|i| {
+        if i < dofs {
+            pi[(i % 2, 0)] * g[i / 2].x + pi[(i % 2, 1)] * g[i / 2].y
+        } else {
+            0.0
+        }
+    });
+    let mut block = [0.0; MAX_DOFS * MAX_DOFS];
+    for i in 0..dofs {
+        for j in 0..dofs {
             let (k, b, l, e) = (i / 2, i % 2, j / 2, j % 2);
             let dgamma = 0.5
-                * (g_bar[i * 8 + j] / dj_bar - h_bar[i] * h_bar[j] / (dj_bar * dj_bar)
+                * (g_bar[i * MAX_DOFS + j] / dj_bar - h_bar[i] * h_bar[j] / (dj_bar * dj_bar)
                     + h_p[2 * k + e] * h_p[2 * l + b]);
-            k8[i * 8 + j] =
+            block[i * MAX_DOFS + j] =
                 vol0 * ((gamma[i] * gamma[j] + dgamma) * pi_f + beta * (gamma[i] * pg[j] + gamma[j] * pg[i]));
         }
     }
-    k8
+    block
 }

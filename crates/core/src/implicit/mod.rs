@@ -18,9 +18,9 @@ use rustc_hash::FxHashMap;
 
 use crate::error::SolverError;
 use crate::grain::{Grain, Transfer};
-use crate::grid::{Grid, Mat2, NodeIndex, Stencil, Vec2, Window};
+use crate::grid::{Grid, Mat2, NodeIndex, Stencil, Vec2, Window, MAX_STENCIL};
 use crate::material::Tensor2;
-use assembly::Pattern;
+use assembly::{Pattern, MAX_DOFS};
 use linear_solve::LinearSolver;
 
 /// Nodal masses below this fraction of the grain's largest nodal mass are
@@ -89,8 +89,9 @@ pub struct GrainSystem {
     active_of_local: Vec<u32>,
     /// Shape functions of every material point at x_p^n.
     stencils: Vec<Stencil>,
-    /// Active node of each stencil entry (`u32::MAX`: dropped node, N ≈ 0).
-    stencil_nodes: Vec<[u32; 4]>,
+    /// Active node of each stencil entry (`u32::MAX`: dropped node, N ≈ 0,
+    /// or past the stencil's length).
+    stencil_nodes: Vec<[u32; MAX_STENCIL]>,
     /// Lumped nodal mass m_i = Σ_p m_p N_i(x_p) (eq. 4).
     pub mass: Vec<f64>,
     /// Nodal mass gradient ∇m_i = Σ_p m_p ∇N_i(x_p), for contact normals.
@@ -118,8 +119,8 @@ pub struct GrainSystem {
     /// The grid cell of each point (points share a cell when their stencils
     /// do), numbered in order of first appearance.
     cell_of_point: Vec<usize>,
-    /// Tangent entries of each cell's 8×8 block (see `Pattern::point_slots`).
-    slots: Vec<[u32; 64]>,
+    /// Tangent entries of each cell's block (see `Pattern::point_slots`).
+    slots: Vec<[u32; MAX_DOFS * MAX_DOFS]>,
     solver: LinearSolver,
 }
 
@@ -148,7 +149,7 @@ impl GrainSystem {
         let mut momentum = vec![Vec2::zeros(); window.len()];
         let mut mass_gradient = vec![Vec2::zeros(); window.len()];
         for (p, st) in stencils.iter().enumerate() {
-            for k in 0..4 {
+            for k in 0..st.len {
                 let l = window.local(st.nodes[k]).expect("stencil inside its window");
                 let w = pts.mass[p] * st.n[k];
                 mass[l] += w;
@@ -166,18 +167,20 @@ impl GrainSystem {
             }
         }
         let active: Vec<usize> = (0..window.len()).filter(|&l| active_of_local[l] != u32::MAX).collect();
-        let stencil_nodes: Vec<[u32; 4]> = stencils
+        let stencil_nodes: Vec<[u32; MAX_STENCIL]> = stencils
             .iter()
-            .map(|st| std::array::from_fn(|k| active_of_local[window.local(st.nodes[k]).unwrap()]))
+            .map(|st| {
+                std::array::from_fn(|k| if k < st.len { active_of_local[window.local(st.nodes[k]).unwrap()] } else { u32::MAX })
+            })
             .collect();
-        let pattern = Pattern::new(&window, &active_of_local, nodes.len());
+        let pattern = Pattern::new(&window, &active_of_local, nodes.len(), grid.shape.reach());
         let (mut slots, mut cells) = (Vec::new(), FxHashMap::default());
         let cell_of_point = stencils
             .iter()
             .zip(&stencil_nodes)
             .map(|(st, nodes)| {
                 *cells.entry(st.nodes[0]).or_insert_with(|| {
-                    slots.push(pattern.point_slots(nodes));
+                    slots.push(pattern.point_slots(&nodes[..st.len]));
                     slots.len() - 1
                 })
             })
@@ -233,18 +236,19 @@ impl GrainSystem {
 
     /// Sets what the points' velocities carry (FLIP without PIC by default).
     /// APIC adds each point's affine momentum to its nodes,
-    /// m_i v_i += Σ_p m_p B_p ∇N_i(x_p): with B_p = C D_p that is
-    /// Σ_p N_i m_p C (x_i − x_p) (`Grid::affine_inertia`), which keeps
+    /// m_i v_i += Σ_p m_p B_p a_i(x_p) (`Grid::affine_weights`): with B_p = C D_p
+    /// that is Σ_p N_i m_p C (x_i − x_p) (`Grid::affine_inertia`), which keeps
     /// Σ_i m_i v_i and adds the points' affine spin to Σ_i x_i × m_i v_i.
-    pub fn with_transfer(mut self, transfer: Transfer, grain: &Grain) -> GrainSystem {
+    pub fn with_transfer(mut self, transfer: Transfer, grain: &Grain, grid: &Grid) -> GrainSystem {
         self.transfer = transfer;
         if transfer == Transfer::Apic {
             let pts = &grain.points;
             let mut affine = vec![Vec2::zeros(); self.nodes.len()];
             for (p, st) in self.stencils.iter().enumerate() {
+                let weights = grid.affine_weights(&pts.x[p], st);
                 for (k, &a) in self.stencil_nodes[p].iter().enumerate() {
                     if a != u32::MAX {
-                        affine[a as usize] += pts.b[p] * st.grad[k] * pts.mass[p];
+                        affine[a as usize] += pts.b[p] * weights[k] * pts.mass[p];
                     }
                 }
             }
@@ -293,14 +297,14 @@ impl GrainSystem {
     }
 
     /// Active nodes of each material point's stencil (`u32::MAX`: no mass).
-    pub fn point_nodes(&self, p: usize) -> &[u32; 4] {
-        &self.stencil_nodes[p]
+    pub fn point_nodes(&self, p: usize) -> &[u32] {
+        &self.stencil_nodes[p][..self.stencils[p].len]
     }
 
     /// Shape-function weights N_i(x_p^n) of material point `p`'s stencil, in the
     /// order of `point_nodes`.
-    pub fn point_weights(&self, p: usize) -> &[f64; 4] {
-        &self.stencils[p].n
+    pub fn point_weights(&self, p: usize) -> &[f64] {
+        &self.stencils[p].n[..self.stencils[p].len]
     }
 
     /// Active node of a common-grid node, if this grain has mass there.
@@ -382,7 +386,7 @@ impl GrainSystem {
     fn increment(&self, p: usize, u: &[Vec2]) -> Tensor2 {
         let mut finc = Tensor2::identity();
         let st = &self.stencils[p];
-        for k in 0..4 {
+        for k in 0..st.len {
             let a = self.stencil_nodes[p][k];
             if a == u32::MAX {
                 continue;
@@ -408,7 +412,7 @@ impl GrainSystem {
         for p in 0..pts.len() {
             let st = &self.stencils[p];
             let (mut du, mut v_new, mut v_old, mut b) = (Vec2::zeros(), Vec2::zeros(), Vec2::zeros(), Mat2::zeros());
-            for k in 0..4 {
+            for k in 0..st.len {
                 let a = self.stencil_nodes[p][k];
                 if a == u32::MAX {
                     continue;
@@ -439,8 +443,8 @@ impl GrainSystem {
     /// The largest displacement of a material point over the step, max_p |Σ_i N_i u_i| (m):
     /// what the MPM CFL rule bounds.
     pub fn largest_point_displacement(&self) -> f64 {
-        let moved = |(st, nodes): (&Stencil, &[u32; 4])| {
-            (0..4)
+        let moved = |(st, nodes): (&Stencil, &[u32; MAX_STENCIL])| {
+            (0..st.len)
                 .filter(|&k| nodes[k] != u32::MAX)
                 .fold(Vec2::zeros(), |du, k| du + self.u[nodes[k] as usize] * st.n[k])
         };

@@ -17,7 +17,8 @@
 //! than E's round-off, and the line search still guards E.
 
 use super::assembly::{
-    point_force, point_internal_force, point_stiffness, point_stiffness_of, project_positive, pulled_gradients,
+    point_force, point_internal_force, point_stiffness, point_stiffness_of, project_positive, pulled_gradients, Block,
+    Dofs, MAX_DOFS,
 };
 use super::fbar;
 use super::linear_solve::Factorisation;
@@ -86,8 +87,8 @@ enum Tangent {
 /// Derivatives of the volume changes for F-bar (see `jacobian_derivatives`).
 #[derive(Default)]
 struct JacobianDerivatives {
-    h: Vec<[f64; 8]>,
-    h_bar: Vec<[f64; 8]>,
+    h: Vec<Dofs>,
+    h_bar: Vec<Dofs>,
 }
 
 /// The material's response at each point of an iterate: Π and 𝔸 = ∂Π/∂F,
@@ -96,7 +97,7 @@ struct JacobianDerivatives {
 struct Response {
     stress_and_tangent: Vec<(Tensor2, Tensor4)>,
     /// ∂F̄/∂u per point (F-bar only).
-    derivative: Vec<[[f64; 8]; 4]>,
+    derivative: Vec<[Dofs; 4]>,
     jacobian: JacobianDerivatives,
 }
 
@@ -413,11 +414,12 @@ impl GrainSystem {
     fn jacobian_derivatives(&self, deformed: &Deformed) -> JacobianDerivatives {
         let Some(cells) = &self.cells else { return JacobianDerivatives::default() };
         let mut d =
-            JacobianDerivatives { h: Vec::with_capacity(self.cell_of_point.len()), h_bar: vec![[0.0; 8]; cells.count] };
+            JacobianDerivatives { h: Vec::with_capacity(self.cell_of_point.len()), h_bar: vec![[0.0; MAX_DOFS]; cells.count] };
         for (p, &c) in self.cell_of_point.iter().enumerate() {
-            let h = fbar::log_jacobian_gradient(&deformed.finc[p], &self.stencils[p].grad);
+            let st = &self.stencils[p];
+            let h = fbar::log_jacobian_gradient(&deformed.finc[p], &st.grad[..st.len]);
             let w = cells.weight[p] * deformed.dj[p];
-            for (acc, hk) in d.h_bar[c].iter_mut().zip(h) {
+            for (acc, hk) in d.h_bar[c][..2 * st.len].iter_mut().zip(h) {
                 *acc += w * hk;
             }
             d.h.push(h);
@@ -426,17 +428,18 @@ impl GrainSystem {
     }
 
     /// Per cell Ḡ_c = ∂²ΔJ̄_c/∂u², from the points' h_p (F-bar only).
-    fn jacobian_hessians(&self, deformed: &Deformed, h: &[[f64; 8]]) -> Vec<[f64; 64]> {
+    fn jacobian_hessians(&self, deformed: &Deformed, h: &[Dofs]) -> Vec<Block> {
         let Some(cells) = &self.cells else { return Vec::new() };
-        let mut g_bar = vec![[0.0; 64]; cells.count];
+        let mut g_bar = vec![[0.0; MAX_DOFS * MAX_DOFS]; cells.count];
         for (p, &c) in self.cell_of_point.iter().enumerate() {
-            fbar::add_jacobian_hessian(&mut g_bar[c], &h[p], cells.weight[p] * deformed.dj[p]);
+            let w = cells.weight[p] * deformed.dj[p];
+            fbar::add_jacobian_hessian(&mut g_bar[c], &h[p], w, self.stencils[p].len);
         }
         g_bar
     }
 
     /// ∂F_{n+1}/∂u of point `p` under F-bar (`fbar::deformation_gradient_derivative`).
-    fn fbar_derivative(&self, p: usize, g: &[Vec2; 4], deformed: &Deformed, jd: &JacobianDerivatives) -> [[f64; 8]; 4] {
+    fn fbar_derivative(&self, p: usize, g: &[Vec2], deformed: &Deformed, jd: &JacobianDerivatives) -> [Dofs; 4] {
         let c = self.cell_of_point[p];
         let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
         fbar::deformation_gradient_derivative(beta, g, &deformed.f_new[p], &jd.h_bar[c], deformed.dj_bar[c], &jd.h[p])
@@ -466,19 +469,20 @@ impl GrainSystem {
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
             let (pi, a4) = grain.material.stress_and_tangent(&f_new);
-            let g = pulled_gradients(&pts.f[p], &self.stencils[p].grad);
+            let n = self.stencils[p].len;
+            let g = pulled_gradients(&pts.f[p], &self.stencils[p].grad[..n]);
             let fp = match &self.cells {
-                None => point_internal_force(&pi, &g, pts.vol0[p]),
+                None => point_internal_force(&pi, &g[..n], pts.vol0[p]),
                 Some(_) => {
-                    response.derivative.push(self.fbar_derivative(p, &g, deformed, &response.jacobian));
-                    point_force(&pi, &response.derivative[p], pts.vol0[p])
+                    response.derivative.push(self.fbar_derivative(p, &g[..n], deformed, &response.jacobian));
+                    point_force(&pi, &response.derivative[p], pts.vol0[p], n)
                 }
             };
             // Near F = I, where Π cancels, its rounding error is a few ε times
             // the stiffness |𝔸| |F|, not ε |Π|.
             let stiffness = a4.norm() * f_new.norm();
             response.stress_and_tangent.push((pi, a4));
-            for k in 0..4 {
+            for k in 0..n {
                 let a = self.stencil_nodes[p][k];
                 if a != u32::MAX {
                     f_int[a as usize] += fp[k];
@@ -537,18 +541,19 @@ impl GrainSystem {
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
             let (pi, a4) = &response.stress_and_tangent[p];
-            let g = pulled_gradients(&pts.f[p], &self.stencils[p].grad);
+            let n = self.stencils[p].len;
+            let g = pulled_gradients(&pts.f[p], &self.stencils[p].grad[..n]);
             let mut kp = match &self.cells {
-                None => point_stiffness(a4, &g, pts.vol0[p]),
+                None => point_stiffness(a4, &g[..n], pts.vol0[p]),
                 Some(_) => {
                     let c = self.cell_of_point[p];
-                    let mut k = point_stiffness_of(a4, &response.derivative[p], pts.vol0[p]);
+                    let mut k = point_stiffness_of(a4, &response.derivative[p], pts.vol0[p], n);
                     let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
                     let geo = fbar::geometric_stiffness(
                         pi,
                         &f_new,
                         beta,
-                        &g,
+                        &g[..n],
                         &jd.h[p],
                         &jd.h_bar[c],
                         &g_bar[c],
@@ -560,11 +565,14 @@ impl GrainSystem {
                 }
             };
             if tangent == Tangent::Projected {
-                project_positive(&mut kp);
+                project_positive(&mut kp, n);
             }
-            for (s, kv) in self.slots[self.cell_of_point[p]].iter().zip(kp.iter()) {
-                if *s != u32::MAX {
-                    values[*s as usize] += kv;
+            let slots = &self.slots[self.cell_of_point[p]];
+            for i in 0..2 * n {
+                for j in i * MAX_DOFS..i * MAX_DOFS + 2 * n {
+                    if slots[j] != u32::MAX {
+                        values[slots[j] as usize] += kp[j];
+                    }
                 }
             }
         }
@@ -575,13 +583,16 @@ impl GrainSystem {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::Grid;
+    use crate::grid::{Grid, ShapeFunctions};
     use crate::implicit::Kinematics;
+
+    const SHAPES: [ShapeFunctions; 2] = [ShapeFunctions::Bilinear, ShapeFunctions::QuadraticBSpline];
     use crate::material::{Lame, Material, NeoHookean};
 
     /// The incremental potential E (module docs) against the residual: −∇E = R,
     /// by central differences of E along a few directions, for both kinematics,
-    /// with external and contact forces. Reference: R is derived as −∂E/∂u
+    /// with external and contact forces, for both kinds of shape functions.
+    /// Reference: R is derived as −∂E/∂u
     /// (eq. A.4), so the line search descends what Newton solves. Step 1e-9 m
     /// on displacements of ~1e-5 m: truncation ~1e-8 relative; round-off
     /// ~ε|E|/(1e-9 |R·d|) ~ 1e-6; a wrong or missing term is O(1): 1e-4.
@@ -590,10 +601,10 @@ mod tests {
         let h = 2e-3;
         let m = Material::NeoHookean(NeoHookean(Lame { lambda: 3e6, mu: 1.5e6 }));
         let c = Vec2::new(0.0, 0.01);
-        for kinematics in [Kinematics::Standard, Kinematics::FBar] {
+        for (kinematics, shape) in [Kinematics::Standard, Kinematics::FBar].into_iter().flat_map(|k| SHAPES.map(|s| (k, s))) {
             let mut grain = Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
             grain.points.v.iter_mut().enumerate().for_each(|(p, v)| *v = Vec2::new(0.3, -0.1 * (p % 5) as f64));
-            let grid = Grid { origin: Vec2::zeros(), h };
+            let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
             let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(kinematics, &grain);
             let n = sys.nodes.len();
             for (a, u) in sys.u.iter_mut().enumerate() {
@@ -615,8 +626,8 @@ mod tests {
                 let e = |u: &[Vec2]| sys.iterate(&grain, dt, (&f_ext, &f_c), u).unwrap().energy;
                 let slope = (e(&shifted(eps)) - e(&shifted(-eps))) / (2.0 * eps);
                 let r_d: f64 = (0..n).map(|a| r[2 * a] * d[a].x + r[2 * a + 1] * d[a].y).sum();
-                println!("{kinematics:?} direction {seed}: dE/ds = {slope:.6e}, −R·d = {:.6e}", -r_d);
-                assert!((slope + r_d).abs() < 1e-4 * r_d.abs(), "{kinematics:?}: dE/ds {slope:e} vs −R·d {:e}", -r_d);
+                println!("{kinematics:?} {shape:?} direction {seed}: dE/ds = {slope:.6e}, −R·d = {:.6e}", -r_d);
+                assert!((slope + r_d).abs() < 1e-4 * r_d.abs(), "{kinematics:?} {shape:?}: dE/ds {slope:e} vs −R·d {:e}", -r_d);
             }
         }
     }
@@ -632,7 +643,7 @@ mod tests {
         let c = Vec2::new(0.0, 0.01);
         for (h, supernodal) in [(2e-3, false), (0.5e-3, true)] {
             let grain = Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
-            let grid = Grid { origin: Vec2::zeros(), h };
+            let grid = Grid::new(Vec2::zeros(), h);
             let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(Kinematics::FBar, &grain);
             let n = sys.nodes.len();
             for (a, u) in sys.u.iter_mut().enumerate() {
@@ -663,7 +674,7 @@ mod tests {
     }
 
     /// The tangent K = −∂R/∂u against central differences of the residual,
-    /// for both kinematics (step 1e-9 m on displacements of ~1e-5 m:
+    /// for both kinematics and both kinds of shape functions (step 1e-9 m on displacements of ~1e-5 m:
     /// truncation ~1e-8 relative, round-off ~ε|R|/1e-9 ~ 1e-7 relative; a
     /// missing or wrong term is O(1)): 1e-5 relative to the column's norm.
     #[test]
@@ -671,18 +682,14 @@ mod tests {
         let h = 2e-3;
         let m = Material::NeoHookean(NeoHookean(Lame { lambda: 100e6, mu: 1.5e6 }));
         let c = Vec2::new(0.0, 0.01);
-        for (kinematics, rings) in [
-            (Kinematics::Standard, false),
-            (Kinematics::FBar, false),
-            (Kinematics::Standard, true),
-            (Kinematics::FBar, true),
-        ] {
+        let cases = [(Kinematics::Standard, false), (Kinematics::FBar, false), (Kinematics::Standard, true), (Kinematics::FBar, true)];
+        for ((kinematics, rings), shape) in cases.into_iter().flat_map(|c| SHAPES.map(|s| (c, s))) {
             let grain = if rings {
                 Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m)
             } else {
                 Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m)
             };
-            let grid = Grid { origin: Vec2::zeros(), h };
+            let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
             let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(kinematics, &grain);
             let n = sys.nodes.len();
             for (a, u) in sys.u.iter_mut().enumerate() {
@@ -722,8 +729,8 @@ mod tests {
                 let err = (0..2 * n).map(|i| (col[i] + (rp[i] - rm[i]) / (2.0 * eps)).powi(2)).sum::<f64>().sqrt();
                 worst = worst.max(err / norm);
             }
-            println!("{kinematics:?} rings {rings}: worst relative column error {worst:.2e}");
-            assert!(worst < 1e-5, "{kinematics:?}: tangent off by {worst:.2e}");
+            println!("{kinematics:?} {shape:?} rings {rings}: worst relative column error {worst:.2e}");
+            assert!(worst < 1e-5, "{kinematics:?} {shape:?}: tangent off by {worst:.2e}");
         }
     }
 }
