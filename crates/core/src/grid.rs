@@ -1,6 +1,6 @@
-//! The common background grid (paper §2, Fig. 1): one origin and one spacing
-//! for every grain, so each grain's own grid is a window onto it and moving
-//! data to the common grid is an index offset.
+//! The common background grid (paper §2, Fig. 1): one origin, one spacing and
+//! one kind of shape functions for every grain, so each grain's own grid is a
+//! window onto it and moving data to the common grid is an index offset.
 
 use nalgebra::Vector2;
 
@@ -48,14 +48,28 @@ pub struct Grid {
     pub shape: ShapeFunctions,
 }
 
-/// The shape functions of one point: the nodes it reaches with their weights
-/// N_i(x) and gradients ∇N_i(x); the first `len` entries are used.
+/// The shape functions of one point: the `len` = w² nodes it reaches, a w × w
+/// block from `lowest` (`node`), with their weights N_i(x) and gradients
+/// ∇N_i(x); the first `len` entries are used.
 #[derive(Debug, Clone, Copy)]
 pub struct Stencil {
     pub len: usize,
-    pub nodes: [NodeIndex; MAX_STENCIL],
+    pub lowest: NodeIndex,
     pub n: [f64; MAX_STENCIL],
     pub grad: [Vec2; MAX_STENCIL],
+}
+
+impl Stencil {
+    /// The k-th node, in x-fastest order from the lowest.
+    pub fn node(&self, k: usize) -> NodeIndex {
+        let w = if self.len == 4 { 2 } else { 3 };
+        [self.lowest[0] + (k % w) as i64, self.lowest[1] + (k / w) as i64]
+    }
+
+    /// The highest node (the last).
+    fn highest(&self) -> NodeIndex {
+        self.node(self.len - 1)
+    }
 }
 
 impl Grid {
@@ -105,7 +119,7 @@ impl Grid {
         let st = self.stencil(x);
         (0..st.len)
             .map(|k| {
-                let d = self.node_position(st.nodes[k]) - x;
+                let d = self.node_position(st.node(k)) - x;
                 d * d.transpose() * st.n[k]
             })
             .sum()
@@ -121,7 +135,7 @@ impl Grid {
                 let scale = 4.0 / (self.h * self.h);
                 std::array::from_fn(|k| {
                     if k < st.len {
-                        (self.node_position(st.nodes[k]) - x) * (st.n[k] * scale)
+                        (self.node_position(st.node(k)) - x) * (st.n[k] * scale)
                     } else {
                         Vec2::zeros()
                     }
@@ -134,12 +148,10 @@ impl Grid {
 /// The tensor-product stencil from the lowest node and each direction's
 /// weights and derivatives (nodes in x-fastest order).
 fn tensor_stencil<const M: usize>(lowest: NodeIndex, (wx, dx): ([f64; M], [f64; M]), (wy, dy): ([f64; M], [f64; M])) -> Stencil {
-    let mut st =
-        Stencil { len: M * M, nodes: [[0; 2]; MAX_STENCIL], n: [0.0; MAX_STENCIL], grad: [Vec2::zeros(); MAX_STENCIL] };
+    let mut st = Stencil { len: M * M, lowest, n: [0.0; MAX_STENCIL], grad: [Vec2::zeros(); MAX_STENCIL] };
     for b in 0..M {
         for a in 0..M {
             let k = M * b + a;
-            st.nodes[k] = [lowest[0] + a as i64, lowest[1] + b as i64];
             st.n[k] = wx[a] * wy[b];
             st.grad[k] = Vec2::new(dx[a] * wy[b], wx[a] * dy[b]);
         }
@@ -159,11 +171,10 @@ impl Window {
     pub fn enclosing<'a>(stencils: impl IntoIterator<Item = &'a Stencil>) -> Window {
         let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
         for st in stencils {
-            for node in &st.nodes[..st.len] {
-                for d in 0..2 {
-                    lo[d] = lo[d].min(node[d]);
-                    hi[d] = hi[d].max(node[d]);
-                }
+            let top = st.highest();
+            for d in 0..2 {
+                lo[d] = lo[d].min(st.lowest[d]);
+                hi[d] = hi[d].max(top[d]);
             }
         }
         if lo[0] > hi[0] {
@@ -217,7 +228,7 @@ mod tests {
                 let mut grad_x = nalgebra::Matrix2::<f64>::zeros();
                 let mut sum_grad = Vec2::zeros();
                 for k in 0..st.len {
-                    let xi = grid.node_position(st.nodes[k]);
+                    let xi = grid.node_position(st.node(k));
                     xr += xi * st.n[k];
                     grad_x += xi * st.grad[k].transpose();
                     sum_grad += st.grad[k];
@@ -240,7 +251,7 @@ mod tests {
         let f = |node: NodeIndex| ((node[0] * 7 + node[1] * 3) as f64 * 0.37).sin();
         let field = |grid: &Grid, x: Vec2| {
             let st = grid.stencil(&x);
-            (0..st.len).fold((0.0, Vec2::zeros()), |(v, g), k| (v + st.n[k] * f(st.nodes[k]), g + st.grad[k] * f(st.nodes[k])))
+            (0..st.len).fold((0.0, Vec2::zeros()), |(v, g), k| (v + st.n[k] * f(st.node(k)), g + st.grad[k] * f(st.node(k))))
         };
         let (h, eps) = (1.7e-3, 1e-12 * 1.7e-3);
         let spline = Grid::new(Vec2::zeros(), h).with_shape(ShapeFunctions::QuadraticBSpline);
@@ -274,7 +285,7 @@ mod tests {
                 assert!((d - closed).norm() < 1e-12 * grid.h * grid.h, "{shape:?}: D = {d} vs {closed}");
                 let a = grid.affine_weights(&x, &st);
                 for k in 0..st.len {
-                    let offset = (grid.node_position(st.nodes[k]) - x) * st.n[k];
+                    let offset = (grid.node_position(st.node(k)) - x) * st.n[k];
                     assert!((offset - d * a[k]).norm() < 1e-12 * grid.h, "{shape:?} node {k}");
                 }
             }

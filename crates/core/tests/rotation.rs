@@ -161,8 +161,12 @@ struct Roll {
 /// gravity tilted by `theta` (the floor is then an incline going down to
 /// +x), for `time` at Δt.
 fn roll(transfer: Transfer, cells_per_d: f64, friction: f64, theta: f64, v0: f64, dt: f64, time: f64) -> Roll {
-    let h = D / cells_per_d;
-    let grid = Grid::new(Vec2::new(0.37 * h, -0.21 * h), h);
+    roll_on(Grid::new(Vec2::new(0.37, -0.21) * (D / cells_per_d), D / cells_per_d), transfer, friction, theta, v0, dt, time)
+}
+
+/// `roll` on a given grid.
+fn roll_on(grid: Grid, transfer: Transfer, friction: f64, theta: f64, v0: f64, dt: f64, time: f64) -> Roll {
+    let h = grid.h;
     let mut grain = disk(Vec2::new(0.0123, 0.5 * D), h);
     grain.points.v.iter_mut().for_each(|v| *v = Vec2::new(v0, 0.0));
     let floor = Wall {
@@ -252,6 +256,29 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
         assert!(errors[k + 1].abs() * 1.6 <= errors[k].abs(), "not first order: {:?}", errors);
     }
     assert!((extrapolated / 2.0 - 1.0).abs() < 0.01, "extrapolated ratio {extrapolated}");
+}
+
+/// The same spin-up and final speed, and the roll down 20° of μ_f = 0.5, on
+/// quadratic B-splines, for the record (`cargo test --release --test rotation
+/// -- --ignored --nocapture`): smoother shape functions do not remove the
+/// rolling resistance of the grid's contact nodes.
+#[test]
+#[ignore = "a record, 2 minutes: run with --ignored"]
+fn rolling_on_quadratic_b_splines() {
+    let (v0, mu, theta) = (0.2, 0.5, 20f64.to_radians());
+    for cells in RESOLUTIONS {
+        let h = D / cells;
+        let grid = Grid::new(Vec2::new(0.37 * h, -0.21 * h), h).with_shape(ShapeFunctions::QuadraticBSpline);
+        let sliding = roll_on(grid, APIC, mu, 0.0, v0, 5e-5, 27e-3);
+        let ratio = sliding.spin_acceleration(1e-3, 10e-3) / -sliding.acceleration(1e-3, 10e-3);
+        let speed = sliding.mean(20e-3, 27e-3).0 / v0;
+        let rolling = roll_on(grid, APIC, mu, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
+        println!(
+            "D/h = {cells}: spin-up / deceleration {ratio:.4} (2), final speed {speed:.4} v0 (0.6667), \
+             20° roll {:.4} of (2/3) g sin θ",
+            rolling / (2.0 / 3.0 * G * theta.sin())
+        );
+    }
 }
 
 /// The disk released at rest on an incline of μ_f = 0.2 (3 μ_f = 0.6) at

@@ -7,18 +7,16 @@
 //! triangles (Cholesky reads the lower one; the LU fallback needs both).
 //!
 //! A point's unknowns are (k, c) = 2k + c for its k-th stencil node and
-//! component c; its blocks are stored with row stride `MAX_DOFS` whatever its
-//! stencil's length n, and only the first 2n rows and columns are used.
+//! component c; a block over them, for a stencil of n nodes, is a row-major
+//! slice of (2n)² entries, [(2k + c) 2n + 2l + d].
 
 use crate::grid::{Vec2, Window, MAX_STENCIL};
 use crate::material::{ij, Tensor2, Tensor4};
 
 /// The most unknowns of one point.
 pub const MAX_DOFS: usize = 2 * MAX_STENCIL;
-/// One value per unknown of a point.
+/// One value per unknown of a point (the first 2n are used).
 pub type Dofs = [f64; MAX_DOFS];
-/// A point's block over its unknowns, [(2k + c) MAX_DOFS + 2l + d].
-pub type Block = [f64; MAX_DOFS * MAX_DOFS];
 
 pub struct Pattern {
     /// CSC column pointers and row indices over dofs 2a + c (node a, component c).
@@ -86,9 +84,10 @@ impl Pattern {
     }
 
     /// Slots of the block of one point's stencil nodes (`u32::MAX` when a
-    /// node is inactive), indexed as a `Block`.
-    pub fn point_slots(&self, nodes: &[u32]) -> [u32; MAX_DOFS * MAX_DOFS] {
-        let mut slots = [u32::MAX; MAX_DOFS * MAX_DOFS];
+    /// node is inactive), in the block's order (module docs).
+    pub fn point_slots(&self, nodes: &[u32]) -> Vec<u32> {
+        let dofs = 2 * nodes.len();
+        let mut slots = vec![u32::MAX; dofs * dofs];
         for (k, &a) in nodes.iter().enumerate() {
             for (l, &b) in nodes.iter().enumerate() {
                 if a == u32::MAX || b == u32::MAX {
@@ -96,7 +95,7 @@ impl Pattern {
                 }
                 for c in 0..2 {
                     for d in 0..2 {
-                        slots[(2 * k + c) * MAX_DOFS + 2 * l + d] = self.slot(2 * a + c as u32, 2 * b + d as u32);
+                        slots[(2 * k + c) * dofs + 2 * l + d] = self.slot(2 * a + c as u32, 2 * b + d as u32);
                     }
                 }
             }
@@ -113,26 +112,27 @@ impl Pattern {
     }
 }
 
-/// In-plane g_i = F_nᵀ ∇N_i(x_p^n) for the stencil nodes of a point.
-pub fn pulled_gradients(f_n: &Tensor2, grad: &[Vec2]) -> [Vec2; MAX_STENCIL] {
-    let mut g = [Vec2::zeros(); MAX_STENCIL];
-    for (gk, d) in g.iter_mut().zip(grad) {
-        *gk = Vec2::new(f_n[(0, 0)] * d.x + f_n[(1, 0)] * d.y, f_n[(0, 1)] * d.x + f_n[(1, 1)] * d.y);
-    }
-    g
+/// In-plane g_i = F_nᵀ ∇N_i(x_p^n) for the N stencil nodes of a point.
+#[inline(always)]
+pub fn pulled_gradients<const N: usize>(f_n: &Tensor2, grad: &[Vec2; MAX_STENCIL]) -> [Vec2; N] {
+    std::array::from_fn(|k| {
+        let d = grad[k];
+        Vec2::new(f_n[(0, 0)] * d.x + f_n[(1, 0)] * d.y, f_n[(0, 1)] * d.x + f_n[(1, 1)] * d.y)
+    })
 }
 
-/// Internal force of one point on its `g.len()` nodes: f_int,i = −V⁰ Π g_i (DESIGN §1).
-pub fn point_internal_force(pi: &Tensor2, g: &[Vec2], vol0: f64) -> [Vec2; MAX_STENCIL] {
-    let mut force = [Vec2::zeros(); MAX_STENCIL];
-    for (f, gk) in force.iter_mut().zip(g) {
-        *f = -vol0 * Vec2::new(pi[(0, 0)] * gk.x + pi[(0, 1)] * gk.y, pi[(1, 0)] * gk.x + pi[(1, 1)] * gk.y);
-    }
-    force
+/// Internal force of one point on its N nodes: f_int,i = −V⁰ Π g_i (DESIGN §1).
+#[inline(always)]
+pub fn point_internal_force<const N: usize>(pi: &Tensor2, g: &[Vec2; N], vol0: f64) -> [Vec2; N] {
+    std::array::from_fn(|k| {
+        let gk = g[k];
+        -vol0 * Vec2::new(pi[(0, 0)] * gk.x + pi[(0, 1)] * gk.y, pi[(1, 0)] * gk.x + pi[(1, 1)] * gk.y)
+    })
 }
 
-/// Stiffness block of one point: K[(k,a),(l,b)] = V⁰ Σ_{D,E} g_k,D 𝔸_aDbE g_l,E.
-pub fn point_stiffness(a4: &Tensor4, g: &[Vec2], vol0: f64) -> Block {
+/// Stiffness block of one point, into `block`: K[(k,a),(l,b)] = V⁰ Σ_{D,E} g_k,D 𝔸_aDbE g_l,E.
+#[inline(always)]
+pub fn point_stiffness(a4: &Tensor4, g: &[Vec2], vol0: f64, block: &mut [f64]) {
     let dofs = 2 * g.len();
     // t[(a,D)][(l,b)] = Σ_E 𝔸_aDbE g_l,E
     let mut t = [[0.0; MAX_DOFS]; 4];
@@ -145,47 +145,47 @@ pub fn point_stiffness(a4: &Tensor4, g: &[Vec2], vol0: f64) -> Block {
             }
         }
     }
-    let mut block = [0.0; MAX_DOFS * MAX_DOFS];
     for (k, gk) in g.iter().enumerate() {
         for a in 0..2 {
-            let row = &mut block[(2 * k + a) * MAX_DOFS..(2 * k + a) * MAX_DOFS + dofs];
+            let row = &mut block[(2 * k + a) * dofs..(2 * k + a + 1) * dofs];
             for (col, v) in row.iter_mut().enumerate() {
                 *v = vol0 * (gk.x * t[2 * a][col] + gk.y * t[2 * a + 1][col]);
             }
         }
     }
-    block
 }
 
-/// Internal force of one point on its `n` nodes for a general ∂F/∂u (`b`,
-/// rows (a, D) = 2a + D, columns (k, c) = 2k + c): f_kc = −V⁰ Σ Π_aD b[aD][kc].
-pub fn point_force(pi: &Tensor2, b: &[Dofs; 4], vol0: f64, n: usize) -> [Vec2; MAX_STENCIL] {
-    let mut force = [Vec2::zeros(); MAX_STENCIL];
-    for col in 0..2 * n {
-        let f: f64 = (0..4).map(|r| pi[(r / 2, r % 2)] * b[r][col]).sum();
+/// Internal force of one point on its N nodes for a general ∂F/∂u (`b`,
+/// rows (a, D) = 2a + D of columns (k, c) = 2k + c, row-major):
+/// f_kc = −V⁰ Σ Π_aD b[aD][kc].
+#[inline(always)]
+pub fn point_force<const N: usize>(pi: &Tensor2, b: &[f64], vol0: f64) -> [Vec2; N] {
+    let mut force = [Vec2::zeros(); N];
+    for col in 0..2 * N {
+        let f: f64 = (0..4).map(|r| pi[(r / 2, r % 2)] * b[r * 2 * N + col]).sum();
         force[col / 2][col % 2] = -vol0 * f;
     }
     force
 }
 
 /// Stiffness of one point on its `n` nodes for a general ∂F/∂u (`b` as in
-/// `point_force`): K[(k,c),(l,e)] = V⁰ Σ b[aD][kc] 𝔸_aDbE b[bE][le].
-pub fn point_stiffness_of(a4: &Tensor4, b: &[Dofs; 4], vol0: f64, n: usize) -> Block {
+/// `point_force`), into `block`: K[(k,c),(l,e)] = V⁰ Σ b[aD][kc] 𝔸_aDbE b[bE][le].
+#[inline(always)]
+pub fn point_stiffness_of(a4: &Tensor4, b: &[f64], vol0: f64, n: usize, block: &mut [f64]) {
+    let dofs = 2 * n;
     let row = |r: usize| ij(r / 2, r % 2);
     // ab[r][le] = Σ_s 𝔸[r, s] b[s][le]
     let mut ab = [[0.0; MAX_DOFS]; 4];
     for r in 0..4 {
-        for col in 0..2 * n {
-            ab[r][col] = (0..4).map(|s| a4[(row(r), row(s))] * b[s][col]).sum();
+        for col in 0..dofs {
+            ab[r][col] = (0..4).map(|s| a4[(row(r), row(s))] * b[s * dofs + col]).sum();
         }
     }
-    let mut block = [0.0; MAX_DOFS * MAX_DOFS];
-    for i in 0..2 * n {
-        for j in 0..2 * n {
-            block[i * MAX_DOFS + j] = vol0 * (0..4).map(|r| b[r][i] * ab[r][j]).sum::<f64>();
+    for i in 0..dofs {
+        for j in 0..dofs {
+            block[i * dofs + j] = vol0 * (0..4).map(|r| b[r * dofs + i] * ab[r][j]).sum::<f64>();
         }
     }
-    block
 }
 
 /// The nearest positive semi-definite matrix to a point's symmetric
@@ -194,10 +194,10 @@ pub fn point_stiffness_of(a4: &Tensor4, b: &[Dofs; 4], vol0: f64, n: usize) -> B
 /// and flesh simulation*, SCA 2005). A sum of such blocks plus M/Δt² is
 /// positive definite, so the Newton direction it gives descends the
 /// incremental potential.
-pub fn project_positive(block: &mut Block, n: usize) {
+pub fn project_positive(block: &mut [f64], n: usize) {
     macro_rules! project {
         ($m:literal) => {{
-            let k = nalgebra::SMatrix::<f64, $m, $m>::from_fn(|i, j| block[i * MAX_DOFS + j]);
+            let k = nalgebra::SMatrix::<f64, $m, $m>::from_row_slice(block);
             let k = (k + k.transpose()) * 0.5;
             let eigen = k.symmetric_eigen();
             if eigen.eigenvalues.iter().all(|&l| l >= 0.0) {
@@ -209,7 +209,7 @@ pub fn project_positive(block: &mut Block, n: usize) {
                 * eigen.eigenvectors.transpose();
             for i in 0..$m {
                 for j in 0..$m {
-                    block[i * MAX_DOFS + j] = projected[(i, j)];
+                    block[i * $m + j] = projected[(i, j)];
                 }
             }
         }};
@@ -223,7 +223,7 @@ pub fn project_positive(block: &mut Block, n: usize) {
 
 #[cfg(test)]
 mod tests {
-    use super::{project_positive, Block, MAX_DOFS};
+    use super::project_positive;
 
     /// A symmetric 8×8 block with eigenvalues −3, −1, 0.5, 1, …, 6 in a
     /// rotated basis: the projection keeps the positive part (the same
@@ -233,9 +233,9 @@ mod tests {
     fn projection_clamps_the_negative_eigenvalues_only() {
         let eigenvalues = [-3.0, -1.0, 0.5, 1.0, 2.0, 3.0, 5.0, 6.0];
         let q = nalgebra::SMatrix::<f64, 8, 8>::from_fn(|i, j| ((i * 3 + j * 5) as f64 * 0.7).sin()).qr().q();
-        let block = |l: &[f64; 8]| -> Block {
+        let block = |l: &[f64; 8]| {
             let m = q * nalgebra::SMatrix::<f64, 8, 8>::from_diagonal(&nalgebra::SVector::from(*l)) * q.transpose();
-            std::array::from_fn(|k| if k % MAX_DOFS < 8 && k / MAX_DOFS < 8 { m[(k / MAX_DOFS, k % MAX_DOFS)] } else { 0.0 })
+            std::array::from_fn::<f64, 64, _>(|k| m[(k / 8, k % 8)])
         };
         let mut k8 = block(&eigenvalues);
         project_positive(&mut k8, 4);

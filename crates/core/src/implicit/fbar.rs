@@ -9,7 +9,7 @@
 //! A nearly incompressible grain then has one volume constraint per cell
 //! instead of one per point.
 
-use super::assembly::{Block, Dofs, MAX_DOFS};
+use super::assembly::Dofs;
 use crate::grid::Vec2;
 use crate::material::Tensor2;
 
@@ -51,31 +51,32 @@ impl Cells {
 }
 
 /// h_q[k, b] = ∂ ln ΔJ_q / ∂u_kb = Σ_B (ΔF_q⁻¹)_Bb ∇N_k,B(x_q), in-plane,
-/// for the `grad.len()` nodes of the point's stencil.
-pub fn log_jacobian_gradient(finc: &Tensor2, grad: &[Vec2]) -> Dofs {
+/// for the `grad.len()` nodes of the point's stencil, into `h`.
+#[inline(always)]
+pub fn log_jacobian_gradient(finc: &Tensor2, grad: &[Vec2], h: &mut [f64]) {
     let det = finc[(0, 0)] * finc[(1, 1)] - finc[(0, 1)] * finc[(1, 0)];
     let inv = [[finc[(1, 1)] / det, -finc[(0, 1)] / det], [-finc[(1, 0)] / det, finc[(0, 0)] / det]];
-    let mut h = [0.0; MAX_DOFS];
     for (k, g) in grad.iter().enumerate() {
         for b in 0..2 {
             h[2 * k + b] = inv[0][b] * g.x + inv[1][b] * g.y;
         }
     }
-    h
 }
 
-/// ∂F_{n+1,aD}/∂u_kb of one point under F-bar, as rows (a, D) = 2a + D and
-/// columns (k, b) = 2k + b:  β δ_ab g_k,D + F_{n+1,aD} ½ (H̄_kb/ΔJ̄ − h_p,kb),
-/// with g_k = F_nᵀ ∇N_k, β = (ΔJ̄/ΔJ_p)^{1/2} and H̄ = ∂ΔJ̄/∂u.
+/// ∂F_{n+1,aD}/∂u_kb of one point under F-bar, into `b` as rows (a, D) = 2a + D
+/// of columns (k, b) = 2k + b (row-major, 2n columns):
+/// β δ_ab g_k,D + F_{n+1,aD} ½ (H̄_kb/ΔJ̄ − h_p,kb), with g_k = F_nᵀ ∇N_k,
+/// β = (ΔJ̄/ΔJ_p)^{1/2} and H̄ = ∂ΔJ̄/∂u.
+#[inline(always)]
 pub fn deformation_gradient_derivative(
     beta: f64,
     g: &[Vec2],
     f_new: &Tensor2,
-    h_bar: &Dofs,
-    dj_bar: f64,
-    h_p: &Dofs,
-) -> [Dofs; 4] {
-    let mut b = [[0.0; MAX_DOFS]; 4];
+    (h_bar, dj_bar): (&[f64], f64),
+    h_p: &[f64],
+    b: &mut [f64],
+) {
+    let dofs = 2 * g.len();
     for a in 0..2 {
         for d in 0..2 {
             for k in 0..g.len() {
@@ -85,21 +86,22 @@ pub fn deformation_gradient_derivative(
                     if a == c {
                         v += beta * g[k][d];
                     }
-                    b[2 * a + d][col] = v;
+                    b[(2 * a + d) * dofs + col] = v;
                 }
             }
         }
     }
-    b
 }
 
 /// Ḡ_c[kb, le] = ∂H̄_kb/∂u_le = Σ_q w_q ΔJ_q (h_q,kb h_q,le − h_q,ke h_q,lb),
-/// one point's contribution (weight `w` = w_q ΔJ_q) over its `n` nodes.
-pub fn add_jacobian_hessian(g_bar: &mut Block, h: &Dofs, w: f64, n: usize) {
+/// one point's contribution (weight `w` = w_q ΔJ_q) over its `n` nodes, a
+/// block of (2n)² (`assembly` module docs).
+#[inline(always)]
+pub fn add_jacobian_hessian(g_bar: &mut [f64], h: &[f64], w: f64, n: usize) {
     for i in 0..2 * n {
         for j in 0..2 * n {
             let (k, b, l, e) = (i / 2, i % 2, j / 2, j % 2);
-            g_bar[i * MAX_DOFS + j] += w * (h[i] * h[j] - h[2 * k + e] * h[2 * l + b]);
+            g_bar[i * 2 * n + j] += w * (h[i] * h[j] - h[2 * k + e] * h[2 * l + b]);
         }
     }
 }
@@ -109,20 +111,22 @@ pub fn add_jacobian_hessian(g_bar: &mut Block, h: &Dofs, w: f64, n: usize) {
 /// γ = ∂ ln β/∂u:
 ///   Π:∂²F/∂u_i∂u_j = (γ_i γ_j + ∂γ_i/∂u_j) Π:F + β γ_i (Π g_l)_e + β γ_j (Π g_k)_b,
 ///   ∂γ_i/∂u_j = ½(Ḡ_ij/ΔJ̄ − H̄_i H̄_j/ΔJ̄² + h_p,ke h_p,lb),
-/// for i = (k, b), j = (l, e). Standard kinematics has no such term (F is
-/// linear in u there); with it the F-bar tangent is consistent.
+/// for i = (k, b), j = (l, e), added to `block`. Standard kinematics has no
+/// such term (F is linear in u there); with it the F-bar tangent is consistent.
 #[allow(clippy::too_many_arguments)]
-pub fn geometric_stiffness(
+#[inline(always)]
+pub fn add_geometric_stiffness(
+    block: &mut [f64],
     pi: &Tensor2,
     f_new: &Tensor2,
     beta: f64,
     g: &[Vec2],
-    h_p: &Dofs,
-    h_bar: &Dofs,
-    g_bar: &Block,
+    h_p: &[f64],
+    h_bar: &[f64],
+    g_bar: &[f64],
     dj_bar: f64,
     vol0: f64,
-) -> Block {
+) {
     let dofs = 2 * g.len();
     let pi_f: f64 = (0..2).flat_map(|a| (0..2).map(move |d| (a, d))).map(|(a, d)| pi[(a, d)] * f_new[(a, d)]).sum();
     let gamma: Dofs = std::array::from_fn(|i| if i < dofs { 0.5 * (h_bar[i] / dj_bar - h_p[i]) } else { 0.0 });
@@ -134,16 +138,14 @@ pub fn geometric_stiffness(
             0.0
         }
     });
-    let mut block = [0.0; MAX_DOFS * MAX_DOFS];
     for i in 0..dofs {
         for j in 0..dofs {
             let (k, b, l, e) = (i / 2, i % 2, j / 2, j % 2);
             let dgamma = 0.5
-                * (g_bar[i * MAX_DOFS + j] / dj_bar - h_bar[i] * h_bar[j] / (dj_bar * dj_bar)
+                * (g_bar[i * dofs + j] / dj_bar - h_bar[i] * h_bar[j] / (dj_bar * dj_bar)
                     + h_p[2 * k + e] * h_p[2 * l + b]);
-            block[i * MAX_DOFS + j] =
+            block[i * dofs + j] +=
                 vol0 * ((gamma[i] * gamma[j] + dgamma) * pi_f + beta * (gamma[i] * pg[j] + gamma[j] * pg[i]));
         }
     }
-    block
 }

@@ -2,6 +2,19 @@
 //! step, P2G on the grain's window, then Newton on the nodal displacement u
 //! with the consistent tangent and a sparse direct solve.
 
+/// Calls `self.f::<N>(args)` with N the grain's stencil length (4 bilinear,
+/// 9 quadratic B-spline), so that the point kernels' loops have constant
+/// trip counts.
+macro_rules! by_stencil {
+    ($self:ident . $f:ident ( $($arg:expr),* )) => {
+        match $self.stencil_len() {
+            4 => $self.$f::<4>($($arg),*),
+            9 => $self.$f::<9>($($arg),*),
+            n => unreachable!("stencils have 4 or 9 nodes, not {n}"),
+        }
+    };
+}
+
 mod assembly;
 mod explicit;
 mod fbar;
@@ -20,7 +33,7 @@ use crate::error::SolverError;
 use crate::grain::{Grain, Transfer};
 use crate::grid::{Grid, Mat2, NodeIndex, Stencil, Vec2, Window, MAX_STENCIL};
 use crate::material::Tensor2;
-use assembly::{Pattern, MAX_DOFS};
+use assembly::Pattern;
 use linear_solve::LinearSolver;
 
 /// Nodal masses below this fraction of the grain's largest nodal mass are
@@ -119,8 +132,9 @@ pub struct GrainSystem {
     /// The grid cell of each point (points share a cell when their stencils
     /// do), numbered in order of first appearance.
     cell_of_point: Vec<usize>,
-    /// Tangent entries of each cell's block (see `Pattern::point_slots`).
-    slots: Vec<[u32; MAX_DOFS * MAX_DOFS]>,
+    /// Tangent entries of each cell's block (see `Pattern::point_slots`),
+    /// `block_len` per cell.
+    slots: Vec<u32>,
     solver: LinearSolver,
 }
 
@@ -150,7 +164,7 @@ impl GrainSystem {
         let mut mass_gradient = vec![Vec2::zeros(); window.len()];
         for (p, st) in stencils.iter().enumerate() {
             for k in 0..st.len {
-                let l = window.local(st.nodes[k]).expect("stencil inside its window");
+                let l = window.local(st.node(k)).expect("stencil inside its window");
                 let w = pts.mass[p] * st.n[k];
                 mass[l] += w;
                 momentum[l] += pts.v[p] * w;
@@ -170,7 +184,7 @@ impl GrainSystem {
         let stencil_nodes: Vec<[u32; MAX_STENCIL]> = stencils
             .iter()
             .map(|st| {
-                std::array::from_fn(|k| if k < st.len { active_of_local[window.local(st.nodes[k]).unwrap()] } else { u32::MAX })
+                std::array::from_fn(|k| if k < st.len { active_of_local[window.local(st.node(k)).unwrap()] } else { u32::MAX })
             })
             .collect();
         let pattern = Pattern::new(&window, &active_of_local, nodes.len(), grid.shape.reach());
@@ -179,9 +193,10 @@ impl GrainSystem {
             .iter()
             .zip(&stencil_nodes)
             .map(|(st, nodes)| {
-                *cells.entry(st.nodes[0]).or_insert_with(|| {
-                    slots.push(pattern.point_slots(&nodes[..st.len]));
-                    slots.len() - 1
+                let count = cells.len();
+                *cells.entry(st.lowest).or_insert_with(|| {
+                    slots.extend(pattern.point_slots(&nodes[..st.len]));
+                    count
                 })
             })
             .collect();
@@ -223,7 +238,7 @@ impl GrainSystem {
         self.cells = (kinematics == Kinematics::FBar).then(|| {
             let pts = &grain.points;
             let volumes: Vec<f64> = pts.f.iter().zip(&pts.vol0).map(|(f, v)| f.determinant() * v).collect();
-            fbar::Cells::new(&self.cell_of_point, self.slots.len(), &volumes)
+            fbar::Cells::new(&self.cell_of_point, self.slots.len() / self.block_len(), &volumes)
         });
         self
     }
@@ -272,7 +287,7 @@ impl GrainSystem {
     /// (F-bar) the cell means ΔJ̄; or the first point with J ≤ 0 or NaN.
     pub(crate) fn deformations(&self, grain: &Grain, u: &[Vec2]) -> Result<Deformed, (usize, f64)> {
         let pts = &grain.points;
-        let finc: Vec<Tensor2> = (0..pts.len()).map(|p| self.increment(p, u)).collect();
+        let finc: Vec<Tensor2> = by_stencil!(self.increments(pts.len(), u));
         let dj: Vec<f64> = finc.iter().map(|f| f.determinant()).collect();
         if let Some(p) = dj.iter().position(|j| j.is_nan() || *j <= 0.0) {
             return Err((p, dj[p] * pts.f[p].determinant()));
@@ -305,6 +320,17 @@ impl GrainSystem {
     /// order of `point_nodes`.
     pub fn point_weights(&self, p: usize) -> &[f64] {
         &self.stencils[p].n[..self.stencils[p].len]
+    }
+
+    /// Entries of a point's block over its unknowns, (2n)² for stencils of
+    /// n nodes (the same for every point of the grid).
+    pub(crate) fn block_len(&self) -> usize {
+        4 * self.stencil_len() * self.stencil_len()
+    }
+
+    /// Nodes of a point's stencil (the same for every point of the grid).
+    fn stencil_len(&self) -> usize {
+        self.stencils.first().map_or(4, |st| st.len)
     }
 
     /// Active node of a common-grid node, if this grain has mass there.
@@ -382,11 +408,16 @@ impl GrainSystem {
         self.u[node] / dt
     }
 
+    /// F_inc of the first `count` points (`increment`).
+    fn increments<const N: usize>(&self, count: usize, u: &[Vec2]) -> Vec<Tensor2> {
+        (0..count).map(|p| self.increment::<N>(p, u)).collect()
+    }
+
     /// The incremental deformation gradient F_inc = I + Σ_i u_i ⊗ ∇N_i(x_p^n).
-    fn increment(&self, p: usize, u: &[Vec2]) -> Tensor2 {
+    fn increment<const N: usize>(&self, p: usize, u: &[Vec2]) -> Tensor2 {
         let mut finc = Tensor2::identity();
         let st = &self.stencils[p];
-        for k in 0..st.len {
+        for k in 0..N {
             let a = self.stencil_nodes[p][k];
             if a == u32::MAX {
                 continue;
@@ -422,7 +453,7 @@ impl GrainSystem {
                 v_new += self.u[a] * (st.n[k] / dt);
                 v_old += self.velocity[a] * st.n[k];
                 if self.transfer == Transfer::Apic {
-                    b += self.u[a] * ((grid.node_position(st.nodes[k]) - pts.x[p]) * (st.n[k] / dt)).transpose();
+                    b += self.u[a] * ((grid.node_position(st.node(k)) - pts.x[p]) * (st.n[k] / dt)).transpose();
                 }
             }
             match self.transfer {

@@ -17,8 +17,7 @@
 //! than E's round-off, and the line search still guards E.
 
 use super::assembly::{
-    point_force, point_internal_force, point_stiffness, point_stiffness_of, project_positive, pulled_gradients, Block,
-    Dofs, MAX_DOFS,
+    point_force, point_internal_force, point_stiffness, point_stiffness_of, project_positive, pulled_gradients, MAX_DOFS,
 };
 use super::fbar;
 use super::linear_solve::Factorisation;
@@ -87,8 +86,9 @@ enum Tangent {
 /// Derivatives of the volume changes for F-bar (see `jacobian_derivatives`).
 #[derive(Default)]
 struct JacobianDerivatives {
-    h: Vec<Dofs>,
-    h_bar: Vec<Dofs>,
+    /// h_p per point and H̄_c per cell, 2n values each.
+    h: Vec<f64>,
+    h_bar: Vec<f64>,
 }
 
 /// The material's response at each point of an iterate: Π and 𝔸 = ∂Π/∂F,
@@ -97,7 +97,8 @@ struct JacobianDerivatives {
 struct Response {
     stress_and_tangent: Vec<(Tensor2, Tensor4)>,
     /// ∂F̄/∂u per point (F-bar only).
-    derivative: Vec<[Dofs; 4]>,
+    /// ∂F̄/∂u per point (F-bar only), 4 × 2n values each.
+    derivative: Vec<f64>,
     jacobian: JacobianDerivatives,
 }
 
@@ -411,44 +412,56 @@ impl GrainSystem {
 
     /// Per point h_p = ∂ ln ΔJ_p/∂u and per cell H̄_c = ∂ΔJ̄_c/∂u over the
     /// cell's four nodes (F-bar; empty otherwise).
-    fn jacobian_derivatives(&self, deformed: &Deformed) -> JacobianDerivatives {
+    fn jacobian_derivatives<const N: usize>(&self, deformed: &Deformed) -> JacobianDerivatives {
         let Some(cells) = &self.cells else { return JacobianDerivatives::default() };
-        let mut d =
-            JacobianDerivatives { h: Vec::with_capacity(self.cell_of_point.len()), h_bar: vec![[0.0; MAX_DOFS]; cells.count] };
+        let mut d = JacobianDerivatives { h: vec![0.0; 2 * N * self.cell_of_point.len()], h_bar: vec![0.0; 2 * N * cells.count] };
         for (p, &c) in self.cell_of_point.iter().enumerate() {
-            let st = &self.stencils[p];
-            let h = fbar::log_jacobian_gradient(&deformed.finc[p], &st.grad[..st.len]);
+            let h = &mut d.h[2 * N * p..2 * N * (p + 1)];
+            fbar::log_jacobian_gradient(&deformed.finc[p], &self.stencils[p].grad[..N], h);
             let w = cells.weight[p] * deformed.dj[p];
-            for (acc, hk) in d.h_bar[c][..2 * st.len].iter_mut().zip(h) {
+            for (acc, hk) in d.h_bar[2 * N * c..2 * N * (c + 1)].iter_mut().zip(h.iter()) {
                 *acc += w * hk;
             }
-            d.h.push(h);
         }
         d
     }
 
     /// Per cell Ḡ_c = ∂²ΔJ̄_c/∂u², from the points' h_p (F-bar only).
-    fn jacobian_hessians(&self, deformed: &Deformed, h: &[Dofs]) -> Vec<Block> {
+    /// (one block of `block_len` per cell).
+    fn jacobian_hessians<const N: usize>(&self, deformed: &Deformed, h: &[f64]) -> Vec<f64> {
         let Some(cells) = &self.cells else { return Vec::new() };
-        let mut g_bar = vec![[0.0; MAX_DOFS * MAX_DOFS]; cells.count];
+        let len = self.block_len();
+        let mut g_bar = vec![0.0; cells.count * len];
         for (p, &c) in self.cell_of_point.iter().enumerate() {
             let w = cells.weight[p] * deformed.dj[p];
-            fbar::add_jacobian_hessian(&mut g_bar[c], &h[p], w, self.stencils[p].len);
+            fbar::add_jacobian_hessian(&mut g_bar[c * len..(c + 1) * len], &h[2 * N * p..2 * N * (p + 1)], w, N);
         }
         g_bar
     }
 
-    /// ∂F_{n+1}/∂u of point `p` under F-bar (`fbar::deformation_gradient_derivative`).
-    fn fbar_derivative(&self, p: usize, g: &[Vec2], deformed: &Deformed, jd: &JacobianDerivatives) -> [Dofs; 4] {
-        let c = self.cell_of_point[p];
+    /// ∂F_{n+1}/∂u of point `p` under F-bar (`fbar::deformation_gradient_derivative`), into `b`.
+    fn fbar_derivative(&self, p: usize, g: &[Vec2], deformed: &Deformed, jd: &JacobianDerivatives, b: &mut [f64]) {
+        let (c, dofs) = (self.cell_of_point[p], 2 * g.len());
         let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
-        fbar::deformation_gradient_derivative(beta, g, &deformed.f_new[p], &jd.h_bar[c], deformed.dj_bar[c], &jd.h[p])
+        let h_bar = &jd.h_bar[dofs * c..dofs * (c + 1)];
+        fbar::deformation_gradient_derivative(beta, g, &deformed.f_new[p], (h_bar, deformed.dj_bar[c]), &jd.h[dofs * p..dofs * (p + 1)], b);
     }
 
     /// Residual R = f_ext + f_int(u) + f_c − M a(u) (eq. A.4, a from eq. 12)
     /// of the displacement `u` deformed as `deformed`, into `r`. Returns the
     /// force scales of R (`Scales`) and the material's response there.
     fn residual(
+        &self,
+        grain: &Grain,
+        dt: f64,
+        (f_ext, f_c): (&[Vec2], &[Vec2]),
+        deformed: &Deformed,
+        r: &mut [f64],
+    ) -> Result<(Scales, Response), SolverError> {
+        by_stencil!(self.residual_with(grain, dt, (f_ext, f_c), deformed, r))
+    }
+
+    fn residual_with<const N: usize>(
         &self,
         grain: &Grain,
         dt: f64,
@@ -463,19 +476,20 @@ impl GrainSystem {
         let mut f_stiff = vec![0.0; n];
         let mut response = Response {
             stress_and_tangent: Vec::with_capacity(pts.len()),
-            derivative: Vec::with_capacity(if self.cells.is_some() { pts.len() } else { 0 }),
-            jacobian: self.jacobian_derivatives(deformed),
+            derivative: vec![0.0; if self.cells.is_some() { 8 * N * pts.len() } else { 0 }],
+            jacobian: self.jacobian_derivatives::<N>(deformed),
         };
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
             let (pi, a4) = grain.material.stress_and_tangent(&f_new);
-            let n = self.stencils[p].len;
-            let g = pulled_gradients(&pts.f[p], &self.stencils[p].grad[..n]);
+            let n = N;
+            let g = pulled_gradients::<N>(&pts.f[p], &self.stencils[p].grad);
             let fp = match &self.cells {
-                None => point_internal_force(&pi, &g[..n], pts.vol0[p]),
+                None => point_internal_force(&pi, &g, pts.vol0[p]),
                 Some(_) => {
-                    response.derivative.push(self.fbar_derivative(p, &g[..n], deformed, &response.jacobian));
-                    point_force(&pi, &response.derivative[p], pts.vol0[p], n)
+                    let b = &mut response.derivative[8 * N * p..8 * N * (p + 1)];
+                    self.fbar_derivative(p, &g, deformed, &response.jacobian, b);
+                    point_force::<N>(&pi, b, pts.vol0[p])
                 }
             };
             // Near F = I, where Π cancels, its rounding error is a few ε times
@@ -533,46 +547,55 @@ impl GrainSystem {
         (deformed, response): (&Deformed, &Response),
         tangent: Tangent,
     ) -> Vec<f64> {
+        by_stencil!(self.stiffness_with(grain, dt, (deformed, response), tangent))
+    }
+
+    fn stiffness_with<const N: usize>(
+        &self,
+        grain: &Grain,
+        dt: f64,
+        (deformed, response): (&Deformed, &Response),
+        tangent: Tangent,
+    ) -> Vec<f64> {
         let pts = &grain.points;
         let mut values = vec![0.0; self.pattern.nnz()];
         self.pattern.add_mass(&mut values, &self.mass, dt);
         let jd = &response.jacobian;
-        let g_bar = self.jacobian_hessians(deformed, &jd.h);
+        let g_bar = self.jacobian_hessians::<N>(deformed, &jd.h);
+        let block_len = 4 * N * N;
+        let mut block = [0.0; MAX_DOFS * MAX_DOFS];
+        let kp = &mut block[..block_len];
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
             let (pi, a4) = &response.stress_and_tangent[p];
-            let n = self.stencils[p].len;
-            let g = pulled_gradients(&pts.f[p], &self.stencils[p].grad[..n]);
-            let mut kp = match &self.cells {
-                None => point_stiffness(a4, &g[..n], pts.vol0[p]),
+            let n = N;
+            let g = pulled_gradients::<N>(&pts.f[p], &self.stencils[p].grad);
+            let c = self.cell_of_point[p];
+            match &self.cells {
+                None => point_stiffness(a4, &g, pts.vol0[p], kp),
                 Some(_) => {
-                    let c = self.cell_of_point[p];
-                    let mut k = point_stiffness_of(a4, &response.derivative[p], pts.vol0[p], n);
+                    point_stiffness_of(a4, &response.derivative[8 * N * p..8 * N * (p + 1)], pts.vol0[p], n, kp);
                     let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
-                    let geo = fbar::geometric_stiffness(
+                    fbar::add_geometric_stiffness(
+                        kp,
                         pi,
                         &f_new,
                         beta,
-                        &g[..n],
-                        &jd.h[p],
-                        &jd.h_bar[c],
-                        &g_bar[c],
+                        &g,
+                        &jd.h[2 * N * p..2 * N * (p + 1)],
+                        &jd.h_bar[2 * N * c..2 * N * (c + 1)],
+                        &g_bar[c * block_len..(c + 1) * block_len],
                         deformed.dj_bar[c],
                         pts.vol0[p],
                     );
-                    k.iter_mut().zip(geo).for_each(|(k, g)| *k += g);
-                    k
                 }
-            };
-            if tangent == Tangent::Projected {
-                project_positive(&mut kp, n);
             }
-            let slots = &self.slots[self.cell_of_point[p]];
-            for i in 0..2 * n {
-                for j in i * MAX_DOFS..i * MAX_DOFS + 2 * n {
-                    if slots[j] != u32::MAX {
-                        values[slots[j] as usize] += kp[j];
-                    }
+            if tangent == Tangent::Projected {
+                project_positive(kp, n);
+            }
+            for (s, kv) in self.slots[c * block_len..(c + 1) * block_len].iter().zip(kp.iter()) {
+                if *s != u32::MAX {
+                    values[*s as usize] += kv;
                 }
             }
         }
