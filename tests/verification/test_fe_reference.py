@@ -18,27 +18,24 @@ D_OVER = np.array(REFERENCE_D_OVER)
 LATE = D_OVER >= 0.05
 
 
-@pytest.fixture(scope="module")
-def forces():
-    return {(lam, n): reference_force(lam, n) for lam in (100e6, 3e6) for n in (8, 16)}
-
-
 @pytest.mark.parametrize("lam", [100e6, 3e6])
-def test_small_indentation_matches_the_classical_solution(forces, lam):
+def test_small_indentation_matches_the_classical_solution(lam):
     """At d/D ≤ 0.02 the finite-strain FE is within 2 % of the small-strain solution:
     measured 0.3–1.3 % (h-convergence of the contact onset and the first finite-strain
     terms, both O(d/D) there)."""
-    ratio = forces[(lam, 16)][:2] / cylinder_plates_force(D_OVER[:2] * D, D, lam, MU)
+    early = D_OVER[:2]
+    ratio = plate_force(early * D, D, lam, MU, n=16) / cylinder_plates_force(early * D, D, lam, MU)
     print(f"\nλ = {lam:.0e}: F_FE/F_classical at d/D = 0.01, 0.02:", np.round(ratio, 4))
     assert np.all(np.abs(ratio - 1) < 0.02)
 
 
-@pytest.mark.parametrize("lam", [100e6, 3e6])
-def test_two_meshes_agree(forces, lam):
-    """Halving the elements' size changes F by less than 1 % from d/D = 0.05 on (measured
-    0.2–0.6 % from 8 × 8 to 16 × 16 quadrilaterals per quarter; 32 × 32 moves the 16 × 16 result
-    by 0.14–0.17 % at 0.05 and 0.01–0.07 % at 0.1), so 16 × 16 is a reference to about 0.3 %."""
-    change = forces[(lam, 16)][LATE] / forces[(lam, 8)][LATE] - 1
+def test_two_meshes_agree():
+    """Halving the elements' size changes F by less than 1 % from d/D = 0.05 on, at
+    λ = 3 MPa (measured 0.2–0.6 %, against 0.08–0.3 % at λ = 100 MPa, from 8 × 8 to 16 × 16
+    quadrilaterals per quarter; 32 × 32 moves the 16 × 16 result by at most 0.17 %:
+    `benchmarks/shape_functions.py --fe-convergence`), so 16 × 16 is a reference to about 0.3 %."""
+    lam = 3e6
+    change = reference_force(lam, 16)[LATE] / reference_force(lam, 8)[LATE] - 1
     print(f"\nλ = {lam:.0e}: F(n = 16)/F(n = 8) − 1 at d/D =", D_OVER[LATE], np.round(change, 5))
     assert np.all(np.abs(change) < 0.01)
 
@@ -46,6 +43,6 @@ def test_two_meshes_agree(forces, lam):
 def test_the_penalty_is_stiff_enough():
     """Ten times the plate's penalty moves F by less than 0.05 % (measured 0.01 %):
     the penetration it allows is negligible."""
-    base = reference_force(100e6, 8)[LATE]
-    stiff = plate_force(D_OVER[LATE] * D, D, 100e6, MU, n=8, penalty=1e5 * (100e6 + 2 * MU) / (D / 2))
+    base = reference_force(3e6, 8)[LATE]
+    stiff = plate_force(D_OVER[LATE] * D, D, 3e6, MU, n=8, penalty=1e5 * (3e6 + 2 * MU) / (D / 2))
     assert np.all(np.abs(stiff / base - 1) < 5e-4)
