@@ -36,10 +36,10 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
       newton_tol_displacement   -       1e-6,  in (0, 1)   eps1 of eq. 16
       newton_tol_energy         -       1e-10, in (0, 1)   eps2 of eq. 16
       newton_tol_residual       -       1e-8,  in (0, 1)   relative residual guard |R|/|R0|
-      newton_max_iterations     -       25, >= 1
+      newton_max_iterations     -       25, in [1, 10000]
       newton_reuse_contraction  -       0.25, in [0, 1)  reuse K while |R| falls below this fraction per iteration; 0 = plain Newton
       contact_tol               -       1e-6,  in (0, 1)   relative change of contact forces and violation of Signorini/Coulomb
-      contact_max_iterations    -       500, >= 1
+      contact_max_iterations    -       500, in [1, 100000]
       threads                   -       0 (= all cores), in [0, 1024]
       partition                 -       "greedy" | "bisection"; default "greedy" (grains over MPI ranks)
     [discretisation]            required
@@ -79,8 +79,8 @@ out-of-plane thickness.  Key reference (the full tables are in the README)::
       velocity                  m/s     [0, 0], prescribed and constant
       friction                  -       0.0, >= 0 (Coulomb coefficient against grains)
     [output]                    optional
-      every                     steps   100, >= 1   (steps between rows of series.csv)
-      vtk_every                 steps   1000, >= 0  (0 = first and last frame only)
+      every                     steps   100, in [1, 1e12]   (steps between rows of series.csv)
+      vtk_every                 steps   1000, in [0, 1e12]  (0 = first and last frame only)
       progress_every            s       1.0, >= 0   (wall-clock seconds between progress lines)
 
 Problem format: ``(key, value, allowed)`` with ``key`` a dotted path
@@ -210,6 +210,12 @@ class _Section(BaseModel):
 
 # --------------------------------------------------------------------------- sections
 
+#: Upper bounds of the integer keys, far above any use and within the core's integers
+#: (a larger value was an OverflowError traceback).
+MAX_NEWTON_ITERATIONS = 10_000
+MAX_CONTACT_ITERATIONS = 100_000
+MAX_STEPS = 10**12
+
 #: Halvings of time.dt that the default time.dt_min allows.
 DEFAULT_HALVINGS = 10
 
@@ -264,7 +270,7 @@ class SolverConfig(_Section):
     newton_tol_displacement: Num = _field(1e-6, doc="eps1 of eq. 16", gt=0, lt=1)
     newton_tol_energy: Num = _field(1e-10, doc="eps2 of eq. 16", gt=0, lt=1)
     newton_tol_residual: Num = _field(1e-8, doc="relative residual guard |R|/|R0|", gt=0, lt=1)
-    newton_max_iterations: int = _field(25, doc="Newton iterations per step", ge=1)
+    newton_max_iterations: int = _field(25, doc="Newton iterations per step", ge=1, le=MAX_NEWTON_ITERATIONS)
     newton_reuse_contraction: Num = _field(
         0.25,
         doc="a Newton iteration reuses the step's last factorised K while the previous one cut |R| below this "
@@ -273,7 +279,9 @@ class SolverConfig(_Section):
         lt=1,
     )
     contact_tol: Num = _field(1e-6, doc="relative change of contact forces and violation of Signorini/Coulomb", gt=0, lt=1)
-    contact_max_iterations: int = _field(500, doc="grain solves per step in the coupled iteration", ge=1)
+    contact_max_iterations: int = _field(
+        500, doc="grain solves per step in the coupled iteration", ge=1, le=MAX_CONTACT_ITERATIONS
+    )
     threads: int = _field(0, doc="worker threads, 0 = all cores", ge=0, le=MAX_THREADS)
     partition: Literal["greedy", "bisection"] = _field(
         "greedy", doc="grains over MPI ranks: greedy = the paper's largest-first (§5.2), bisection = by position"
@@ -351,11 +359,14 @@ class WallConfig(_Section):
 
 
 class OutputConfig(_Section):
-    every: int = _field(100, unit="steps", doc="steps between rows of series.csv", ge=1)
-    vtk_every: int = _field(1000, unit="steps", doc="steps between VTK frames, 0 = first and last only", ge=0)
+    every: int = _field(100, unit="steps", doc="steps between rows of series.csv", ge=1, le=MAX_STEPS)
+    vtk_every: int = _field(
+        1000, unit="steps", doc="steps between VTK frames, 0 = first and last only", ge=0, le=MAX_STEPS
+    )
     progress_every: Num = _field(1.0, unit="s", doc="wall-clock seconds between progress lines", ge=0)
     checkpoint_every: int = _field(
-        1000, unit="steps", doc="steps between checkpoints, 0 = only at the end, on a signal and at a failed step", ge=0
+        1000, unit="steps", doc="steps between checkpoints, 0 = only at the end, on a signal and at a failed step", ge=0,
+        le=MAX_STEPS,
     )
 
 
@@ -546,6 +557,11 @@ def _copy_tree(value: Any) -> Any:
     return value
 
 
+#: The largest scenario file read (bytes): far above any scenario, and a bound on what a
+#: path to a device or a pipe can make the reader take in.
+MAX_SCENARIO_BYTES = 64 << 20
+
+
 def _read_source(source: object) -> tuple[dict, str | None]:
     """The raw document and the file it came from (None for a dict)."""
     if isinstance(source, dict):
@@ -557,7 +573,11 @@ def _read_source(source: object) -> tuple[dict, str | None]:
         path = os.fsdecode(path)
     try:
         with open(path, "rb") as f:
-            text = f.read().decode("utf-8")
+            data = f.read(MAX_SCENARIO_BYTES + 1)
+        if len(data) > MAX_SCENARIO_BYTES:
+            raise ScenarioError([(path, path, f"larger than {MAX_SCENARIO_BYTES >> 20} MiB: not a scenario file "
+                                  "(a device or a pipe?); list many grains in a [packing] file")], path)  # fmt: skip
+        text = data.decode("utf-8-sig")  # -sig: a byte-order mark, as some editors write, is not TOML
     except FileNotFoundError:
         raise ScenarioError([(path, path, "file not found")], path) from None
     except UnicodeDecodeError as e:

@@ -187,8 +187,10 @@ class Progress:
     time, Δt, Newton and contact iterations, the coordination number (and Φ
     in a box), the grains' push on each wall along its normal (−F·n, N/m),
     ETA (from the pace since the first line, so a restarted run estimates
-    from its own part); before it, a line for each step retried since the
-    last one, saying what failed."""
+    from its own part; "–" until there is a pace); before it, a line for each
+    step retried since the last one, saying what failed. The fraction done is
+    shown within [0, 100] %, and a wall push below 1e-9 of the largest (the
+    contact solver's round-off, such as 1e-251 N/m) as 0."""
 
     def __init__(self, every_seconds: float, stream=None):
         self.every = every_seconds
@@ -211,13 +213,17 @@ class Progress:
             self.start_done = done
         elapsed = now - self.start
         eta = elapsed * (1 - done) / (done - self.start_done) if done > self.start_done else float("nan")
+        eta_text = f"{eta:6.0f} s" if np.isfinite(eta) and eta >= 0 else "     – s"
         push = {w.name: -(row[f"{w.name}_wall_force_x"] * w.normal[0] + row[f"{w.name}_wall_force_y"] * w.normal[1])
                 for w in sim.scenario.walls}  # fmt: skip
-        forces = " ".join(f"F_{name}={f + 0.0:.4g}" for name, f in push.items())  # + 0.0: no "-0"
+        floor = 1e-9 * max((abs(f) for f in push.values()), default=0.0)
+        # + 0.0: no "-0"
+        forces = " ".join(f"F_{name}={(f if abs(f) > floor else 0.0) + 0.0:.4g}" for name, f in push.items())
+        percent = min(max(100 * done, 0.0), 100.0) + 0.0
         packing = f"  Z={row['coordination_number']:.2f}" + (f"  phi={row['phi']:.4f}" if np.isfinite(row["phi"]) else "")
         print(
             f"step {row['step']:>8d}  t={row['time']:.4e} s  dt={row['dt']:.1e}  newton={row['newton_iterations']}"
-            f"  contact={row['contact_iterations']}{packing}  {forces} N/m  {100 * done:5.1f}%  ETA {eta:6.0f} s",
+            f"  contact={row['contact_iterations']}{packing}  {forces} N/m  {percent:5.1f}%  ETA {eta_text}",
             file=self.stream,
             flush=True,
         )

@@ -165,7 +165,7 @@ SCENARIO_CASES: dict[str, Case] = {
     "boolean for a number": Case(  # test_config.py::test_bool_for_a_number
         _set("material.0.density", True), ("material[0].density",), ("got a boolean",)),
     "float for an integer": Case(  # test_config.py::test_float_for_an_integer
-        _set("output.every", 2.5), ("output.every",), ("expected an integer >= 1",)),
+        _set("output.every", 2.5), ("output.every",), ("expected an integer in [1, 1e+12]",)),
     "number for a vector": Case(  # test_config.py::test_bad_vector
         _set("grain.0.center", 0.01), ("grain[0].center",), ("expected an array [x, y] of 2 finite numbers",)),
     "vector of three": Case(  # test_config.py::test_bad_vector
@@ -246,6 +246,14 @@ SCENARIO_CASES: dict[str, Case] = {
         sets=("solver.threads=-1",), keys=("solver.threads",), says=("expected an integer in [0, 1024]",)),
     "absurd thread count": Case(  # would hang building the thread pool (rayon spawns every thread)
         sets=("solver.threads=100000",), keys=("solver.threads",), says=("in [0, 1024]",)),
+    "huge newton_max_iterations": Case(  # issue 14: an OverflowError traceback, exit 1
+        sets=("solver.newton_max_iterations=100000000000000000000000000000",), keys=("solver.newton_max_iterations",),
+        says=("in [1, 10000]",)),
+    "huge contact_max_iterations": Case(
+        sets=("solver.contact_max_iterations=18446744073709551616",), keys=("solver.contact_max_iterations",),
+        says=("in [1, 100000]",)),
+    "huge output.every": Case(
+        sets=("output.every=18446744073709551616",), keys=("output.every",), says=("in [1, 1e+12]",)),
     # -- time step -----------------------------------------------------------------------
     "zero time step": Case(  # test_config.py::test_dt_must_be_positive
         _set("time.dt", 0.0), ("time.dt",), ("time.dt = 0.0: expected a finite number > 0 (s)",)),
@@ -454,6 +462,22 @@ def test_unreadable_scenario_file(tmp_path, capsys, make, says):
     assert len(lines) == 2 and lines[0] == f"softgrain: invalid scenario in {path}:", lines
     assert lines[1].startswith(f"  {path} = ") and says in lines[1], lines
     assert _tree(tmp_path) == before
+
+
+def test_a_scenario_that_never_ends_is_refused_after_a_bounded_read():
+    """Issue 14: a path to a device was read without a bound. /dev/zero is refused once
+    `MAX_SCENARIO_BYTES` are read, naming the path."""
+    with pytest.raises(ScenarioError, match="larger than 64 MiB: not a scenario file"):
+        load_scenario("/dev/zero")
+
+
+def test_a_scenario_with_a_byte_order_mark_loads(tmp_path):
+    """Issue 14: a UTF-8 byte-order mark at the start (some Windows editors write one) was a
+    TOML syntax error; it loads as the same scenario."""
+    path, _ = _write_case(Case(pack=GOOD_PACK), tmp_path)
+    marked = path.with_name("marked.toml")
+    marked.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    assert load_scenario(marked).grains == load_scenario(path).grains
 
 
 def test_scenario_path_with_a_nul_byte():

@@ -258,21 +258,21 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
     assert!((extrapolated / 2.0 - 1.0).abs() < 0.01, "extrapolated ratio {extrapolated}");
 }
 
-/// The same spin-up and final speed, and the roll down 20° of μ_f = 0.5, on
-/// quadratic B-splines, for the record (`cargo test --release --test rotation
+/// The same spin-up and final speed (μ_f = 0.5), and the roll down 20° of
+/// μ_f = 0.2, on quadratic B-splines, for the record (`cargo test --release --test rotation
 /// -- --ignored --nocapture`): smoother shape functions do not remove the
 /// rolling resistance of the grid's contact nodes.
 #[test]
 #[ignore = "a record, 2 minutes: run with --ignored"]
 fn rolling_on_quadratic_b_splines() {
-    let (v0, mu, theta) = (0.2, 0.5, 20f64.to_radians());
+    let (v0, theta) = (0.2, 20f64.to_radians());
     for cells in RESOLUTIONS {
         let h = D / cells;
         let grid = Grid::new(Vec2::new(0.37 * h, -0.21 * h), h).with_shape(ShapeFunctions::QuadraticBSpline);
-        let sliding = roll_on(grid, APIC, mu, 0.0, v0, 5e-5, 27e-3);
+        let sliding = roll_on(grid, APIC, 0.5, 0.0, v0, 5e-5, 27e-3);
         let ratio = sliding.spin_acceleration(1e-3, 10e-3) / -sliding.acceleration(1e-3, 10e-3);
         let speed = sliding.mean(20e-3, 27e-3).0 / v0;
-        let rolling = roll_on(grid, APIC, mu, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
+        let rolling = roll_on(grid, APIC, 0.2, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
         println!(
             "D/h = {cells}: spin-up / deceleration {ratio:.4} (2), final speed {speed:.4} v0 (0.6667), \
              20° roll {:.4} of (2/3) g sin θ",
