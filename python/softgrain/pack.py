@@ -148,6 +148,11 @@ MAX_ITERATIONS = 1_000_000
 MAX_RELAXATIONS = 400
 #: Largest number of grains accepted.
 MAX_GRAINS = 1_000_000
+#: Diameters accepted (m), and the widest size range d_max/d_min: far beyond any packing of
+#: soft grains, and within what the DEM's areas and its cell list can represent (1e-200 m
+#: was a ZeroDivisionError: its area underflows to 0).
+DIAMETER_RANGE = (1e-9, 1e3)
+MAX_SIZE_RATIO = 100.0
 
 JAMMING_CRITERION = (
     "E = sum over overlapping pairs of 1/2 (overlap/(r_i+r_j))^2 + sum over grain-wall overlaps of "
@@ -187,9 +192,10 @@ def _problems(grains: object, d_min: object, d_max: object, aspect: object, seed
     if not _is_integer(grains) or not 1 <= int(grains) <= MAX_GRAINS:
         problems.append((keys["grains"], grains, f"the number of grains must be an integer in [1, {MAX_GRAINS}]"))
     good = {}
+    low, high = DIAMETER_RANGE
     for name, value in (("d_min", d_min), ("d_max", d_max)):
-        if not _is_real(value) or not _finite(value) or not float(value) > 0:
-            problems.append((keys[name], value, "a diameter must be a finite number > 0 (m)"))
+        if not _is_real(value) or not _finite(value) or not low <= float(value) <= high:
+            problems.append((keys[name], value, f"a diameter must be a number in [{low:g}, {high:g}] (m)"))
         else:
             good[name] = float(value)
     if len(good) == 2 and not good["d_min"] < good["d_max"]:
@@ -197,6 +203,9 @@ def _problems(grains: object, d_min: object, d_max: object, aspect: object, seed
             (keys["d_max"], d_max, f"must be > {keys['d_min']} = {good['d_min']!r} m (the size range [d_min, d_max] "
              "must not be empty; the size law is not defined for a single size)")
         )  # fmt: skip
+    elif len(good) == 2 and good["d_max"] > MAX_SIZE_RATIO * good["d_min"]:
+        problems.append((keys["d_max"], d_max, f"must be at most {MAX_SIZE_RATIO:g} x {keys['d_min']} = "
+                         f"{MAX_SIZE_RATIO * good['d_min']!r} m (the widest size range)"))  # fmt: skip
     if not _is_real(aspect) or not _finite(aspect) or not float(aspect) > 0:
         problems.append((keys["aspect"], aspect, "the box aspect ratio width/height must be a finite number > 0"))
     if not _is_integer(seed) or int(seed) < 0:
@@ -207,8 +216,9 @@ def _problems(grains: object, d_min: object, d_max: object, aspect: object, seed
 def validate_parameters(grains: object, d_min: object, d_max: object, aspect: object = 1.0, seed: object = 0) -> None:
     """Raise a ScenarioError listing every invalid parameter (keys: ``grains``, ``d_min``, ...).
 
-    Allowed: ``grains`` an integer in [1, MAX_GRAINS]; ``0 < d_min < d_max``
-    finite (m); ``aspect`` = width/height finite and > 0; ``seed`` an integer >= 0.
+    Allowed: ``grains`` an integer in [1, MAX_GRAINS]; diameters in ``DIAMETER_RANGE`` (m)
+    with ``d_min < d_max <= MAX_SIZE_RATIO d_min``; ``aspect`` = width/height finite and
+    > 0; ``seed`` an integer >= 0.
     """
     problems = _problems(grains, d_min, d_max, aspect, seed, _PYTHON_KEYS)
     if problems:
