@@ -221,9 +221,17 @@ def _read_csv_lines(path: Path) -> tuple[list[str], list[str]]:
         text = path.read_text(encoding="utf-8")
     except OSError as e:
         raise OutputError(f"cannot read time series {path}: {e.strerror or e}") from e
+    except UnicodeDecodeError as e:
+        raise OutputError(f"time series {path} is not UTF-8 text ({e.reason} at byte {e.start}): not a series") from None
     lines = text.splitlines()
     if not lines or not lines[0].strip():
         raise OutputError(f"time series {path} is empty (no header line)")
+    if not text.endswith("\n"):
+        # softgrain ends every row with a line break: this one was cut, maybe in the middle of a number
+        raise OutputError(
+            f"time series {path}, line {len(lines)}: cut short (the file does not end with a line break), "
+            "so it was truncated; remove that line to use the rows before it"
+        )
     header = lines[0].split(",")
     rows = [line for line in lines[1:] if line.strip()]
     for k, line in enumerate(rows, start=2):

@@ -128,6 +128,22 @@ def test_a_series_of_an_earlier_softgrain_is_named_as_such_on_restart(tmp_path, 
     assert series.read_bytes() == before
 
 
+def test_a_torn_series_is_refused_on_restart(tmp_path, capsys):
+    """Issue 14: a series.csv whose last row was cut in the middle of a number (no line break
+    at the end) was continued, keeping the wrong value. The restart refuses it, naming the
+    line, and leaves the file as it was."""
+    sim, out = start(tmp_path / "out")
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=20) == 0
+    series = out / "series.csv"
+    series.write_bytes(series.read_bytes()[:-3])
+    before = series.read_bytes()
+    torn = before.count(b"\n") + 1
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "cut short" in err and f"line {torn}:" in err, err
+    assert series.read_bytes() == before
+
+
 def test_restart_from_an_older_checkpoint_drops_what_came_after(one_go, tmp_path, capsys):
     """As after a crash (kill -9) that leaves outputs beyond the last checkpoint: the
     series rows, frames and contact files after the checkpoint's step go, the rest is

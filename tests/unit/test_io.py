@@ -141,6 +141,18 @@ def test_read_series_errors(tmp_path):
     assert sio.read_series(tmp_path / "empty.csv")["a"].shape == (0,)
 
 
+def test_a_torn_or_binary_series_is_refused(tmp_path):
+    """Issue 14: a series cut in the middle of a number (1.25 read as 1.2) was analysed and
+    drawn without a word, and a binary file was a UnicodeDecodeError traceback. softgrain ends
+    every row with a line break, so a last line without one is a torn row."""
+    (tmp_path / "torn.csv").write_text("step,x\n1,2.5\n2,1.2")
+    with pytest.raises(OutputError, match="line 3: cut short"):
+        sio.read_series(tmp_path / "torn.csv")
+    (tmp_path / "binary.csv").write_bytes(b"step,x\n\x89PNG\r\n\x1a\n\xff\xfe")
+    with pytest.raises(OutputError, match="is not UTF-8 text"):
+        sio.read_series(tmp_path / "binary.csv")
+
+
 def test_table_csv_round_trip(tmp_path):
     import csv
 

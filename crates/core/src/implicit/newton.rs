@@ -440,6 +440,7 @@ impl GrainSystem {
     }
 
     /// ∂F_{n+1}/∂u of point `p` under F-bar (`fbar::deformation_gradient_derivative`), into `b`.
+    #[inline(always)]
     fn fbar_derivative(&self, p: usize, g: &[Vec2], deformed: &Deformed, jd: &JacobianDerivatives, b: &mut [f64]) {
         let (c, dofs) = (self.cell_of_point[p], 2 * g.len());
         let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
