@@ -39,8 +39,10 @@ demo: build
 test-rust: build
 	PYO3_PYTHON=$(abspath $(BIN)/python) cargo test --release --workspace --quiet
 
+# Two workers (pytest-xdist), each file's tests on one of them so that a file's shared
+# runs are computed once: 3.3 instead of 5 minutes on two cores.
 test-python: build
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 test: test-rust test-python
 

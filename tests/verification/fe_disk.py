@@ -27,7 +27,7 @@ from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, FacetBasis, 
 from skfem.helpers import ddot, det, grad, identity, inv, mul, transpose
 
 
-MAX_INCREMENT = 0.005
+MAX_INCREMENT = 0.01
 """The largest load increment, as a fraction of D: Newton converges from the last
 increment's solution in 3–5 iterations."""
 
