@@ -147,7 +147,11 @@ impl Grid {
 
 /// The tensor-product stencil from the lowest node and each direction's
 /// weights and derivatives (nodes in x-fastest order).
-fn tensor_stencil<const M: usize>(lowest: NodeIndex, (wx, dx): ([f64; M], [f64; M]), (wy, dy): ([f64; M], [f64; M])) -> Stencil {
+fn tensor_stencil<const M: usize>(
+    lowest: NodeIndex,
+    (wx, dx): ([f64; M], [f64; M]),
+    (wy, dy): ([f64; M], [f64; M]),
+) -> Stencil {
     let mut st = Stencil { len: M * M, lowest, n: [0.0; MAX_STENCIL], grad: [Vec2::zeros(); MAX_STENCIL] };
     for b in 0..M {
         for a in 0..M {
@@ -251,17 +255,20 @@ mod tests {
         let f = |node: NodeIndex| ((node[0] * 7 + node[1] * 3) as f64 * 0.37).sin();
         let field = |grid: &Grid, x: Vec2| {
             let st = grid.stencil(&x);
-            (0..st.len).fold((0.0, Vec2::zeros()), |(v, g), k| (v + st.n[k] * f(st.node(k)), g + st.grad[k] * f(st.node(k))))
+            (0..st.len)
+                .fold((0.0, Vec2::zeros()), |(v, g), k| (v + st.n[k] * f(st.node(k)), g + st.grad[k] * f(st.node(k))))
         };
         let (h, eps) = (1.7e-3, 1e-12 * 1.7e-3);
         let spline = Grid::new(Vec2::zeros(), h).with_shape(ShapeFunctions::QuadraticBSpline);
         let switch = Vec2::new(2.5 * h, 0.3 * h);
-        let (below, above) = (field(&spline, switch - Vec2::new(eps, 0.0)), field(&spline, switch + Vec2::new(eps, 0.0)));
+        let (below, above) =
+            (field(&spline, switch - Vec2::new(eps, 0.0)), field(&spline, switch + Vec2::new(eps, 0.0)));
         assert!((below.0 - above.0).abs() < 1e-9);
         assert!((below.1 - above.1).norm() < 1e-9 / h, "{} vs {}", below.1, above.1);
         let bilinear = Grid::new(Vec2::zeros(), h);
         let line = Vec2::new(2.0 * h, 0.3 * h);
-        let (below, above) = (field(&bilinear, line - Vec2::new(eps, 0.0)), field(&bilinear, line + Vec2::new(eps, 0.0)));
+        let (below, above) =
+            (field(&bilinear, line - Vec2::new(eps, 0.0)), field(&bilinear, line + Vec2::new(eps, 0.0)));
         assert!((below.1 - above.1).norm() > 0.1 / h);
     }
 

@@ -161,7 +161,15 @@ struct Roll {
 /// gravity tilted by `theta` (the floor is then an incline going down to
 /// +x), for `time` at Δt.
 fn roll(transfer: Transfer, cells_per_d: f64, friction: f64, theta: f64, v0: f64, dt: f64, time: f64) -> Roll {
-    roll_on(Grid::new(Vec2::new(0.37, -0.21) * (D / cells_per_d), D / cells_per_d), transfer, friction, theta, v0, dt, time)
+    roll_on(
+        Grid::new(Vec2::new(0.37, -0.21) * (D / cells_per_d), D / cells_per_d),
+        transfer,
+        friction,
+        theta,
+        v0,
+        dt,
+        time,
+    )
 }
 
 /// `roll` on a given grid.

@@ -131,13 +131,8 @@ pub fn add_geometric_stiffness(
     let pi_f: f64 = (0..2).flat_map(|a| (0..2).map(move |d| (a, d))).map(|(a, d)| pi[(a, d)] * f_new[(a, d)]).sum();
     let gamma: Dofs = std::array::from_fn(|i| if i < dofs { 0.5 * (h_bar[i] / dj_bar - h_p[i]) } else { 0.0 });
     // (Π g_k)_b for every (k, b)
-    let pg: Dofs = std::array::from_fn(|i| {
-        if i < dofs {
-            pi[(i % 2, 0)] * g[i / 2].x + pi[(i % 2, 1)] * g[i / 2].y
-        } else {
-            0.0
-        }
-    });
+    let pg: Dofs =
+        std::array::from_fn(|i| if i < dofs { pi[(i % 2, 0)] * g[i / 2].x + pi[(i % 2, 1)] * g[i / 2].y } else { 0.0 });
     for i in 0..dofs {
         for j in 0..dofs {
             let (k, b, l, e) = (i / 2, i % 2, j / 2, j % 2);

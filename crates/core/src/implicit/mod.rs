@@ -184,7 +184,13 @@ impl GrainSystem {
         let stencil_nodes: Vec<[u32; MAX_STENCIL]> = stencils
             .iter()
             .map(|st| {
-                std::array::from_fn(|k| if k < st.len { active_of_local[window.local(st.node(k)).unwrap()] } else { u32::MAX })
+                std::array::from_fn(|k| {
+                    if k < st.len {
+                        active_of_local[window.local(st.node(k)).unwrap()]
+                    } else {
+                        u32::MAX
+                    }
+                })
             })
             .collect();
         let pattern = Pattern::new(&window, &active_of_local, nodes.len(), grid.shape.reach());

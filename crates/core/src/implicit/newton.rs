@@ -17,7 +17,8 @@
 //! than E's round-off, and the line search still guards E.
 
 use super::assembly::{
-    point_force, point_internal_force, point_stiffness, point_stiffness_of, project_positive, pulled_gradients, MAX_DOFS,
+    point_force, point_internal_force, point_stiffness, point_stiffness_of, project_positive, pulled_gradients,
+    MAX_DOFS,
 };
 use super::fbar;
 use super::linear_solve::Factorisation;
@@ -414,7 +415,10 @@ impl GrainSystem {
     /// cell's four nodes (F-bar; empty otherwise).
     fn jacobian_derivatives<const N: usize>(&self, deformed: &Deformed) -> JacobianDerivatives {
         let Some(cells) = &self.cells else { return JacobianDerivatives::default() };
-        let mut d = JacobianDerivatives { h: vec![0.0; 2 * N * self.cell_of_point.len()], h_bar: vec![0.0; 2 * N * cells.count] };
+        let mut d = JacobianDerivatives {
+            h: vec![0.0; 2 * N * self.cell_of_point.len()],
+            h_bar: vec![0.0; 2 * N * cells.count],
+        };
         for (p, &c) in self.cell_of_point.iter().enumerate() {
             let h = &mut d.h[2 * N * p..2 * N * (p + 1)];
             fbar::log_jacobian_gradient(&deformed.finc[p], &self.stencils[p].grad[..N], h);
@@ -445,7 +449,14 @@ impl GrainSystem {
         let (c, dofs) = (self.cell_of_point[p], 2 * g.len());
         let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
         let h_bar = &jd.h_bar[dofs * c..dofs * (c + 1)];
-        fbar::deformation_gradient_derivative(beta, g, &deformed.f_new[p], (h_bar, deformed.dj_bar[c]), &jd.h[dofs * p..dofs * (p + 1)], b);
+        fbar::deformation_gradient_derivative(
+            beta,
+            g,
+            &deformed.f_new[p],
+            (h_bar, deformed.dj_bar[c]),
+            &jd.h[dofs * p..dofs * (p + 1)],
+            b,
+        );
     }
 
     /// Residual R = f_ext + f_int(u) + f_c − M a(u) (eq. A.4, a from eq. 12)
@@ -625,7 +636,9 @@ mod tests {
         let h = 2e-3;
         let m = Material::NeoHookean(NeoHookean(Lame { lambda: 3e6, mu: 1.5e6 }));
         let c = Vec2::new(0.0, 0.01);
-        for (kinematics, shape) in [Kinematics::Standard, Kinematics::FBar].into_iter().flat_map(|k| SHAPES.map(|s| (k, s))) {
+        for (kinematics, shape) in
+            [Kinematics::Standard, Kinematics::FBar].into_iter().flat_map(|k| SHAPES.map(|s| (k, s)))
+        {
             let mut grain = Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
             grain.points.v.iter_mut().enumerate().for_each(|(p, v)| *v = Vec2::new(0.3, -0.1 * (p % 5) as f64));
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
@@ -651,7 +664,11 @@ mod tests {
                 let slope = (e(&shifted(eps)) - e(&shifted(-eps))) / (2.0 * eps);
                 let r_d: f64 = (0..n).map(|a| r[2 * a] * d[a].x + r[2 * a + 1] * d[a].y).sum();
                 println!("{kinematics:?} {shape:?} direction {seed}: dE/ds = {slope:.6e}, −R·d = {:.6e}", -r_d);
-                assert!((slope + r_d).abs() < 1e-4 * r_d.abs(), "{kinematics:?} {shape:?}: dE/ds {slope:e} vs −R·d {:e}", -r_d);
+                assert!(
+                    (slope + r_d).abs() < 1e-4 * r_d.abs(),
+                    "{kinematics:?} {shape:?}: dE/ds {slope:e} vs −R·d {:e}",
+                    -r_d
+                );
             }
         }
     }
@@ -706,7 +723,12 @@ mod tests {
         let h = 2e-3;
         let m = Material::NeoHookean(NeoHookean(Lame { lambda: 100e6, mu: 1.5e6 }));
         let c = Vec2::new(0.0, 0.01);
-        let cases = [(Kinematics::Standard, false), (Kinematics::FBar, false), (Kinematics::Standard, true), (Kinematics::FBar, true)];
+        let cases = [
+            (Kinematics::Standard, false),
+            (Kinematics::FBar, false),
+            (Kinematics::Standard, true),
+            (Kinematics::FBar, true),
+        ];
         for ((kinematics, rings), shape) in cases.into_iter().flat_map(|c| SHAPES.map(|s| (c, s))) {
             let grain = if rings {
                 Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m)
