@@ -10,7 +10,7 @@
 //! component c; a block over them, for a stencil of n nodes, is a row-major
 //! slice of (2n)² entries, [(2k + c) 2n + 2l + d].
 
-use crate::grid::{Vec2, Window, MAX_STENCIL};
+use crate::grid::{Mat2, Vec2, Window, MAX_STENCIL};
 use crate::material::{ij, Tensor2, Tensor4};
 
 /// The most unknowns of one point.
@@ -130,18 +130,36 @@ pub fn point_internal_force<const N: usize>(pi: &Tensor2, g: &[Vec2; N], vol0: f
     })
 }
 
-/// Stiffness block of one point, into `block`: K[(k,a),(l,b)] = V⁰ Σ_{D,E} g_k,D 𝔸_aDbE g_l,E.
+/// The in-plane part of a point's material response, all that plane strain
+/// reads: Π_aD and 𝔸_aDbE over in-plane rows r = 2a + D (a, D, b, E ∈ {0, 1}).
+#[derive(Debug, Clone, Copy)]
+pub struct PlaneResponse {
+    pub pi: Mat2,
+    pub a: [[f64; 4]; 4],
+}
+
+impl PlaneResponse {
+    pub fn of(pi: &Tensor2, a4: &Tensor4) -> PlaneResponse {
+        let row = |r: usize| ij(r / 2, r % 2);
+        PlaneResponse {
+            pi: pi.fixed_view::<2, 2>(0, 0).into_owned(),
+            a: std::array::from_fn(|r| std::array::from_fn(|s| a4[(row(r), row(s))])),
+        }
+    }
+}
+
+/// Stiffness block of one point over its N nodes, into `block`:
+/// K[(k,a),(l,b)] = V⁰ Σ_{D,E} g_k,D 𝔸_aDbE g_l,E.
 #[inline(always)]
-pub fn point_stiffness(a4: &Tensor4, g: &[Vec2], vol0: f64, block: &mut [f64]) {
-    let dofs = 2 * g.len();
+pub fn point_stiffness<const N: usize>(a4: &[[f64; 4]; 4], g: &[Vec2; N], vol0: f64, block: &mut [f64]) {
+    let dofs = 2 * N;
+    let block = &mut block[..dofs * dofs];
     // t[(a,D)][(l,b)] = Σ_E 𝔸_aDbE g_l,E
     let mut t = [[0.0; MAX_DOFS]; 4];
-    for a in 0..2 {
-        for d in 0..2 {
-            for (l, gl) in g.iter().enumerate() {
-                for b in 0..2 {
-                    t[2 * a + d][2 * l + b] = a4[(ij(a, d), ij(b, 0))] * gl.x + a4[(ij(a, d), ij(b, 1))] * gl.y;
-                }
+    for (r, tr) in t.iter_mut().enumerate() {
+        for (l, gl) in g.iter().enumerate() {
+            for b in 0..2 {
+                tr[2 * l + b] = a4[r][2 * b] * gl.x + a4[r][2 * b + 1] * gl.y;
             }
         }
     }
@@ -160,6 +178,7 @@ pub fn point_stiffness(a4: &Tensor4, g: &[Vec2], vol0: f64, block: &mut [f64]) {
 /// f_kc = −V⁰ Σ Π_aD b[aD][kc].
 #[inline(always)]
 pub fn point_force<const N: usize>(pi: &Tensor2, b: &[f64], vol0: f64) -> [Vec2; N] {
+    let b = &b[..8 * N];
     let mut force = [Vec2::zeros(); N];
     for col in 0..2 * N {
         let f: f64 = (0..4).map(|r| pi[(r / 2, r % 2)] * b[r * 2 * N + col]).sum();
@@ -168,17 +187,17 @@ pub fn point_force<const N: usize>(pi: &Tensor2, b: &[f64], vol0: f64) -> [Vec2;
     force
 }
 
-/// Stiffness of one point on its `n` nodes for a general ∂F/∂u (`b` as in
+/// Stiffness of one point on its N nodes for a general ∂F/∂u (`b` as in
 /// `point_force`), into `block`: K[(k,c),(l,e)] = V⁰ Σ b[aD][kc] 𝔸_aDbE b[bE][le].
 #[inline(always)]
-pub fn point_stiffness_of(a4: &Tensor4, b: &[f64], vol0: f64, n: usize, block: &mut [f64]) {
-    let dofs = 2 * n;
-    let row = |r: usize| ij(r / 2, r % 2);
+pub fn point_stiffness_of<const N: usize>(a4: &[[f64; 4]; 4], b: &[f64], vol0: f64, block: &mut [f64]) {
+    let dofs = 2 * N;
+    let (b, block) = (&b[..4 * dofs], &mut block[..dofs * dofs]);
     // ab[r][le] = Σ_s 𝔸[r, s] b[s][le]
     let mut ab = [[0.0; MAX_DOFS]; 4];
-    for r in 0..4 {
+    for (r, ab_r) in ab.iter_mut().enumerate() {
         for col in 0..dofs {
-            ab[r][col] = (0..4).map(|s| a4[(row(r), row(s))] * b[s * dofs + col]).sum();
+            ab_r[col] = (0..4).map(|s| a4[r][s] * b[s * dofs + col]).sum();
         }
     }
     for i in 0..dofs {

@@ -10,7 +10,7 @@
 //! instead of one per point.
 
 use super::assembly::Dofs;
-use crate::grid::Vec2;
+use crate::grid::{Mat2, Vec2};
 use crate::material::Tensor2;
 
 /// How a point's F follows the nodal displacement.
@@ -68,21 +68,26 @@ pub fn log_jacobian_gradient(finc: &Tensor2, grad: &[Vec2], h: &mut [f64]) {
 /// β δ_ab g_k,D + F_{n+1,aD} ½ (H̄_kb/ΔJ̄ − h_p,kb), with g_k = F_nᵀ ∇N_k,
 /// β = (ΔJ̄/ΔJ_p)^{1/2} and H̄ = ∂ΔJ̄/∂u.
 #[inline(always)]
-pub fn deformation_gradient_derivative(
+pub fn deformation_gradient_derivative<const N: usize>(
     beta: f64,
-    g: &[Vec2],
+    g: &[Vec2; N],
     f_new: &Tensor2,
     (h_bar, dj_bar): (&[f64], f64),
     h_p: &[f64],
     b: &mut [f64],
 ) {
-    let dofs = 2 * g.len();
+    let dofs = 2 * N;
+    let b = &mut b[..4 * dofs];
+    let (h_bar, h_p) = (&h_bar[..dofs], &h_p[..dofs]);
+    // 2 ∂ ln β/∂u per column
+    let dlog: Dofs = std::array::from_fn(|col| if col < dofs { h_bar[col] / dj_bar - h_p[col] } else { 0.0 });
     for a in 0..2 {
         for d in 0..2 {
-            for k in 0..g.len() {
+            let half_f = f_new[(a, d)] * 0.5;
+            for k in 0..N {
                 for c in 0..2 {
                     let col = 2 * k + c;
-                    let mut v = f_new[(a, d)] * 0.5 * (h_bar[col] / dj_bar - h_p[col]);
+                    let mut v = half_f * dlog[col];
                     if a == c {
                         v += beta * g[k][d];
                     }
@@ -94,14 +99,16 @@ pub fn deformation_gradient_derivative(
 }
 
 /// Ḡ_c[kb, le] = ∂H̄_kb/∂u_le = Σ_q w_q ΔJ_q (h_q,kb h_q,le − h_q,ke h_q,lb),
-/// one point's contribution (weight `w` = w_q ΔJ_q) over its `n` nodes, a
-/// block of (2n)² (`assembly` module docs).
+/// one point's contribution (weight `w` = w_q ΔJ_q) over its N nodes, a
+/// block of (2N)² (`assembly` module docs).
 #[inline(always)]
-pub fn add_jacobian_hessian(g_bar: &mut [f64], h: &[f64], w: f64, n: usize) {
-    for i in 0..2 * n {
-        for j in 0..2 * n {
+pub fn add_jacobian_hessian<const N: usize>(g_bar: &mut [f64], h: &[f64], w: f64) {
+    let dofs = 2 * N;
+    let (g_bar, h) = (&mut g_bar[..dofs * dofs], &h[..dofs]);
+    for i in 0..dofs {
+        for j in 0..dofs {
             let (k, b, l, e) = (i / 2, i % 2, j / 2, j % 2);
-            g_bar[i * 2 * n + j] += w * (h[i] * h[j] - h[2 * k + e] * h[2 * l + b]);
+            g_bar[i * dofs + j] += w * (h[i] * h[j] - h[2 * k + e] * h[2 * l + b]);
         }
     }
 }
@@ -115,19 +122,21 @@ pub fn add_jacobian_hessian(g_bar: &mut [f64], h: &[f64], w: f64, n: usize) {
 /// such term (F is linear in u there); with it the F-bar tangent is consistent.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn add_geometric_stiffness(
+pub fn add_geometric_stiffness<const N: usize>(
     block: &mut [f64],
-    pi: &Tensor2,
+    pi: &Mat2,
     f_new: &Tensor2,
     beta: f64,
-    g: &[Vec2],
+    g: &[Vec2; N],
     h_p: &[f64],
     h_bar: &[f64],
     g_bar: &[f64],
     dj_bar: f64,
     vol0: f64,
 ) {
-    let dofs = 2 * g.len();
+    let dofs = 2 * N;
+    let (block, g_bar) = (&mut block[..dofs * dofs], &g_bar[..dofs * dofs]);
+    let (h_p, h_bar) = (&h_p[..dofs], &h_bar[..dofs]);
     let pi_f: f64 = (0..2).flat_map(|a| (0..2).map(move |d| (a, d))).map(|(a, d)| pi[(a, d)] * f_new[(a, d)]).sum();
     let gamma: Dofs = std::array::from_fn(|i| if i < dofs { 0.5 * (h_bar[i] / dj_bar - h_p[i]) } else { 0.0 });
     // (Π g_k)_b for every (k, b)

@@ -18,7 +18,7 @@
 
 use super::assembly::{
     point_force, point_internal_force, point_stiffness, point_stiffness_of, project_positive, pulled_gradients,
-    MAX_DOFS,
+    PlaneResponse, MAX_DOFS,
 };
 use super::fbar;
 use super::linear_solve::Factorisation;
@@ -26,7 +26,7 @@ use super::{since, Deformed, GrainSystem};
 use crate::error::{NewtonRecord, SolverError};
 use crate::grain::Grain;
 use crate::grid::Vec2;
-use crate::material::{Hyperelastic, Tensor2, Tensor4};
+use crate::material::Hyperelastic;
 use std::time::Instant;
 
 /// Tolerances of eq. (16) and the residual guard.
@@ -96,8 +96,7 @@ struct JacobianDerivatives {
 /// and with F-bar ∂F̄/∂u and the volume changes' derivatives. The residual
 /// computes it and the tangent at the same iterate reuses it.
 struct Response {
-    stress_and_tangent: Vec<(Tensor2, Tensor4)>,
-    /// ∂F̄/∂u per point (F-bar only).
+    stress_and_tangent: Vec<PlaneResponse>,
     /// ∂F̄/∂u per point (F-bar only), 4 × 2n values each.
     derivative: Vec<f64>,
     jacobian: JacobianDerivatives,
@@ -397,8 +396,9 @@ impl GrainSystem {
         let pts = &grain.points;
         let (mut e, mut scale) = (0.0, 0.0);
         for (p, f) in deformed.f_new.iter().enumerate() {
-            e += pts.vol0[p] * grain.material.energy(f);
-            scale += pts.vol0[p] * grain.material.energy_scale(f);
+            let (w, w_scale) = grain.material.energy_and_scale(f);
+            e += pts.vol0[p] * w;
+            scale += pts.vol0[p] * w_scale;
         }
         for a in 0..u.len() {
             let inertia = self.mass[a] / (2.0 * dt * dt);
@@ -438,15 +438,22 @@ impl GrainSystem {
         let mut g_bar = vec![0.0; cells.count * len];
         for (p, &c) in self.cell_of_point.iter().enumerate() {
             let w = cells.weight[p] * deformed.dj[p];
-            fbar::add_jacobian_hessian(&mut g_bar[c * len..(c + 1) * len], &h[2 * N * p..2 * N * (p + 1)], w, N);
+            fbar::add_jacobian_hessian::<N>(&mut g_bar[c * len..(c + 1) * len], &h[2 * N * p..2 * N * (p + 1)], w);
         }
         g_bar
     }
 
     /// ∂F_{n+1}/∂u of point `p` under F-bar (`fbar::deformation_gradient_derivative`), into `b`.
     #[inline(always)]
-    fn fbar_derivative(&self, p: usize, g: &[Vec2], deformed: &Deformed, jd: &JacobianDerivatives, b: &mut [f64]) {
-        let (c, dofs) = (self.cell_of_point[p], 2 * g.len());
+    fn fbar_derivative<const N: usize>(
+        &self,
+        p: usize,
+        g: &[Vec2; N],
+        deformed: &Deformed,
+        jd: &JacobianDerivatives,
+        b: &mut [f64],
+    ) {
+        let (c, dofs) = (self.cell_of_point[p], 2 * N);
         let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
         let h_bar = &jd.h_bar[dofs * c..dofs * (c + 1)];
         fbar::deformation_gradient_derivative(
@@ -494,7 +501,6 @@ impl GrainSystem {
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
             let (pi, a4) = grain.material.stress_and_tangent(&f_new);
-            let n = N;
             let g = pulled_gradients::<N>(&pts.f[p], &self.stencils[p].grad);
             let fp = match &self.cells {
                 None => point_internal_force(&pi, &g, pts.vol0[p]),
@@ -507,8 +513,8 @@ impl GrainSystem {
             // Near F = I, where Π cancels, its rounding error is a few ε times
             // the stiffness |𝔸| |F|, not ε |Π|.
             let stiffness = a4.norm() * f_new.norm();
-            response.stress_and_tangent.push((pi, a4));
-            for k in 0..n {
+            response.stress_and_tangent.push(PlaneResponse::of(&pi, &a4));
+            for k in 0..N {
                 let a = self.stencil_nodes[p][k];
                 if a != u32::MAX {
                     f_int[a as usize] += fp[k];
@@ -579,14 +585,13 @@ impl GrainSystem {
         let kp = &mut block[..block_len];
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
-            let (pi, a4) = &response.stress_and_tangent[p];
-            let n = N;
+            let PlaneResponse { pi, a: a4 } = &response.stress_and_tangent[p];
             let g = pulled_gradients::<N>(&pts.f[p], &self.stencils[p].grad);
             let c = self.cell_of_point[p];
             match &self.cells {
                 None => point_stiffness(a4, &g, pts.vol0[p], kp),
                 Some(_) => {
-                    point_stiffness_of(a4, &response.derivative[8 * N * p..8 * N * (p + 1)], pts.vol0[p], n, kp);
+                    point_stiffness_of::<N>(a4, &response.derivative[8 * N * p..8 * N * (p + 1)], pts.vol0[p], kp);
                     let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
                     fbar::add_geometric_stiffness(
                         kp,
@@ -603,7 +608,7 @@ impl GrainSystem {
                 }
             }
             if tangent == Tangent::Projected {
-                project_positive(kp, n);
+                project_positive(kp, N);
             }
             for (s, kv) in self.slots[c * block_len..(c + 1) * block_len].iter().zip(kp.iter()) {
                 if *s != u32::MAX {

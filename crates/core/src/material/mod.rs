@@ -41,6 +41,10 @@ pub trait Hyperelastic {
     /// difference of terms of order the stress, so this is what says whether
     /// a change of W is resolved at all.
     fn energy_scale(&self, f: &Tensor2) -> f64;
+    /// `energy` and `energy_scale` together, for a law whose two share work.
+    fn energy_and_scale(&self, f: &Tensor2) -> (f64, f64) {
+        (self.energy(f), self.energy_scale(f))
+    }
 }
 
 /// The materials a scenario can name. Adding one touches only this module.
@@ -51,32 +55,38 @@ pub enum Material {
     NeoHookean(NeoHookean),
 }
 
-impl Material {
-    fn law(&self) -> &dyn Hyperelastic {
-        match self {
-            Material::LinearElastic(m) => m,
-            Material::SaintVenantKirchhoff(m) => m,
-            Material::NeoHookean(m) => m,
+/// Calls `$call` on the law of `$material`: a match, not a vtable, so that
+/// the point kernels inline the law they run.
+macro_rules! on_law {
+    ($material:expr, $law:ident => $call:expr) => {
+        match $material {
+            Material::LinearElastic($law) => $call,
+            Material::SaintVenantKirchhoff($law) => $call,
+            Material::NeoHookean($law) => $call,
         }
-    }
+    };
 }
 
 impl Hyperelastic for Material {
     #[inline]
     fn first_piola(&self, f: &Tensor2) -> Tensor2 {
-        self.law().first_piola(f)
+        on_law!(self, law => law.first_piola(f))
     }
     #[inline]
     fn stress_and_tangent(&self, f: &Tensor2) -> (Tensor2, Tensor4) {
-        self.law().stress_and_tangent(f)
+        on_law!(self, law => law.stress_and_tangent(f))
     }
     #[inline]
     fn energy(&self, f: &Tensor2) -> f64 {
-        self.law().energy(f)
+        on_law!(self, law => law.energy(f))
     }
     #[inline]
     fn energy_scale(&self, f: &Tensor2) -> f64 {
-        self.law().energy_scale(f)
+        on_law!(self, law => law.energy_scale(f))
+    }
+    #[inline]
+    fn energy_and_scale(&self, f: &Tensor2) -> (f64, f64) {
+        on_law!(self, law => law.energy_and_scale(f))
     }
 }
 

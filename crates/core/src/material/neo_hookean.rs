@@ -44,20 +44,27 @@ impl Hyperelastic for NeoHookean {
 
     /// W = μ/2 (tr C − 3) − μ ln J + λ/2 (ln J)².
     fn energy(&self, f: &Tensor2) -> f64 {
-        let Lame { lambda, mu } = self.0;
-        let ln_j = f.determinant().ln();
-        0.5 * mu * ((f.transpose() * f).trace() - 3.0) - mu * ln_j + 0.5 * lambda * ln_j * ln_j
+        self.energy_and_scale(f).0
     }
 
-    /// μ/2 (tr C + 3), μ |ln J| and λ/2 (ln J)², and ∂W/∂J times the
-    /// rounding of J (of order ‖F‖³).
     fn energy_scale(&self, f: &Tensor2) -> f64 {
+        self.energy_and_scale(f).1
+    }
+
+    /// W, and as its scale μ/2 (tr C + 3), μ |ln J| and λ/2 (ln J)², and
+    /// ∂W/∂J times the rounding of J (of order ‖F‖³).
+    #[inline]
+    fn energy_and_scale(&self, f: &Tensor2) -> (f64, f64) {
         let Lame { lambda, mu } = self.0;
         let j = f.determinant();
-        let ln_j = j.ln().abs();
-        0.5 * mu * ((f.transpose() * f).trace() + 3.0)
-            + mu * ln_j
-            + 0.5 * lambda.abs() * ln_j * ln_j
-            + (mu + lambda.abs() * ln_j) * f.norm().powi(3) / j
+        let ln_j = j.ln();
+        let tr_c = (f.transpose() * f).trace();
+        let energy = 0.5 * mu * (tr_c - 3.0) - mu * ln_j + 0.5 * lambda * ln_j * ln_j;
+        let abs_ln_j = ln_j.abs();
+        let scale = 0.5 * mu * (tr_c + 3.0)
+            + mu * abs_ln_j
+            + 0.5 * lambda.abs() * abs_ln_j * abs_ln_j
+            + (mu + lambda.abs() * abs_ln_j) * f.norm().powi(3) / j;
+        (energy, scale)
     }
 }
