@@ -148,10 +148,12 @@ impl PlaneResponse {
     }
 }
 
-/// Stiffness block of one point over its N nodes, into `block`:
-/// K[(k,a),(l,b)] = V⁰ Σ_{D,E} g_k,D 𝔸_aDbE g_l,E.
+/// Adds `scale` Gᵀ𝔸G, one point's stiffness over its N nodes, to the upper
+/// triangle (columns ≥ rows) of `block`: K[(k,a),(l,b)] = Σ_{D,E} g_k,D 𝔸_aDbE g_l,E.
+/// 𝔸 of a hyperelastic law has major symmetry, so K is symmetric and its
+/// upper triangle is all of it (`mirror_upper`).
 #[inline(always)]
-pub fn point_stiffness<const N: usize>(a4: &[[f64; 4]; 4], g: &[Vec2; N], vol0: f64, block: &mut [f64]) {
+pub fn add_point_stiffness<const N: usize>(a4: &[[f64; 4]; 4], g: &[Vec2; N], scale: f64, block: &mut [f64]) {
     let dofs = 2 * N;
     let block = &mut block[..dofs * dofs];
     // t[(a,D)][(l,b)] = Σ_E 𝔸_aDbE g_l,E
@@ -165,44 +167,22 @@ pub fn point_stiffness<const N: usize>(a4: &[[f64; 4]; 4], g: &[Vec2; N], vol0: 
     }
     for (k, gk) in g.iter().enumerate() {
         for a in 0..2 {
-            let row = &mut block[(2 * k + a) * dofs..(2 * k + a + 1) * dofs];
-            for (col, v) in row.iter_mut().enumerate() {
-                *v = vol0 * (gk.x * t[2 * a][col] + gk.y * t[2 * a + 1][col]);
+            let i = 2 * k + a;
+            for j in i..dofs {
+                block[i * dofs + j] += scale * (gk.x * t[2 * a][j] + gk.y * t[2 * a + 1][j]);
             }
         }
     }
 }
 
-/// Internal force of one point on its N nodes for a general ∂F/∂u (`b`,
-/// rows (a, D) = 2a + D of columns (k, c) = 2k + c, row-major):
-/// f_kc = −V⁰ Σ Π_aD b[aD][kc].
+/// Copies the upper triangle of a symmetric block over N nodes to its lower one.
 #[inline(always)]
-pub fn point_force<const N: usize>(pi: &Tensor2, b: &[f64], vol0: f64) -> [Vec2; N] {
-    let b = &b[..8 * N];
-    let mut force = [Vec2::zeros(); N];
-    for col in 0..2 * N {
-        let f: f64 = (0..4).map(|r| pi[(r / 2, r % 2)] * b[r * 2 * N + col]).sum();
-        force[col / 2][col % 2] = -vol0 * f;
-    }
-    force
-}
-
-/// Stiffness of one point on its N nodes for a general ∂F/∂u (`b` as in
-/// `point_force`), into `block`: K[(k,c),(l,e)] = V⁰ Σ b[aD][kc] 𝔸_aDbE b[bE][le].
-#[inline(always)]
-pub fn point_stiffness_of<const N: usize>(a4: &[[f64; 4]; 4], b: &[f64], vol0: f64, block: &mut [f64]) {
+pub fn mirror_upper<const N: usize>(block: &mut [f64]) {
     let dofs = 2 * N;
-    let (b, block) = (&b[..4 * dofs], &mut block[..dofs * dofs]);
-    // ab[r][le] = Σ_s 𝔸[r, s] b[s][le]
-    let mut ab = [[0.0; MAX_DOFS]; 4];
-    for (r, ab_r) in ab.iter_mut().enumerate() {
-        for col in 0..dofs {
-            ab_r[col] = (0..4).map(|s| a4[r][s] * b[s * dofs + col]).sum();
-        }
-    }
+    let block = &mut block[..dofs * dofs];
     for i in 0..dofs {
-        for j in 0..dofs {
-            block[i * dofs + j] = vol0 * (0..4).map(|r| b[r * dofs + i] * ab[r][j]).sum::<f64>();
+        for j in i + 1..dofs {
+            block[j * dofs + i] = block[i * dofs + j];
         }
     }
 }

@@ -9,7 +9,7 @@
 //! A nearly incompressible grain then has one volume constraint per cell
 //! instead of one per point.
 
-use super::assembly::Dofs;
+use super::assembly::{add_point_stiffness as add_point_stiffness_standard, Dofs, PlaneResponse};
 use crate::grid::{Mat2, Vec2};
 use crate::material::Tensor2;
 
@@ -63,93 +63,117 @@ pub fn log_jacobian_gradient(finc: &Tensor2, grad: &[Vec2], h: &mut [f64]) {
     }
 }
 
-/// ∂F_{n+1,aD}/∂u_kb of one point under F-bar, into `b` as rows (a, D) = 2a + D
-/// of columns (k, b) = 2k + b (row-major, 2n columns):
-/// β δ_ab g_k,D + F_{n+1,aD} ½ (H̄_kb/ΔJ̄ − h_p,kb), with g_k = F_nᵀ ∇N_k,
-/// β = (ΔJ̄/ΔJ_p)^{1/2} and H̄ = ∂ΔJ̄/∂u.
+/// γ = ∂ ln β/∂u = ½(H̄/ΔJ̄ − h_p) of one point, with β = (ΔJ̄/ΔJ_p)^{1/2}
+/// and H̄ = ∂ΔJ̄/∂u of its cell. The F-bar F_{n+1} = β ΔF F_n then has
+/// ∂F_aD/∂u_kc = γ_kc F_aD + β δ_ac g_k,D, g_k = F_nᵀ ∇N_k.
 #[inline(always)]
-pub fn deformation_gradient_derivative<const N: usize>(
-    beta: f64,
-    g: &[Vec2; N],
-    f_new: &Tensor2,
-    (h_bar, dj_bar): (&[f64], f64),
-    h_p: &[f64],
-    b: &mut [f64],
-) {
-    let dofs = 2 * N;
-    let b = &mut b[..4 * dofs];
-    let (h_bar, h_p) = (&h_bar[..dofs], &h_p[..dofs]);
-    // 2 ∂ ln β/∂u per column
-    let dlog: Dofs = std::array::from_fn(|col| if col < dofs { h_bar[col] / dj_bar - h_p[col] } else { 0.0 });
-    for a in 0..2 {
-        for d in 0..2 {
-            let half_f = f_new[(a, d)] * 0.5;
-            for k in 0..N {
-                for c in 0..2 {
-                    let col = 2 * k + c;
-                    let mut v = half_f * dlog[col];
-                    if a == c {
-                        v += beta * g[k][d];
-                    }
-                    b[(2 * a + d) * dofs + col] = v;
-                }
-            }
-        }
-    }
+pub fn log_beta_gradient<const N: usize>(h_bar: &[f64], dj_bar: f64, h_p: &[f64]) -> Dofs {
+    let (h_bar, h_p) = (&h_bar[..2 * N], &h_p[..2 * N]);
+    std::array::from_fn(|i| if i < 2 * N { 0.5 * (h_bar[i] / dj_bar - h_p[i]) } else { 0.0 })
 }
 
-/// Ḡ_c[kb, le] = ∂H̄_kb/∂u_le = Σ_q w_q ΔJ_q (h_q,kb h_q,le − h_q,ke h_q,lb),
-/// one point's contribution (weight `w` = w_q ΔJ_q) over its N nodes, a
-/// block of (2N)² (`assembly` module docs).
+/// (Π g_k)_c for every unknown (k, c) of a point.
+#[inline(always)]
+pub fn stress_on_gradients<const N: usize>(pi: &Mat2, g: &[Vec2; N]) -> Dofs {
+    std::array::from_fn(|i| if i < 2 * N { pi[(i % 2, 0)] * g[i / 2].x + pi[(i % 2, 1)] * g[i / 2].y } else { 0.0 })
+}
+
+/// Π : F over the in-plane components.
+#[inline(always)]
+pub fn stress_power(pi: &Mat2, f_new: &Tensor2) -> f64 {
+    pi[(0, 0)] * f_new[(0, 0)] + pi[(0, 1)] * f_new[(0, 1)] + pi[(1, 0)] * f_new[(1, 0)] + pi[(1, 1)] * f_new[(1, 1)]
+}
+
+/// Internal force of one point on its N nodes under F-bar,
+/// f_kc = −V⁰ Π : ∂F/∂u_kc = −V⁰ (Π:F γ_kc + β (Π g_k)_c).
+#[inline(always)]
+pub fn point_force<const N: usize>(
+    pi: &Mat2,
+    f_new: &Tensor2,
+    beta: f64,
+    g: &[Vec2; N],
+    gamma: &Dofs,
+    vol0: f64,
+) -> [Vec2; N] {
+    let (pi_f, pg) = (stress_power(pi, f_new), stress_on_gradients(pi, g));
+    std::array::from_fn(|k| {
+        -vol0 * Vec2::new(pi_f * gamma[2 * k] + beta * pg[2 * k], pi_f * gamma[2 * k + 1] + beta * pg[2 * k + 1])
+    })
+}
+
+/// Adds `w` times one point's share of Ḡ_c = ∂H̄/∂u (`w` = w_q ΔJ_q):
+/// Ḡ_c[kb, le] = Σ_q w_q ΔJ_q (h_q,kb h_q,le − h_q,ke h_q,lb), to the upper
+/// triangle of `g_bar`, a block over the cell's N nodes (`assembly` module docs).
 #[inline(always)]
 pub fn add_jacobian_hessian<const N: usize>(g_bar: &mut [f64], h: &[f64], w: f64) {
     let dofs = 2 * N;
     let (g_bar, h) = (&mut g_bar[..dofs * dofs], &h[..dofs]);
     for i in 0..dofs {
-        for j in 0..dofs {
+        for j in i..dofs {
             let (k, b, l, e) = (i / 2, i % 2, j / 2, j % 2);
             g_bar[i * dofs + j] += w * (h[i] * h[j] - h[2 * k + e] * h[2 * l + b]);
         }
     }
 }
 
-/// The stiffness from the curvature of the F-bar map, V⁰ Π : ∂²F/∂u∂u, with
-/// F = β Φ (Φ = ΔF F_n linear in u), ln β = ½(ln ΔJ̄ − ln ΔJ_p) and
-/// γ = ∂ ln β/∂u:
-///   Π:∂²F/∂u_i∂u_j = (γ_i γ_j + ∂γ_i/∂u_j) Π:F + β γ_i (Π g_l)_e + β γ_j (Π g_k)_b,
-///   ∂γ_i/∂u_j = ½(Ḡ_ij/ΔJ̄ − H̄_i H̄_j/ΔJ̄² + h_p,ke h_p,lb),
-/// for i = (k, b), j = (l, e), added to `block`. Standard kinematics has no
-/// such term (F is linear in u there); with it the F-bar tangent is consistent.
+/// The cell's part of ∂γ/∂u, Q_c = ½(Ḡ_c/ΔJ̄ − H̄ H̄ᵀ/ΔJ̄²), in place of
+/// Ḡ_c (upper triangle); ∂γ_i/∂u_j = Q_c,ij + ½ h_p,ke h_p,lb.
+#[inline(always)]
+pub fn cell_curvature<const N: usize>(g_bar: &mut [f64], h_bar: &[f64], dj_bar: f64) {
+    let dofs = 2 * N;
+    let (q, h_bar) = (&mut g_bar[..dofs * dofs], &h_bar[..dofs]);
+    for i in 0..dofs {
+        for j in i..dofs {
+            q[i * dofs + j] = 0.5 * (q[i * dofs + j] / dj_bar - h_bar[i] * h_bar[j] / (dj_bar * dj_bar));
+        }
+    }
+}
+
+/// One point's F-bar stiffness V⁰ (Bᵀ𝔸B + Π : ∂²F/∂u²), B = ∂F/∂u = f γᵀ + β G
+/// (f = F_{n+1} as a vector over (a, D), G the standard ∂F/∂u of g), added to
+/// the upper triangle of `block`:
+///   Bᵀ𝔸B = β² Gᵀ𝔸G + β (γ vᵀ + v γᵀ) + (f·𝔸f) γγᵀ with v = Gᵀ𝔸f,
+///   Π:∂²F_ij = (γ_i γ_j + ∂γ_i/∂u_j) Π:F + β (γ_i (Π g_l)_e + γ_j (Π g_k)_b),
+/// for i = (k, b), j = (l, e) and ∂γ/∂u from `cell_curvature`. Standard
+/// kinematics is β = 1, γ = 0 (`assembly::add_point_stiffness`).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn add_geometric_stiffness<const N: usize>(
+pub fn add_point_stiffness<const N: usize>(
     block: &mut [f64],
-    pi: &Mat2,
+    response: &PlaneResponse,
     f_new: &Tensor2,
     beta: f64,
     g: &[Vec2; N],
-    h_p: &[f64],
-    h_bar: &[f64],
-    g_bar: &[f64],
-    dj_bar: f64,
+    (gamma, h_p): (&Dofs, &[f64]),
+    q_c: &[f64],
     vol0: f64,
 ) {
     let dofs = 2 * N;
-    let (block, g_bar) = (&mut block[..dofs * dofs], &g_bar[..dofs * dofs]);
-    let (h_p, h_bar) = (&h_p[..dofs], &h_bar[..dofs]);
-    let pi_f: f64 = (0..2).flat_map(|a| (0..2).map(move |d| (a, d))).map(|(a, d)| pi[(a, d)] * f_new[(a, d)]).sum();
-    let gamma: Dofs = std::array::from_fn(|i| if i < dofs { 0.5 * (h_bar[i] / dj_bar - h_p[i]) } else { 0.0 });
-    // (Π g_k)_b for every (k, b)
-    let pg: Dofs =
-        std::array::from_fn(|i| if i < dofs { pi[(i % 2, 0)] * g[i / 2].x + pi[(i % 2, 1)] * g[i / 2].y } else { 0.0 });
+    add_point_stiffness_standard(&response.a, g, vol0 * beta * beta, block);
+    let (block, q_c, h_p) = (&mut block[..dofs * dofs], &q_c[..dofs * dofs], &h_p[..dofs]);
+    let a = &response.a;
+    let f = [f_new[(0, 0)], f_new[(0, 1)], f_new[(1, 0)], f_new[(1, 1)]];
+    let af: [f64; 4] = std::array::from_fn(|r| a[r][0] * f[0] + a[r][1] * f[1] + a[r][2] * f[2] + a[r][3] * f[3]);
+    let f_af = f[0] * af[0] + f[1] * af[1] + f[2] * af[2] + f[3] * af[3];
+    let pi_f = stress_power(&response.pi, f_new);
+    let pg = stress_on_gradients(&response.pi, g);
+    // v + Π g, the two terms that pair with β γ
+    let vp: Dofs = std::array::from_fn(|i| {
+        if i < dofs {
+            g[i / 2].x * af[2 * (i % 2)] + g[i / 2].y * af[2 * (i % 2) + 1] + pg[i]
+        } else {
+            0.0
+        }
+    });
+    let (gg, half_pf) = (f_af + pi_f, 0.5 * pi_f);
     for i in 0..dofs {
-        for j in 0..dofs {
+        for j in i..dofs {
             let (k, b, l, e) = (i / 2, i % 2, j / 2, j % 2);
-            let dgamma = 0.5
-                * (g_bar[i * dofs + j] / dj_bar - h_bar[i] * h_bar[j] / (dj_bar * dj_bar)
-                    + h_p[2 * k + e] * h_p[2 * l + b]);
-            block[i * dofs + j] +=
-                vol0 * ((gamma[i] * gamma[j] + dgamma) * pi_f + beta * (gamma[i] * pg[j] + gamma[j] * pg[i]));
+            block[i * dofs + j] += vol0
+                * (beta * (gamma[i] * vp[j] + vp[i] * gamma[j])
+                    + gg * gamma[i] * gamma[j]
+                    + pi_f * q_c[i * dofs + j]
+                    + half_pf * h_p[2 * k + e] * h_p[2 * l + b]);
         }
     }
 }

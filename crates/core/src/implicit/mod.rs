@@ -132,10 +132,34 @@ pub struct GrainSystem {
     /// The grid cell of each point (points share a cell when their stencils
     /// do), numbered in order of first appearance.
     cell_of_point: Vec<usize>,
+    /// The points of each cell, cell by cell in increasing order (cell c's
+    /// are `points_by_cell[cell_start[c]..cell_start[c + 1]]`): the tangent
+    /// sums a cell's point blocks before it adds them to K.
+    points_by_cell: Vec<u32>,
+    cell_start: Vec<u32>,
     /// Tangent entries of each cell's block (see `Pattern::point_slots`),
     /// `block_len` per cell.
     slots: Vec<u32>,
     solver: LinearSolver,
+}
+
+/// The points of each of `count` cells in increasing order, and where each
+/// cell's run starts (`GrainSystem::points_by_cell`).
+fn group_by_cell(cell_of_point: &[usize], count: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32; count + 1];
+    for &c in cell_of_point {
+        start[c + 1] += 1;
+    }
+    for c in 0..count {
+        start[c + 1] += start[c];
+    }
+    let mut next = start.clone();
+    let mut points = vec![0u32; cell_of_point.len()];
+    for (p, &c) in cell_of_point.iter().enumerate() {
+        points[next[c] as usize] = p as u32;
+        next[c] += 1;
+    }
+    (points, start)
 }
 
 /// A compliance W and what it was computed from: the factorisation
@@ -205,7 +229,8 @@ impl GrainSystem {
                     count
                 })
             })
-            .collect();
+            .collect::<Vec<usize>>();
+        let (points_by_cell, cell_start) = group_by_cell(&cell_of_point, cells.len());
         let solver = match previous {
             Some(prev) if prev.window == window && prev.nodes == nodes => prev.solver.symbolic_only(),
             _ => LinearSolver::new(),
@@ -233,6 +258,8 @@ impl GrainSystem {
             reference: None,
             pattern,
             cell_of_point,
+            points_by_cell,
+            cell_start,
             slots,
             solver,
         }

@@ -17,8 +17,8 @@
 //! than E's round-off, and the line search still guards E.
 
 use super::assembly::{
-    point_force, point_internal_force, point_stiffness, point_stiffness_of, project_positive, pulled_gradients,
-    PlaneResponse, MAX_DOFS,
+    add_point_stiffness, mirror_upper, point_internal_force, project_positive, pulled_gradients, Dofs, PlaneResponse,
+    MAX_DOFS,
 };
 use super::fbar;
 use super::linear_solve::Factorisation;
@@ -93,12 +93,10 @@ struct JacobianDerivatives {
 }
 
 /// The material's response at each point of an iterate: Π and 𝔸 = ∂Π/∂F,
-/// and with F-bar ∂F̄/∂u and the volume changes' derivatives. The residual
-/// computes it and the tangent at the same iterate reuses it.
+/// and with F-bar the volume changes' derivatives. The residual computes it
+/// and the tangent at the same iterate reuses it.
 struct Response {
     stress_and_tangent: Vec<PlaneResponse>,
-    /// ∂F̄/∂u per point (F-bar only), 4 × 2n values each.
-    derivative: Vec<f64>,
     jacobian: JacobianDerivatives,
 }
 
@@ -430,40 +428,13 @@ impl GrainSystem {
         d
     }
 
-    /// Per cell Ḡ_c = ∂²ΔJ̄_c/∂u², from the points' h_p (F-bar only).
-    /// (one block of `block_len` per cell).
-    fn jacobian_hessians<const N: usize>(&self, deformed: &Deformed, h: &[f64]) -> Vec<f64> {
-        let Some(cells) = &self.cells else { return Vec::new() };
-        let len = self.block_len();
-        let mut g_bar = vec![0.0; cells.count * len];
-        for (p, &c) in self.cell_of_point.iter().enumerate() {
-            let w = cells.weight[p] * deformed.dj[p];
-            fbar::add_jacobian_hessian::<N>(&mut g_bar[c * len..(c + 1) * len], &h[2 * N * p..2 * N * (p + 1)], w);
-        }
-        g_bar
-    }
-
-    /// ∂F_{n+1}/∂u of point `p` under F-bar (`fbar::deformation_gradient_derivative`), into `b`.
+    /// β and γ of point `p` under F-bar (`fbar::log_beta_gradient`).
     #[inline(always)]
-    fn fbar_derivative<const N: usize>(
-        &self,
-        p: usize,
-        g: &[Vec2; N],
-        deformed: &Deformed,
-        jd: &JacobianDerivatives,
-        b: &mut [f64],
-    ) {
+    fn fbar_factors<const N: usize>(&self, p: usize, deformed: &Deformed, jd: &JacobianDerivatives) -> (f64, Dofs) {
         let (c, dofs) = (self.cell_of_point[p], 2 * N);
         let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
-        let h_bar = &jd.h_bar[dofs * c..dofs * (c + 1)];
-        fbar::deformation_gradient_derivative(
-            beta,
-            g,
-            &deformed.f_new[p],
-            (h_bar, deformed.dj_bar[c]),
-            &jd.h[dofs * p..dofs * (p + 1)],
-            b,
-        );
+        let gamma = fbar::log_beta_gradient::<N>(&jd.h_bar[dofs * c..], deformed.dj_bar[c], &jd.h[dofs * p..]);
+        (beta, gamma)
     }
 
     /// Residual R = f_ext + f_int(u) + f_c − M a(u) (eq. A.4, a from eq. 12)
@@ -495,7 +466,6 @@ impl GrainSystem {
         let mut f_stiff = vec![0.0; n];
         let mut response = Response {
             stress_and_tangent: Vec::with_capacity(pts.len()),
-            derivative: vec![0.0; if self.cells.is_some() { 8 * N * pts.len() } else { 0 }],
             jacobian: self.jacobian_derivatives::<N>(deformed),
         };
         for p in 0..pts.len() {
@@ -505,9 +475,9 @@ impl GrainSystem {
             let fp = match &self.cells {
                 None => point_internal_force(&pi, &g, pts.vol0[p]),
                 Some(_) => {
-                    let b = &mut response.derivative[8 * N * p..8 * N * (p + 1)];
-                    self.fbar_derivative(p, &g, deformed, &response.jacobian, b);
-                    point_force::<N>(&pi, b, pts.vol0[p])
+                    let (beta, gamma) = self.fbar_factors::<N>(p, deformed, &response.jacobian);
+                    let pi = pi.fixed_view::<2, 2>(0, 0).into_owned();
+                    fbar::point_force(&pi, &f_new, beta, &g, &gamma, pts.vol0[p])
                 }
             };
             // Near F = I, where Π cancels, its rounding error is a few ε times
@@ -579,40 +549,56 @@ impl GrainSystem {
         let mut values = vec![0.0; self.pattern.nnz()];
         self.pattern.add_mass(&mut values, &self.mass, dt);
         let jd = &response.jacobian;
-        let g_bar = self.jacobian_hessians::<N>(deformed, &jd.h);
-        let block_len = 4 * N * N;
-        let mut block = [0.0; MAX_DOFS * MAX_DOFS];
-        let kp = &mut block[..block_len];
-        for p in 0..pts.len() {
-            let f_new = deformed.f_new[p];
-            let PlaneResponse { pi, a: a4 } = &response.stress_and_tangent[p];
-            let g = pulled_gradients::<N>(&pts.f[p], &self.stencils[p].grad);
-            let c = self.cell_of_point[p];
-            match &self.cells {
-                None => point_stiffness(a4, &g, pts.vol0[p], kp),
-                Some(_) => {
-                    point_stiffness_of::<N>(a4, &response.derivative[8 * N * p..8 * N * (p + 1)], pts.vol0[p], kp);
-                    let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
-                    fbar::add_geometric_stiffness(
-                        kp,
-                        pi,
-                        &f_new,
-                        beta,
-                        &g,
-                        &jd.h[2 * N * p..2 * N * (p + 1)],
-                        &jd.h_bar[2 * N * c..2 * N * (c + 1)],
-                        &g_bar[c * block_len..(c + 1) * block_len],
-                        deformed.dj_bar[c],
-                        pts.vol0[p],
-                    );
+        let (dofs, block_len) = (2 * N, 4 * N * N);
+        let (mut cell, mut point, mut q_c) =
+            ([0.0; MAX_DOFS * MAX_DOFS], [0.0; MAX_DOFS * MAX_DOFS], [0.0; MAX_DOFS * MAX_DOFS]);
+        for (c, points) in self.cell_start.windows(2).enumerate() {
+            let points = &self.points_by_cell[points[0] as usize..points[1] as usize];
+            cell[..block_len].fill(0.0);
+            if let Some(cells) = &self.cells {
+                q_c[..block_len].fill(0.0);
+                for &p in points {
+                    let (p, h) = (p as usize, &jd.h[dofs * p as usize..]);
+                    fbar::add_jacobian_hessian::<N>(&mut q_c, h, cells.weight[p] * deformed.dj[p]);
+                }
+                fbar::cell_curvature::<N>(&mut q_c, &jd.h_bar[dofs * c..], deformed.dj_bar[c]);
+            }
+            for &p in points {
+                let p = p as usize;
+                let g = pulled_gradients::<N>(&pts.f[p], &self.stencils[p].grad);
+                let response = &response.stress_and_tangent[p];
+                let target = if tangent == Tangent::Projected {
+                    point[..block_len].fill(0.0);
+                    &mut point
+                } else {
+                    &mut cell
+                };
+                match &self.cells {
+                    None => add_point_stiffness(&response.a, &g, pts.vol0[p], target),
+                    Some(_) => {
+                        let (beta, gamma) = self.fbar_factors::<N>(p, deformed, jd);
+                        let h_p = &jd.h[dofs * p..];
+                        let f_new = &deformed.f_new[p];
+                        fbar::add_point_stiffness(target, response, f_new, beta, &g, (&gamma, h_p), &q_c, pts.vol0[p]);
+                    }
+                }
+                if tangent == Tangent::Projected {
+                    mirror_upper::<N>(&mut point);
+                    project_positive(&mut point[..block_len], N);
+                    cell[..block_len].iter_mut().zip(&point[..block_len]).for_each(|(c, p)| *c += p);
                 }
             }
-            if tangent == Tangent::Projected {
-                project_positive(kp, N);
-            }
-            for (s, kv) in self.slots[c * block_len..(c + 1) * block_len].iter().zip(kp.iter()) {
-                if *s != u32::MAX {
-                    values[*s as usize] += kv;
+            let slots = &self.slots[c * block_len..(c + 1) * block_len];
+            let mut add = |slot: u32, v: f64| {
+                if slot != u32::MAX {
+                    values[slot as usize] += v;
+                }
+            };
+            for i in 0..dofs {
+                add(slots[i * dofs + i], cell[i * dofs + i]);
+                for j in i + 1..dofs {
+                    add(slots[i * dofs + j], cell[i * dofs + j]);
+                    add(slots[j * dofs + i], cell[i * dofs + j]);
                 }
             }
         }
