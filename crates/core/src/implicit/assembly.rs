@@ -11,8 +11,7 @@
 //! slice of (2n)² entries, [(2k + c) 2n + 2l + d].
 
 use crate::grid::{Mat2, Vec2, Window, MAX_STENCIL};
-use crate::material::{ij, Tensor2, Tensor4};
-
+use crate::material::Tensor2;
 /// The most unknowns of one point.
 pub const MAX_DOFS: usize = 2 * MAX_STENCIL;
 /// One value per unknown of a point (the first 2n are used).
@@ -123,29 +122,11 @@ pub fn pulled_gradients<const N: usize>(f_n: &Tensor2, grad: &[Vec2; MAX_STENCIL
 
 /// Internal force of one point on its N nodes: f_int,i = −V⁰ Π g_i (DESIGN §1).
 #[inline(always)]
-pub fn point_internal_force<const N: usize>(pi: &Tensor2, g: &[Vec2; N], vol0: f64) -> [Vec2; N] {
+pub fn point_internal_force<const N: usize>(pi: &Mat2, g: &[Vec2; N], vol0: f64) -> [Vec2; N] {
     std::array::from_fn(|k| {
         let gk = g[k];
         -vol0 * Vec2::new(pi[(0, 0)] * gk.x + pi[(0, 1)] * gk.y, pi[(1, 0)] * gk.x + pi[(1, 1)] * gk.y)
     })
-}
-
-/// The in-plane part of a point's material response, all that plane strain
-/// reads: Π_aD and 𝔸_aDbE over in-plane rows r = 2a + D (a, D, b, E ∈ {0, 1}).
-#[derive(Debug, Clone, Copy)]
-pub struct PlaneResponse {
-    pub pi: Mat2,
-    pub a: [[f64; 4]; 4],
-}
-
-impl PlaneResponse {
-    pub fn of(pi: &Tensor2, a4: &Tensor4) -> PlaneResponse {
-        let row = |r: usize| ij(r / 2, r % 2);
-        PlaneResponse {
-            pi: pi.fixed_view::<2, 2>(0, 0).into_owned(),
-            a: std::array::from_fn(|r| std::array::from_fn(|s| a4[(row(r), row(s))])),
-        }
-    }
 }
 
 /// Adds `scale` Gᵀ𝔸G, one point's stiffness over its N nodes, to the upper

@@ -27,7 +27,7 @@ fn update<const N: usize>(grain: &mut Grain, grid: &Grid, dt: f64) {
         let pi = grain.material.first_piola(&pts.f[p]);
         // Pulled back to t_n with F_inc = I, the force kernel is f_i = −V⁰ Π Fᵀ∇N_i.
         let g = pulled_gradients::<N>(&pts.f[p], &st.grad);
-        let fp = point_internal_force(&pi, &g, pts.vol0[p]);
+        let fp = point_internal_force(&pi.fixed_view::<2, 2>(0, 0).into_owned(), &g, pts.vol0[p]);
         for k in 0..N {
             let l = window.local(st.node(k)).expect("stencil inside its window");
             mass[l] += pts.mass[p] * st.n[k];

@@ -9,9 +9,9 @@
 //! A nearly incompressible grain then has one volume constraint per cell
 //! instead of one per point.
 
-use super::assembly::{add_point_stiffness as add_point_stiffness_standard, Dofs, PlaneResponse};
+use super::assembly::{add_point_stiffness as add_point_stiffness_standard, Dofs};
 use crate::grid::{Mat2, Vec2};
-use crate::material::Tensor2;
+use crate::material::{PlaneResponse, Tensor2};
 
 /// How a point's F follows the nodal displacement.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -17,8 +17,7 @@
 //! than E's round-off, and the line search still guards E.
 
 use super::assembly::{
-    add_point_stiffness, mirror_upper, point_internal_force, project_positive, pulled_gradients, Dofs, PlaneResponse,
-    MAX_DOFS,
+    add_point_stiffness, mirror_upper, point_internal_force, project_positive, pulled_gradients, Dofs, MAX_DOFS,
 };
 use super::fbar;
 use super::linear_solve::Factorisation;
@@ -26,7 +25,7 @@ use super::{since, Deformed, GrainSystem};
 use crate::error::{NewtonRecord, SolverError};
 use crate::grain::Grain;
 use crate::grid::Vec2;
-use crate::material::Hyperelastic;
+use crate::material::{Hyperelastic, PlaneResponse};
 use std::time::Instant;
 
 /// Tolerances of eq. (16) and the residual guard.
@@ -470,20 +469,20 @@ impl GrainSystem {
         };
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
-            let (pi, a4) = grain.material.stress_and_tangent(&f_new);
+            let plane = grain.material.plane_stress_and_tangent(&f_new);
             let g = pulled_gradients::<N>(&pts.f[p], &self.stencils[p].grad);
             let fp = match &self.cells {
-                None => point_internal_force(&pi, &g, pts.vol0[p]),
+                None => point_internal_force(&plane.pi, &g, pts.vol0[p]),
                 Some(_) => {
                     let (beta, gamma) = self.fbar_factors::<N>(p, deformed, &response.jacobian);
-                    let pi = pi.fixed_view::<2, 2>(0, 0).into_owned();
-                    fbar::point_force(&pi, &f_new, beta, &g, &gamma, pts.vol0[p])
+                    fbar::point_force(&plane.pi, &f_new, beta, &g, &gamma, pts.vol0[p])
                 }
             };
-            // Near F = I, where Π cancels, its rounding error is a few ε times
-            // the stiffness |𝔸| |F|, not ε |Π|.
-            let stiffness = a4.norm() * f_new.norm();
-            response.stress_and_tangent.push(PlaneResponse::of(&pi, &a4));
+            // Near F = I, where Π cancels, the rounding error of the in-plane Π
+            // the residual reads is a few ε times the in-plane stiffness |𝔸| |F|,
+            // not ε |Π|.
+            let stiffness = plane.tangent_norm() * f_new.norm();
+            response.stress_and_tangent.push(plane);
             for k in 0..N {
                 let a = self.stencil_nodes[p][k];
                 if a != u32::MAX {

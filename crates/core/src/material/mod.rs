@@ -11,7 +11,7 @@ mod linear_elastic;
 mod neo_hookean;
 mod saint_venant_kirchhoff;
 
-use nalgebra::{Matrix3, SMatrix};
+use nalgebra::{Matrix2, Matrix3, SMatrix};
 
 pub use linear_elastic::LinearElastic;
 pub use neo_hookean::NeoHookean;
@@ -21,6 +21,31 @@ pub use saint_venant_kirchhoff::SaintVenantKirchhoff;
 pub type Tensor2 = Matrix3<f64>;
 /// Fourth-order tensor ∂Π/∂F in 9×9 matrix form (see module docs).
 pub type Tensor4 = SMatrix<f64, 9, 9>;
+
+/// The in-plane part of the response to a plane-strain F (F₃₃ = 1, no
+/// out-of-plane shear), all that a 2D grain reads: Π_aD and 𝔸_aDbE over
+/// rows r = 2a + D (a, D, b, E ∈ {0, 1}).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlaneResponse {
+    pub pi: Matrix2<f64>,
+    pub a: [[f64; 4]; 4],
+}
+
+impl PlaneResponse {
+    /// The in-plane components of a full response.
+    pub fn of(pi: &Tensor2, a4: &Tensor4) -> PlaneResponse {
+        let row = |r: usize| ij(r / 2, r % 2);
+        PlaneResponse {
+            pi: pi.fixed_view::<2, 2>(0, 0).into_owned(),
+            a: std::array::from_fn(|r| std::array::from_fn(|s| a4[(row(r), row(s))])),
+        }
+    }
+
+    /// Frobenius norm of the in-plane 𝔸.
+    pub fn tangent_norm(&self) -> f64 {
+        self.a.iter().flatten().map(|x| x * x).sum::<f64>().sqrt()
+    }
+}
 
 /// Row of component `(i, j)` of a 3×3 tensor in the 9×9 tangent.
 #[inline]
@@ -41,6 +66,12 @@ pub trait Hyperelastic {
     /// difference of terms of order the stress, so this is what says whether
     /// a change of W is resolved at all.
     fn energy_scale(&self, f: &Tensor2) -> f64;
+    /// Π and 𝔸 of a plane-strain F, in-plane components only; a law may
+    /// override it with a cheaper 2×2 computation.
+    fn plane_stress_and_tangent(&self, f: &Tensor2) -> PlaneResponse {
+        let (pi, a4) = self.stress_and_tangent(f);
+        PlaneResponse::of(&pi, &a4)
+    }
     /// `energy` and `energy_scale` together, for a law whose two share work.
     fn energy_and_scale(&self, f: &Tensor2) -> (f64, f64) {
         (self.energy(f), self.energy_scale(f))
@@ -75,6 +106,10 @@ impl Hyperelastic for Material {
     #[inline]
     fn stress_and_tangent(&self, f: &Tensor2) -> (Tensor2, Tensor4) {
         on_law!(self, law => law.stress_and_tangent(f))
+    }
+    #[inline]
+    fn plane_stress_and_tangent(&self, f: &Tensor2) -> PlaneResponse {
+        on_law!(self, law => law.plane_stress_and_tangent(f))
     }
     #[inline]
     fn energy(&self, f: &Tensor2) -> f64 {

@@ -1,7 +1,8 @@
 //! Compressible Neo-Hookean: S = (λ ln J − μ) C⁻¹ + μ I (eq. 18), so
 //! Π = F S = μ (F − F⁻ᵀ) + λ ln J F⁻ᵀ.
 
-use super::{Hyperelastic, Lame, Tensor2, Tensor4};
+use super::{Hyperelastic, Lame, PlaneResponse, Tensor2, Tensor4};
+use nalgebra::Matrix2;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NeoHookean(pub Lame);
@@ -40,6 +41,31 @@ impl Hyperelastic for NeoHookean {
         });
         let pi = (f - inv.transpose()) * mu + inv.transpose() * (lambda * ln_j);
         (pi, a)
+    }
+
+    /// The same law on the in-plane 2×2 block of F: with F₃₃ = 1, J and the
+    /// in-plane F⁻¹ are those of the block.
+    #[inline]
+    fn plane_stress_and_tangent(&self, f: &Tensor2) -> PlaneResponse {
+        let Lame { lambda, mu } = self.0;
+        let f2: Matrix2<f64> = f.fixed_view::<2, 2>(0, 0).into_owned();
+        let j = f2.determinant();
+        let inv = Matrix2::new(f2[(1, 1)], -f2[(0, 1)], -f2[(1, 0)], f2[(0, 0)]) / j;
+        let ln_j = j.ln();
+        let c = mu - lambda * ln_j;
+        let a = std::array::from_fn(|row| {
+            std::array::from_fn(|col| {
+                let (i, jj, k, l) = (row / 2, row % 2, col / 2, col % 2);
+                let v = c * inv[(jj, k)] * inv[(l, i)] + lambda * inv[(jj, i)] * inv[(l, k)];
+                if i == k && jj == l {
+                    v + mu
+                } else {
+                    v
+                }
+            })
+        });
+        let pi = (f2 - inv.transpose()) * mu + inv.transpose() * (lambda * ln_j);
+        PlaneResponse { pi, a }
     }
 
     /// W = μ/2 (tr C − 3) − μ ln J + λ/2 (ln J)².

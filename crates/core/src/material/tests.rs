@@ -130,3 +130,31 @@ fn equivalent_strain_of_pure_shear_and_dilation() {
     let dev2 = (gl[(0, 0)] - tr).powi(2) + (gl[(1, 1)] - tr).powi(2) + tr * tr + 2.0 * gl[(0, 1)].powi(2);
     assert!((equivalent_strain(&f) - (2.0 / 3.0 * dev2).sqrt()).abs() < 1e-15);
 }
+
+/// The in-plane response of a plane-strain F against the in-plane components
+/// of the full 3×3 law (reference: `PlaneResponse::of` of `stress_and_tangent`,
+/// the default every law inherits). A law's 2×2 fast path computes the same
+/// formula in other arithmetic (the 2×2 inverse for the 3×3 one), so the two
+/// agree to round-off, 1e-12 of |Π| and |𝔸|; a wrong term is O(1).
+#[test]
+fn plane_response_is_the_in_plane_part_of_the_full_one() {
+    let plane_strain = [
+        Tensor2::new(0.9, 0.15, 0.0, -0.05, 0.92, 0.0, 0.0, 0.0, 1.0),
+        Tensor2::new(1.3, -0.4, 0.0, 0.25, 0.6, 0.0, 0.0, 0.0, 1.0),
+    ];
+    for (name, m) in laws() {
+        for f in plane_strain {
+            let (pi, a4) = m.stress_and_tangent(&f);
+            let full = PlaneResponse::of(&pi, &a4);
+            let plane = m.plane_stress_and_tangent(&f);
+            let stress_error = (plane.pi - full.pi).norm() / full.pi.norm();
+            let tangent_error =
+                plane.a.iter().flatten().zip(full.a.iter().flatten()).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt()
+                    / full.tangent_norm();
+            assert!(
+                stress_error < 1e-12 && tangent_error < 1e-12,
+                "{name}: Π off by {stress_error:e}, 𝔸 by {tangent_error:e}"
+            );
+        }
+    }
+}
