@@ -128,6 +128,9 @@ pub struct StepReport {
     /// scale at each accepted update (`Model::coupled_iteration`; empty
     /// where the update is not damped): g rises along them.
     pub dual: Vec<(f64, f64)>,
+    /// Trials of the damped contact update under which a grain could not
+    /// solve (`Model::coupled_iteration`), each followed by a shorter one.
+    pub unsolvable_trials: usize,
 }
 
 type ContactKey = (usize, Body, NodeIndex);
@@ -274,6 +277,7 @@ impl Model {
         report.comm_seconds = comm.seconds;
         report.largest_move = largest_move;
         report.dual = coupled.dual;
+        report.unsolvable_trials = coupled.unsolvable_trials;
         for s in systems.iter().flatten() {
             report.timings += s.timings;
         }
@@ -434,6 +438,8 @@ impl Model {
     /// linearised problem that `delassus::solve` solves), so f̂ − f is an ascent
     /// direction (∇g·(f̂ − f) ≥ ½ Δt (f̂ − f)ᵀ W (f̂ − f) > 0), the segment to f̂
     /// stays feasible, and backtracking along it until Armijo's condition holds
+    /// (a trial under which a grain cannot solve, its Newton stalling or a
+    /// point inverting, leaves g unknown and is backtracked alike)
     /// makes g rise at every accepted update: a feasible-direction method on a
     /// concave function with Lipschitz gradient, whose limit points are
     /// maxima (Bertsekas, *Nonlinear Programming*, 1999, §2.2), where each
@@ -453,6 +459,7 @@ impl Model {
         comm: &mut Timed,
     ) -> Result<Coupled, SolverError> {
         let (mut newton, mut solves, mut history, mut accepted) = (0, 0, Vec::new(), Vec::new());
+        let mut unsolvable_trials = 0;
         let damped = params.coupling == Coupling::Delassus && self.frictionless(contacts.mine, comm)?;
         let mut search: Option<DualSearch> = None;
         loop {
@@ -464,8 +471,24 @@ impl Model {
                 .filter_map(|((s, g), (fe, fc))| s.as_mut().map(|s| (s, g, fe, fc)))
                 .map(|(s, g, fe, fc)| s.solve(g, params.dt, fe, fc, &params.newton).map(|h| h.len()))
                 .collect();
-            newton += agree(comm, counts.map(|c| c.into_iter().max().unwrap_or(0) as f64))? as usize;
+            let counts = agree(comm, counts.map(|c| c.into_iter().max().unwrap_or(0) as f64));
             solves += 1;
+            let counts = match (counts, search.as_mut()) {
+                // A grain that cannot solve under the trial forces (Newton stalls, or
+                // a point inverts) leaves g unknown there: the trial is rejected
+                // like one that does not raise g, and the forces move back
+                // towards those the grains last solved under.
+                (Err(e), Some(s)) if !matches!(e, SolverError::Communication { .. }) => {
+                    if s.step <= DUAL_MIN_STEP || solves >= params.contact_max_iterations {
+                        return Err(e);
+                    }
+                    (s.step, unsolvable_trials) = (0.5 * s.step, unsolvable_trials + 1);
+                    contacts.set_forces(&s.trial(), comm)?;
+                    continue;
+                }
+                (counts, _) => counts?,
+            };
+            newton += counts as usize;
             let (start, waited) = (Instant::now(), comm.seconds);
             let dual = if damped { Some(self.dual(systems, contacts.mine, params.dt, comm)?) } else { None };
             if let (Some(s), Some(value)) = (search.as_mut(), dual) {
@@ -489,7 +512,7 @@ impl Model {
             *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
             history.push(update.change);
             if update.change <= params.contact_tol {
-                return Ok(Coupled { newton, solves, dual: accepted });
+                return Ok(Coupled { newton, solves, dual: accepted, unsolvable_trials });
             }
             if solves >= params.contact_max_iterations || (params.give_up_on_stall && stalled(&history)) {
                 return Err(SolverError::ContactNotConverged { history });
@@ -671,6 +694,7 @@ impl Model {
             comm_seconds: 0.0,
             largest_move: 0.0,
             dual: Vec::new(),
+            unsolvable_trials: 0,
         })
     }
 }
@@ -734,6 +758,8 @@ struct Coupled {
     solves: usize,
     /// The dual function and its round-off scale at each accepted update.
     dual: Vec<(f64, f64)>,
+    /// Trials rejected because a grain could not solve under them.
+    unsolvable_trials: usize,
 }
 
 /// One contact update (`Model::update_contacts`).

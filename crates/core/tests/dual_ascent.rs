@@ -47,3 +47,43 @@ fn the_dual_function_rises_at_every_accepted_contact_update() {
     println!("most updates in a step: {updates}; retries: {retries}; smallest rise: {worst:.3e} × g's rounding");
     assert!(updates >= 3, "no step needed more than {updates} contact updates: the test checks nothing");
 }
+
+/// The same compression with Newton capped at 6 to 12 iterations, so that
+/// grains fail to solve under some trial forces of the damped update: each
+/// such trial is backtracked like one that does not raise g (g is unknown
+/// where a grain has no solution), and the steps still converge at
+/// Δt = 20 µs or a retry below it, with g rising along every step's accepted
+/// updates. Reference: the same Armijo bound as above. Which trials fail
+/// depends on the cap and on the trajectory, so the test sums the backtracked
+/// trials over four caps and asserts that the path was taken at all (else it
+/// checks nothing).
+#[test]
+fn a_trial_under_which_a_grain_cannot_solve_is_backtracked() {
+    let mut backtracked = 0;
+    for cap in [6, 8, 10, 12] {
+        let mut model = hex_stack(3, 3, 3e-3, 6.0, 0.0, 5e-5);
+        let (mut cache, mut dt, mut here) = (Vec::new(), 2e-5, 0);
+        while model.time < 1.2e-3 - 1e-12 {
+            let mut params = StepParams { give_up_on_stall: true, ..StepParams::with_dt(dt) };
+            params.newton.max_iterations = cap;
+            let report = match model.step(&params, &mut cache) {
+                Ok(report) => report,
+                Err(_) if dt > 2e-5 / 16.0 => {
+                    dt *= 0.5;
+                    continue;
+                }
+                Err(e) => panic!("cap {cap}: t = {:.4e} s at Δt = {dt:.1e} s: {e}", model.time),
+            };
+            for w in report.dual.windows(2) {
+                let ((g0, s0), (g1, s1)) = (w[0], w[1]);
+                let floor = -1e3 * f64::EPSILON * (s0 + s1);
+                assert!(g1 - g0 >= floor, "cap {cap}: t = {:.4e} s: g fell from {g0:e} to {g1:e}", model.time);
+            }
+            here += report.unsolvable_trials;
+            dt = 2e-5;
+        }
+        println!("Newton capped at {cap}: {here} trials backtracked because a grain could not solve");
+        backtracked += here;
+    }
+    assert!(backtracked > 0, "no grain failed under a trial: the test checks nothing");
+}
