@@ -151,7 +151,7 @@ def _prepare_restart_dir(out: Path, ck) -> None:
     of the same run (its ``scenario.toml`` is the checkpoint's scenario), or one holding
     nothing but checkpoints (then the outputs start afresh at the checkpoint's step)."""
     from .config import load_scenario
-    from .io import atomic_write_text
+    from .io import atomic_write_text, remove_temporaries
 
     if out.exists() and not out.is_dir():
         raise OutputError(f"output path {out} exists and is not a directory; choose another path")
@@ -184,6 +184,7 @@ def _prepare_restart_dir(out: Path, ck) -> None:
             pass
     except OSError as e:
         raise OutputError(f"cannot write in output directory {out}: {e.strerror or e}") from e
+    remove_temporaries(out)
 
 
 def run_in_directory(

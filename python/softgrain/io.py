@@ -378,6 +378,19 @@ OWN_OUTPUTS = (
 OWN_DIRS = ("frames", "contacts")
 
 
+def remove_temporaries(run: Path) -> list[Path]:
+    """Remove the temporary files a killed run left in its directory ``run`` and in its
+    ``frames/`` and ``contacts/`` (the names :func:`_atomic_path` gives, which carry
+    :data:`TMP_MARKER`), before a restart writes there again; returns them."""
+    removed = []
+    for d in (run, *(run / name for name in OWN_DIRS)):
+        for tmp in sorted(d.glob(f".*{TMP_MARKER}*")) if d.is_dir() else ():
+            if tmp.is_file():
+                tmp.unlink()
+                removed.append(tmp)
+    return removed
+
+
 def prepare_output_dir(path: str | os.PathLike, overwrite: bool) -> Path:
     """Create (or reuse) the run directory ``path`` and return it.
 

@@ -128,6 +128,26 @@ def test_a_series_of_an_earlier_softgrain_is_named_as_such_on_restart(tmp_path, 
     assert series.read_bytes() == before
 
 
+def test_a_restart_removes_the_temporary_files_a_killed_run_left(one_go, tmp_path):
+    """Issue 14: a run killed while writing its checkpoint or a frame leaves the temporary
+    file of that write (`.checkpoint.h5.sgtmp-…`), which no restart removed. The restart
+    removes softgrain's temporaries in the run directory and in frames/ and contacts/,
+    leaves a user's files there alone, and still ends with the files of the run in one go."""
+    _, ref_out = one_go
+    sim, out = start(tmp_path / "out")
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=50) == 0
+    left = [out / ".checkpoint.h5.sgtmp-k1ll3d.h5", out / "frames" / ".points_00000100.vtu.sgtmp-x.vtu"]
+    for tmp in left:
+        tmp.write_bytes(b"half a file")
+    notes = out / "frames" / "notes.txt"
+    notes.write_text("mine")
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 0
+    assert not any(tmp.exists() for tmp in left)
+    assert notes.read_text() == "mine"
+    notes.unlink()
+    assert files(out) == files(ref_out)
+
+
 def test_a_torn_series_is_refused_on_restart(tmp_path, capsys):
     """Issue 14: a series.csv whose last row was cut in the middle of a number (no line break
     at the end) was continued, keeping the wrong value. The restart refuses it, naming the
