@@ -39,13 +39,6 @@ enum Factor {
     Lu(Lu<u32, f64>),
 }
 
-/// Which factorisation solved the last system.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Factorisation {
-    Cholesky,
-    Lu,
-}
-
 /// Grains of at least this many dofs are factorised supernodally (dense
 /// blocks of L), smaller ones column by column (simplicial). On the §6.1
 /// grain (`benchmarks/single_grain.py`, 316, 1258 and 5030 material points at
@@ -85,11 +78,13 @@ impl LinearSolver {
         Self::default()
     }
 
-    /// Factorises K (`values` on `pattern`) and keeps the factorisation.
-    pub fn factorise(&mut self, pattern: &Pattern, values: &[f64]) -> Result<Factorisation, String> {
+    /// Factorises K (`values` on `pattern`) by Cholesky and keeps the
+    /// factorisation; false, keeping none, where a pivot is not positive
+    /// (K is not positive definite). Newton then projects K instead
+    /// (`GrainSystem::descent_direction`): an LU of it would be thrown away.
+    pub fn cholesky(&mut self, pattern: &Pattern, values: &[f64]) -> Result<bool, String> {
         let n = pattern.n_dofs();
         let sym = SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
-        let k = SparseColMatRef::new(sym, values);
         if self.llt.is_none() {
             self.llt = Some(Cholesky::analyse(sym)?);
         }
@@ -97,28 +92,32 @@ impl LinearSolver {
         let c = self.llt.as_mut().expect("analysed above");
         let numeric = c.symbolic.factorize_numeric_llt(
             &mut c.values,
-            k,
+            SparseColMatRef::new(sym, values),
             Side::Lower,
             Default::default(),
             Par::Seq,
             MemStack::new(&mut c.workspace),
             Default::default(),
         );
-        match numeric {
-            Ok(_) => {
-                self.last = Some(Factor::Llt);
-                Ok(Factorisation::Cholesky)
-            }
-            // The only error of the numeric factorisation: a pivot that is not positive.
-            Err(_) => {
-                if self.lu.is_none() {
-                    self.lu = Some(SymbolicLu::try_new(sym).map_err(|e| format!("{e:?}"))?);
-                }
-                let lu = Lu::try_new_with_symbolic(self.lu.clone().unwrap(), k).map_err(|e| format!("{e:?}"))?;
-                self.last = Some(Factor::Lu(lu));
-                Ok(Factorisation::Lu)
-            }
+        // The only error of the numeric factorisation: a pivot that is not positive.
+        self.last = numeric.is_ok().then_some(Factor::Llt);
+        Ok(numeric.is_ok())
+    }
+
+    /// Factorises K and keeps the factorisation: Cholesky, else LU.
+    pub fn factorise(&mut self, pattern: &Pattern, values: &[f64]) -> Result<(), String> {
+        if self.cholesky(pattern, values)? {
+            return Ok(());
         }
+        let n = pattern.n_dofs();
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
+        if self.lu.is_none() {
+            self.lu = Some(SymbolicLu::try_new(sym).map_err(|e| format!("{e:?}"))?);
+        }
+        let k = SparseColMatRef::new(sym, values);
+        let lu = Lu::try_new_with_symbolic(self.lu.clone().unwrap(), k).map_err(|e| format!("{e:?}"))?;
+        self.last = Some(Factor::Lu(lu));
+        Ok(())
     }
 
     /// This solver's symbolic analyses without its last factorisation: what a

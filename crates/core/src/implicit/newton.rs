@@ -20,7 +20,6 @@ use super::assembly::{
     add_point_stiffness, mirror_upper, point_internal_force, project_positive, pulled_gradients, Dofs, MAX_DOFS,
 };
 use super::fbar;
-use super::linear_solve::Factorisation;
 use super::{since, Deformed, GrainSystem};
 use crate::error::{NewtonRecord, SolverError};
 use crate::grain::Grain;
@@ -269,12 +268,12 @@ impl GrainSystem {
         }
         let values = self.timed_stiffness(grain, dt, (deformed, response), Tangent::Consistent);
         let start = Instant::now();
-        let factorised = self.solver.factorise(&self.pattern, &values);
+        let factorised = self.solver.cholesky(&self.pattern, &values);
         self.timings.factorisation += since(start);
         match factorised {
-            Ok(Factorisation::Cholesky) => return self.solve_direction(r),
+            Ok(true) => return self.solve_direction(r),
             Err(message) => return Err(SolverError::Factorisation { grain: self.grain_id, message }),
-            Ok(Factorisation::Lu) => {}
+            Ok(false) => {}
         }
         let mut projected = self.timed_stiffness(grain, dt, (deformed, response), Tangent::Projected);
         let mut tau = 0.0;
@@ -286,9 +285,9 @@ impl GrainSystem {
                 tau = next;
             }
             let start = Instant::now();
-            let factorised = self.solver.factorise(&self.pattern, &projected);
+            let factorised = self.solver.cholesky(&self.pattern, &projected);
             self.timings.factorisation += since(start);
-            if factorised.is_err() {
+            if factorised != Ok(true) {
                 continue;
             }
             if let Ok(du) = self.solve_direction(r) {
@@ -687,7 +686,7 @@ mod tests {
             let mut r = vec![0.0; 2 * n];
             let (_, response) = sys.residual(&grain, dt, (&zero, &zero), &at.deformed, &mut r).unwrap();
             let values = sys.stiffness(&grain, dt, (&at.deformed, &response), Tangent::Consistent);
-            assert_eq!(sys.solver.factorise(&sys.pattern, &values), Ok(Factorisation::Cholesky));
+            assert_eq!(sys.solver.cholesky(&sys.pattern, &values), Ok(true));
             assert_eq!(sys.solver.is_supernodal(), supernodal, "{} dofs", 2 * n);
             let mut x = r.clone();
             sys.solver.solve_last(&mut x, 2 * n).unwrap();
