@@ -1,6 +1,10 @@
 """The small compaction (examples/compaction/small.toml: 30 grains from the
 bundled DEM packing, top wall at 2 m/s) run past jamming, end to end through
-the command line: run, analyse, plot.
+the command line: run, analyse, plot. The runs take the adaptive step from
+Δt = 10 µs (`LARGE_STEPS`) instead of the file's 1 µs, which `make demo` runs:
+a tenth of the steps, so that the suite stays within its minutes, and the
+stiffer test of the two for what is asserted below (a point moves ten times
+as far in a step).
 
 References and tolerances:
 - eq. (20), ln(V_S/V_Si) = ln(Φ/Φ_i) + ε with the box width fixed, is an
@@ -32,6 +36,8 @@ from ..conftest import ROOT
 
 SMALL = ROOT / "examples" / "compaction" / "small.toml"
 H = 4e-4  # the example's cell size
+#: Δt from 10 µs, and rows and frames as often in time as the file's.
+LARGE_STEPS = ["time.dt=1e-5", "output.every=2", "output.vtk_every=20"]
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +46,7 @@ def runs(tmp_path_factory):
     out = {}
     for name, sets in (("lambda3", []), ("lambda0", ["material.0.lambda=0", "stop.phi=0.84"]),
                        ("lambda100", ["material.0.lambda=1e8", "stop.phi=0.84"])):  # fmt: skip
+        sets = LARGE_STEPS + sets
         args = ["run", str(SMALL), "-o", str(base / name), "-q"] + [a for s in sets for a in ("--set", s)]
         assert main(args) == 0, name
         out[name] = base / name

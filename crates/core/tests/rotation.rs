@@ -250,7 +250,12 @@ const RESOLUTIONS: [f64; 3] = [10.0, 20.0, 40.0];
 #[test]
 fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids() {
     let (v0, mu) = (0.2, 0.5);
-    let runs = RESOLUTIONS.map(|cells| roll(APIC, cells, mu, 0.0, v0, 5e-5, 27e-3));
+    // One thread per resolution: the coarser two run beside the finest, which takes the longest.
+    let runs = std::thread::scope(|s| {
+        RESOLUTIONS
+            .map(|cells| s.spawn(move || roll(APIC, cells, mu, 0.0, v0, 5e-5, 27e-3)))
+            .map(|run| run.join().expect("a rolling run"))
+    });
     let ratio = runs.each_ref().map(|r| r.spin_acceleration(1e-3, 10e-3) / -r.acceleration(1e-3, 10e-3));
     let errors = ratio.map(|q| q / 2.0 - 1.0);
     let extrapolated = 2.0 * ratio[2] - ratio[1];
@@ -266,25 +271,32 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
     assert!((extrapolated / 2.0 - 1.0).abs() < 0.01, "extrapolated ratio {extrapolated}");
 }
 
-/// The same spin-up and final speed (μ_f = 0.5), and the roll down 20° of
-/// μ_f = 0.2, on quadratic B-splines, for the record (`cargo test --release --test rotation
-/// -- --ignored --nocapture`): smoother shape functions do not remove the
-/// rolling resistance of the grid's contact nodes.
+/// For the record (`cargo test --release --test rotation -- --ignored
+/// --nocapture`): the roll down 20° of μ_f = 0.2 (tan θ = 0.36 < 3 μ_f) at
+/// D/h = 10, 20, 40, which should be (2/3) g sin θ; the grid's rolling
+/// resistance (above) makes it 2–12 % slower, not monotone in h. Then the same
+/// spin-up, final speed and roll on quadratic B-splines: smoother shape
+/// functions do not remove the rolling resistance of the grid's contact nodes.
 #[test]
-#[ignore = "a record, 2 minutes: run with --ignored"]
-fn rolling_on_quadratic_b_splines() {
-    let (v0, theta) = (0.2, 20f64.to_radians());
+#[ignore = "a record, 3 minutes: run with --ignored"]
+fn rolling_records() {
+    let (v0, mu, theta) = (0.2, 0.2, 20f64.to_radians());
+    let reference = 2.0 / 3.0 * G * theta.sin();
+    for cells in RESOLUTIONS {
+        let rolling = roll(APIC, cells, mu, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
+        println!("bilinear, D/h = {cells}: 20° roll {:.4} of (2/3) g sin θ", rolling / reference);
+    }
     for cells in RESOLUTIONS {
         let h = D / cells;
         let grid = Grid::new(Vec2::new(0.37 * h, -0.21 * h), h).with_shape(ShapeFunctions::QuadraticBSpline);
         let sliding = roll_on(grid, APIC, 0.5, 0.0, v0, 5e-5, 27e-3);
         let ratio = sliding.spin_acceleration(1e-3, 10e-3) / -sliding.acceleration(1e-3, 10e-3);
         let speed = sliding.mean(20e-3, 27e-3).0 / v0;
-        let rolling = roll_on(grid, APIC, 0.2, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
+        let rolling = roll_on(grid, APIC, mu, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
         println!(
-            "D/h = {cells}: spin-up / deceleration {ratio:.4} (2), final speed {speed:.4} v0 (0.6667), \
-             20° roll {:.4} of (2/3) g sin θ",
-            rolling / (2.0 / 3.0 * G * theta.sin())
+            "quadratic B-spline, D/h = {cells}: spin-up / deceleration {ratio:.4} (2), final speed {speed:.4} v0 \
+             (0.6667), 20° roll {:.4} of (2/3) g sin θ",
+            rolling / reference
         );
     }
 }
@@ -292,23 +304,14 @@ fn rolling_on_quadratic_b_splines() {
 /// The disk released at rest on an incline of μ_f = 0.2 (3 μ_f = 0.6) at
 /// θ = 40° (tan θ = 0.84) slides at a = g (sin θ − μ_f cos θ): within 2 %
 /// (what the normal force's ringing leaves in a least-squares slope over
-/// 2–20 ms). At θ = 20° (tan θ = 0.36) it should roll at (2/3) g sin θ; the
-/// grid's rolling resistance (above) makes that 2–12 % slower, not monotone
-/// in h, so it is printed for the record, not asserted.
+/// 2–20 ms). Below tan θ = 3 μ_f it should roll; how far the grid's rolling
+/// resistance keeps it from (2/3) g sin θ is recorded by `rolling_records`.
 #[test]
 fn a_disk_on_an_incline_steeper_than_tan_theta_3_mu_slides() {
     let mu = 0.2;
     let slides = 40f64.to_radians();
     let a = roll(APIC, 20.0, mu, slides, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
     let expected = G * (slides.sin() - mu * slides.cos());
-    let rolls = 20f64.to_radians();
-    let rolling = RESOLUTIONS.map(|cells| roll(APIC, cells, mu, rolls, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3));
-    let reference = 2.0 / 3.0 * G * rolls.sin();
-    println!(
-        "incline 40°: a = {a:.4} m/s² vs {expected:.4}; 20°: a / ((2/3) g sin θ) = {:.4}, {:.4}, {:.4} at D/h = 10, 20, 40",
-        rolling[0] / reference,
-        rolling[1] / reference,
-        rolling[2] / reference
-    );
+    println!("incline 40°: a = {a:.4} m/s² vs {expected:.4}");
     assert!((a / expected - 1.0).abs() < 0.02, "θ = 40°: a = {a} m/s², expected {expected}");
 }
