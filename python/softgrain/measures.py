@@ -19,8 +19,11 @@ COLUMNS = (
     "coordination_number_no_rattlers", "gamma_eq_std", "gamma_eq_exkurt", "J_std", "J_exkurt",
 )  # fmt: skip
 
-#: A grain with fewer contacts than this (grains and walls counted) is a rattler.
-RATTLER_CONTACTS = 2
+#: A grain with fewer contacts than this (grains and walls counted) is a rattler: a
+#: frictionless disk is held only by d + 1 = 3 contacts or more (O'Hern, Silbert, Liu &
+#: Nagel, PRE 68, 011306, 2003), so one with fewer carries no load of the network. The
+#: one definition, for the DEM packings (`softgrain.pack`) and the study's Z alike.
+RATTLER_CONTACTS = 3
 
 
 @dataclass(frozen=True)
@@ -80,28 +83,32 @@ def contact_lists(contacts: dict, n_grains: int) -> tuple[list[tuple[int, int]],
     return pairs, walls
 
 
-def coordination_without_rattlers(pairs: list[tuple[int, int]], wall_contacts: np.ndarray) -> float:
-    """Z = 2 N_c / N over the grains that remain after removing rattlers:
-    grains with fewer than ``RATTLER_CONTACTS`` contacts (grain and wall
-    contacts counted), removed iteratively, since removing one lowers its
-    neighbours' counts. N_c counts grain–grain contacts among the remaining
-    grains. 0 when every grain is a rattler."""
+def rattlers(pairs: np.ndarray, wall_contacts: np.ndarray) -> np.ndarray:
+    """Which grains are rattlers (a boolean per grain): those with fewer than
+    :data:`RATTLER_CONTACTS` contacts, grain–grain ``pairs`` (an (m, 2) array of
+    grain indices, each pair once) and ``wall_contacts`` (per grain) counted,
+    removed repeatedly, since removing one lowers its neighbours' counts."""
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     n = len(wall_contacts)
-    alive = np.ones(n, dtype=bool)
+    rattler = np.zeros(n, dtype=bool)
     while True:
-        count = wall_contacts.copy()
-        for a, b in pairs:
-            if alive[a] and alive[b]:
-                count[a] += 1
-                count[b] += 1
-        rattlers = alive & (count < RATTLER_CONTACTS)
-        if not rattlers.any():
-            break
-        alive &= ~rattlers
+        live = pairs[~rattler[pairs[:, 0]] & ~rattler[pairs[:, 1]]]
+        count = wall_contacts + np.bincount(live.ravel(), minlength=n)
+        new = (count < RATTLER_CONTACTS) & ~rattler
+        if not new.any():
+            return rattler
+        rattler |= new
+
+
+def coordination_without_rattlers(pairs: list[tuple[int, int]], wall_contacts: np.ndarray) -> float:
+    """Z = 2 N_c / N over the grains that are not :func:`rattlers`, N_c the
+    grain–grain contacts among them. 0 when every grain is a rattler."""
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    alive = ~rattlers(pairs, wall_contacts)
     remaining = int(alive.sum())
     if remaining == 0:
         return 0.0
-    contacts = sum(1 for a, b in pairs if alive[a] and alive[b])
+    contacts = int(np.sum(alive[pairs[:, 0]] & alive[pairs[:, 1]]))
     return 2.0 * contacts / remaining
 
 

@@ -52,9 +52,8 @@ Jamming criterion (the contract; :data:`JAMMING_CRITERION` holds the same text)
 Contacts
     A contact of the jammed state is a pair or grain–wall overlap with relative
     overlap > :data:`CONTACT_OVERLAP` = 1e-10. The mean contact number is
-    Z = 2 N_gg / N (grain–grain contacts, as DESIGN §1 counts Z); rattlers are
-    the grains left with fewer than 3 contacts (walls included) when such
-    grains are removed repeatedly, and Z is also given without them. The
+    Z = 2 N_gg / N (grain–grain contacts, as DESIGN §1 counts Z), and also
+    without :func:`softgrain.measures.rattlers`. The
     overlaps reported (largest and mean relative overlap) are over contacts.
 
 Separation
@@ -110,6 +109,7 @@ from scipy.spatial import cKDTree
 
 from .errors import OutputError, ScenarioError, SolverError
 from .io import atomic_write_text
+from .measures import rattlers
 
 __all__ = [
     "CONTACT_OVERLAP",
@@ -354,17 +354,7 @@ def _contacts(x: np.ndarray, r: np.ndarray, width: float, height: float) -> _Con
     pc, wc = pair_rel > CONTACT_OVERLAP, wall_rel > CONTACT_OVERLAP
     pairs = np.stack([i[pc], j[pc]], axis=1)
     walls = wall_grain[wc]
-    # rattlers: fewer than 3 contacts (walls included), removed repeatedly
-    n = len(r)
-    rattler = np.zeros(n, dtype=bool)
-    wall_count = np.bincount(walls, minlength=n)
-    while True:
-        live = ~rattler[pairs[:, 0]] & ~rattler[pairs[:, 1]]
-        count = wall_count + np.bincount(pairs[live].ravel(), minlength=n)
-        new = (count < 3) & ~rattler
-        if not new.any():
-            break
-        rattler |= new
+    rattler = rattlers(pairs, np.bincount(walls, minlength=len(r)))
     return _Contacts(pairs, walls, pair_rel, wall_rel, np.concatenate([pair_rel[pc], wall_rel[wc]]), rattler)
 
 

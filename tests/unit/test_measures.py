@@ -14,6 +14,7 @@ from softgrain.measures import (
     compaction_row,
     contact_lists,
     coordination_without_rattlers,
+    rattlers,
     find_box,
     weighted_moments,
 )
@@ -64,22 +65,25 @@ def contacts(grain_pairs, wall_pairs):
 
 
 def test_rattlers_are_removed_iteratively():
-    # A triangle 0-1-2, grain 3 hangs on 2 and grain 4 hangs on 3 only: 4 is a
-    # rattler (1 contact), and then so is 3 (its only other contact is 2).
+    # Grains 0-3 all touch each other (3 contacts each); grain 4 touches 2, 3 and 5,
+    # grain 5 touches 4 only: 5 is a rattler (1 contact < 3), and then so is 4 (2 left).
     # Node pairs repeat (several contact nodes per pair): counted once.
-    c = contacts([(0, 1), (0, 1), (1, 2), (0, 2), (2, 3), (3, 4)], [])
-    pairs, walls = contact_lists(c, 5)
-    assert pairs == [(0, 1), (0, 2), (1, 2), (2, 3), (3, 4)]
-    assert 2 * len(pairs) / 5 == 2.0
-    assert coordination_without_rattlers(pairs, walls) == pytest.approx(2 * 3 / 3)
+    c = contacts([(0, 1), (0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3), (2, 4), (3, 4), (4, 5)], [])
+    pairs, walls = contact_lists(c, 6)
+    assert pairs == [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3), (2, 4), (3, 4), (4, 5)]
+    assert rattlers(np.array(pairs), walls).tolist() == [False] * 4 + [True, True]
+    assert coordination_without_rattlers(pairs, walls) == pytest.approx(2 * 6 / 4)
 
 
 def test_wall_contacts_keep_a_grain():
-    # Grain 1 touches grain 0 and the wall: 2 contacts, not a rattler.
-    c = contacts([(0, 1)], [(1, 0), (0, 0), (0, 0)])
+    # Grains 0 and 1 touch each other and two walls each: 3 contacts, not rattlers;
+    # with one wall each (2 contacts), both are.
+    c = contacts([(0, 1)], [(1, 0), (1, 2), (0, 0), (0, 0), (0, 3)])
     pairs, walls = contact_lists(c, 2)
-    assert walls.tolist() == [1, 1]
+    assert walls.tolist() == [2, 2]
     assert coordination_without_rattlers(pairs, walls) == pytest.approx(1.0)
+    pairs, walls = contact_lists(contacts([(0, 1)], [(1, 0), (0, 0)]), 2)
+    assert coordination_without_rattlers(pairs, walls) == 0.0
     assert coordination_without_rattlers([], np.zeros(3, dtype=np.int64)) == 0.0
 
 
