@@ -41,6 +41,10 @@ uncertainty of the anchors Z0, Z1, Φ0 and Φ1, which eq. (21) takes as exact.
 A run that never jams (or unjams before its end), or is too short to fit,
 gives NaN for every number it could not determine, ``None`` for
 ``jamming_row``/``jamming_step``, and a ``note`` saying why; it raises nothing.
+A run whose last row reaches none of its scenario's stop conditions (a failed
+step, a signal, a run still going) has ``ended_early`` true and a note that says
+so (:func:`ended_early`), and :func:`format_table` names every fitted number whose
+standard uncertainty exceeds :data:`UNDETERMINED` of it.
 :func:`write_analysis` stores the dict as ``analysis.json`` (NaN as ``null``),
 :func:`format_table` lays several runs side by side.
 """
@@ -69,6 +73,9 @@ Z_COLUMN = "coordination_number_no_rattlers"
 Z_FALLBACK = "coordination_number"
 #: File written by :func:`write_analysis` in the run directory.
 ANALYSIS_FILE = "analysis.json"
+#: A fitted number whose standard uncertainty exceeds this fraction of it is not
+#: determined by the rows (its ±1σ range spans a factor of three): flagged, not hidden.
+UNDETERMINED = 0.5
 
 JAMMING_CRITERION = (
     f"Phi0 = phi at the first row of the last uninterrupted stretch of rows, reaching to the "
@@ -297,10 +304,43 @@ def analyse(run_dir: str | Path) -> dict:
     material = scenario.materials[0]
     out = analyse_series(series, float(material.lam), float(material.mu), run_dir)
     out["material"], out["model"] = material.name, material.model
+    extra = []
     if len(scenario.materials) > 1:
-        extra = f"M_p, K_p from the first of {len(scenario.materials)} materials ({material.name!r})"
-        out["note"] = f"{out['note']}; {extra}" if out["note"] else extra
+        extra.append(f"M_p, K_p from the first of {len(scenario.materials)} materials ({material.name!r})")
+    early = ended_early(series, scenario)
+    out["ended_early"] = early is not None
+    if early is not None:
+        extra.append(early)
+    if extra:
+        out["note"] = "; ".join([out["note"], *extra] if out["note"] else extra)
     return out
+
+
+def ended_early(series: dict[str, np.ndarray], scenario) -> str | None:
+    """What to say of a series whose last row reaches none of the scenario's stop
+    conditions (the run failed, was stopped, or is still running), with the tolerances
+    `Simulation.finished` stops at; None when it reached one, or when a condition's
+    column is missing from the series, so that it cannot tell."""
+    if len(series.get("step", ())) == 0:
+        return None
+    last = {k: float(v[-1]) for k, v in series.items()}
+    stop, end = scenario.stop, scenario.time.end
+    conditions = []  # (its text, the column it reads, whether the last row reaches it)
+    if end is not None:
+        conditions.append((f"time.end = {end:g} s", "time", lambda t: t >= end - 1e-9 * last.get("dt", 0.0)))
+    if stop.wall_displacement is not None:
+        conditions.append((f"stop.wall_displacement = {stop.wall_displacement:g} m",
+                           f"{stop.wall}_wall_displacement", lambda d: d >= stop.wall_displacement * (1 - 1e-12)))
+    if stop.phi is not None:
+        conditions.append((f"stop.phi = {stop.phi:g}", "phi", lambda phi: phi >= stop.phi))
+    if stop.vertical_strain is not None:
+        conditions.append((f"stop.vertical_strain = {stop.vertical_strain:g}", "vertical_strain",
+                           lambda eps: eps <= stop.vertical_strain * (1 - 1e-12)))
+    if not conditions or any(column not in last or reached(last[column]) for _, column, reached in conditions):
+        return None
+    where = f"step {int(last['step'])}, t = {last.get('time', _NAN):.6g} s, Phi = {last.get('phi', _NAN):.6g}"
+    return (f"the run ended early: its last row ({where}) reaches none of its stops "
+            f"({', '.join(text for text, _, _ in conditions)}); the fits describe only the rows it has")
 
 
 def _json_ready(value):
@@ -380,6 +420,11 @@ _TABLE_ROWS = (
 )
 
 
+def _undetermined(value, std) -> bool:
+    v, u = _num(value), _num(std)
+    return math.isfinite(v) and (not math.isfinite(u) or u > UNDETERMINED * abs(v))
+
+
 def format_table(results: list[dict]) -> str:
     """A plain-text table of the fitted numbers: one column per run (labelled by
     :func:`run_label`), one row per quantity, then the runs' notes."""
@@ -397,6 +442,11 @@ def format_table(results: list[dict]) -> str:
              .rstrip() for row in table]
     lines.insert(1, "  ".join("-" * w for w in widths))
     notes = [f"{run_label(r)}: {r['note']}" for r in results if r.get("note")]
+    for r in results:
+        loose = [name for name, key, std in _TABLE_ROWS if std and _undetermined(r.get(key), r.get(std))]
+        if loose:
+            notes.append(f"{run_label(r)}: {', '.join(loose)} not determined by the rows "
+                         f"(standard uncertainty above {UNDETERMINED:g} of the value)")  # fmt: skip
     if notes:
         lines += ["", "notes:", *(f"  {n}" for n in notes)]
     lines.append(f"jamming: {JAMMING_CRITERION}; Z without rattlers; z0 := (Z1 - Z0)/(Phi1 - Phi0)^alpha")

@@ -39,15 +39,33 @@ def _run(args: argparse.Namespace) -> int:
     prepared = _prepare_run(args)
     if isinstance(prepared, int):
         return prepared
-    sim, out, resume = prepared
-    return run_in_directory(sim, out, quiet=args.quiet, resume=resume)
+    sim, out, resume, lock = prepared
+    try:
+        return run_in_directory(sim, out, quiet=args.quiet, resume=resume)
+    finally:
+        lock.release()
+
+
+@contextlib.contextmanager
+def _holding(path):
+    """The output directory ``path`` held for this run (`io.hold_output_dir`), released
+    again if preparing the run there fails."""
+    from .io import hold_output_dir
+
+    lock = hold_output_dir(path)
+    try:
+        yield lock
+    except BaseException:
+        lock.release()
+        raise
 
 
 def _prepare_run(args: argparse.Namespace, comm=None):
     """Everything ``softgrain run`` checks and prepares before the first step: the simulation
-    (``comm``: distributed over its ranks), its output directory and whether it resumes a
-    run, or the exit code when there is nothing to run. No communication: in a distributed
-    run, rank 0 calls it alone."""
+    (``comm``: distributed over its ranks), its output directory, whether it resumes a run,
+    and the lock that holds the directory until the caller releases it after the run; or
+    the exit code when there is nothing to run. No communication: in a distributed run,
+    rank 0 calls it alone."""
     if args.restart is not None:
         return _prepare_restart(args, comm)
     from .config import load_scenario
@@ -63,9 +81,10 @@ def _prepare_run(args: argparse.Namespace, comm=None):
         overrides.append(f"solver.threads={args.threads}")
     scenario = load_scenario(args.scenario, overrides)  # validated before anything is written
     sim = Simulation(scenario, comm=comm)
-    out = prepare_output_dir(args.output, overwrite=args.overwrite)
-    atomic_write_text(out / "scenario.toml", scenario.to_toml())
-    return sim, out, False
+    with _holding(args.output) as lock:
+        out = prepare_output_dir(args.output, overwrite=args.overwrite)
+        atomic_write_text(out / "scenario.toml", scenario.to_toml())
+    return sim, out, False, lock
 
 
 def _prepare_restart(args: argparse.Namespace, comm=None):
@@ -89,8 +108,9 @@ def _prepare_restart(args: argparse.Namespace, comm=None):
         )
         return 0
     out = Path(args.output) if args.output is not None else ck.path.parent
-    _prepare_restart_dir(out, ck)
-    return sim, out, True
+    with _holding(out) as lock:
+        _prepare_restart_dir(out, ck)
+    return sim, out, True, lock
 
 
 def _run_distributed(args: argparse.Namespace, comm) -> int:
@@ -106,9 +126,10 @@ def _run_distributed(args: argparse.Namespace, comm) -> int:
         if isinstance(prepared, int):
             comm.world.bcast(("exit", prepared), root=0)
             return prepared
-        sim, out, resume = prepared
+        sim, out, resume, lock = prepared
         comm.world.bcast(("run", None if resume else sim.scenario, str(out), resume), root=0)
     else:
+        lock = None
         what = comm.world.bcast(None, root=0)
         if what[0] == "exit":
             return what[1]
@@ -121,12 +142,16 @@ def _run_distributed(args: argparse.Namespace, comm) -> int:
             sim = Simulation.from_checkpoint(args.restart, comm=comm) if resume else Simulation(scenario, comm=comm)
         except SoftgrainError as e:
             error = f"rank {comm.rank}: {e}"
-    errors = [e for e in comm.world.allgather(error) if e is not None]
-    if errors:
-        if comm.rank == 0:
-            print(f"softgrain: {errors[0]}", file=sys.stderr)
-        return 2
-    return run_in_directory(sim, Path(out), quiet=args.quiet, resume=resume)
+    try:
+        errors = [e for e in comm.world.allgather(error) if e is not None]
+        if errors:
+            if comm.rank == 0:
+                print(f"softgrain: {errors[0]}", file=sys.stderr)
+            return 2
+        return run_in_directory(sim, Path(out), quiet=args.quiet, resume=resume)
+    finally:
+        if lock is not None:
+            lock.release()
 
 
 def _first_difference(a: object, b: object, key: str = "") -> str | None:
@@ -151,11 +176,11 @@ def _prepare_restart_dir(out: Path, ck) -> None:
     of the same run (its ``scenario.toml`` is the checkpoint's scenario), or one holding
     nothing but checkpoints (then the outputs start afresh at the checkpoint's step)."""
     from .config import load_scenario
-    from .io import atomic_write_text, remove_temporaries
+    from .io import LOCK, atomic_write_text, remove_temporaries
 
     if out.exists() and not out.is_dir():
         raise OutputError(f"output path {out} exists and is not a directory; choose another path")
-    entries = list(out.iterdir()) if out.is_dir() else []
+    entries = [e for e in out.iterdir() if e.name != LOCK] if out.is_dir() else []
     if all(e.is_file() and e.name.startswith("checkpoint") and e.suffix == ".h5" for e in entries):
         try:
             out.mkdir(parents=True, exist_ok=True)
@@ -175,6 +200,12 @@ def _prepare_restart_dir(out: Path, ck) -> None:
         raise OutputError(f"output directory {out}: its scenario.toml cannot be read back: {e.one_line()}") from None
     if scenario != ck.scenario:
         key = _first_difference(scenario.to_dict(), ck.scenario.to_dict())
+        if out.resolve() == ck.path.parent.resolve():
+            raise OutputError(
+                f"the scenario.toml of the run of {ck.path} was changed since the run wrote it (first at {key}): "
+                f"the checkpoint continues the scenario stored in it; put that scenario.toml back, or continue "
+                f"in an empty directory (-o)"
+            )
         raise OutputError(
             f"output directory {out} holds the outputs of another run: its scenario.toml differs from the "
             f"scenario of checkpoint {ck.path} (first at {key}); continue in the run's own directory or an empty one"

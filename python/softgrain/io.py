@@ -14,7 +14,7 @@ import csv
 import io
 import os
 import re
-import shutil
+import socket
 import tempfile
 import time
 import xml.etree.ElementTree as ET
@@ -366,8 +366,7 @@ class PvdSeries:
 OWN_OUTPUTS = (
     "series.csv",
     "scenario.toml",
-    "*.vtu",
-    "*.pvd",
+    "points.pvd",
     "checkpoint*.h5",
     "fig7_force_displacement.png",
     "fig9_stress_strain.png",
@@ -375,7 +374,94 @@ OWN_OUTPUTS = (
     "analysis.json",
     f".*{TMP_MARKER}*",
 )
-OWN_DIRS = ("frames", "contacts")
+#: softgrain's directories in a run directory and the names of the files it writes there
+#: (`observers.ParaviewFrames`, `observers.ContactNetwork`); other files in them are the user's.
+OWN_DIRS = {"frames": re.compile(r"points_\d+\.vtu"), "contacts": re.compile(r"contacts_\d+\.csv")}
+
+#: The file by which a run holds its directory (`hold_output_dir`).
+LOCK = ".softgrain.lock"
+
+
+class DirectoryLock:
+    """A run directory held by this process: :data:`LOCK` in it, created exclusively
+    (``O_CREAT | O_EXCL``) and holding this process's pid and host, until :meth:`release`."""
+
+    def __init__(self, directory: Path, created: bool):
+        self.directory, self.created, self.held = directory, created, True
+
+    @property
+    def path(self) -> Path:
+        return self.directory / LOCK
+
+    def release(self) -> None:
+        """Remove the lock file, and the directory if the lock made it and it is empty."""
+        if not self.held:
+            return
+        self.held = False
+        with contextlib.suppress(OSError):
+            self.path.unlink()
+        if self.created:
+            with contextlib.suppress(OSError):
+                self.directory.rmdir()
+
+
+def _holder(lock: Path) -> tuple[int, str] | None:
+    """(pid, host) written in a lock file, or None if it cannot be read as such."""
+    try:
+        pid, host = lock.read_text(encoding="utf-8").split()[:2]
+        return int(pid), host
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+
+
+def _is_running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def hold_output_dir(path: str | os.PathLike) -> DirectoryLock:
+    """Hold the run directory ``path`` (created if missing) for this run, before anything
+    is written there, so that two runs never write into one directory. A lock whose run has
+    gone (its pid no longer runs on this host: a killed run) is taken over; one held by a
+    running process, or by another host (which cannot be checked from here), is refused
+    with an OutputError that names the holder and says how to free it."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"output path {p} exists and is not a directory; choose another path")
+    created = not p.exists()
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(f"cannot create or write output directory {p}: {e.strerror or e}") from e
+    lock, here = p / LOCK, socket.gethostname()
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            holder = _holder(lock)
+            if holder is not None and holder[1] == here and not _is_running(holder[0]):
+                with contextlib.suppress(FileNotFoundError):
+                    lock.unlink()  # the stale lock of a killed run on this host
+                continue
+            who = f"process {holder[0]} on {holder[1]}" if holder else "a run whose lock cannot be read"
+            raise OutputError(
+                f"output directory {p} is in use by another softgrain run ({who}, {lock}); wait for it to "
+                f"end or choose another directory; if no run is using it, remove {lock}"
+            ) from None
+        except OSError as e:
+            if created:
+                with contextlib.suppress(OSError):
+                    p.rmdir()
+            raise OutputError(f"cannot create or write output directory {p}: {e.strerror or e}") from e
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(f"{os.getpid()} {here}\n")
+        return DirectoryLock(p, created)
+    raise OutputError(f"output directory {p}: its lock {lock} keeps coming back; is another run starting there?")
 
 
 def remove_temporaries(run: Path) -> list[Path]:
@@ -394,28 +480,23 @@ def remove_temporaries(run: Path) -> list[Path]:
 def prepare_output_dir(path: str | os.PathLike, overwrite: bool) -> Path:
     """Create (or reuse) the run directory ``path`` and return it.
 
-    An existing non-empty directory is refused unless ``overwrite``; then only
-    softgrain's own outputs (:data:`OWN_OUTPUTS`, the ``frames/`` and ``contacts/`` directories) are
-    removed and any other file is left alone. OutputError, naming the path and
-    the OS reason, if the directory cannot be created or written.
+    An existing directory holding anything but :data:`LOCK` is refused unless
+    ``overwrite``; then only softgrain's own outputs are removed (:data:`OWN_OUTPUTS`,
+    and in :data:`OWN_DIRS` the files softgrain names there, each directory going only
+    if that leaves it empty), and any other file is left alone. OutputError, naming the
+    path and the OS reason, if the directory cannot be created or written.
     """
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise OutputError(f"output path {p} exists and is not a directory; choose another path")
-    if p.is_dir() and any(p.iterdir()):
+    if p.is_dir() and any(e.name != LOCK for e in p.iterdir()):
         if not overwrite:
             raise OutputError(
                 f"output directory {p} already exists and is not empty; "
                 "pass --overwrite to replace softgrain's outputs in it, or choose another path"
             )
         try:
-            for pattern in OWN_OUTPUTS:
-                for f in p.glob(pattern):
-                    if f.is_file() or f.is_symlink():
-                        f.unlink()
-            for d in OWN_DIRS:
-                if (p / d).is_dir() and not (p / d).is_symlink():
-                    shutil.rmtree(p / d)
+            _remove_own_outputs(p)
         except OSError as e:
             raise OutputError(f"cannot remove old outputs in {p}: {e.strerror or e}") from e
     created = not p.exists()
@@ -429,3 +510,19 @@ def prepare_output_dir(path: str | os.PathLike, overwrite: bool) -> Path:
                 p.rmdir()
         raise OutputError(f"cannot create or write output directory {p}: {e.strerror or e}") from e
     return p
+
+
+def _remove_own_outputs(p: Path) -> None:
+    for pattern in OWN_OUTPUTS:
+        for f in p.glob(pattern):
+            if f.is_file() or f.is_symlink():
+                f.unlink()
+    for name, own in OWN_DIRS.items():
+        d = p / name
+        if not d.is_dir() or d.is_symlink():
+            continue
+        for f in d.iterdir():
+            if (own.fullmatch(f.name) or TMP_MARKER in f.name) and (f.is_file() or f.is_symlink()):
+                f.unlink()
+        with contextlib.suppress(OSError):  # not empty: the user's files stay, and so does it
+            d.rmdir()

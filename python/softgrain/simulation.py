@@ -387,7 +387,8 @@ class Simulation:
             row[f"{w.name}_wall_displacement"] = disp
             row[f"{w.name}_wall_force_x"] = float(force[0])
             row[f"{w.name}_wall_force_y"] = float(force[1])
-        row["kinetic_energy"] = float(0.5 * np.sum(pts["mass"] * np.sum(pts["v"] ** 2, axis=1)))
+        with np.errstate(over="ignore"):  # absurd velocities: an inf energy, recorded, not a warning
+            row["kinetic_energy"] = float(0.5 * np.sum(pts["mass"] * np.sum(pts["v"] ** 2, axis=1)))
         x, v, b = pts["x"], pts["v"], pts["B"]
         spin = x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0] + b[:, 1, 0] - b[:, 0, 1]
         row["angular_momentum"] = float(np.sum(pts["mass"] * spin))  # Grain::angular_momentum about the origin

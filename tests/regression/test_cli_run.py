@@ -5,6 +5,7 @@ step leaving valid outputs and a non-zero exit code. Several grains in
 contact: tests/regression/test_grain_contacts.py."""
 
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -136,3 +137,67 @@ def test_box_walls_that_would_cross_fail_the_step(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "walls would meet or cross" in err
     assert "step 1 (t = 0 to 1e-05 s) failed" in err and read_series(out / "series.csv")["step"][-1] == 0
+
+
+def _files(directory):
+    return {p.relative_to(directory): p.read_bytes() for p in sorted(directory.rglob("*")) if p.is_file()}
+
+
+def test_a_second_run_into_a_held_directory_is_refused_and_changes_nothing(tmp_path, capsys):
+    """Issue 14: two runs into one directory at once both printed "wrote …" and left a mix of
+    both. A run holds its directory (`io.hold_output_dir`) from before its first write to its
+    end: a second run, with --overwrite or restarting it, is refused (exit 2, one line naming
+    the holder) and every file stays as the first run has it."""
+    import subprocess
+    import sys
+    import time
+
+    from softgrain.io import LOCK
+
+    out = tmp_path / "out"
+    assert run(["-o", str(out)]) == 0
+    assert not (out / LOCK).exists(), "released at the end of the run"
+    before = _files(out)
+    # A run in progress: softgrain itself, stopped only by the test (a long stop).
+    first = subprocess.Popen(
+        [sys.executable, "-m", "softgrain.cli", "run", str(DEMO), "-q", "-o", str(tmp_path / "first"),
+         "--set", "discretisation.cell_size=2e-3", "--set", "stop.wall_displacement=1e-2",
+         "--set", "output.checkpoint_every=10"],
+        stderr=subprocess.PIPE,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while not (tmp_path / "first" / "checkpoint.h5").exists() and time.monotonic() < deadline:
+            assert first.poll() is None, first.stderr.read().decode()
+            time.sleep(0.1)
+        held = _files(tmp_path / "first")
+        capsys.readouterr()
+        for args in (["-o", str(tmp_path / "first"), "--overwrite"], ["-o", str(tmp_path / "first") + "/"]):
+            assert run(args) == 2
+            err = capsys.readouterr().err
+            assert f"in use by another softgrain run (process {first.pid} on " in err and len(err.splitlines()) == 1
+        # Restarting the run while it runs: its own checkpoint, in place.
+        assert main(["run", "--restart", str(tmp_path / "first" / "checkpoint.h5"), "-q"]) == 2
+        assert "in use by another softgrain run" in capsys.readouterr().err
+        assert (tmp_path / "first" / "scenario.toml").read_bytes() == held[Path("scenario.toml")]
+        assert (tmp_path / "first" / "series.csv").exists() and first.poll() is None, "the first run goes on"
+    finally:
+        first.kill()
+        first.wait()
+    # Killed, its lock is stale: a new run takes the directory over, and releases it.
+    assert run(["-o", str(tmp_path / "first"), "--overwrite"]) == 0
+    assert not (tmp_path / "first" / LOCK).exists()
+    assert _files(out) == before
+
+
+def test_absurd_velocities_fail_the_step_without_a_numpy_warning(tmp_path, capsys):
+    """Issue 14: a grain launched at 1e200 m/s printed numpy's overflow warning (of v² in the
+    kinetic energy) before the failed step's clean message. The energy is recorded as inf,
+    and the message is all the user sees."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert run(["-o", str(tmp_path / "out"), "--set", "grain.0.velocity=[1e200,0]"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("softgrain: step 1 ") and "Warning" not in err

@@ -17,7 +17,7 @@ import pytest
 
 from softgrain import analysis
 from softgrain.config import load_scenario
-from softgrain.io import SeriesWriter, write_points_vtu
+from softgrain.io import SeriesWriter, read_series, write_points_vtu
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO = ROOT / "examples" / "single_grain" / "demo.toml"
@@ -277,3 +277,37 @@ def test_missing_files(tmp_path):
     (run / "scenario.toml").unlink()
     with pytest.raises(OutputError, match="scenario.toml"):
         analysis.analyse(run)
+
+
+def test_a_run_that_ended_early_says_so(tmp_path):
+    """Issue 14: `analyse` fitted a run stopped by a failed step without a word. Its last row
+    reaches none of the scenario's stops (the demo's: 2 mm of top-wall travel), so the result
+    has ``ended_early`` and a note naming the stop, and the table carries it; the same run
+    with its stop reached has neither, and a series without the stop's column cannot tell."""
+    run = make_compaction_run(tmp_path / "early", 3e6, frames=False)
+    series = read_series(run / "series.csv")
+    scenario = load_scenario(run / "scenario.toml")
+    def with_travel(travel):
+        return dict(series, top_wall_displacement=np.linspace(0.0, travel, len(series["step"])))
+
+    assert "reaches none of its stops (stop.wall_displacement = 0.002 m)" in analysis.ended_early(
+        with_travel(1.2e-3), scenario)  # fmt: skip
+    assert analysis.ended_early(with_travel(2e-3), scenario) is None
+    with SeriesWriter(run / "series.csv", [*SERIES_COLUMNS, "top_wall_displacement"]) as w:
+        for i in range(ROWS):
+            row = {c: (int(series[c][i]) if c == "step" else float(series[c][i])) for c in SERIES_COLUMNS}
+            w.append(row | {"top_wall_displacement": 1.2e-3 * i / (ROWS - 1)})
+    r = analysis.analyse(run)
+    assert r["ended_early"] and "the run ended early" in r["note"] and "stop.wall_displacement = 0.002 m" in r["note"]
+    assert r["alpha"] == pytest.approx(ALPHA, rel=1e-6), "the fits are still made, and flagged by the note"
+    assert "the run ended early" in analysis.format_table([r])
+    assert analysis.ended_early(series, scenario) is None  # no top_wall_displacement column
+
+
+def test_undetermined_fits_are_named_in_the_table():
+    r = {"run": "r", "lambda": 3e6, "alpha": 8.5, "alpha_std": 6.0, "z0": 5.5e17, "z0_std": 1e18,
+         "c1": 0.04, "c1_std": 0.001}  # fmt: skip
+    notes = analysis.format_table([r]).split("notes:")[1]
+    # α and z0 within ±1σ span more than a factor of 3; c1 does not; c2 is not fitted (NaN).
+    assert "r (λ = 3 MPa): α (eq. 21), z0 (eq. 21) not determined by the rows" in notes
+    assert "c1" not in notes and "c2" not in notes

@@ -262,6 +262,23 @@ def test_cli_restart_refuses_the_directory_of_another_run(good, tmp_path, capsys
     assert "holds no scenario.toml" in capsys.readouterr().err
 
 
+def test_cli_restart_in_a_run_whose_scenario_was_edited_says_so(good, tmp_path, capsys):
+    """Issue 14: the run's own directory, its scenario.toml edited, was called "the outputs
+    of another run", with the advice to continue "in the run's own directory", which it is."""
+    run = tmp_path / "run"
+    run.mkdir()
+    checkpoint = run / "checkpoint.h5"
+    checkpoint.write_bytes(good[0].read_bytes())
+    (run / "scenario.toml").write_text(load_scenario(DEMO, [*SMALL, "time.dt=2e-6"]).to_toml())
+    before = (run / "scenario.toml").read_bytes()
+    assert main(["run", "--restart", str(checkpoint)]) == 2
+    err = capsys.readouterr().err
+    assert f"the scenario.toml of the run of {checkpoint} was changed since the run wrote it (first at time.dt)" in err
+    assert "another run" not in err and "put that scenario.toml back" in err
+    assert (run / "scenario.toml").read_bytes() == before and sorted(p.name for p in run.iterdir()) == [
+        "checkpoint.h5", "scenario.toml"]  # fmt: skip
+
+
 def test_every_entry_is_documented_in_the_readme(good):
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     section = readme[readme.index("Content of `checkpoint.h5`") :]

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import os
+import socket
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -278,15 +281,17 @@ def test_prepare_output_dir_refuses_non_empty(tmp_path):
 
 
 def test_prepare_output_dir_overwrite_removes_only_own_outputs(tmp_path):
-    own = ["series.csv", "scenario.toml", "a.vtu", "points.pvd", "checkpoint.h5",
-           "checkpoint_0003.h5", "fig7_force_displacement.png", f".series.csv{sio.TMP_MARKER}x.tmp"]
+    own = ["series.csv", "scenario.toml", "points.pvd", "checkpoint.h5",
+           "checkpoint_0003.h5", "fig7_force_displacement.png", f".series.csv{sio.TMP_MARKER}x.tmp"]  # fmt: skip
     for name in own:
         (tmp_path / name).write_text("x")
     (tmp_path / "frames").mkdir()
-    (tmp_path / "frames" / "frame_000000.vtu").write_text("x")
+    (tmp_path / "frames" / "points_00000000.vtu").write_text("x")
+    (tmp_path / "frames" / f".points_00000100.vtu{sio.TMP_MARKER}x.tmp").write_text("x")
     (tmp_path / "contacts").mkdir()
     (tmp_path / "contacts" / "contacts_00000000.csv").write_text("x")
-    user = ["notes.txt", "data.h5", "series.csv.bak"]
+    (tmp_path / "contacts" / "contacts_123456789.csv").write_text("x")
+    user = ["notes.txt", "data.h5", "series.csv.bak", "mesh.vtu"]
     for name in user:
         (tmp_path / name).write_text("mine")
     (tmp_path / "mydir").mkdir()
@@ -294,6 +299,61 @@ def test_prepare_output_dir_overwrite_removes_only_own_outputs(tmp_path):
     assert sio.prepare_output_dir(tmp_path, overwrite=True) == tmp_path
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(user + ["mydir"])
     assert (tmp_path / "mydir" / "x.vtu").exists()
+
+
+def test_overwrite_keeps_the_users_files_in_frames_and_contacts(tmp_path):
+    """Issue 14: --overwrite deleted frames/notes.txt and contacts/my_analysis.py with the
+    directories. Only the files softgrain names there go, and a directory only when empty."""
+    for d, own, mine in (("frames", "points_00000200.vtu", ["notes.txt", "points_mine.vtu"]),
+                         ("contacts", "contacts_00000200.csv", ["my_analysis.py", "contacts_x.csv"])):  # fmt: skip
+        (tmp_path / d).mkdir()
+        (tmp_path / d / own).write_text("x")
+        for name in mine:
+            (tmp_path / d / name).write_text("mine")
+    sio.prepare_output_dir(tmp_path, overwrite=True)
+    assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["notes.txt", "points_mine.vtu"]
+    assert sorted(p.name for p in (tmp_path / "contacts").iterdir()) == ["contacts_x.csv", "my_analysis.py"]
+    assert (tmp_path / "contacts" / "my_analysis.py").read_text() == "mine"
+
+
+def _sleeper():
+    """A process that runs until killed: a live pid for a lock file."""
+    return subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)"])
+
+
+def test_a_held_output_dir_is_refused_and_released(tmp_path):
+    out = tmp_path / "run"
+    lock = sio.hold_output_dir(out)
+    pid, host = (tmp_path / "run" / sio.LOCK).read_text().split()
+    assert (int(pid), host) == (os.getpid(), socket.gethostname())
+    with pytest.raises(OutputError, match=rf"in use by another softgrain run \(process {pid} on {host}.*remove"):
+        sio.hold_output_dir(out)
+    lock.release()
+    assert not out.exists(), "the lock made the directory and leaves nothing behind"
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("mine")
+    sio.hold_output_dir(tmp_path / "mine").release()
+    assert [p.name for p in (tmp_path / "mine").iterdir()] == ["notes.txt"]
+
+
+def test_a_stale_lock_is_taken_over_and_a_live_or_foreign_one_is_not(tmp_path):
+    sleeper = _sleeper()
+    try:
+        (tmp_path / sio.LOCK).write_text(f"{sleeper.pid} {socket.gethostname()}\n")
+        with pytest.raises(OutputError, match=f"process {sleeper.pid}"):
+            sio.hold_output_dir(tmp_path)
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    # The same pid, now gone: a killed run's lock, taken over.
+    lock = sio.hold_output_dir(tmp_path)
+    assert (tmp_path / sio.LOCK).read_text().split()[0] == str(os.getpid())
+    lock.release()
+    # Another host's run cannot be checked from here: refused, and its lock stays.
+    (tmp_path / sio.LOCK).write_text("1 another-host\n")
+    with pytest.raises(OutputError, match=r"process 1 on another-host.*if no run is using it, remove"):
+        sio.hold_output_dir(tmp_path)
+    assert (tmp_path / sio.LOCK).read_text() == "1 another-host\n"
 
 
 def test_prepare_output_dir_parent_is_a_file(tmp_path):
