@@ -1027,6 +1027,7 @@ def _cross_checks(
             + _check_names(arrays["wall"], "wall")
             + _check_stop_wall(tables["stop"], _raw_names(raw, "wall"))
             + _check_stop_box(tables["stop"], walls)
+            + _check_stop_reachable(tables["stop"], walls)
             + _check_lambda(arrays["material"])
             + _check_grain_materials(arrays["grain"], material_names)
             + _check_friction_pairs(arrays["friction"], material_names)
@@ -1125,6 +1126,34 @@ def _check_stop_box(stop: StopConfig | None, walls: list[WallConfig]) -> list[Pr
     box = "four [[wall]]s with normals [1, 0], [-1, 0], [0, 1], [0, -1] (one each) bounding the box"
     return [(f"stop.{k}", getattr(stop, k), f"needs {box}") for k in ("phi", "vertical_strain")
             if getattr(stop, k) is not None]  # fmt: skip
+
+
+def _check_stop_reachable(stop: StopConfig | None, walls: list[WallConfig]) -> list[Problem]:
+    """Stop conditions that the walls' prescribed motion can never bring about: a run
+    waiting for one would never end. The watched wall must move along its normal (its
+    displacement is measured along it); stop.vertical_strain needs the box to get lower,
+    stop.phi some wall of the box to move in (the grains' volume only shrinks under load)."""
+    if stop is None:
+        return []
+    problems = []
+    watched = [w for w in walls if w.name == stop.wall]
+    if stop.wall_displacement is not None and watched:
+        w = watched[0]
+        if float(np.dot(w.velocity, w.normal)) <= 0:
+            problems.append(("stop.wall_displacement", stop.wall_displacement,
+                             f"is never reached: wall {w.name!r} moves at {list(w.velocity)} m/s, not along its "
+                             f"normal {list(w.normal)} (into the domain); move it along the normal, or stop by time.end"))  # fmt: skip
+    box = find_box([w.normal for w in walls])
+    if box is None:
+        return problems
+    v = np.array([w.velocity for w in walls], dtype=float)
+    inward = [float(np.dot(walls[i].velocity, walls[i].normal)) for i in (box.left, box.right, box.bottom, box.top)]
+    if stop.vertical_strain is not None and v[box.top, 1] - v[box.bottom, 1] >= 0:
+        problems.append(("stop.vertical_strain", stop.vertical_strain,
+                         "is never reached: the box's top and bottom walls do not approach each other"))  # fmt: skip
+    if stop.phi is not None and max(inward) <= 0:
+        problems.append(("stop.phi", stop.phi, "is never reached: no wall of the box moves in"))
+    return problems
 
 
 def _check_names(items: list, array: str) -> list[Problem]:

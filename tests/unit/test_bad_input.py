@@ -127,6 +127,21 @@ def _friction(materials) -> Callable[[dict], None]:
     return lambda raw: raw.__setitem__("friction", [{"materials": list(materials), "coefficient": 0.3}])
 
 
+def _still_box(stop: dict) -> Callable[[dict], None]:
+    """The base's grain in a box of four walls none of which moves, stopped by ``stop``."""
+
+    def change(raw: dict) -> None:
+        raw["wall"] = [
+            {"name": "left", "point": [-0.02, 0.0], "normal": [1, 0]},
+            {"name": "right", "point": [0.02, 0.0], "normal": [-1, 0]},
+            {"name": "bottom", "point": [0.0, 0.0], "normal": [0, 1]},
+            {"name": "top", "point": [0.0, 0.02], "normal": [0, -1]},
+        ]
+        raw["stop"] = stop
+
+    return change
+
+
 _PACK_LINE = "{pack}, line"
 
 SCENARIO_CASES: dict[str, Case] = {
@@ -157,6 +172,18 @@ SCENARIO_CASES: dict[str, Case] = {
                                                            "grain = <missing>: required key missing")),
     "misspelt wall name in stop.wall": Case(  # test_config.py::test_unknown_stop_wall
         _set("stop.wall", "tpo"), ("stop.wall",), ("must name a [[wall]]", "did you mean 'top'?")),
+    # -- stops that never come: the run would never end (issue 14) ------------------------
+    "watched wall moving away": Case(
+        _set("wall.1.velocity", [0, 0.5]), ("stop.wall_displacement",),
+        ("stop.wall_displacement = 0.002: is never reached: wall 'top' moves at [0.0, 0.5] m/s, not along its "
+         "normal [0.0, -1.0]",)),
+    "watched wall at rest": Case(
+        _set("stop.wall", "bottom"), ("stop.wall_displacement",), ("wall 'bottom' moves at [0.0, 0.0] m/s",)),
+    "vertical strain of a box that does not get lower": Case(
+        _still_box({"vertical_strain": -0.1}), ("stop.vertical_strain",),
+        ("is never reached: the box's top and bottom walls do not approach each other",)),
+    "packing fraction of a box no wall of which moves in": Case(
+        _still_box({"phi": 0.9}), ("stop.phi",), ("stop.phi = 0.9: is never reached: no wall of the box moves in",)),
     "misspelt element name by --set": Case(  # test_config.py::test_override_of_unknown_path
         sets=("material.rubbr.mu=1e6",), keys=("material.rubbr.mu",), says=("did you mean 'rubber'?",)),
     # -- wrong types ---------------------------------------------------------------------

@@ -410,6 +410,7 @@ def test_many_similar_problems_are_capped(raw):
     raw["discretisation"]["cell_size"] = 1e-4
     raw["wall"] = raw["wall"][:1]
     raw["stop"]["wall"] = "bottom"
+    raw["wall"][0]["velocity"] = [0.0, 0.5]  # along its normal: the stop is reachable, only the grains are wrong
     raw["grain"] = [{"center": [0.003 * i, -1.0], "diameter": 0.002, "material": "rubber"} for i in range(100)]
     problems = problems_of(raw).problems
     assert len(problems) == MAX_LISTED
@@ -442,7 +443,8 @@ def test_override_creates_an_optional_table(raw):
 
 
 def test_override_bare_word_is_a_string(raw):
-    assert load_scenario(raw, ["stop.wall=bottom"]).stop.wall == "bottom"
+    # The bottom wall moved along its normal, so that watching it can stop the run.
+    assert load_scenario(raw, ["stop.wall=bottom", "wall.bottom.velocity=[0,0.1]"]).stop.wall == "bottom"
 
 
 def test_overrides_are_validated(raw):
