@@ -234,8 +234,10 @@ def run_in_directory(
     root = sim.is_root  # distributed: rank 0 writes the files and prints, every rank runs the loop
     series = None
     observers: list = []
-    if sim.parallel is not None and root and not quiet:
-        print(sim.model.describe(), file=sys.stderr, flush=True)
+    if root and not quiet:
+        print(_resources(sim), file=sys.stderr, flush=True)
+        if sim.parallel is not None:
+            print(sim.model.describe(), file=sys.stderr, flush=True)
 
     def writers() -> None:
         nonlocal series
@@ -283,6 +285,16 @@ def run_in_directory(
         return 128 + sim.stop_signal if sim.stop_signal else 0
     print(f"wrote {out / 'series.csv'}, {out / 'points.pvd'}, {out / 'contacts'}/ and {checkpoint}", file=sys.stderr)
     return 0
+
+
+def _resources(sim) -> str:
+    """The run's size, first of what a run prints: its grains, material points and the
+    memory they take by validation's estimate (`config.memory_estimate`)."""
+    from .config import format_bytes, memory_estimate
+
+    points, grains = int(sim.initial_points_per_grain.sum()), len(sim.scenario.grains)
+    return (f"softgrain: {grains:,} grain{'s' if grains != 1 else ''}, {points:,} material points, "
+            f"about {format_bytes(memory_estimate(points))} of memory")  # fmt: skip
 
 
 def _continue_command(sim) -> str:

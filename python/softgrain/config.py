@@ -147,6 +147,14 @@ MAX_LISTED = 20
 MAX_GRID_CELLS = 1e9
 #: At most this many worker threads (the pool spawns every one of them when the model is built).
 MAX_THREADS = 1024
+#: Memory of a run per material point and before its first point (bytes): points, grid windows,
+#: tangents, factors and the outputs' arrays. Measured by the peak RSS of one-step runs
+#: (`/usr/bin/time -f %M softgrain run examples/single_grain/demo.toml --set time.end=2e-6 --set
+#: discretisation.cell_size=H` for H = 1e-3 ... 6.25e-5 m: 2.2-2.5 kB per point from 20 000 to
+#: 322 000 points in one grain, on 90 MB; the 300-grain λ = 100 MPa study: 2.1 kB on 201 526),
+#: with a margin of a fifth.
+MEMORY_PER_POINT = 3000
+MEMORY_BASE = 100e6
 
 
 class _Missing:
@@ -283,6 +291,10 @@ class SolverConfig(_Section):
         500, doc="grain solves per step in the coupled iteration", ge=1, le=MAX_CONTACT_ITERATIONS
     )
     threads: int = _field(0, doc="worker threads, 0 = all cores", ge=0, le=MAX_THREADS)
+    max_memory: Num | None = _field(
+        None, unit="bytes", doc="refuse a scenario whose estimated memory is above this; none = this machine's memory",
+        gt=0,
+    )
     partition: Literal["greedy", "bisection"] = _field(
         "greedy", doc="grains over MPI ranks: greedy = the paper's largest-first (§5.2), bisection = by position"
     )
@@ -1032,6 +1044,7 @@ def _cross_checks(
             + _check_grain_materials(arrays["grain"], material_names)
             + _check_friction_pairs(arrays["friction"], material_names)
             + _check_cell_size(tables["discretisation"], grains)
+            + _check_memory(tables["solver"], tables["discretisation"], grains)
             + _check_transfer(tables["discretisation"])
             + _check_grid_range(tables["discretisation"], grains)
             + _check_grain_walls(grains, walls)
@@ -1250,6 +1263,59 @@ def _check_cell_size(disc: DiscretisationConfig | None, grains: _GrainArrays) ->
             + (f" ({count} grains are too small)" if count > 1 else ""),
         )
     ]
+
+
+@dataclass(frozen=True)
+class Resources:
+    """What a run will hold, estimated from the grains' sizes before anything is built."""
+
+    points: int
+    nodes: int
+    memory: float  # bytes
+
+    def __str__(self) -> str:
+        return f"about {self.points:,} material points, {self.nodes:,} grid nodes and {format_bytes(self.memory)} of memory"
+
+
+def memory_estimate(points: float) -> float:
+    """Bytes a run of this many material points holds (:data:`MEMORY_PER_POINT`)."""
+    return MEMORY_BASE + MEMORY_PER_POINT * points
+
+
+def format_bytes(n: float) -> str:
+    unit, size = next(((u, x) for u, x in (("TB", 1e12), ("GB", 1e9)) if n >= x), ("MB", 1e6))
+    return f"{n / size:.3g} {unit}"
+
+
+def estimate_resources(cell_size: float, points_per_cell: int, diameters: np.ndarray) -> Resources:
+    """Material points (a disk's area over the cell's, times points_per_cell²), the nodes of
+    the grains' grid windows (each (d/h + 3)², the stencil's reach included) and memory
+    (:data:`MEMORY_PER_POINT`). Floats throughout: a tiny cell size must give a huge
+    number, not an overflow."""
+    cells = np.asarray(diameters, dtype=float) / cell_size
+    points = float(np.sum(np.pi / 4 * cells**2)) * points_per_cell**2
+    nodes = float(np.sum((cells + 3.0) ** 2))
+    return Resources(int(min(points, 1e30)), int(min(nodes, 1e30)), memory_estimate(points))
+
+
+def machine_memory() -> float:
+    """Physical memory of this machine (bytes); inf where the OS does not say."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return math.inf
+
+
+def _check_memory(solver: SolverConfig | None, disc: DiscretisationConfig | None, grains: _GrainArrays) -> list[Problem]:
+    if solver is None or disc is None or len(grains.diameters) == 0:
+        return []
+    need = estimate_resources(disc.cell_size, disc.points_per_cell, grains.diameters)
+    limit, whose = (solver.max_memory, "solver.max_memory") if solver.max_memory else (machine_memory(), "this machine's memory")
+    if need.memory <= limit:
+        return []
+    return [("discretisation.cell_size", disc.cell_size,
+             f"the run would need {need}, more than {whose} ({format_bytes(limit)}): raise cell_size or lower "
+             f"points_per_cell, or set solver.max_memory (bytes) if you know it fits")]  # fmt: skip
 
 
 def _check_transfer(disc: DiscretisationConfig | None) -> list[Problem]:

@@ -201,3 +201,16 @@ def test_absurd_velocities_fail_the_step_without_a_numpy_warning(tmp_path, capsy
         assert run(["-o", str(tmp_path / "out"), "--set", "grain.0.velocity=[1e200,0]"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("softgrain: step 1 ") and "Warning" not in err
+
+
+def test_a_run_says_first_how_large_it_is(tmp_path, capsys):
+    """Issue 14: the first line a run prints gives its grains, material points and the memory
+    validation estimated for them (the same estimate that refuses what cannot fit)."""
+    from softgrain.config import format_bytes, memory_estimate
+
+    args = ["run", str(DEMO), "-o", str(tmp_path / "out"), *sum((["--set", s] for s in SMALL), [])]
+    assert main(args + ["--set", "time.end=2e-6"]) == 0
+    first = capsys.readouterr().err.splitlines()[0]
+    points = int(first.split(", ")[1].split()[0].replace(",", ""))
+    assert first == f"softgrain: 1 grain, {points:,} material points, about {format_bytes(memory_estimate(points))} of memory"
+    assert points == len(load_scenario(DEMO, SMALL).grains) * 316  # the D = 20 mm grain at h = 2 mm

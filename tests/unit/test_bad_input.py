@@ -172,6 +172,10 @@ SCENARIO_CASES: dict[str, Case] = {
                                                            "grain = <missing>: required key missing")),
     "misspelt wall name in stop.wall": Case(  # test_config.py::test_unknown_stop_wall
         _set("stop.wall", "tpo"), ("stop.wall",), ("must name a [[wall]]", "did you mean 'top'?")),
+    # -- resources: refused before anything is built (issue 14) ---------------------------
+    "cell size whose points cannot fit in memory": Case(  # test_config.py::test_a_run_that_cannot_fit_in_memory_...
+        _set("discretisation.cell_size", 1e-9), ("discretisation.cell_size",),
+        ("the run would need about 1,256,637,061,435,917 material points", "more than this machine's memory")),
     # -- stops that never come: the run would never end (issue 14) ------------------------
     "watched wall moving away": Case(
         _set("wall.1.velocity", [0, 0.5]), ("stop.wall_displacement",),

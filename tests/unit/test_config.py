@@ -6,6 +6,7 @@ import copy
 import math
 import tomllib
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -871,3 +872,30 @@ def test_no_grain_at_all(raw):
     raw["grain"] = []
     _, _, allowed = assert_problem(raw, "grain", [], "at least one grain in total")
     assert "[packing]" in allowed
+
+
+def test_the_resource_estimate_counts_the_points_the_model_builds():
+    """The estimate (a disk's area over a cell's, times points_per_cell²) against the points
+    the native model places, for the base grain (D = 20 mm) at three cell sizes and both layouts:
+    within 2 % (the rings' and the lattice's points cover the disk to within a cell's edge)."""
+    from softgrain.config import estimate_resources
+    from softgrain.simulation import Simulation
+
+    for h in (2e-3, 1e-3, 5e-4):
+        for layout in ("rings", "lattice"):
+            scenario = load_scenario(base_raw(), [f"discretisation.cell_size={h}", f"discretisation.point_layout={layout}"])
+            built = len(Simulation(scenario).model.points()["vol0"])
+            d = np.array([g.diameter for g in scenario.grains])
+            estimated = estimate_resources(h, scenario.discretisation.points_per_cell, d).points
+            assert abs(estimated / built - 1) < 0.02, (h, layout, estimated, built)
+
+
+def test_a_run_that_cannot_fit_in_memory_is_refused_before_anything_is_built(raw):
+    """Issue 14: cell_size = 1e-9 m passed validation and then allocated gigabytes with no
+    message. The estimate (about 1.3e15 points here) is refused against the machine's memory,
+    or against solver.max_memory, which also lets a user who knows better through."""
+    assert_problem(raw, "discretisation.cell_size", 1e-9, "more than this machine's memory",
+                   overrides=["discretisation.cell_size=1e-9"])  # fmt: skip
+    assert_problem(raw, "discretisation.cell_size", raw["discretisation"]["cell_size"],
+                   "more than solver.max_memory (1 MB)", overrides=["solver.max_memory=1e6"])  # fmt: skip
+    assert load_scenario(raw, ["discretisation.cell_size=1e-6", "solver.max_memory=1e30"]).solver.max_memory == 1e30
