@@ -22,7 +22,7 @@ import pytest
 from softgrain.checkpoint import read_checkpoint, read_tree
 from softgrain.cli import main, run_in_directory
 from softgrain.config import load_scenario
-from softgrain.io import atomic_write_text, prepare_output_dir, read_series
+from softgrain.io import LOCK, TMP_MARKER, atomic_write_text, prepare_output_dir, read_series
 from softgrain.simulation import Simulation
 
 from ..conftest import DEMO, ROOT, SMALL
@@ -240,6 +240,33 @@ def test_a_signal_stops_cleanly_and_the_restart_completes_the_run(one_go, tmp_pa
     assert done.returncode == 0, done.stderr
     assert files(out) == files(ref_out)
     assert_same_state(model_state(out / "checkpoint.h5"), model_state(ref_out / "checkpoint.h5"))
+
+
+def test_a_second_signal_stops_the_run_inside_its_step(tmp_path):
+    """Issue 14: a second SIGINT during a long step waited for the step's end. Now the step
+    stops at its grains' next Newton iteration, with the model as it was. A grain of 125 000
+    points (h = 0.1 mm) takes seconds per step. Both signals go half a second after step 1's
+    checkpoint is on disk, so into step 2: the message names step 2 (had step 2 run to its
+    end it would name step 3), and the series and the checkpoint end at step 1."""
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    big = ["discretisation.cell_size=1e-4", "output.every=1", "output.checkpoint_every=1", "time.end=1e-5"]
+    proc = subprocess.Popen([sys.executable, "-m", "softgrain.cli", "run", str(DEMO), "-o", str(out), "-q",
+                             *sets(big)], stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None and not (out / "checkpoint.h5").exists():
+        time.sleep(0.005)
+    time.sleep(0.5)
+    assert proc.poll() is None, "the run ended before it could be signalled"
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "SIGINT again: stopped at once, in step 2;" in err, err
+    assert read_series(out / "series.csv")["step"].tolist() == [0, 1]
+    assert read_checkpoint(out / "checkpoint.h5").step == 1
+    assert not list(out.rglob(f"*{TMP_MARKER}*")) and not (out / LOCK).exists()
 
 
 def test_a_failed_step_keeps_valid_outputs_and_a_checkpoint_of_the_last_good_state(tmp_path, capsys):

@@ -36,6 +36,9 @@ pub enum SolverError {
     OtherRank { ranks: Vec<usize> },
     /// Moving data between ranks failed.
     Communication { message: String },
+    /// The caller asked the step to stop at once (`step::interrupt`); the
+    /// model is as it was before the step.
+    Interrupted,
 }
 
 /// Passes of a contact iteration's history shown at its start and at its end.
@@ -100,6 +103,7 @@ impl fmt::Display for SolverError {
             ),
             SolverError::OtherRank { ranks } => write!(f, "another rank failed: the step failed on rank(s) {ranks:?}"),
             SolverError::Communication { message } => write!(f, "communication between ranks failed: {message}"),
+            SolverError::Interrupted => write!(f, "interrupted: the step was stopped before its end"),
         }
     }
 }

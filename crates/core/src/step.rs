@@ -12,6 +12,7 @@
 //! forces. With one rank (`Serial`) this is the same code.
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -149,6 +150,22 @@ fn stalled(history: &[f64]) -> bool {
     split > 0 && best(&history[split..]) > 0.5 * best(&history[..split])
 }
 
+/// Set by `interrupt` (from another thread, e.g. where a signal is seen) and
+/// cleared when a step begins: the step then running stops at its grains' next
+/// Newton iteration with `SolverError::Interrupted`, leaving the model as it
+/// was. Process-wide, like the signals it stands for.
+static INTERRUPT: AtomicBool = AtomicBool::new(false);
+
+/// Asks the step now running to stop at once (`INTERRUPT`).
+pub fn interrupt() {
+    INTERRUPT.store(true, Ordering::Relaxed);
+}
+
+/// Whether `interrupt` was called since the step began.
+pub(crate) fn interrupted() -> bool {
+    INTERRUPT.load(Ordering::Relaxed)
+}
+
 /// Grains, walls and the common grid: all state needed to continue a run.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -245,6 +262,7 @@ impl Model {
         comm: &mut dyn Comm,
     ) -> Result<StepReport, SolverError> {
         assert_eq!(comm.rank(), self.rank, "the model is another rank's part");
+        INTERRUPT.store(false, Ordering::Relaxed);
         let comm = &mut Timed::new(comm);
         let dt = params.dt;
         let mut systems = self.prepare(cache, params);
@@ -478,7 +496,7 @@ impl Model {
                 // a point inverts) leaves g unknown there: the trial is rejected
                 // like one that does not raise g, and the forces move back
                 // towards those the grains last solved under.
-                (Err(e), Some(s)) if !matches!(e, SolverError::Communication { .. }) => {
+                (Err(e), Some(s)) if !matches!(e, SolverError::Communication { .. } | SolverError::Interrupted) => {
                     if s.step <= DUAL_MIN_STEP || solves >= params.contact_max_iterations {
                         return Err(e);
                     }

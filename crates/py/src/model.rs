@@ -123,6 +123,40 @@ impl PyModel {
     }
 }
 
+/// How often the thread that started a step runs Python's signal handlers while
+/// the step runs: Python runs them only in its main thread, between bytecodes, so
+/// without this a signal would wait for the step's end.
+const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(100);
+
+/// Runs `step` on a thread of its own while this one runs Python's signal
+/// handlers every `SIGNAL_POLL`. A handler that raises (the run's second
+/// signal, `simulation.stop_on_signals`) interrupts the step
+/// (`step::interrupt`), which then returns `SolverError::Interrupted` with the
+/// model unchanged; its exception comes back beside the step's result.
+fn watching_signals<T: Send>(step: impl FnOnce() -> T + Send) -> (T, Option<PyErr>) {
+    use std::sync::mpsc::RecvTimeoutError;
+    let watched = std::thread::scope(|scope| {
+        let (done, finished) = std::sync::mpsc::channel();
+        scope.spawn(move || done.send(step()).expect("the watching thread waits"));
+        let mut raised = None;
+        loop {
+            match finished.recv_timeout(SIGNAL_POLL) {
+                Ok(result) => return Some((result, raised)),
+                // The step's thread panicked: the scope passes its panic on.
+                Err(RecvTimeoutError::Disconnected) => return None,
+                Err(RecvTimeoutError::Timeout) if raised.is_none() => {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        softgrain_core::step::interrupt();
+                        raised = Some(e);
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+            }
+        }
+    });
+    watched.expect("a step that panicked has panicked the scope")
+}
+
 #[pymethods]
 impl PyModel {
     /// A model on the common grid of spacing `cell_size` (m), origin (0, 0),
@@ -324,14 +358,20 @@ impl PyModel {
             }
         }
         let (model, params, cache, pool) = (&mut self.model, &self.params, &mut self.cache, &self.pool);
-        let report = py
-            .detach(|| {
+        let (result, signal) = py.detach(|| {
+            watching_signals(|| {
                 pool.install(|| match comm.as_mut() {
                     Some(c) => model.step_on(params, cache, c),
                     None => model.step(params, cache),
                 })
             })
-            .map_err(|e| solver_error(py, e))?;
+        });
+        // A signal handler that raised (a second SIGINT, or Python's default
+        // KeyboardInterrupt) stops the run at once, whether or not the step got to its end.
+        if let Some(e) = signal {
+            return Err(e);
+        }
+        let report = result.map_err(|e| solver_error(py, e))?;
         let d = PyDict::new(py);
         d.set_item("newton_iterations", report.newton_iterations)?;
         d.set_item("contact_iterations", report.contact_iterations)?;

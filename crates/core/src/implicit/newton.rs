@@ -213,6 +213,9 @@ impl GrainSystem {
             if history.len() >= params.max_iterations {
                 return Err(SolverError::NewtonNotConverged { grain: self.grain_id, history });
             }
+            if crate::step::interrupted() {
+                return Err(SolverError::Interrupted);
+            }
             let reuse = self.solver.has_factorisation()
                 && 2 * history.len() < params.max_iterations
                 && history.last().is_none_or(|h| rn < params.reuse_contraction * h.residual_norm);
@@ -285,9 +288,10 @@ impl GrainSystem {
                 tau = next;
             }
             let start = Instant::now();
-            let factorised = self.solver.cholesky(&self.pattern, &projected);
+            // Positive definite in exact arithmetic; where round-off says otherwise, LU.
+            let factorised = self.solver.factorise(&self.pattern, &projected);
             self.timings.factorisation += since(start);
-            if factorised != Ok(true) {
+            if factorised.is_err() {
                 continue;
             }
             if let Ok(du) = self.solve_direction(r) {
