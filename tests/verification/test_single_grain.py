@@ -43,8 +43,14 @@ def force_ratios(series: dict, lam: float = 100e6) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def ratios():
-    return {cell: force_ratios(compress(cell)) for cell in (2e-3, 1e-3)}
+def runs():
+    """The λ = 100 MPa grain with F-bar at h = D/10 and D/20, shared by the tests below."""
+    return {cell: compress(cell) for cell in (2e-3, 1e-3)}
+
+
+@pytest.fixture(scope="module")
+def ratios(runs):
+    return {cell: force_ratios(series) for cell, series in runs.items()}
 
 
 def test_refinement_keeps_the_force_within_five_percent(ratios):
@@ -72,12 +78,11 @@ def test_force_within_ten_percent_of_the_classical_solution(ratios):
     assert np.all(np.abs(fine - 1) < 0.10), fine
 
 
-def test_neo_hookean_stress_grows_with_lambda():
+def test_neo_hookean_stress_grows_with_lambda(runs):
     """Paper Fig. 9: at a given γ_yy, |S_yy| increases with λ (0, 3, 100 MPa);
-    compared at γ_yy = −0.5 % (reached by all three runs)."""
+    compared at γ_yy = −0.5 % (reached by all three runs; λ = 100 MPa's is the shared run)."""
     s_at = []
-    for lam in (0.0, 3e6, 100e6):
-        s = compress(2e-3, lam, travel=1e-3)
+    for s in (compress(2e-3, 0.0, travel=1e-3), compress(2e-3, 3e6, travel=1e-3), runs[2e-3]):
         g, syy = -s["gamma_yy_mean"], -s["S_yy_mean"]
         order = np.argsort(g)
         s_at.append(np.interp(0.005, g[order], syy[order]))
@@ -85,12 +90,12 @@ def test_neo_hookean_stress_grows_with_lambda():
     assert s_at[0] < s_at[1] < s_at[2]
 
 
-def test_fbar_relieves_volumetric_locking():
+def test_fbar_relieves_volumetric_locking(ratios):
     """At ν = 0.49 standard bilinear MPM locks: F-bar must bring the force of
     the λ = 100 MPa grain closer to the classical solution at every d/D
     (h = D/10, where locking is strongest)."""
     locked = force_ratios(compress(2e-3, anti_locking="none"))
-    fbar = force_ratios(compress(2e-3, anti_locking="fbar"))
+    fbar = ratios[2e-3]
     print("\nF/F_classical, h = 2 mm, none:", np.round(locked, 3), " fbar:", np.round(fbar, 3))
     ok = np.isfinite(locked) & np.isfinite(fbar)
     assert ok.sum() >= 4
