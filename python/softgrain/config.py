@@ -142,6 +142,8 @@ TOUCH_TOL = 1e-12
 MIN_CELLS_PER_DIAMETER = 2.0
 #: At most this many problems are listed per key pattern (e.g. ``grain[].center``).
 MAX_LISTED = 20
+#: Overlaps are looked for among each grain's this many nearest centres first (`_check_overlaps`).
+NEAREST_FOR_OVERLAPS = 8
 #: Every grain must lie within this many cells of the origin: beyond, material point positions lose
 #: their precision against the cell size, and far enough (2^63 cells) the grid index overflows.
 MAX_GRID_CELLS = 1e9
@@ -767,12 +769,21 @@ def _packing(raw: dict, where: str | None) -> tuple[PackingConfig | None, list[t
     return resolved, packed, problems + found
 
 
+#: The largest packing file read (characters): a row of three full-precision numbers takes about
+#: 64, so this holds some 4 million rows, four times `softgrain pack`'s largest packing; a bound
+#: on what a path to a device or a pipe can make the reader take in.
+MAX_PACKING_CHARS = 256 << 20
+
+
 def _read_packing(path: str, packing: PackingConfig, materials: list[str] | None) -> tuple[list, list[Problem]]:
     """The grains of the packing file ``path`` as ``(label, GrainConfig)``; problems name the file and line."""
     key, given = "packing.file", packing.file
     try:
         with open(path, encoding="utf-8-sig", newline="") as f:
-            text = f.read()
+            text = f.read(MAX_PACKING_CHARS + 1)
+        if len(text) > MAX_PACKING_CHARS:
+            return [], [(key, given, f"packing file {path} is larger than {MAX_PACKING_CHARS >> 20} Mi characters "
+                         f"(some {MAX_PACKING_CHARS // 64:.0e} rows): not a packing file (a device or a pipe?)")]  # fmt: skip
     except FileNotFoundError:
         relative = "" if os.path.isabs(given) else " (a relative path is read from the scenario file's directory)"
         return [], [(key, given, f"packing file {path} not found{relative}")]
@@ -846,6 +857,11 @@ def _packing_header(path: str, line: int, header: list[str], packing: PackingCon
     key, given = "packing.file", packing.file
     where = f"the header of {path} (line {line})"
     columns = ", ".join(PACKING_COLUMNS)
+    delimiters = [d for d in ";\t|" if any(d in name for name in header)]
+    if delimiters:
+        found = " or ".join(repr(d) for d in delimiters)
+        return [(key, given, f"{where} holds {found}: columns must be separated by commas, "
+                 f"as in x,y,diameter (and optionally material)")]  # fmt: skip
     problems, suggested = [], set()
     for k, name in enumerate(header):
         if name not in PACKING_COLUMNS:
@@ -866,12 +882,16 @@ def _packing_header(path: str, line: int, header: list[str], packing: PackingCon
     return problems
 
 
+#: A number as a CSV cell may write it: ASCII digits, an optional sign, point and exponent. Python's
+#: float() also reads ``0.0_05`` (as 0.005), other scripts' digits and surrounding whitespace.
+CSV_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+
+
 def _csv_number(text: str) -> float | None:
     """A finite number from a CSV cell, or None."""
-    try:
-        value = float(text)
-    except ValueError:
+    if not CSV_NUMBER.fullmatch(text):
         return None
+    value = float(text)
     return value if math.isfinite(value) else None
 
 
@@ -979,7 +999,9 @@ def _type_text(value: object) -> str:
     if isinstance(value, str):
         return "a string"
     if isinstance(value, (list, tuple)):
-        return f"an array of {len(value)} item{'s' if len(value) != 1 else ''}"
+        items = f"an array of {len(value)} item{'s' if len(value) != 1 else ''}"
+        odd = next(((k, v) for k, v in enumerate(value) if isinstance(v, (bool, str, list, tuple, dict))), None)
+        return items if odd is None else f"{items}, of which item {odd[0]} is {_type_text(odd[1])}"
     if isinstance(value, dict):
         return "a table"
     if value is None:
@@ -1385,35 +1407,63 @@ def _check_grain_walls(grains: _GrainArrays, walls: list[WallConfig]) -> list[Pr
 
 
 def _check_overlaps(grains: _GrainArrays) -> list[Problem]:
-    """Pairs i < j closer than the sum of their radii (touching allowed)."""
-    if len(grains.diameters) < 2:
+    """Pairs i < j closer than the sum of their radii (touching allowed), in the order of j, then i."""
+    n = len(grains.diameters)
+    if n < 2:
         return []
     e = _pow2_exponent(grains.centers, grains.diameters)
     c, r = np.ldexp(grains.centers, -e), np.ldexp(grains.diameters, -e - 1)
-    # an overlapping pair is closer than twice the larger radius: search 2 r around each grain,
-    # keep each pair once, from its larger grain (ties: from the lower index)
-    neighbours = cKDTree(c).query_ball_point(c, r=2.0 * r, return_sorted=False)
-    counts = np.fromiter((len(nb) for nb in neighbours), dtype=np.int64, count=len(neighbours))
-    a = np.repeat(np.arange(len(r)), counts)
+    tree = cKDTree(c)
+    # Among each grain's nearest centres first: enough overlaps there (a pile of rows, n²/2 pairs)
+    # are reported from them alone, at O(n log n).
+    k = min(NEAREST_FOR_OVERLAPS + 1, n)
+    near = tree.query(c, k=k)[1]
+    bad = _overlapping_pairs(c, r, np.repeat(np.arange(n), k), near.ravel())
+    if len(bad[0]) > MAX_LISTED:
+        return _overlap_problems(grains, e, bad, complete=False)
+    # Else all of them: an overlapping pair is closer than twice the larger radius, so search
+    # 2 r around each grain.
+    neighbours = tree.query_ball_point(c, r=2.0 * r, return_sorted=False)
+    counts = np.fromiter((len(nb) for nb in neighbours), dtype=np.int64, count=n)
     b = np.fromiter((j for nb in neighbours for j in nb), dtype=np.int64, count=int(counts.sum()))
-    keep = (a != b) & ((r[b] < r[a]) | ((r[b] == r[a]) & (a < b)))
-    a, b = a[keep], b[keep]
-    gap = np.hypot(*(c[a] - c[b]).T)
-    reach = r[a] + r[b]
-    scale = reach + np.abs(c[a]).max(axis=1) + np.abs(c[b]).max(axis=1)
-    bad = np.flatnonzero(gap < reach - TOUCH_TOL * scale)
-    ia, ib = grains.index[a[bad]], grains.index[b[bad]]
-    lo, hi = np.minimum(ia, ib), np.maximum(ia, ib)
+    return _overlap_problems(grains, e, _overlapping_pairs(c, r, np.repeat(np.arange(n), counts), b), complete=True)
+
+
+def _overlapping_pairs(c: np.ndarray, r: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple:
+    """Of the candidate pairs (a, b) (either order, repeats allowed), those that overlap, once each:
+    (lo, hi, centre distance, sum of radii), scaled like ``c`` and ``r``."""
+    n = len(r)
+    pair = np.unique(np.minimum(a, b) * n + np.maximum(a, b))  # lo n + hi, sorted
+    lo, hi = np.divmod(pair, n)
+    lo, hi = lo[lo != hi], hi[lo != hi]
+    gap = np.hypot(*(c[lo] - c[hi]).T)
+    reach = r[lo] + r[hi]
+    scale = reach + np.abs(c[lo]).max(axis=1) + np.abs(c[hi]).max(axis=1)
+    bad = gap < reach - TOUCH_TOL * scale
+    return lo[bad], hi[bad], gap[bad], reach[bad]
+
+
+def _overlap_problems(grains: _GrainArrays, e: int, bad: tuple, complete: bool) -> list[Problem]:
+    """The problems of the overlapping pairs ``bad`` (of ``_overlapping_pairs``), in the order of j,
+    then i (indices into all grains); at most MAX_LISTED unless ``complete``."""
+    lo, hi, gap, reach = bad
+    i_all, j_all = np.minimum(grains.index[lo], grains.index[hi]), np.maximum(grains.index[lo], grains.index[hi])
+    order = np.lexsort((i_all, j_all))
+    listed = order if complete else order[:MAX_LISTED]
     problems = []
-    for k in np.lexsort((lo, hi)):
-        i, j, pair = int(lo[k]), int(hi[k]), bad[k]
-        kj = a[pair] if ia[k] == j else b[pair]
+    for k in listed:
+        i, j = int(i_all[k]), int(j_all[k])
+        kj = hi[k] if grains.index[hi[k]] == j else lo[k]
         problems.append(
             (
                 grains.key(j, "center"),
                 tuple(grains.centers[kj].tolist()),
-                f"{grains.name(j)} overlaps {grains.name(i)}: centre distance {_unscaled(gap[pair], e):g} m "
-                f"< sum of radii {_unscaled(reach[pair], e):g} m",
+                f"{grains.name(j)} overlaps {grains.name(i)}: centre distance {_unscaled(gap[k], e):g} m "
+                f"< sum of radii {_unscaled(reach[k], e):g} m",
             )
         )
+    if not complete:
+        key, value, allowed = problems[-1]
+        more = f"(and at least {len(order) - MAX_LISTED} more overlapping pairs not listed, among near neighbours)"
+        problems[-1] = (key, value, f"{allowed} {more}")
     return problems

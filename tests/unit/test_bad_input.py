@@ -46,6 +46,7 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from softgrain import checkpoint as ckpt
+from softgrain import config
 from softgrain.cli import main
 from softgrain.config import load_scenario
 from softgrain.errors import CheckpointError, OutputError, ScenarioError, SoftgrainError, SolverError
@@ -199,6 +200,9 @@ SCENARIO_CASES: dict[str, Case] = {
         _set("output.every", 2.5), ("output.every",), ("expected an integer in [1, 1e+12]",)),
     "number for a vector": Case(  # test_config.py::test_bad_vector
         _set("grain.0.center", 0.01), ("grain[0].center",), ("expected an array [x, y] of 2 finite numbers",)),
+    "centre of nested arrays": Case(  # was: "got an array of 2 items", as if it were the right shape
+        _set("grain.0.center", [[0.0], [0.01]]), ("grain[0].center",),
+        ("got an array of 2 items, of which item 0 is an array of 1 item",)),
     "vector of three": Case(  # test_config.py::test_bad_vector
         _set("wall.1.velocity", [0, -0.5, 0]), ("wall[1].velocity",), ("expected an array [x, y]",)),
     "table for an array of tables": Case(  # test_config.py::test_single_table_instead_of_array_of_tables
@@ -335,6 +339,12 @@ SCENARIO_CASES: dict[str, Case] = {
         ("grain[1] overlaps grain[0]: centre distance 0.015 m < sum of radii 0.02 m",)),
     "packing grain overlapping a grain": Case(  # test_config.py::test_packing_grain_overlapping_a_grain_table
         pack="x,y,diameter\n0.015,0.01,0.02\n", keys=("{pack}:2",), says=("the grain of {pack}:2 overlaps grain[0]",)),
+    "packing number with an underscore": Case(  # float() reads 0.0_5 as 0.05
+        pack="x,y,diameter\n0.0_5,0.01,0.02\n", keys=("{pack}:2.x",),
+        says=("{pack}:2.x = '0.0_5': column 'x' of {pack}, line 2: expected a finite number (m)",)),
+    "packing file separated by semicolons": Case(  # was: unknown column 'x;y;diameter', did you mean 'diameter'?
+        pack="x;y;diameter\n0.05;0.01;0.02\n", keys=("packing.file",),
+        says=("holds ';': columns must be separated by commas",)),
     "packing grains overlapping each other": Case(  # test_config.py::test_packing_grains_overlapping_each_other
         pack="x,y,diameter\n0.05,0.01,0.02\n0.06,0.01,0.02\n", keys=("{pack}:3",),
         says=("the grain of {pack}:3 overlaps the grain of {pack}:2",)),
@@ -500,6 +510,17 @@ def test_a_scenario_that_never_ends_is_refused_after_a_bounded_read():
     `MAX_SCENARIO_BYTES` are read, naming the path."""
     with pytest.raises(ScenarioError, match="larger than 64 MiB: not a scenario file"):
         load_scenario("/dev/zero")
+
+
+def test_a_packing_file_that_never_ends_is_refused_after_a_bounded_read(monkeypatch):
+    """Issue 14: the packing file was read whole, without a bound. /dev/zero as the packing file
+    is refused once `MAX_PACKING_CHARS` are read (lowered here to 1 Mi, so that the test does
+    not take in 256 MiB), naming the file."""
+    monkeypatch.setattr(config, "MAX_PACKING_CHARS", 1 << 20)
+    raw = base()
+    raw["packing"] = {"file": "/dev/zero", "material": "rubber"}
+    with pytest.raises(ScenarioError, match="packing file /dev/zero is larger than 1 Mi characters"):
+        load_scenario(raw)
 
 
 def test_a_scenario_with_a_byte_order_mark_loads(tmp_path):

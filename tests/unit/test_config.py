@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 import tomllib
 
 import numpy as np
@@ -522,6 +523,28 @@ def test_thirty_thousand_touching_grains():
     assert len(problems) == 1
     key, _, allowed = problems[0]
     assert key == f"grain[{12_345 + 150}].center" and "overlaps grain[12345]" in allowed
+
+
+def test_a_pile_of_overlapping_grains_is_refused_from_near_neighbours():
+    """Issue 14: 2000 grains within 1 µm of one point overlap in 2 million pairs; refusing the
+    scenario listed every one of them (minutes and gigabytes for a file of such rows). Now the
+    overlaps among each grain's nearest centres are enough to refuse it: 20 are listed, each a
+    pair that does overlap (checked here from the listed centres), and the last says how many
+    more were found at least."""
+    rng = np.random.default_rng(1)
+    raw = grid_scenario(1, 1, 0.02)
+    raw["discretisation"]["cell_size"] = 1e-3
+    raw["grain"] = [{"center": [0.01 + 1e-6 * a, 0.01 + 1e-6 * b], "diameter": 0.003, "material": "rubber"}
+                    for a, b in rng.random((2000, 2))]  # fmt: skip
+    problems = problems_of(raw).problems
+    assert len(problems) == 20
+    for key, value, allowed in problems:
+        i = int(re.fullmatch(r"grain\[(\d+)\]\.center", key).group(1))
+        j = int(re.search(r"overlaps grain\[(\d+)\]", allowed).group(1))
+        assert value == tuple(raw["grain"][i]["center"]) and j < i
+        assert np.hypot(*np.subtract(raw["grain"][i]["center"], raw["grain"][j]["center"])) < 0.003
+    more = int(re.search(r"and at least (\d+) more overlapping pairs", problems[-1][2]).group(1))
+    assert more >= 2000 * 8 // 2 - 20
 
 
 def test_overlap_of_a_big_and_a_small_grain(raw):
