@@ -210,12 +210,28 @@ def _prepare_restart_dir(out: Path, ck) -> None:
             f"output directory {out} holds the outputs of another run: its scenario.toml differs from the "
             f"scenario of checkpoint {ck.path} (first at {key}); continue in the run's own directory or an empty one"
         )
+    _check_continued_outputs(out, ck)
     try:
         with tempfile.TemporaryFile(dir=out):
             pass
     except OSError as e:
         raise OutputError(f"cannot write in output directory {out}: {e.strerror or e}") from e
     remove_temporaries(out)
+
+
+def _check_continued_outputs(out: Path, ck) -> None:
+    """Refuse to continue a series or a ParaView collection that was deleted after the run wrote
+    some of it: the continued file would start in the middle of the run."""
+    written = (("series.csv", "series", "rows", "row"), ("points.pvd", "paraview_frames", "frames", "frame"))
+    for name, observer, count, what in written:
+        n = int(ck.observers.get(observer, {}).get(count, 0))
+        if n > 0 and not (out / name).is_file():
+            wrote = f"{n} {what}{'s' * (n != 1)}"
+            raise OutputError(
+                f"{out / name} is missing, though the run wrote {wrote} of it before its checkpoint at step "
+                f"{ck.step}: continued, it would start in the middle of the run; put it back, or continue in an "
+                f"empty directory (-o), where every output starts afresh at step {ck.step}"
+            )
 
 
 def run_in_directory(
@@ -248,6 +264,10 @@ def run_in_directory(
             observers.append(Progress(output.progress_every))
 
     sim.collectively(writers if root else lambda: None)
+    frames = next((o for o in observers if isinstance(o, ParaviewFrames)), None)
+    if frames is not None and frames.missing:
+        print(f"softgrain: {len(frames.missing)} frame(s) that {out / 'points.pvd'} named are missing "
+              f"(first {frames.missing[0]}): dropped from the collection", file=sys.stderr, flush=True)  # fmt: skip
     checkpoint = out / CHECKPOINT
     with stop_on_signals() as stop:
         try:

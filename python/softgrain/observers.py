@@ -108,6 +108,8 @@ class ParaviewFrames:
         self.frames.mkdir(exist_ok=True)
         self.vtk_every = vtk_every
         self.last_step = -1
+        #: Frames the collection named that were no longer there on restart: dropped from it.
+        self.missing: list[str] = []
         path = out / "points.pvd"
         if resume is None or not path.exists():
             self.pvd = PvdSeries(path)
@@ -118,7 +120,8 @@ class ParaviewFrames:
             for time, file in self.pvd.entries:
                 step = _file_step(file, "points")
                 if not (replayed(resume, step) if step is not None else time > t):
-                    keep.append((time, file))
+                    (keep if (out / file).is_file() else self.missing).append((time, file))
+            self.missing = [file for _, file in self.missing]
             self.pvd.entries = keep
             self.pvd.write()  # before the files go: the collection never names a missing frame
         if resume is not None:

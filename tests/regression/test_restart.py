@@ -164,6 +164,41 @@ def test_a_torn_series_is_refused_on_restart(tmp_path, capsys):
     assert series.read_bytes() == before
 
 
+@pytest.mark.parametrize("deleted, count", [("series.csv", "3 rows"), ("points.pvd", "1 frame")])
+def test_a_restart_whose_series_or_collection_was_deleted_is_refused(tmp_path, capsys, deleted, count):
+    """Issue 14: after series.csv or points.pvd was deleted, a restart continued with exit 0 and
+    a file that starts in the middle of the run. It is refused, naming the file, what the run
+    had written of it and the way out, and nothing in the directory changes."""
+    sim, out = start(tmp_path / "out")
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=20) == 0
+    (out / deleted).unlink()
+    before = files(out)
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert f"{out / deleted} is missing, though the run wrote {count} of it before its checkpoint at step 20" in err
+    assert "continue in an empty directory (-o)" in err, err
+    assert files(out) == before
+
+
+def test_a_restart_after_frames_were_deleted_drops_them_from_the_collection(one_go, tmp_path, capsys):
+    """Issue 14: after frames/ was deleted, a restart continued with a points.pvd naming frames
+    that are not there (ParaView fails on the first). The collection now drops them, the restart
+    says so, and every other output is the run's in one go."""
+    _, ref_out = one_go
+    sim, out = start(tmp_path / "out")
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=120) == 0
+    shutil.rmtree(out / "frames")
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 0
+    err = capsys.readouterr().err
+    assert "3 frame(s) that" in err and "are missing (first frames/points_00000000.vtu)" in err, err
+    named = re.findall(r'file="([^"]+)"', (out / "points.pvd").read_text())
+    assert named == ["frames/points_00000150.vtu", "frames/points_00000200.vtu"]
+    assert all((out / f).is_file() for f in named)
+    ours, theirs = files(out), files(ref_out)
+    assert {k for k in theirs if k not in ours} == {f"frames/points_{s:08d}.vtu" for s in (0, 50, 100)}
+    assert all(ours[k] == theirs[k] for k in ours if k != "points.pvd")
+
+
 def test_restart_from_an_older_checkpoint_drops_what_came_after(one_go, tmp_path, capsys):
     """As after a crash (kill -9) that leaves outputs beyond the last checkpoint: the
     series rows, frames and contact files after the checkpoint's step go, the rest is
