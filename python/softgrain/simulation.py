@@ -315,8 +315,11 @@ class Simulation:
             i = [w.name for w in self.scenario.walls].index(stop.wall)
             fractions.append(self.model.wall_displacements()[i] / stop.wall_displacement)
         if stop.phi is not None:
-            phi_i = self.initial_grain_volume / np.prod(box_size(self.box, self.wall_points(0.0)))
-            fractions.append((self.phi() - phi_i) / (stop.phi - phi_i))
+            # Of the box area to shed (at the current grain volume), not of Φ: the area goes
+            # linearly with a wall moving at a constant speed, Φ as its inverse, so that an
+            # ETA from Φ ran long (40 % on the paper's compaction).
+            area_i, area = (np.prod(box_size(self.box, self.wall_points(t))) for t in (0.0, self.model.time))
+            fractions.append((area_i - area) / (area_i - self.model.grain_volume() / stop.phi))
         if stop.vertical_strain is not None:
             fractions.append(self.vertical_strain() / stop.vertical_strain)
         return min(1.0, max(fractions))

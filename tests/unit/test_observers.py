@@ -1,9 +1,14 @@
 """The progress line: what it shows before there is a pace, and at round-off forces."""
 
 import io
+import math
 from types import SimpleNamespace
 
+import pytest
+
+from softgrain.config import load_scenario
 from softgrain.observers import Progress
+from softgrain.simulation import Simulation
 
 
 def _line(done: float, pushes: dict[str, float]) -> str:
@@ -35,3 +40,28 @@ def test_round_off_wall_forces_show_as_zero():
 
 def test_a_run_past_its_end_shows_at_most_100_percent():
     assert "100.0%" in _line(1.2, {"top": 1.0})
+
+
+def test_the_fraction_done_towards_a_packing_fraction_goes_with_the_wall():
+    """Issue 14: towards `stop.phi` the fraction done was read on Φ, which grows as the inverse
+    of the box area, so that the ETA ran long (40 % on the paper's compaction). Reference: a grain
+    that touches nothing keeps its volume V_S, so the box reaches Φ_stop when its height is
+    V_S / (Φ_stop W), and with the top wall at a constant speed the fraction done is t / t_stop.
+    A 20 mm disk in a 0.1 m box, Φ from 0.0314 to twice that, the top at 1 m/s: after 10 ms the
+    fraction is 0.2 (Φ's own fraction would be 0.11); to round-off, as V_S is constant."""
+    raw = {
+        "time": {"dt": 1e-3},
+        "stop": {"phi": 0.02 * math.pi},
+        "discretisation": {"cell_size": 4e-3},
+        "material": [{"name": "rubber", "model": "neo_hookean", "lambda": 3e6, "mu": 1.5e6, "density": 990}],
+        "grain": [{"center": [0.05, 0.05], "diameter": 0.02, "material": "rubber"}],
+        "wall": [{"name": "bottom", "point": [0, 0], "normal": [0, 1]},
+                 {"name": "left", "point": [0, 0], "normal": [1, 0]},
+                 {"name": "right", "point": [0.1, 0], "normal": [-1, 0]},
+                 {"name": "top", "point": [0, 0.1], "normal": [0, -1], "velocity": [0, -1]}],
+    }  # fmt: skip
+    sim = Simulation(load_scenario(raw))
+    sim.run(stop_after_steps=10)
+    t_stop = (0.1 - sim.model.grain_volume() / (raw["stop"]["phi"] * 0.1)) / 1.0
+    assert sim.model.time == pytest.approx(0.01) and t_stop == pytest.approx(0.05)
+    assert sim.progress() == pytest.approx(sim.model.time / t_stop, rel=1e-9)
