@@ -116,6 +116,7 @@ __all__ = [
     "JAMMING_CRITERION",
     "JAMMING_ENERGY",
     "PHI_RTOL",
+    "PackProgress",
     "SEPARATION_MARGIN",
     "Packing",
     "add_arguments",
@@ -153,6 +154,32 @@ MAX_GRAINS = 1_000_000
 #: was a ZeroDivisionError: its area underflows to 0).
 DIAMETER_RANGE = (1e-9, 1e3)
 MAX_SIZE_RATIO = 100.0
+
+#: Wall time (s) between the progress lines of `softgrain pack`.
+PROGRESS_SECONDS = 1.0
+
+
+@dataclass(frozen=True)
+class PackProgress:
+    """Where a packing stands, handed to ``pack``'s ``progress`` at every FIRE iteration."""
+
+    #: Relaxations finished, and the packing fraction and FIRE iteration of the current one.
+    relaxations: int
+    phi: float
+    iteration: int
+    #: E/N of the current iterate (dimensionless).
+    energy_per_grain: float
+    #: φ of the densest unjammed and the loosest jammed state so far (None before the first jammed one).
+    unjammed: float
+    jammed: float | None
+
+    def relaxations_left(self) -> int | None:
+        """Bisections left to bring φ_J − φ_u within PHI_RTOL φ_J (None while φ_J is not bracketed)."""
+        if self.jammed is None:
+            return None
+        width = self.jammed - self.unjammed
+        return max(0, math.ceil(math.log2(width / (PHI_RTOL * self.jammed)))) + 1
+
 
 JAMMING_CRITERION = (
     "E = sum over overlapping pairs of 1/2 (overlap/(r_i+r_j))^2 + sum over grain-wall overlaps of "
@@ -388,8 +415,9 @@ class _Relaxer:
         height = math.sqrt(self.area / (phi * self.aspect))
         return self.aspect * height, height
 
-    def relax(self, x: np.ndarray, phi: float) -> tuple[np.ndarray, float, int]:
+    def relax(self, x: np.ndarray, phi: float, tick=None) -> tuple[np.ndarray, float, int]:
         """Minimise E at packing fraction ``phi`` from centres ``x``: (centres, E, iterations).
+        ``tick(iteration, E)`` is called at every iteration.
 
         SolverError if not converged in MAX_ITERATIONS steps.
         """
@@ -399,6 +427,8 @@ class _Relaxer:
         v = np.zeros_like(x)
         e, g = self.energy(x, box)
         for iteration in range(MAX_ITERATIONS):
+            if tick is not None:
+                tick(iteration, e)
             if e == 0.0 or float(np.max(np.abs(g))) <= GRADIENT_TOL:
                 return x, e, iteration
             if iteration % self.WINDOW == self.WINDOW - 1:  # uphill too often: dt_max is past stability
@@ -540,9 +570,10 @@ def _version() -> str | None:
         return None
 
 
-def pack(grains: int, d_min: float, d_max: float, aspect: float = 1.0, seed: int = 0) -> Packing:
+def pack(grains: int, d_min: float, d_max: float, aspect: float = 1.0, seed: int = 0, progress=None) -> Packing:
     """Pack ``grains`` disks with diameters in [d_min, d_max] (m) in a box of
     ``aspect`` = width/height until jammed (module docstring), then separate them.
+    ``progress``: called with a :class:`PackProgress` at every FIRE iteration.
 
     ScenarioError (before any work) for invalid parameters; SolverError if
     the compression does not converge.
@@ -561,7 +592,12 @@ def pack(grains: int, d_min: float, d_max: float, aspect: float = 1.0, seed: int
                 f"packing: not jammed to the precision {PHI_RTOL:g} after {MAX_RELAXATIONS} relaxations; "
                 "history (phi, E/N, iterations): " + ", ".join(f"({p:.6f}, {e:.2e}, {k})" for p, e, k in history[-10:])
             )
-        x, e, iterations = relaxer.relax(x, phi)
+        tick = None
+        if progress is not None:
+            unjammed = max((p for p, e, _ in history if e <= JAMMING_ENERGY), default=0.0)
+            jammed = min((p for p, e, _ in history if e > JAMMING_ENERGY and p > unjammed), default=None)
+            tick = lambda k, e: progress(PackProgress(len(history), phi, k, e / n, unjammed, jammed))  # noqa: E731
+        x, e, iterations = relaxer.relax(x, phi, tick)
         history.append((phi, e / n, iterations))
         return _State(phi, x, e, parent, len(history))
 
@@ -705,6 +741,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--overwrite", action="store_true", help="replace existing output files")
 
 
+class _ProgressLines:
+    """A line on stderr every PROGRESS_SECONDS: the relaxation, where φ_J is bracketed, and once it is,
+    the bisections left and an ETA at the pace of the relaxations so far."""
+
+    def __init__(self, start: float):
+        self.start, self.last = start, start
+
+    def __call__(self, p: PackProgress) -> None:
+        now = time.perf_counter()
+        if now - self.last < PROGRESS_SECONDS:
+            return
+        self.last = now
+        line = (f"pack: relaxation {p.relaxations + 1} at phi = {p.phi:.6f}, FIRE iteration {p.iteration}, "
+                f"E/N = {p.energy_per_grain:.2e}")  # fmt: skip
+        left = p.relaxations_left()
+        if left is None:
+            line += f"; unjammed up to phi = {p.unjammed:.5f}" if p.unjammed > 0 else ""
+            line += "; phi_J not bracketed yet"
+        else:
+            line += f"; phi_J in ({p.unjammed:.6f}, {p.jammed:.6f}], about {left} relaxations left"
+            if p.relaxations > 0:
+                line += f", ETA {left * (now - self.start) / p.relaxations:.0f} s"
+        print(line, file=sys.stderr, flush=True)
+
+
 def _parse(text: object, kind: type) -> object:
     """``text`` as an int or float when it reads as one, else unchanged (validation then names it)."""
     if not isinstance(text, str):
@@ -728,7 +789,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         raise ScenarioError([(key, typed[key], allowed) for key, _, allowed in problems], source="softgrain pack")
     check_output(args.output, args.overwrite)
     t0 = time.perf_counter()
-    packing = pack(**values)
+    packing = pack(**values, progress=_ProgressLines(t0))
     elapsed = time.perf_counter() - t0
     csv_path, json_path = write_packing(packing, args.output, overwrite=args.overwrite)
     print(

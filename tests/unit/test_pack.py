@@ -11,6 +11,7 @@ import csv
 import hashlib
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -360,3 +361,39 @@ def test_cli_pack_takes_the_design_form_and_loads_as_a_packing(tmp_path):
     })  # fmt: skip
     assert len(scenario.grains) == 8
     assert main(["pack", "--n", "8", "--d", "3e-3", "2e-3", "-o", str(tmp_path / "q.csv")]) == 2
+
+
+# --------------------------------------------------------------------------- progress
+def test_progress_follows_every_relaxation_and_the_bracket_of_phi_j(packing30):
+    """Issue 14: `softgrain pack -n 1000000` printed nothing for minutes. `pack` now reports at every
+    FIRE iteration. Reference: the packing's own history (phi, E/N, iterations) of the same seed:
+    one report per iteration of each relaxation, at its phi; once phi_J is bracketed, the bracket
+    lies between the history's unjammed and jammed states and narrows, and the bisections said to
+    be left never exceed what the bracket needs."""
+    seen = []
+    packing = sp.pack(30, D_MIN, D_MAX, aspect=1.0, seed=3, progress=seen.append)
+    assert packing.history == packing30.history  # reporting changes nothing
+    per_relaxation = [[p for p in seen if p.relaxations == k] for k in range(len(packing.history))]
+    for reports, (phi, _, iterations) in zip(per_relaxation, packing.history):
+        assert [p.iteration for p in reports] == list(range(iterations + 1))
+        assert all(p.phi == phi for p in reports)
+    bracketed = [r[0] for r in per_relaxation if r[0].jammed is not None]
+    assert bracketed, "the bracket of phi_J never closed"
+    widths = [p.jammed - p.unjammed for p in bracketed]
+    assert all(b <= a for a, b in zip(widths, widths[1:]))
+    for p in bracketed:
+        assert p.unjammed < p.jammed and 2.0 ** (p.relaxations_left() - 1) * sp.PHI_RTOL * p.jammed >= p.jammed - p.unjammed
+    assert bracketed[-1].jammed == pytest.approx(packing.phi_jammed, rel=sp.PHI_RTOL)
+
+
+def test_pack_prints_progress_lines(tmp_path, monkeypatch, capsys):
+    """The command line prints those reports (every PROGRESS_SECONDS, here at every iteration)."""
+    monkeypatch.setattr(sp, "PROGRESS_SECONDS", 0.0)
+    args = argparse.Namespace(grains="30", d_min="2e-3", d_max="4e-3", d=None, aspect="1", seed="3",
+                              output=str(tmp_path / "p.csv"), overwrite=False)  # fmt: skip
+    assert sp.run_from_args(args) == 0
+    lines = capsys.readouterr().err.splitlines()
+    first = r"pack: relaxation 1 at phi = 0\.500000, FIRE iteration 0, E/N = \d\.\d\de-\d\d; phi_J not bracketed yet"
+    assert re.fullmatch(first, lines[0]), lines[0]
+    assert any("phi_J in (" in line and "relaxations left, ETA" in line for line in lines)
+    assert lines[-2].startswith("packed 30 grains")
