@@ -458,7 +458,14 @@ impl Model {
     /// stays feasible, and backtracking along it until Armijo's condition holds
     /// (a trial under which a grain cannot solve, its Newton stalling or a
     /// point inverting, leaves g unknown and is backtracked alike)
-    /// makes g rise at every accepted update: a feasible-direction method on a
+    /// makes g rise at every accepted update. Every trial's grains start Newton
+    /// from their solution at f, not from the last (longer) trial's: where a
+    /// grain's E is not convex, the chain of trials could otherwise carry it
+    /// into another local minimum, and g as evaluated then jumps below its
+    /// value at f even as θ → 0 (measured on the λ = 100 MPa compaction at
+    /// 20 µs: one grain 3.6e-4 J/m below its value at f, against an expected
+    /// rise of 4e-4 at θ = 1/64; the step failed and was retried at 10 µs).
+    /// It is a feasible-direction method on a
     /// concave function with Lipschitz gradient, whose limit points are
     /// maxima (Bertsekas, *Nonlinear Programming*, 1999, §2.2), where each
     /// grain's E is convex (M/Δt² makes it so near equilibrium and at small
@@ -502,6 +509,7 @@ impl Model {
                     }
                     (s.step, unsolvable_trials) = (0.5 * s.step, unsolvable_trials + 1);
                     contacts.set_forces(&s.trial(), comm)?;
+                    s.restart_from_base(systems);
                     continue;
                 }
                 (counts, _) => counts?,
@@ -516,6 +524,7 @@ impl Model {
                     }
                     s.step *= 0.5;
                     contacts.set_forces(&s.trial(), comm)?;
+                    s.restart_from_base(systems);
                     *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
                     if solves >= params.contact_max_iterations {
                         return Err(SolverError::ContactNotConverged { history });
@@ -537,8 +546,14 @@ impl Model {
             }
             let base: Vec<(f64, f64)> = contacts.mine.iter().map(|c| (c.f_n, c.f_t)).collect();
             contacts.set_forces(&update.proposed, comm)?;
-            search =
-                dual.map(|value| DualSearch { base, proposed: update.proposed, value, slope: update.slope, step: 1.0 });
+            search = dual.map(|value| DualSearch {
+                base,
+                base_u: systems.iter().map(|s| s.as_ref().map(|s| s.u.clone())).collect(),
+                proposed: update.proposed,
+                value,
+                slope: update.slope,
+                step: 1.0,
+            });
         }
     }
 
@@ -816,6 +831,8 @@ const DUAL_MIN_STEP: f64 = 1.0 / 64.0;
 struct DualSearch {
     /// f and f̂ of this rank's pairs.
     base: Vec<(f64, f64)>,
+    /// Each grain's u solved at f: every trial starts from it.
+    base_u: Vec<Option<Vec<Vec2>>>,
     proposed: Vec<(f64, f64)>,
     /// g(f) and ∇g·(f̂ − f).
     value: Dual,
@@ -831,6 +848,16 @@ impl DualSearch {
         let round_off = DUAL_ROUND_OFF * (self.value.scale + trial.scale);
         let predicted = DUAL_ARMIJO * self.step * self.slope;
         self.slope <= round_off || trial.value - self.value.value >= predicted - round_off
+    }
+
+    /// Puts back every grain's u solved at f, so that the next trial's Newton
+    /// starts there and not from the last (longer) trial's solution.
+    fn restart_from_base(&self, systems: &mut [Option<GrainSystem>]) {
+        for (s, u) in systems.iter_mut().zip(&self.base_u) {
+            if let (Some(s), Some(u)) = (s.as_mut(), u) {
+                s.u.clone_from(u);
+            }
+        }
     }
 
     /// The forces f + θ (f̂ − f).
