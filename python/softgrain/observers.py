@@ -120,8 +120,10 @@ class ParaviewFrames:
             for time, file in self.pvd.entries:
                 step = _file_step(file, "points")
                 if not (replayed(resume, step) if step is not None else time > t):
-                    (keep if (out / file).is_file() else self.missing).append((time, file))
-            self.missing = [file for _, file in self.missing]
+                    if (out / file).is_file():
+                        keep.append((time, file))
+                    else:
+                        self.missing.append(file)
             self.pvd.entries = keep
             self.pvd.write()  # before the files go: the collection never names a missing frame
         if resume is not None:
