@@ -222,7 +222,10 @@ def _prepare_restart_dir(out: Path, ck) -> None:
 def _check_continued_outputs(out: Path, ck) -> None:
     """Refuse to continue a series or a ParaView collection that was deleted after the run wrote
     some of it: the continued file would start in the middle of the run."""
-    written = (("series.csv", "series", "rows", "row"), ("points.pvd", "paraview_frames", "frames", "frame"))
+    from .observers import ParaviewFrames, SeriesFile
+
+    written = (("series.csv", SeriesFile.checkpoint_name, "rows", "row"),
+               ("points.pvd", ParaviewFrames.checkpoint_name, "frames", "frame"))  # fmt: skip
     for name, observer, count, what in written:
         n = int(ck.observers.get(observer, {}).get(count, 0))
         if n > 0 and not (out / name).is_file():
