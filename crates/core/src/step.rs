@@ -132,6 +132,9 @@ pub struct StepReport {
     /// Trials of the damped contact update under which a grain could not
     /// solve (`Model::coupled_iteration`), each followed by a shorter one.
     pub unsolvable_trials: usize,
+    /// Halvings of the warm start before every grain could solve under it
+    /// (`WarmStart`).
+    pub weakened_warm_starts: usize,
 }
 
 type ContactKey = (usize, Body, NodeIndex);
@@ -296,6 +299,7 @@ impl Model {
         report.largest_move = largest_move;
         report.dual = coupled.dual;
         report.unsolvable_trials = coupled.unsolvable_trials;
+        report.weakened_warm_starts = coupled.weakened_warm_starts;
         for s in systems.iter().flatten() {
             report.timings += s.timings;
         }
@@ -484,9 +488,10 @@ impl Model {
         comm: &mut Timed,
     ) -> Result<Coupled, SolverError> {
         let (mut newton, mut solves, mut history, mut accepted) = (0, 0, Vec::new(), Vec::new());
-        let mut unsolvable_trials = 0;
+        let (mut unsolvable_trials, mut weakened) = (0, 0);
         let damped = params.coupling == Coupling::Delassus && self.frictionless(contacts.mine, comm)?;
         let mut search: Option<DualSearch> = None;
+        let mut warm = Some(WarmStart::new(contacts.mine));
         loop {
             let f_c = nodal_contact_forces(systems, contacts.acting());
             let counts: Result<Vec<usize>, SolverError> = systems
@@ -512,8 +517,20 @@ impl Model {
                     s.restart_from_base(systems);
                     continue;
                 }
+                (Err(e), None) if warm.as_ref().is_some_and(|w| w.can_shrink(&e)) => {
+                    let w = warm.as_mut().expect("checked above");
+                    if !w.acts(comm)? {
+                        return Err(e);
+                    }
+                    weakened += 1;
+                    contacts.set_forces(&w.shrink(), comm)?;
+                    // Newton starts again from the predictor, as in the first solve.
+                    systems.iter_mut().flatten().for_each(|s| s.predict(params.dt));
+                    continue;
+                }
                 (counts, _) => counts?,
             };
+            warm = None;
             newton += counts as usize;
             let (start, waited) = (Instant::now(), comm.seconds);
             let dual = if damped { Some(self.dual(systems, contacts.mine, params.dt, comm)?) } else { None };
@@ -539,7 +556,8 @@ impl Model {
             *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
             history.push(update.change);
             if update.change <= params.contact_tol {
-                return Ok(Coupled { newton, solves, dual: accepted, unsolvable_trials });
+                let dual = accepted;
+                return Ok(Coupled { newton, solves, dual, unsolvable_trials, weakened_warm_starts: weakened });
             }
             if solves >= params.contact_max_iterations || (params.give_up_on_stall && stalled(&history)) {
                 return Err(SolverError::ContactNotConverged { history });
@@ -728,6 +746,7 @@ impl Model {
             largest_move: 0.0,
             dual: Vec::new(),
             unsolvable_trials: 0,
+            weakened_warm_starts: 0,
         })
     }
 }
@@ -793,6 +812,8 @@ struct Coupled {
     dual: Vec<(f64, f64)>,
     /// Trials rejected because a grain could not solve under them.
     unsolvable_trials: usize,
+    /// Halvings of the warm start (`WarmStart`).
+    weakened_warm_starts: usize,
 }
 
 /// One contact update (`Model::update_contacts`).
@@ -864,6 +885,42 @@ impl DualSearch {
     fn trial(&self) -> Vec<(f64, f64)> {
         let t = self.step;
         self.base.iter().zip(&self.proposed).map(|(b, p)| (b.0 + t * (p.0 - b.0), b.1 + t * (p.1 - b.1))).collect()
+    }
+}
+
+/// The first solve of a step under the last step's forces scaled by θ = 1, ½, …:
+/// where a grain cannot solve under the warm start (measured on the λ = 100 MPa
+/// compaction at 20 µs, step 53: Newton on one grain lowers E steadily for 60
+/// iterations, the last step's forces pushing it far from where they balance),
+/// weaker forces bring its minimum closer (θ → 0 leaves inertia and elasticity
+/// alone), and the coupled iteration then finds the forces from there, instead
+/// of the step being retried at half its Δt. Any forces in the cones are a
+/// start of the dual ascent, and θ f is in them.
+struct WarmStart {
+    forces: Vec<(f64, f64)>,
+    scale: f64,
+}
+
+impl WarmStart {
+    fn new(mine: &[ContactNode]) -> WarmStart {
+        WarmStart { forces: mine.iter().map(|c| (c.f_n, c.f_t)).collect(), scale: 1.0 }
+    }
+
+    /// Whether a first solve failing with `e` is tried again under weaker forces.
+    fn can_shrink(&self, e: &SolverError) -> bool {
+        !matches!(e, SolverError::Communication { .. } | SolverError::Interrupted) && self.scale > DUAL_MIN_STEP
+    }
+
+    /// Whether any rank's warm start has a force to shrink.
+    fn acts(&self, comm: &mut dyn Comm) -> Result<bool, SolverError> {
+        let local = self.forces.iter().fold(0.0f64, |m, f| m.max(f.0.abs()).max(f.1.abs()));
+        Ok(max_over_ranks(comm, &[local])?[0] > 0.0)
+    }
+
+    /// Halves θ; returns θ f.
+    fn shrink(&mut self) -> Vec<(f64, f64)> {
+        self.scale *= 0.5;
+        self.forces.iter().map(|&(f_n, f_t)| (self.scale * f_n, self.scale * f_t)).collect()
     }
 }
 

@@ -87,3 +87,57 @@ fn a_trial_under_which_a_grain_cannot_solve_is_backtracked() {
     }
     assert!(backtracked > 0, "no grain failed under a trial: the test checks nothing");
 }
+
+/// The same compression with Newton capped at 6 and 8 iterations, so that
+/// some steps' first solve fails under the last step's forces: the warm
+/// start is then halved until every grain solves (`WarmStart`), instead of
+/// the step failing. Reference: the contact forces maximise g, which is
+/// strictly concave here, so where the iteration starts does not change
+/// where it ends; each such step's wall forces are those of the same step
+/// from the same state with Newton allowed 200 iterations (whose first
+/// solve holds under the whole warm start), to 1e-5 of the largest wall
+/// force: each of the two iterations stops once an update changes the
+/// forces by less than the contact tolerance (1e-6), which leaves them
+/// within 1e-6/(1 − q) of the solution for a contraction q, ten times the
+/// tolerance for q up to 0.9. Asserts that the path was taken (else it
+/// checks nothing).
+#[test]
+fn a_warm_start_a_grain_cannot_solve_under_is_weakened() {
+    let (mut compared, mut worst) = (0, 0.0f64);
+    for cap in [6, 8] {
+        let mut model = hex_stack(3, 3, 3e-3, 6.0, 0.0, 5e-5);
+        let (mut cache, mut dt) = (Vec::new(), 2e-5);
+        while model.time < 1.2e-3 - 1e-12 {
+            let mut params = StepParams { give_up_on_stall: true, ..StepParams::with_dt(dt) };
+            params.newton.max_iterations = cap;
+            let before = model.clone();
+            let report = match model.step(&params, &mut cache) {
+                Ok(report) => report,
+                Err(_) if dt > 2e-5 / 16.0 => {
+                    dt *= 0.5;
+                    continue;
+                }
+                Err(e) => panic!("cap {cap}: t = {:.4e} s at Δt = {dt:.1e} s: {e}", model.time),
+            };
+            if report.weakened_warm_starts > 0 {
+                let mut reference = before;
+                let mut uncapped = params.clone();
+                uncapped.newton.max_iterations = 200;
+                let expected = reference.step(&uncapped, &mut Vec::new()).expect("the uncapped step");
+                assert_eq!(expected.weakened_warm_starts, 0, "the uncapped first solve holds");
+                let largest = expected.wall_forces.iter().map(|f| f.norm()).fold(0.0, f64::max);
+                for (got, want) in report.wall_forces.iter().zip(&expected.wall_forces) {
+                    let off = (got - want).norm() / largest;
+                    worst = worst.max(off);
+                    assert!(off <= 1e-5, "cap {cap}: t = {:.4e} s: wall force {got} against {want}", model.time);
+                }
+                compared += 1;
+            }
+            dt = 2e-5;
+        }
+    }
+    println!(
+        "steps whose warm start was weakened: {compared}; largest wall-force difference: {worst:.2e} of the largest"
+    );
+    assert!(compared > 0, "no first solve failed under its warm start: the test checks nothing");
+}
