@@ -29,6 +29,11 @@ pub enum SolverError {
     /// the grains' incremental problems under fixed contact forces are not
     /// convex at this Δt.
     NoDualAscent { updates: usize },
+    /// The damped contact update with friction found no decrease of the
+    /// natural residual along its update at its shortest step: the stick,
+    /// slip and separation of the contact nodes change too much within one
+    /// update at this Δt.
+    NoResidualDecrease { updates: usize },
     /// A material point would move more than `limit` cells in the step (the
     /// MPM CFL rule); the step is not committed.
     StepTooLarge { largest_move: f64, limit: f64 },
@@ -94,6 +99,12 @@ impl fmt::Display for SolverError {
                 "the contact update could not raise the dual function after {updates} updates, \
                  though its gradient says it must: at this Δt the grains' incremental problems \
                  under fixed contact forces are not convex; reduce time.dt"
+            ),
+            SolverError::NoResidualDecrease { updates } => write!(
+                f,
+                "the contact update could not lower the frictional contact residual after {updates} \
+                 updates: at this Δt the contact nodes change between sticking, slipping and \
+                 separating within one update; reduce time.dt"
             ),
             SolverError::StepTooLarge { largest_move, limit } => write!(
                 f,

@@ -129,6 +129,10 @@ pub struct StepReport {
     /// scale at each accepted update (`Model::coupled_iteration`; empty
     /// where the update is not damped): g rises along them.
     pub dual: Vec<(f64, f64)>,
+    /// With friction, the natural residual ψ of the contact problem at each
+    /// accepted update of the compliance coupling (`Model::coupled_iteration`):
+    /// it falls along them.
+    pub contact_residuals: Vec<f64>,
     /// Trials of the damped contact update under which a grain could not
     /// solve (`Model::coupled_iteration`), each followed by a shorter one.
     pub unsolvable_trials: usize,
@@ -298,6 +302,7 @@ impl Model {
         report.comm_seconds = comm.seconds;
         report.largest_move = largest_move;
         report.dual = coupled.dual;
+        report.contact_residuals = coupled.residuals;
         report.unsolvable_trials = coupled.unsolvable_trials;
         report.weakened_warm_starts = coupled.weakened_warm_starts;
         for s in systems.iter().flatten() {
@@ -450,7 +455,7 @@ impl Model {
     ///
     /// With the compliance update and no friction, the update is a projected
     /// Newton step of the dual problem, and it is damped so that the dual
-    /// function rises (`DualSearch`): for each grain, u(f) minimises
+    /// function rises (`UpdateSearch`): for each grain, u(f) minimises
     /// E(u) − f·D u, so g(f) = Σ_grains min_u E + Σ_walls Δt f·v_wall is
     /// concave in the contact forces f, its gradient is −Δt times the relative
     /// velocities at the contact nodes and its Hessian −Δt W, with W the
@@ -475,9 +480,26 @@ impl Model {
     /// grain's E is convex (M/Δt² makes it so near equilibrium and at small
     /// Δt). Where g does not rise even at the shortest step, that premise is
     /// broken and the step fails (`NoDualAscent`), to be retried at a smaller
-    /// Δt. With friction the Coulomb law is not the maximum of g over the cone
-    /// (that would be an associated, dilatant law), so the update is taken
-    /// whole, as before, and the stall detection guards it.
+    /// Δt.
+    ///
+    /// With friction the Coulomb law is not the maximum of g over the cone
+    /// (that would be an associated, dilatant law), and g is no merit. The
+    /// update is then damped on the natural residual instead,
+    /// ψ(f) = ‖f − proj(f − (m*/Δt) v(f))‖ / ‖f‖ (`update_contacts`), which is
+    /// zero exactly at the contact solution: a trial is accepted when
+    /// ψ(f + θ(f̂ − f)) ≤ (1 − c θ) ψ(f). f̂ solves the contact problem of the
+    /// grains linearised about f (`delassus::solve`, W the exact derivative of
+    /// v), so it is the Newton step of the equation ψ = 0 wherever the trial
+    /// keeps every node's stick, slip or separation, and there ψ falls at
+    /// the rate −ψ along it and Armijo's condition holds for small θ: a
+    /// globalised Newton method on a merit function (Pang, *Math. Oper. Res.*
+    /// 15, 1990; for frictional contact, Christensen, Klarbring, Pang &
+    /// Strömberg, *Int. J. Numer. Meth. Eng.* 42, 1998). Where the states
+    /// change within the update and ψ does not fall even at θ = 1/64, the step
+    /// fails (`NoResidualDecrease`) and is retried at a smaller Δt. Taken
+    /// whole instead, as before, the update cycled: nine disks of μ_f = 0.3
+    /// compressed from 20 µs (`dual_ascent.rs`) retried 15 steps, the contact
+    /// residual stalling near 8e-2; damped, 2, both Newton failures.
     fn coupled_iteration(
         &self,
         systems: &mut [Option<GrainSystem>],
@@ -489,9 +511,13 @@ impl Model {
     ) -> Result<Coupled, SolverError> {
         let (mut newton, mut solves, mut history, mut accepted) = (0, 0, Vec::new(), Vec::new());
         let (mut unsolvable_trials, mut weakened) = (0, 0);
-        let damped = params.coupling == Coupling::Delassus && self.frictionless(contacts.mine, comm)?;
-        let mut search: Option<DualSearch> = None;
-        let mut warm = Some(WarmStart::new(contacts.mine));
+        let frictionless = self.frictionless(contacts.mine, comm)?;
+        let damped = params.coupling == Coupling::Delassus && frictionless;
+        let frictional = params.coupling == Coupling::Delassus && !frictionless;
+        let mut residuals = Vec::new();
+        let mut search: Option<UpdateSearch> = None;
+        // Without inertia weaker forces leave a grain no closer to a solution.
+        let mut warm = (params.integrator == Integrator::Dynamic).then(|| WarmStart::new(contacts.mine));
         loop {
             let f_c = nodal_contact_forces(systems, contacts.acting());
             let counts: Result<Vec<usize>, SolverError> = systems
@@ -509,7 +535,7 @@ impl Model {
                 // like one that does not raise g, and the forces move back
                 // towards those the grains last solved under.
                 (Err(e), Some(s)) if !matches!(e, SolverError::Communication { .. } | SolverError::Interrupted) => {
-                    if s.step <= DUAL_MIN_STEP || solves >= params.contact_max_iterations {
+                    if s.step <= SHORTEST_STEP || solves >= params.contact_max_iterations {
                         return Err(e);
                     }
                     (s.step, unsolvable_trials) = (0.5 * s.step, unsolvable_trials + 1);
@@ -536,7 +562,7 @@ impl Model {
             let dual = if damped { Some(self.dual(systems, contacts.mine, params.dt, comm)?) } else { None };
             if let (Some(s), Some(value)) = (search.as_mut(), dual) {
                 if !s.accepts(value) {
-                    if s.step <= DUAL_MIN_STEP {
+                    if s.step <= SHORTEST_STEP {
                         return Err(SolverError::NoDualAscent { updates: history.len() });
                     }
                     s.step *= 0.5;
@@ -554,22 +580,47 @@ impl Model {
             }
             let update = self.update_contacts(systems, contacts, params, comm)?;
             *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
+            if let (true, Some(s)) = (frictional, search.as_mut()) {
+                if !s.accepts(Merit::of_residual(update.residual)) {
+                    if s.step <= SHORTEST_STEP {
+                        return Err(SolverError::NoResidualDecrease { updates: history.len() });
+                    }
+                    if solves >= params.contact_max_iterations {
+                        return Err(SolverError::ContactNotConverged { history });
+                    }
+                    s.step *= 0.5;
+                    contacts.set_forces(&s.trial(), comm)?;
+                    s.restart_from_base(systems);
+                    continue;
+                }
+                residuals.push(update.residual);
+            }
             history.push(update.change);
             if update.change <= params.contact_tol {
-                let dual = accepted;
-                return Ok(Coupled { newton, solves, dual, unsolvable_trials, weakened_warm_starts: weakened });
+                return Ok(Coupled {
+                    newton,
+                    solves,
+                    dual: accepted,
+                    residuals,
+                    unsolvable_trials,
+                    weakened_warm_starts: weakened,
+                });
             }
             if solves >= params.contact_max_iterations || (params.give_up_on_stall && stalled(&history)) {
                 return Err(SolverError::ContactNotConverged { history });
             }
             let base: Vec<(f64, f64)> = contacts.mine.iter().map(|c| (c.f_n, c.f_t)).collect();
             contacts.set_forces(&update.proposed, comm)?;
-            search = dual.map(|value| DualSearch {
+            let merit = match frictional {
+                true => Some((Merit::of_residual(update.residual), update.residual)),
+                false => dual.map(|value| (value, update.slope)),
+            };
+            search = merit.map(|(value, slope)| UpdateSearch {
                 base,
                 base_u: systems.iter().map(|s| s.as_ref().map(|s| s.u.clone())).collect(),
                 proposed: update.proposed,
                 value,
-                slope: update.slope,
+                slope,
                 step: 1.0,
             });
         }
@@ -589,7 +640,7 @@ impl Model {
         mine: &[ContactNode],
         dt: f64,
         comm: &mut dyn Comm,
-    ) -> Result<Dual, SolverError> {
+    ) -> Result<Merit, SolverError> {
         let (mut value, mut scale) = (ExactSum::default(), ExactSum::default());
         for s in systems.iter().flatten() {
             let (e, e_scale) = s.potential();
@@ -604,7 +655,7 @@ impl Model {
             }
         }
         let sums = sum_over_ranks(comm, &[value, scale])?;
-        Ok(Dual { value: sums[0], scale: sums[1] })
+        Ok(Merit { value: sums[0], scale: sums[1] })
     }
 
     /// The contact update of every contact node (`Update`): the proposed
@@ -673,8 +724,9 @@ impl Model {
                 d2.sqrt() / f2.sqrt().max(floor).max(f64::MIN_POSITIVE)
             }
         };
-        let change = relative(sums[0], sums[1]).max(relative(sums[2], sums[3]));
-        Ok(Update { proposed, change, slope: sums[5] })
+        let residual = relative(sums[2], sums[3]);
+        let change = relative(sums[0], sums[1]).max(residual);
+        Ok(Update { proposed, change, residual, slope: sums[5] })
     }
 
     /// v_α − v_β at t_{n+1} at every contact node of this rank's pairs; β's
@@ -745,6 +797,7 @@ impl Model {
             comm_seconds: 0.0,
             largest_move: 0.0,
             dual: Vec::new(),
+            contact_residuals: Vec::new(),
             unsolvable_trials: 0,
             weakened_warm_starts: 0,
         })
@@ -810,6 +863,8 @@ struct Coupled {
     solves: usize,
     /// The dual function and its round-off scale at each accepted update.
     dual: Vec<(f64, f64)>,
+    /// With friction, the natural residual at each accepted update.
+    residuals: Vec<f64>,
     /// Trials rejected because a grain could not solve under them.
     unsolvable_trials: usize,
     /// Halvings of the warm start (`WarmStart`).
@@ -822,20 +877,31 @@ struct Update {
     proposed: Vec<(f64, f64)>,
     /// The contact criterion's measure.
     change: f64,
+    /// Its second part: the natural residual ψ of the current forces.
+    residual: f64,
     /// ∇g·(f̂ − f) of the dual function (`Model::coupled_iteration`), over all ranks.
     slope: f64,
 }
 
-/// The dual function of `Model::coupled_iteration` at one set of forces.
+/// What the damped contact update raises (`Model::coupled_iteration`) at one
+/// set of forces: the dual function g, or with friction minus the natural
+/// residual ψ.
 #[derive(Debug, Clone, Copy)]
-struct Dual {
+struct Merit {
     value: f64,
-    /// Σ of the magnitudes of its terms: g is resolved to about `DUAL_ROUND_OFF` of this.
+    /// Σ of the magnitudes of g's terms: g is resolved to about
+    /// `DUAL_ROUND_OFF` of this (0 for ψ, a relative norm).
     scale: f64,
 }
 
+impl Merit {
+    fn of_residual(psi: f64) -> Merit {
+        Merit { value: -psi, scale: 0.0 }
+    }
+}
+
 /// Armijo's sufficient-increase constant of the damped contact update.
-const DUAL_ARMIJO: f64 = 1e-4;
+const MERIT_ARMIJO: f64 = 1e-4;
 
 /// Rounding of the dual function relative to the size of its terms: each
 /// grain's E sums thousands of point energies and inertia terms (see
@@ -843,31 +909,32 @@ const DUAL_ARMIJO: f64 = 1e-4;
 const DUAL_ROUND_OFF: f64 = 1e3 * f64::EPSILON;
 
 /// The shortest step of the damped contact update: a direction along which
-/// g does not rise even at θ = 1/64 of f̂ − f, though ∇g says it must, shows
-/// the premise of the argument broken (a grain's E not convex at this Δt),
-/// and the step fails, to be retried at a smaller Δt.
-const DUAL_MIN_STEP: f64 = 1.0 / 64.0;
+/// the merit does not rise even at θ = 1/64 of f̂ − f, though its derivative
+/// says it must, shows the premise of the argument broken (a grain's E not
+/// convex at this Δt; with friction, a change of stick, slip and separation
+/// within the update), and the step fails, to be retried at a smaller Δt.
+const SHORTEST_STEP: f64 = 1.0 / 64.0;
 
 /// The backtracking of a contact update along f + θ (f̂ − f).
-struct DualSearch {
+struct UpdateSearch {
     /// f and f̂ of this rank's pairs.
     base: Vec<(f64, f64)>,
     /// Each grain's u solved at f: every trial starts from it.
     base_u: Vec<Option<Vec<Vec2>>>,
     proposed: Vec<(f64, f64)>,
-    /// g(f) and ∇g·(f̂ − f).
-    value: Dual,
+    /// The merit at f, and its derivative along f̂ − f: ∇g·(f̂ − f), or ψ(f).
+    value: Merit,
     slope: f64,
     /// θ of the trial the grains were last solved with.
     step: f64,
 }
 
-impl DualSearch {
-    /// Whether the grains' solve at the trial forces raised g enough:
-    /// Armijo, or a rise that g cannot resolve.
-    fn accepts(&self, trial: Dual) -> bool {
+impl UpdateSearch {
+    /// Whether the grains' solve at the trial forces raised the merit
+    /// enough: Armijo, or a rise that g cannot resolve.
+    fn accepts(&self, trial: Merit) -> bool {
         let round_off = DUAL_ROUND_OFF * (self.value.scale + trial.scale);
-        let predicted = DUAL_ARMIJO * self.step * self.slope;
+        let predicted = MERIT_ARMIJO * self.step * self.slope;
         self.slope <= round_off || trial.value - self.value.value >= predicted - round_off
     }
 
@@ -895,7 +962,11 @@ impl DualSearch {
 /// weaker forces bring its minimum closer (θ → 0 leaves inertia and elasticity
 /// alone), and the coupled iteration then finds the forces from there, instead
 /// of the step being retried at half its Δt. Any forces in the cones are a
-/// start of the dual ascent, and θ f is in them.
+/// start of the dual ascent, and θ f is in them. Dynamic steps only: a
+/// quasi-static grain under weakened forces has no inertia to hold it, and
+/// its Newton fails more slowly (the quasi-static B-spline grain of
+/// `test_large_strain.py`: 134 s with the weakening, 26 s without, the
+/// same 20 retries).
 struct WarmStart {
     forces: Vec<(f64, f64)>,
     scale: f64,
@@ -908,7 +979,7 @@ impl WarmStart {
 
     /// Whether a first solve failing with `e` is tried again under weaker forces.
     fn can_shrink(&self, e: &SolverError) -> bool {
-        !matches!(e, SolverError::Communication { .. } | SolverError::Interrupted) && self.scale > DUAL_MIN_STEP
+        !matches!(e, SolverError::Communication { .. } | SolverError::Interrupted) && self.scale > SHORTEST_STEP
     }
 
     /// Whether any rank's warm start has a force to shrink.

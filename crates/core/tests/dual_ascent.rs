@@ -1,10 +1,12 @@
-//! The damped contact update of the frictionless compliance coupling
-//! (`Model::coupled_iteration`): the dual function of the contact forces
-//! rises at every accepted update, the property its convergence rests on.
+//! The damped contact update of the compliance coupling
+//! (`Model::coupled_iteration`): without friction the dual function of the
+//! contact forces rises at every accepted update, with friction the natural
+//! residual falls, the properties its convergence rests on.
 
 mod common;
 
 use common::*;
+use softgrain_core::grid::Vec2;
 use softgrain_core::step::StepParams;
 
 /// Nine frictionless disks (D = 3 mm, h = D/6, λ = 3 MPa) in a box whose top
@@ -140,4 +142,53 @@ fn a_warm_start_a_grain_cannot_solve_under_is_weakened() {
         "steps whose warm start was weakened: {compared}; largest wall-force difference: {worst:.2e} of the largest"
     );
     assert!(compared > 0, "no first solve failed under its warm start: the test checks nothing");
+}
+
+/// The same compression with friction μ_f = 0.3 at every contact (grains and
+/// walls): the damped update's merit is then the natural residual ψ of the
+/// contact problem, and Armijo's condition ψ_{k+1} ≤ (1 − c θ) ψ_k makes it
+/// fall at every accepted update (reference: that bound, c θ > 0). The wall
+/// forces are sums of node forces inside Coulomb's cone, so each wall's
+/// tangential force is at most μ_f times its normal force (to round-off).
+/// Asserts that some step took several updates (else it checks nothing).
+#[test]
+fn with_friction_the_contact_residual_falls_at_every_accepted_update() {
+    let mu = 0.3;
+    let mut model = hex_stack(3, 3, 3e-3, 6.0, mu, 5e-5);
+    let normals: Vec<Vec2> = model.walls.iter().map(|w| w.normal).collect();
+    let mut cache = Vec::new();
+    let (mut updates, mut retries, mut steps, mut dt) = (0, 0, 0, 2e-5);
+    while model.time < 1.2e-3 - 1e-12 {
+        let params = StepParams { give_up_on_stall: true, ..StepParams::with_dt(dt) };
+        let report = match model.step(&params, &mut cache) {
+            Ok(report) => report,
+            Err(e) if dt > 2e-5 / 16.0 => {
+                println!(
+                    "t = {:.4e} s: retried at Δt = {:.1e} s: {}",
+                    model.time,
+                    0.5 * dt,
+                    e.to_string().lines().next().unwrap_or("")
+                );
+                (dt, retries) = (0.5 * dt, retries + 1);
+                continue;
+            }
+            Err(e) => panic!("t = {:.4e} s at Δt = {dt:.1e} s: {e}", model.time),
+        };
+        for w in report.contact_residuals.windows(2) {
+            assert!(w[1] < w[0], "t = {:.4e} s: ψ rose from {:e} to {:e}", model.time, w[0], w[1]);
+        }
+        for (f, n) in report.wall_forces.iter().zip(&normals) {
+            let (f_n, f_t) = (f.dot(n).abs(), (f - n * f.dot(n)).norm());
+            assert!(
+                f_t <= mu * f_n * (1.0 + 1e-9) + 1e-12,
+                "t = {:.4e} s: wall force {f} outside the cone",
+                model.time
+            );
+        }
+        updates = updates.max(report.contact_residuals.len());
+        steps += 1;
+        dt = 2e-5;
+    }
+    println!("{steps} steps, {retries} retries; most accepted updates in a step: {updates}");
+    assert!(updates >= 3, "no step needed more than {updates} contact updates: the test checks nothing");
 }
