@@ -127,7 +127,7 @@ pub struct StepReport {
     pub largest_move: f64,
     /// The dual function g of the damped contact update and its round-off
     /// scale at each accepted update (`Model::coupled_iteration`; empty
-    /// where the update is not damped): g rises along them.
+    /// with the paper's coupling or with friction): g rises along them.
     pub dual: Vec<(f64, f64)>,
     /// With friction, the natural residual ψ of the contact problem at each
     /// accepted update of the compliance coupling (`Model::coupled_iteration`):
@@ -511,9 +511,9 @@ impl Model {
     ) -> Result<Coupled, SolverError> {
         let (mut newton, mut solves, mut history, mut accepted) = (0, 0, Vec::new(), Vec::new());
         let (mut unsolvable_trials, mut weakened) = (0, 0);
-        let frictionless = self.frictionless(contacts.mine, comm)?;
-        let damped = params.coupling == Coupling::Delassus && frictionless;
-        let frictional = params.coupling == Coupling::Delassus && !frictionless;
+        let compliance = params.coupling == Coupling::Delassus;
+        let frictional = compliance && !self.frictionless(contacts.mine, comm)?;
+        let damped = compliance && !frictional;
         let mut residuals = Vec::new();
         let mut search: Option<UpdateSearch> = None;
         // Without inertia weaker forces leave a grain no closer to a solution.
@@ -593,6 +593,8 @@ impl Model {
                     s.restart_from_base(systems);
                     continue;
                 }
+            }
+            if frictional {
                 residuals.push(update.residual);
             }
             history.push(update.change);
