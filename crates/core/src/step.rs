@@ -520,13 +520,19 @@ impl Model {
         let mut warm = (params.integrator == Integrator::Dynamic).then(|| WarmStart::new(contacts.mine));
         loop {
             let f_c = nodal_contact_forces(systems, contacts.acting());
-            let counts: Result<Vec<usize>, SolverError> = systems
+            // Every grain solves, even where one fails: collecting into a Result would
+            // stop the others wherever the scheduler had got to, and what they had
+            // solved (their Newton references and factorisations) would then steer
+            // the next trial differently from run to run. The error is the first
+            // grain's.
+            let counts: Vec<Result<usize, SolverError>> = systems
                 .par_iter_mut()
                 .zip(self.grains.par_iter())
                 .zip(f_ext.par_iter().zip(f_c.par_iter()))
                 .filter_map(|((s, g), (fe, fc))| s.as_mut().map(|s| (s, g, fe, fc)))
                 .map(|(s, g, fe, fc)| s.solve(g, params.dt, fe, fc, &params.newton).map(|h| h.len()))
                 .collect();
+            let counts: Result<Vec<usize>, SolverError> = counts.into_iter().collect();
             let counts = agree(comm, counts.map(|c| c.into_iter().max().unwrap_or(0) as f64));
             solves += 1;
             let counts = match (counts, search.as_mut()) {

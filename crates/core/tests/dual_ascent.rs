@@ -7,7 +7,30 @@ mod common;
 
 use common::*;
 use softgrain_core::grid::Vec2;
-use softgrain_core::step::StepParams;
+use softgrain_core::step::{Model, StepParams, StepReport};
+
+/// The nine-disk compression of these tests (frictionless) with Newton capped
+/// at `cap` iterations, from Δt = 20 µs to 1.2 ms, each failed step retried at
+/// half its Δt: `check` sees the model before each committed step, the
+/// step's report and its parameters.
+fn capped_compression(cap: usize, mut check: impl FnMut(&Model, &StepReport, &StepParams)) {
+    let mut model = hex_stack(3, 3, 3e-3, 6.0, 0.0, 5e-5);
+    let (mut cache, mut dt) = (Vec::new(), 2e-5);
+    while model.time < 1.2e-3 - 1e-12 {
+        let mut params = StepParams { give_up_on_stall: true, ..StepParams::with_dt(dt) };
+        params.newton.max_iterations = cap;
+        let before = model.clone();
+        match model.step(&params, &mut cache) {
+            Ok(report) => check(&before, &report, &params),
+            Err(_) if dt > 2e-5 / 16.0 => {
+                dt *= 0.5;
+                continue;
+            }
+            Err(e) => panic!("cap {cap}: t = {:.4e} s at Δt = {dt:.1e} s: {e}", model.time),
+        }
+        dt = 2e-5;
+    }
+}
 
 /// Nine frictionless disks (D = 3 mm, h = D/6, λ = 3 MPa) in a box whose top
 /// wall comes down at 2 m/s, stepped from Δt = 20 µs (the compaction study's
@@ -63,27 +86,15 @@ fn the_dual_function_rises_at_every_accepted_contact_update() {
 fn a_trial_under_which_a_grain_cannot_solve_is_backtracked() {
     let mut backtracked = 0;
     for cap in [6, 8, 10, 12] {
-        let mut model = hex_stack(3, 3, 3e-3, 6.0, 0.0, 5e-5);
-        let (mut cache, mut dt, mut here) = (Vec::new(), 2e-5, 0);
-        while model.time < 1.2e-3 - 1e-12 {
-            let mut params = StepParams { give_up_on_stall: true, ..StepParams::with_dt(dt) };
-            params.newton.max_iterations = cap;
-            let report = match model.step(&params, &mut cache) {
-                Ok(report) => report,
-                Err(_) if dt > 2e-5 / 16.0 => {
-                    dt *= 0.5;
-                    continue;
-                }
-                Err(e) => panic!("cap {cap}: t = {:.4e} s at Δt = {dt:.1e} s: {e}", model.time),
-            };
+        let mut here = 0;
+        capped_compression(cap, |model, report, _| {
             for w in report.dual.windows(2) {
                 let ((g0, s0), (g1, s1)) = (w[0], w[1]);
                 let floor = -1e3 * f64::EPSILON * (s0 + s1);
                 assert!(g1 - g0 >= floor, "cap {cap}: t = {:.4e} s: g fell from {g0:e} to {g1:e}", model.time);
             }
             here += report.unsolvable_trials;
-            dt = 2e-5;
-        }
+        });
         println!("Newton capped at {cap}: {here} trials backtracked because a grain could not solve");
         backtracked += here;
     }
@@ -107,36 +118,22 @@ fn a_trial_under_which_a_grain_cannot_solve_is_backtracked() {
 fn a_warm_start_a_grain_cannot_solve_under_is_weakened() {
     let (mut compared, mut worst) = (0, 0.0f64);
     for cap in [6, 8] {
-        let mut model = hex_stack(3, 3, 3e-3, 6.0, 0.0, 5e-5);
-        let (mut cache, mut dt) = (Vec::new(), 2e-5);
-        while model.time < 1.2e-3 - 1e-12 {
-            let mut params = StepParams { give_up_on_stall: true, ..StepParams::with_dt(dt) };
-            params.newton.max_iterations = cap;
-            let before = model.clone();
-            let report = match model.step(&params, &mut cache) {
-                Ok(report) => report,
-                Err(_) if dt > 2e-5 / 16.0 => {
-                    dt *= 0.5;
-                    continue;
-                }
-                Err(e) => panic!("cap {cap}: t = {:.4e} s at Δt = {dt:.1e} s: {e}", model.time),
-            };
-            if report.weakened_warm_starts > 0 {
-                let mut reference = before;
-                let mut uncapped = params.clone();
-                uncapped.newton.max_iterations = 200;
-                let expected = reference.step(&uncapped, &mut Vec::new()).expect("the uncapped step");
-                assert_eq!(expected.weakened_warm_starts, 0, "the uncapped first solve holds");
-                let largest = expected.wall_forces.iter().map(|f| f.norm()).fold(0.0, f64::max);
-                for (got, want) in report.wall_forces.iter().zip(&expected.wall_forces) {
-                    let off = (got - want).norm() / largest;
-                    worst = worst.max(off);
-                    assert!(off <= 1e-5, "cap {cap}: t = {:.4e} s: wall force {got} against {want}", model.time);
-                }
-                compared += 1;
+        capped_compression(cap, |before, report, params| {
+            if report.weakened_warm_starts == 0 {
+                return;
             }
-            dt = 2e-5;
-        }
+            let (mut reference, mut uncapped) = (before.clone(), params.clone());
+            uncapped.newton.max_iterations = 200;
+            let expected = reference.step(&uncapped, &mut Vec::new()).expect("the uncapped step");
+            assert_eq!(expected.weakened_warm_starts, 0, "the uncapped first solve holds");
+            let largest = expected.wall_forces.iter().map(|f| f.norm()).fold(0.0, f64::max);
+            for (got, want) in report.wall_forces.iter().zip(&expected.wall_forces) {
+                let off = (got - want).norm() / largest;
+                worst = worst.max(off);
+                assert!(off <= 1e-5, "cap {cap}: t = {:.4e} s: wall force {got} against {want}", before.time);
+            }
+            compared += 1;
+        });
     }
     println!(
         "steps whose warm start was weakened: {compared}; largest wall-force difference: {worst:.2e} of the largest"
@@ -191,4 +188,22 @@ fn with_friction_the_contact_residual_falls_at_every_accepted_update() {
     }
     println!("{steps} steps, {retries} retries; most accepted updates in a step: {updates}");
     assert!(updates >= 3, "no step needed more than {updates} contact updates: the test checks nothing");
+}
+
+/// Every grain solves under a trial even where another grain fails, so what
+/// the next trial starts from does not depend on how far the thread pool had
+/// got: the compression with Newton capped at 6, run twice, takes the same
+/// steps with the same wall forces bit for bit. (When the solves stopped at
+/// the first failure, three runs of the same binary backtracked 34, 35 and 36
+/// trials at this cap.)
+#[test]
+fn a_trial_a_grain_cannot_solve_under_leaves_no_trace_of_the_thread_schedule() {
+    let record = || {
+        let mut out = Vec::new();
+        capped_compression(6, |model, report, params| {
+            out.push((model.time, params.dt, report.unsolvable_trials, report.wall_forces.clone()))
+        });
+        out
+    };
+    assert_eq!(record(), record());
 }
