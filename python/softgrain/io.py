@@ -343,11 +343,6 @@ class PvdSeries:
         self.entries.append((float(time), Path(rel).as_posix()))
         self.write()
 
-    def drop_after(self, time: float) -> None:
-        """Forget frames later than ``time`` (s) (on restart from an earlier checkpoint)."""
-        self.entries = [(t, f) for t, f in self.entries if t <= time]
-        self.write()
-
     def write(self) -> None:
         root = ET.Element(
             "VTKFile", type="Collection", version="0.1", byte_order="LittleEndian"

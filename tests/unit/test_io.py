@@ -246,17 +246,16 @@ def test_pvd_and_vtu_read_back_by_vtk(tmp_path):
         np.testing.assert_array_equal(a, data["grain"])
 
 
-def test_pvd_open_existing_and_drop_after(tmp_path):
+def test_pvd_open_existing_and_add(tmp_path):
     pvd = sio.PvdSeries(tmp_path / "p.pvd")
     for k in range(3):
         sio.write_points_vtu(tmp_path / f"f{k}.vtu", np.zeros((1, 2)), {})
         pvd.add(float(k), tmp_path / f"f{k}.vtu")
     again = sio.PvdSeries.open_existing(tmp_path / "p.pvd")
     assert again.entries == [(0.0, "f0.vtu"), (1.0, "f1.vtu"), (2.0, "f2.vtu")]
-    again.drop_after(1.0)
-    again.add(1.5, tmp_path / "f2.vtu")
+    again.add(2.5, tmp_path / "f2.vtu")
     assert sio.PvdSeries.open_existing(tmp_path / "p.pvd").entries == [
-        (0.0, "f0.vtu"), (1.0, "f1.vtu"), (1.5, "f2.vtu")]
+        (0.0, "f0.vtu"), (1.0, "f1.vtu"), (2.0, "f2.vtu"), (2.5, "f2.vtu")]
 
 
 def test_vtu_rejects_bad_shapes(tmp_path):
