@@ -485,7 +485,7 @@ impl Model {
     /// With friction the Coulomb law is not the maximum of g over the cone
     /// (that would be an associated, dilatant law), and g is no merit. The
     /// update is then damped on the natural residual instead,
-    /// ψ(f) = ‖f − proj(f − (m*/Δt) v(f))‖ / ‖f‖ (`update_contacts`), which is
+    /// ψ(f) = ‖f − proj(f − (m*/Δt) v(f))‖ / ‖f‖ of eqs. (6–7) (`update_contacts`), which is
     /// zero exactly at the contact solution: a trial is accepted when
     /// ψ(f + θ(f̂ − f)) ≤ (1 − c θ) ψ(f). f̂ solves the contact problem of the
     /// grains linearised about f (`delassus::solve`, W the exact derivative of
@@ -540,7 +540,7 @@ impl Model {
                 // a point inverts) leaves g unknown there: the trial is rejected
                 // like one that does not raise g, and the forces move back
                 // towards those the grains last solved under.
-                (Err(e), Some(s)) if !matches!(e, SolverError::Communication { .. } | SolverError::Interrupted) => {
+                (Err(e), Some(s)) if unsolvable(&e) => {
                     if s.step <= SHORTEST_STEP || solves >= params.contact_max_iterations {
                         return Err(e);
                     }
@@ -963,6 +963,12 @@ impl UpdateSearch {
     }
 }
 
+/// Whether a grain solve failing with `e` means the grains cannot solve
+/// under these forces (not a broken exchange or an interrupt).
+fn unsolvable(e: &SolverError) -> bool {
+    !matches!(e, SolverError::Communication { .. } | SolverError::Interrupted)
+}
+
 /// The first solve of a step under the last step's forces scaled by θ = 1, ½, …:
 /// where a grain cannot solve under the warm start (measured on the λ = 100 MPa
 /// compaction at 20 µs, step 53: Newton on one grain lowers E steadily for 60
@@ -987,7 +993,7 @@ impl WarmStart {
 
     /// Whether a first solve failing with `e` is tried again under weaker forces.
     fn can_shrink(&self, e: &SolverError) -> bool {
-        !matches!(e, SolverError::Communication { .. } | SolverError::Interrupted) && self.scale > SHORTEST_STEP
+        unsolvable(e) && self.scale > SHORTEST_STEP
     }
 
     /// Whether any rank's warm start has a force to shrink.
