@@ -14,9 +14,12 @@ D = 0.02
 
 
 def quasi_static_force_ratios(shape: str, lam: float, fe: np.ndarray, at: np.ndarray) -> np.ndarray:
-    """F/F_FE at `at` (d/D) for the §6.1 grain compressed quasi-statically at h = D/10."""
+    """F/F_FE at `at` (d/D) for the §6.1 grain compressed quasi-statically at h = D/10, in steps
+    of a fixed 0.25 ms (5 µm of plate travel; `time.dt_min` forbids retries): bilinear MPM's force
+    depends on Δt here, so an adaptive Δt would tie the numbers to the solver's retry path."""
     overrides = [f"discretisation.shape_functions={shape}", f"material.rubber.lambda={lam}",
-                 "discretisation.cell_size=2e-3", "time.integrator=quasi_static", "time.dt=1e-3",
+                 "discretisation.cell_size=2e-3", "time.integrator=quasi_static",
+                 "time.dt=2.5e-4", "time.dt_min=2.5e-4",
                  "wall.top.velocity=[0,-0.02]", f"stop.wall_displacement={2.1 * 0.1 * D}", "output.every=1"]  # fmt: skip
     d, force = force_displacement(run(load_scenario(DEMO, overrides)))
     return np.array([force[np.abs(d / D - x) < 0.004].mean() for x in at]) / fe
@@ -27,11 +30,13 @@ def test_quadratic_b_splines_keep_more_of_the_large_strain_force():
     plates' force), bilinear MPM falls away from the finite-strain FE reference
     (`fe_disk.py`, converged to 0.3 %) as the grain flattens, because a point's F takes the
     gradient of the cell it is in and each cell crossing loses part of the deformation
-    (`benchmarks/shape_functions.py` shows it growing as h is refined). At h = D/10 and
-    λ = 3 MPa bilinear is 12 % below the FE at d/D = 0.05 and 32–34 % below at 0.08–0.1
-    (measured); C¹ quadratic B-splines are 17 %, 28 % and 22 % below. Asserted: the bilinear
-    error grows by more than 15 points from d/D = 0.05 to 0.1, and beyond d/D = 0.08 the
-    splines are closer to the FE than bilinear by more than 3 points."""
+    (`benchmarks/shape_functions.py` shows it growing as h is refined). At h = D/10,
+    λ = 3 MPa and Δt = 0.25 ms bilinear is 18 % below the FE at d/D = 0.05 and 35 % below at
+    0.08–0.1 (measured); C¹ quadratic B-splines are 18 %, 28 % and 22 % below. The bilinear
+    deficit also grows as Δt is refined (at 0.125 ms: 20 %, 38 % and 39 %), the splines' moves
+    by under 0.6 points. Asserted: the bilinear error grows by more than 15 points from
+    d/D = 0.05 to 0.1, and beyond d/D = 0.08 the splines are closer to the FE than bilinear by
+    more than 3 points."""
     from .fe_disk import REFERENCE_D_OVER, reference_force
 
     at = np.array(REFERENCE_D_OVER[2:])

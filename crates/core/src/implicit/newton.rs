@@ -13,8 +13,14 @@
 //! semi-definite (Teran et al. 2005): with M/Δt² added that is positive
 //! definite, so its direction descends too. An iteration that follows a fast
 //! one may reuse the last factorisation instead (a chord step,
-//! `NewtonParams::reuse_contraction`), taken only where it descends E by more
-//! than E's round-off, and the line search still guards E.
+//! `NewtonParams::reuse_contraction`): that K was positive definite, so its
+//! direction descends E as well, and the line search guards E as for a
+//! Newton step. Where E cannot resolve the decrease (a grain re-solved under
+//! contact forces that changed by a relative 1e-6 starts there), the line
+//! search takes either step whole; what then checks a chord step is what
+//! checks a Newton step: the residual guard of eq. (16), and the next
+//! iteration, which refreshes K unless ‖R‖ fell below `reuse_contraction`
+//! of its last value.
 
 use super::assembly::{
     add_point_stiffness, mirror_upper, point_internal_force, project_positive, pulled_gradients, Dofs, MAX_DOFS,
@@ -43,7 +49,9 @@ pub struct NewtonParams {
     /// iteration cut ‖R‖ below this fraction, in the first half of
     /// `max_iterations`; 0 refreshes K at every iteration (plain Newton,
     /// quadratic near the solution). The old K still contracts fast there,
-    /// and a Newton iteration costs mostly its tangent and factorisation.
+    /// and a Newton iteration costs mostly its tangent and factorisation:
+    /// most solves of a coupled step are re-solves under slightly changed
+    /// contact forces, which the last K settles in one or two chord steps.
     pub reuse_contraction: f64,
 }
 
@@ -167,6 +175,12 @@ impl GrainSystem {
         self.reference.map_or(0.0, |r| r.scale)
     }
 
+    /// Numeric factorisations of K so far (a Cholesky, with the LU that
+    /// replaces one that fails): what a chord step saves.
+    pub fn factorisations(&self) -> u64 {
+        self.solver.generation()
+    }
+
     /// Solves R(u) = 0 for this grain with external and contact nodal forces
     /// fixed, starting from the current `u`. Returns the iteration history.
     ///
@@ -219,7 +233,7 @@ impl GrainSystem {
             let reuse = self.solver.has_factorisation()
                 && 2 * history.len() < params.max_iterations
                 && history.last().is_none_or(|h| rn < params.reuse_contraction * h.residual_norm);
-            let du = self.descent_direction(grain, dt, (&at.deformed, &response, at.energy_scale), &r, reuse)?;
+            let du = self.descent_direction(grain, dt, (&at.deformed, &response), &r, reuse)?;
             let (alpha, accepted) = self.line_search(grain, dt, forces, &du, &r, &at)?;
             at = accepted;
             let du: Vec<f64> = du.iter().map(|x| x * alpha).collect();
@@ -245,8 +259,8 @@ impl GrainSystem {
     }
 
     /// With `reuse`, the direction of the last factorisation (K of an earlier
-    /// iterate of this step) where it descends E by more than E's round-off.
-    /// Else the Newton increment K⁻¹R where K is positive definite; else that
+    /// iterate of this step) where it descends E (to round-off, any K⁻¹R
+    /// with K positive definite does). Else the Newton increment K⁻¹R where K is positive definite; else that
     /// of K with each point's block projected to positive semi-definite
     /// (`project_positive`), which descends E; should that fail to
     /// factorise or descend, that of K + τ M/Δt² for τ = 1, 10, …, and past
@@ -255,16 +269,14 @@ impl GrainSystem {
         &mut self,
         grain: &Grain,
         dt: f64,
-        (deformed, response, energy_scale): (&Deformed, &Response, f64),
+        (deformed, response): (&Deformed, &Response),
         r: &[f64],
         reuse: bool,
     ) -> Result<Vec<f64>, SolverError> {
         let slope = |du: &[f64]| du.iter().zip(r).map(|(a, b)| a * b).sum::<f64>();
         if reuse {
             if let Ok(du) = self.solve_direction(r) {
-                // Only where the line search can check the decrease of E: in its
-                // round-off regime Newton's quadratic steps are what converge.
-                if slope(&du) > ROUND_OFF * energy_scale {
+                if slope(&du) > 0.0 {
                     return Ok(du);
                 }
             }
