@@ -51,6 +51,13 @@ pub struct StepParams {
     /// (`Model::update_contacts`).
     pub contact_tol: f64,
     pub contact_max_iterations: usize,
+    /// In dynamic steps without friction, the compliance update's
+    /// Gauss–Seidel sweeps stop once a sweep changes the forces by less than
+    /// this fraction of the last accepted update's relative change
+    /// (`delassus::sweep_tolerance`); 0, and always with friction or
+    /// quasi-statically, solves every linearised problem to
+    /// `delassus::SWEEP_TOL`.
+    pub sweep_forcing: f64,
     /// The caller retries a failed step at a smaller Δt: a contact iteration
     /// that stalls (`STALL_WINDOW`) fails at once instead of using up
     /// `contact_max_iterations`.
@@ -81,6 +88,7 @@ impl StepParams {
             newton: NewtonParams::default(),
             contact_tol: 1e-6,
             contact_max_iterations: 500,
+            sweep_forcing: 1e-2,
             give_up_on_stall: false,
             coupling: Coupling::Delassus,
             detection: Detection::Gap,
@@ -461,8 +469,11 @@ impl Model {
     /// velocities at the contact nodes and its Hessian −Δt W, with W the
     /// Delassus operator (`delassus`). The contact solution maximises g over
     /// f_n ≥ 0 (its optimality conditions are velocity Signorini). The update f̂
-    /// maximises g's quadratic model at the current forces over f_n ≥ 0 (the
-    /// linearised problem that `delassus::solve` solves), so f̂ − f is an ascent
+    /// raises g's quadratic model q at the current forces over f_n ≥ 0 (the
+    /// linearised problem, which `delassus::solve` solves by Gauss–Seidel from
+    /// f: each of its updates maximises q along one coordinate, so q rises
+    /// from the first sweep on, and the sweeps may stop early,
+    /// `StepParams::sweep_forcing`). q(f̂) ≥ q(f) makes f̂ − f an ascent
     /// direction (∇g·(f̂ − f) ≥ ½ Δt (f̂ − f)ᵀ W (f̂ − f) > 0), the segment to f̂
     /// stays feasible, and backtracking along it until Armijo's condition holds
     /// (a trial under which a grain cannot solve, its Newton stalling or a
@@ -584,7 +595,15 @@ impl Model {
             if let Some(d) = dual {
                 accepted.push((d.value, d.scale));
             }
-            let update = self.update_contacts(systems, contacts, params, comm)?;
+            // Without friction any sweeps give an ascent direction of g; with friction
+            // ψ's descent rests on f̂ being the Newton step, solved to `SWEEP_TOL`.
+            // Quasi-static grains, held by their weak proximal term alone, fail under
+            // the trials of early-stopped sweeps (the λ = 100 MPa grain of
+            // `quasi_static.rs` at its third step): they too solve to `SWEEP_TOL`.
+            let early = !frictional && params.integrator == Integrator::Dynamic;
+            let forcing = if early { params.sweep_forcing } else { 0.0 };
+            let sweep_tol = delassus::sweep_tolerance(forcing, history.last().copied());
+            let update = self.update_contacts(systems, contacts, params, comm, sweep_tol)?;
             *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
             if let (true, Some(s)) = (frictional, search.as_mut()) {
                 if !s.accepts(Merit::of_residual(update.residual)) {
@@ -682,13 +701,15 @@ impl Model {
     /// `contact_tol`, so the committed forces are exactly those the grains
     /// last saw and the grains' momentum balances the reported wall forces.
     /// The norms are exact sums over all ranks, so every rank takes the same
-    /// decision.
+    /// decision. `sweep_tol`: how exactly the compliance update solves its
+    /// linearised problem (`delassus::sweep_tolerance`).
     fn update_contacts(
         &self,
         systems: &mut [Option<GrainSystem>],
         contacts: &mut Contacts,
         params: &StepParams,
         comm: &mut dyn Comm,
+        sweep_tol: f64,
     ) -> Result<Update, SolverError> {
         let (dt, tol, plan) = (params.dt, params.contact_tol, contacts.plan);
         let v_rel = self.relative_velocities(systems, contacts, dt, comm)?;
@@ -702,7 +723,7 @@ impl Model {
             Coupling::Paper => local.clone(),
             Coupling::Delassus => {
                 let rows = delassus::compliance_rows(systems, plan, (mine, contacts.foreign), dt, comm)?;
-                delassus::solve(&rows, plan, mine, &v_rel, comm)?
+                delassus::solve(&rows, plan, mine, &v_rel, comm, sweep_tol)?
             }
         };
         let norms = |forces: &[(f64, f64)]| {

@@ -310,7 +310,7 @@ impl PyModel {
             transfer,
             gravity: v2(gravity),
             max_cell_fraction,
-            give_up_on_stall: false,
+            ..StepParams::with_dt(dt)
         };
         Ok(())
     }

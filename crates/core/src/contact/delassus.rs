@@ -30,9 +30,22 @@ use crate::implicit::GrainSystem;
 use crate::parallel::{agree, max_over_ranks, send_and_receive, Comm, Plan, Reader, Writer};
 
 /// PGS sweeps are stopped when the largest force change of a sweep is below
-/// this fraction of the largest force (or after `MAX_SWEEPS`).
-const SWEEP_TOL: f64 = 1e-12;
+/// a fraction of the largest force (`sweep_tolerance`, or after `MAX_SWEEPS`);
+/// the fraction is never below this, a linearised problem solved to round-off.
+pub const SWEEP_TOL: f64 = 1e-12;
 const MAX_SWEEPS: usize = 10_000;
+
+/// The fraction of the largest force below which the sweeps of an update
+/// stop, for the forcing term `forcing` (`StepParams::sweep_forcing`) and the
+/// relative change of the step's last accepted update (None before the
+/// first): an inexact Newton step of the contact problem (Dembo, Eisenstat &
+/// Steihaug, *SIAM J. Numer. Anal.* 19, 1982), as accurate as the outer
+/// iteration can use, where solving each to `SWEEP_TOL` took a tenth of the
+/// λ = 100 MPa compaction's time in sweeps whose precision the next grain
+/// solves discard.
+pub fn sweep_tolerance(forcing: f64, last_change: Option<f64>) -> f64 {
+    (forcing * last_change.unwrap_or(1.0)).max(SWEEP_TOL)
+}
 
 /// A pair of bodies: (α, β).
 pub type PairKey = (usize, Body);
@@ -209,13 +222,15 @@ pub fn compliance_rows(
 
 /// The contact forces of this rank's pairs (`mine`, key order) that solve
 /// the linearised contact problem with compliance `rows`, starting from the
-/// current forces and relative velocities `v_rel` (per contact of `mine`).
+/// current forces and relative velocities `v_rel` (per contact of `mine`),
+/// to `sweep_tol` (`sweep_tolerance`).
 pub fn solve(
     rows: &Rows,
     plan: &Plan,
     mine: &[ContactNode],
     v_rel: &[Vec2],
     comm: &mut dyn Comm,
+    sweep_tol: f64,
 ) -> Result<Vec<(f64, f64)>, SolverError> {
     let (mut pairs, sides) = local_pairs(plan, mine, v_rel, &rows.0);
     // Phase by phase; a stable sort keeps key order within each.
@@ -252,7 +267,7 @@ pub fn solve(
         }
         let largest = pairs.iter().flat_map(|p| &p.f).fold(0.0f64, |m, x| m.max(x.abs()));
         let global = max_over_ranks(comm, &[largest_change, largest])?;
-        if global[0] <= SWEEP_TOL * global[1] {
+        if global[0] <= sweep_tol * global[1] {
             break;
         }
     }

@@ -260,11 +260,12 @@ impl GrainSystem {
 
     /// With `reuse`, the direction of the last factorisation (K of an earlier
     /// iterate of this step) where it descends E (to round-off, any K⁻¹R
-    /// with K positive definite does). Else the Newton increment K⁻¹R where K is positive definite; else that
-    /// of K with each point's block projected to positive semi-definite
-    /// (`project_positive`), which descends E; should that fail to
-    /// factorise or descend, that of K + τ M/Δt² for τ = 1, 10, …, and past
-    /// `MAX_SHIFTS` the mass-scaled residual Δt² R/m, which always descends.
+    /// with K positive definite does). Else the Newton increment K⁻¹R where
+    /// K is positive definite; else that of K with each point's block
+    /// projected to positive semi-definite (`project_positive`), which
+    /// descends E; should that fail to factorise or descend, that of
+    /// K + τ M/Δt² for τ = 1, 10, …, and past `MAX_SHIFTS` the mass-scaled
+    /// residual Δt² R/m, which always descends.
     fn descent_direction(
         &mut self,
         grain: &Grain,
