@@ -62,6 +62,7 @@ from scipy.optimize import OptimizeWarning, curve_fit
 from softgrain.config import load_scenario
 from softgrain.errors import OutputError
 from softgrain.io import atomic_write_text, read_series
+from softgrain.stops import stop_conditions
 
 #: σ/M_p above which a row counts as loaded (with Z > 0, see JAMMING_CRITERION).
 JAMMING_STRESS = 1e-5
@@ -318,29 +319,19 @@ def analyse(run_dir: str | Path) -> dict:
 
 def ended_early(series: dict[str, np.ndarray], scenario) -> str | None:
     """What to say of a series whose last row reaches none of the scenario's stop
-    conditions (the run failed, was stopped, or is still running), with the tolerances
-    `Simulation.finished` stops at; None when it reached one, or when a condition's
-    column is missing from the series, so that it cannot tell."""
+    conditions (the run failed, was stopped, or is still running), by the conditions
+    `Simulation.finished` stops at (:mod:`softgrain.stops`); None when it reached one, or
+    when a condition's column is missing from the series, so that it cannot tell."""
     if len(series.get("step", ())) == 0:
         return None
     last = {k: float(v[-1]) for k, v in series.items()}
-    stop, end = scenario.stop, scenario.time.end
-    conditions = []  # (its text, the column it reads, whether the last row reaches it)
-    if end is not None:
-        conditions.append((f"time.end = {end:g} s", "time", lambda t: t >= end - 1e-9 * last.get("dt", 0.0)))
-    if stop.wall_displacement is not None:
-        conditions.append((f"stop.wall_displacement = {stop.wall_displacement:g} m",
-                           f"{stop.wall}_wall_displacement", lambda d: d >= stop.wall_displacement * (1 - 1e-12)))
-    if stop.phi is not None:
-        conditions.append((f"stop.phi = {stop.phi:g}", "phi", lambda phi: phi >= stop.phi))
-    if stop.vertical_strain is not None:
-        conditions.append((f"stop.vertical_strain = {stop.vertical_strain:g}", "vertical_strain",
-                           lambda eps: eps <= stop.vertical_strain * (1 - 1e-12)))
-    if not conditions or any(column not in last or reached(last[column]) for _, column, reached in conditions):
+    conditions = stop_conditions(scenario)
+    dt = last.get("dt", 0.0)
+    if not conditions or any(c.column not in last or c.holds(last[c.column], dt) for c in conditions):
         return None
     where = f"step {int(last['step'])}, t = {last.get('time', _NAN):.6g} s, Phi = {last.get('phi', _NAN):.6g}"
     return (f"the run ended early: its last row ({where}) reaches none of its stops "
-            f"({', '.join(text for text, _, _ in conditions)}); the fits describe only the rows it has")
+            f"({', '.join(c.text for c in conditions)}); the fits describe only the rows it has")
 
 
 def _json_ready(value):

@@ -35,6 +35,7 @@ from .config import Scenario
 from .errors import CheckpointError, ScenarioError, SoftgrainError, SolverError
 from .measures import COLUMNS as COMPACTION_COLUMNS
 from .measures import box_size, compaction_row, find_box
+from .stops import stop_conditions
 from .timestep import TimeStep
 
 Observer = Callable[["Simulation", dict], None]
@@ -94,6 +95,7 @@ class Simulation:
         self.columns = series_columns(scenario)
         #: The adaptive Δt (:mod:`softgrain.timestep`).
         self.time_step = TimeStep.of(scenario.time)
+        self.stops = stop_conditions(scenario)
         #: The retried attempts of this process, as (step, Δt, the first line of the failure).
         self.retried: list[tuple[int, float, str]] = []
         self.last_report: dict = {"newton_iterations": 0, "contact_iterations": 0, "active_contact_nodes": 0,
@@ -355,19 +357,19 @@ class Simulation:
         return remaining if remaining < dt * (1 - 1e-9) else dt
 
     def finished(self) -> bool:
-        # A relative 1e-9 of a step of slack, so that round-off in t never adds a step.
-        end = self.scenario.time.end
-        if end is not None and self.model.time >= end - 1e-9 * self.time_step.last:
-            return True
-        stop = self.scenario.stop
-        if stop.wall_displacement is not None:
-            i = [w.name for w in self.scenario.walls].index(stop.wall)
-            if self.model.wall_displacements()[i] >= stop.wall_displacement * (1 - 1e-12):
-                return True
-        if stop.phi is not None and self.phi() >= stop.phi:
-            return True
-        # Landed on by a cut step (next_dt), to round-off of the box height.
-        return stop.vertical_strain is not None and self.vertical_strain() <= stop.vertical_strain * (1 - 1e-12)
+        """Whether one of the scenario's stop conditions holds (:mod:`softgrain.stops`)."""
+        return any(c.holds(self.measured(c.column), self.time_step.last) for c in self.stops)
+
+    def measured(self, column: str) -> float:
+        """The current value of the series column a stop condition reads."""
+        if column == "time":
+            return self.model.time
+        if column == "phi":
+            return self.phi()
+        if column == "vertical_strain":
+            return self.vertical_strain()
+        walls = [f"{w.name}_wall_displacement" for w in self.scenario.walls]
+        return float(self.model.wall_displacements()[walls.index(column)])
 
     # -- measurements ----------------------------------------------------
     def row(self) -> dict:
