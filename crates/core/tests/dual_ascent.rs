@@ -115,8 +115,8 @@ fn a_trial_under_which_a_grain_cannot_solve_is_backtracked() {
 /// tolerance for q up to 0.9. Where the uncapped step itself fails from
 /// the same state (at t = 1.06 ms with Newton capped at 8 it does, with the
 /// sweeps stopped early or not: Newton on grain 3 does not converge in 200
-/// iterations, or g cannot be raised), there is no reference; such states
-/// are counted and printed. Asserts that the path was taken and compared
+/// iterations), there is no reference; such states are counted and
+/// printed. Asserts that the path was taken and compared
 /// (else it checks nothing).
 #[test]
 fn a_warm_start_a_grain_cannot_solve_under_is_weakened() {

@@ -105,8 +105,8 @@ fn newton_converges_quadratically_with_fbar() {
 /// changed by a relative 1e-6 or less. There the chord step's decrease of E
 /// is below E's round-off, so the line search cannot check it; it must still
 /// be taken (a new tangent and factorisation for a correction that small
-/// cost most of the λ = 100 MPa compaction's time), and the solution must be
-/// the one plain Newton finds.
+/// cost about a third of the λ = 100 MPa compaction's grain solves), and the
+/// solution must be the one plain Newton finds.
 ///
 /// The nonlinear step of `newton_converges_quadratically` is solved, then
 /// re-solved with a force of 1e-7 of the step's force scale added at one
@@ -134,12 +134,22 @@ fn a_re_solve_under_a_slightly_changed_force_converges_with_the_last_factorisati
     let params = NewtonParams { tol_residual: 1e-12, ..NewtonParams::default() };
     let factorised = chord.factorisations();
     let history = chord.solve(&grain, DT, &zero, &f_c, &params).expect("the re-solve converges");
-    println!("chord re-solve: {} iterations, ‖R^k‖ {:?}", history.len(), history.iter().map(|h| h.residual_norm).collect::<Vec<_>>());
+    println!(
+        "chord re-solve: {} iterations, ‖R^k‖ {:?}",
+        history.len(),
+        history.iter().map(|h| h.residual_norm).collect::<Vec<_>>()
+    );
     assert_eq!(chord.factorisations(), factorised, "the re-solve factorised K again");
-    plain.solve(&grain, DT, &zero, &f_c, &NewtonParams { reuse_contraction: 0.0, ..params }).expect("plain Newton converges");
+    plain
+        .solve(&grain, DT, &zero, &f_c, &NewtonParams { reuse_contraction: 0.0, ..params })
+        .expect("plain Newton converges");
     let distance = |a: &[Vec2], b: &[Vec2]| a.iter().zip(b).map(|(x, y)| (x - y).norm_squared()).sum::<f64>().sqrt();
     let (error, response) = (distance(&chord.u, &plain.u), distance(&plain.u, &before));
     println!("|u_chord − u_plain| = {error:.3e}, |u_plain − u_before| = {response:.3e}");
     assert!(response > 0.0, "the perturbation moved nothing");
-    assert!(error <= 1e-3 * response, "chord and plain Newton differ by {:.2e} of the perturbation's response", error / response);
+    assert!(
+        error <= 1e-3 * response,
+        "chord and plain Newton differ by {:.2e} of the perturbation's response",
+        error / response
+    );
 }
