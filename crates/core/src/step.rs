@@ -525,6 +525,13 @@ impl Model {
         let compliance = params.coupling == Coupling::Delassus;
         let frictional = compliance && !self.frictionless(contacts.mine, comm)?;
         let damped = compliance && !frictional;
+        // Without friction any sweeps give an ascent direction of g; with friction
+        // ψ's descent rests on f̂ being the Newton step, solved to `SWEEP_TOL`.
+        // Quasi-static grains, held by their weak proximal term alone, fail under
+        // the trials of early-stopped sweeps (the λ = 100 MPa grain of
+        // `quasi_static.rs` at its third step): they too solve to `SWEEP_TOL`.
+        let early = !frictional && params.integrator == Integrator::Dynamic;
+        let forcing = if early { params.sweep_forcing } else { 0.0 };
         let mut residuals = Vec::new();
         let mut search: Option<UpdateSearch> = None;
         // Without inertia weaker forces leave a grain no closer to a solution.
@@ -595,13 +602,6 @@ impl Model {
             if let Some(d) = dual {
                 accepted.push((d.value, d.scale));
             }
-            // Without friction any sweeps give an ascent direction of g; with friction
-            // ψ's descent rests on f̂ being the Newton step, solved to `SWEEP_TOL`.
-            // Quasi-static grains, held by their weak proximal term alone, fail under
-            // the trials of early-stopped sweeps (the λ = 100 MPa grain of
-            // `quasi_static.rs` at its third step): they too solve to `SWEEP_TOL`.
-            let early = !frictional && params.integrator == Integrator::Dynamic;
-            let forcing = if early { params.sweep_forcing } else { 0.0 };
             let sweep_tol = delassus::sweep_tolerance(forcing, history.last().copied());
             let update = self.update_contacts(systems, contacts, params, comm, sweep_tol)?;
             *contact_seconds += crate::implicit::since(start) - (comm.seconds - waited);
