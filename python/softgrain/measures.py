@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Columns of series.csv that this module fills (units in the README).
+#: Columns of series.csv that this module fills (units in docs/outputs.md).
 COLUMNS = (
     "phi", "vertical_strain", "log_volume_ratio", "stress", "stress_over_pwave",
     "coordination_number_no_rattlers", "gamma_eq_std", "gamma_eq_exkurt", "J_std", "J_exkurt",

@@ -20,7 +20,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-#: Columns of ``contacts/contacts_<step>.csv``, in order (units in the README).
+#: Columns of ``contacts/contacts_<step>.csv``, in order (units in docs/outputs.md).
 CONTACT_COLUMNS = [
     "step", "time", "alpha", "beta", "beta_wall", "nodes", "f_n", "f_t", "force_x", "force_y",
     "point_x", "point_y", "branch_x", "branch_y",

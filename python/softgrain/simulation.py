@@ -42,7 +42,7 @@ Observer = Callable[["Simulation", dict], None]
 
 
 def series_columns(scenario: Scenario) -> list[str]:
-    """Columns of series.csv, in order (units in the README)."""
+    """Columns of series.csv, in order (units in docs/outputs.md)."""
     walls = [f"{w.name}_wall_{q}" for w in scenario.walls for q in ("displacement", "force_x", "force_y")]
     return [
         "step", "time", "dt", "retries", "newton_iterations", "contact_iterations", "active_contact_nodes",

@@ -1,4 +1,4 @@
-"""Adaptive Δt on the §6.1 grain at h = D/10 (the README's [time] section).
+"""Adaptive Δt on the §6.1 grain at h = D/10 (the [time] section of docs/scenario.md).
 
 References: a retried step leaves no trace, so a run that retries must equal, bit for bit,
 a run that is handed the same sequence of Δt and never fails; the walls' motion is

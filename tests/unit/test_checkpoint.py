@@ -279,8 +279,8 @@ def test_cli_restart_in_a_run_whose_scenario_was_edited_says_so(good, tmp_path, 
         "checkpoint.h5", "scenario.toml"]  # fmt: skip
 
 
-def test_every_entry_is_documented_in_the_readme(good):
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+def test_every_entry_is_documented_in_docs_outputs(good):
+    readme = (Path(__file__).resolve().parents[2] / "docs" / "outputs.md").read_text()
     section = readme[readme.index("Content of `checkpoint.h5`") :]
     for key in ckpt.read_tree(good[0]):
         path, _, attr = key.partition("@")

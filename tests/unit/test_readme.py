@@ -9,7 +9,8 @@ from softgrain.config import (
     StopConfig, TimeConfig, WallConfig,
 )  # fmt: skip
 
-README = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+DOCS = Path(__file__).resolve().parents[2] / "docs"
+README = (DOCS / "scenario.md").read_text() + (DOCS / "outputs.md").read_text()
 SECTIONS = [
     TimeConfig, StopConfig, SolverConfig, DiscretisationConfig, MaterialConfig, FrictionConfig, GrainConfig,
     PackingConfig, WallConfig, OutputConfig,

@@ -1,5 +1,5 @@
-"""The adaptive Δt controller (softgrain.timestep) on its own: the rules of the README's
-[time] section, step by step."""
+"""The adaptive Δt controller (softgrain.timestep) on its own: the rules of the [time]
+section of docs/scenario.md, step by step."""
 
 from softgrain.config import TimeConfig
 from softgrain.timestep import GROW_AFTER, MAX_GROW_AFTER, TimeStep
