@@ -17,6 +17,7 @@ pub const MAX_DOFS: usize = 2 * MAX_STENCIL;
 /// One value per unknown of a point (the first 2n are used).
 pub type Dofs = [f64; MAX_DOFS];
 
+#[derive(Clone)]
 pub struct Pattern {
     /// CSC column pointers and row indices over dofs 2a + c (node a, component c).
     pub col_ptr: Vec<u32>,

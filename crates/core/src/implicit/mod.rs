@@ -137,9 +137,17 @@ pub struct GrainSystem {
     /// sums a cell's point blocks before it adds them to K.
     points_by_cell: Vec<u32>,
     cell_start: Vec<u32>,
+    /// The cell of each lowest stencil node.
+    cell_of_lowest: FxHashMap<NodeIndex, usize>,
     /// Tangent entries of each cell's block (see `Pattern::point_slots`),
     /// `block_len` per cell.
     slots: Vec<u32>,
+    /// g_k = F_nᵀ ∇N_k(x_p^n) of every point's stencil nodes
+    /// (`assembly::pulled_gradients`), stencil by stencil: fixed over the
+    /// step, so computed once for all its residuals and tangents.
+    gradients: Vec<Vec2>,
+    /// |g_k|, in the same order.
+    gradient_norms: Vec<f64>,
     solver: LinearSolver,
 }
 
@@ -160,6 +168,19 @@ fn group_by_cell(cell_of_point: &[usize], count: usize) -> (Vec<u32>, Vec<u32>) 
         next[c] += 1;
     }
     (points, start)
+}
+
+/// g_k = F_nᵀ ∇N_k of every stencil node of every point, stencil by stencil.
+fn pulled_gradients_of(stencils: &[Stencil], f_n: &[Tensor2]) -> Vec<Vec2> {
+    let mut g = Vec::with_capacity(stencils.iter().map(|st| st.len).sum());
+    for (st, f) in stencils.iter().zip(f_n) {
+        match st.len {
+            4 => g.extend(assembly::pulled_gradients::<4>(f, &st.grad)),
+            9 => g.extend(assembly::pulled_gradients::<9>(f, &st.grad)),
+            n => unreachable!("stencils have 4 or 9 nodes, not {n}"),
+        }
+    }
+    g
 }
 
 /// A compliance W and what it was computed from: the factorisation
@@ -217,7 +238,14 @@ impl GrainSystem {
                 })
             })
             .collect();
-        let pattern = Pattern::new(&window, &active_of_local, nodes.len(), grid.shape.reach());
+        // The same window and active nodes give the same pattern, and a cell
+        // of the same lowest node the same slots: kept from the last step.
+        let previous = previous.filter(|prev| prev.window == window && prev.nodes == nodes);
+        let pattern = match &previous {
+            Some(prev) => prev.pattern.clone(),
+            None => Pattern::new(&window, &active_of_local, nodes.len(), grid.shape.reach()),
+        };
+        let block_len = stencils.first().map_or(0, |st| 4 * st.len * st.len);
         let (mut slots, mut cells) = (Vec::new(), FxHashMap::default());
         let cell_of_point = stencils
             .iter()
@@ -225,16 +253,18 @@ impl GrainSystem {
             .map(|(st, nodes)| {
                 let count = cells.len();
                 *cells.entry(st.lowest).or_insert_with(|| {
-                    slots.extend(pattern.point_slots(&nodes[..st.len]));
+                    match previous.as_ref().and_then(|prev| Some((prev, *prev.cell_of_lowest.get(&st.lowest)?))) {
+                        Some((prev, c)) => slots.extend_from_slice(&prev.slots[c * block_len..(c + 1) * block_len]),
+                        None => slots.extend(pattern.point_slots(&nodes[..st.len])),
+                    }
                     count
                 })
             })
             .collect::<Vec<usize>>();
         let (points_by_cell, cell_start) = group_by_cell(&cell_of_point, cells.len());
-        let solver = match previous {
-            Some(prev) if prev.window == window && prev.nodes == nodes => prev.solver.symbolic_only(),
-            _ => LinearSolver::new(),
-        };
+        let gradients = pulled_gradients_of(&stencils, &pts.f);
+        let gradient_norms = gradients.iter().map(|g| g.norm()).collect();
+        let solver = previous.map_or_else(LinearSolver::new, |prev| prev.solver.symbolic_only());
         let timings = Timings { transfers: since(start), ..Default::default() };
         GrainSystem {
             grain_id,
@@ -260,7 +290,10 @@ impl GrainSystem {
             cell_of_point,
             points_by_cell,
             cell_start,
+            cell_of_lowest: cells,
             slots,
+            gradients,
+            gradient_norms,
             solver,
         }
     }
@@ -439,6 +472,18 @@ impl GrainSystem {
     /// Nodal velocity at t_{n+1}: v = u / Δt (eq. 10).
     pub fn end_velocity(&self, node: usize, dt: f64) -> Vec2 {
         self.u[node] / dt
+    }
+
+    /// g_k of point `p`'s N stencil nodes (`gradients`).
+    #[inline(always)]
+    pub(crate) fn point_gradients<const N: usize>(&self, p: usize) -> &[Vec2; N] {
+        self.gradients[N * p..N * (p + 1)].try_into().expect("N is the stencil length")
+    }
+
+    /// |g_k| of point `p`'s N stencil nodes.
+    #[inline(always)]
+    pub(crate) fn point_gradient_norms<const N: usize>(&self, p: usize) -> &[f64] {
+        &self.gradient_norms[N * p..N * (p + 1)]
     }
 
     /// F_inc of the first `count` points (`increment`).

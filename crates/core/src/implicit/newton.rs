@@ -22,9 +22,7 @@
 //! iteration, which refreshes K unless ‖R‖ fell below `reuse_contraction`
 //! of its last value.
 
-use super::assembly::{
-    add_point_stiffness, mirror_upper, point_internal_force, project_positive, pulled_gradients, Dofs, MAX_DOFS,
-};
+use super::assembly::{add_point_stiffness, mirror_upper, point_internal_force, project_positive, Dofs, MAX_DOFS};
 use super::fbar;
 use super::{since, Deformed, GrainSystem};
 use crate::error::{NewtonRecord, SolverError};
@@ -486,12 +484,12 @@ impl GrainSystem {
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
             let plane = grain.material.plane_stress_and_tangent(&f_new);
-            let g = pulled_gradients::<N>(&pts.f[p], &self.stencils[p].grad);
+            let g = self.point_gradients::<N>(p);
             let fp = match &self.cells {
-                None => point_internal_force(&plane.pi, &g, pts.vol0[p]),
+                None => point_internal_force(&plane.pi, g, pts.vol0[p]),
                 Some(_) => {
                     let (beta, gamma) = self.fbar_factors::<N>(p, deformed, &response.jacobian);
-                    fbar::point_force(&plane.pi, &f_new, beta, &g, &gamma, pts.vol0[p])
+                    fbar::point_force(&plane.pi, &f_new, beta, g, &gamma, pts.vol0[p])
                 }
             };
             // Near F = I, where Π cancels, the rounding error of the in-plane Π
@@ -499,12 +497,13 @@ impl GrainSystem {
             // not ε |Π|.
             let stiffness = plane.tangent_norm() * f_new.norm();
             response.stress_and_tangent.push(plane);
+            let g_norms = self.point_gradient_norms::<N>(p);
             for k in 0..N {
                 let a = self.stencil_nodes[p][k];
                 if a != u32::MAX {
                     f_int[a as usize] += fp[k];
                     f_abs[a as usize] += fp[k].abs();
-                    f_stiff[a as usize] += pts.vol0[p] * stiffness * g[k].norm();
+                    f_stiff[a as usize] += pts.vol0[p] * stiffness * g_norms[k];
                 }
             }
         }
@@ -580,7 +579,7 @@ impl GrainSystem {
             }
             for &p in points {
                 let p = p as usize;
-                let g = pulled_gradients::<N>(&pts.f[p], &self.stencils[p].grad);
+                let g = self.point_gradients::<N>(p);
                 let response = &response.stress_and_tangent[p];
                 let target = if tangent == Tangent::Projected {
                     point[..block_len].fill(0.0);
@@ -589,12 +588,12 @@ impl GrainSystem {
                     &mut cell
                 };
                 match &self.cells {
-                    None => add_point_stiffness(&response.a, &g, pts.vol0[p], target),
+                    None => add_point_stiffness(&response.a, g, pts.vol0[p], target),
                     Some(_) => {
                         let (beta, gamma) = self.fbar_factors::<N>(p, deformed, jd);
                         let h_p = &jd.h[dofs * p..];
                         let f_new = &deformed.f_new[p];
-                        fbar::add_point_stiffness(target, response, f_new, beta, &g, (&gamma, h_p), &q_c, pts.vol0[p]);
+                        fbar::add_point_stiffness(target, response, f_new, beta, g, (&gamma, h_p), &q_c, pts.vol0[p]);
                     }
                 }
                 if tangent == Tangent::Projected {
