@@ -8,80 +8,12 @@ collected and raised at once as a :class:`~softgrain.errors.ScenarioError`;
 no other exception escapes loading.
 
 Units are SI; the model is 2D plane strain, so masses and forces are per unit
-out-of-plane thickness.  Key reference (the full tables are in the README)::
-
-    gravity = [gx, gy]          m/s^2   default [0, 0]
-
-    [time]                      required
-      dt                        s       required, finite, > 0: the first step (the largest unless dt_max)
-      end                       s       optional, > dt
-      dt_max                    s       default dt; >= dt: the largest step
-      dt_min                    s       default dt / 1024; in (0, dt]: a failed step is retried at half
-                                        its size while that stays >= dt_min
-      max_cell_fraction         -       0.5, in (0, 1]: a step in which a material point moves more than
-                                        this many cells is retried at half (the MPM CFL rule)
-      integrator                -       "dynamic" | "quasi_static"; default "dynamic" (quasi_static: every
-                                        step starts from rest, walls move by velocity * dt per step)
-    [stop]                      optional; the run stops at the first condition met
-      wall                      -       name of a [[wall]]; required with wall_displacement
-      wall_displacement         m       > 0: stop when that wall has moved this far along its normal
-      phi                       -       in (0, 1): stop when the box's packing fraction reaches it
-      vertical_strain           -       in (-10, 0): stop when ln(h/h_i) of the box falls to it
-      (phi and vertical_strain need a box: four walls with normals +x, -x, +y, -y)
-      (give time.end or stop.wall_displacement, or both)
-    [solver]                    optional
-      coupling                  -       "delassus" | "paper"; default "delassus"
-      contact_detection         -       "gap" | "node"; default "gap"
-      contact_normal            -       "pair" | "node"; default "pair"
-      newton_tol_displacement   -       1e-6,  in (0, 1)   eps1 of eq. 16
-      newton_tol_energy         -       1e-10, in (0, 1)   eps2 of eq. 16
-      newton_tol_residual       -       1e-8,  in (0, 1)   relative residual guard |R|/|R0|
-      newton_max_iterations     -       25, in [1, 10000]
-      newton_reuse_contraction  -       0.25, in [0, 1)  reuse K while |R| falls below this fraction per iteration; 0 = plain Newton
-      contact_tol               -       1e-6,  in (0, 1)   relative change of contact forces and violation of Signorini/Coulomb
-      contact_max_iterations    -       500, in [1, 100000]
-      threads                   -       0 (= all cores), in [0, 1024]
-      partition                 -       "greedy" | "bisection"; default "greedy" (grains over MPI ranks)
-    [discretisation]            required
-      cell_size                 m       required, > 0, at most half the smallest grain diameter
-      points_per_cell           -       2, in [1, 8]  (material points per cell per direction)
-      point_layout              -       "rings" | "lattice"; default "rings"
-      transfer                  -       "flip" | "apic"; default "flip" (apic: affine transfers, conserve angular momentum)
-      pic_fraction              -       0.0, in [0, 1]  (0 = pure FLIP, 1 = pure PIC); transfer = "flip" only
-      anti_locking              -       "fbar" | "none"; default "fbar"
-      shape_functions           -       "bilinear" | "quadratic_bspline"; default "bilinear"
-    [[material]]                at least one
-      name                      -       required, non-empty, unique
-      model                     -       required: linear_elastic | saint_venant_kirchhoff | neo_hookean
-      lambda                    Pa      required, > -2/3 mu  (bulk modulus > 0)
-      mu                        Pa      required, > 0
-      density                   kg/m^3  required, > 0
-    [[friction]]                may be empty; Coulomb coefficients between grains by pair of materials
-      materials                 -       required, [name, name] of two [[material]]s (may be equal), each pair once
-      coefficient               -       required, >= 0 (pairs not given: 0)
-    [[grain]]                   at least one grain in total with [packing]; disjoint, on the inner side of every wall,
-                                within 1e9 cells of the origin (|x|, |y| + radius <= 1e9 cell_size)
-      center                    m       required [x, y]
-      diameter                  m       required, > 0
-      material                  -       required, name of a [[material]]
-      velocity                  m/s     [0, 0]
-      angular_velocity          rad/s   0.0, finite (counter-clockwise, about the grain's centre of mass)
-    [packing]                   optional; more grains, from a CSV file (after the [[grain]]s)
-      file                      -       required, CSV with header x,y,diameter[,material] (m); relative to the
-                                        scenario file's directory (to the working directory for a dict)
-      material                  -       name of a [[material]]; required without a material column
-      velocity                  m/s     [0, 0], initial velocity of every packing grain
-      angular_velocity          rad/s   0.0, finite, initial angular velocity of every packing grain
-    [[wall]]                    may be empty; rigid half-planes
-      name                      -       required, unique, ^[A-Za-z][A-Za-z0-9_]*$
-      point                     m       required [x, y], a point on the wall line
-      normal                    -       required [nx, ny], non-zero, into the domain; stored normalised
-      velocity                  m/s     [0, 0], prescribed and constant
-      friction                  -       0.0, >= 0 (Coulomb coefficient against grains)
-    [output]                    optional
-      every                     steps   100, in [1, 1e12]   (steps between rows of series.csv)
-      vtk_every                 steps   1000, in [0, 1e12]  (0 = first and last frame only)
-      progress_every            s       1.0, >= 0   (wall-clock seconds between progress lines)
+out-of-plane thickness.  The sections below (:class:`TimeConfig` ...
+:class:`OutputConfig`) are the one place where each key's type, unit, default,
+allowed values and meaning are given (``_field``: ``doc``, ``unit``, ``expect``,
+``rule``, ``absent``); docs/scenario.md is generated from them
+(``python -m softgrain.docs``) and ``tests/unit/test_docs.py`` checks that it is
+current.
 
 Problem format: ``(key, value, allowed)`` with ``key`` a dotted path
 (``time.dt``, ``material[0].lambda``, ``grain[2].center``), or ``FILE:LINE``
@@ -206,11 +138,27 @@ NamePair = Annotated[tuple[str, str], PlainValidator(_name_pair)]
 NAME_PATTERN = r"^[A-Za-z][A-Za-z0-9_]*$"
 
 
-def _field(default: Any = ..., unit: str = "", doc: str = "", expect: str | None = None, **kw: Any) -> Any:
-    """A pydantic Field carrying the unit (and optionally the 'expected ...' text) for messages."""
+def _field(
+    default: Any = ...,
+    unit: str = "",
+    doc: str = "",
+    expect: str | None = None,
+    rule: str | None = None,
+    absent: str | None = None,
+    **kw: Any,
+) -> Any:
+    """A pydantic Field carrying the unit (and optionally the 'expected ...' text) for messages.
+
+    ``doc`` (the field's description), ``rule`` (what else is allowed, across fields: checked in
+    :func:`_cross_checks`) and ``absent`` (what an optional key left out means) are read only by
+    the scenario reference, docs/scenario.md (:mod:`softgrain.docs`); ``doc`` may hold Markdown."""
     extra = {"unit": unit}
     if expect:
         extra["expect"] = expect
+    if rule:
+        extra["rule"] = rule
+    if absent:
+        extra["absent"] = absent
     return Field(default, description=doc, json_schema_extra=extra, **kw)
 
 
@@ -231,20 +179,37 @@ DEFAULT_HALVINGS = 10
 
 
 class TimeConfig(_Section):
-    dt: Num = _field(unit="s", doc="first time step (and the largest unless dt_max is given)", gt=0)
-    end: Num | None = _field(None, unit="s", doc="end time (optional)", gt=0)
-    dt_max: Num | None = _field(None, unit="s", doc="largest time step; default time.dt", gt=0)
+    dt: Num = _field(unit="s", doc="the first time step, and the largest unless `dt_max` is given", gt=0)
+    end: Num | None = _field(
+        None, unit="s", doc="end time; the run stops when it gets there (the last step is cut to land on it)",
+        rule="> `dt`", gt=0,
+    )  # fmt: skip
+    dt_max: Num | None = _field(
+        None, unit="s", doc="the largest time step: after easy steps Δt doubles back up to it", rule="≥ `dt`",
+        absent="`dt`", gt=0,
+    )  # fmt: skip
     dt_min: Num | None = _field(
-        None, unit="s", doc=f"smallest time step a failed step is retried at; default time.dt / 2^{DEFAULT_HALVINGS}",
-        gt=0,
+        None, unit="s",
+        doc="the smallest time step: a step that fails is retried from the unchanged state at half its Δt while "
+        "that stays ≥ `dt_min`; below it the run fails as it always did, naming what failed. `dt_min = dt` turns "
+        "retries off",
+        rule="≤ `dt`", absent=f"`dt`/{2**DEFAULT_HALVINGS}", gt=0,
     )  # fmt: skip
     max_cell_fraction: Num = _field(
-        0.5, doc="MPM CFL rule: a step in which a material point moves more than this many cells is retried at half",
+        0.5,
+        doc="the MPM CFL rule: a step in which a material point would move more than this many cells fails before "
+        "it commits and is retried at half its Δt; Δt only grows when the last step's largest move, scaled to the "
+        "doubled Δt, stays within it",
         gt=0, le=1,
     )  # fmt: skip
 
     integrator: Literal["dynamic", "quasi_static"] = _field(
-        "dynamic", doc="dynamic = backward Euler; quasi_static = every step starts from rest (no inertia carried)"
+        "dynamic",
+        doc="`dynamic`: backward Euler, each step carries the momentum of the last. `quasi_static`: every step "
+        "starts from rest, so the walls move by `velocity × Δt` a step and the grains relax to equilibrium with "
+        "them; the only inertia left is the drag M u/Δt², which falls as (t_e/Δt)² for a grain of elastic time "
+        "t_e = D/c_p (about 40 µs for a 3 mm grain with λ + 2μ = 6 MPa and 990 kg/m³). Point velocities are then "
+        "the step's rate u/Δt",
     )
 
     @property
@@ -259,87 +224,186 @@ class TimeConfig(_Section):
 
 
 class StopConfig(_Section):
-    wall: str | None = _field(None, doc="wall whose displacement is watched", expect="the name of a [[wall]]")
-    wall_displacement: Num | None = _field(None, unit="m", doc="stop at this displacement along the normal", gt=0)
-    phi: Num | None = _field(None, doc="stop when the packing fraction of the box reaches this", gt=0, lt=1)
+    wall: str | None = _field(
+        None, doc="the wall whose displacement is watched", expect="the name of a [[wall]]",
+        rule="required when `wall_displacement` is given",
+    )  # fmt: skip
+    wall_displacement: Num | None = _field(
+        None, unit="m", doc="stop when that wall has moved this far along its normal", gt=0
+    )
+    phi: Num | None = _field(None, doc="stop when the packing fraction Φ of the box reaches it", gt=0, lt=1)
     vertical_strain: Num | None = _field(
-        None, doc="stop when ln(h/h_i) of the box falls to this (negative: compression)", lt=0, gt=-10
+        None, doc="stop when ε = ln(h/h_i) of the box falls to it (negative: compression)", lt=0, gt=-10
     )
 
 
 class SolverConfig(_Section):
     coupling: Literal["delassus", "paper"] = _field(
-        "delassus", doc="contact update between grain solves: paper = eqs. 6-7 with nodal masses, delassus = condensed compliance"
+        "delassus",
+        doc="how contact forces are updated between grain solves: `\"paper\"` uses the local relations of eqs. "
+        "(6)–(7) with the lumped nodal masses; `\"delassus\"` solves the contact problem with each grain's condensed "
+        "compliance (its factorised tangent). The paper's update stalls where a contact node holds a sliver of mass "
+        "(the §6.1 grain at h = 1 mm, Δt = 0.1 µs with `contact_detection = \"node\"`, see "
+        "[method.md](method.md)); `\"delassus\"` converges in about two passes",
     )
     contact_detection: Literal["gap", "node"] = _field(
-        "gap", doc="potential contact nodes: node = the paper's rule (grid node beyond the wall), gap = the material reaches the wall"
+        "gap",
+        doc="which grid nodes are potential contact nodes with a wall: `\"node\"` is the paper's rule (a node with "
+        "grain mass on or beyond the wall plane: contact acts up to one cell before the material touches, over a "
+        "whole row of nodes at once); `\"gap\"` takes the nodes of the material points whose surface (centre moved "
+        "over the step, less half the point size) reaches the wall, on the wall side of each point: contact starts "
+        "when the material touches",
     )
     contact_normal: Literal["pair", "node"] = _field(
-        "pair", doc="grain-grain contact normal: node = each node's own (the paper's), pair = one per pair of grains"
+        "pair",
+        doc="normal of a grain–grain contact, from the two grains' nodal mass gradients d_i = ∇m^β_i − ∇m^α_i "
+        "(pointing from β to α): `\"node\"` is the paper's, each node its own d_i/‖d_i‖; `\"pair\"` normalises "
+        "Σ_i d_i over the pair's shared nodes, one normal per pair. Per-node normals tilt at the rim of a contact "
+        "patch, so a sliding contact ploughs into its own rim (a block sliding on a block decelerates at 1.21 μg "
+        "instead of μg, `cargo test --test friction -- --nocapture`); one normal per pair assumes the pair touches "
+        "in one place, as convex grains do",
     )
-    newton_tol_displacement: Num = _field(1e-6, doc="eps1 of eq. 16", gt=0, lt=1)
-    newton_tol_energy: Num = _field(1e-10, doc="eps2 of eq. 16", gt=0, lt=1)
-    newton_tol_residual: Num = _field(1e-8, doc="relative residual guard |R|/|R0|", gt=0, lt=1)
-    newton_max_iterations: int = _field(25, doc="Newton iterations per step", ge=1, le=MAX_NEWTON_ITERATIONS)
+    newton_tol_displacement: Num = _field(
+        1e-6, doc="ε₁ of eq. 16: relative displacement-increment tolerance", gt=0, lt=1
+    )
+    newton_tol_energy: Num = _field(1e-10, doc="ε₂ of eq. 16: relative energy tolerance", gt=0, lt=1)
+    newton_tol_residual: Num = _field(
+        1e-8,
+        doc="residual guard: ‖R‖ below this fraction of the size of R's terms (inertia, internal, external and "
+        "contact forces)",
+        gt=0, lt=1,
+    )  # fmt: skip
+    newton_max_iterations: int = _field(
+        25, doc="Newton iterations per step before the step fails", ge=1, le=MAX_NEWTON_ITERATIONS
+    )
     newton_reuse_contraction: Num = _field(
         0.25,
-        doc="a Newton iteration reuses the step's last factorised K while the previous one cut |R| below this "
-        "fraction; 0 = a fresh K every iteration (plain Newton)",
+        doc="a Newton iteration reuses the step's last factorised tangent (a chord step: no tangent assembled or "
+        "factorised) while the previous iteration cut ‖R‖ below this fraction, in the first half of "
+        "`newton_max_iterations`, also where E cannot resolve the step's decrease (the residual guard and the next "
+        "iteration's contraction check it there, as they check a Newton step); 0 gives plain Newton, a fresh "
+        "tangent at every iteration (quadratic near the solution, `cargo test --test newton_convergence`)",
         ge=0,
         lt=1,
     )
-    contact_tol: Num = _field(1e-6, doc="relative change of contact forces and violation of Signorini/Coulomb", gt=0, lt=1)
+    contact_tol: Num = _field(
+        1e-6,
+        doc="the coupled iteration stops when both the relative change of the contact forces between iterations and "
+        "their relative violation of the Signorini and Coulomb conditions, ‖f − proj(f − (m*/Δt) v)‖/‖f‖, are "
+        "below it",
+        gt=0, lt=1,
+    )  # fmt: skip
     contact_max_iterations: int = _field(
-        500, doc="grain solves per step in the coupled iteration", ge=1, le=MAX_CONTACT_ITERATIONS
-    )
-    threads: int = _field(0, doc="worker threads, 0 = all cores", ge=0, le=MAX_THREADS)
+        500, doc="grain solves per step in the coupled iteration before the step fails", ge=1,
+        le=MAX_CONTACT_ITERATIONS,
+    )  # fmt: skip
+    threads: int = _field(
+        0, doc="worker threads; 0 means all cores (the pool starts them all when the model is built)", ge=0,
+        le=MAX_THREADS,
+    )  # fmt: skip
     max_memory: Num | None = _field(
-        None, unit="bytes", doc="refuse a scenario whose estimated memory is above this; none = this machine's memory",
-        gt=0,
-    )
+        None, unit="bytes",
+        doc=f"a scenario whose estimated memory is above this is refused before anything is built: about "
+        f"{MEMORY_PER_POINT / 1e3:g} kB per material point (measured 2.1–2.5 kB, `config.MEMORY_PER_POINT`) plus "
+        f"{MEMORY_BASE / 1e6:g} MB, points estimated from the grains' areas. Set it to run beyond this machine's "
+        "memory, e.g. on several MPI nodes",
+        absent="none (this machine's physical memory)", gt=0,
+    )  # fmt: skip
     partition: Literal["greedy", "bisection"] = _field(
-        "greedy", doc="grains over MPI ranks: greedy = the paper's largest-first (§5.2), bisection = by position"
+        "greedy",
+        doc="how an MPI run gives whole grains to ranks, weighted by their material points: `\"greedy\"` is the "
+        "paper's largest-first balancing (§5.2) followed by pairwise exchanges, and ignores where grains are, so "
+        "nearly every contact pair crosses ranks; `\"bisection\"` splits the grains recursively across their longer "
+        "extent at the weighted median, keeping neighbours together (on `packing_300.csv` it cuts 26 of 653 "
+        "neighbour pairs on 2 ranks against 342 for the greedy alone, `pytest -s tests/unit/test_balance.py`) at a "
+        "coarser balance. Results are the same bit for bit either way; only the traffic differs",
     )
 
 
 class DiscretisationConfig(_Section):
-    cell_size: Num = _field(unit="m", doc="common-grid spacing", gt=0)
-    points_per_cell: int = _field(2, doc="material points per cell per direction", ge=1, le=8)
+    cell_size: Num = _field(
+        unit="m",
+        doc=f"spacing of the common background grid; every grain must span at least {MIN_CELLS_PER_DIAMETER:g} "
+        "cells",
+        rule=f"≤ diameter/{MIN_CELLS_PER_DIAMETER:g} for every grain", gt=0,
+    )  # fmt: skip
+    points_per_cell: int = _field(
+        2, doc="material points per cell per direction (so about `points_per_cell²` per cell)", ge=1, le=8
+    )
     point_layout: Literal["rings", "lattice"] = _field(
-        "rings", doc="rings = concentric rings of width h/points_per_cell; lattice = sub-cell centres"
+        "rings",
+        doc="how a disk is filled with material points: `\"rings\"`, concentric rings of width h/`points_per_cell` "
+        "with equal-area points (total area exactly πR², outer ring on the circle); `\"lattice\"`, the centres of "
+        "the `points_per_cell²` sub-cells of each cell inside the disk (area off by the boundary sub-cells, and "
+        "flat facets of width ~√(R h/ppc) that make the first contact a flat punch: on the §6.1 grain at h = D/20 "
+        "the plate force at d/D = 0.01 is 41 % above the classical solution with the lattice, 4 % with rings; "
+        "measured with `softgrain run examples/single_grain/demo.toml -o out --set "
+        "discretisation.point_layout=lattice`)",
     )
     transfer: Literal["flip", "apic"] = _field(
-        "flip", doc="point-grid velocity transfer: flip = FLIP/PIC blend, apic = affine (conserves angular momentum)"
+        "flip",
+        doc="how velocity passes between points and grid: `\"flip\"`, the point gains the grid's velocity increment "
+        "(blended with PIC by `pic_fraction`); `\"apic\"`, the point takes the grid's velocity and its affine part "
+        "B_p, which the next P2G gives back (Jiang et al. 2015): linear and angular momentum are conserved and a "
+        "rigid rotation is carried exactly (see \"Rotation\" in [method.md](method.md))",
     )
-    pic_fraction: Num = _field(0.0, doc="0 = pure FLIP, 1 = pure PIC (transfer = flip)", ge=0, le=1)
-    anti_locking: Literal["fbar", "none"] = _field("fbar", doc="volumetric anti-locking: fbar = cell-averaged volume change")
+    pic_fraction: Num = _field(
+        0.0, doc="PIC/FLIP blend of the velocity update: 0 is pure FLIP, 1 is pure PIC",
+        rule="only with `transfer = \"flip\"`", ge=0, le=1,
+    )  # fmt: skip
+    anti_locking: Literal["fbar", "none"] = _field(
+        "fbar",
+        doc="`\"fbar\"`: the volume change of a step is averaged over the points of each grid cell (F-bar, with its "
+        "consistent tangent), which removes the volumetric locking of bilinear MPM at ν → 0.5; `\"none\"`: each "
+        "point's own F, as in the paper. On the §6.1 grain (λ = 100 MPa, ν = 0.49, h = D/10) F-bar lowers the plate "
+        "force by 17–26 %, from 14–34 % above the classical solution to within 5.6 % of it "
+        "(`pytest -s tests/verification/test_single_grain.py -k fbar`)",
+    )
     shape_functions: Literal["bilinear", "quadratic_bspline"] = _field(
-        "bilinear", doc="grid shape functions: bilinear = the paper's, quadratic_bspline = C1, 3 x 3 nodes per point"
+        "bilinear",
+        doc="the grid's shape functions, for every grain and every phase (P2G, the implicit step and its tangent, "
+        "G2P, contact nodes and normals): `\"bilinear\"`, the paper's, 2 × 2 nodes per point; "
+        "`\"quadratic_bspline\"`, C¹ tensor-product quadratic B-splines, 3 × 3 nodes per point, two to four times "
+        "the cost of a step. Bilinear ∇N jumps where a point crosses a cell edge, and under large compression each "
+        "crossing loses part of the deformation from F (see \"The single grain at large strain\" in "
+        "[method.md](method.md))",
     )
 
 
 class MaterialConfig(_Section):
-    name: str = _field(doc="material name", expect="a non-empty string", min_length=1)
+    name: str = _field(
+        doc="the name grains refer to", expect="a non-empty string", rule="unique among materials", min_length=1
+    )
     model: Literal["linear_elastic", "saint_venant_kirchhoff", "neo_hookean"] = _field(doc="constitutive model")
-    lam: Num = _field(unit="Pa", doc="first Lame parameter", alias="lambda")
-    mu: Num = _field(unit="Pa", doc="shear modulus", gt=0)
-    density: Num = _field(unit="kg/m^3", doc="mass density", gt=0)
+    lam: Num = _field(
+        unit="Pa",
+        doc="first Lamé parameter. The bound keeps the bulk modulus λ + 2μ/3 positive, that is Poisson's ratio > −1.",
+        rule="> −2/3 · `mu`", alias="lambda",
+    )  # fmt: skip
+    mu: Num = _field(unit="Pa", doc="shear modulus (second Lamé parameter)", gt=0)
+    density: Num = _field(unit="kg/m^3", doc="mass density in the reference configuration", gt=0)
 
 
 class GrainConfig(_Section):
-    center: Vec2 = _field(unit="m", doc="centre [x, y]")
-    diameter: Num = _field(unit="m", doc="diameter", gt=0)
-    material: str = _field(doc="name of a [[material]]", expect="the name of a [[material]]", min_length=1)
-    velocity: Vec2 = _field((0.0, 0.0), unit="m/s", doc="initial velocity [vx, vy]")
-    angular_velocity: Num = _field(0.0, unit="rad/s", doc="initial angular velocity about the centre of mass")
+    center: Vec2 = _field(unit="m", doc="initial centre `[x, y]`")
+    diameter: Num = _field(unit="m", doc="initial diameter of the disc", gt=0)
+    material: str = _field(doc="the grain's material", expect="the name of a [[material]]", min_length=1)
+    velocity: Vec2 = _field((0.0, 0.0), unit="m/s", doc="initial rigid velocity `[vx, vy]`")
+    angular_velocity: Num = _field(
+        0.0, unit="rad/s", doc="initial angular velocity about the grain's centre of mass, counter-clockwise"
+    )
 
 
 class FrictionConfig(_Section):
     materials: NamePair = _field(
-        doc="the two materials of the pair (may be equal)",
+        doc="the pair of materials",
         expect='an array of 2 material names, e.g. ["rubber", "steel"]',
+        rule="two `name`s of `[[material]]`s, which may be equal (`[\"rubber\", \"rubber\"]`); each pair at most "
+        "once, in either order",
     )
-    coefficient: Num = _field(doc="Coulomb friction coefficient between grains of these materials", ge=0)
+    coefficient: Num = _field(
+        doc="Coulomb coefficient between a grain of one material and a grain of the other", ge=0
+    )
 
 
 #: Columns of a packing file (``material`` is optional).
@@ -348,23 +412,37 @@ PACKING_COLUMNS = ("x", "y", "diameter", "material")
 
 class PackingConfig(_Section):
     file: str = _field(
-        doc="CSV file with the columns x, y, diameter[, material]",
+        doc="the packing file; a relative path is read from the directory of the scenario file (from the working "
+        "directory when the scenario is a dict)",
         expect="a path to a CSV file (relative paths: from the scenario file's directory)",
+        rule="a readable UTF-8 CSV file as above, with at least one grain",
         min_length=1,
     )
     material: str | None = _field(
-        None, doc="material of the rows without one", expect="the name of a [[material]]", min_length=1
+        None, doc="the material of the rows without one", expect="the name of a [[material]]",
+        rule="required when the file has no `material` column or a row leaves it empty", min_length=1,
+    )  # fmt: skip
+    velocity: Vec2 = _field(
+        (0.0, 0.0), unit="m/s", doc="initial rigid velocity `[vx, vy]` of every grain of the file"
     )
-    velocity: Vec2 = _field((0.0, 0.0), unit="m/s", doc="initial velocity [vx, vy] of every packing grain")
-    angular_velocity: Num = _field(0.0, unit="rad/s", doc="initial angular velocity of every packing grain")
+    angular_velocity: Num = _field(
+        0.0, unit="rad/s",
+        doc="initial angular velocity of every grain of the file, about its centre of mass, counter-clockwise",
+    )  # fmt: skip
 
 
 class WallConfig(_Section):
-    name: str = _field(doc="wall name", expect=f"a name matching {NAME_PATTERN}", pattern=NAME_PATTERN)
-    point: Vec2 = _field(unit="m", doc="a point on the wall line")
-    normal: Vec2 = _field(doc="normal pointing into the domain (stored unit length)")
-    velocity: Vec2 = _field((0.0, 0.0), unit="m/s", doc="prescribed constant velocity")
-    friction: Num = _field(0.0, doc="Coulomb friction coefficient against grains", ge=0)
+    name: str = _field(
+        doc="used in CSV column names such as `top_wall_force_y`, and by `stop.wall`",
+        expect=f"a name matching {NAME_PATTERN}", rule="unique among walls", pattern=NAME_PATTERN,
+    )  # fmt: skip
+    point: Vec2 = _field(unit="m", doc="a point on the wall line (at t = 0)")
+    normal: Vec2 = _field(
+        doc="the inward normal. It is normalised to unit length on load, and the normalised value is stored.",
+        rule="non-zero",
+    )
+    velocity: Vec2 = _field((0.0, 0.0), unit="m/s", doc="prescribed constant velocity of the wall")
+    friction: Num = _field(0.0, doc="Coulomb friction coefficient between the wall and grains", ge=0)
 
     @field_validator("normal")
     @classmethod
@@ -373,15 +451,24 @@ class WallConfig(_Section):
 
 
 class OutputConfig(_Section):
-    every: int = _field(100, unit="steps", doc="steps between rows of series.csv", ge=1, le=MAX_STEPS)
+    every: int = _field(100, unit="steps", doc="steps between rows of `series.csv`", ge=1, le=MAX_STEPS)
     vtk_every: int = _field(
-        1000, unit="steps", doc="steps between VTK frames, 0 = first and last only", ge=0, le=MAX_STEPS
-    )
-    progress_every: Num = _field(1.0, unit="s", doc="wall-clock seconds between progress lines", ge=0)
-    checkpoint_every: int = _field(
-        1000, unit="steps", doc="steps between checkpoints, 0 = only at the end, on a signal and at a failed step", ge=0,
+        1000, unit="steps", doc="steps between VTK frames; 0 means only the first and last frames", ge=0,
         le=MAX_STEPS,
-    )
+    )  # fmt: skip
+    progress_every: Num = _field(
+        1.0, unit="s",
+        doc="real (wall-clock) time between progress lines (step, time, Δt, iterations, Z, Φ, wall forces, the "
+        "fraction done by the nearest stop condition, towards `stop.phi` as the box area to shed, and the ETA from "
+        "the pace so far)",
+        ge=0,
+    )  # fmt: skip
+    checkpoint_every: int = _field(
+        1000, unit="steps",
+        doc="steps between writes of `checkpoint.h5` (each replaces the last, atomically); 0 means only at the end, "
+        "on SIGINT/SIGTERM and at a failed step. The results do not depend on it",
+        ge=0, le=MAX_STEPS,
+    )  # fmt: skip
 
 
 def _normalised(n: tuple[float, float]) -> tuple[float, float]:
@@ -401,17 +488,19 @@ class _TopLevel(BaseModel):
     """Shape of the top level only; the tables are validated one by one."""
 
     model_config = ConfigDict(strict=True, extra="forbid")
-    gravity: Vec2 = _field((0.0, 0.0), unit="m/s^2", doc="gravitational acceleration")
-    time: dict = _field(expect="a table [time]")
-    stop: dict = _field({}, expect="a table [stop]")
-    solver: dict = _field({}, expect="a table [solver]")
-    discretisation: dict = _field(expect="a table [discretisation]")
-    material: list[dict] = _field(expect="an array of tables [[material]] (at least one)", min_length=1)
-    grain: list[dict] = _field([], expect="an array of tables [[grain]]")
-    wall: list[dict] = _field([], expect="an array of tables [[wall]]")
-    friction: list[dict] = _field([], expect="an array of tables [[friction]]")
-    packing: dict | None = _field(None, expect="a table [packing]")
-    output: dict = _field({}, expect="a table [output]")
+    gravity: Vec2 = _field((0.0, 0.0), unit="m/s^2", doc="gravitational acceleration `[gx, gy]`")
+    time: dict = _field(doc="time stepping", expect="a table [time]")
+    stop: dict = _field({}, doc="stop conditions", expect="a table [stop]")
+    solver: dict = _field({}, doc="solver settings", expect="a table [solver]")
+    discretisation: dict = _field(doc="grid and material points", expect="a table [discretisation]")
+    material: list[dict] = _field(doc="materials", expect="an array of tables [[material]] (at least one)", min_length=1)
+    grain: list[dict] = _field(
+        [], doc="grains", expect="an array of tables [[grain]]", rule="at least one grain in total with `[packing]`"
+    )
+    wall: list[dict] = _field([], doc="rigid walls", expect="an array of tables [[wall]]")
+    friction: list[dict] = _field([], doc="friction between materials", expect="an array of tables [[friction]]")
+    packing: dict | None = _field(None, doc="more grains from a CSV file", expect="a table [packing]")
+    output: dict = _field({}, doc="what is written, and how often", expect="a table [output]")
 
 
 _TABLES: dict[str, type[_Section]] = {
