@@ -9,7 +9,13 @@ contact (detection + compliance + update), and — measured in the same run —
 the time of one plain explicit update (stress + P2G + G2P, same kernels) per
 material point, with the ratio of the two. Prints; asserts nothing.
 
+Each resolution runs ``--repeats`` times (default 3) and the fastest run is shown, its
+yardstick the fastest of all runs' trials: on this shared 2-core machine one run's total
+and its yardstick each move by up to 30 % from run to run, and the fastest is the one
+least slowed by anything else.
+
     .venv/bin/python benchmarks/single_grain.py [--travel 5e-4] [--cells 2e-3 1e-3 5e-4] [--threads 1]
+        [--repeats 3]
 """
 
 from __future__ import annotations
@@ -55,13 +61,20 @@ def measure(cell: float, travel: float, threads: int) -> dict:
     }  # fmt: skip
 
 
+def fastest(runs: list[dict]) -> dict:
+    """The run of least total time per point and iteration, with the fastest yardstick of all."""
+    best = min(runs, key=lambda r: r["us_total"])
+    return {**best, "us_explicit": min(r["us_explicit"] for r in runs)}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--travel", type=float, default=5e-4, help="top-wall travel per resolution (m)")
     p.add_argument("--cells", type=float, nargs="+", default=[2e-3, 1e-3, 5e-4], help="cell sizes (m)")
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--repeats", type=int, default=3, help="runs per resolution; the fastest is shown")
     args = p.parse_args()
-    rows = [measure(c, args.travel, args.threads) for c in args.cells]
+    rows = [fastest([measure(c, args.travel, args.threads) for _ in range(args.repeats)]) for c in args.cells]
     head = ["h (mm)", "points", "steps/s", "newton/step", "contact/step", "µs/pt/it", *[f"{k}" for k in PHASES],
             "explicit µs/pt", "implicit it / explicit"]  # fmt: skip
     print(" | ".join(head))
