@@ -46,6 +46,7 @@ from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, PlainValidator, 
 from pydantic_core import PydanticCustomError
 from scipy.spatial import cKDTree
 
+from . import _native
 from .errors import ScenarioError
 from .measures import find_box
 
@@ -137,6 +138,26 @@ Vec2 = Annotated[tuple[float, float], PlainValidator(_vec2)]
 NamePair = Annotated[tuple[str, str], PlainValidator(_name_pair)]
 NAME_PATTERN = r"^[A-Za-z][A-Za-z0-9_]*$"
 
+#: The names each key that selects a core variant allows, in order: the binding's
+#: conversion tables (crates/py/src/convert.rs), the one place they are written.
+CHOICES: dict[str, list[str]] = _native.choices()
+
+
+def _choice(key: str) -> Any:
+    """The Literal of the names ``key`` allows (``CHOICES``)."""
+    return Literal[tuple(CHOICES[key])]
+
+
+IntegratorName = _choice("time.integrator")
+CouplingName = _choice("solver.coupling")
+DetectionName = _choice("solver.contact_detection")
+NormalName = _choice("solver.contact_normal")
+PointLayoutName = _choice("discretisation.point_layout")
+TransferName = _choice("discretisation.transfer")
+AntiLockingName = _choice("discretisation.anti_locking")
+ShapeFunctionsName = _choice("discretisation.shape_functions")
+MaterialModelName = _choice("material.model")
+
 
 def _field(
     default: Any = ...,
@@ -203,7 +224,7 @@ class TimeConfig(_Section):
         gt=0, le=1,
     )  # fmt: skip
 
-    integrator: Literal["dynamic", "quasi_static"] = _field(
+    integrator: IntegratorName = _field(
         "dynamic",
         doc="`dynamic`: backward Euler, each step carries the momentum of the last. `quasi_static`: every step "
         "starts from rest, so the walls move by `velocity × Δt` a step and the grains relax to equilibrium with "
@@ -238,7 +259,7 @@ class StopConfig(_Section):
 
 
 class SolverConfig(_Section):
-    coupling: Literal["delassus", "paper"] = _field(
+    coupling: CouplingName = _field(
         "delassus",
         doc="how contact forces are updated between grain solves: `\"paper\"` uses the local relations of eqs. "
         "(6)–(7) with the lumped nodal masses; `\"delassus\"` solves the contact problem with each grain's condensed "
@@ -246,7 +267,7 @@ class SolverConfig(_Section):
         "(the §6.1 grain at h = 1 mm, Δt = 0.1 µs with `contact_detection = \"node\"`, see "
         "[method.md](method.md)); `\"delassus\"` converges in about two passes",
     )
-    contact_detection: Literal["gap", "node"] = _field(
+    contact_detection: DetectionName = _field(
         "gap",
         doc="which grid nodes are potential contact nodes with a wall: `\"node\"` is the paper's rule (a node with "
         "grain mass on or beyond the wall plane: contact acts up to one cell before the material touches, over a "
@@ -254,7 +275,7 @@ class SolverConfig(_Section):
         "over the step, less half the point size) reaches the wall, on the wall side of each point: contact starts "
         "when the material touches",
     )
-    contact_normal: Literal["pair", "node"] = _field(
+    contact_normal: NormalName = _field(
         "pair",
         doc="normal of a grain–grain contact, from the two grains' nodal mass gradients d_i = ∇m^β_i − ∇m^α_i "
         "(pointing from β to α): `\"node\"` is the paper's, each node its own d_i/‖d_i‖; `\"pair\"` normalises "
@@ -330,7 +351,7 @@ class DiscretisationConfig(_Section):
     points_per_cell: int = _field(
         2, doc="material points per cell per direction (so about `points_per_cell²` per cell)", ge=1, le=8
     )
-    point_layout: Literal["rings", "lattice"] = _field(
+    point_layout: PointLayoutName = _field(
         "rings",
         doc="how a disk is filled with material points: `\"rings\"`, concentric rings of width h/`points_per_cell` "
         "with equal-area points (total area exactly πR², outer ring on the circle); `\"lattice\"`, the centres of "
@@ -340,7 +361,7 @@ class DiscretisationConfig(_Section):
         "measured with `softgrain run examples/single_grain/demo.toml -o out --set "
         "discretisation.point_layout=lattice`)",
     )
-    transfer: Literal["flip", "apic"] = _field(
+    transfer: TransferName = _field(
         "flip",
         doc="how velocity passes between points and grid: `\"flip\"`, the point gains the grid's velocity increment "
         "(blended with PIC by `pic_fraction`); `\"apic\"`, the point takes the grid's velocity and its affine part "
@@ -351,7 +372,7 @@ class DiscretisationConfig(_Section):
         0.0, doc="PIC/FLIP blend of the velocity update: 0 is pure FLIP, 1 is pure PIC",
         rule="only with `transfer = \"flip\"`", ge=0, le=1,
     )  # fmt: skip
-    anti_locking: Literal["fbar", "none"] = _field(
+    anti_locking: AntiLockingName = _field(
         "fbar",
         doc="`\"fbar\"`: the volume change of a step is averaged over the points of each grid cell (F-bar, with its "
         "consistent tangent), which removes the volumetric locking of bilinear MPM at ν → 0.5; `\"none\"`: each "
@@ -359,7 +380,7 @@ class DiscretisationConfig(_Section):
         "force by 17–26 %, from 14–34 % above the classical solution to within 5.6 % of it "
         "(`pytest -s tests/verification/test_single_grain.py -k fbar`)",
     )
-    shape_functions: Literal["bilinear", "quadratic_bspline"] = _field(
+    shape_functions: ShapeFunctionsName = _field(
         "bilinear",
         doc="the grid's shape functions, for every grain and every phase (P2G, the implicit step and its tangent, "
         "G2P, contact nodes and normals): `\"bilinear\"`, the paper's, 2 × 2 nodes per point; "
@@ -374,7 +395,7 @@ class MaterialConfig(_Section):
     name: str = _field(
         doc="the name grains refer to", expect="a non-empty string", rule="unique among materials", min_length=1
     )
-    model: Literal["linear_elastic", "saint_venant_kirchhoff", "neo_hookean"] = _field(doc="constitutive model")
+    model: MaterialModelName = _field(doc="constitutive model")
     lam: Num = _field(
         unit="Pa",
         doc="first Lamé parameter. The bound keeps the bulk modulus λ + 2μ/3 positive, that is Poisson's ratio > −1.",

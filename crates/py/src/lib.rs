@@ -2,6 +2,7 @@
 //! error mapping, numpy arrays at the boundary, coarse calls only.
 
 mod comm;
+mod convert;
 mod errors;
 mod model;
 
@@ -10,5 +11,6 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::PyModel>()?;
+    m.add_function(wrap_pyfunction!(convert::choices, m)?)?;
     Ok(())
 }

@@ -4,17 +4,15 @@
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use softgrain_core::contact::{Body, ContactNode, ContactNormal, Detection, Wall};
-use softgrain_core::grain::{Grain, Transfer};
-use softgrain_core::grid::{Grid, Mat2, ShapeFunctions, Vec2};
-use softgrain_core::implicit::{explicit_update, GrainSystem, Integrator, Kinematics, NewtonParams};
-use softgrain_core::material::{
-    cauchy, equivalent_strain, green_lagrange, second_piola, Hyperelastic, Lame, LinearElastic, Material, NeoHookean,
-    SaintVenantKirchhoff, Tensor2,
-};
-use softgrain_core::step::{Coupling, Model, StepParams};
+use softgrain_core::contact::{Body, ContactNode, Wall};
+use softgrain_core::grain::Grain;
+use softgrain_core::grid::{Grid, Mat2, Vec2};
+use softgrain_core::implicit::{explicit_update, GrainSystem, NewtonParams};
+use softgrain_core::material::{cauchy, equivalent_strain, green_lagrange, second_piola, Hyperelastic, Lame, Tensor2};
+use softgrain_core::step::{Model, StepParams};
 
 use crate::comm::PyComm;
+use crate::convert;
 use crate::errors::{solver_error, value_error};
 
 #[pyclass(name = "Model", module = "softgrain._native", unsendable)]
@@ -23,16 +21,6 @@ pub struct PyModel {
     params: StepParams,
     cache: Vec<Option<GrainSystem>>,
     pool: rayon::ThreadPool,
-}
-
-fn material(model: &str, lambda: f64, mu: f64) -> PyResult<Material> {
-    let lame = Lame { lambda, mu };
-    Ok(match model {
-        "linear_elastic" => Material::LinearElastic(LinearElastic(lame)),
-        "saint_venant_kirchhoff" => Material::SaintVenantKirchhoff(SaintVenantKirchhoff(lame)),
-        "neo_hookean" => Material::NeoHookean(NeoHookean(lame)),
-        other => return Err(value_error(format!("unknown material model {other:?}"))),
-    })
 }
 
 fn v2(a: (f64, f64)) -> Vec2 {
@@ -198,13 +186,9 @@ impl PyModel {
         material_id: usize,
         angular_velocity: f64,
     ) -> PyResult<usize> {
-        let m = material(model, lam, mu)?;
+        let m = convert::MATERIAL_MODEL.parse(model)?(Lame { lambda: lam, mu });
         let (c, v, h) = (v2(center), v2(velocity), self.model.grid.h);
-        let mut grain = match layout {
-            "rings" => Grain::disk_rings(c, diameter, h, points_per_cell, density, v, m),
-            "lattice" => Grain::disk(c, diameter, h, points_per_cell, density, v, m),
-            other => return Err(value_error(format!("unknown point layout {other:?}"))),
-        };
+        let mut grain = convert::POINT_LAYOUT.parse(layout)?(c, diameter, h, points_per_cell, density, v, m);
         grain.material_id = material_id;
         if grain.points.is_empty() {
             return Err(value_error("the grain holds no material point; refine the cell size"));
@@ -258,56 +242,22 @@ impl PyModel {
         transfer: &str,
         shape_functions: &str,
     ) -> PyResult<()> {
-        let coupling = match coupling {
-            "paper" => Coupling::Paper,
-            "delassus" => Coupling::Delassus,
-            other => return Err(value_error(format!("unknown coupling {other:?}"))),
-        };
-        let detection = match detection {
-            "node" => Detection::Node,
-            "gap" => Detection::Gap,
-            other => return Err(value_error(format!("unknown contact detection {other:?}"))),
-        };
-        let normal = match normal {
-            "pair" => ContactNormal::Pair,
-            "node" => ContactNormal::Node,
-            other => return Err(value_error(format!("unknown contact normal {other:?}"))),
-        };
-        let integrator = match integrator {
-            "dynamic" => Integrator::Dynamic,
-            "quasi_static" => Integrator::QuasiStatic,
-            other => return Err(value_error(format!("unknown integrator {other:?}"))),
-        };
-        let transfer = match transfer {
-            "flip" => Transfer::Flip { pic_fraction },
-            "apic" => Transfer::Apic,
-            other => return Err(value_error(format!("unknown transfer {other:?}"))),
-        };
-        let shape = match shape_functions {
-            "bilinear" => ShapeFunctions::Bilinear,
-            "quadratic_bspline" => ShapeFunctions::QuadraticBSpline,
-            other => return Err(value_error(format!("unknown shape functions {other:?}"))),
-        };
+        let shape = convert::SHAPE_FUNCTIONS.parse(shape_functions)?;
         if shape != self.model.grid.shape && !self.model.grains.is_empty() {
             return Err(value_error("the shape functions are set before the grains are added".to_string()));
         }
         self.model.grid.shape = shape;
-        let kinematics = match anti_locking {
-            "none" => Kinematics::Standard,
-            "fbar" => Kinematics::FBar,
-            other => return Err(value_error(format!("unknown anti-locking {other:?}"))),
-        };
         self.params = StepParams {
             dt,
             newton: NewtonParams { tol_displacement, tol_energy, tol_residual, max_iterations, reuse_contraction },
             contact_tol,
             contact_max_iterations,
-            coupling,
-            detection,
-            normal,
-            kinematics,
-            integrator,
-            transfer,
+            coupling: convert::COUPLING.parse(coupling)?,
+            detection: convert::DETECTION.parse(detection)?,
+            normal: convert::NORMAL.parse(normal)?,
+            kinematics: convert::ANTI_LOCKING.parse(anti_locking)?,
+            integrator: convert::INTEGRATOR.parse(integrator)?,
+            transfer: convert::TRANSFER.parse(transfer)?(pic_fraction),
             gravity: v2(gravity),
             max_cell_fraction,
             ..StepParams::with_dt(dt)
