@@ -23,16 +23,19 @@ F = (F_top − F_bottom)/2 averaged over windows of 0.25 mm of top-wall travel f
 2 mm, as a largest relative difference to the reference's windows; for the compaction,
 σ/M_p and the rattler-free Z averaged over windows of 0.01 in Φ from 0.80 to 0.87, as the
 largest difference relative to the reference's last window (σ/M_p) and the largest absolute
-difference (Z). Asserts nothing.
+difference (Z); the grain's are also printed window by window. ``--set KEY=VALUE`` applies
+an override to every run (e.g. ``discretisation.shape_functions=quadratic_bspline``).
+Asserts nothing.
 
     .venv/bin/python benchmarks/time_step.py [--grain-dts 1e-6 1e-5 1e-4 3e-4]
         [--compaction-dts 1e-6 1e-5 5e-5 1e-4] [--paper] [--threads 2] [--cases grain compaction]
-        [--results benchmark-results/time_step.json] [--cache benchmark-results/time_step]
+        [--set KEY=VALUE ...] [--results benchmark-results/time_step.json] [--cache benchmark-results/time_step]
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import subprocess
 import time
@@ -64,14 +67,15 @@ def commit() -> str:
 COMMIT = commit()
 
 
-def cached_run(cache: Path, case: str, scheme: str, path: Path, dt: float, threads: int) -> dict:
+def cached_run(cache: Path, case: str, scheme: str, path: Path, dt: float, threads: int, sets: list[str]) -> dict:
     """``run``, or the copy of it kept under ``cache`` by an earlier, interrupted benchmark."""
-    file = cache / f"{case}-{scheme}-dt{dt!r}-threads{threads}-{COMMIT}.npz"
+    tag = "-" + hashlib.sha256("\n".join(sets).encode()).hexdigest()[:12] if sets else ""
+    file = cache / f"{case}-{scheme}-dt{dt!r}-threads{threads}{tag}-{COMMIT}.npz"
     if COMMIT != "uncommitted" and file.exists():
         with np.load(file, allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
             return {**meta, "series": {k[len("series/"):]: z[k] for k in z.files if k.startswith("series/")}}
-    overrides = [*PAPER, f"time.dt_min={dt!r}"] if scheme == "paper" else []
+    overrides = [*sets, *PAPER, f"time.dt_min={dt!r}"] if scheme == "paper" else list(sets)
     r = {**run(path, dt, overrides, threads), "scheme": scheme}
     cache.mkdir(parents=True, exist_ok=True)
     meta = json.dumps({k: v for k, v in r.items() if k != "series"})
@@ -137,6 +141,8 @@ def main() -> None:
     ap.add_argument("--cases", nargs="+", choices=["grain", "compaction"], default=["grain", "compaction"])
     ap.add_argument("--results", type=Path, default=ROOT / "benchmark-results" / "time_step.json")
     ap.add_argument("--cache", type=Path, default=ROOT / "benchmark-results" / "time_step")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scenario override for every run (repeatable), e.g. discretisation.shape_functions=...")
     args = ap.parse_args()
 
     results = {}
@@ -147,7 +153,7 @@ def main() -> None:
         plan = [("default", dt) for dt in dts] + ([("paper", dts[0])] if args.paper else [])
         runs = []
         for scheme, dt in plan:
-            runs.append(cached_run(args.cache, name, scheme, path, dt, args.threads))
+            runs.append(cached_run(args.cache, name, scheme, path, dt, args.threads, args.sets))
             r = runs[-1]
             print(f"{name} {scheme} Δt = {dt:g} s: {r['wall_s']:.1f} s, {r['steps']} steps, {r['retries']} retries"
                   + (f", failed: {r['failed']}" if r["failed"] else ""), flush=True)  # fmt: skip
@@ -161,6 +167,7 @@ def main() -> None:
             r["vs_paper"] = paper[0]["projected_s"] / r["wall_s"] if paper else float("nan")
             if stats == "grain":
                 f, f_ref = grain_curve(r["series"]), grain_curve(ref["series"])
+                r["force_windows"] = [float(x) for x in f / f_ref - 1]
                 r["force_diff"] = float(np.nanmax(np.abs(f / f_ref - 1)))
             else:
                 curves = compaction_curves(r["series"]), compaction_curves(ref["series"])
@@ -169,6 +176,10 @@ def main() -> None:
         table(f"{name} (reference: Δt = {dts[0]:g} s, the first row)", runs,
               ["scheme", "dt", "wall_s", "speedup", "vs_paper", "steps", "retries", "smallest_dt", "reached",
                "projected_s", *diffs])  # fmt: skip
+        if stats == "grain":
+            print("  F against the reference per window (top-wall travel 0.5, 0.75, ... 2 mm), %:")
+            for r in runs:
+                print(f"  {r['scheme']:>8} Δt = {r['dt']:<8g}" + "".join(f"{100 * x:+7.2f}" for x in r["force_windows"]))
         for r in runs:
             if r["failed"]:
                 print(f"  Δt = {r['dt']:g} s ({r['scheme']}) failed: {r['failed']}")
