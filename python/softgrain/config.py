@@ -32,6 +32,7 @@ import csv
 import difflib
 import functools
 import io
+import itertools
 import math
 import os
 import re
@@ -841,33 +842,34 @@ def _validate(raw: object, where: str | None) -> Scenario:
             problems += found
     packing, packed, found = _packing(raw, where)
     problems += found
-    labels = [f"grain[{i}]" for i in range(len(arrays["grain"]))] + [label for label, _ in packed]
-    problems += _cross_checks(raw, tables, arrays, [g for _, g in packed], labels)
+    problems += _cross_checks(raw, tables, arrays, packed)
     if problems:
         raise ScenarioError(_capped(problems), where)
+    labels = tuple(f"grain[{i}]" for i in range(len(arrays["grain"])))
     return Scenario(
         materials=arrays["material"],
-        grains=arrays["grain"] + [g for _, g in packed],
+        grains=arrays["grain"] + (packed.grains() if packed else []),
         walls=arrays["wall"],
         gravity=top.gravity,
         frictions=arrays["friction"],
-        grain_labels=tuple(labels),
+        grain_labels=labels + (packed.labels() if packed else ()),
         packing=packing,
-        packed_grains=len(packed),
+        packed_grains=len(packed.diameters) if packed else 0,
         **tables,
     )
 
 
 # --------------------------------------------------------------------------- packing file
 
-def _packing(raw: dict, where: str | None) -> tuple[PackingConfig | None, list[tuple[str, GrainConfig]], list]:
-    """The [packing] table (its file made absolute), its grains as ``(label, grain)``, and the problems."""
+def _packing(raw: dict, where: str | None) -> tuple[PackingConfig | None, _PackedRows | None, list]:
+    """The [packing] table (its file made absolute), its grains (None where the file gave none) and the
+    problems."""
     table = raw.get("packing")
     if not isinstance(table, dict):
-        return None, [], []  # absent, or the wrong type (reported with the top level)
+        return None, None, []  # absent, or the wrong type (reported with the top level)
     packing, problems = _check(PackingConfig, table, ("packing",))
     if packing is None:
-        return None, [], problems
+        return None, None, problems
     names = _material_names(raw)
     if names is not None and packing.material is not None and packing.material not in names:
         problems.append(
@@ -883,84 +885,162 @@ def _packing(raw: dict, where: str | None) -> tuple[PackingConfig | None, list[t
 #: 64, so this holds some 4 million rows, four times `softgrain pack`'s largest packing; a bound
 #: on what a path to a device or a pipe can make the reader take in.
 MAX_PACKING_CHARS = 256 << 20
+#: Characters of a packing file split into rows at a time (about 16 000 rows): bounds the memory
+#: the cells' strings take while their columns become arrays.
+PACKING_CHUNK_CHARS = 1 << 20
 
 
-def _read_packing(path: str, packing: PackingConfig, materials: list[str] | None) -> tuple[list, list[Problem]]:
-    """The grains of the packing file ``path`` as ``(label, GrainConfig)``; problems name the file and line."""
+@dataclass(frozen=True)
+class _PackedRows:
+    """The valid rows of a packing file as arrays: line numbers, centres (n, 2), diameters, and
+    each row's material as an index into ``names``; with the file's velocity and spin."""
+
+    path: str
+    lines: np.ndarray
+    centers: np.ndarray
+    diameters: np.ndarray
+    materials: np.ndarray
+    names: list[str]
+    velocity: tuple[float, float]
+    angular_velocity: float
+
+    def label(self, k: int) -> str:
+        """``FILE:LINE`` of row ``k``."""
+        return f"{self.path}:{self.lines[k]}"
+
+    def labels(self) -> tuple[str, ...]:
+        return tuple(f"{self.path}:{line}" for line in self.lines.tolist())
+
+    def grains(self) -> list[GrainConfig]:
+        """The rows as grains (built once the scenario is valid: a million take about 9 s and 1.2 GB)."""
+        names = [self.names[m] for m in range(len(self.names))]
+        v, w, construct = self.velocity, self.angular_velocity, GrainConfig.model_construct
+        return [
+            construct(center=(x, y), diameter=d, material=names[m], velocity=v, angular_velocity=w)  # checked
+            for (x, y), d, m in zip(self.centers.tolist(), self.diameters.tolist(), self.materials.tolist())
+        ]
+
+
+class _CsvError(Exception):
+    """A packing file that is not CSV: the line where reading stopped and csv's message."""
+
+    def __init__(self, line: int, message: str):
+        super().__init__(message)
+        self.line = line
+
+
+def _packing_records(text: str, width=lambda: 0):
+    """The non-blank records of a packing file's text (a record all of whose cells are blank is
+    skipped), in chunks ``(line numbers, records, columns)``: each record a list of stripped cells,
+    those that ``csv.reader(skipinitialspace=True)`` reads, at the line where it ends (``\\n``,
+    ``\\r\\n`` and ``\\r`` line ends). A chunk of lines of ``width()`` cells each, none blank, comes as
+    its columns (records None), others as records (columns None). Raises :class:`_CsvError`.
+
+    Without a ``"`` nothing is quoted, and a record is a line split at its commas: csv's only error
+    there, a cell above its field size limit, is checked on long lines. With one, csv reads it."""
+    if '"' in text:
+        yield from _csv_records(text)
+        return
+    limit = csv.field_size_limit()
+    f = io.StringIO(text, newline="")  # its lines end at \n, \r\n or \r, as csv's do
+    first = 1
+    while lines := f.readlines(PACKING_CHUNK_CHARS):
+        for k, line in enumerate(lines) if max(map(len, lines)) > limit else ():
+            if len(line) > limit and any(len(cell.lstrip(" ")) > limit for cell in line.rstrip("\r\n").split(",")):
+                raise _CsvError(first + k, f"field larger than field limit ({limit})")
+        columns = _columns(lines, width())
+        if columns is not None:
+            yield range(first, first + len(lines)), None, columns
+        else:
+            records = [line.rstrip("\r\n").split(",") for line in lines]
+            if _needs_strip("".join(lines)):
+                records = [[cell.strip() for cell in record] for record in records]
+            keep = [k for k, record in enumerate(records) if any(record)]  # blank lines are skipped
+            if len(keep) < len(records):
+                records = [records[k] for k in keep]
+            if keep:
+                yield [first + k for k in keep], records, None
+        first += len(lines)
+
+
+def _needs_strip(text: str) -> bool:
+    """Whether ``text`` holds white space that str.strip() removes, other than line ends."""
+    return not text.isascii() or any(c in text for c in " \t\x0b\x0c\x1c\x1d\x1e\x1f")
+
+
+def _columns(lines: list[str], width: int) -> list[list[str]] | None:
+    """The stripped cells of ``lines`` (a chunk of a text without quotes) by column, if every line
+    holds ``width`` cells and none is empty (so that no line is blank); else None."""
+    if width < 1 or set(map(str.count, lines, itertools.repeat(","))) != {width - 1}:
+        return None
+    joined = "".join(lines)
+    if "\r" in joined:
+        joined = joined.replace("\r\n", "\n").replace("\r", "\n")
+    cells = joined.removesuffix("\n").replace("\n", ",").split(",")
+    if _needs_strip(joined):
+        cells = list(map(str.strip, cells))
+    columns = [cells[k::width] for k in range(width)]
+    return None if any("" in column for column in columns) else columns
+
+
+def _csv_records(text: str):
+    """:func:`_packing_records` of a text with quotes: csv reads it."""
+    reader = csv.reader(io.StringIO(text, newline=""), skipinitialspace=True)  # \n, \r\n and \r line ends
+    numbers: list[int] = []
+    records: list[list[str]] = []
+    try:
+        for record in reader:
+            if any(cell.strip() for cell in record):  # blank lines are skipped
+                numbers.append(reader.line_num)
+                records.append([cell.strip() for cell in record])
+                if len(numbers) == PACKING_CHUNK_CHARS >> 6:
+                    yield numbers, records, None
+                    numbers, records = [], []
+    except csv.Error as e:
+        raise _CsvError(reader.line_num, str(e)) from None
+    if numbers:
+        yield numbers, records, None
+
+
+def _read_packing(path: str, packing: PackingConfig, materials: list[str] | None) -> tuple[_PackedRows | None, list]:
+    """The valid rows of the packing file ``path`` and the problems of the others, which name the
+    file and line; of each key pattern only the first :data:`MAX_LISTED` are made, the others
+    counted (:class:`_Unlisted`)."""
     key, given = "packing.file", packing.file
     try:
         with open(path, encoding="utf-8-sig", newline="") as f:
             text = f.read(MAX_PACKING_CHARS + 1)
         if len(text) > MAX_PACKING_CHARS:
-            return [], [(key, given, f"packing file {path} is larger than {MAX_PACKING_CHARS >> 20} Mi characters "
-                         f"(some {MAX_PACKING_CHARS // 64:.0e} rows): not a packing file (a device or a pipe?)")]  # fmt: skip
+            return None, [(key, given, f"packing file {path} is larger than {MAX_PACKING_CHARS >> 20} Mi characters "
+                           f"(some {MAX_PACKING_CHARS // 64:.0e} rows): not a packing file (a device or a pipe?)")]  # fmt: skip
     except FileNotFoundError:
         relative = "" if os.path.isabs(given) else " (a relative path is read from the scenario file's directory)"
-        return [], [(key, given, f"packing file {path} not found{relative}")]
+        return None, [(key, given, f"packing file {path} not found{relative}")]
     except UnicodeDecodeError as e:
-        return [], [(key, given, f"packing file {path} is not UTF-8 text ({e.reason} at byte {e.start})")]
+        return None, [(key, given, f"packing file {path} is not UTF-8 text ({e.reason} at byte {e.start})")]
     except (OSError, ValueError) as e:  # a directory, no permission, a NUL in the name
-        return [], [(key, given, f"cannot read the packing file {path}: {getattr(e, 'strerror', None) or e}")]
+        return None, [(key, given, f"cannot read the packing file {path}: {getattr(e, 'strerror', None) or e}")]
     expect = "a header line x,y,diameter[,material] (SI units, m), then one line per grain"
-    records = []
-    reader = csv.reader(io.StringIO(text, newline=""), skipinitialspace=True)  # \n, \r\n and \r line ends
+    rows: _RowReader | None = None
+    problems: list = []
     try:
-        for record in reader:
-            if any(cell.strip() for cell in record):  # blank lines are skipped
-                records.append((reader.line_num, [cell.strip() for cell in record]))
-    except csv.Error as e:
-        return [], [(f"{path}:{reader.line_num}", "", f"not a CSV file ({e}); expected {expect}")]
-    if not records:
-        return [], [(key, given, f"packing file {path} is empty; expected {expect}")]
-    (header_line, header), rows = records[0], records[1:]
-    problems = _packing_header(path, header_line, header, packing)
+        for numbers, records, columns in _packing_records(text, lambda: len(rows.header) if rows else 0):
+            if rows is None and not problems:  # the first record is the header
+                header = records[0]
+                problems = _packing_header(path, numbers[0], header, packing)
+                rows = None if problems else _RowReader(path, header, packing, materials)
+                numbers, records = numbers[1:], records[1:]
+            if rows is not None:
+                rows.read(numbers, records, columns)
+    except _CsvError as e:
+        return None, [(f"{path}:{e.line}", "", f"not a CSV file ({e}); expected {expect}")]
+    if rows is None and not problems:
+        return None, [(key, given, f"packing file {path} is empty; expected {expect}")]
     if problems:
-        return [], problems
-    if not rows:
-        return [], [(key, given, f"packing file {path} has a header but no grain; expected {expect}")]
-    column = {name: header.index(name) for name in PACKING_COLUMNS if name in header}
-    known = None if materials is None else set(materials)  # None: not checked
-    packed = []
-    for line, cells in rows:
-        label = f"{path}:{line}"
-        if len(cells) != len(header):
-            problems.append(
-                (label, ",".join(cells), f"{len(cells)} fields, the header has {len(header)} ({','.join(header)})")
-            )
-            continue
-        values, bad = {}, False
-        for name in ("x", "y", "diameter"):
-            text, positive = cells[column[name]], name == "diameter"
-            value = _csv_number(text)
-            if value is None or (positive and not value > 0):
-                wanted = "a finite number" + (" > 0" if positive else "")
-                allowed = f"column '{name}' of {path}, line {line}: expected {wanted} (m)"
-                problems.append((f"{label}.{name}", text, allowed))
-                bad = True
-            values[name] = value
-        material = cells[column["material"]] if "material" in column else ""
-        if not material:
-            material = packing.material
-            if material is None:
-                problems.append(
-                    (f"{label}.material", MISSING, f"no material in {path}, line {line}, and no packing.material; "
-                     "give the name of a [[material]]")
-                )  # fmt: skip
-                bad = True
-        elif known is not None and material not in known:
-            allowed = f"unknown material in {path}, line {line}; {_known_text(material, materials)}"
-            problems.append((f"{label}.material", material, allowed))
-            bad = True
-        if not bad:
-            grain = GrainConfig.model_construct(  # every field checked above
-                center=(values["x"], values["y"]),
-                diameter=values["diameter"],
-                material=material,
-                velocity=packing.velocity,
-                angular_velocity=packing.angular_velocity,
-            )
-            packed.append((label, grain))
-    return packed, problems
+        return None, problems
+    if rows.count == 0:
+        return None, [(key, given, f"packing file {path} has a header but no grain; expected {expect}")]
+    return rows.result()
 
 
 def _packing_header(path: str, line: int, header: list[str], packing: PackingConfig) -> list[Problem]:
@@ -992,9 +1072,126 @@ def _packing_header(path: str, line: int, header: list[str], packing: PackingCon
     return problems
 
 
+class _Records:
+    """The records of a chunk given by columns, one made when asked for."""
+
+    def __init__(self, columns: list[list[str]]):
+        self.columns = columns
+
+    def __getitem__(self, k: int) -> list[str]:
+        return [column[k] for column in self.columns]
+
+
+#: The problems a packing row can have, in the order a row lists them: its number of fields
+#: (then nothing else), its three numbers, its material.
+_ROW_PROBLEMS = ("fields", "x", "y", "diameter", "material")
+
+
+class _RowReader:
+    """Checks the rows of a packing file chunk by chunk, as arrays, keeping the valid ones; of the
+    problems of each key pattern (``FILE:[].x`` ...) only the first :data:`MAX_LISTED` are made."""
+
+    def __init__(self, path: str, header: list[str], packing: PackingConfig, materials: list[str] | None):
+        self.path, self.header, self.packing, self.materials = path, header, packing, materials
+        self.column = {name: header.index(name) for name in PACKING_COLUMNS if name in header}
+        self.known = None if materials is None else set(materials)  # None: not checked
+        self.codes: dict[str, int] = {}  # a material cell's text -> its index in self.cells
+        self.cells: list[str] = []
+        self.refused = np.ones(1, dtype=bool)  # whether each code is refused, then code -1's (no row of its own)
+        self.count = 0  # rows read
+        self.listed = _Lister()
+        self.parts: list[tuple] = []  # the valid rows of each chunk: lines, x, y, diameters, codes
+
+    def _code(self, cells: Sequence[str]) -> np.ndarray:
+        """The codes of these material cells, new ones added."""
+        codes = self.codes
+        new = sorted(set(cells).difference(codes))
+        if new:
+            codes.update(zip(new, range(len(codes), len(codes) + len(new))))
+            self.cells += new
+            refused = [self.packing.material is None if not m else self.known is not None and m not in self.known
+                       for m in new]  # fmt: skip
+            self.refused = np.concatenate([self.refused[:-1], refused, [True]])
+        return np.fromiter(map(codes.__getitem__, cells), np.int64, len(cells))
+
+    def read(self, numbers: Sequence[int], records: list[list[str]] | None, columns: list[list[str]] | None) -> None:
+        """Check the rows at lines ``numbers``: their ``records`` (lists of cells), or the ``columns`` of
+        their cells when each has as many as the header."""
+        n = len(numbers)
+        if n == 0:
+            return
+        self.count += n
+        lines = np.array(numbers, dtype=np.int64)
+        if columns is not None:
+            fits = np.ones(n, dtype=bool)
+            records = _Records(columns)
+        else:
+            fits = np.fromiter(map(len, records), np.int64, n) == len(self.header)
+        ok = np.flatnonzero(fits)
+        if columns is None:
+            fitting = records if len(ok) == n else [records[k] for k in ok]
+            columns = list(zip(*fitting)) if fitting else [()] * len(self.header)
+        values, bad = {}, {"fields": ~fits}
+        for name in ("x", "y", "diameter"):
+            v = np.full(n, np.nan)
+            v[ok] = _csv_numbers(columns[self.column[name]])
+            values[name] = v
+            bad[name] = fits & ~(v > 0) if name == "diameter" else fits & np.isnan(v)
+        code = np.full(n, -1, dtype=np.int64)
+        if "material" in self.column:
+            code[ok] = self._code(columns[self.column["material"]])
+        else:
+            code[ok] = self._code([""])[0]
+        bad["material"] = fits & self.refused[code]
+        good = fits & ~(bad["x"] | bad["y"] | bad["diameter"] | bad["material"])
+        self.parts.append((lines[good], values["x"][good], values["y"][good], values["diameter"][good], code[good]))
+        made, skipped = [], []
+        for order, kind in enumerate(_ROW_PROBLEMS):
+            rows = np.flatnonzero(bad[kind])
+            if len(rows) == 0:
+                continue
+            pattern = _pattern(self._problem(kind, int(rows[0]), lines, records)[0])  # the same on every line
+            room = self.listed.room(pattern)
+            made += [(int(k), order, pattern, self._problem(kind, int(k), lines, records)) for k in rows[:room]]
+            skipped.append((pattern, max(len(rows) - room, 0)))
+        for _, _, pattern, problem in sorted(made, key=lambda m: m[:2]):  # in the order of the rows
+            self.listed.add(pattern, problem)
+        for pattern, count in skipped:
+            self.listed.skip(pattern, count)
+
+    def _problem(self, kind: str, k: int, lines: np.ndarray, records: list[list[str]]) -> Problem:
+        path, line, cells = self.path, int(lines[k]), records[k]
+        label = f"{path}:{line}"
+        if kind == "fields":
+            header = self.header
+            return (label, ",".join(cells), f"{len(cells)} fields, the header has {len(header)} ({','.join(header)})")
+        if kind != "material":
+            wanted = "a finite number" + (" > 0" if kind == "diameter" else "")
+            return (f"{label}.{kind}", cells[self.column[kind]], f"column '{kind}' of {path}, line {line}: expected {wanted} (m)")  # fmt: skip
+        material = cells[self.column["material"]] if "material" in self.column else ""
+        if not material:
+            return (f"{label}.material", MISSING, f"no material in {path}, line {line}, and no packing.material; "
+                    "give the name of a [[material]]")  # fmt: skip
+        return (f"{label}.material", material,
+                f"unknown material in {path}, line {line}; {_known_text(material, self.materials)}")  # fmt: skip
+
+    def result(self) -> tuple[_PackedRows, list]:
+        lines, x, y, d, code = (np.concatenate(a) for a in zip(*self.parts))
+        names = [m or self.packing.material or "" for m in self.cells]
+        packed = _PackedRows(
+            path=self.path, lines=lines, centers=np.column_stack([x, y]), diameters=d, materials=code, names=names,
+            velocity=self.packing.velocity, angular_velocity=self.packing.angular_velocity,
+        )  # fmt: skip
+        return packed, self.listed.result()
+
+
 #: A number as a CSV cell may write it: ASCII digits, an optional sign, point and exponent. Python's
 #: float() also reads ``0.0_05`` (as 0.005), other scripts' digits and surrounding whitespace.
-CSV_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+CSV_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+#: A character that no cell CSV_NUMBER matches holds. Of the cells made of the others alone, float()
+#: reads exactly those that CSV_NUMBER matches (`tests/unit/test_config.py` tries every one of up
+#: to five characters).
+_NOT_IN_A_NUMBER = re.compile(r"[^0-9+\-.eE]")
 
 
 def _csv_number(text: str) -> float | None:
@@ -1003,6 +1200,22 @@ def _csv_number(text: str) -> float | None:
         return None
     value = float(text)
     return value if math.isfinite(value) else None
+
+
+def _csv_numbers(cells: Sequence[str]) -> np.ndarray:
+    """:func:`_csv_number` of each cell, NaN for None: float() of them all at once where no cell
+    holds a character outside CSV_NUMBER's, else cell by cell."""
+    n = len(cells)
+    if not _NOT_IN_A_NUMBER.search("".join(cells)):
+        try:
+            values = np.fromiter(map(float, cells), np.float64, n)
+        except ValueError:  # an empty cell, or one such as "1e" or "+-1"
+            pass
+        else:
+            values[~np.isfinite(values)] = np.nan
+            return values
+    return np.fromiter((math.nan if (v := _csv_number(c)) is None else v for c in cells), np.float64, n)
+
 
 
 def _check(model: type[BaseModel], raw: dict, prefix: tuple) -> tuple[Any, list[Problem]]:
@@ -1130,14 +1343,72 @@ def _known_text(name: str, names: Sequence[str]) -> str:
     return f"{hint}known: {_names_text(names)}"
 
 
-def _capped(problems: list[Problem]) -> list[Problem]:
-    """At most MAX_LISTED problems per key pattern (``grain[].center``); the last listed says how many more."""
+@dataclass(frozen=True)
+class _Unlisted:
+    """``count`` problems of the key pattern ``pattern`` found and not made (:class:`_Lister`), which
+    :func:`_capped` counts."""
+
+    pattern: str
+    count: int
+
+
+class _Lister:
+    """Problems as :func:`_capped` lists them: of each key pattern the first :data:`MAX_LISTED` are
+    kept, the others only counted, so that a million grains behind a wall make 20 messages."""
+
+    def __init__(self) -> None:
+        self.problems: list[Problem] = []
+        self.counts: dict[str, int] = {}
+
+    def room(self, pattern: str) -> int:
+        """How many more problems of ``pattern`` are kept."""
+        return max(MAX_LISTED - self.counts.get(pattern, 0), 0)
+
+    def add(self, pattern: str, problem: Problem) -> None:
+        self.counts[pattern] = self.counts.get(pattern, 0) + 1
+        if self.counts[pattern] <= MAX_LISTED:
+            self.problems.append(problem)
+
+    def skip(self, pattern: str, count: int) -> None:
+        """``count`` more problems of ``pattern``, not made: beyond the kept ones."""
+        if count:
+            assert self.room(pattern) == 0
+            self.counts[pattern] += count
+
+    def result(self) -> list:
+        """The kept problems, then an :class:`_Unlisted` for each pattern with more."""
+        return self.problems + [_Unlisted(p, c - MAX_LISTED) for p, c in self.counts.items() if c > MAX_LISTED]
+
+
+def _list_each(lister: _Lister, grains: _GrainArrays, owners: np.ndarray, what: str, make) -> None:
+    """Add to ``lister`` the problems ``make(t)`` of the grains at positions ``owners[t]`` (in order,
+    the [[grain]]s' first), on their ``what``; only those kept are made."""
+    owners = np.asarray(owners, dtype=np.int64)
+    tables = int(np.count_nonzero(grains.index[owners] < grains.tables))
+    for start, stop in ((0, tables), (tables, len(owners))):
+        if stop > start:
+            pattern = _pattern(grains.key(int(grains.index[owners[start]]), what))  # one per part
+            kept = min(lister.room(pattern), stop - start)
+            for t in range(start, start + kept):
+                lister.add(pattern, make(t))
+            lister.skip(pattern, stop - start - kept)
+
+
+def _capped(problems: list) -> list[Problem]:
+    """At most MAX_LISTED problems per key pattern (``grain[].center``); the last listed says how many more.
+    An :class:`_Unlisted` in ``problems`` counts the problems of its pattern that were not made."""
     counts: dict[str, int] = {}
-    for key, _, _ in problems:
-        pattern = _pattern(key)
+    for problem in problems:
+        if isinstance(problem, _Unlisted):
+            counts[problem.pattern] = counts.get(problem.pattern, 0) + problem.count
+            continue
+        pattern = _pattern(problem[0])
         counts[pattern] = counts.get(pattern, 0) + 1
     out, seen = [], {}
-    for key, value, allowed in problems:
+    for problem in problems:
+        if isinstance(problem, _Unlisted):
+            continue
+        key, value, allowed = problem
         pattern = _pattern(key)
         seen[pattern] = seen.get(pattern, 0) + 1
         if seen[pattern] < MAX_LISTED or counts[pattern] == MAX_LISTED:
@@ -1156,11 +1427,10 @@ def _pattern(key: str) -> str:
 # --------------------------------------------------------------------------- cross-field checks
 
 def _cross_checks(
-    raw: dict, tables: dict[str, Any], arrays: dict[str, list], packed: list[GrainConfig], labels: list[str]
+    raw: dict, tables: dict[str, Any], arrays: dict[str, list], packed: _PackedRows | None
 ) -> list[Problem]:
-    """Checks across fields. ``packed`` are the packing file's grains; ``labels`` names every grain,
-    the ``[[grain]]``s (``grain[i]``) then the packing file's (``FILE:LINE``)."""
-    grains = _GrainArrays.of(arrays["grain"] + packed, labels)
+    """Checks across fields. ``packed`` are the packing file's valid rows (None: no file, or none)."""
+    grains = _GrainArrays.of(arrays["grain"], packed)
     walls = [w for w in arrays["wall"] if w is not None]
     material_names = _material_names(raw)
     with np.errstate(all="ignore"):
@@ -1186,36 +1456,44 @@ def _cross_checks(
 
 @dataclass(frozen=True)
 class _GrainArrays:
-    """The grains that passed validation as arrays: indices into all grains, centres (n, 2), diameters,
-    and their labels (``grain[3]``, or ``FILE:LINE`` for a row of the packing file)."""
+    """The grains that passed validation as arrays: indices into all grains (the ``[[grain]]``s, then
+    the packing file's rows), centres (n, 2) and diameters; ``tables`` is the number of ``[[grain]]``s
+    and ``packed`` the packing file's rows, which name the grains (``grain[3]``, ``FILE:LINE``)."""
 
     index: np.ndarray
     centers: np.ndarray
     diameters: np.ndarray
-    labels: list[str]
+    tables: int
+    packed: _PackedRows | None
 
     @staticmethod
-    def of(grains: list[GrainConfig | None], labels: list[str]) -> _GrainArrays:
+    def of(grains: list[GrainConfig | None], packed: _PackedRows | None) -> _GrainArrays:
         valid = [(i, g) for i, g in enumerate(grains) if g is not None]
-        return _GrainArrays(
-            index=np.array([i for i, _ in valid], dtype=np.int64),
-            centers=np.array([g.center for _, g in valid], dtype=float).reshape(-1, 2),
-            diameters=np.array([g.diameter for _, g in valid], dtype=float),
-            labels=labels,
-        )
+        index = np.array([i for i, _ in valid], dtype=np.int64)
+        centers = np.array([g.center for _, g in valid], dtype=float).reshape(-1, 2)
+        diameters = np.array([g.diameter for _, g in valid], dtype=float)
+        if packed is not None and len(packed.diameters):
+            index = np.concatenate([index, len(grains) + np.arange(len(packed.diameters))])
+            centers = np.concatenate([centers, packed.centers])
+            diameters = np.concatenate([diameters, packed.diameters])
+        return _GrainArrays(index=index, centers=centers, diameters=diameters, tables=len(grains), packed=packed)
+
+    def label(self, i: int) -> str:
+        """``grain[3]``, or ``FILE:LINE`` for a row of the packing file."""
+        return f"grain[{i}]" if i < self.tables else self.packed.label(i - self.tables)
 
     def key(self, i: int, what: str) -> str:
         """The problem key of ``field`` of grain ``i``: ``grain[3].center``, or ``FILE:LINE`` for a packing row
         (``FILE:LINE.diameter`` for its diameter)."""
-        label = self.labels[i]
-        if label.startswith("grain[") or what == "diameter":
+        label = self.label(i)
+        if i < self.tables or what == "diameter":
             return f"{label}.{what}"
         return label
 
     def name(self, i: int) -> str:
         """``grain[3]``, or ``the grain of FILE:LINE``."""
-        label = self.labels[i]
-        return label if label.startswith("grain[") else f"the grain of {label}"
+        label = self.label(i)
+        return label if i < self.tables else f"the grain of {label}"
 
 
 def _material_names(raw: dict) -> list[str] | None:
@@ -1463,19 +1741,22 @@ def _check_grid_range(disc: DiscretisationConfig | None, grains: _GrainArrays) -
         return []
     h = disc.cell_size
     cells = (np.abs(grains.centers).max(axis=1) + 0.5 * grains.diameters) / h
-    problems = []
-    for k in np.flatnonzero(~(cells <= MAX_GRID_CELLS)):
+    far = np.flatnonzero(~(cells <= MAX_GRID_CELLS))
+
+    def problem(t: int) -> Problem:
+        k = far[t]
         i = int(grains.index[k])
-        problems.append(
-            (
-                grains.key(i, "center"),
-                tuple(grains.centers[k].tolist()),
-                f"{grains.name(i)} reaches {cells[k]:.3g} cells (discretisation.cell_size = {h:g} m) from the "
-                f"origin; every grain must lie within {MAX_GRID_CELLS:g} cells of the origin, where the positions "
-                "of its material points keep their precision: move the scenario closer to the origin",
-            )
+        return (
+            grains.key(i, "center"),
+            tuple(grains.centers[k].tolist()),
+            f"{grains.name(i)} reaches {cells[k]:.3g} cells (discretisation.cell_size = {h:g} m) from the "
+            f"origin; every grain must lie within {MAX_GRID_CELLS:g} cells of the origin, where the positions "
+            "of its material points keep their precision: move the scenario closer to the origin",
         )
-    return problems
+
+    lister = _Lister()
+    _list_each(lister, grains, far, "center", problem)
+    return lister.result()
 
 
 def _pow2_exponent(*arrays: np.ndarray) -> int:
@@ -1494,7 +1775,7 @@ def _unscaled(x: float, e: int) -> float:
 
 def _check_grain_walls(grains: _GrainArrays, walls: list[WallConfig]) -> list[Problem]:
     """Every grain must lie on the inner side of every wall: (center - point).n >= radius."""
-    problems = []
+    lister = _Lister()
     for wall in walls:
         point, n = np.array(wall.point), np.array(wall.normal)
         e = _pow2_exponent(grains.centers, grains.diameters, point)
@@ -1502,18 +1783,25 @@ def _check_grain_walls(grains: _GrainArrays, walls: list[WallConfig]) -> list[Pr
         along, offset = c @ n, float(p @ n)
         distance = along - offset
         tol = TOUCH_TOL * (r + np.abs(along) + abs(offset))
-        for k in np.flatnonzero(distance < r - tol):
+        crossing = np.flatnonzero(distance < r - tol)
+
+        def problem(t: int, crossing=crossing, distance=distance, r=r, e=e, wall=wall) -> Problem:
+            k = crossing[t]
             d, i = _unscaled(distance[k], e), int(grains.index[k])
             where = "is behind" if d < 0 else "crosses"
-            problems.append(
-                (
-                    grains.key(i, "center"),
-                    tuple(grains.centers[k].tolist()),
-                    f"{grains.name(i)} {where} wall '{wall.name}': signed distance of the centre from the wall "
-                    f"{d:g} m must be >= the radius {_unscaled(r[k], e):g} m",
-                )
+            return (
+                grains.key(i, "center"),
+                tuple(grains.centers[k].tolist()),
+                f"{grains.name(i)} {where} wall '{wall.name}': signed distance of the centre from the wall "
+                f"{d:g} m must be >= the radius {_unscaled(r[k], e):g} m",
             )
-    return problems
+
+        _list_each(lister, grains, crossing, "center", problem)
+    return lister.result()
+
+
+#: Grains whose nearest centres the overlap search takes at a time (bounds its arrays' memory).
+OVERLAP_CHUNK = 1 << 16
 
 
 def _check_overlaps(grains: _GrainArrays) -> list[Problem]:
@@ -1527,53 +1815,78 @@ def _check_overlaps(grains: _GrainArrays) -> list[Problem]:
     # Among each grain's nearest centres first: enough overlaps there (a pile of rows, n²/2 pairs)
     # are reported from them alone, at O(n log n).
     k = min(NEAREST_FOR_OVERLAPS + 1, n)
-    near = tree.query(c, k=k)[1]
-    bad = _overlapping_pairs(c, r, np.repeat(np.arange(n), k), near.ravel())
+    found, unsure = [], []
+    for start in range(0, n, OVERLAP_CHUNK):
+        stop = min(start + OVERLAP_CHUNK, n)
+        distance, near = tree.query(c[start:stop], k=k)
+        own = np.arange(start, stop)[:, None]
+        # Only pairs the tree finds within the sum of the radii (to rounding) can overlap.
+        maybe = (near != own) & (distance <= (r[start:stop, None] + r[near]) * (1 + 1e-9))
+        found.append(_overlapping_pairs(c, r, np.broadcast_to(own, near.shape)[maybe], near[maybe]))
+        # A pair that overlaps is closer than twice the larger radius: the larger grain's nearest
+        # centres hold the other unless its k-th nearest is closer than that.
+        if k < n:
+            unsure.append(start + np.flatnonzero(distance[:, -1] <= 2.0 * r[start:stop]))
+    bad = _unique_pairs(c, r, found, n)
     if len(bad[0]) > MAX_LISTED:
         return _overlap_problems(grains, e, bad, complete=False)
-    # Else all of them: an overlapping pair is closer than twice the larger radius, so search
-    # 2 r around each grain.
-    neighbours = tree.query_ball_point(c, r=2.0 * r, return_sorted=False)
-    counts = np.fromiter((len(nb) for nb in neighbours), dtype=np.int64, count=n)
-    b = np.fromiter((j for nb in neighbours for j in nb), dtype=np.int64, count=int(counts.sum()))
-    return _overlap_problems(grains, e, _overlapping_pairs(c, r, np.repeat(np.arange(n), counts), b), complete=True)
+    # Else all of them: search 2 r around each grain whose nearest centres may not hold them all.
+    unsure = np.concatenate(unsure) if unsure else np.zeros(0, dtype=np.int64)
+    for start in range(0, len(unsure), OVERLAP_CHUNK):
+        some = unsure[start : start + OVERLAP_CHUNK]
+        neighbours = tree.query_ball_point(c[some], r=2.0 * r[some], return_sorted=False)
+        counts = np.fromiter(map(len, neighbours), dtype=np.int64, count=len(some))
+        b = np.fromiter(itertools.chain.from_iterable(neighbours), dtype=np.int64, count=int(counts.sum()))
+        found.append(_overlapping_pairs(c, r, np.repeat(some, counts), b))  # fmt: skip
+    return _overlap_problems(grains, e, _unique_pairs(c, r, found, n), complete=True)
 
 
-def _overlapping_pairs(c: np.ndarray, r: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple:
-    """Of the candidate pairs (a, b) (either order, repeats allowed), those that overlap, once each:
-    (lo, hi, centre distance, sum of radii), scaled like ``c`` and ``r``."""
-    n = len(r)
-    pair = np.unique(np.minimum(a, b) * n + np.maximum(a, b))  # lo n + hi, sorted
-    lo, hi = np.divmod(pair, n)
+def _overlapping_pairs(c: np.ndarray, r: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Of the candidate pairs (a, b) (either order, repeats allowed), those that overlap as (lo, hi),
+    lo < hi, repeats kept."""
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
     lo, hi = lo[lo != hi], hi[lo != hi]
     gap = np.hypot(*(c[lo] - c[hi]).T)
     reach = r[lo] + r[hi]
     scale = reach + np.abs(c[lo]).max(axis=1) + np.abs(c[hi]).max(axis=1)
     bad = gap < reach - TOUCH_TOL * scale
-    return lo[bad], hi[bad], gap[bad], reach[bad]
+    return lo[bad], hi[bad]
+
+
+def _unique_pairs(c: np.ndarray, r: np.ndarray, found: list[tuple], n: int) -> tuple:
+    """The overlapping pairs of ``found`` (of ``_overlapping_pairs``) once each, sorted by (lo, hi):
+    (lo, hi, centre distance, sum of radii), scaled like ``c`` and ``r``."""
+    lo = np.concatenate([f[0] for f in found])
+    hi = np.concatenate([f[1] for f in found])
+    lo, hi = np.divmod(np.unique(lo * n + hi), n)
+    return lo, hi, np.hypot(*(c[lo] - c[hi]).T).reshape(-1), r[lo] + r[hi]
 
 
 def _overlap_problems(grains: _GrainArrays, e: int, bad: tuple, complete: bool) -> list[Problem]:
-    """The problems of the overlapping pairs ``bad`` (of ``_overlapping_pairs``), in the order of j,
-    then i (indices into all grains); at most MAX_LISTED unless ``complete``."""
+    """The problems of the overlapping pairs ``bad`` (of ``_unique_pairs``), in the order of j,
+    then i (indices into all grains); at most MAX_LISTED unless ``complete`` (then the first
+    MAX_LISTED of each key pattern, and the others counted)."""
     lo, hi, gap, reach = bad
     i_all, j_all = np.minimum(grains.index[lo], grains.index[hi]), np.maximum(grains.index[lo], grains.index[hi])
     order = np.lexsort((i_all, j_all))
-    listed = order if complete else order[:MAX_LISTED]
-    problems = []
-    for k in listed:
+    kj = np.where(grains.index[hi] == j_all, hi, lo)
+
+    def problem(t: int) -> Problem:
+        k = order[t]
         i, j = int(i_all[k]), int(j_all[k])
-        kj = hi[k] if grains.index[hi[k]] == j else lo[k]
-        problems.append(
-            (
-                grains.key(j, "center"),
-                tuple(grains.centers[kj].tolist()),
-                f"{grains.name(j)} overlaps {grains.name(i)}: centre distance {_unscaled(gap[k], e):g} m "
-                f"< sum of radii {_unscaled(reach[k], e):g} m",
-            )
+        return (
+            grains.key(j, "center"),
+            tuple(grains.centers[kj[k]].tolist()),
+            f"{grains.name(j)} overlaps {grains.name(i)}: centre distance {_unscaled(gap[k], e):g} m "
+            f"< sum of radii {_unscaled(reach[k], e):g} m",
         )
-    if not complete:
-        key, value, allowed = problems[-1]
-        more = f"(and at least {len(order) - MAX_LISTED} more overlapping pairs not listed, among near neighbours)"
-        problems[-1] = (key, value, f"{allowed} {more}")
+
+    if complete:
+        lister = _Lister()
+        _list_each(lister, grains, kj[order], "center", problem)
+        return lister.result()
+    problems = [problem(t) for t in range(MAX_LISTED)]
+    key, value, allowed = problems[-1]
+    more = f"(and at least {len(order) - MAX_LISTED} more overlapping pairs not listed, among near neighbours)"
+    problems[-1] = (key, value, f"{allowed} {more}")
     return problems
