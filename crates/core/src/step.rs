@@ -11,7 +11,6 @@
 //! rows of β's compliance; β's owner receives the pair's contact nodes and
 //! forces. With one rank (`Serial`) this is the same code.
 
-use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -22,11 +21,13 @@ use crate::contact::{
 };
 use crate::error::SolverError;
 use crate::grain::{Grain, MaterialPoints, Transfer};
-use crate::grid::{Grid, NodeIndex, Vec2, Window};
+use crate::grid::{Grid, NodeIndex, Vec2};
 use crate::implicit::{GrainSystem, Integrator, Kinematics, NewtonParams, Timings};
-use crate::parallel::{
-    agree, max_over_ranks, send_and_receive, sum_over_ranks, Comm, ExactSum, Plan, Reader, Serial, Timed, Writer,
+use crate::parallel::phases::{
+    gather_active_pairs, gather_windows, send_beta_velocities, send_sides_to_alpha_owners, share_contact_nodes,
+    share_forces, ActivePair,
 };
+use crate::parallel::{agree, max_over_ranks, sum_over_ranks, Comm, ExactSum, Plan, Serial, Timed};
 
 /// How contact forces are updated between grain solves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -285,7 +286,7 @@ impl Model {
         let mut plan = self.plan(&systems, comm)?;
         let mut mine = self.detect(&systems, &plan, params, comm)?;
         activate(&mut plan, &mine, comm)?;
-        let mut foreign = share_contacts(&plan, &mine, comm)?;
+        let mut foreign = share_contact_nodes(comm, &plan, &mine)?;
         let f_ext: Vec<Vec<Vec2>> = systems
             .iter()
             .map(|s| s.as_ref().map_or(Vec::new(), |s| s.mass.iter().map(|m| params.gravity * *m).collect()))
@@ -352,22 +353,8 @@ impl Model {
 
     /// Every grain's window, gathered from the owners, and the step's plan.
     fn plan(&self, systems: &[Option<GrainSystem>], comm: &mut dyn Comm) -> Result<Plan, SolverError> {
-        let mut w = Writer::default();
-        for s in systems.iter().flatten() {
-            w.usize(s.grain_id);
-            w.i64(s.window.lower[0]);
-            w.i64(s.window.lower[1]);
-            w.usize(s.window.shape[0]);
-            w.usize(s.window.shape[1]);
-        }
-        let mut windows = vec![Window { lower: [0, 0], shape: [0, 0] }; self.grains.len()];
-        for bytes in comm.allgather(w.into_bytes())? {
-            let mut r = Reader::new(&bytes);
-            while !r.is_empty() {
-                let g = r.usize();
-                windows[g] = Window { lower: [r.i64(), r.i64()], shape: [r.usize(), r.usize()] };
-            }
-        }
+        let owned = systems.iter().flatten().map(|s| (s.grain_id, s.window));
+        let windows = gather_windows(comm, owned, self.grains.len())?;
         let owner = (0..self.grains.len()).map(|g| self.owner(g)).collect();
         Ok(Plan::new(&windows, owner, self.rank))
     }
@@ -387,27 +374,14 @@ impl Model {
             let system = systems[g].as_ref().expect("an owned grain");
             ContactSide::new(&self.grains[g], system, &plan.windows[partner], dt)
         };
-        let remote: Vec<(usize, usize, ContactSide)> = plan
+        let remote: Vec<(usize, ContactSide)> = plan
             .pairs
             .par_iter()
             .enumerate()
             .filter(|(_, &(a, b))| plan.owns(b) && !plan.owns(a))
-            .map(|(k, &(a, b))| (k, a, side(b, a)))
+            .map(|(k, &(a, b))| (k, side(b, a)))
             .collect();
-        let mut out: HashMap<usize, Writer> = HashMap::new();
-        for (k, a, s) in remote {
-            let w = out.entry(plan.owner[a]).or_default();
-            w.usize(k);
-            s.write(w);
-        }
-        let mut received: HashMap<usize, ContactSide> = HashMap::new();
-        for bytes in send_and_receive(comm, &plan.to_alpha_owners, out, &plan.from_beta_owners)? {
-            let mut r = Reader::new(&bytes);
-            while !r.is_empty() {
-                let k = r.usize();
-                received.insert(k, ContactSide::read(&mut r));
-            }
-        }
+        let received = send_sides_to_alpha_owners(comm, plan, remote)?;
         let mut mine: Vec<ContactNode> = plan
             .pairs
             .par_iter()
@@ -769,22 +743,24 @@ impl Model {
     ) -> Result<Vec<Vec2>, SolverError> {
         let plan = contacts.plan;
         let velocity = |g: usize, node: usize| systems[g].as_ref().expect("an owned grain").end_velocity(node, dt);
-        let mut out: HashMap<usize, Writer> = HashMap::new();
-        for c in contacts.foreign.iter() {
-            let Body::Grain(b) = c.beta else { unreachable!("a foreign contact is between grains") };
-            out.entry(plan.owner[c.alpha]).or_default().vec2(velocity(b, c.beta_node.expect("β node")));
-        }
-        let received = send_and_receive(comm, &plan.to_alpha_owners, out, &plan.from_beta_owners)?;
-        let mut readers: HashMap<usize, Reader> =
-            plan.from_beta_owners.iter().zip(&received).map(|(&r, bytes)| (r, Reader::new(bytes))).collect();
+        let foreign = &*contacts.foreign;
+        let v_foreign: Vec<Vec2> = foreign
+            .iter()
+            .map(|c| {
+                let Body::Grain(b) = c.beta else { unreachable!("a foreign contact is between grains") };
+                velocity(b, c.beta_node.expect("β node"))
+            })
+            .collect();
+        let remote = send_beta_velocities(comm, plan, (foreign, &v_foreign), contacts.mine)?;
         Ok(contacts
             .mine
             .iter()
-            .map(|c| {
+            .zip(remote)
+            .map(|(c, remote)| {
                 let v_beta = match c.beta {
                     Body::Wall(w) => self.walls[w].velocity,
                     Body::Grain(b) if plan.owns(b) => velocity(b, c.beta_node.expect("β node")),
-                    Body::Grain(b) => readers.get_mut(&plan.owner[b]).expect("β's owner sent").vec2(),
+                    Body::Grain(_) => remote.expect("β's owner sent"),
                 };
                 velocity(c.alpha, c.alpha_node) - v_beta
             })
@@ -836,52 +812,21 @@ impl Model {
 /// Gathers which pairs have contact nodes (candidate index, or grain for
 /// its walls) and colours them (`Plan::activate`).
 fn activate(plan: &mut Plan, mine: &[ContactNode], comm: &mut dyn Comm) -> Result<(), SolverError> {
-    let mut w = Writer::default();
+    let mut local = Vec::new();
     let mut last = None;
     for c in mine {
         if last != Some((c.alpha, c.beta)) {
             last = Some((c.alpha, c.beta));
-            match c.beta {
-                Body::Grain(b) => w.i64(plan.pair_index(c.alpha, b).expect("a candidate pair") as i64),
-                Body::Wall(_) => w.i64(-1 - c.alpha as i64),
-            }
+            local.push(match c.beta {
+                Body::Grain(b) => ActivePair::Candidate(plan.pair_index(c.alpha, b).expect("a candidate pair")),
+                Body::Wall(_) => ActivePair::Wall(c.alpha),
+            });
         }
     }
-    let (mut active, mut wall_grains) = (Vec::new(), Vec::new());
-    for bytes in comm.allgather(w.into_bytes())? {
-        let mut r = Reader::new(&bytes);
-        while !r.is_empty() {
-            match r.i64() {
-                k if k >= 0 => active.push(k as usize),
-                g => wall_grains.push((-1 - g) as usize),
-            }
-        }
-    }
+    let (active, mut wall_grains) = gather_active_pairs(comm, &local)?;
     wall_grains.dedup();
     plan.activate(&active, &wall_grains);
     Ok(())
-}
-
-/// The contact nodes of other ranks' pairs whose β this rank owns, in key
-/// order, from α's owners (this rank's go to β's owners).
-fn share_contacts(plan: &Plan, mine: &[ContactNode], comm: &mut dyn Comm) -> Result<Vec<ContactNode>, SolverError> {
-    let mut out: HashMap<usize, Writer> = HashMap::new();
-    for c in mine {
-        if let Body::Grain(b) = c.beta {
-            if !plan.owns(b) {
-                c.write(out.entry(plan.owner[b]).or_default());
-            }
-        }
-    }
-    let mut foreign = Vec::new();
-    for bytes in send_and_receive(comm, &plan.from_beta_owners, out, &plan.to_alpha_owners)? {
-        let mut r = Reader::new(&bytes);
-        while !r.is_empty() {
-            foreign.push(ContactNode::read(&mut r));
-        }
-    }
-    foreign.sort_by_key(ContactNode::key);
-    Ok(foreign)
 }
 
 /// What a converged coupled iteration did (`Model::coupled_iteration`).
@@ -1057,25 +1002,12 @@ impl Contacts<'_> {
         self.share_forces(comm)
     }
 
-    /// Sends the forces of this rank's pairs to β's owners.
+    /// Sends the forces of this rank's pairs to β's owners, and takes those
+    /// of the other ranks' pairs whose β this rank owns.
     fn share_forces(&mut self, comm: &mut dyn Comm) -> Result<(), SolverError> {
-        let plan = self.plan;
-        let mut out: HashMap<usize, Writer> = HashMap::new();
-        for c in self.mine.iter() {
-            if let Body::Grain(b) = c.beta {
-                if !plan.owns(b) {
-                    let w = out.entry(plan.owner[b]).or_default();
-                    w.f64(c.f_n);
-                    w.f64(c.f_t);
-                }
-            }
-        }
-        let received = send_and_receive(comm, &plan.from_beta_owners, out, &plan.to_alpha_owners)?;
-        let mut readers: HashMap<usize, Reader> =
-            plan.to_alpha_owners.iter().zip(&received).map(|(&r, bytes)| (r, Reader::new(bytes))).collect();
-        for c in self.foreign.iter_mut() {
-            let r = readers.get_mut(&plan.owner[c.alpha]).expect("α's owner sent");
-            (c.f_n, c.f_t) = (r.f64(), r.f64());
+        let forces = share_forces(comm, self.plan, self.mine, self.foreign)?;
+        for (c, (f_n, f_t)) in self.foreign.iter_mut().zip(forces) {
+            (c.f_n, c.f_t) = (f_n, f_t);
         }
         Ok(())
     }

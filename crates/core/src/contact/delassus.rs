@@ -14,9 +14,9 @@
 //! rank's threads in parallel, `Sides`), and after each
 //! colour the force increments go to the ranks holding rows of the grains
 //! they act on. The sweep order, hence every result, is the same for any
-//! number of ranks.
+//! number of ranks. The exchanges are `parallel::phases::send_compliance_rows`
+//! and `parallel::phases::share_increments`.
 
-use std::collections::HashMap;
 use std::sync::{Mutex, MutexGuard};
 
 use rustc_hash::FxHashMap;
@@ -27,7 +27,8 @@ use super::{Body, ContactNode};
 use crate::error::SolverError;
 use crate::grid::Vec2;
 use crate::implicit::GrainSystem;
-use crate::parallel::{agree, max_over_ranks, send_and_receive, Comm, Plan, Reader, Writer};
+use crate::parallel::phases::{send_compliance_rows, share_increments, Increment};
+use crate::parallel::{agree, max_over_ranks, Comm, Plan};
 
 /// PGS sweeps are stopped when the largest force change of a sweep is below
 /// a fraction of the largest force (`sweep_tolerance`, or after `MAX_SWEEPS`);
@@ -53,47 +54,13 @@ pub type PairKey = (usize, Body);
 /// Rows of grain k's compliance for one pair's unknowns, against every
 /// unknown that acts on k.
 #[derive(Debug, Clone)]
-struct BlockRows {
+pub(crate) struct BlockRows {
     /// First column of each pair acting on k (its unknowns are contiguous).
-    columns: FxHashMap<PairKey, usize>,
-    width: usize,
+    pub(crate) columns: FxHashMap<PairKey, usize>,
+    pub(crate) width: usize,
     /// First column of this pair's own unknowns.
-    own: usize,
-    rows: Vec<f64>,
-}
-
-impl BlockRows {
-    fn write(&self, key: PairKey, w: &mut Writer) {
-        write_key(w, key);
-        w.usize(self.width);
-        w.usize(self.own);
-        let mut columns: Vec<(&PairKey, &usize)> = self.columns.iter().collect();
-        columns.sort_unstable();
-        w.usize(columns.len());
-        for (k, &first) in columns {
-            write_key(w, *k);
-            w.usize(first);
-        }
-        w.usize(self.rows.len());
-        self.rows.iter().for_each(|&x| w.f64(x));
-    }
-
-    fn read(r: &mut Reader) -> (PairKey, BlockRows) {
-        let key = read_key(r);
-        let (width, own) = (r.usize(), r.usize());
-        let columns = (0..r.usize()).map(|_| (read_key(r), r.usize())).collect();
-        let rows = (0..r.usize()).map(|_| r.f64()).collect();
-        (key, BlockRows { columns, width, own, rows })
-    }
-}
-
-fn write_key(w: &mut Writer, (a, b): PairKey) {
-    w.usize(a);
-    w.i64(b.code());
-}
-
-fn read_key(r: &mut Reader) -> PairKey {
-    (r.usize(), Body::from_code(r.i64()))
+    pub(crate) own: usize,
+    pub(crate) rows: Vec<f64>,
 }
 
 /// One pair this rank updates.
@@ -200,22 +167,14 @@ pub fn compliance_rows(
     agree(comm, status)?;
     let mut blocks: FxHashMap<(usize, PairKey), BlockRows> = blocks.into_iter().flatten().collect();
     // Rows of β's compliance for the pairs whose α another rank owns.
-    let mut out: HashMap<usize, Writer> = HashMap::new();
-    let outgoing: Vec<((usize, PairKey), BlockRows)> = {
+    let outgoing: Vec<(PairKey, BlockRows)> = {
         let mut keys: Vec<(usize, PairKey)> = blocks.keys().filter(|(_, key)| !plan.owns(key.0)).copied().collect();
         keys.sort_unstable();
-        keys.into_iter().map(|k| (k, blocks.remove(&k).expect("a block"))).collect()
+        keys.into_iter().map(|k| (k.1, blocks.remove(&k).expect("a block"))).collect()
     };
-    for ((_, key), rows) in outgoing {
-        rows.write(key, out.entry(plan.owner[key.0]).or_default());
-    }
-    for bytes in send_and_receive(comm, &plan.to_alpha_owners, out, &plan.from_beta_owners)? {
-        let mut r = Reader::new(&bytes);
-        while !r.is_empty() {
-            let (key, rows) = BlockRows::read(&mut r);
-            let Body::Grain(b) = key.1 else { unreachable!("wall rows stay with their grain") };
-            blocks.insert((b, key), rows);
-        }
+    for (key, rows) in send_compliance_rows(comm, plan, outgoing)? {
+        let Body::Grain(b) = key.1 else { unreachable!("wall rows stay with their grain") };
+        blocks.insert((b, key), rows);
     }
     Ok(Rows(blocks))
 }
@@ -249,20 +208,11 @@ pub fn solve(
             } else {
                 members.iter_mut().map(sweep).collect()
             };
-            let deltas: Vec<(PairKey, usize, f64)> =
+            let deltas: Vec<Increment> =
                 members.iter().zip(&changes).flat_map(|(p, c)| c.iter().map(|&(i, delta)| (p.key, i, delta))).collect();
             largest_change = deltas.iter().fold(largest_change, |m, d| m.max(d.2.abs()));
-            let (send_to, recv_from) = &plan.phases[phase];
-            if send_to.is_empty() && recv_from.is_empty() {
-                continue;
-            }
-            let payloads = send_to.iter().map(|&r| encode_deltas(plan, &deltas, r)).collect();
-            for bytes in comm.exchange(send_to, payloads, recv_from)? {
-                let mut r = Reader::new(&bytes);
-                while !r.is_empty() {
-                    let (key, i, delta) = (read_key(&mut r), r.usize(), r.f64());
-                    sides.apply(&key, i, delta);
-                }
+            for (key, i, delta) in share_increments(comm, plan, phase, &deltas)? {
+                sides.apply(&key, i, delta);
             }
         }
         let largest = pairs.iter().flat_map(|p| &p.f).fold(0.0f64, |m, x| m.max(x.abs()));
@@ -318,23 +268,6 @@ impl Pair {
         }
         changes
     }
-}
-
-/// The increments of a phase that rank `to` holds rows for.
-fn encode_deltas(plan: &Plan, deltas: &[(PairKey, usize, f64)], to: usize) -> Vec<u8> {
-    let mut w = Writer::default();
-    for &(key, i, delta) in deltas {
-        let beta = match key.1 {
-            Body::Grain(b) => plan.holders[b].contains(&to),
-            Body::Wall(_) => false,
-        };
-        if plan.holders[key.0].contains(&to) || beta {
-            write_key(&mut w, key);
-            w.usize(i);
-            w.f64(delta);
-        }
-    }
-    w.into_bytes()
 }
 
 /// This rank's pairs, grouped from `mine`, with their rows and starting state.

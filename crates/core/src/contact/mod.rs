@@ -13,10 +13,10 @@ pub use detect::{wall_contacts, Detection};
 pub use law::project;
 pub use pairs::{pair_contacts, ContactNormal};
 pub use side::ContactSide;
+pub(crate) use side::{SideNode, SidePoint};
 pub use wall::Wall;
 
 use crate::grid::{NodeIndex, Vec2};
-use crate::parallel::{Reader, Writer};
 
 /// With `Detection::Gap`, a material point that reaches its partner makes
 /// contact nodes only of the nodes of its stencil that carry at least this
@@ -73,54 +73,6 @@ impl ContactNode {
     /// Key under which the force is warm-started in the next step.
     pub fn key(&self) -> (usize, Body, NodeIndex) {
         (self.alpha, self.beta, self.node)
-    }
-}
-
-impl Body {
-    /// One integer for messages: a grain's index, or −1 − a wall's.
-    pub fn code(self) -> i64 {
-        match self {
-            Body::Grain(b) => b as i64,
-            Body::Wall(w) => -1 - w as i64,
-        }
-    }
-
-    pub fn from_code(code: i64) -> Body {
-        if code >= 0 {
-            Body::Grain(code as usize)
-        } else {
-            Body::Wall((-1 - code) as usize)
-        }
-    }
-}
-
-impl ContactNode {
-    pub fn write(&self, w: &mut Writer) {
-        w.usize(self.alpha);
-        w.usize(self.alpha_node);
-        w.i64(self.beta.code());
-        w.i64(self.beta_node.map_or(-1, |b| b as i64));
-        w.i64(self.node[0]);
-        w.i64(self.node[1]);
-        w.vec2(self.normal);
-        w.vec2(self.tangent);
-        [self.reduced_mass, self.friction, self.f_n, self.f_t].into_iter().for_each(|x| w.f64(x));
-    }
-
-    pub fn read(r: &mut Reader) -> ContactNode {
-        ContactNode {
-            alpha: r.usize(),
-            alpha_node: r.usize(),
-            beta: Body::from_code(r.i64()),
-            beta_node: usize::try_from(r.i64()).ok(),
-            node: [r.i64(), r.i64()],
-            normal: r.vec2(),
-            tangent: r.vec2(),
-            reduced_mass: r.f64(),
-            friction: r.f64(),
-            f_n: r.f64(),
-            f_t: r.f64(),
-        }
     }
 
     /// Unknowns of the contact problem at this node: f_n, and f_t with friction.

@@ -1,12 +1,13 @@
 //! One grain's side of a candidate pair: what the pair's contact detection
 //! needs from that grain, and so all that crosses ranks for it (the grain's
-//! nodes inside its partner's window and the surface of the points there).
+//! nodes inside its partner's window and the surface of the points there;
+//! its byte layout is in `parallel::wire`, its exchange
+//! `parallel::phases::send_sides_to_alpha_owners`).
 
 use super::CONTACT_WEIGHT;
 use crate::grain::Grain;
 use crate::grid::{NodeIndex, Vec2, Window, MAX_STENCIL};
 use crate::implicit::GrainSystem;
-use crate::parallel::{Reader, Writer};
 
 /// An active node of the grain inside the partner's window.
 #[derive(Debug, Clone, PartialEq)]
@@ -74,41 +75,5 @@ impl ContactSide {
             })
             .collect();
         ContactSide { grain: system.grain_id, center: grain.center(), nodes, points }
-    }
-
-    pub fn write(&self, w: &mut Writer) {
-        w.usize(self.grain);
-        w.vec2(self.center);
-        w.usize(self.nodes.len());
-        for n in &self.nodes {
-            w.usize(n.active);
-            w.i64(n.node[0]);
-            w.i64(n.node[1]);
-            w.f64(n.mass);
-            w.vec2(n.mass_gradient);
-        }
-        w.usize(self.points.len());
-        for p in &self.points {
-            w.vec2(p.end);
-            w.f64(p.half_size);
-            w.usize(p.len);
-            p.nodes[..p.len].iter().for_each(|&k| w.u64(k as u64));
-        }
-    }
-
-    pub fn read(r: &mut Reader) -> ContactSide {
-        let grain = r.usize();
-        let center = r.vec2();
-        let nodes = (0..r.usize())
-            .map(|_| SideNode { active: r.usize(), node: [r.i64(), r.i64()], mass: r.f64(), mass_gradient: r.vec2() })
-            .collect();
-        let points = (0..r.usize())
-            .map(|_| {
-                let (end, half_size, len) = (r.vec2(), r.f64(), r.usize());
-                let nodes = std::array::from_fn(|k| if k < len { r.u64() as u32 } else { u32::MAX });
-                SidePoint { end, half_size, nodes, len }
-            })
-            .collect();
-        ContactSide { grain, center, nodes, points }
     }
 }

@@ -3,7 +3,7 @@
 //! non-overlapping partials, so its correctly rounded value does not depend
 //! on the order of the terms, nor on how they were split between ranks.
 
-use super::{Reader, Writer};
+use super::{Reader, Wire, Writer};
 
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ExactSum {
@@ -71,17 +71,18 @@ impl ExactSum {
         }
         hi
     }
+}
 
-    pub fn write(&self, w: &mut Writer) {
+/// The plain sum of the non-finite terms, then the partials (`Vec<f64>`).
+impl Wire for ExactSum {
+    fn write(&self, w: &mut Writer) {
         w.f64(self.special);
-        w.usize(self.partials.len());
-        self.partials.iter().for_each(|&p| w.f64(p));
+        self.partials.write(w);
     }
 
-    pub fn read(r: &mut Reader) -> ExactSum {
+    fn read(r: &mut Reader) -> ExactSum {
         let special = r.f64();
-        let n = r.usize();
-        ExactSum { partials: (0..n).map(|_| r.f64()).collect(), special }
+        ExactSum { partials: Vec::read(r), special }
     }
 }
 

@@ -11,13 +11,14 @@
 
 mod codec;
 mod exact_sum;
+pub mod phases;
 mod plan;
+mod wire;
 
 pub use codec::{Reader, Writer};
 pub use exact_sum::ExactSum;
 pub use plan::Plan;
-
-use std::collections::HashMap;
+pub use wire::{decode, Wire};
 
 use crate::error::SolverError;
 
@@ -150,23 +151,9 @@ pub fn sum_over_ranks(comm: &mut dyn Comm, partial: &[ExactSum]) -> Result<Vec<f
     }
     let mut total = vec![ExactSum::default(); partial.len()];
     for bytes in comm.allgather(w.into_bytes())? {
-        let mut r = Reader::new(&bytes);
-        for t in total.iter_mut() {
-            t.merge(&ExactSum::read(&mut r));
+        for (t, s) in total.iter_mut().zip(decode::<ExactSum>(&bytes)) {
+            t.merge(&s);
         }
     }
     Ok(total.iter().map(ExactSum::value).collect())
-}
-
-/// Sends each rank of `send_to` what `out` holds for it (possibly nothing)
-/// and returns what each rank of `recv_from` sent.
-pub fn send_and_receive(
-    comm: &mut dyn Comm,
-    send_to: &[usize],
-    mut out: HashMap<usize, Writer>,
-    recv_from: &[usize],
-) -> Result<Vec<Vec<u8>>, SolverError> {
-    let payloads = send_to.iter().map(|r| out.remove(r).map_or(Vec::new(), Writer::into_bytes)).collect();
-    debug_assert!(out.is_empty(), "data for a rank outside the plan");
-    comm.exchange(send_to, payloads, recv_from)
 }

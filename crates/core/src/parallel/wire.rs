@@ -1,0 +1,246 @@
+//! The byte layout of every type that crosses ranks, written once per type
+//! (`Wire`) on top of the little-endian numbers of `codec`. A message is a
+//! plain concatenation of items, with no header: its reader knows from the
+//! exchange (`phases`) which type it holds and reads items until the end.
+//!
+//! Numbers are 8 bytes each: `f64`, `u64`, `usize` (as u64) and `i64`; a
+//! `Vec2` is x then y; a tuple is its fields in order; a `Vec` is its length
+//! (usize) then its items.
+
+use super::codec::{Reader, Writer};
+use super::phases::ActivePair;
+use crate::contact::delassus::BlockRows;
+use crate::contact::{Body, ContactNode, ContactSide, SideNode, SidePoint};
+use crate::grid::{Vec2, Window, MAX_STENCIL};
+
+/// A type's byte layout in messages: `read` takes back exactly what `write`
+/// appended.
+pub trait Wire: Sized {
+    fn write(&self, w: &mut Writer);
+    fn read(r: &mut Reader) -> Self;
+}
+
+/// Every item of a message, in the order written.
+pub fn decode<T: Wire>(bytes: &[u8]) -> Vec<T> {
+    let mut r = Reader::new(bytes);
+    let mut items = Vec::new();
+    while !r.is_empty() {
+        items.push(T::read(&mut r));
+    }
+    items
+}
+
+impl Wire for f64 {
+    fn write(&self, w: &mut Writer) {
+        w.f64(*self);
+    }
+    fn read(r: &mut Reader) -> f64 {
+        r.f64()
+    }
+}
+
+impl Wire for usize {
+    fn write(&self, w: &mut Writer) {
+        w.usize(*self);
+    }
+    fn read(r: &mut Reader) -> usize {
+        r.usize()
+    }
+}
+
+impl Wire for i64 {
+    fn write(&self, w: &mut Writer) {
+        w.i64(*self);
+    }
+    fn read(r: &mut Reader) -> i64 {
+        r.i64()
+    }
+}
+
+impl Wire for Vec2 {
+    fn write(&self, w: &mut Writer) {
+        w.vec2(*self);
+    }
+    fn read(r: &mut Reader) -> Vec2 {
+        r.vec2()
+    }
+}
+
+impl<A: Wire, B: Wire> Wire for (A, B) {
+    fn write(&self, w: &mut Writer) {
+        self.0.write(w);
+        self.1.write(w);
+    }
+    fn read(r: &mut Reader) -> (A, B) {
+        let a = A::read(r);
+        (a, B::read(r))
+    }
+}
+
+impl<A: Wire, B: Wire, C: Wire> Wire for (A, B, C) {
+    fn write(&self, w: &mut Writer) {
+        self.0.write(w);
+        self.1.write(w);
+        self.2.write(w);
+    }
+    fn read(r: &mut Reader) -> (A, B, C) {
+        let a = A::read(r);
+        let b = B::read(r);
+        (a, b, C::read(r))
+    }
+}
+
+/// Its length, then its items.
+impl<T: Wire> Wire for Vec<T> {
+    fn write(&self, w: &mut Writer) {
+        w.usize(self.len());
+        self.iter().for_each(|x| x.write(w));
+    }
+    fn read(r: &mut Reader) -> Vec<T> {
+        (0..r.usize()).map(|_| T::read(r)).collect()
+    }
+}
+
+/// lower x, lower y (i64), then shape x, shape y (usize).
+impl Wire for Window {
+    fn write(&self, w: &mut Writer) {
+        w.i64(self.lower[0]);
+        w.i64(self.lower[1]);
+        w.usize(self.shape[0]);
+        w.usize(self.shape[1]);
+    }
+    fn read(r: &mut Reader) -> Window {
+        Window { lower: [r.i64(), r.i64()], shape: [r.usize(), r.usize()] }
+    }
+}
+
+/// One i64: a grain's index, or −1 − a wall's.
+impl Wire for Body {
+    fn write(&self, w: &mut Writer) {
+        w.i64(match *self {
+            Body::Grain(b) => b as i64,
+            Body::Wall(k) => -1 - k as i64,
+        });
+    }
+    fn read(r: &mut Reader) -> Body {
+        match r.i64() {
+            code if code >= 0 => Body::Grain(code as usize),
+            code => Body::Wall((-1 - code) as usize),
+        }
+    }
+}
+
+/// One i64: the candidate pair's index, or −1 − the grain of a wall pair.
+impl Wire for ActivePair {
+    fn write(&self, w: &mut Writer) {
+        w.i64(match *self {
+            ActivePair::Candidate(k) => k as i64,
+            ActivePair::Wall(g) => -1 - g as i64,
+        });
+    }
+    fn read(r: &mut Reader) -> ActivePair {
+        match r.i64() {
+            k if k >= 0 => ActivePair::Candidate(k as usize),
+            g => ActivePair::Wall((-1 - g) as usize),
+        }
+    }
+}
+
+/// α, α's node (usize), β (`Body`), β's node (i64, −1 for none), the
+/// common-grid node (2 × i64), normal, tangent, m*, μ_f, f_n, f_t.
+impl Wire for ContactNode {
+    fn write(&self, w: &mut Writer) {
+        w.usize(self.alpha);
+        w.usize(self.alpha_node);
+        self.beta.write(w);
+        w.i64(self.beta_node.map_or(-1, |b| b as i64));
+        w.i64(self.node[0]);
+        w.i64(self.node[1]);
+        w.vec2(self.normal);
+        w.vec2(self.tangent);
+        [self.reduced_mass, self.friction, self.f_n, self.f_t].into_iter().for_each(|x| w.f64(x));
+    }
+    fn read(r: &mut Reader) -> ContactNode {
+        ContactNode {
+            alpha: r.usize(),
+            alpha_node: r.usize(),
+            beta: Body::read(r),
+            beta_node: usize::try_from(r.i64()).ok(),
+            node: [r.i64(), r.i64()],
+            normal: r.vec2(),
+            tangent: r.vec2(),
+            reduced_mass: r.f64(),
+            friction: r.f64(),
+            f_n: r.f64(),
+            f_t: r.f64(),
+        }
+    }
+}
+
+/// The active node's index, the node (2 × i64), its mass and mass gradient.
+impl Wire for SideNode {
+    fn write(&self, w: &mut Writer) {
+        w.usize(self.active);
+        w.i64(self.node[0]);
+        w.i64(self.node[1]);
+        w.f64(self.mass);
+        w.vec2(self.mass_gradient);
+    }
+    fn read(r: &mut Reader) -> SideNode {
+        SideNode { active: r.usize(), node: [r.i64(), r.i64()], mass: r.f64(), mass_gradient: r.vec2() }
+    }
+}
+
+/// The end position, the half-size, the stencil's length, then its first
+/// `len` side-node indices (u64 each; `u32::MAX` for none).
+impl Wire for SidePoint {
+    fn write(&self, w: &mut Writer) {
+        w.vec2(self.end);
+        w.f64(self.half_size);
+        w.usize(self.len);
+        self.nodes[..self.len].iter().for_each(|&k| w.u64(k as u64));
+    }
+    fn read(r: &mut Reader) -> SidePoint {
+        let (end, half_size, len) = (r.vec2(), r.f64(), r.usize());
+        let nodes: [u32; MAX_STENCIL] = std::array::from_fn(|k| if k < len { r.u64() as u32 } else { u32::MAX });
+        SidePoint { end, half_size, nodes, len }
+    }
+}
+
+/// The grain, its centre, its nodes (`Vec<SideNode>`), its points
+/// (`Vec<SidePoint>`).
+impl Wire for ContactSide {
+    fn write(&self, w: &mut Writer) {
+        w.usize(self.grain);
+        w.vec2(self.center);
+        self.nodes.write(w);
+        self.points.write(w);
+    }
+    fn read(r: &mut Reader) -> ContactSide {
+        let grain = r.usize();
+        let center = r.vec2();
+        let nodes = Vec::read(r);
+        ContactSide { grain, center, nodes, points: Vec::read(r) }
+    }
+}
+
+/// The width, the first own column, the columns of the pairs acting on the
+/// grain as `Vec<(PairKey, usize)>` sorted by pair, the rows (`Vec<f64>`).
+impl Wire for BlockRows {
+    fn write(&self, w: &mut Writer) {
+        w.usize(self.width);
+        w.usize(self.own);
+        let mut columns: Vec<(&(usize, Body), &usize)> = self.columns.iter().collect();
+        columns.sort_unstable();
+        w.usize(columns.len());
+        for (k, first) in columns {
+            (*k, *first).write(w);
+        }
+        self.rows.write(w);
+    }
+    fn read(r: &mut Reader) -> BlockRows {
+        let (width, own) = (r.usize(), r.usize());
+        let columns = (0..r.usize()).map(|_| <((usize, Body), usize)>::read(r)).collect();
+        BlockRows { columns, width, own, rows: Vec::read(r) }
+    }
+}
