@@ -35,6 +35,7 @@ from .config import Scenario
 from .errors import CheckpointError, ScenarioError, SoftgrainError, SolverError
 from .measures import COLUMNS as COMPACTION_COLUMNS
 from .measures import box_size, compaction_row, find_box
+from .stability import svk_instability
 from .stops import stop_conditions
 from .timestep import TimeStep
 
@@ -512,6 +513,13 @@ class Simulation:
         if in_solver and dt < self.time_step.largest:
             message += (f"\n(at Δt = {dt:.4g} s, after {self.time_step.retries} retries in the run; "
                         f"half of it is below time.dt_min = {self.time_step.smallest:.4g} s)")  # fmt: skip
+        if in_solver:
+            try:
+                unstable = svk_instability(self.scenario, self.model.points())
+            except Exception as again:  # the diagnosis must not hide the failure it explains
+                unstable = f"(the material points could not be checked for Saint-Venant–Kirchhoff's instability: {again})"
+            if unstable:
+                message += "\n" + unstable
         try:
             stop_outputs()
         except (SoftgrainError, OSError) as again:
