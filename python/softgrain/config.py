@@ -942,9 +942,8 @@ def _packing_records(text: str, width=lambda: 0):
         yield from _csv_records(text)
         return
     limit = csv.field_size_limit()
-    f = io.StringIO(text, newline="")  # its lines end at \n, \r\n or \r, as csv's do
     first = 1
-    while lines := f.readlines(PACKING_CHUNK_CHARS):
+    for lines in _line_chunks(text):
         for k, line in enumerate(lines) if max(map(len, lines)) > limit else ():
             if len(line) > limit and any(len(cell.lstrip(" ")) > limit for cell in line.rstrip("\r\n").split(",")):
                 raise _CsvError(first + k, f"field larger than field limit ({limit})")
@@ -961,6 +960,28 @@ def _packing_records(text: str, width=lambda: 0):
             if keep:
                 yield [first + k for k in keep], records, None
         first += len(lines)
+
+
+#: The line ends of str.splitlines() that are not csv's (\n, \r\n, \r).
+_OTHER_LINE_ENDS = "\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029"
+
+
+def _line_chunks(text: str):
+    """The lines of ``text``, with their ends, in lists of about PACKING_CHUNK_CHARS characters:
+    those of ``io.StringIO(text, newline="")`` (lines end at \\n, \\r\\n or \\r), which would hold
+    the text as 4 bytes a character."""
+    start = 0
+    while start < len(text):
+        end = text.find("\n", start + PACKING_CHUNK_CHARS)  # a line ends there, whether \n or \r\n
+        if end < 0:
+            end = text.find("\r", start + PACKING_CHUNK_CHARS)  # no \n after it: a line ends there
+        end = len(text) if end < 0 else end + 1
+        chunk = text[start:end]
+        if any(c in chunk for c in _OTHER_LINE_ENDS):
+            yield io.StringIO(chunk, newline="").readlines()
+        else:
+            yield chunk.splitlines(keepends=True)
+        start = end
 
 
 def _needs_strip(text: str) -> bool:
@@ -985,7 +1006,7 @@ def _columns(lines: list[str], width: int) -> list[list[str]] | None:
 
 def _csv_records(text: str):
     """:func:`_packing_records` of a text with quotes: csv reads it."""
-    reader = csv.reader(io.StringIO(text, newline=""), skipinitialspace=True)  # \n, \r\n and \r line ends
+    reader = csv.reader(itertools.chain.from_iterable(_line_chunks(text)), skipinitialspace=True)
     numbers: list[int] = []
     records: list[list[str]] = []
     try:
@@ -993,7 +1014,7 @@ def _csv_records(text: str):
             if any(cell.strip() for cell in record):  # blank lines are skipped
                 numbers.append(reader.line_num)
                 records.append([cell.strip() for cell in record])
-                if len(numbers) == PACKING_CHUNK_CHARS >> 6:
+                if len(numbers) >= max(PACKING_CHUNK_CHARS >> 6, 1):
                     yield numbers, records, None
                     numbers, records = [], []
     except csv.Error as e:

@@ -141,6 +141,9 @@ EDGE_CASES = {
     "no final line end": "x,y,diameter\n0.1,0.1,0.01",
     "a field above csv's limit": "x,y,diameter\n" + "1" * 131073 + ",0.1,0.01\n",
     "an unclosed quote": 'x,y,diameter\n0.1,0.1,0.01\n"0.2,0.1,0.01\n',
+    "mixed line ends": "x,y,diameter\r\n0.1,0.1,0.01\r0.2,0.1,0.01\n\r\n0.3,0.1,0.01\r\n\r\r0.4,0.1,0.01\n",
+    "line ends of splitlines only": "x,y,diameter\n0.1,0.1,0.01\x0c\n0.2\u2028,0.1,0.01\n0.3,0.1\x1c,0.01\x85\n",
+    "quotes and line ends": 'x,y,diameter\r\n"0.1",0.1,0.01\r"0.2\n",0.1,0.01\r\n0.3,0.1,0.01\n',
 }
 
 
@@ -148,6 +151,16 @@ EDGE_CASES = {
 @pytest.mark.parametrize("material", ["rubber", None])
 def test_the_array_reader_follows_the_old_rules_on_edge_cases(tmp_path, name, material):
     old, new = both_readers(tmp_path, EDGE_CASES[name].encode(), material)
+    assert new == old
+
+
+@pytest.mark.parametrize("name", list(EDGE_CASES))
+@pytest.mark.parametrize("size", [1, 5, 16])
+def test_the_array_reader_follows_the_old_rules_in_small_chunks(tmp_path, monkeypatch, name, size):
+    """The text is split into lines a chunk of about PACKING_CHUNK_CHARS characters at a time, cut
+    after a line end: every cut, whatever the line ends."""
+    monkeypatch.setattr(config, "PACKING_CHUNK_CHARS", size)
+    old, new = both_readers(tmp_path, EDGE_CASES[name].encode())
     assert new == old
 
 
