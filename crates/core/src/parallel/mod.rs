@@ -1,8 +1,11 @@
 //! Distribution of whole grains over ranks (paper §5), without the paper's
 //! rank-0 contact solver: every contact pair (α, β) is solved by the rank
 //! owning α, and ranks exchange only the contact-side data of the grains
-//! they share candidate pairs with (`step.rs`). The core knows nothing of
-//! MPI: a `Comm` moves bytes, and one process is `Serial`.
+//! they share candidate pairs with. The core knows nothing of MPI: a `Comm`
+//! moves bytes, and one process is `Serial`. Every exchange of a step is a
+//! named function of `phases` (typed data in and out), and every type that
+//! crosses ranks has its byte layout in one place, its `Wire` implementation
+//! (`wire.rs`); `step.rs` and `contact` only call them.
 //!
 //! Results do not depend on the split: contacts are processed in a fixed
 //! global order (pairs coloured so that a colour's pairs share no grain,

@@ -244,3 +244,111 @@ impl Wire for BlockRows {
         BlockRows { columns, width, own, rows: Vec::read(r) }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bytes(x: &impl Wire) -> Vec<u8> {
+        let mut w = Writer::default();
+        x.write(&mut w);
+        w.into_bytes()
+    }
+
+    fn round_trip<T: Wire>(x: &T) -> T {
+        let b = bytes(x);
+        let mut r = Reader::new(&b);
+        let back = T::read(&mut r);
+        assert!(r.is_empty(), "read back fewer bytes than written");
+        back
+    }
+
+    fn contact(beta: Body, beta_node: Option<usize>) -> ContactNode {
+        ContactNode {
+            alpha: 2,
+            alpha_node: 17,
+            beta,
+            beta_node,
+            node: [-3, 40],
+            normal: Vec2::new(0.6, -0.8),
+            tangent: Vec2::new(0.8, 0.6),
+            reduced_mass: 1.5e-3,
+            friction: 0.3,
+            f_n: 12.25,
+            f_t: -0.125,
+        }
+    }
+
+    /// A body is one i64 (a grain's index, −1 − a wall's); a contact node
+    /// 14 numbers, a missing β node −1.
+    #[test]
+    fn bodies_and_contact_nodes() {
+        assert_eq!(bytes(&Body::Grain(3)), 3i64.to_le_bytes());
+        assert_eq!(bytes(&Body::Wall(0)), (-1i64).to_le_bytes());
+        assert_eq!(bytes(&ActivePair::Wall(4)), (-5i64).to_le_bytes());
+        for c in [contact(Body::Grain(5), Some(9)), contact(Body::Wall(1), None)] {
+            assert_eq!(bytes(&c).len(), 14 * 8);
+            assert_eq!(round_trip(&c), c);
+        }
+        assert_eq!(bytes(&contact(Body::Wall(1), None))[24..32], (-1i64).to_le_bytes());
+    }
+
+    /// A side's points carry only their stencil's entries; the others read
+    /// back as none.
+    #[test]
+    fn contact_sides() {
+        let mut nodes = [u32::MAX; MAX_STENCIL];
+        nodes[..3].copy_from_slice(&[0, u32::MAX, 1]);
+        let side = ContactSide {
+            grain: 7,
+            center: Vec2::new(1e-2, 2e-2),
+            nodes: (0..2)
+                .map(|k| SideNode {
+                    active: 10 + k,
+                    node: [k as i64, -1],
+                    mass: 0.5,
+                    mass_gradient: Vec2::new(1.0, -2.0),
+                })
+                .collect(),
+            points: vec![SidePoint { end: Vec2::new(3.0, 4.0), half_size: 0.25, nodes, len: 3 }],
+        };
+        assert_eq!(bytes(&side).len(), (1 + 2 + 1 + 2 * 6 + 1 + 3 + 1 + 3) * 8);
+        assert_eq!(round_trip(&side), side);
+    }
+
+    /// Compliance rows go with their columns sorted by pair, whatever the
+    /// map's order, so equal rows make equal messages.
+    #[test]
+    fn block_rows() {
+        let keys = [(4, Body::Wall(0)), (1, Body::Grain(4)), (4, Body::Grain(6))];
+        let rows = BlockRows {
+            columns: keys.iter().enumerate().map(|(k, &key)| (key, 2 * k)).collect(),
+            width: 6,
+            own: 2,
+            rows: (0..12).map(|k| k as f64 * 0.5).collect(),
+        };
+        let reversed = BlockRows {
+            columns: keys.iter().enumerate().rev().map(|(k, &key)| (key, 2 * k)).collect(),
+            ..rows.clone()
+        };
+        assert_eq!(bytes(&rows), bytes(&reversed));
+        let first_key = &bytes(&rows)[3 * 8..5 * 8];
+        assert_eq!(first_key, bytes(&(1usize, Body::Grain(4))));
+        let back = round_trip(&((4usize, Body::Grain(6)), rows.clone()));
+        assert_eq!(back.0, (4, Body::Grain(6)));
+        assert_eq!((back.1.columns, back.1.width, back.1.own, back.1.rows), (rows.columns, 6, 2, rows.rows));
+    }
+
+    /// A message is its items back to back.
+    #[test]
+    fn messages() {
+        let items =
+            vec![(0usize, Window { lower: [-2, 3], shape: [4, 5] }), (3, Window { lower: [0, 0], shape: [0, 0] })];
+        let mut w = Writer::default();
+        items.iter().for_each(|x| x.write(&mut w));
+        let b = w.into_bytes();
+        assert_eq!(b.len(), 2 * 5 * 8);
+        assert_eq!(decode::<(usize, Window)>(&b), items);
+        assert!(decode::<f64>(&[]).is_empty());
+    }
+}
