@@ -9,7 +9,9 @@
 //! contact-side data: β's nodes and surface points near α
 //! (`ContactSide`), β's nodal velocities at the pair's contact nodes and the
 //! rows of β's compliance; β's owner receives the pair's contact nodes and
-//! forces. With one rank (`Serial`) this is the same code.
+//! forces. Each of those exchanges is a named function of
+//! `parallel::phases`, which says who sends what to whom and in what order.
+//! With one rank (`Serial`) this is the same code.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
