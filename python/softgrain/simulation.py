@@ -517,7 +517,7 @@ class Simulation:
             try:
                 unstable = svk_instability(self.scenario, self.model.points())
             except Exception as again:  # the diagnosis must not hide the failure it explains
-                unstable = f"(the material points could not be checked for Saint-Venant–Kirchhoff's instability: {again})"
+                unstable = f"(the points could not be checked for Saint-Venant–Kirchhoff's instability: {again})"
             if unstable:
                 message += "\n" + unstable
         try:

@@ -36,9 +36,9 @@ def test_svk_failure_names_the_material_instability_from_the_state():
     q = acoustic_minimum(pts["F"], 100e6, 1.5e6)
     lost = int(np.sum(q <= 0))
     assert lost > 0
-    found = re.search(r"grain 0 is Saint-Venant–Kirchhoff \(λ = 100 MPa, μ = 1\.5 MPa\), a law that loses stability "
-                      r"in compression, and its material points are past it: (\d+) of (\d+) have lost strong "
-                      r"ellipticity \(the acoustic tensor's smallest eigenvalue is (-[\d.]+) μ", message)  # fmt: skip
+    found = re.search(r"grain 0 is Saint-Venant–Kirchhoff \(λ = 100 MPa, μ = 1\.5 MPa\), a law that loses "
+                      r"stability in compression, and its material points are past it: (\d+) of (\d+) have lost "
+                      r"strong ellipticity \(the acoustic tensor's smallest eigenvalue is (-[\d.]+) μ", message)
     assert found, message
     assert int(found[1]) == lost and int(found[2]) == len(q)
     assert float(found[3]) == pytest.approx(q.min() / 1.5e6, abs=0.005)
