@@ -34,7 +34,52 @@ class OutputError(SoftgrainError):
 
 
 class SolverError(SoftgrainError):
-    """A step failed (Newton or contact non-convergence, J <= 0, NaN)."""
+    """A step failed (Newton or contact non-convergence, J <= 0, NaN). The core's failures
+    come as one subclass per kind (below), which crates/py/src/errors.rs maps them to."""
+
+
+class NewtonNotConverged(SolverError):
+    """Newton did not converge for a grain in solver.newton_max_iterations."""
+
+
+class NonPositiveJacobian(SolverError):
+    """A material point would be inverted (J = det F <= 0)."""
+
+
+class NotFinite(SolverError):
+    """A residual, increment or energy of a grain is NaN or infinite."""
+
+
+class FactorisationFailed(SolverError):
+    """A grain's tangent could not be factorised."""
+
+
+class ContactNotConverged(SolverError):
+    """The contact iteration did not converge in solver.contact_max_iterations."""
+
+
+class NoDualAscent(SolverError):
+    """The frictionless contact update could not raise the dual function."""
+
+
+class NoResidualDecrease(SolverError):
+    """The frictional contact update could not lower the natural residual."""
+
+
+class StepTooLarge(SolverError):
+    """A material point would move more than time.max_cell_fraction cells."""
+
+
+class OtherRankFailed(SolverError):
+    """The step failed on another MPI rank, which reports why."""
+
+
+class CommunicationFailed(SolverError):
+    """Moving data between MPI ranks failed."""
+
+
+class StepInterrupted(SolverError):
+    """A signal stopped the step before its end; the model is as it was."""
 
 
 class CheckpointError(OutputError):

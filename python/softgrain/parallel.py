@@ -31,14 +31,12 @@ from typing import Any, Callable
 import numpy as np
 
 from .balance import balance, bisection, imbalance
-from .errors import SoftgrainError, SolverError
+from . import errors
+from .errors import OtherRankFailed, SoftgrainError, SolverError
 
 
 class DistributionError(SoftgrainError):
     """A run that cannot be distributed over this many processes."""
-
-#: The message by which the native step tells a rank that another one failed.
-ANOTHER_RANK_FAILED = "another rank failed"
 
 #: Environment variables that say how many processes an MPI launcher started (MPICH's hydra and
 #: other PMI launchers; Open MPI), read before mpi4py is imported.
@@ -371,13 +369,15 @@ class DistributedModel:
         try:
             report = self.native.step(comm)
         except SolverError as e:
-            failure = str(e)
+            failure = e
         finally:
             comm.end_step()
         if failure is not None:
-            messages = comm.gather_objects(failure)
-            real = [m for m in messages if not m.startswith(ANOTHER_RANK_FAILED)]
-            raise SolverError("\n".join(dict.fromkeys(real)) if real else failure)
+            failures = comm.gather_objects((type(failure).__name__, str(failure)))
+            real = [(kind, message) for kind, message in failures if kind != OtherRankFailed.__name__]
+            if not real:
+                raise failure
+            raise getattr(errors, real[0][0])("\n".join(dict.fromkeys(message for _, message in real)))
         return report
 
     def set_state(self, time, step, points_per_grain, x, v, B, F, contacts) -> None:  # noqa: N803

@@ -505,8 +505,9 @@ class Simulation:
     def _fail(
         self, error: SolverError, checkpoint, stop_outputs: Callable[[], None], dt: float, in_solver: bool = False
     ) -> NoReturn:
-        """Raise the SolverError of a failed step that is not retried, after writing the
-        outputs (and checkpoint) of the last good state. ``dt``: the Δt the step failed at;
+        """Raise the SolverError of a failed step that is not retried (of the failure's own
+        class, :mod:`softgrain.errors`), after writing the outputs (and checkpoint) of the last
+        good state. ``dt``: the Δt the step failed at;
         ``in_solver``: the solver failed it, at the smallest Δt the retries allow."""
         good, t = self.model.step_count, self.model.time
         message = f"step {good + 1} (t = {t:.6g} to {t + dt:.6g} s) failed: {error}"
@@ -527,7 +528,7 @@ class Simulation:
         else:
             if checkpoint is not None:
                 message += f"\nthe last good state (step {good}, t = {t:.6g} s) is in {checkpoint}"
-        raise SolverError(message) from None
+        raise type(error)(message) from None
 
 
 class StopRequest:
