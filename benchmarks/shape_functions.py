@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from softgrain.config import load_scenario  # noqa: E402
-from softgrain.plot import force_displacement  # noqa: E402
+from softgrain.measures import force_displacement  # noqa: E402
 from softgrain.simulation import Simulation  # noqa: E402
 from tests.verification.fe_disk import plate_force  # noqa: E402
 

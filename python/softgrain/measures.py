@@ -1,7 +1,9 @@
 """The quantities of the compaction study (paper §6.2, DESIGN.md §1), as pure
 functions of the current state: packing fraction, strains, applied stress,
 coordination numbers with and without rattlers, and the spread of the
-material points' strain and volume change.
+material points' strain and volume change; and of the single-grain study
+(§6.1), the plates' force against the centre's displacement from a series
+(:func:`force_displacement`).
 
 The box is the rectangle bounded by four axis-aligned walls (normals +x, −x,
 +y, −y); the quantities that need it are NaN in a scenario without one.
@@ -18,6 +20,9 @@ COLUMNS = (
     "phi", "vertical_strain", "log_volume_ratio", "stress", "stress_over_pwave",
     "coordination_number_no_rattlers", "gamma_eq_std", "gamma_eq_exkurt", "J_std", "J_exkurt",
 )  # fmt: skip
+
+#: Columns of series.csv that :func:`force_displacement` reads (a single grain between plates).
+FORCE_DISPLACEMENT_COLUMNS = ("top_wall_displacement", "top_wall_force_y", "bottom_wall_force_y")
 
 #: A grain with fewer contacts than this (grains and walls counted) is a rattler: a
 #: frictionless disk is held only by d + 1 = 3 contacts or more (O'Hern, Silbert, Liu &
@@ -153,3 +158,27 @@ def compaction_row(
     row["gamma_eq_std"], row["gamma_eq_exkurt"] = weighted_moments(points["gamma_eq"], vol0)
     row["J_std"], row["J_exkurt"] = weighted_moments(points["J"], vol0)
     return row
+
+
+def force_displacement(series: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Centre displacement d (m) and plate force F (N/m) from first contact on.
+
+    F = (top_wall_force_y − bottom_wall_force_y)/2, the mean of the two plates'
+    force magnitudes under compression (forces exerted by the grain, positive
+    upwards). d = (top_wall_displacement − δ0)/2, half the top plate's travel
+    (the bottom plate is fixed) since δ0, its travel at the first row with F > 0:
+    node-based contact acts up to one cell before geometric contact, so d is
+    counted from the first force. Rows before that are dropped; no contact gives
+    empty arrays. ValueError naming any missing column.
+    """
+    missing = [c for c in FORCE_DISPLACEMENT_COLUMNS if c not in series]
+    if missing:
+        raise ValueError(f"series lacks columns {missing}")
+    force = (np.asarray(series["top_wall_force_y"], float)
+             - np.asarray(series["bottom_wall_force_y"], float)) / 2
+    disp = np.asarray(series["top_wall_displacement"], float)
+    touching = np.flatnonzero(force > 0)
+    if touching.size == 0:
+        return np.zeros(0), np.zeros(0)
+    i0 = touching[0]
+    return (disp[i0:] - disp[i0]) / 2, force[i0:]

@@ -5,7 +5,8 @@ Single-grain runs (§6.1):
 * ``fig7_force_displacement.png`` — paper Fig. 7: the plates' force against the
   displacement of the grain centre, dimensionless (F/(E* D) against d/D) so that
   runs of different moduli overlay, with the paper's line eq. (19) and the
-  classical solution (:mod:`softgrain.reference`).
+  classical solution (:mod:`softgrain.reference`); d and F from the series by
+  :func:`softgrain.measures.force_displacement`.
 * ``fig9_stress_strain.png`` — paper Fig. 9: mean S_yy against mean γ_yy.
 
 Compaction runs (§6.2; a run is one when its series has a ``phi`` column with a
@@ -47,12 +48,13 @@ from matplotlib.figure import Figure
 from softgrain import analysis, reference
 from softgrain.errors import OutputError
 from softgrain.io import atomic_write_bytes, read_series
+from softgrain.measures import FORCE_DISPLACEMENT_COLUMNS, force_displacement
 
 log = logging.getLogger(__name__)
 
 FIG7 = "fig7_force_displacement.png"
 FIG9 = "fig9_stress_strain.png"
-FIG7_COLUMNS = ("top_wall_displacement", "top_wall_force_y", "bottom_wall_force_y")
+FIG7_COLUMNS = FORCE_DISPLACEMENT_COLUMNS
 FIG9_COLUMNS = ("gamma_yy_mean", "S_yy_mean")
 FIG10 = "fig10_snapshots.png"
 FIG11 = "fig11_strain.png"
@@ -112,30 +114,6 @@ def load_run(run_dir: str | Path) -> Run:
             f"{scenario_path}: the figures need [[grain]] diameter and material, and that "
             f"[[material]]'s name, model, lambda and mu (missing: {e!s})"
         ) from e
-
-
-def force_displacement(series: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Centre displacement d (m) and plate force F (N/m) from first contact on.
-
-    F = (top_wall_force_y − bottom_wall_force_y)/2, the mean of the two plates'
-    force magnitudes under compression (forces exerted by the grain, positive
-    upwards). d = (top_wall_displacement − δ0)/2, half the top plate's travel
-    (the bottom plate is fixed) since δ0, its travel at the first row with F > 0:
-    node-based contact acts up to one cell before geometric contact, so d is
-    counted from the first force. Rows before that are dropped; no contact gives
-    empty arrays. ValueError naming any missing column.
-    """
-    missing = [c for c in FIG7_COLUMNS if c not in series]
-    if missing:
-        raise ValueError(f"series lacks columns {missing}")
-    force = (np.asarray(series["top_wall_force_y"], float)
-             - np.asarray(series["bottom_wall_force_y"], float)) / 2
-    disp = np.asarray(series["top_wall_displacement"], float)
-    touching = np.flatnonzero(force > 0)
-    if touching.size == 0:
-        return np.zeros(0), np.zeros(0)
-    i0 = touching[0]
-    return (disp[i0:] - disp[i0]) / 2, force[i0:]
 
 
 def _save(fig: Figure, path: Path) -> Path:

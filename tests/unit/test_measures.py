@@ -1,4 +1,5 @@
-"""The compaction measures (softgrain.measures) on hand-made states.
+"""The measures (softgrain.measures) on hand-made states: the compaction study's, and
+the single grain's plate force against displacement.
 
 References: scipy.stats for the moments (equal weights must agree to
 round-off), hand-counted contact networks for the rattler removal, and the
@@ -16,6 +17,7 @@ from softgrain.measures import (
     coordination_without_rattlers,
     rattlers,
     find_box,
+    force_displacement,
     weighted_moments,
 )
 
@@ -114,3 +116,25 @@ def test_no_box_gives_nan_for_box_quantities():
                        grain_volume=1.0, initial_grain_volume=1.0, pwave_modulus=1.0, points=points,
                        contacts=contacts([], []), n_grains=2)  # fmt: skip
     assert np.isnan(r["phi"]) and np.isnan(r["stress"]) and r["log_volume_ratio"] == 0.0
+
+
+def test_force_displacement_from_first_contact():
+    top = np.array([0.0, 1.0, 2.0, 3.0, 5.0])
+    force = np.array([0.0, 0.0, 4.0, 6.0, 10.0])
+    series = {"top_wall_displacement": top, "top_wall_force_y": force,
+              "bottom_wall_force_y": -force}
+    d, F = force_displacement(series)
+    np.testing.assert_array_equal(d, [0.0, 0.5, 1.5])  # (travel − travel at first F > 0)/2
+    np.testing.assert_array_equal(F, [4.0, 6.0, 10.0])
+    # F is the mean of the two plates' magnitudes
+    d, F = force_displacement({**series, "bottom_wall_force_y": -force / 2})
+    np.testing.assert_array_equal(F, [3.0, 4.5, 7.5])
+
+
+def test_force_displacement_no_contact_and_missing_columns():
+    zero = np.zeros(3)
+    d, F = force_displacement({"top_wall_displacement": zero, "top_wall_force_y": zero,
+                               "bottom_wall_force_y": zero})
+    assert d.size == 0 and F.size == 0
+    with pytest.raises(ValueError, match="bottom_wall_force_y"):
+        force_displacement({"top_wall_displacement": zero, "top_wall_force_y": zero})

@@ -57,28 +57,6 @@ def _assert_png(path):
     assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100 and img.shape[2] in (3, 4)
 
 
-def test_force_displacement_from_first_contact():
-    top = np.array([0.0, 1.0, 2.0, 3.0, 5.0])
-    force = np.array([0.0, 0.0, 4.0, 6.0, 10.0])
-    series = {"top_wall_displacement": top, "top_wall_force_y": force,
-              "bottom_wall_force_y": -force}
-    d, F = plot.force_displacement(series)
-    np.testing.assert_array_equal(d, [0.0, 0.5, 1.5])  # (travel − travel at first F > 0)/2
-    np.testing.assert_array_equal(F, [4.0, 6.0, 10.0])
-    # F is the mean of the two plates' magnitudes
-    d, F = plot.force_displacement({**series, "bottom_wall_force_y": -force / 2})
-    np.testing.assert_array_equal(F, [3.0, 4.5, 7.5])
-
-
-def test_force_displacement_no_contact_and_missing_columns():
-    zero = np.zeros(3)
-    d, F = plot.force_displacement({"top_wall_displacement": zero, "top_wall_force_y": zero,
-                                    "bottom_wall_force_y": zero})
-    assert d.size == 0 and F.size == 0
-    with pytest.raises(ValueError, match="bottom_wall_force_y"):
-        plot.force_displacement({"top_wall_displacement": zero, "top_wall_force_y": zero})
-
-
 def test_plot_runs_writes_both_figures(tmp_path):
     a = _make_run(tmp_path / "svk", "saint_venant_kirchhoff", 100e6)
     b = _make_run(tmp_path / "nh", "neo_hookean", 3e6, gap=2e-4)

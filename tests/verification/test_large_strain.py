@@ -5,7 +5,7 @@ file, apart from `test_single_grain.py`, so that the two run on different test w
 import numpy as np
 
 from softgrain.config import load_scenario
-from softgrain.plot import force_displacement
+from softgrain.measures import force_displacement
 from softgrain.simulation import run
 
 from ..conftest import DEMO

@@ -5,7 +5,7 @@ Reference: the classical small-strain solution for an elastic cylinder
 compressed between two rigid plates (Johnson, *Contact Mechanics*, 1985;
 Puttock & Thwaite, 1969), δ = (2P/πE*)(2 ln(4R/b) − 1), b = √(4PR/πE*), with
 δ = 2d the approach of the plates and d the displacement of the centre,
-measured from first contact (`softgrain.plot.force_displacement`: the first
+measured from first contact (`softgrain.measures.force_displacement`: the first
 output row with a plate force; gap-based detection starts contact when the
 material touches). F is the mean of the two plate forces, averaged over
 windows of ±0.004 D in d so that the grain's rocking between the plates
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from softgrain.config import load_scenario
-from softgrain.plot import force_displacement
+from softgrain.measures import force_displacement
 from softgrain.reference import cylinder_plates_force
 from softgrain.simulation import run
 

@@ -7,7 +7,7 @@ than half a window and the windows' means differ by 12–25 % from 25 µs
 (λ = 0 … 100 MPa): 100 µs is the largest Δt this measure can check.
 
 Reference: convergence in Δt. The curve is F against d (the plate force against the centre
-displacement from first contact, `softgrain.plot.force_displacement`), averaged over
+displacement from first contact, `softgrain.measures.force_displacement`), averaged over
 windows of ±0.004 D at d/D = 0.01 … 0.05 as in test_single_grain.py, so that the grain's
 rocking between the plates averages out. Backward Euler damps that rocking and the elastic
 waves at first order in Δt, so the curves approach each other as Δt halves.
@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from softgrain.config import load_scenario
-from softgrain.plot import force_displacement
+from softgrain.measures import force_displacement
 from softgrain.simulation import run
 
 from ..conftest import ROOT
