@@ -22,7 +22,9 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 
 from softgrain import config
-from softgrain.config import CSV_NUMBER, MAX_LISTED, MISSING, GrainConfig, PackingConfig, load_scenario
+from softgrain.config import (
+    CSV_NUMBER, MAX_LISTED, MISSING, PACKING_CHUNK_CHARS, GrainConfig, PackingConfig, load_scenario,
+)  # fmt: skip
 from softgrain.errors import ScenarioError
 
 from .test_bad_input import FUZZ, packing_files
@@ -261,29 +263,31 @@ def edit_line(path, line: int, text: str) -> None:
     path.write_text("\n".join(lines))
 
 
-def test_a_hundred_thousand_rows_with_one_bad_are_refused_with_its_message(tmp_path):
-    """10^5 rows (every check on arrays, the messages those of a small file): one grain behind the
-    top wall, then one cell that is not a CSV number, then one row of four fields."""
+def test_twenty_thousand_rows_with_one_bad_are_refused_with_its_message(tmp_path):
+    """2 × 10^4 rows (more than one chunk of PACKING_CHUNK_CHARS; every check on arrays, the messages
+    those of a small file): one grain behind the top wall, then one cell that is not a CSV number,
+    then one row of four fields."""
     pack = tmp_path / "pack.csv"
-    side = lattice_file(pack, 100_000)
+    side = lattice_file(pack, 20_000)
+    assert pack.stat().st_size > PACKING_CHUNK_CHARS
     path = box_scenario(tmp_path, side)
-    assert len(load_scenario(path).grains) == 100_000
-    edit_line(pack, 50_002, f"{side / 2!r},{side + 5e-4!r},0.00095")
+    assert len(load_scenario(path).grains) == 20_000
+    edit_line(pack, 10_002, f"{side / 2!r},{side + 5e-4!r},0.00095")
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
     (key, value, allowed), = info.value.problems
-    assert key == f"{pack}:50002" and value == (side / 2, side + 5e-4)
-    assert allowed == (f"the grain of {pack}:50002 is behind wall 'top': signed distance of the centre from the "
+    assert key == f"{pack}:10002" and value == (side / 2, side + 5e-4)
+    assert allowed == (f"the grain of {pack}:10002 is behind wall 'top': signed distance of the centre from the "
                        "wall -0.0005 m must be >= the radius 0.000475 m")  # fmt: skip
-    edit_line(pack, 50_002, "0.0_05,0.01,0.00095")
+    edit_line(pack, 10_002, "0.0_05,0.01,0.00095")
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
-    assert info.value.problems == [(f"{pack}:50002.x", "0.0_05", f"column 'x' of {pack}, line 50002: expected a "
+    assert info.value.problems == [(f"{pack}:10002.x", "0.0_05", f"column 'x' of {pack}, line 10002: expected a "
                                     "finite number (m)")]  # fmt: skip
-    edit_line(pack, 99_999, "0.01,0.01,0.00095,grain")
+    edit_line(pack, 19_999, "0.01,0.01,0.00095,grain")
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
-    assert [k for k, _, _ in info.value.problems] == [f"{pack}:50002.x", f"{pack}:99999"]
+    assert [k for k, _, _ in info.value.problems] == [f"{pack}:10002.x", f"{pack}:19999"]
     assert info.value.problems[1][2] == "4 fields, the header has 3 (x,y,diameter)"
 
 
