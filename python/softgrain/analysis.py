@@ -1,6 +1,7 @@
 """The fitted numbers of the compaction study (paper §6.2, DESIGN.md §1) from a run directory.
 
-:func:`analyse` reads ``series.csv`` and ``scenario.toml`` of a compaction run and
+:func:`analyse` reads ``series.csv`` and ``scenario.toml`` of a compaction run
+(:class:`softgrain.rundir.RunDir`, the reader ``softgrain plot`` shares) and
 returns a flat, JSON-ready dict:
 
 * **the jamming point** Φ0 (:data:`JAMMING_CRITERION`): the first row of the
@@ -59,9 +60,9 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import OptimizeWarning, curve_fit
 
-from softgrain.config import load_scenario
 from softgrain.errors import OutputError
-from softgrain.io import atomic_write_text, read_series
+from softgrain.io import atomic_write_text
+from softgrain.rundir import RunDir
 from softgrain.stops import stop_conditions
 
 #: σ/M_p above which a row counts as loaded (with Z > 0, see JAMMING_CRITERION).
@@ -293,15 +294,14 @@ def analyse(run_dir: str | Path) -> dict:
     OutputError if ``series.csv`` is missing or unreadable; ScenarioError if
     ``scenario.toml`` is missing or invalid.
     """
-    run_dir = Path(run_dir)
-    series_path = run_dir / "series.csv"
-    if not series_path.is_file():
-        raise OutputError(f"run directory {run_dir} has no series.csv; is it a softgrain run?")
-    scenario_path = run_dir / "scenario.toml"
-    if not scenario_path.is_file():
-        raise OutputError(f"run directory {run_dir} has no scenario.toml; is it a softgrain run?")
-    series = read_series(series_path)
-    scenario = load_scenario(scenario_path)
+    return analyse_run(RunDir.open(run_dir, scenario=True))
+
+
+def analyse_run(run: RunDir) -> dict:
+    """:func:`analyse` of a run directory already opened (:class:`softgrain.rundir.RunDir`)."""
+    run_dir = run.path
+    series = run.series
+    scenario = run.scenario()
     material = scenario.materials[0]
     out = analyse_series(series, float(material.lam), float(material.mu), run_dir)
     out["material"], out["model"] = material.name, material.model

@@ -1,4 +1,5 @@
-"""The paper's figures from run directories (each: ``series.csv`` + ``scenario.toml``).
+"""The paper's figures from run directories (each: ``series.csv`` + ``scenario.toml``, read by
+:class:`softgrain.rundir.RunDir`, the reader :mod:`softgrain.analysis` shares).
 
 Single-grain runs (§6.1):
 
@@ -36,8 +37,6 @@ from __future__ import annotations
 import io
 import logging
 import math
-import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,8 +46,9 @@ from matplotlib.figure import Figure
 
 from softgrain import analysis, reference
 from softgrain.errors import OutputError
-from softgrain.io import atomic_write_bytes, read_series
+from softgrain.io import atomic_write_bytes
 from softgrain.measures import FORCE_DISPLACEMENT_COLUMNS, force_displacement
+from softgrain.rundir import RunDir, read_points_frame
 
 log = logging.getLogger(__name__)
 
@@ -93,25 +93,20 @@ class Run:
 def load_run(run_dir: str | Path) -> Run:
     """Read ``series.csv`` and ``scenario.toml`` of a run; OutputError if either is missing
     or the scenario lacks the first grain's diameter or its material's model/λ/μ."""
-    run_dir = Path(run_dir)
-    series_path, scenario_path = run_dir / "series.csv", run_dir / "scenario.toml"
-    if not series_path.is_file():
-        raise OutputError(f"run directory {run_dir} has no series.csv; is it a softgrain run?")
-    series = read_series(series_path)
-    try:
-        scenario = tomllib.loads(scenario_path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise OutputError(f"cannot read {scenario_path}: {e.strerror or e}") from e
-    except tomllib.TOMLDecodeError as e:
-        raise OutputError(f"{scenario_path} is not valid TOML: {e}") from e
+    return _single_grain_run(RunDir.open(run_dir))
+
+
+def _single_grain_run(run: RunDir) -> Run:
+    series = run.series
+    scenario = run.scenario_table()
     try:
         grain = scenario["grain"][0]
         material = next(m for m in scenario["material"] if m["name"] == grain["material"])
-        return Run(run_dir, series, str(material["model"]), float(material["lambda"]),
+        return Run(run.path, series, str(material["model"]), float(material["lambda"]),
                    float(material["mu"]), float(grain["diameter"]))
     except (KeyError, IndexError, TypeError, StopIteration) as e:
         raise OutputError(
-            f"{scenario_path}: the figures need [[grain]] diameter and material, and that "
+            f"{run.scenario_path}: the figures need [[grain]] diameter and material, and that "
             f"[[material]]'s name, model, lambda and mu (missing: {e!s})"
         ) from e
 
@@ -216,13 +211,8 @@ class CompactionRun:
         return np.asarray(self.series[name], float)
 
     def frames(self) -> dict[int, Path]:
-        """``frames/points_<step>.vtu`` by step."""
-        found = {}
-        for p in (self.path / "frames").glob("points_*.vtu"):
-            m = re.fullmatch(r"points_(\d+)\.vtu", p.name)
-            if m:
-                found[int(m.group(1))] = p
-        return dict(sorted(found.items()))
+        """``frames/points_<step>.vtu`` by step (:meth:`softgrain.rundir.RunDir.frames`)."""
+        return RunDir(self.path).frames()
 
     def phi_at_step(self, step: int) -> float:
         if "step" not in self.series:
@@ -233,9 +223,12 @@ class CompactionRun:
 
 def load_compaction_run(run_dir: str | Path) -> CompactionRun:
     """Series and analysis of a compaction run (OutputError/ScenarioError as :func:`analysis.analyse`)."""
-    run_dir = Path(run_dir)
-    result = analysis.analyse(run_dir)
-    return CompactionRun(run_dir, read_series(run_dir / "series.csv"), result)
+    return _compaction_run(RunDir.open(run_dir, scenario=True))
+
+
+def _compaction_run(run: RunDir) -> CompactionRun:
+    run.require_scenario()
+    return CompactionRun(run.path, run.series, analysis.analyse_run(run))
 
 
 def _label_runs(runs: list[CompactionRun]) -> None:
@@ -243,17 +236,6 @@ def _label_runs(runs: list[CompactionRun]) -> None:
     texts = [f"λ = {r.lam / 1e6:g} MPa" for r in runs]
     for r, text in zip(runs, texts):
         r.label = f"{text} ({r.path.name})" if texts.count(text) > 1 else text
-
-
-def read_points_frame(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Material-point positions (N, 2) and point data of a ``.vtu`` frame (meshio)."""
-    import meshio
-
-    try:
-        mesh = meshio.read(path)
-    except Exception as e:  # meshio raises assorted errors on unreadable files
-        raise OutputError(f"cannot read ParaView frame {path}: {e}") from e
-    return np.asarray(mesh.points)[:, :2], {k: np.asarray(v) for k, v in mesh.point_data.items()}
 
 
 def _finite(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -474,8 +456,12 @@ def plot_compaction(run_dirs: list[str | Path], out_dir: str | Path, *, snapshot
     if not run_dirs:
         raise OutputError("plot_compaction needs at least one run directory")
     runs = [load_compaction_run(d) for d in run_dirs]
+    return _plot_compaction(runs, Path(out_dir), snapshot_field, snapshot_phi, include_initial)
+
+
+def _plot_compaction(runs: list[CompactionRun], out: Path, snapshot_field: str = "gamma_eq",
+                     snapshot_phi: float | None = None, include_initial: bool = True) -> list[Path]:
     _label_runs(runs)
-    out = Path(out_dir)
     _mkdir(out)
     written = [
         _fig10(runs, out / FIG10, snapshot_field, snapshot_phi, include_initial),
@@ -504,21 +490,20 @@ def plot_runs(run_dirs: list[Path], out: Path | None = None) -> list[Path]:
         raise OutputError("plot_runs needs at least one run directory")
     single, compaction = [], []
     for d in run_dirs:
-        d = Path(d)
-        if not (d / "series.csv").is_file():
-            raise OutputError(f"run directory {d} has no series.csv; is it a softgrain run?")
-        (compaction if is_compaction(read_series(d / "series.csv")) else single).append(d)
-    runs = [load_run(d) for d in single]
+        run = RunDir.open(d)
+        (compaction if is_compaction(run.series) else single).append(run)
+    runs = [_single_grain_run(r) for r in single]
     out = Path(out) if out is not None else Path(run_dirs[0])
     _mkdir(out)
     written = []
     if runs:
         written += [_fig7(runs, out / FIG7), _fig9(runs, out / FIG9)]
     if compaction:
-        written += plot_compaction(compaction, out)
-        for d in compaction:
+        compaction_runs = [_compaction_run(r) for r in compaction]
+        written += _plot_compaction(compaction_runs, out)
+        for run in compaction_runs:
             try:
-                written.append(analysis.write_analysis(d))
+                written.append(analysis.write_analysis(run.path, run.result))
             except OutputError as e:
-                log.warning("analysis of %s not written: %s", d, e)
+                log.warning("analysis of %s not written: %s", run.path, e)
     return [p for p in written if p is not None]

@@ -1,0 +1,47 @@
+"""softgrain.rundir: the run-directory reader that `softgrain plot` and `softgrain analyse` share."""
+
+from __future__ import annotations
+
+import pytest
+
+from softgrain.errors import OutputError
+from softgrain.rundir import RunDir, read_points_frame
+from tests.unit.test_analysis import make_compaction_run, write_frame
+
+
+def test_open_checks_the_files_before_reading(tmp_path):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(OutputError, match=r"has no series\.csv; is it a softgrain run\?"):
+        RunDir.open(tmp_path / "empty")
+    run = make_compaction_run(tmp_path / "run", 3e6, frames=False)
+    (run / "scenario.toml").unlink()
+    assert RunDir.open(run).path == run  # the scenario is needed only with scenario=True
+    with pytest.raises(OutputError, match=r"has no scenario\.toml; is it a softgrain run\?"):
+        RunDir.open(run, scenario=True)
+    with pytest.raises(OutputError, match="cannot read"):
+        RunDir.open(run).scenario_table()
+
+
+def test_series_scenario_and_frames(tmp_path):
+    path = make_compaction_run(tmp_path / "run", 3e6)
+    run = RunDir.open(path, scenario=True)
+    assert run.series is run.series and "phi" in run.series  # read once
+    assert run.scenario_table()["material"][0]["lambda"] == run.scenario().materials[0].lam == 3e6
+    frames = run.frames()
+    assert list(frames) == sorted(frames) and len(frames) >= 2
+    assert all(p.parent == path / "frames" and int(p.stem.removeprefix("points_")) == s for s, p in frames.items())
+    (path / "frames" / "points_x.vtu").write_text("")  # not a frame's name: ignored
+    assert run.frames() == frames
+    assert RunDir(tmp_path / "nothing").frames() == {}
+
+
+def test_bad_toml_and_frame(tmp_path):
+    path = make_compaction_run(tmp_path / "run", 3e6, frames=False)
+    (path / "scenario.toml").write_text("x = [")
+    with pytest.raises(OutputError, match="is not valid TOML"):
+        RunDir.open(path).scenario_table()
+    write_frame(tmp_path / "f.vtu", 0.1)
+    x, data = read_points_frame(tmp_path / "f.vtu")
+    assert x.shape == (len(data["J"]), 2)
+    with pytest.raises(OutputError, match="cannot read ParaView frame"):
+        read_points_frame(tmp_path / "missing.vtu")
