@@ -1,18 +1,6 @@
-"""The paper's figures from run directories (each: ``series.csv`` + ``scenario.toml``, read by
-:class:`softgrain.rundir.RunDir`, the reader :mod:`softgrain.analysis` shares).
-
-Single-grain runs (§6.1):
-
-* ``fig7_force_displacement.png`` — paper Fig. 7: the plates' force against the
-  displacement of the grain centre, dimensionless (F/(E* D) against d/D) so that
-  runs of different moduli overlay, with the paper's line eq. (19) and the
-  classical solution (:mod:`softgrain.reference`); d and F from the series by
-  :func:`softgrain.measures.force_displacement`.
-* ``fig9_stress_strain.png`` — paper Fig. 9: mean S_yy against mean γ_yy.
-
-Compaction runs (§6.2; a run is one when its series has a ``phi`` column with a
-finite value), overlaid with a legend by λ (:func:`plot_compaction`), the fitted
-numbers from :mod:`softgrain.analysis`:
+"""The compaction figures (paper §6.2) of one or more runs, overlaid with a legend by λ
+(:func:`plot_compaction`), the fitted numbers from :mod:`softgrain.analysis`. A run is a
+compaction when its series has a ``phi`` column with a finite value (:func:`is_compaction`).
 
 * ``fig10_snapshots.png`` — Fig. 10: the material points of the first run's
   first frame and of each run's last frame (or the frame nearest a chosen Φ),
@@ -24,38 +12,22 @@ numbers from :mod:`softgrain.analysis`:
 * ``fig13_stress.png`` — Fig. 13: σ/M_p against Φ with the fitted eq. (23);
 * ``fig14_gamma_eq.png``, ``fig15_jacobian.png`` — Figs. 14–15: standard
   deviation and excess kurtosis of γ_eq and of J against Φ.
-
-:func:`plot_runs` (the ``softgrain plot`` command) picks the figures by the kind
-of each run and, for compaction runs, also writes each run's ``analysis.json``.
-
-Matplotlib is used through :class:`matplotlib.figure.Figure` and the Agg canvas
-only (no pyplot, nothing is shown); PNGs are written atomically.
 """
 
 from __future__ import annotations
 
-import io
-import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from softgrain import analysis, reference
+from softgrain import analysis
 from softgrain.errors import OutputError
-from softgrain.io import atomic_write_bytes
-from softgrain.measures import FORCE_DISPLACEMENT_COLUMNS, force_displacement
+from softgrain.plot._common import log, make_dir, save, with_columns
 from softgrain.rundir import RunDir, read_points_frame
 
-log = logging.getLogger(__name__)
-
-FIG7 = "fig7_force_displacement.png"
-FIG9 = "fig9_stress_strain.png"
-FIG7_COLUMNS = FORCE_DISPLACEMENT_COLUMNS
-FIG9_COLUMNS = ("gamma_yy_mean", "S_yy_mean")
 FIG10 = "fig10_snapshots.png"
 FIG11 = "fig11_strain.png"
 FIG12 = "fig12_coordination.png"
@@ -70,125 +42,6 @@ FIG15_COLUMNS = ("phi", "J_std", "J_exkurt")
 SNAPSHOT_FIELDS = {"gamma_eq": r"$\gamma_{eq}$ (equivalent strain, eq. 24)", "J": r"$J = \det F$"}
 
 
-@dataclass
-class Run:
-    """One run directory's series and the single grain's material and size."""
-
-    path: Path
-    series: dict[str, np.ndarray]
-    model: str
-    lam: float  # Pa
-    mu: float  # Pa
-    diameter: float  # m
-
-    @property
-    def label(self) -> str:
-        return f"{self.model}, λ = {self.lam / 1e6:g} MPa"
-
-    @property
-    def e_star(self) -> float:
-        return reference.e_star(self.lam, self.mu)
-
-
-def load_run(run_dir: str | Path) -> Run:
-    """Read ``series.csv`` and ``scenario.toml`` of a run; OutputError if either is missing
-    or the scenario lacks the first grain's diameter or its material's model/λ/μ."""
-    return _single_grain_run(RunDir.open(run_dir))
-
-
-def _single_grain_run(run: RunDir) -> Run:
-    series = run.series
-    scenario = run.scenario_table()
-    try:
-        grain = scenario["grain"][0]
-        material = next(m for m in scenario["material"] if m["name"] == grain["material"])
-        return Run(run.path, series, str(material["model"]), float(material["lambda"]),
-                   float(material["mu"]), float(grain["diameter"]))
-    except (KeyError, IndexError, TypeError, StopIteration) as e:
-        raise OutputError(
-            f"{run.scenario_path}: the figures need [[grain]] diameter and material, and that "
-            f"[[material]]'s name, model, lambda and mu (missing: {e!s})"
-        ) from e
-
-
-def _save(fig: Figure, path: Path) -> Path:
-    buf = io.BytesIO()
-    FigureCanvasAgg(fig)
-    fig.savefig(buf, format="png", dpi=150)
-    atomic_write_bytes(path, buf.getvalue())
-    return path
-
-
-def _usable(runs: list, columns: tuple[str, ...], figure: str) -> list:
-    """The runs (single-grain or compaction) whose series has every column; the others are logged."""
-    ok = []
-    for run in runs:
-        missing = [c for c in columns if c not in run.series]
-        if missing:
-            log.warning("%s: run %s lacks columns %s; left out", figure, run.path, missing)
-        else:
-            ok.append(run)
-    if not ok:
-        log.warning("%s skipped: no run has the columns %s", figure, list(columns))
-    return ok
-
-
-def _fig7(runs: list[Run], path: Path) -> Path | None:
-    curves = []
-    for run in _usable(runs, FIG7_COLUMNS, FIG7):
-        d, force = force_displacement(run.series)
-        if d.size == 0:
-            log.warning("%s: run %s never touches the plates (F <= 0); left out", FIG7, run.path)
-            continue
-        curves.append((run, d / run.diameter, force / (run.e_star * run.diameter)))
-    if not curves:
-        return None
-    fig = Figure(figsize=(6.4, 4.8))
-    ax = fig.add_subplot()
-    for run, x, y in curves:
-        ax.plot(x, y, label=run.label)
-    # References for the first run's material (in F/(E* D) against d/D they are
-    # in fact the same for every material).
-    first = curves[0][0]
-    scale = first.e_star * first.diameter
-    x_max = max(float(x.max()) for _, x, _ in curves)
-    x_ref = np.linspace(0.0, min(max(x_max, 1e-3), 0.25), 200)
-    d_ref = x_ref * first.diameter
-    ax.plot(x_ref, reference.paper_line_force(d_ref, first.diameter, first.lam, first.mu) / scale,
-            "k--", label=r"paper eq. (19): $F = \frac{\pi}{4}E^* d$")
-    ax.plot(x_ref, reference.cylinder_plates_force(d_ref, first.diameter, first.lam, first.mu)
-            / scale, "k:", label=r"classical (Johnson 1985): $2d = \frac{2F}{\pi E^*}"
-            r"\left(2\ln\frac{2D}{b} - 1\right)$, $b = \sqrt{\frac{2FD}{\pi E^*}}$")
-    ax.set_xlabel("d / D  (d: displacement of the grain centre)")
-    ax.set_ylabel("F / (E* D)\n(F: force per unit length, E* = E/(1−ν²))")
-    ax.set_title("Single grain between two plates (paper Fig. 7)")
-    ax.set_xlim(left=0)
-    ax.set_ylim(bottom=0)
-    ax.legend(fontsize="small")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
-
-
-def _fig9(runs: list[Run], path: Path) -> Path | None:
-    usable = _usable(runs, FIG9_COLUMNS, FIG9)
-    if not usable:
-        return None
-    fig = Figure(figsize=(6.4, 4.8))
-    ax = fig.add_subplot()
-    for run in usable:
-        ax.plot(-np.asarray(run.series["gamma_yy_mean"], float),
-                -np.asarray(run.series["S_yy_mean"], float) / 1e6, label=run.label)
-    ax.set_xlabel(r"$-\gamma_{yy}$  (mean Green–Lagrange strain; compression positive)")
-    ax.set_ylabel("$-S_{yy}$ (MPa)\n(mean second Piola–Kirchhoff stress; compression positive)")
-    ax.set_title("Single grain: stress against strain (paper Fig. 9)")
-    ax.legend(fontsize="small")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return _save(fig, path)
-
-
-# --------------------------------------------------------------------------- compaction (§6.2)
 def is_compaction(series: dict[str, np.ndarray]) -> bool:
     """A compaction series: a ``phi`` column with at least one finite value."""
     return "phi" in series and bool(np.isfinite(np.asarray(series["phi"], float)).any())
@@ -223,10 +76,11 @@ class CompactionRun:
 
 def load_compaction_run(run_dir: str | Path) -> CompactionRun:
     """Series and analysis of a compaction run (OutputError/ScenarioError as :func:`analysis.analyse`)."""
-    return _compaction_run(RunDir.open(run_dir, scenario=True))
+    return compaction_run(RunDir.open(run_dir, scenario=True))
 
 
-def _compaction_run(run: RunDir) -> CompactionRun:
+def compaction_run(run: RunDir) -> CompactionRun:
+    """:func:`load_compaction_run` of a run directory already opened."""
     run.require_scenario()
     return CompactionRun(run.path, run.series, analysis.analyse_run(run))
 
@@ -306,11 +160,11 @@ def _fig10(runs: list[CompactionRun], path: Path, field: str, phi: float | None,
         ax.set_visible(False)
     fig.colorbar(sc, ax=list(axes.flat), label=SNAPSHOT_FIELDS[field], shrink=0.8)
     fig.suptitle("Compaction: material points (paper Fig. 10)")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _fig11(runs: list[CompactionRun], path: Path) -> Path | None:
-    usable = _usable(runs, FIG11_COLUMNS, FIG11)
+    usable = with_columns(runs, FIG11_COLUMNS, FIG11)
     if not usable:
         return None
     fig = Figure(figsize=(11, 4.5))
@@ -332,7 +186,7 @@ def _fig11(runs: list[CompactionRun], path: Path) -> Path | None:
         ax.grid(alpha=0.3)
     fig.suptitle("Compaction: strain and grain volume (paper Fig. 11)")
     fig.tight_layout()
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _fig12(runs: list[CompactionRun], path: Path) -> Path | None:
@@ -365,7 +219,7 @@ def _fig12(runs: list[CompactionRun], path: Path) -> Path | None:
     ax.legend(fontsize="small")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _stress_over_pwave(run: CompactionRun) -> np.ndarray | None:
@@ -409,12 +263,12 @@ def _fig13(runs: list[CompactionRun], path: Path) -> Path | None:
     ax.legend(fontsize="x-small")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _fig_moments(runs: list[CompactionRun], path: Path, columns: tuple[str, str, str],
                  symbol: str, what: str, number: int) -> Path | None:
-    usable = _usable(runs, columns, path.name)
+    usable = with_columns(runs, columns, path.name)
     if not usable:
         return None
     fig = Figure(figsize=(11, 4.5))
@@ -431,14 +285,7 @@ def _fig_moments(runs: list[CompactionRun], path: Path, columns: tuple[str, str,
         ax.grid(alpha=0.3)
     fig.suptitle(f"Distribution of {what} over the material points, volume-weighted (paper Fig. {number})")
     fig.tight_layout()
-    return _save(fig, path)
-
-
-def _mkdir(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise OutputError(f"cannot create figure directory {out}: {e.strerror or e}") from e
+    return save(fig, path)
 
 
 def plot_compaction(run_dirs: list[str | Path], out_dir: str | Path, *, snapshot_field: str = "gamma_eq",
@@ -456,13 +303,14 @@ def plot_compaction(run_dirs: list[str | Path], out_dir: str | Path, *, snapshot
     if not run_dirs:
         raise OutputError("plot_compaction needs at least one run directory")
     runs = [load_compaction_run(d) for d in run_dirs]
-    return _plot_compaction(runs, Path(out_dir), snapshot_field, snapshot_phi, include_initial)
+    return plot_opened(runs, Path(out_dir), snapshot_field, snapshot_phi, include_initial)
 
 
-def _plot_compaction(runs: list[CompactionRun], out: Path, snapshot_field: str = "gamma_eq",
-                     snapshot_phi: float | None = None, include_initial: bool = True) -> list[Path]:
+def plot_opened(runs: list[CompactionRun], out: Path, snapshot_field: str = "gamma_eq",
+                snapshot_phi: float | None = None, include_initial: bool = True) -> list[Path]:
+    """:func:`plot_compaction` of runs already loaded (:func:`compaction_run`)."""
     _label_runs(runs)
-    _mkdir(out)
+    make_dir(out)
     written = [
         _fig10(runs, out / FIG10, snapshot_field, snapshot_phi, include_initial),
         _fig11(runs, out / FIG11),
@@ -471,39 +319,4 @@ def _plot_compaction(runs: list[CompactionRun], out: Path, snapshot_field: str =
         _fig_moments(runs, out / FIG14, FIG14_COLUMNS, r"$\gamma_{eq}$", "the equivalent strain γ_eq", 14),
         _fig_moments(runs, out / FIG15, FIG15_COLUMNS, "J", "the Jacobian J", 15),
     ]
-    return [p for p in written if p is not None]
-
-
-def plot_runs(run_dirs: list[Path], out: Path | None = None) -> list[Path]:
-    """Write the paper's figures for the runs into ``out`` (default: the first run dir).
-
-    Each run is classified by its series (:func:`is_compaction`): single-grain
-    runs get Fig. 7 and Fig. 9, compaction runs Figs. 10–15
-    (:func:`plot_compaction`) and each its ``analysis.json``
-    (:func:`softgrain.analysis.write_analysis`, in its own directory; a failure
-    to write it is logged, not raised). Returns the files written. A figure
-    whose columns no run has is skipped with a logged warning; a run dir
-    without series.csv or with an incomplete scenario.toml raises OutputError
-    (ScenarioError for an invalid compaction scenario).
-    """
-    if not run_dirs:
-        raise OutputError("plot_runs needs at least one run directory")
-    single, compaction = [], []
-    for d in run_dirs:
-        run = RunDir.open(d)
-        (compaction if is_compaction(run.series) else single).append(run)
-    runs = [_single_grain_run(r) for r in single]
-    out = Path(out) if out is not None else Path(run_dirs[0])
-    _mkdir(out)
-    written = []
-    if runs:
-        written += [_fig7(runs, out / FIG7), _fig9(runs, out / FIG9)]
-    if compaction:
-        compaction_runs = [_compaction_run(r) for r in compaction]
-        written += _plot_compaction(compaction_runs, out)
-        for run in compaction_runs:
-            try:
-                written.append(analysis.write_analysis(run.path, run.result))
-            except OutputError as e:
-                log.warning("analysis of %s not written: %s", run.path, e)
     return [p for p in written if p is not None]
