@@ -1,5 +1,5 @@
-"""The ``softgrain`` command line: pack (a DEM packing), run (from a scenario, or ``--restart`` from a
-checkpoint), plot, analyse.
+"""The ``softgrain`` command line: pack (a DEM packing, :mod:`softgrain.pack`; its options, progress
+lines and summary are here), run (from a scenario, or ``--restart`` from a checkpoint), plot, analyse.
 
 Exit codes: 0 the run got to its end (or a restarted one had nothing left to do); 2 an
 invalid scenario, command line, output directory or checkpoint, or a failed step; 128 + the
@@ -21,6 +21,7 @@ import io
 import signal
 import sys
 import tempfile
+import time
 import traceback
 from pathlib import Path
 
@@ -29,6 +30,10 @@ from .errors import OutputError, ScenarioError, SoftgrainError
 
 #: The checkpoint file of a run, in its output directory.
 CHECKPOINT = "checkpoint.h5"
+#: Wall time (s) between the progress lines of ``softgrain pack``.
+PACK_PROGRESS_SECONDS = 1.0
+#: The ``softgrain pack`` options that problems with the packing's parameters name.
+PACK_OPTIONS = {"grains": "--grains", "d_min": "--d-min", "d_max": "--d-max", "aspect": "--aspect", "seed": "--seed"}
 
 
 class UsageError(SoftgrainError):
@@ -343,6 +348,91 @@ def _analyse(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_pack_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``softgrain pack`` options to ``parser`` (a subcommand's parser)."""
+    parser.add_argument("-n", "--n", "--grains", dest="grains", default="300", metavar="N",
+                        help="number of grains (default: 300)")  # fmt: skip
+    parser.add_argument("--d-min", default="2e-3", metavar="M", help="smallest diameter, m (default: 2e-3)")
+    parser.add_argument("--d-max", default="4e-3", metavar="M", help="largest diameter, m (default: 4e-3)")
+    parser.add_argument("--d", nargs=2, metavar=("D_MIN", "D_MAX"),
+                        help="both diameters at once, m (the form of DESIGN.md: --d 2e-3 4e-3)")  # fmt: skip
+    parser.add_argument("--aspect", default="1.0", metavar="W/H", help="box width/height (default: 1)")
+    parser.add_argument("--seed", default="0", metavar="S", help="random seed, integer >= 0 (default: 0)")
+    parser.add_argument("-o", "--output", required=True, metavar="CSV",
+                        help="packing file (x,y,diameter); the sidecar .json is written beside it")  # fmt: skip
+    parser.add_argument("--overwrite", action="store_true", help="replace existing output files")
+
+
+class _PackProgressLines:
+    """A line on stderr every PACK_PROGRESS_SECONDS: the relaxation, where φ_J is bracketed, and once it is,
+    the bisections left and an ETA at the pace of the relaxations so far."""
+
+    def __init__(self, start: float):
+        self.start, self.last = start, start
+
+    def __call__(self, p: pack.PackProgress) -> None:
+        now = time.perf_counter()
+        if now - self.last < PACK_PROGRESS_SECONDS:
+            return
+        self.last = now
+        line = (f"pack: relaxation {p.relaxations + 1} at phi = {p.phi:.6f}, FIRE iteration {p.iteration}, "
+                f"E/N = {p.energy_per_grain:.2e}")  # fmt: skip
+        left = p.relaxations_left()
+        if left is None:
+            line += f"; unjammed up to phi = {p.unjammed:.5f}" if p.unjammed > 0 else ""
+            line += "; phi_J not bracketed yet"
+        else:
+            line += f"; phi_J in ({p.unjammed:.6f}, {p.jammed:.6f}], about {left} relaxations left"
+            if p.relaxations > 0:
+                line += f", ETA {left * (now - self.start) / p.relaxations:.0f} s"
+        print(line, file=sys.stderr, flush=True)
+
+
+def _parse_number(text: object, kind: type) -> object:
+    """``text`` as an int or float when it reads as one, else unchanged (validation then names it)."""
+    if not isinstance(text, str):
+        return text
+    try:
+        return kind(text.strip())
+    except ValueError:
+        return text
+
+
+def run_pack(args: argparse.Namespace) -> int:
+    """``softgrain pack``: validate, pack (:func:`softgrain.pack.pack`), write; a summary on stderr.
+    Returns the exit status 0."""
+    kinds = {"grains": int, "d_min": float, "d_max": float, "aspect": float, "seed": int}
+    if getattr(args, "d", None):
+        args.d_min, args.d_max = args.d
+    given = {name: getattr(args, name) for name in kinds}
+    values = {name: _parse_number(text, kinds[name]) for name, text in given.items()}
+    problems = pack.parameter_problems(**values, keys=PACK_OPTIONS)
+    if problems:  # show each value as typed
+        typed = {PACK_OPTIONS[name]: text for name, text in given.items()}
+        raise ScenarioError([(key, typed[key], allowed) for key, _, allowed in problems], source="softgrain pack")
+    pack.check_output(args.output, args.overwrite)
+    t0 = time.perf_counter()
+    packing = pack.pack(**values, progress=_PackProgressLines(t0))
+    elapsed = time.perf_counter() - t0
+    csv_path, json_path = pack.write_packing(packing, args.output, overwrite=args.overwrite)
+    print(
+        f"packed {packing.n} grains in {elapsed:.1f} s: phi_J = {packing.phi_jammed:.5f}, "
+        f"Z = {packing.mean_contact_number:.3f} ({packing.mean_contact_number_without_rattlers:.3f} without "
+        f"{packing.rattlers} rattler{'' if packing.rattlers == 1 else 's'}), largest overlap {packing.max_overlap:.2e}, "
+        f"shrink factor {packing.shrink_factor!r} -> phi = {packing.phi:.5f}; box {packing.width!r} x "
+        f"{packing.height!r} m\nwrote {csv_path} and {json_path}",
+        file=sys.stderr,
+    )
+    if packing.rattlers > packing.n / 2:
+        print(
+            f"warning: {packing.rattlers} of {packing.n} grains are rattlers: the box "
+            f"({min(packing.width, packing.height):.3g} m across) is too narrow for a two-dimensional packing "
+            "of these grains; use more grains or an aspect closer to 1",
+            file=sys.stderr,
+        )
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="softgrain", description="Soft-grain packings: implicit MPM + contact dynamics")
     sub = p.add_subparsers(dest="command", required=True)
@@ -379,8 +469,8 @@ def parser() -> argparse.ArgumentParser:
         "pack", help="prepare a jammed packing of rigid frictionless disks (DEM): a CSV of x, y, diameter and a "
                      "JSON of the box and the packing's figures",
     )  # fmt: skip
-    pack.add_arguments(pk)
-    pk.set_defaults(func=pack.run_from_args)
+    add_pack_arguments(pk)
+    pk.set_defaults(func=run_pack)
     return p
 
 

@@ -87,20 +87,18 @@ Cost
 API
     :func:`pack` → :class:`Packing`; :func:`write_packing` (and
     :func:`check_output`, :func:`sidecar_path`); :func:`sample_diameters`,
-    :func:`size_cdf`; :func:`overlap_energy`; :func:`validate_parameters`;
-    :func:`add_arguments` / :func:`run_from_args` for the ``pack`` subcommand.
+    :func:`size_cdf`; :func:`overlap_energy`; :func:`validate_parameters`,
+    :func:`parameter_problems`. The ``softgrain pack`` command (its options, progress
+    lines and summary) is in :mod:`softgrain.cli`.
 """
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import math
 import numbers
 import os
-import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -119,11 +117,10 @@ __all__ = [
     "PackProgress",
     "SEPARATION_MARGIN",
     "Packing",
-    "add_arguments",
     "check_output",
     "overlap_energy",
     "pack",
-    "run_from_args",
+    "parameter_problems",
     "sample_diameters",
     "sidecar_path",
     "size_cdf",
@@ -154,9 +151,6 @@ MAX_GRAINS = 1_000_000
 #: was a ZeroDivisionError: its area underflows to 0).
 DIAMETER_RANGE = (1e-9, 1e3)
 MAX_SIZE_RATIO = 100.0
-
-#: Wall time (s) between the progress lines of `softgrain pack`.
-PROGRESS_SECONDS = 1.0
 
 
 @dataclass(frozen=True)
@@ -191,9 +185,8 @@ JAMMING_CRITERION = (
 
 SIZE_LAW = "pdf(d) ~ d^-2 on [d_min, d_max]: equal total grain area per size class (uniform by volume fraction)"
 
-#: Parameter names in problems: the Python keyword, or the command-line option.
-_PYTHON_KEYS = {"grains": "grains", "d_min": "d_min", "d_max": "d_max", "aspect": "aspect", "seed": "seed"}
-_CLI_KEYS = {"grains": "--grains", "d_min": "--d-min", "d_max": "--d-max", "aspect": "--aspect", "seed": "--seed"}
+#: Parameter names in problems: the Python keywords (the command line names its options, `softgrain.cli`).
+PARAMETER_KEYS = {"grains": "grains", "d_min": "d_min", "d_max": "d_max", "aspect": "aspect", "seed": "seed"}
 
 
 # --------------------------------------------------------------------------- parameters
@@ -213,8 +206,10 @@ def _finite(value: object) -> bool:
         return False
 
 
-def _problems(grains: object, d_min: object, d_max: object, aspect: object, seed: object, keys: dict) -> list:
-    """Every problem with the parameters, as ``(key, value, allowed)``."""
+def parameter_problems(grains: object, d_min: object, d_max: object, aspect: object, seed: object,
+                       keys: dict = PARAMETER_KEYS) -> list:
+    """Every problem with the parameters, as ``(key, value, allowed)``, each key named by ``keys``
+    (by parameter: the Python keyword, or the command-line option)."""
     problems = []
     if not _is_integer(grains) or not 1 <= int(grains) <= MAX_GRAINS:
         problems.append((keys["grains"], grains, f"the number of grains must be an integer in [1, {MAX_GRAINS}]"))
@@ -247,7 +242,7 @@ def validate_parameters(grains: object, d_min: object, d_max: object, aspect: ob
     with ``d_min < d_max <= MAX_SIZE_RATIO d_min``; ``aspect`` = width/height finite and
     > 0; ``seed`` an integer >= 0.
     """
-    problems = _problems(grains, d_min, d_max, aspect, seed, _PYTHON_KEYS)
+    problems = parameter_problems(grains, d_min, d_max, aspect, seed, PARAMETER_KEYS)
     if problems:
         raise ScenarioError(problems, source="pack parameters")
 
@@ -722,89 +717,3 @@ def write_packing(packing: Packing, path: str | os.PathLike, overwrite: bool = F
     except OSError as e:
         raise OutputError(f"cannot write the packing {csv_path}: {e.strerror or e}") from e
     return csv_path, json_path
-
-
-# --------------------------------------------------------------------------- command line
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the ``softgrain pack`` options to ``parser`` (a subcommand's parser)."""
-    parser.add_argument("-n", "--n", "--grains", dest="grains", default="300", metavar="N",
-                        help="number of grains (default: 300)")  # fmt: skip
-    parser.add_argument("--d-min", default="2e-3", metavar="M", help="smallest diameter, m (default: 2e-3)")
-    parser.add_argument("--d-max", default="4e-3", metavar="M", help="largest diameter, m (default: 4e-3)")
-    parser.add_argument("--d", nargs=2, metavar=("D_MIN", "D_MAX"),
-                        help="both diameters at once, m (the form of DESIGN.md: --d 2e-3 4e-3)")  # fmt: skip
-    parser.add_argument("--aspect", default="1.0", metavar="W/H", help="box width/height (default: 1)")
-    parser.add_argument("--seed", default="0", metavar="S", help="random seed, integer >= 0 (default: 0)")
-    parser.add_argument("-o", "--output", required=True, metavar="CSV",
-                        help="packing file (x,y,diameter); the sidecar .json is written beside it")  # fmt: skip
-    parser.add_argument("--overwrite", action="store_true", help="replace existing output files")
-
-
-class _ProgressLines:
-    """A line on stderr every PROGRESS_SECONDS: the relaxation, where φ_J is bracketed, and once it is,
-    the bisections left and an ETA at the pace of the relaxations so far."""
-
-    def __init__(self, start: float):
-        self.start, self.last = start, start
-
-    def __call__(self, p: PackProgress) -> None:
-        now = time.perf_counter()
-        if now - self.last < PROGRESS_SECONDS:
-            return
-        self.last = now
-        line = (f"pack: relaxation {p.relaxations + 1} at phi = {p.phi:.6f}, FIRE iteration {p.iteration}, "
-                f"E/N = {p.energy_per_grain:.2e}")  # fmt: skip
-        left = p.relaxations_left()
-        if left is None:
-            line += f"; unjammed up to phi = {p.unjammed:.5f}" if p.unjammed > 0 else ""
-            line += "; phi_J not bracketed yet"
-        else:
-            line += f"; phi_J in ({p.unjammed:.6f}, {p.jammed:.6f}], about {left} relaxations left"
-            if p.relaxations > 0:
-                line += f", ETA {left * (now - self.start) / p.relaxations:.0f} s"
-        print(line, file=sys.stderr, flush=True)
-
-
-def _parse(text: object, kind: type) -> object:
-    """``text`` as an int or float when it reads as one, else unchanged (validation then names it)."""
-    if not isinstance(text, str):
-        return text
-    try:
-        return kind(text.strip())
-    except ValueError:
-        return text
-
-
-def run_from_args(args: argparse.Namespace) -> int:
-    """``softgrain pack``: validate, pack, write; a summary on stderr. Returns the exit status 0."""
-    kinds = {"grains": int, "d_min": float, "d_max": float, "aspect": float, "seed": int}
-    if getattr(args, "d", None):
-        args.d_min, args.d_max = args.d
-    given = {name: getattr(args, name) for name in kinds}
-    values = {name: _parse(text, kinds[name]) for name, text in given.items()}
-    problems = _problems(**values, keys=_CLI_KEYS)
-    if problems:  # show each value as typed
-        typed = {_CLI_KEYS[name]: text for name, text in given.items()}
-        raise ScenarioError([(key, typed[key], allowed) for key, _, allowed in problems], source="softgrain pack")
-    check_output(args.output, args.overwrite)
-    t0 = time.perf_counter()
-    packing = pack(**values, progress=_ProgressLines(t0))
-    elapsed = time.perf_counter() - t0
-    csv_path, json_path = write_packing(packing, args.output, overwrite=args.overwrite)
-    print(
-        f"packed {packing.n} grains in {elapsed:.1f} s: phi_J = {packing.phi_jammed:.5f}, "
-        f"Z = {packing.mean_contact_number:.3f} ({packing.mean_contact_number_without_rattlers:.3f} without "
-        f"{packing.rattlers} rattler{'' if packing.rattlers == 1 else 's'}), largest overlap {packing.max_overlap:.2e}, "
-        f"shrink factor {packing.shrink_factor!r} -> phi = {packing.phi:.5f}; box {packing.width!r} x "
-        f"{packing.height!r} m\nwrote {csv_path} and {json_path}",
-        file=sys.stderr,
-    )
-    if packing.rattlers > packing.n / 2:
-        print(
-            f"warning: {packing.rattlers} of {packing.n} grains are rattlers: the box "
-            f"({min(packing.width, packing.height):.3g} m across) is too narrow for a two-dimensional packing "
-            "of these grains; use more grains or an aspect closer to 1",
-            file=sys.stderr,
-        )
-    return 0

@@ -18,6 +18,7 @@ import pytest
 from scipy import stats
 from scipy.spatial import cKDTree
 
+from softgrain import cli
 from softgrain import io as sio
 from softgrain import pack as sp
 from softgrain.config import load_scenario
@@ -236,13 +237,13 @@ def test_every_problem_is_listed_at_once():
      ("--d-max", "1e-3"), ("--d-min", "1e-200"), ("--aspect", "0"), ("--aspect", "nan"), ("--seed", "-2")],
 )  # fmt: skip
 def test_command_line_problem_names_the_option(option, value, tmp_path):
-    """Reference: the options of add_arguments. Tolerance: exact — a ScenarioError whose problem key is the
+    """Reference: the options of cli.add_pack_arguments. Tolerance: exact — a ScenarioError whose problem key is the
     option as typed (``--d-min``) and whose message shows the value; nothing is written."""
     parser = argparse.ArgumentParser()
-    sp.add_arguments(parser)
+    cli.add_pack_arguments(parser)
     args = parser.parse_args([option, value, "-o", str(tmp_path / "p.csv")])
     with pytest.raises(ScenarioError) as info:
-        sp.run_from_args(args)
+        cli.run_pack(args)
     assert [p[0] for p in info.value.problems] == [option]
     assert option in str(info.value) and value in str(info.value)
     assert list(tmp_path.iterdir()) == []
@@ -313,14 +314,14 @@ def test_bad_output_path_is_refused(tmp_path, packing30, name):
 
 
 def test_command_line_checks_the_output_before_packing(tmp_path, monkeypatch):
-    """Reference: run_from_args validates before any work. Tolerance: exact — an existing output without
+    """Reference: cli.run_pack validates before any work. Tolerance: exact — an existing output without
     --overwrite gives an OutputError and the packer is never called."""
     (tmp_path / "p.csv").write_text("old")
     monkeypatch.setattr(sp, "pack", lambda **kw: pytest.fail("packed before checking the output"))
     parser = argparse.ArgumentParser()
-    sp.add_arguments(parser)
+    cli.add_pack_arguments(parser)
     with pytest.raises(OutputError, match="--overwrite"):
-        sp.run_from_args(parser.parse_args(["-o", str(tmp_path / "p.csv")]))
+        cli.run_pack(parser.parse_args(["-o", str(tmp_path / "p.csv")]))
     assert (tmp_path / "p.csv").read_text() == "old"
 
 
@@ -329,17 +330,17 @@ def test_command_line_end_to_end(tmp_path, capsys):
     Tolerance: exact — exit status 0, both files written, the JSON records the options, a summary on stderr;
     a second run needs --overwrite and then writes the same bytes."""
     parser = argparse.ArgumentParser()
-    sp.add_arguments(parser)
+    cli.add_pack_arguments(parser)
     argv = ["-n", "8", "--d-min", "1e-3", "--d-max", "3e-3", "--aspect", "2", "--seed", "11", "-o", str(tmp_path / "p.csv")]
-    assert sp.run_from_args(parser.parse_args(argv)) == 0
+    assert cli.run_pack(parser.parse_args(argv)) == 0
     meta = json.loads((tmp_path / "p.json").read_text())
     assert (meta["n"], meta["d_min"], meta["d_max"], meta["aspect"], meta["seed"]) == (8, 1e-3, 3e-3, 2.0, 11)
     assert meta["width"] / meta["height"] == pytest.approx(2.0, rel=1e-12)
     assert "phi_J" in capsys.readouterr().err
     first = (tmp_path / "p.csv").read_bytes()
     with pytest.raises(OutputError):
-        sp.run_from_args(parser.parse_args(argv))
-    assert sp.run_from_args(parser.parse_args([*argv, "--overwrite"])) == 0
+        cli.run_pack(parser.parse_args(argv))
+    assert cli.run_pack(parser.parse_args([*argv, "--overwrite"])) == 0
     assert (tmp_path / "p.csv").read_bytes() == first
 
 
@@ -387,11 +388,11 @@ def test_progress_follows_every_relaxation_and_the_bracket_of_phi_j(packing30):
 
 
 def test_pack_prints_progress_lines(tmp_path, monkeypatch, capsys):
-    """The command line prints those reports (every PROGRESS_SECONDS, here at every iteration)."""
-    monkeypatch.setattr(sp, "PROGRESS_SECONDS", 0.0)
+    """The command line prints those reports (every PACK_PROGRESS_SECONDS, here at every iteration)."""
+    monkeypatch.setattr(cli, "PACK_PROGRESS_SECONDS", 0.0)
     args = argparse.Namespace(grains="30", d_min="2e-3", d_max="4e-3", d=None, aspect="1", seed="3",
                               output=str(tmp_path / "p.csv"), overwrite=False)  # fmt: skip
-    assert sp.run_from_args(args) == 0
+    assert cli.run_pack(args) == 0
     lines = capsys.readouterr().err.splitlines()
     first = r"pack: relaxation 1 at phi = 0\.500000, FIRE iteration 0, E/N = \d\.\d\de-\d\d; phi_J not bracketed yet"
     assert re.fullmatch(first, lines[0]), lines[0]
