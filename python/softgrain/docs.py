@@ -180,7 +180,7 @@ def _allowed(field: Any) -> str:
 # --------------------------------------------------------------------------- text
 
 INTRODUCTION = f"""\
-<!-- Generated from python/softgrain/config.py by `{COMMAND}`: edit the schema's
+<!-- Generated from python/softgrain/config/schema.py by `{COMMAND}`: edit the schema's
 field texts (or python/softgrain/docs.py for the prose), not this file. -->
 
 # Scenario reference
@@ -200,7 +200,7 @@ Numbers: integers are accepted where a number is expected (`990` means
 `990.0`). Booleans and strings are not. `nan` and `inf` are rejected
 everywhere. Vectors are arrays of two finite numbers, `[x, y]`.
 
-Every table below is generated from the schema, `python/softgrain/config.py`: a key's
+Every table below is generated from the schema, `python/softgrain/config/schema.py`: a key's
 type, unit, default and allowed values are those that validation applies.
 
 ## Example

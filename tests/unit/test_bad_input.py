@@ -516,7 +516,7 @@ def test_a_packing_file_that_never_ends_is_refused_after_a_bounded_read(monkeypa
     """Issue 14: the packing file was read whole, without a bound. /dev/zero as the packing file
     is refused once `MAX_PACKING_CHARS` are read (lowered here to 1 Mi, so that the test does
     not take in 256 MiB), naming the file."""
-    monkeypatch.setattr(config, "MAX_PACKING_CHARS", 1 << 20)
+    monkeypatch.setattr(config.packing, "MAX_PACKING_CHARS", 1 << 20)
     raw = base()
     raw["packing"] = {"file": "/dev/zero", "material": "rubber"}
     with pytest.raises(ScenarioError, match="packing file /dev/zero is larger than 1 Mi characters"):

@@ -45,7 +45,7 @@ def only_table(text: str, where: str) -> list[list[str]]:
 def test_scenario_md_is_what_the_schema_generates():
     text = (ROOT / docs.SCENARIO_MD).read_text(encoding="utf-8")
     assert text == docs.scenario_reference(), (
-        f"{docs.SCENARIO_MD} is stale (the schema in python/softgrain/config.py or the prose in "
+        f"{docs.SCENARIO_MD} is stale (the schema in python/softgrain/config/schema.py or the prose in "
         f"python/softgrain/docs.py changed): run {docs.COMMAND} and commit the result"
     )
 

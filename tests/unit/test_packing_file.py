@@ -161,7 +161,7 @@ def test_the_array_reader_follows_the_old_rules_on_edge_cases(tmp_path, name, ma
 def test_the_array_reader_follows_the_old_rules_in_small_chunks(tmp_path, monkeypatch, name, size):
     """The text is split into lines a chunk of about PACKING_CHUNK_CHARS characters at a time, cut
     after a line end: every cut, whatever the line ends."""
-    monkeypatch.setattr(config, "PACKING_CHUNK_CHARS", size)
+    monkeypatch.setattr(config.packing, "PACKING_CHUNK_CHARS", size)
     old, new = both_readers(tmp_path, EDGE_CASES[name].encode())
     assert new == old
 

@@ -1,6 +1,6 @@
 //! The scenario's named choices and the core values they select, one table
 //! each: `Model` converts with them, and the schema takes its allowed values
-//! from them (`choices()`, read by python/softgrain/config.py), so a name is
+//! from them (`choices()`, read by python/softgrain/config/schema.py), so a name is
 //! written down once between the scenario and the core.
 
 use pyo3::prelude::*;

@@ -36,10 +36,7 @@ modules before it in that order; this one re-exports the names that callers impo
 
 from __future__ import annotations
 
-import sys
-import types
-
-from . import checks, load, messages, overrides, packing, scenario, schema
+from . import checks, load, messages, overrides, packing, scenario, schema  # noqa: F401 (softgrain.config.packing, ...)
 from .checks import estimate_resources, format_bytes, memory_estimate
 from .load import load_scenario
 from .messages import MAX_LISTED, MISSING, _capped, _known_text
@@ -70,21 +67,3 @@ __all__ = [
     "load_scenario",
     "parse_override",
 ]
-
-#: The modules of the package, in the order they import each other.
-_MODULES = (schema, messages, overrides, packing, checks, scenario, load)
-
-
-class _Package(types.ModuleType):
-    """``softgrain.config``, whose names set from outside (``monkeypatch.setattr(config,
-    "MAX_PACKING_CHARS", ...)`` in a test) are set too in each module of the package that
-    holds them, where they are read."""
-
-    def __setattr__(self, name: str, value: object) -> None:
-        for module in _MODULES:
-            if name in vars(module):
-                setattr(module, name, value)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
