@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal, get_args, get_origin
 
-from annotated_types import Ge, Gt, Le, Lt, MinLen
+from annotated_types import MinLen
 from pydantic import BaseModel
 
 from . import config
@@ -27,6 +27,7 @@ from .config import (
     DiscretisationConfig, FrictionConfig, GrainConfig, MaterialConfig, OutputConfig, PackingConfig, SolverConfig,
     StopConfig, TimeConfig, WallConfig, _TopLevel,
 )  # fmt: skip
+from .config.messages import bounds
 from .timestep import GROW_AFTER, MAX_GROW_AFTER
 
 #: Where the generated reference lives, from the repository root.
@@ -148,12 +149,7 @@ def _constraints(field: Any) -> str:
     if get_origin(annotation) is Literal:
         return ", ".join(f'`"{a}"`' for a in args)
     meta = field.metadata
-    lo = next((("(", m.gt) for m in meta if isinstance(m, Gt)), None) or next(
-        (("[", m.ge) for m in meta if isinstance(m, Ge)), None
-    )
-    hi = next(((")", m.lt) for m in meta if isinstance(m, Lt)), None) or next(
-        (("]", m.le) for m in meta if isinstance(m, Le)), None
-    )
+    lo, hi = bounds(meta)
     if lo and hi:
         return f"in {lo[0]}{number(lo[1])}, {number(hi[1])}{hi[0]}"
     kind = _kind(annotation)

@@ -108,13 +108,20 @@ def _kind_text(annotation: Any) -> str:
     return {float: "a finite number", int: "an integer", str: "a string"}.get(annotation, "a valid value")
 
 
-def _bounds_text(metadata: list) -> str:
+def bounds(metadata: list) -> tuple[tuple[str, float] | None, tuple[str, float] | None]:
+    """A field's lower and upper bounds from its constraints, each as (bracket, value): "(" or "["
+    for > or ≥, ")" or "]" for < or ≤; None where it has none."""
     lo = next((("(", m.gt) for m in metadata if isinstance(m, Gt)), None) or next(
         (("[", m.ge) for m in metadata if isinstance(m, Ge)), None
     )
     hi = next(((")", m.lt) for m in metadata if isinstance(m, Lt)), None) or next(
         (("]", m.le) for m in metadata if isinstance(m, Le)), None
     )
+    return lo, hi
+
+
+def _bounds_text(metadata: list) -> str:
+    lo, hi = bounds(metadata)
     if lo and hi:
         return f"in {lo[0]}{lo[1]:g}, {hi[1]:g}{hi[0]}"
     if lo:
