@@ -291,8 +291,8 @@ def analyse_series(series: dict[str, np.ndarray], lam: float, mu: float, run_dir
 def analyse(run_dir: str | Path) -> dict:
     """The analysis of the compaction run in ``run_dir`` (see the module docstring).
 
-    OutputError if ``series.csv`` is missing or unreadable; ScenarioError if
-    ``scenario.toml`` is missing or invalid.
+    OutputError if ``series.csv`` or ``scenario.toml`` is missing, or ``series.csv`` unreadable;
+    ScenarioError if ``scenario.toml`` is invalid.
     """
     return analyse_run(RunDir.open(run_dir, scenario=True))
 
