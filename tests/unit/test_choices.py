@@ -2,6 +2,7 @@
 functions, ...) are written once, in the binding's conversion tables
 (crates/py/src/convert.rs): the schema allows exactly their names, every name reaches
 the core, and the binding refuses any other name with the key and the names it allows.
+The numeric solver defaults are the core's, read through the binding (``step_defaults``).
 """
 
 import typing
@@ -47,3 +48,13 @@ def test_the_binding_refuses_an_unknown_name_with_the_key_and_the_allowed_names(
         model.add_disk((0.0, 0.0), 0.01, "rings", 2, 990.0, (0.0, 0.0), "mooney_rivlin", 1e6, 1e6,
                        material_id=0, angular_velocity=0.0)  # fmt: skip
     assert str(e.value) == 'material.model = "mooney_rivlin" is not one of linear_elastic, saint_venant_kirchhoff, neo_hookean'
+
+
+def test_the_numeric_solver_defaults_are_the_cores():
+    """The defaults of the keys the core's step parameters carry are read from the core
+    (``StepParams::with_dt``) and are the schema's: written once."""
+    defaults = _native.step_defaults()
+    assert len(defaults) == 8
+    for key, value in defaults.items():
+        section, name = key.split(".")
+        assert SECTIONS[section].model_fields[name].default == value, key

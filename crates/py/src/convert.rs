@@ -10,7 +10,7 @@ use softgrain_core::grain::{Grain, Transfer};
 use softgrain_core::grid::{ShapeFunctions, Vec2};
 use softgrain_core::implicit::{Integrator, Kinematics};
 use softgrain_core::material::{Lame, LinearElastic, Material, NeoHookean, SaintVenantKirchhoff};
-use softgrain_core::step::Coupling;
+use softgrain_core::step::{Coupling, StepParams};
 
 use crate::errors::value_error;
 
@@ -74,6 +74,24 @@ pub const SHAPE_FUNCTIONS: Choice<ShapeFunctions> = Choice {
     key: "discretisation.shape_functions",
     options: &[("bilinear", ShapeFunctions::Bilinear), ("quadratic_bspline", ShapeFunctions::QuadraticBSpline)],
 };
+
+/// `softgrain._native.step_defaults()`: the core's default of each numeric
+/// scenario key that `StepParams` carries (`StepParams::with_dt`), by key: the
+/// schema's defaults are these, so that they are written once.
+#[pyfunction]
+pub fn step_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let p = StepParams::with_dt(1.0);
+    let d = PyDict::new(py);
+    d.set_item("solver.newton_tol_displacement", p.newton.tol_displacement)?;
+    d.set_item("solver.newton_tol_energy", p.newton.tol_energy)?;
+    d.set_item("solver.newton_tol_residual", p.newton.tol_residual)?;
+    d.set_item("solver.newton_max_iterations", p.newton.max_iterations)?;
+    d.set_item("solver.newton_reuse_contraction", p.newton.reuse_contraction)?;
+    d.set_item("solver.contact_tol", p.contact_tol)?;
+    d.set_item("solver.contact_max_iterations", p.contact_max_iterations)?;
+    d.set_item("time.max_cell_fraction", p.max_cell_fraction)?;
+    Ok(d)
+}
 
 /// `softgrain._native.choices()`: each key's names, in order.
 #[pyfunction]

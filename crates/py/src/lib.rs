@@ -12,6 +12,7 @@ use pyo3::prelude::*;
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::PyModel>()?;
     m.add_function(wrap_pyfunction!(convert::choices, m)?)?;
+    m.add_function(wrap_pyfunction!(convert::step_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(errors::solver_error_kinds, m)?)?;
     Ok(())
 }

@@ -72,6 +72,10 @@ NAME_PATTERN = r"^[A-Za-z][A-Za-z0-9_]*$"
 #: conversion tables (crates/py/src/convert.rs), the one place they are written.
 CHOICES: dict[str, list[str]] = _native.choices()
 
+#: The core's defaults of the numeric keys that its step parameters carry
+#: (`StepParams::with_dt`, through the binding): the defaults below, written once.
+CORE_DEFAULTS: dict[str, float | int] = _native.step_defaults()
+
 
 def _choice(key: str) -> Any:
     """The Literal of the names ``key`` allows (``CHOICES``)."""
@@ -147,7 +151,7 @@ class TimeConfig(_Section):
         rule="≤ `dt`", absent=f"`dt`/{2**DEFAULT_HALVINGS}", gt=0,
     )  # fmt: skip
     max_cell_fraction: Num = _field(
-        0.5,
+        CORE_DEFAULTS["time.max_cell_fraction"],
         doc="the MPM CFL rule: a step in which a material point would move more than this many cells fails before "
         "it commits and is retried at half its Δt; Δt only grows when the last step's largest move, scaled to the "
         "doubled Δt, stays within it",
@@ -215,20 +219,22 @@ class SolverConfig(_Section):
         "in one place, as convex grains do",
     )
     newton_tol_displacement: Num = _field(
-        1e-6, doc="ε₁ of eq. 16: relative displacement-increment tolerance", gt=0, lt=1
+        CORE_DEFAULTS["solver.newton_tol_displacement"], doc="ε₁ of eq. 16: relative displacement-increment tolerance", gt=0, lt=1
     )
-    newton_tol_energy: Num = _field(1e-10, doc="ε₂ of eq. 16: relative energy tolerance", gt=0, lt=1)
+    newton_tol_energy: Num = _field(
+        CORE_DEFAULTS["solver.newton_tol_energy"], doc="ε₂ of eq. 16: relative energy tolerance", gt=0, lt=1
+    )
     newton_tol_residual: Num = _field(
-        1e-8,
+        CORE_DEFAULTS["solver.newton_tol_residual"],
         doc="residual guard: ‖R‖ below this fraction of the size of R's terms (inertia, internal, external and "
         "contact forces)",
         gt=0, lt=1,
     )  # fmt: skip
     newton_max_iterations: int = _field(
-        25, doc="Newton iterations per step before the step fails", ge=1, le=MAX_NEWTON_ITERATIONS
+        CORE_DEFAULTS["solver.newton_max_iterations"], doc="Newton iterations per step before the step fails", ge=1, le=MAX_NEWTON_ITERATIONS
     )
     newton_reuse_contraction: Num = _field(
-        0.25,
+        CORE_DEFAULTS["solver.newton_reuse_contraction"],
         doc="a Newton iteration reuses the step's last factorised tangent (a chord step: no tangent assembled or "
         "factorised) while the previous iteration cut ‖R‖ below this fraction, in the first half of "
         "`newton_max_iterations`, also where E cannot resolve the step's decrease (the residual guard and the next "
@@ -238,14 +244,14 @@ class SolverConfig(_Section):
         lt=1,
     )
     contact_tol: Num = _field(
-        1e-6,
+        CORE_DEFAULTS["solver.contact_tol"],
         doc="the coupled iteration stops when both the relative change of the contact forces between iterations and "
         "their relative violation of the Signorini and Coulomb conditions, ‖f − proj(f − (m*/Δt) v)‖/‖f‖, are "
         "below it",
         gt=0, lt=1,
     )  # fmt: skip
     contact_max_iterations: int = _field(
-        500, doc="grain solves per step in the coupled iteration before the step fails", ge=1,
+        CORE_DEFAULTS["solver.contact_max_iterations"], doc="grain solves per step in the coupled iteration before the step fails", ge=1,
         le=MAX_CONTACT_ITERATIONS,
     )  # fmt: skip
     threads: int = _field(
