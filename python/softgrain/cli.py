@@ -88,7 +88,7 @@ def _prepare_run(args: argparse.Namespace, comm=None):
     sim = Simulation(scenario, comm=comm)
     with _holding(args.output) as lock:
         out = prepare_output_dir(args.output, overwrite=args.overwrite)
-        atomic_write_text(out / "scenario.toml", scenario.to_toml())
+        atomic_write_text(out / "scenario.toml", sim.scenario_toml)  # the resolved scenario, dumped once
     return sim, out, False, lock
 
 
