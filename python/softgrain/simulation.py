@@ -516,7 +516,7 @@ class Simulation:
                         f"half of it is below time.dt_min = {self.time_step.smallest:.4g} s)")  # fmt: skip
         if in_solver:
             try:
-                unstable = svk_instability(self.scenario, self.model.points())
+                unstable = svk_instability(self.scenario, self.model.points)
             except Exception as again:  # the diagnosis must not hide the failure it explains
                 unstable = f"(the points could not be checked for Saint-Venant–Kirchhoff's instability: {again})"
             if unstable:

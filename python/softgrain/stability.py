@@ -25,6 +25,8 @@ crates/core/src/material/saint_venant_kirchhoff.rs.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 #: Directions n of the acoustic tensor, evenly over half a turn (Q(−n) = Q(n)): the
@@ -103,16 +105,19 @@ def uniaxial_critical_stretch(lam: float, mu: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def svk_instability(scenario, points: dict) -> str | None:
+def svk_instability(scenario, points: Callable[[], dict]) -> str | None:
     """A sentence for each Saint-Venant–Kirchhoff grain of ``scenario`` some of whose
-    ``points`` (``Model.points()``: ``grain_id``, ``F``, ``x``) have lost strong ellipticity
-    or passed the law's limit point, joined; None when there is none."""
+    material points (``points()``, called only when the scenario has such a grain:
+    ``Model.points()``, with ``grain_id``, ``F``, ``x``) have lost strong ellipticity or
+    passed the law's limit point, joined; None when there is none."""
+    svk = [g for g, grain in enumerate(scenario.grains) if scenario.material(grain.material).model == SVK]
+    if not svk:
+        return None
+    points = points()
     grain_id = np.asarray(points["grain_id"])
     sentences = []
-    for g, grain in enumerate(scenario.grains):
-        m = scenario.material(grain.material)
-        if m.model != SVK:
-            continue
+    for g in svk:
+        m = scenario.material(scenario.grains[g].material)
         mine = np.flatnonzero(grain_id == g)
         if mine.size == 0:
             continue
