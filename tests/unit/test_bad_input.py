@@ -5,11 +5,14 @@ expecting one clear error that names the key (or the file and the line), and, th
 Three tables:
 
 * ``SCENARIO_CASES``: a change to a valid scenario file (its dict, its TOML text, a
-  packing file beside it, ``--set`` overrides). Each is checked twice: by
-  ``load_scenario`` (one ``ScenarioError`` whose problems are exactly the keys listed,
-  each named in the message with the substrings listed) and by ``softgrain run``
-  (exit code 2, ``softgrain: invalid scenario in FILE:`` then one line per problem, no
-  traceback, the output directory never created, no file added or changed).
+  packing file beside it, ``--set`` overrides), each bad input once. Each is checked by
+  ``load_scenario``: one ``ScenarioError`` whose problems are exactly those listed (key
+  and value as given), the message saying what is allowed. ``CLI_CASES``, one of each way
+  in and each kind of check, are checked through ``softgrain run`` as well (exit code 2,
+  ``softgrain: invalid scenario in FILE:`` then one line per problem, no traceback, the
+  output directory never created, no file added or changed): in this process through
+  ``cli.main``, and a few as a process of their own. The scenario is loaded before
+  anything is built or written, so every ScenarioError takes the same way out.
 * ``OUTPUT_CASES``: output directories that exist, are files, or cannot be written
   (``OutputError``).
 * ``CHECKPOINT_CASES``: ``softgrain run --restart`` of checkpoints that are missing,
@@ -33,6 +36,9 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import subprocess
+import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -80,38 +86,54 @@ GOOD_PACK = "x,y,diameter\n0.05,0.01,0.02\n"
 class Case:
     """A bad scenario: ``change`` edits the base dict, ``text`` edits its TOML text,
     ``pack`` is the text (or bytes) of ``pack.csv`` beside it (then a ``[packing]`` table
-    on it, material ``rubber``, is added), ``sets`` are ``--set`` overrides. ``keys``: the
-    problem keys expected, exactly; ``says``: substrings of the message. ``{pack}`` and
-    ``{scenario}`` stand for the paths of the packing and scenario files."""
+    on it, material ``rubber``, is added), ``sets`` are ``--set`` overrides. ``problems``:
+    the problems expected, exactly, each as its line of the message starts, the key and
+    the value as given (``time.dt = 'abc'``, ``time.dt = <missing>``); ``says``: substrings
+    of the message, what is allowed. ``{pack}``, ``{dir}`` and ``{scenario}`` stand for the
+    paths of the packing file, of the directory of both and of the scenario file."""
 
     change: Callable[[dict], object] | None = None
-    keys: tuple[str, ...] = ()
+    problems: tuple[str, ...] = ()
     says: tuple[str, ...] = ()
     sets: tuple[str, ...] = ()
     pack: str | bytes | None = None
     text: Callable[[str], str] | None = None
 
 
+def _parent(raw: dict, path: str) -> tuple[dict | list, str | int]:
+    """The table or array holding the dotted ``path`` (list indices as numbers; missing
+    tables made on the way) and the last part of ``path``."""
+    *parents, last = path.split(".")
+    node = raw
+    for p in parents:
+        node = node[int(p)] if isinstance(node, list) else node.setdefault(p, {})
+    return node, int(last) if isinstance(node, list) else last
+
+
 def _set(path: str, value: object) -> Callable[[dict], None]:
-    """A change setting the dotted ``path`` (list indices as numbers) to ``value``."""
+    """A change setting the dotted ``path`` to ``value``."""
 
     def change(raw: dict) -> None:
-        *parents, last = path.split(".")
-        node = raw
-        for p in parents:
-            node = node[int(p)] if isinstance(node, list) else node.setdefault(p, {})
-        node[int(last) if isinstance(node, list) else last] = value
+        node, last = _parent(raw, path)
+        node[last] = value
 
     return change
 
 
 def _delete(path: str) -> Callable[[dict], None]:
     def change(raw: dict) -> None:
-        *parents, last = path.split(".")
-        node = raw
-        for p in parents:
-            node = node[int(p)] if isinstance(node, list) else node[p]
+        node, last = _parent(raw, path)
         del node[last]
+
+    return change
+
+
+def _rename(path: str, new: str) -> Callable[[dict], None]:
+    """A change renaming the key at the dotted ``path`` to ``new``, its value kept."""
+
+    def change(raw: dict) -> None:
+        node, last = _parent(raw, path)
+        node[new] = node.pop(last)
 
     return change
 
@@ -120,12 +142,26 @@ def _grain(center, diameter=0.02, material="rubber") -> Callable[[dict], None]:
     return lambda raw: raw["grain"].append({"center": list(center), "diameter": diameter, "material": material})
 
 
-def _rename(old: str, new: str) -> Callable[[dict], None]:
-    return lambda raw: raw.__setitem__(new, raw.pop(old))
+def _friction(materials: object, coefficient: object = 0.3) -> Callable[[dict], None]:
+    """A change giving one [[friction]] table of ``materials`` and ``coefficient`` (None: none)."""
+    table = {"materials": materials} | ({} if coefficient is None else {"coefficient": coefficient})
+    return lambda raw: raw.__setitem__("friction", [dict(table)])
 
 
-def _friction(materials) -> Callable[[dict], None]:
-    return lambda raw: raw.__setitem__("friction", [{"materials": list(materials), "coefficient": 0.3}])
+def _two_pairs(raw: dict) -> None:
+    """A second material, steel, and the pair rubber-steel given twice, in either order."""
+    raw["material"].append({"name": "steel", "model": "linear_elastic", "lambda": 1e11, "mu": 8e10, "density": 7800})
+    raw["friction"] = [
+        {"materials": ["rubber", "steel"], "coefficient": 0.3},
+        {"materials": ["steel", "rubber"], "coefficient": 0.4},
+    ]
+
+
+def _each(name: str, path: str, values: list, says: tuple[str, ...], also: tuple[str, ...] = ()) -> dict[str, Case]:
+    """The cases ``name (VALUE)`` setting ``path`` (as `_set`) to each of ``values``: each a
+    problem on its key (``grain.0.center``: ``grain[0].center``) with that value, and ``also``."""
+    key = re.sub(r"\.(\d+)", r"[\1]", path)
+    return {f"{name} ({v!r})": Case(_set(path, v), (f"{key} = {v!r}", *also), says) for v in values}
 
 
 def _still_box(stop: dict) -> Callable[[dict], None]:
@@ -148,266 +184,450 @@ _PACK_LINE = "{pack}, line"
 SCENARIO_CASES: dict[str, Case] = {
     # -- unknown keys --------------------------------------------------------------------
     "unknown top-level key": Case(  # test_config.py::test_unknown_top_level_key
-        _set("colour", "red"), ("colour",), ("unknown key; allowed keys: gravity, time",)),
+        _set("colour", "red"), ("colour = 'red'",), ("unknown key; allowed keys: gravity, time",)),
     "unknown key in a table": Case(  # test_config.py::test_unknown_key_in_a_table
-        _set("solver.frobnicate", 1), ("solver.frobnicate",), ("unknown key; allowed keys: coupling",)),
+        _set("solver.frobnicate", 1), ("solver.frobnicate = 1",), ("unknown key; allowed keys: coupling",)),
     "unknown key by --set": Case(  # test_config.py::test_overrides_are_validated
-        sets=("output.colour=1",), keys=("output.colour",), says=("unknown key; allowed keys: every",)),
+        sets=("output.colour=1",), problems=("output.colour = 1",), says=("unknown key; allowed keys: every",)),
     "unknown table by --set": Case(  # test_config.py::test_override_of_unknown_path
-        sets=("tme.dt=1e-6",), keys=("tme.dt",), says=("unknown table 'tme'", "did you mean 'time'?")),
+        sets=("tme.dt=1e-6",), problems=("tme.dt = 1e-06",), says=("unknown table 'tme'", "did you mean 'time'?")),
+    "unknown table by --set, nothing like it": Case(
+        sets=("foo.bar=1",), problems=("foo.bar = 1",), says=("foo.bar = 1: unknown table 'foo'; known: 'material'",)),
     "override without =": Case(  # test_config.py::test_parse_override_rejects
-        sets=("time.dt",), keys=("time.dt",), says=("expected an override KEY=VALUE",)),
+        sets=("time.dt",), problems=("time.dt = 'time.dt'",), says=("expected an override KEY=VALUE",)),
     "override of an element out of range": Case(  # test_config.py::test_override_of_unknown_path
-        sets=("grain.3.diameter=0.01",), keys=("grain.3.diameter",), says=("no element '3' in 'grain'", "0..0")),
+        sets=("grain.3.diameter=0.01",), problems=("grain.3.diameter = 0.01",),
+        says=("no element '3' in 'grain'; allowed: an index 0..0",)),
+    "override of a wall no wall is named": Case(
+        sets=("wall.left.friction=1",), problems=("wall.left.friction = 1",),
+        says=("no element 'left' in 'wall'; allowed: an index 0..1 or a name (known: 'bottom', 'top')",)),
+    "override of a material no material is named": Case(
+        sets=("material.steel.mu=1",), problems=("material.steel.mu = 1",),
+        says=("no element 'steel' in 'material'; allowed: an index 0..0 or a name (known: 'rubber')",)),
+    "override inside a number": Case(
+        sets=("time.dt.x=1",), problems=("time.dt.x = 1",), says=("'time.dt' is not a table or an array",)),
+    "override of an empty dotted key": Case(
+        sets=("time..dt=1",), problems=("time..dt = 'time..dt=1'",),
+        says=("expected a dotted key such as material.rubber.lambda",)),
     # -- misspelt keys: a suggestion -----------------------------------------------------
     "misspelt optional key": Case(  # test_config.py::test_misspelt_key_gets_a_suggestion
-        _set("solver.newton_max_iteration", 10), ("solver.newton_max_iteration",),
+        _set("solver.newton_max_iteration", 10), ("solver.newton_max_iteration = 10",),
         ("did you mean 'newton_max_iterations'?",)),
     "misspelt required key": Case(  # test_config.py::test_misspelt_key_gets_a_suggestion
-        _set("discretisation", {"cel_size": 2e-3}), ("discretisation.cel_size", "discretisation.cell_size"),
+        _set("discretisation", {"cel_size": 2e-3}),
+        ("discretisation.cel_size = 0.002", "discretisation.cell_size = <missing>"),
         ("did you mean 'cell_size'?", "discretisation.cell_size = <missing>: required key missing")),
     "misspelt key by --set": Case(  # test_config.py::test_overrides_are_validated
-        sets=("time.dtt=1e-6",), keys=("time.dtt",), says=("did you mean 'dt'?",)),
+        sets=("time.dtt=1e-6",), problems=("time.dtt = 1e-06",), says=("did you mean 'dt'?",)),
     "misspelt array of tables": Case(  # test_config.py::test_misspelt_array_of_tables_name
-        _rename("grain", "grains"), ("grains", "grain"), ("grains = [", "unknown key; did you mean 'grain'?",
-                                                           "grain = <missing>: required key missing")),
+        _rename("grain", "grains"), (f"grains = {base()['grain']!r}", "grain = <missing>"),
+        ("unknown key; did you mean 'grain'?", "grain = <missing>: required key missing")),
+    "misspelt [[wall]]": Case(
+        _rename("wall", "walls"), (f"walls = {base()['wall']!r}", "stop.wall = 'top'"),
+        ("unknown key; did you mean 'wall'?", "stop.wall = 'top': must name a [[wall]]; known: (none defined)")),
+    "lambda by its attribute name": Case(
+        _rename("material.0.lambda", "lam"), ("material[0].lam = 100000000.0", "material[0].lambda = <missing>"),
+        ("unknown key; did you mean 'lambda'?", "material[0].lambda = <missing>: required key missing")),
     "misspelt wall name in stop.wall": Case(  # test_config.py::test_unknown_stop_wall
-        _set("stop.wall", "tpo"), ("stop.wall",), ("must name a [[wall]]", "did you mean 'top'?")),
+        _set("stop.wall", "tpo"), ("stop.wall = 'tpo'",), ("must name a [[wall]]", "did you mean 'top'?")),
     # -- resources: refused before anything is built (issue 14) ---------------------------
     "cell size whose points cannot fit in memory": Case(  # test_config.py::test_a_run_that_cannot_fit_in_memory_...
-        _set("discretisation.cell_size", 1e-9), ("discretisation.cell_size",),
+        _set("discretisation.cell_size", 1e-9), ("discretisation.cell_size = 1e-09",),
         ("the run would need about 1,256,637,061,435,917 material points", "more than this machine's memory")),
+    "memory above solver.max_memory": Case(
+        sets=("solver.max_memory=1e6",), problems=("discretisation.cell_size = 0.002",),
+        says=("more than solver.max_memory (1 MB)", "or set solver.max_memory (bytes) if you know it fits")),
     # -- stops that never come: the run would never end (issue 14) ------------------------
     "watched wall moving away": Case(
-        _set("wall.1.velocity", [0, 0.5]), ("stop.wall_displacement",),
+        _set("wall.1.velocity", [0, 0.5]), ("stop.wall_displacement = 0.002",),
         ("stop.wall_displacement = 0.002: is never reached: wall 'top' moves at [0.0, 0.5] m/s, not along its "
          "normal [0.0, -1.0]",)),
     "watched wall at rest": Case(
-        _set("stop.wall", "bottom"), ("stop.wall_displacement",), ("wall 'bottom' moves at [0.0, 0.0] m/s",)),
+        _set("stop.wall", "bottom"), ("stop.wall_displacement = 0.002",), ("wall 'bottom' moves at [0.0, 0.0] m/s",)),
     "vertical strain of a box that does not get lower": Case(
-        _still_box({"vertical_strain": -0.1}), ("stop.vertical_strain",),
+        _still_box({"vertical_strain": -0.1}), ("stop.vertical_strain = -0.1",),
         ("is never reached: the box's top and bottom walls do not approach each other",)),
     "packing fraction of a box no wall of which moves in": Case(
-        _still_box({"phi": 0.9}), ("stop.phi",), ("stop.phi = 0.9: is never reached: no wall of the box moves in",)),
+        _still_box({"phi": 0.9}), ("stop.phi = 0.9",),
+        ("stop.phi = 0.9: is never reached: no wall of the box moves in",)),
+    "packing fraction without a box": Case(
+        _set("stop", {"phi": 0.9}), ("stop.phi = 0.9",),
+        ("needs four [[wall]]s with normals [1, 0], [-1, 0], [0, 1], [0, -1] (one each) bounding the box",)),
+    "packing fraction of one": Case(
+        _set("stop", {"phi": 1.0}), ("stop.phi = 1.0",), ("expected a finite number in (0, 1)",)),
+    "packing fraction of zero": Case(
+        _set("stop", {"phi": 0.0}), ("stop.phi = 0.0",), ("expected a finite number in (0, 1)",)),
+    "vertical strain of extension": Case(
+        _set("stop", {"vertical_strain": 0.1}), ("stop.vertical_strain = 0.1",),
+        ("expected a finite number in (-10, 0)",)),
     "misspelt element name by --set": Case(  # test_config.py::test_override_of_unknown_path
-        sets=("material.rubbr.mu=1e6",), keys=("material.rubbr.mu",), says=("did you mean 'rubber'?",)),
+        sets=("material.rubbr.mu=1e6",), problems=("material.rubbr.mu = 1000000.0",), says=("did you mean 'rubber'?",)),
     # -- wrong types ---------------------------------------------------------------------
-    "string for a number": Case(  # test_config.py::test_string_for_a_number
-        _set("time.dt", "1e-6"), ("time.dt",), ("expected a finite number > 0 (s); got a string",)),
+    **_each("string for the time step", "time.dt", ["1e-6", "abc"],
+            ("expected a finite number > 0 (s); got a string",)),
     "boolean for a number": Case(  # test_config.py::test_bool_for_a_number
-        _set("material.0.density", True), ("material[0].density",), ("got a boolean",)),
+        _set("material.0.density", True), ("material[0].density = True",), ("got a boolean",)),
+    "boolean for the time step": Case(
+        _set("time.dt", True), ("time.dt = True",), ("expected a finite number > 0 (s); got a boolean",)),
     "float for an integer": Case(  # test_config.py::test_float_for_an_integer
-        _set("output.every", 2.5), ("output.every",), ("expected an integer in [1, 1e+12]",)),
+        _set("output.every", 2.5), ("output.every = 2.5",), ("expected an integer in [1, 1e+12]",)),
+    "float for points per cell": Case(
+        _set("discretisation.points_per_cell", 2.0), ("discretisation.points_per_cell = 2.0",),
+        ("expected an integer in [1, 8]; got a number",)),
     "number for a vector": Case(  # test_config.py::test_bad_vector
-        _set("grain.0.center", 0.01), ("grain[0].center",), ("expected an array [x, y] of 2 finite numbers",)),
+        _set("grain.0.center", 0.01), ("grain[0].center = 0.01",), ("expected an array [x, y] of 2 finite numbers",)),
+    **_each("bad centre", "grain.0.center", [[0.0], [0, 0.01, 0], "0 0.01", [0, "x"], [0, math.nan], [True, 0.01]],
+            ("expected an array [x, y] of 2 finite numbers (m)",)),
     "centre of nested arrays": Case(  # was: "got an array of 2 items", as if it were the right shape
-        _set("grain.0.center", [[0.0], [0.01]]), ("grain[0].center",),
+        _set("grain.0.center", [[0.0], [0.01]]), ("grain[0].center = [[0.0], [0.01]]",),
         ("got an array of 2 items, of which item 0 is an array of 1 item",)),
     "vector of three": Case(  # test_config.py::test_bad_vector
-        _set("wall.1.velocity", [0, -0.5, 0]), ("wall[1].velocity",), ("expected an array [x, y]",)),
+        _set("wall.1.velocity", [0, -0.5, 0]), ("wall[1].velocity = [0, -0.5, 0]",), ("expected an array [x, y]",)),
     "table for an array of tables": Case(  # test_config.py::test_single_table_instead_of_array_of_tables
-        lambda raw: raw.__setitem__("grain", raw["grain"][0]), ("grain",), ("expected an array of tables [[grain]]",)),
+        lambda raw: raw.__setitem__("grain", raw["grain"][0]), (f"grain = {base()['grain'][0]!r}",),
+        ("expected an array of tables [[grain]]; got a table",)),
+    "table for [[material]]": Case(
+        lambda raw: raw.__setitem__("material", raw["material"][0]), (f"material = {base()['material'][0]!r}",),
+        ("expected an array of tables [[material]] (at least one); got a table",)),
     "number for a table": Case(  # test_config.py::test_table_of_the_wrong_type
-        _set("time", 5), ("time",), ("expected a table [time]; got an integer",)),
+        _set("time", 5), ("time = 5",), ("expected a table [time]; got an integer",)),
     "unknown shape functions": Case(
-        _set("discretisation.shape_functions", "gimp"), ("discretisation.shape_functions",),
+        _set("discretisation.shape_functions", "gimp"), ("discretisation.shape_functions = 'gimp'",),
         ("one of 'bilinear', 'quadratic_bspline'",)),
     "unknown transfer": Case(
-        _set("discretisation.transfer", "affine"), ("discretisation.transfer",), ("one of 'flip', 'apic'",)),
+        _set("discretisation.transfer", "affine"), ("discretisation.transfer = 'affine'",), ("one of 'flip', 'apic'",)),
     "PIC blend with APIC": Case(
-        sets=("discretisation.transfer=apic", "discretisation.pic_fraction=0.5"), keys=("discretisation.pic_fraction",),
+        sets=("discretisation.transfer=apic", "discretisation.pic_fraction=0.5"),
+        problems=("discretisation.pic_fraction = 0.5",),
         says=('only with transfer = "flip"',)),
     "infinite angular velocity": Case(
-        _set("grain.0.angular_velocity", math.inf), ("grain[0].angular_velocity",), ("expected a finite number",)),
-    "string for a choice": Case(  # test_config.py::test_unknown_coupling
-        _set("solver.coupling", "fast"), ("solver.coupling",), ("one of 'delassus', 'paper'",)),
-    "unknown constitutive model": Case(  # test_config.py::test_unknown_constitutive_model
-        _set("material.0.model", "hooke"), ("material[0].model",), ("'linear_elastic'",)),
+        _set("grain.0.angular_velocity", math.inf), ("grain[0].angular_velocity = inf",),
+        ("expected a finite number",)),
+    **_each("unknown coupling", "solver.coupling", ["fast", "staggered"], ("expected one of 'delassus', 'paper'",)),
+    **_each("unknown constitutive model", "material.0.model", ["hooke", "hookean"],
+            ("expected one of 'linear_elastic', 'saint_venant_kirchhoff', 'neo_hookean'",)),
     "array element not a table": Case(  # test_config.py::test_array_element_not_a_table
-        lambda raw: raw["grain"].append(3), ("grain[1]",), ("expected a table",)),
+        lambda raw: raw["grain"].append(3), ("grain[1] = 3",), ("expected a table",)),
     # -- missing required keys -----------------------------------------------------------
     "missing time.dt": Case(  # test_config.py::test_missing_time_step
-        _delete("time.dt"), ("time.dt",), ("time.dt = <missing>: required key missing; expected a finite number > 0",)),
+        _delete("time.dt"), ("time.dt = <missing>",),
+        ("time.dt = <missing>: required key missing; expected a finite number > 0",)),
     "missing shear modulus": Case(  # test_config.py::test_missing_material_key
-        _delete("material.0.mu"), ("material[0].mu",), ("material[0].mu = <missing>: required key missing",)),
+        _delete("material.0.mu"), ("material[0].mu = <missing>",),
+        ("material[0].mu = <missing>: required key missing",)),
+    "missing density": Case(
+        _delete("material.0.density"), ("material[0].density = <missing>",),
+        ("required key missing; expected a finite number > 0 (kg/m^3)",)),
+    "missing lambda": Case(
+        _delete("material.0.lambda"), ("material[0].lambda = <missing>",),
+        ("required key missing; expected a finite number (Pa)",)),
+    "missing constitutive model": Case(
+        _delete("material.0.model"), ("material[0].model = <missing>",),
+        ("required key missing; expected one of 'linear_elastic', 'saint_venant_kirchhoff', 'neo_hookean'",)),
+    "missing material name": Case(
+        _delete("material.0.name"), ("material[0].name = <missing>", "grain[0].material = 'rubber'"),
+        ("required key missing; expected a non-empty string", "unknown material; known: (none defined)")),
     "missing grain centre": Case(
-        _delete("grain.0.center"), ("grain[0].center",), ("grain[0].center = <missing>: required key missing",)),
+        _delete("grain.0.center"), ("grain[0].center = <missing>",),
+        ("grain[0].center = <missing>: required key missing",)),
     "missing wall normal": Case(
-        _delete("wall.0.normal"), ("wall[0].normal",), ("wall[0].normal = <missing>",)),
+        _delete("wall.0.normal"), ("wall[0].normal = <missing>",), ("wall[0].normal = <missing>",)),
+    "missing [time]": Case(
+        _delete("time"), ("time = <missing>",), ("required key missing; expected a table [time]",)),
     "missing [discretisation]": Case(  # test_config.py::test_missing_required_table
-        _delete("discretisation"), ("discretisation",), ("expected a table [discretisation]",)),
+        _delete("discretisation"), ("discretisation = <missing>",), ("expected a table [discretisation]",)),
     "missing [[material]]": Case(  # test_config.py::test_missing_required_table
-        _delete("material"), ("material",), ("material = <missing>: required key missing",)),
+        _delete("material"), ("material = <missing>",), ("material = <missing>: required key missing",)),
+    "missing [[grain]]": Case(
+        _delete("grain"), ("grain = <missing>",),
+        ("required key missing; expected an array of tables [[grain]] (at least one), or a [packing] file",)),
     "no grain at all": Case(  # test_config.py::test_no_grain_at_all
-        _set("grain", []), ("grain",), ("at least one grain in total",)),
+        _set("grain", []), ("grain = []",), ("or a [packing] file: at least one grain in total",)),
     "no stop condition": Case(  # test_config.py::test_missing_stop_condition
-        _delete("stop"), ("time.end",), ("give time.end or one of stop.wall_displacement",)),
+        _delete("stop"), ("time.end = <missing>",),
+        ("give time.end or one of stop.wall_displacement, stop.phi, stop.vertical_strain",)),
     "stop displacement without a wall": Case(  # test_config.py::test_stop_displacement_needs_a_wall
-        _delete("stop.wall"), ("stop.wall",), ("required when stop.wall_displacement is given",)),
+        _delete("stop.wall"), ("stop.wall = <missing>",), ("required when stop.wall_displacement is given",)),
     # -- zero or negative sizes, moduli, densities ---------------------------------------
     "zero cell size": Case(  # test_config.py::test_cell_larger_than_grain (range: _bounds_text)
-        _set("discretisation.cell_size", 0.0), ("discretisation.cell_size",), ("expected a finite number > 0 (m)",)),
+        _set("discretisation.cell_size", 0.0), ("discretisation.cell_size = 0.0",),
+        ("expected a finite number > 0 (m)",)),
     "negative cell size": Case(
-        _set("discretisation.cell_size", -2e-3), ("discretisation.cell_size",), ("> 0 (m)",)),
+        _set("discretisation.cell_size", -2e-3), ("discretisation.cell_size = -0.002",), ("> 0 (m)",)),
     "zero diameter": Case(
-        _set("grain.0.diameter", 0), ("grain[0].diameter",), ("expected a finite number > 0 (m)",)),
+        _set("grain.0.diameter", 0), ("grain[0].diameter = 0",), ("expected a finite number > 0 (m)",)),
     "negative diameter": Case(
-        _set("grain.0.diameter", -0.02), ("grain[0].diameter",), ("> 0 (m)",)),
+        _set("grain.0.diameter", -0.02), ("grain[0].diameter = -0.02",), ("> 0 (m)",)),
     "zero shear modulus": Case(  # test_config.py::test_mu_must_be_positive
-        _set("material.0.mu", 0), ("material[0].mu",), ("expected a finite number > 0 (Pa)",)),
+        _set("material.0.mu", 0), ("material[0].mu = 0",), ("expected a finite number > 0 (Pa)",)),
     # test_config.py::test_mu_must_be_positive; test_cli_run.py::test_bad_input_writes_nothing
     "negative shear modulus": Case(
-        _set("material.0.mu", -1.5e6), ("material[0].mu",), ("> 0 (Pa)",)),
+        _set("material.0.mu", -1.5e6), ("material[0].mu = -1500000.0",), ("> 0 (Pa)",)),
     "lambda below the bulk bound": Case(  # test_config.py::test_lambda_below_bound
-        _set("material.0.lambda", -2e6), ("material[0].lambda",), ("not above the bound -2/3*mu = -1e+06 Pa",)),
+        _set("material.0.lambda", -2e6), ("material[0].lambda = -2000000.0",),
+        ("lambda = -2e+06 Pa is not above the bound -2/3*mu = -1e+06 Pa",)),
+    "lambda at the bulk bound": Case(
+        _set("material.0.lambda", -1e6), ("material[0].lambda = -1000000.0",),
+        ("lambda = -1e+06 Pa is not above the bound -2/3*mu = -1e+06 Pa",)),
     "zero density": Case(  # test_config.py::test_density_must_be_positive
-        _set("material.0.density", 0), ("material[0].density",), ("expected a finite number > 0 (kg/m^3)",)),
+        _set("material.0.density", 0), ("material[0].density = 0",), ("expected a finite number > 0 (kg/m^3)",)),
     "negative density": Case(  # test_config.py::test_density_must_be_positive
-        _set("material.0.density", -990), ("material[0].density",), ("> 0 (kg/m^3)",)),
+        _set("material.0.density", -990), ("material[0].density = -990",), ("> 0 (kg/m^3)",)),
     "nan modulus by --set": Case(
-        sets=("material.rubber.mu=nan",), keys=("material[0].mu",), says=("expected a finite number > 0 (Pa)",)),
+        sets=("material.rubber.mu=nan",), problems=("material[0].mu = nan",),
+        says=("expected a finite number > 0 (Pa)",)),
     "infinite density by --set": Case(
-        sets=("material.0.density=inf",), keys=("material[0].density",), says=("finite number",)),
+        sets=("material.0.density=inf",), problems=("material[0].density = inf",), says=("finite number",)),
     "zero wall normal": Case(  # test_config.py::test_zero_normal
-        _set("wall.0.normal", [0, 0]), ("wall[0].normal",), ("must be a non-zero vector",)),
+        _set("wall.0.normal", [0, 0]), ("wall[0].normal = [0, 0]",), ("must be a non-zero vector",)),
+    "zero normal of the moving wall": Case(
+        _set("wall.1.normal", [0, 0.0]), ("wall[1].normal = [0, 0.0]",), ("must be a non-zero vector",)),
+    "duplicate wall name": Case(
+        _set("wall.1.name", "bottom"), ("wall[1].name = 'bottom'", "stop.wall = 'top'"),
+        ("duplicate name; wall[0] has the same name", "stop.wall = 'top': must name a [[wall]]")),
+    **_each("bad wall name", "wall.1.name", ["top wall", "1top", "", "top-wall"],
+            ("expected a name matching ^[A-Za-z][A-Za-z0-9_]*$", "stop.wall = 'top': must name a [[wall]]"),
+            also=("stop.wall = 'top'",)),
+    "duplicate material name": Case(
+        lambda raw: raw["material"].append(dict(raw["material"][0])), ("material[1].name = 'rubber'",),
+        ("duplicate name; material[0] has the same name",)),
     "negative wall friction": Case(
-        _set("wall.0.friction", -0.1), ("wall[0].friction",), ("expected a finite number >= 0",)),
-    "negative friction coefficient": Case(  # test_config.py::test_friction_coefficient_must_be_a_number_ge_0
-        lambda raw: raw.__setitem__("friction", [{"materials": ["rubber", "rubber"], "coefficient": -1}]),
-        ("friction[0].coefficient",), (">= 0",)),
+        _set("wall.0.friction", -0.1), ("wall[0].friction = -0.1",), ("expected a finite number >= 0",)),
+    **{f"bad friction coefficient ({c!r})": Case(
+        _friction(["rubber", "rubber"], c), (f"friction[0].coefficient = {c!r}",), ("expected a finite number >= 0",))
+       for c in [-1, -0.1, math.nan, "0.3"]},
+    "missing friction coefficient": Case(
+        _friction(["rubber", "rubber"], None), ("friction[0].coefficient = <missing>",),
+        ("required key missing; expected a finite number >= 0",)),
+    **{f"friction materials not two names ({m!r})": Case(
+        _friction(m), (f"friction[0].materials = {m!r}",),
+        ('expected an array of 2 material names, e.g. ["rubber", "steel"]',))
+       for m in [["rubber"], "rubber", ["rubber", 1], ["rubber", "rubber", "rubber"], ["", "rubber"]]},
+    "friction pair given twice": Case(
+        _two_pairs, ("friction[1].materials = ('steel', 'rubber')",),
+        ("duplicate pair; friction[0] gives the same pair (in either order)",)),
     "points per cell out of range": Case(  # test_config.py::test_integer_out_of_range
-        _set("discretisation.points_per_cell", 0), ("discretisation.points_per_cell",), ("in [1, 8]",)),
+        _set("discretisation.points_per_cell", 0), ("discretisation.points_per_cell = 0",), ("in [1, 8]",)),
+    "points per cell above the range": Case(
+        _set("discretisation.points_per_cell", 9), ("discretisation.points_per_cell = 9",),
+        ("expected an integer in [1, 8]",)),
     "negative thread count": Case(
-        sets=("solver.threads=-1",), keys=("solver.threads",), says=("expected an integer in [0, 1024]",)),
+        sets=("solver.threads=-1",), problems=("solver.threads = -1",), says=("expected an integer in [0, 1024]",)),
     "absurd thread count": Case(  # would hang building the thread pool (rayon spawns every thread)
-        sets=("solver.threads=100000",), keys=("solver.threads",), says=("in [0, 1024]",)),
+        sets=("solver.threads=100000",), problems=("solver.threads = 100000",), says=("in [0, 1024]",)),
     "huge newton_max_iterations": Case(  # issue 14: an OverflowError traceback, exit 1
-        sets=("solver.newton_max_iterations=100000000000000000000000000000",), keys=("solver.newton_max_iterations",),
+        sets=("solver.newton_max_iterations=100000000000000000000000000000",),
+        problems=("solver.newton_max_iterations = 100000000000000000000000000000",),
         says=("in [1, 10000]",)),
     "huge contact_max_iterations": Case(
-        sets=("solver.contact_max_iterations=18446744073709551616",), keys=("solver.contact_max_iterations",),
+        sets=("solver.contact_max_iterations=18446744073709551616",),
+        problems=("solver.contact_max_iterations = 18446744073709551616",),
         says=("in [1, 100000]",)),
     "huge output.every": Case(
-        sets=("output.every=18446744073709551616",), keys=("output.every",), says=("in [1, 1e+12]",)),
+        sets=("output.every=18446744073709551616",), problems=("output.every = 18446744073709551616",),
+        says=("in [1, 1e+12]",)),
     # -- time step -----------------------------------------------------------------------
-    "zero time step": Case(  # test_config.py::test_dt_must_be_positive
-        _set("time.dt", 0.0), ("time.dt",), ("time.dt = 0.0: expected a finite number > 0 (s)",)),
-    "negative time step": Case(  # test_config.py::test_dt_must_be_positive
-        _set("time.dt", -1e-6), ("time.dt",), ("> 0 (s)",)),
+    **_each("time step not a finite number > 0", "time.dt", [0, 0.0, -1e-7, -1e-6, math.nan, math.inf, -math.inf],
+            ("expected a finite number > 0 (s)",)),
+    "negative time step by --set": Case(
+        sets=("time.dt=-1",), problems=("time.dt = -1",), says=("time.dt = -1: expected a finite number > 0 (s)",)),
     "infinite time step by --set": Case(  # test_config.py::test_dt_must_be_finite
-        sets=("time.dt=inf",), keys=("time.dt",), says=("time.dt = inf: expected a finite number > 0 (s)",)),
+        sets=("time.dt=inf",), problems=("time.dt = inf",), says=("time.dt = inf: expected a finite number > 0 (s)",)),
     # -- end before start ----------------------------------------------------------------
     "end equal to dt": Case(  # test_config.py::test_end_must_exceed_dt
-        _set("time.end", 1e-6), ("time.end",), ("time.end = 1e-06: must be > time.dt = 1e-06 s",)),
+        _set("time.end", 1e-6), ("time.end = 1e-06",), ("time.end = 1e-06: must be > time.dt = 1e-06 s",)),
     "end below dt": Case(  # test_config.py::test_end_must_exceed_dt
-        _set("time.end", 5e-7), ("time.end",), ("must be > time.dt",)),
+        _set("time.end", 5e-7), ("time.end = 5e-07",), ("must be > time.dt",)),
     "zero end": Case(
-        _set("time.end", 0.0), ("time.end",), ("time.end = 0.0: expected a finite number > 0 (s)",)),
+        _set("time.end", 0.0), ("time.end = 0.0",), ("time.end = 0.0: expected a finite number > 0 (s)",)),
     "negative end": Case(
-        _set("time.end", -1.0), ("time.end",), ("> 0 (s)",)),
+        _set("time.end", -1.0), ("time.end = -1.0",), ("> 0 (s)",)),
     # -- adaptive time step --------------------------------------------------------------
     "largest step below the first": Case(
-        _set("time.dt_max", 5e-7), ("time.dt_max",), ("time.dt_max = 5e-07: must be >= time.dt = 1e-06 s",)),
+        _set("time.dt_max", 5e-7), ("time.dt_max = 5e-07",), ("time.dt_max = 5e-07: must be >= time.dt = 1e-06 s",)),
     "smallest step above the first": Case(
-        _set("time.dt_min", 2e-6), ("time.dt_min",), ("time.dt_min = 2e-06: must be <= time.dt = 1e-06 s",)),
+        _set("time.dt_min", 2e-6), ("time.dt_min = 2e-06",), ("time.dt_min = 2e-06: must be <= time.dt = 1e-06 s",)),
     "zero smallest step": Case(
-        _set("time.dt_min", 0.0), ("time.dt_min",), ("time.dt_min = 0.0: expected a finite number > 0 (s)",)),
+        _set("time.dt_min", 0.0), ("time.dt_min = 0.0",), ("time.dt_min = 0.0: expected a finite number > 0 (s)",)),
     "zero cell fraction": Case(
-        _set("time.max_cell_fraction", 0.0), ("time.max_cell_fraction",), ("time.max_cell_fraction = 0.0: expected a finite number in (0, 1]",)),
+        _set("time.max_cell_fraction", 0.0), ("time.max_cell_fraction = 0.0",),
+        ("time.max_cell_fraction = 0.0: expected a finite number in (0, 1]",)),
     "cell fraction above one cell": Case(
-        sets=("time.max_cell_fraction=1.5",), keys=("time.max_cell_fraction",), says=("time.max_cell_fraction = 1.5: expected a finite number in (0, 1]",)),
+        sets=("time.max_cell_fraction=1.5",), problems=("time.max_cell_fraction = 1.5",),
+        says=("time.max_cell_fraction = 1.5: expected a finite number in (0, 1]",)),
     "chord reuse at no contraction": Case(
-        sets=("solver.newton_reuse_contraction=1",), keys=("solver.newton_reuse_contraction",), says=("solver.newton_reuse_contraction = 1: expected a finite number in [0, 1)",)),
+        sets=("solver.newton_reuse_contraction=1",), problems=("solver.newton_reuse_contraction = 1",),
+        says=("solver.newton_reuse_contraction = 1: expected a finite number in [0, 1)",)),
     "negative chord contraction": Case(
-        sets=("solver.newton_reuse_contraction=-0.1",), keys=("solver.newton_reuse_contraction",), says=("solver.newton_reuse_contraction = -0.1: expected a finite number in [0, 1)",)),
+        sets=("solver.newton_reuse_contraction=-0.1",), problems=("solver.newton_reuse_contraction = -0.1",),
+        says=("solver.newton_reuse_contraction = -0.1: expected a finite number in [0, 1)",)),
     "unknown integrator": Case(
-        sets=("time.integrator=implicit",), keys=("time.integrator",), says=("one of 'dynamic', 'quasi_static'",)),
+        sets=("time.integrator=implicit",), problems=("time.integrator = 'implicit'",),
+        says=("one of 'dynamic', 'quasi_static'",)),
     # -- grains and walls ----------------------------------------------------------------
     "grain crossing a wall": Case(  # test_config.py::test_grain_crossing_a_wall
-        _set("grain.0.center", [0.0, 0.005]), ("grain[0].center",),
-        ("grain[0] crosses wall 'bottom': signed distance of the centre from the wall 0.005 m must be >= the radius",)),
+        _set("grain.0.center", [0.0, 0.005]), ("grain[0].center = (0.0, 0.005)",),
+        ("grain[0] crosses wall 'bottom': signed distance of the centre from the wall 0.005 m must be >= the "
+         "radius 0.01 m",)),
     "grain outside the box": Case(  # test_config.py::test_grain_behind_a_wall
-        _set("grain.0.center", [0.0, -0.05]), ("grain[0].center",), ("grain[0] is behind wall 'bottom'",)),
+        _set("grain.0.center", [0.0, -0.05]), ("grain[0].center = (0.0, -0.05)",),
+        ("grain[0] is behind wall 'bottom'",)),
     "grain too far from the origin": Case(  # built, it panicked in Rust ("stencil inside its window")
-        _set("grain.0.center", [1e300, 0.01]), ("grain[0].center",),
+        _set("grain.0.center", [1e300, 0.01]), ("grain[0].center = (1e+300, 0.01)",),
         ("grain[0] reaches 5e+302 cells (discretisation.cell_size = 0.002 m) from the origin",
          "within 1e+09 cells of the origin")),
     "packing grain crossing a wall": Case(  # test_config.py::test_packing_grain_crossing_a_wall
-        pack="x,y,diameter\n0.05,0.015,0.02\n", keys=("{pack}:2",), says=("the grain of {pack}:2 crosses wall 'top'",)),
+        pack="x,y,diameter\n0.05,0.015,0.02\n", problems=("{pack}:2 = (0.05, 0.015)",),
+        says=("the grain of {pack}:2 crosses wall 'top'",)),
+    "packing grain crossing the bottom wall": Case(
+        pack="x,y,diameter\n0.05,0.005,0.02\n", problems=("{pack}:2 = (0.05, 0.005)",),
+        says=("the grain of {pack}:2 crosses wall 'bottom': signed distance of the centre from the wall 0.005 m "
+              "must be >= the radius 0.01 m",)),
     "overlapping grains": Case(  # test_config.py::test_overlapping_grains, test_thirty_thousand_touching_grains
-        _grain([0.015, 0.01]), ("grain[1].center",),
+        _grain([0.015, 0.01]), ("grain[1].center = (0.015, 0.01)",),
         ("grain[1] overlaps grain[0]: centre distance 0.015 m < sum of radii 0.02 m",)),
     "packing grain overlapping a grain": Case(  # test_config.py::test_packing_grain_overlapping_a_grain_table
-        pack="x,y,diameter\n0.015,0.01,0.02\n", keys=("{pack}:2",), says=("the grain of {pack}:2 overlaps grain[0]",)),
+        pack="x,y,diameter\n0.015,0.01,0.02\n", problems=("{pack}:2 = (0.015, 0.01)",),
+        says=("the grain of {pack}:2 overlaps grain[0]",)),
     "packing number with an underscore": Case(  # float() reads 0.0_5 as 0.05
-        pack="x,y,diameter\n0.0_5,0.01,0.02\n", keys=("{pack}:2.x",),
+        pack="x,y,diameter\n0.0_5,0.01,0.02\n", problems=("{pack}:2.x = '0.0_5'",),
         says=("{pack}:2.x = '0.0_5': column 'x' of {pack}, line 2: expected a finite number (m)",)),
     "packing file separated by semicolons": Case(  # was: unknown column 'x;y;diameter', did you mean 'diameter'?
-        pack="x;y;diameter\n0.05;0.01;0.02\n", keys=("packing.file",),
+        pack="x;y;diameter\n0.05;0.01;0.02\n", problems=("packing.file = 'pack.csv'",),
         says=("holds ';': columns must be separated by commas",)),
     "packing grains overlapping each other": Case(  # test_config.py::test_packing_grains_overlapping_each_other
-        pack="x,y,diameter\n0.05,0.01,0.02\n0.06,0.01,0.02\n", keys=("{pack}:3",),
-        says=("the grain of {pack}:3 overlaps the grain of {pack}:2",)),
+        pack="x,y,diameter\n0.05,0.01,0.02\n0.06,0.01,0.02\n", problems=("{pack}:3 = (0.06, 0.01)",),
+        says=("the grain of {pack}:3 overlaps the grain of {pack}:2: centre distance 0.01 m < sum of radii 0.02 m",)),
     # -- too few material points per grain -----------------------------------------------
     # test_config.py::test_cell_larger_than_grain, test_grain_must_span_two_cells
     "cell coarser than half a grain": Case(
-        _set("discretisation.cell_size", 0.011), ("discretisation.cell_size",),
+        _set("discretisation.cell_size", 0.011), ("discretisation.cell_size = 0.011",),
         ("a grain must span at least 2 cells", "grain[0].diameter = 0.02 m spans only 1.82 cells")),
+    "cell of three quarters of a grain": Case(
+        _set("discretisation.cell_size", 0.015), ("discretisation.cell_size = 0.015",),
+        ("a grain must span at least 2 cells", "grain[0].diameter = 0.02 m spans only 1.33 cells")),
+    "cell larger than a grain": Case(
+        _set("discretisation.cell_size", 0.03), ("discretisation.cell_size = 0.03",),
+        ("must be smaller than every grain's diameter", "grain[0].diameter = 0.02 m spans only 0.667 cells")),
     "packing grain too small for the grid": Case(  # test_config.py::test_packing_grain_too_small_for_the_grid
-        pack="x,y,diameter\n0.05,0.01,0.003\n", keys=("discretisation.cell_size",),
-        says=("{pack}:2.diameter = 0.003 m spans only 1.5 cells",)),
+        pack="x,y,diameter\n0.05,0.01,0.003\n", problems=("discretisation.cell_size = 0.002",),
+        says=("a grain must span at least 2 cells", "{pack}:2.diameter = 0.003 m spans only 1.5 cells")),
     # -- unknown material names ----------------------------------------------------------
     "unknown material of a grain": Case(  # test_config.py::test_unknown_material_name
-        _set("grain.0.material", "rubbr"), ("grain[0].material",), ("unknown material; did you mean 'rubber'?",)),
+        _set("grain.0.material", "rubbr"), ("grain[0].material = 'rubbr'",),
+        ("unknown material; did you mean 'rubber'? known: 'rubber'",)),
     "unknown material of a friction pair": Case(  # test_config.py::test_friction_with_an_unknown_material
-        _friction(["rubber", "steel"]), ("friction[0].materials",), ("unknown material 'steel'", "known: 'rubber'")),
-    "unknown packing material": Case(  # test_config.py::test_packing_default_material_must_exist
-        lambda raw: raw["packing"].update(material="stel"), ("packing.material",), ("unknown material",),
-        pack=GOOD_PACK),
+        _friction(["rubber", "steel"]), ("friction[0].materials = ('rubber', 'steel')",),
+        ("unknown material 'steel'", "known: 'rubber'")),
+    "misspelt material of a friction pair": Case(
+        _friction(["rubber", "stell"]), ("friction[0].materials = ('rubber', 'stell')",),
+        ("unknown material 'stell'; known: 'rubber'",)),
+    **{f"unknown packing material ({name!r})": Case(
+        lambda raw, name=name: raw["packing"].update(material=name), (f"packing.material = {name!r}",),
+        ("unknown material; known: 'rubber'",), pack=GOOD_PACK)
+       for name in ["stel", "steel"]},
     "unknown material in a packing row": Case(  # test_config.py::test_packing_row_with_an_unknown_material
-        pack="x,y,diameter,material\n0.05,0.01,0.02,rubbr\n", keys=("{pack}:2.material",),
+        pack="x,y,diameter,material\n0.05,0.01,0.02,rubbr\n", problems=("{pack}:2.material = 'rubbr'",),
         says=("unknown material in {pack}, line 2; did you mean 'rubber'?",)),
     # -- packing files -------------------------------------------------------------------
     "packing file missing a column": Case(  # test_config.py::test_packing_file_missing_a_column
-        pack="x,y\n0.05,0.01\n", keys=("packing.file",),
+        pack="x,y\n0.05,0.01\n", problems=("packing.file = 'pack.csv'",),
         says=("missing column 'diameter' in the header of {pack} (line 1)",)),
     "packing file with an unknown column": Case(  # test_config.py::test_packing_file_with_an_unknown_column
-        pack="x,y,diamter\n0.05,0.01,0.02\n", keys=("packing.file",),
+        pack="x,y,diamter\n0.05,0.01,0.02\n", problems=("packing.file = 'pack.csv'",),
         says=("unknown column 'diamter' in the header of {pack} (line 1); did you mean 'diameter'?",)),
+    "packing file with a column twice": Case(
+        pack="x,y,x,diameter\n0.05,0.01,0.05,0.02\n", problems=("packing.file = 'pack.csv'",),
+        says=("column 'x' appears twice in the header of {pack} (line 1)",)),
     "packing cell not a number": Case(  # test_config.py::test_packing_cell_not_a_number
-        pack="x,y,diameter\n\n0.05,abc,0.02\n", keys=("{pack}:3.y",),
+        pack="x,y,diameter\n\n0.05,abc,0.02\n", problems=("{pack}:3.y = 'abc'",),
         says=("{pack}:3.y = 'abc': column 'y' of {pack}, line 3: expected a finite number (m)",)),
     "packing cell nan": Case(  # test_config.py::test_packing_cell_not_a_number
-        pack="x,y,diameter\nnan,0.01,0.02\n", keys=("{pack}:2.x",), says=(_PACK_LINE + " 2",)),
+        pack="x,y,diameter\nnan,0.01,0.02\n", problems=("{pack}:2.x = 'nan'",), says=(_PACK_LINE + " 2",)),
     "packing cell empty": Case(  # test_config.py::test_packing_cell_not_a_number
-        pack="x,y,diameter\n0.05,0.01,\n", keys=("{pack}:2.diameter",), says=("expected a finite number > 0 (m)",)),
+        pack="x,y,diameter\n0.05,0.01,\n", problems=("{pack}:2.diameter = ''",),
+        says=("expected a finite number > 0 (m)",)),
+    **{f"packing x not a number ({cell!r})": Case(
+        pack=f"x,y,diameter\n0.05,0.01,0.02\n{cell},0.01,0.02\n", problems=(f"{{pack}}:3.x = {cell!r}",),
+        says=("column 'x' of {pack}, line 3: expected a finite number (m)",))
+       for cell in ["abc", "nan", "inf", ""]},
     "packing diameter zero": Case(  # test_config.py::test_packing_diameter_must_be_positive
-        pack="x,y,diameter\n0.05,0.01,0\n", keys=("{pack}:2.diameter",),
+        pack="x,y,diameter\n0.05,0.01,0\n", problems=("{pack}:2.diameter = '0'",),
         says=("line 2: expected a finite number > 0",)),
+    "packing diameter negative": Case(
+        pack="x,y,diameter\n0.05,0.01,-0.01\n", problems=("{pack}:2.diameter = '-0.01'",),
+        says=("column 'diameter' of {pack}, line 2: expected a finite number > 0 (m)",)),
     "packing row with too many fields": Case(  # test_config.py::test_packing_row_with_too_many_fields
-        pack="x,y,diameter\n0.05,0.01,0.02,1\n", keys=("{pack}:2",), says=("4 fields, the header has 3",)),
+        pack="x,y,diameter\n0.05,0.01,0.02,1\n", problems=("{pack}:2 = '0.05,0.01,0.02,1'",),
+        says=("4 fields, the header has 3",)),
     "empty packing file": Case(  # test_config.py::test_empty_packing_file
-        pack="", keys=("packing.file",), says=("packing file {pack} is empty; expected a header line x,y,diameter",)),
+        pack="", problems=("packing.file = 'pack.csv'",),
+        says=("packing file {pack} is empty; expected a header line x,y,diameter",)),
+    "packing file of blank lines": Case(
+        pack="\n\n", problems=("packing.file = 'pack.csv'",),
+        says=("packing file {pack} is empty; expected a header line x,y,diameter[,material]",)),
     "packing file with a header only": Case(  # test_config.py::test_packing_file_with_a_header_only
-        pack="x,y,diameter\n", keys=("packing.file",), says=("has a header but no grain",)),
+        pack="x,y,diameter\n", problems=("packing.file = 'pack.csv'",), says=("has a header but no grain",)),
     "packing file not UTF-8": Case(
-        pack=b"x,y,diameter\n0.05,0.01,0.02\xff\n", keys=("packing.file",), says=("is not UTF-8 text",)),
+        pack=b"x,y,diameter\n0.05,0.01,0.02\xff\n", problems=("packing.file = 'pack.csv'",),
+        says=("is not UTF-8 text",)),
     "packing file with a NUL byte": Case(
-        pack="x,y,diameter\n0.05,0.01\x00,0.02\n", keys=("{pack}:2.y",), says=("'0.01\\x00': column 'y'",)),
+        pack="x,y,diameter\n0.05,0.01\x00,0.02\n", problems=("{pack}:2.y = '0.01\\x00'",),
+        says=("'0.01\\x00': column 'y'",)),
     "packing file not found": Case(  # test_config.py::test_packing_file_not_found
-        lambda raw: raw["packing"].update(file="nope.csv"), ("packing.file",),
-        ("nope.csv not found (a relative path is read from the scenario file's directory)",), pack=GOOD_PACK),
+        lambda raw: raw["packing"].update(file="nope.csv"), ("packing.file = 'nope.csv'",),
+        ("{dir}/nope.csv not found (a relative path is read from the scenario file's directory)",), pack=GOOD_PACK),
+    "packing file a directory": Case(
+        lambda raw: raw["packing"].update(file="."), ("packing.file = '.'",),
+        ("cannot read the packing file {dir}/.: Is a directory",), pack=GOOD_PACK),
     "packing without a material": Case(  # test_config.py::test_packing_without_a_material_column_needs_the_default
-        lambda raw: raw["packing"].pop("material"), ("packing.material",), ("has no material column",), pack=GOOD_PACK),
+        lambda raw: raw["packing"].pop("material"), ("packing.material = <missing>",), ("has no material column",),
+        pack=GOOD_PACK),
+    "packing row without a material, and no default": Case(
+        lambda raw: raw["packing"].pop("material"), ("{pack}:2.material = <missing>",),
+        ("no material in {pack}, line 2, and no packing.material; give the name of a [[material]]",),
+        pack="x,y,diameter,material\n0.05,0.01,0.02,\n"),
+    "packing table without a file": Case(
+        _set("packing", {}), ("packing.file = <missing>",), ("required key missing; expected a path to a CSV file",)),
+    "packing file of an empty name": Case(
+        _set("packing", {"file": ""}), ("packing.file = ''",), ("expected a path to a CSV file",)),
+    "unknown key in [packing]": Case(
+        _set("packing", {"file": "p.csv", "speed": 1}), ("packing.speed = 1",),
+        ("unknown key; allowed keys: file, material, velocity, angular_velocity",)),
+    "string for [packing]": Case(
+        _set("packing", "pack.csv"), ("packing = 'pack.csv'",), ("expected a table [packing]; got a string",)),
     # -- the scenario file itself --------------------------------------------------------
     "TOML syntax error": Case(  # test_config.py::test_toml_syntax_error_names_file_and_line
-        text=lambda t: t.replace("[discretisation]", "[discretisation"), keys=("{scenario}:{line}",),
+        text=lambda t: t.replace("[discretisation]", "[discretisation"),
+        problems=("{scenario}:{line} = '[discretisation'",),
         says=("TOML syntax error in {scenario}, line {line}",)),
 }
 
+#: One of each way in (the dict, ``--set``, a packing file, the TOML text) and each kind of
+#: check (schema, overrides, geometry, stops, resources), and each case that once ended in a
+#: traceback, a hang or a panic: these go through ``softgrain run`` too.
+CLI_CASES = (
+    "unknown top-level key",
+    "unknown table by --set",
+    "misspelt array of tables",
+    "huge newton_max_iterations",
+    "absurd thread count",
+    "watched wall moving away",
+    "cell size whose points cannot fit in memory",
+    "grain too far from the origin",
+    "overlapping grains",
+    "packing cell not a number",
+    "packing file not UTF-8",
+    "packing file not found",
+    "TOML syntax error",
+)
+#: Of these, the ones run as a process of their own (``python -m softgrain.cli``).
+PROCESS_CASES = ("unknown table by --set", "packing file not found", "TOML syntax error")
+
+
 def _write_case(case: Case, tmp_path: Path) -> tuple[Path, dict[str, str]]:
     """Write the case's scenario (``s.toml``) and packing file into ``tmp_path/in``;
-    returns the scenario path and the placeholders of its keys and messages."""
+    returns the scenario path and the placeholders of its problems and messages."""
     where = tmp_path / "in"
     where.mkdir()
     raw = base()
@@ -425,7 +645,37 @@ def _write_case(case: Case, tmp_path: Path) -> tuple[Path, dict[str, str]]:
         line = str(next(i for i, s in enumerate(text.splitlines(), 1) if s.startswith("[discretisation")))
     path = where / "s.toml"
     path.write_text(text)
-    return path, {"pack": str(pack), "scenario": str(path), "line": line}
+    return path, {"pack": str(pack), "dir": str(where), "scenario": str(path), "line": line}
+
+
+def _fill(text: str, subs: dict[str, str]) -> str:
+    """``text`` with each ``{name}`` of ``subs`` replaced (not str.format: values show braces)."""
+    for name, value in subs.items():
+        text = text.replace("{" + name + "}", value)
+    return text
+
+
+def _expected(case: Case, subs: dict[str, str]) -> list[str]:
+    """The case's problems, ``KEY = VALUE`` each, sorted."""
+    return sorted(_fill(problem, subs) for problem in case.problems)
+
+
+def _run_args(case: Case, scenario: Path, out: Path) -> list[str]:
+    return ["run", str(scenario), "-o", str(out), "-q"] + [a for s in case.sets for a in ("--set", s)]
+
+
+def _assert_refused(err: str, scenario: Path, case: Case, subs: dict[str, str]) -> None:
+    """``err``, what softgrain run printed refusing the case, is ``softgrain: invalid scenario
+    in FILE:`` then one line per problem, each once, saying what the case says; no traceback."""
+    lines = err.splitlines()
+    assert lines[0] == f"softgrain: invalid scenario in {scenario}:", err
+    expected = _expected(case, subs)
+    assert len(lines) == 1 + len(expected), err
+    for problem in expected:
+        assert sum(line.startswith(f"  {problem}: ") for line in lines[1:]) == 1, err
+    for says in case.says:
+        assert _fill(says, subs) in err, err
+    assert "Traceback" not in err
 
 
 def _tree(root: Path) -> dict[str, bytes | None]:
@@ -441,37 +691,49 @@ def test_scenario_case_is_one_scenario_error_naming_the_key(name, tmp_path):
     path, subs = _write_case(case, tmp_path)
     with pytest.raises(ScenarioError) as info:
         load_scenario(path, list(case.sets))
-    error = info.value
-    message = str(error)
-    keys = [k.format(**subs) for k in case.keys]
-    assert sorted(p[0] for p in error.problems) == sorted(keys), message  # these problems, each once, no other
+    message = str(info.value)
     assert message.startswith(f"invalid scenario in {path}:\n"), message
-    for key in keys:
-        assert f"\n  {key} = " in message, message  # the key, at the start of its line
+    shown = sorted(f"{key} = {value!r}" for key, value, _ in info.value.problems)
+    assert shown == _expected(case, subs), message  # these problems, each once, no other
+    for problem in shown:
+        assert f"\n  {problem}: " in message, message  # at the start of its line
     for says in case.says:
-        assert says.format(**subs) in message, message
-    for _, _, allowed in error.problems:
+        assert _fill(says, subs) in message, message
+    for _, _, allowed in info.value.problems:
         assert isinstance(allowed, str) and allowed
 
 
-@pytest.mark.parametrize("name", list(SCENARIO_CASES))
+@pytest.mark.parametrize("name", CLI_CASES)
 def test_scenario_case_through_the_command_line_writes_nothing(name, tmp_path, capsys):
     case = SCENARIO_CASES[name]
     path, subs = _write_case(case, tmp_path)
     before = _tree(tmp_path)
-    out = tmp_path / "out"
-    argv = ["run", str(path), "-o", str(out), "-q"] + [a for s in case.sets for a in ("--set", s)]
-    assert main(argv) == 2
+    assert main(_run_args(case, path, tmp_path / "out")) == 2
     captured = capsys.readouterr()
     assert captured.out == ""
-    err = captured.err
-    lines = err.splitlines()
-    assert lines[0] == f"softgrain: invalid scenario in {path}:", err
-    assert len(lines) == 1 + len(case.keys) and all(line.startswith("  ") for line in lines[1:]), err
-    assert "Traceback" not in err
-    for key in case.keys:
-        assert f"  {key.format(**subs)} = " in err, err
-    assert not out.exists()
+    _assert_refused(captured.err, path, case, subs)
+    assert _tree(tmp_path) == before  # not even the output directory
+
+
+def test_scenario_cases_through_a_softgrain_process(tmp_path):
+    """The PROCESS_CASES through ``python -m softgrain.cli run``, each a process of its own
+    started from another directory: the exit status and the output a user sees. They are
+    started together (each takes most of a second to import softgrain)."""
+    cases = [SCENARIO_CASES[name] for name in PROCESS_CASES]
+    for i in range(len(cases)):
+        (tmp_path / str(i)).mkdir()
+    written = [_write_case(case, tmp_path / str(i)) for i, case in enumerate(cases)]
+    before = _tree(tmp_path)
+    processes = [
+        subprocess.Popen([sys.executable, "-m", "softgrain.cli", *_run_args(case, path, tmp_path / str(i) / "out")],
+                         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for i, (case, (path, _)) in enumerate(zip(cases, written))
+    ]  # fmt: skip
+    for process, case, (path, subs) in zip(processes, cases, written):
+        out, err = process.communicate(timeout=120)
+        assert process.returncode == 2, err
+        assert out == ""
+        _assert_refused(err, path, case, subs)
     assert _tree(tmp_path) == before
 
 
