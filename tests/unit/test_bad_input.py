@@ -183,19 +183,19 @@ _PACK_LINE = "{pack}, line"
 
 SCENARIO_CASES: dict[str, Case] = {
     # -- unknown keys --------------------------------------------------------------------
-    "unknown top-level key": Case(  # test_config.py::test_unknown_top_level_key
+    "unknown top-level key": Case(
         _set("colour", "red"), ("colour = 'red'",), ("unknown key; allowed keys: gravity, time",)),
-    "unknown key in a table": Case(  # test_config.py::test_unknown_key_in_a_table
+    "unknown key in a table": Case(
         _set("solver.frobnicate", 1), ("solver.frobnicate = 1",), ("unknown key; allowed keys: coupling",)),
-    "unknown key by --set": Case(  # test_config.py::test_overrides_are_validated
+    "unknown key by --set": Case(
         sets=("output.colour=1",), problems=("output.colour = 1",), says=("unknown key; allowed keys: every",)),
-    "unknown table by --set": Case(  # test_config.py::test_override_of_unknown_path
+    "unknown table by --set": Case(
         sets=("tme.dt=1e-6",), problems=("tme.dt = 1e-06",), says=("unknown table 'tme'", "did you mean 'time'?")),
     "unknown table by --set, nothing like it": Case(
         sets=("foo.bar=1",), problems=("foo.bar = 1",), says=("foo.bar = 1: unknown table 'foo'; known: 'material'",)),
     "override without =": Case(  # test_config.py::test_parse_override_rejects
         sets=("time.dt",), problems=("time.dt = 'time.dt'",), says=("expected an override KEY=VALUE",)),
-    "override of an element out of range": Case(  # test_config.py::test_override_of_unknown_path
+    "override of an element out of range": Case(
         sets=("grain.3.diameter=0.01",), problems=("grain.3.diameter = 0.01",),
         says=("no element '3' in 'grain'; allowed: an index 0..0",)),
     "override of a wall no wall is named": Case(
@@ -210,16 +210,16 @@ SCENARIO_CASES: dict[str, Case] = {
         sets=("time..dt=1",), problems=("time..dt = 'time..dt=1'",),
         says=("expected a dotted key such as material.rubber.lambda",)),
     # -- misspelt keys: a suggestion -----------------------------------------------------
-    "misspelt optional key": Case(  # test_config.py::test_misspelt_key_gets_a_suggestion
+    "misspelt optional key": Case(
         _set("solver.newton_max_iteration", 10), ("solver.newton_max_iteration = 10",),
         ("did you mean 'newton_max_iterations'?",)),
-    "misspelt required key": Case(  # test_config.py::test_misspelt_key_gets_a_suggestion
+    "misspelt required key": Case(
         _set("discretisation", {"cel_size": 2e-3}),
         ("discretisation.cel_size = 0.002", "discretisation.cell_size = <missing>"),
         ("did you mean 'cell_size'?", "discretisation.cell_size = <missing>: required key missing")),
-    "misspelt key by --set": Case(  # test_config.py::test_overrides_are_validated
+    "misspelt key by --set": Case(
         sets=("time.dtt=1e-6",), problems=("time.dtt = 1e-06",), says=("did you mean 'dt'?",)),
-    "misspelt array of tables": Case(  # test_config.py::test_misspelt_array_of_tables_name
+    "misspelt array of tables": Case(
         _rename("grain", "grains"), (f"grains = {base()['grain']!r}", "grain = <missing>"),
         ("unknown key; did you mean 'grain'?", "grain = <missing>: required key missing")),
     "misspelt [[wall]]": Case(
@@ -228,10 +228,10 @@ SCENARIO_CASES: dict[str, Case] = {
     "lambda by its attribute name": Case(
         _rename("material.0.lambda", "lam"), ("material[0].lam = 100000000.0", "material[0].lambda = <missing>"),
         ("unknown key; did you mean 'lambda'?", "material[0].lambda = <missing>: required key missing")),
-    "misspelt wall name in stop.wall": Case(  # test_config.py::test_unknown_stop_wall
+    "misspelt wall name in stop.wall": Case(
         _set("stop.wall", "tpo"), ("stop.wall = 'tpo'",), ("must name a [[wall]]", "did you mean 'top'?")),
     # -- resources: refused before anything is built (issue 14) ---------------------------
-    "cell size whose points cannot fit in memory": Case(  # test_config.py::test_a_run_that_cannot_fit_in_memory_...
+    "cell size whose points cannot fit in memory": Case(
         _set("discretisation.cell_size", 1e-9), ("discretisation.cell_size = 1e-09",),
         ("the run would need about 1,256,637,061,435,917 material points", "more than this machine's memory")),
     "memory above solver.max_memory": Case(
@@ -260,36 +260,36 @@ SCENARIO_CASES: dict[str, Case] = {
     "vertical strain of extension": Case(
         _set("stop", {"vertical_strain": 0.1}), ("stop.vertical_strain = 0.1",),
         ("expected a finite number in (-10, 0)",)),
-    "misspelt element name by --set": Case(  # test_config.py::test_override_of_unknown_path
+    "misspelt element name by --set": Case(
         sets=("material.rubbr.mu=1e6",), problems=("material.rubbr.mu = 1000000.0",), says=("did you mean 'rubber'?",)),
     # -- wrong types ---------------------------------------------------------------------
     **_each("string for the time step", "time.dt", ["1e-6", "abc"],
             ("expected a finite number > 0 (s); got a string",)),
-    "boolean for a number": Case(  # test_config.py::test_bool_for_a_number
+    "boolean for a number": Case(
         _set("material.0.density", True), ("material[0].density = True",), ("got a boolean",)),
     "boolean for the time step": Case(
         _set("time.dt", True), ("time.dt = True",), ("expected a finite number > 0 (s); got a boolean",)),
-    "float for an integer": Case(  # test_config.py::test_float_for_an_integer
+    "float for an integer": Case(
         _set("output.every", 2.5), ("output.every = 2.5",), ("expected an integer in [1, 1e+12]",)),
     "float for points per cell": Case(
         _set("discretisation.points_per_cell", 2.0), ("discretisation.points_per_cell = 2.0",),
         ("expected an integer in [1, 8]; got a number",)),
-    "number for a vector": Case(  # test_config.py::test_bad_vector
+    "number for a vector": Case(
         _set("grain.0.center", 0.01), ("grain[0].center = 0.01",), ("expected an array [x, y] of 2 finite numbers",)),
     **_each("bad centre", "grain.0.center", [[0.0], [0, 0.01, 0], "0 0.01", [0, "x"], [0, math.nan], [True, 0.01]],
             ("expected an array [x, y] of 2 finite numbers (m)",)),
     "centre of nested arrays": Case(  # was: "got an array of 2 items", as if it were the right shape
         _set("grain.0.center", [[0.0], [0.01]]), ("grain[0].center = [[0.0], [0.01]]",),
         ("got an array of 2 items, of which item 0 is an array of 1 item",)),
-    "vector of three": Case(  # test_config.py::test_bad_vector
+    "vector of three": Case(
         _set("wall.1.velocity", [0, -0.5, 0]), ("wall[1].velocity = [0, -0.5, 0]",), ("expected an array [x, y]",)),
-    "table for an array of tables": Case(  # test_config.py::test_single_table_instead_of_array_of_tables
+    "table for an array of tables": Case(
         lambda raw: raw.__setitem__("grain", raw["grain"][0]), (f"grain = {base()['grain'][0]!r}",),
         ("expected an array of tables [[grain]]; got a table",)),
     "table for [[material]]": Case(
         lambda raw: raw.__setitem__("material", raw["material"][0]), (f"material = {base()['material'][0]!r}",),
         ("expected an array of tables [[material]] (at least one); got a table",)),
-    "number for a table": Case(  # test_config.py::test_table_of_the_wrong_type
+    "number for a table": Case(
         _set("time", 5), ("time = 5",), ("expected a table [time]; got an integer",)),
     "unknown shape functions": Case(
         _set("discretisation.shape_functions", "gimp"), ("discretisation.shape_functions = 'gimp'",),
@@ -306,13 +306,13 @@ SCENARIO_CASES: dict[str, Case] = {
     **_each("unknown coupling", "solver.coupling", ["fast", "staggered"], ("expected one of 'delassus', 'paper'",)),
     **_each("unknown constitutive model", "material.0.model", ["hooke", "hookean"],
             ("expected one of 'linear_elastic', 'saint_venant_kirchhoff', 'neo_hookean'",)),
-    "array element not a table": Case(  # test_config.py::test_array_element_not_a_table
+    "array element not a table": Case(
         lambda raw: raw["grain"].append(3), ("grain[1] = 3",), ("expected a table",)),
     # -- missing required keys -----------------------------------------------------------
-    "missing time.dt": Case(  # test_config.py::test_missing_time_step
+    "missing time.dt": Case(
         _delete("time.dt"), ("time.dt = <missing>",),
         ("time.dt = <missing>: required key missing; expected a finite number > 0",)),
-    "missing shear modulus": Case(  # test_config.py::test_missing_material_key
+    "missing shear modulus": Case(
         _delete("material.0.mu"), ("material[0].mu = <missing>",),
         ("material[0].mu = <missing>: required key missing",)),
     "missing density": Case(
@@ -334,22 +334,23 @@ SCENARIO_CASES: dict[str, Case] = {
         _delete("wall.0.normal"), ("wall[0].normal = <missing>",), ("wall[0].normal = <missing>",)),
     "missing [time]": Case(
         _delete("time"), ("time = <missing>",), ("required key missing; expected a table [time]",)),
-    "missing [discretisation]": Case(  # test_config.py::test_missing_required_table
-        _delete("discretisation"), ("discretisation = <missing>",), ("expected a table [discretisation]",)),
-    "missing [[material]]": Case(  # test_config.py::test_missing_required_table
+    "missing [discretisation]": Case(
+        _delete("discretisation"), ("discretisation = <missing>",),
+        ("required key missing; expected a table [discretisation]",)),
+    "missing [[material]]": Case(
         _delete("material"), ("material = <missing>",), ("material = <missing>: required key missing",)),
     "missing [[grain]]": Case(
         _delete("grain"), ("grain = <missing>",),
         ("required key missing; expected an array of tables [[grain]] (at least one), or a [packing] file",)),
-    "no grain at all": Case(  # test_config.py::test_no_grain_at_all
+    "no grain at all": Case(
         _set("grain", []), ("grain = []",), ("or a [packing] file: at least one grain in total",)),
-    "no stop condition": Case(  # test_config.py::test_missing_stop_condition
+    "no stop condition": Case(
         _delete("stop"), ("time.end = <missing>",),
         ("give time.end or one of stop.wall_displacement, stop.phi, stop.vertical_strain",)),
-    "stop displacement without a wall": Case(  # test_config.py::test_stop_displacement_needs_a_wall
+    "stop displacement without a wall": Case(
         _delete("stop.wall"), ("stop.wall = <missing>",), ("required when stop.wall_displacement is given",)),
     # -- zero or negative sizes, moduli, densities ---------------------------------------
-    "zero cell size": Case(  # test_config.py::test_cell_larger_than_grain (range: _bounds_text)
+    "zero cell size": Case(
         _set("discretisation.cell_size", 0.0), ("discretisation.cell_size = 0.0",),
         ("expected a finite number > 0 (m)",)),
     "negative cell size": Case(
@@ -358,27 +359,23 @@ SCENARIO_CASES: dict[str, Case] = {
         _set("grain.0.diameter", 0), ("grain[0].diameter = 0",), ("expected a finite number > 0 (m)",)),
     "negative diameter": Case(
         _set("grain.0.diameter", -0.02), ("grain[0].diameter = -0.02",), ("> 0 (m)",)),
-    "zero shear modulus": Case(  # test_config.py::test_mu_must_be_positive
+    "zero shear modulus": Case(
         _set("material.0.mu", 0), ("material[0].mu = 0",), ("expected a finite number > 0 (Pa)",)),
-    # test_config.py::test_mu_must_be_positive; test_cli_run.py::test_bad_input_writes_nothing
-    "negative shear modulus": Case(
+    "negative shear modulus": Case(  # test_cli_run.py::test_bad_input_writes_nothing
         _set("material.0.mu", -1.5e6), ("material[0].mu = -1500000.0",), ("> 0 (Pa)",)),
-    "lambda below the bulk bound": Case(  # test_config.py::test_lambda_below_bound
+    "lambda below the bulk bound": Case(
         _set("material.0.lambda", -2e6), ("material[0].lambda = -2000000.0",),
         ("lambda = -2e+06 Pa is not above the bound -2/3*mu = -1e+06 Pa",)),
     "lambda at the bulk bound": Case(
         _set("material.0.lambda", -1e6), ("material[0].lambda = -1000000.0",),
         ("lambda = -1e+06 Pa is not above the bound -2/3*mu = -1e+06 Pa",)),
-    "zero density": Case(  # test_config.py::test_density_must_be_positive
-        _set("material.0.density", 0), ("material[0].density = 0",), ("expected a finite number > 0 (kg/m^3)",)),
-    "negative density": Case(  # test_config.py::test_density_must_be_positive
-        _set("material.0.density", -990), ("material[0].density = -990",), ("> 0 (kg/m^3)",)),
+    **_each("density not > 0", "material.0.density", [0, -990, -990.0], ("expected a finite number > 0 (kg/m^3)",)),
     "nan modulus by --set": Case(
         sets=("material.rubber.mu=nan",), problems=("material[0].mu = nan",),
         says=("expected a finite number > 0 (Pa)",)),
     "infinite density by --set": Case(
         sets=("material.0.density=inf",), problems=("material[0].density = inf",), says=("finite number",)),
-    "zero wall normal": Case(  # test_config.py::test_zero_normal
+    "zero wall normal": Case(
         _set("wall.0.normal", [0, 0]), ("wall[0].normal = [0, 0]",), ("must be a non-zero vector",)),
     "zero normal of the moving wall": Case(
         _set("wall.1.normal", [0, 0.0]), ("wall[1].normal = [0, 0.0]",), ("must be a non-zero vector",)),
@@ -406,7 +403,7 @@ SCENARIO_CASES: dict[str, Case] = {
     "friction pair given twice": Case(
         _two_pairs, ("friction[1].materials = ('steel', 'rubber')",),
         ("duplicate pair; friction[0] gives the same pair (in either order)",)),
-    "points per cell out of range": Case(  # test_config.py::test_integer_out_of_range
+    "points per cell out of range": Case(
         _set("discretisation.points_per_cell", 0), ("discretisation.points_per_cell = 0",), ("in [1, 8]",)),
     "points per cell above the range": Case(
         _set("discretisation.points_per_cell", 9), ("discretisation.points_per_cell = 9",),
@@ -431,12 +428,12 @@ SCENARIO_CASES: dict[str, Case] = {
             ("expected a finite number > 0 (s)",)),
     "negative time step by --set": Case(
         sets=("time.dt=-1",), problems=("time.dt = -1",), says=("time.dt = -1: expected a finite number > 0 (s)",)),
-    "infinite time step by --set": Case(  # test_config.py::test_dt_must_be_finite
+    "infinite time step by --set": Case(
         sets=("time.dt=inf",), problems=("time.dt = inf",), says=("time.dt = inf: expected a finite number > 0 (s)",)),
     # -- end before start ----------------------------------------------------------------
-    "end equal to dt": Case(  # test_config.py::test_end_must_exceed_dt
+    "end equal to dt": Case(
         _set("time.end", 1e-6), ("time.end = 1e-06",), ("time.end = 1e-06: must be > time.dt = 1e-06 s",)),
-    "end below dt": Case(  # test_config.py::test_end_must_exceed_dt
+    "end below dt": Case(
         _set("time.end", 5e-7), ("time.end = 5e-07",), ("must be > time.dt",)),
     "zero end": Case(
         _set("time.end", 0.0), ("time.end = 0.0",), ("time.end = 0.0: expected a finite number > 0 (s)",)),
@@ -465,28 +462,28 @@ SCENARIO_CASES: dict[str, Case] = {
         sets=("time.integrator=implicit",), problems=("time.integrator = 'implicit'",),
         says=("one of 'dynamic', 'quasi_static'",)),
     # -- grains and walls ----------------------------------------------------------------
-    "grain crossing a wall": Case(  # test_config.py::test_grain_crossing_a_wall
+    "grain crossing a wall": Case(
         _set("grain.0.center", [0.0, 0.005]), ("grain[0].center = (0.0, 0.005)",),
         ("grain[0] crosses wall 'bottom': signed distance of the centre from the wall 0.005 m must be >= the "
          "radius 0.01 m",)),
-    "grain outside the box": Case(  # test_config.py::test_grain_behind_a_wall
+    "grain outside the box": Case(
         _set("grain.0.center", [0.0, -0.05]), ("grain[0].center = (0.0, -0.05)",),
         ("grain[0] is behind wall 'bottom'",)),
     "grain too far from the origin": Case(  # built, it panicked in Rust ("stencil inside its window")
         _set("grain.0.center", [1e300, 0.01]), ("grain[0].center = (1e+300, 0.01)",),
         ("grain[0] reaches 5e+302 cells (discretisation.cell_size = 0.002 m) from the origin",
          "within 1e+09 cells of the origin")),
-    "packing grain crossing a wall": Case(  # test_config.py::test_packing_grain_crossing_a_wall
+    "packing grain crossing a wall": Case(
         pack="x,y,diameter\n0.05,0.015,0.02\n", problems=("{pack}:2 = (0.05, 0.015)",),
         says=("the grain of {pack}:2 crosses wall 'top'",)),
     "packing grain crossing the bottom wall": Case(
         pack="x,y,diameter\n0.05,0.005,0.02\n", problems=("{pack}:2 = (0.05, 0.005)",),
         says=("the grain of {pack}:2 crosses wall 'bottom': signed distance of the centre from the wall 0.005 m "
               "must be >= the radius 0.01 m",)),
-    "overlapping grains": Case(  # test_config.py::test_overlapping_grains, test_thirty_thousand_touching_grains
+    "overlapping grains": Case(  # test_config.py::test_thirty_thousand_touching_grains
         _grain([0.015, 0.01]), ("grain[1].center = (0.015, 0.01)",),
         ("grain[1] overlaps grain[0]: centre distance 0.015 m < sum of radii 0.02 m",)),
-    "packing grain overlapping a grain": Case(  # test_config.py::test_packing_grain_overlapping_a_grain_table
+    "packing grain overlapping a grain": Case(
         pack="x,y,diameter\n0.015,0.01,0.02\n", problems=("{pack}:2 = (0.015, 0.01)",),
         says=("the grain of {pack}:2 overlaps grain[0]",)),
     "packing number with an underscore": Case(  # float() reads 0.0_5 as 0.05
@@ -495,11 +492,10 @@ SCENARIO_CASES: dict[str, Case] = {
     "packing file separated by semicolons": Case(  # was: unknown column 'x;y;diameter', did you mean 'diameter'?
         pack="x;y;diameter\n0.05;0.01;0.02\n", problems=("packing.file = 'pack.csv'",),
         says=("holds ';': columns must be separated by commas",)),
-    "packing grains overlapping each other": Case(  # test_config.py::test_packing_grains_overlapping_each_other
+    "packing grains overlapping each other": Case(
         pack="x,y,diameter\n0.05,0.01,0.02\n0.06,0.01,0.02\n", problems=("{pack}:3 = (0.06, 0.01)",),
         says=("the grain of {pack}:3 overlaps the grain of {pack}:2: centre distance 0.01 m < sum of radii 0.02 m",)),
     # -- too few material points per grain -----------------------------------------------
-    # test_config.py::test_cell_larger_than_grain, test_grain_must_span_two_cells
     "cell coarser than half a grain": Case(
         _set("discretisation.cell_size", 0.011), ("discretisation.cell_size = 0.011",),
         ("a grain must span at least 2 cells", "grain[0].diameter = 0.02 m spans only 1.82 cells")),
@@ -509,14 +505,14 @@ SCENARIO_CASES: dict[str, Case] = {
     "cell larger than a grain": Case(
         _set("discretisation.cell_size", 0.03), ("discretisation.cell_size = 0.03",),
         ("must be smaller than every grain's diameter", "grain[0].diameter = 0.02 m spans only 0.667 cells")),
-    "packing grain too small for the grid": Case(  # test_config.py::test_packing_grain_too_small_for_the_grid
+    "packing grain too small for the grid": Case(
         pack="x,y,diameter\n0.05,0.01,0.003\n", problems=("discretisation.cell_size = 0.002",),
         says=("a grain must span at least 2 cells", "{pack}:2.diameter = 0.003 m spans only 1.5 cells")),
     # -- unknown material names ----------------------------------------------------------
-    "unknown material of a grain": Case(  # test_config.py::test_unknown_material_name
+    "unknown material of a grain": Case(
         _set("grain.0.material", "rubbr"), ("grain[0].material = 'rubbr'",),
         ("unknown material; did you mean 'rubber'? known: 'rubber'",)),
-    "unknown material of a friction pair": Case(  # test_config.py::test_friction_with_an_unknown_material
+    "unknown material of a friction pair": Case(
         _friction(["rubber", "steel"]), ("friction[0].materials = ('rubber', 'steel')",),
         ("unknown material 'steel'", "known: 'rubber'")),
     "misspelt material of a friction pair": Case(
@@ -526,47 +522,47 @@ SCENARIO_CASES: dict[str, Case] = {
         lambda raw, name=name: raw["packing"].update(material=name), (f"packing.material = {name!r}",),
         ("unknown material; known: 'rubber'",), pack=GOOD_PACK)
        for name in ["stel", "steel"]},
-    "unknown material in a packing row": Case(  # test_config.py::test_packing_row_with_an_unknown_material
+    "unknown material in a packing row": Case(
         pack="x,y,diameter,material\n0.05,0.01,0.02,rubbr\n", problems=("{pack}:2.material = 'rubbr'",),
         says=("unknown material in {pack}, line 2; did you mean 'rubber'?",)),
     # -- packing files -------------------------------------------------------------------
-    "packing file missing a column": Case(  # test_config.py::test_packing_file_missing_a_column
+    "packing file missing a column": Case(
         pack="x,y\n0.05,0.01\n", problems=("packing.file = 'pack.csv'",),
         says=("missing column 'diameter' in the header of {pack} (line 1)",)),
-    "packing file with an unknown column": Case(  # test_config.py::test_packing_file_with_an_unknown_column
+    "packing file with an unknown column": Case(
         pack="x,y,diamter\n0.05,0.01,0.02\n", problems=("packing.file = 'pack.csv'",),
         says=("unknown column 'diamter' in the header of {pack} (line 1); did you mean 'diameter'?",)),
     "packing file with a column twice": Case(
         pack="x,y,x,diameter\n0.05,0.01,0.05,0.02\n", problems=("packing.file = 'pack.csv'",),
         says=("column 'x' appears twice in the header of {pack} (line 1)",)),
-    "packing cell not a number": Case(  # test_config.py::test_packing_cell_not_a_number
+    "packing cell not a number": Case(
         pack="x,y,diameter\n\n0.05,abc,0.02\n", problems=("{pack}:3.y = 'abc'",),
         says=("{pack}:3.y = 'abc': column 'y' of {pack}, line 3: expected a finite number (m)",)),
-    "packing cell nan": Case(  # test_config.py::test_packing_cell_not_a_number
+    "packing cell nan": Case(
         pack="x,y,diameter\nnan,0.01,0.02\n", problems=("{pack}:2.x = 'nan'",), says=(_PACK_LINE + " 2",)),
-    "packing cell empty": Case(  # test_config.py::test_packing_cell_not_a_number
+    "packing cell empty": Case(
         pack="x,y,diameter\n0.05,0.01,\n", problems=("{pack}:2.diameter = ''",),
         says=("expected a finite number > 0 (m)",)),
     **{f"packing x not a number ({cell!r})": Case(
         pack=f"x,y,diameter\n0.05,0.01,0.02\n{cell},0.01,0.02\n", problems=(f"{{pack}}:3.x = {cell!r}",),
         says=("column 'x' of {pack}, line 3: expected a finite number (m)",))
        for cell in ["abc", "nan", "inf", ""]},
-    "packing diameter zero": Case(  # test_config.py::test_packing_diameter_must_be_positive
+    "packing diameter zero": Case(
         pack="x,y,diameter\n0.05,0.01,0\n", problems=("{pack}:2.diameter = '0'",),
-        says=("line 2: expected a finite number > 0",)),
+        says=("column 'diameter' of {pack}, line 2: expected a finite number > 0 (m)",)),
     "packing diameter negative": Case(
         pack="x,y,diameter\n0.05,0.01,-0.01\n", problems=("{pack}:2.diameter = '-0.01'",),
         says=("column 'diameter' of {pack}, line 2: expected a finite number > 0 (m)",)),
-    "packing row with too many fields": Case(  # test_config.py::test_packing_row_with_too_many_fields
+    "packing row with too many fields": Case(
         pack="x,y,diameter\n0.05,0.01,0.02,1\n", problems=("{pack}:2 = '0.05,0.01,0.02,1'",),
         says=("4 fields, the header has 3",)),
-    "empty packing file": Case(  # test_config.py::test_empty_packing_file
+    "empty packing file": Case(
         pack="", problems=("packing.file = 'pack.csv'",),
-        says=("packing file {pack} is empty; expected a header line x,y,diameter",)),
+        says=("packing file {pack} is empty; expected a header line x,y,diameter[,material]",)),
     "packing file of blank lines": Case(
         pack="\n\n", problems=("packing.file = 'pack.csv'",),
         says=("packing file {pack} is empty; expected a header line x,y,diameter[,material]",)),
-    "packing file with a header only": Case(  # test_config.py::test_packing_file_with_a_header_only
+    "packing file with a header only": Case(
         pack="x,y,diameter\n", problems=("packing.file = 'pack.csv'",), says=("has a header but no grain",)),
     "packing file not UTF-8": Case(
         pack=b"x,y,diameter\n0.05,0.01,0.02\xff\n", problems=("packing.file = 'pack.csv'",),
@@ -574,13 +570,13 @@ SCENARIO_CASES: dict[str, Case] = {
     "packing file with a NUL byte": Case(
         pack="x,y,diameter\n0.05,0.01\x00,0.02\n", problems=("{pack}:2.y = '0.01\\x00'",),
         says=("'0.01\\x00': column 'y'",)),
-    "packing file not found": Case(  # test_config.py::test_packing_file_not_found
+    "packing file not found": Case(
         lambda raw: raw["packing"].update(file="nope.csv"), ("packing.file = 'nope.csv'",),
         ("{dir}/nope.csv not found (a relative path is read from the scenario file's directory)",), pack=GOOD_PACK),
     "packing file a directory": Case(
         lambda raw: raw["packing"].update(file="."), ("packing.file = '.'",),
         ("cannot read the packing file {dir}/.: Is a directory",), pack=GOOD_PACK),
-    "packing without a material": Case(  # test_config.py::test_packing_without_a_material_column_needs_the_default
+    "packing without a material": Case(
         lambda raw: raw["packing"].pop("material"), ("packing.material = <missing>",), ("has no material column",),
         pack=GOOD_PACK),
     "packing row without a material, and no default": Case(
@@ -745,7 +741,7 @@ def _latin1(where: Path) -> Path:
 @pytest.mark.parametrize(
     "make, says",
     [
-        (lambda d: d / "nope.toml", "file not found"),  # test_config.py::test_file_not_found
+        (lambda d: d / "nope.toml", "file not found"),
         (lambda d: d, "cannot read the file: Is a directory"),
         (_latin1, "not UTF-8 text (invalid start byte at byte 19)"),
     ],

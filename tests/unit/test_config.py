@@ -14,7 +14,6 @@ from hypothesis import strategies as st
 
 from softgrain.config import (
     MAX_LISTED,
-    MISSING,
     GrainConfig,
     MaterialConfig,
     Scenario,
@@ -49,17 +48,6 @@ def problems_of(raw: object, overrides=()) -> ScenarioError:
     with pytest.raises(ScenarioError) as info:
         load_scenario(raw, overrides)
     return info.value
-
-
-def assert_problem(raw: object, key: str, value: object = None, says: str = "", overrides=()) -> tuple:
-    """The scenario is rejected with a problem on ``key`` whose line shows ``value`` and contains ``says``."""
-    error = problems_of(raw, overrides)
-    found = [p for p in error.problems if p[0] == key]
-    assert found, f"no problem on {key!r}; got {error.problems}"
-    if value is not None:
-        assert f"{key} = {value!r}" in str(error), str(error)
-    assert any(says in allowed for _, _, allowed in found), found
-    return found[0]
 
 
 # --------------------------------------------------------------------------- valid scenarios
@@ -149,231 +137,20 @@ def test_time_end_alone_is_a_stop_condition(raw):
 
 
 # --------------------------------------------------------------------------- invalid scenarios
-
-def test_unknown_top_level_key(raw):
-    raw["colour"] = "red"
-    assert_problem(raw, "colour", "red", "unknown key")
-
-
-def test_unknown_key_in_a_table(raw):
-    raw["solver"] = {"frobnicate": 1}
-    assert_problem(raw, "solver.frobnicate", 1, "unknown key")
-
-
-def test_misspelt_key_gets_a_suggestion(raw):
-    raw["discretisation"] = {"cel_size": 1e-3}
-    assert_problem(raw, "discretisation.cel_size", 1e-3, "did you mean 'cell_size'?")
-    assert_problem(raw, "discretisation.cell_size", MISSING, "required")
-
-
-def test_misspelt_array_of_tables_name(raw):
-    raw["walls"] = raw.pop("wall")
-    assert_problem(raw, "walls", None, "did you mean 'wall'?")
-
-
-def test_lambda_attribute_name_is_not_a_toml_key(raw):
-    raw["material"][0]["lam"] = raw["material"][0].pop("lambda")
-    assert_problem(raw, "material[0].lam", 100e6, "did you mean 'lambda'?")
-
-
-def test_string_for_a_number(raw):
-    raw["time"]["dt"] = "abc"
-    assert_problem(raw, "time.dt", "abc", "expected a finite number > 0 (s); got a string")
-
-
-def test_bool_for_a_number(raw):
-    raw["time"]["dt"] = True
-    assert_problem(raw, "time.dt", True, "got a boolean")
-
-
-def test_float_for_an_integer(raw):
-    raw["discretisation"]["points_per_cell"] = 2.0
-    assert_problem(raw, "discretisation.points_per_cell", 2.0, "expected an integer in [1, 8]")
-
-
-def test_integer_out_of_range(raw):
-    raw["discretisation"]["points_per_cell"] = 9
-    assert_problem(raw, "discretisation.points_per_cell", 9, "in [1, 8]")
-
-
-@pytest.mark.parametrize("key", ["mu", "density", "name", "model", "lambda"])
-def test_missing_material_key(raw, key):
-    del raw["material"][0][key]
-    assert_problem(raw, f"material[0].{key}", MISSING, "required")
-
-
-def test_missing_time_step(raw):
-    del raw["time"]["dt"]
-    assert_problem(raw, "time.dt", MISSING, "required key missing; expected a finite number > 0 (s)")
-
-
-@pytest.mark.parametrize("table", ["time", "discretisation", "material", "grain"])
-def test_missing_required_table(raw, table):
-    del raw[table]
-    assert_problem(raw, table, MISSING, "required")
-
-
-def test_table_of_the_wrong_type(raw):
-    raw["time"] = 5
-    assert_problem(raw, "time", 5, "expected a table [time]; got an integer")
-
-
-def test_single_table_instead_of_array_of_tables(raw):
-    raw["material"] = raw["material"][0]
-    assert_problem(raw, "material", None, "expected an array of tables [[material]]")
-
-
-def test_empty_grain_array(raw):
-    raw["grain"] = []
-    assert_problem(raw, "grain", [], "at least one")
-
-
-def test_array_element_not_a_table(raw):
-    raw["grain"].append(3)
-    assert_problem(raw, "grain[1]", 3, "expected a table")
-
+# Each bad input, once, with the problems and message it must give: SCENARIO_CASES in
+# test_bad_input.py. Here: what a scenario file cannot hold, and problems found together.
 
 def test_non_string_key(raw):
+    """A dict, unlike a TOML file, can hold a key that is not a string."""
     raw["time"][1] = 2
-    assert_problem(raw, "time.1", 1, "keys must be strings")
-
-
-@pytest.mark.parametrize("mu", [0, -1.5e6])
-def test_mu_must_be_positive(raw, mu):
-    raw["material"][0]["mu"] = mu
-    assert_problem(raw, "material[0].mu", mu, "> 0 (Pa)")
-
-
-@pytest.mark.parametrize("lam", [-1e6, -2e6])  # bound: -2/3 * 1.5e6 = -1e6 (excluded)
-def test_lambda_below_bound(raw, lam):
-    raw["material"][0]["lambda"] = lam
-    _, _, allowed = assert_problem(raw, "material[0].lambda", lam, "-2/3*mu = -1e+06 Pa")
-    assert f"{lam:g}" in allowed
+    error = problems_of(raw)
+    assert [(key, value) for key, value, _ in error.problems] == [("time.1", 1)], error
+    assert "keys must be strings" in error.problems[0][2]
 
 
 def test_negative_lambda_above_bound_is_fine(raw):
     raw["material"][0]["lambda"] = -0.9e6
     assert load_scenario(raw).materials[0].lam == -0.9e6
-
-
-@pytest.mark.parametrize("density", [0, -990.0])
-def test_density_must_be_positive(raw, density):
-    raw["material"][0]["density"] = density
-    assert_problem(raw, "material[0].density", density, "> 0 (kg/m^3)")
-
-
-def test_unknown_constitutive_model(raw):
-    raw["material"][0]["model"] = "hookean"
-    assert_problem(raw, "material[0].model", "hookean", "one of 'linear_elastic', 'saint_venant_kirchhoff'")
-
-
-def test_unknown_coupling(raw):
-    raw["solver"] = {"coupling": "staggered"}
-    assert_problem(raw, "solver.coupling", "staggered", "one of 'delassus', 'paper'")
-
-
-@pytest.mark.parametrize("dt", [0, -1e-7])
-def test_dt_must_be_positive(raw, dt):
-    raw["time"]["dt"] = dt
-    assert_problem(raw, "time.dt", dt, "> 0 (s)")
-
-
-@pytest.mark.parametrize("dt", [math.nan, math.inf, -math.inf])
-def test_dt_must_be_finite(raw, dt):
-    raw["time"]["dt"] = dt
-    assert_problem(raw, "time.dt", dt, "finite")
-
-
-@pytest.mark.parametrize("end", [1e-7, 5e-8])
-def test_end_must_exceed_dt(raw, end):
-    raw["time"]["end"] = end
-    assert_problem(raw, "time.end", end, "must be > time.dt")
-
-
-def test_cell_larger_than_grain(raw):
-    raw["discretisation"]["cell_size"] = 0.03
-    _, _, allowed = assert_problem(raw, "discretisation.cell_size", 0.03, "smaller than every grain's diameter")
-    assert "grain[0].diameter = 0.02" in allowed
-
-
-def test_grain_must_span_two_cells(raw):
-    raw["discretisation"]["cell_size"] = 0.015
-    assert_problem(raw, "discretisation.cell_size", 0.015, "at least 2 cells")
-
-
-def test_grain_crossing_a_wall(raw):
-    raw["grain"][0]["center"] = [0.0, 0.005]
-    _, _, allowed = assert_problem(raw, "grain[0].center", (0.0, 0.005), "crosses wall 'bottom'")
-    assert "0.005 m" in allowed and "0.01 m" in allowed
-
-
-def test_grain_behind_a_wall(raw):
-    raw["grain"][0]["center"] = [0.0, -0.05]
-    assert_problem(raw, "grain[0].center", (0.0, -0.05), "is behind wall 'bottom'")
-
-
-def test_overlapping_grains(raw):
-    raw["grain"].append({"center": [0.015, 0.01], "diameter": 0.02, "material": "rubber"})
-    _, _, allowed = assert_problem(raw, "grain[1].center", (0.015, 0.01), "overlaps grain[0]")
-    assert "0.015 m < sum of radii 0.02 m" in allowed
-
-
-def test_unknown_material_name(raw):
-    raw["grain"][0]["material"] = "rubbr"
-    assert_problem(raw, "grain[0].material", "rubbr", "did you mean 'rubber'? known: 'rubber'")
-
-
-def test_duplicate_wall_names(raw):
-    raw["wall"][1]["name"] = "bottom"
-    assert_problem(raw, "wall[1].name", "bottom", "duplicate name; wall[0]")
-
-
-def test_duplicate_material_names(raw):
-    raw["material"].append(dict(raw["material"][0]))
-    assert_problem(raw, "material[1].name", "rubber", "duplicate name")
-
-
-@pytest.mark.parametrize("name", ["top wall", "1top", "", "top-wall"])
-def test_bad_wall_name(raw, name):
-    raw["wall"][1]["name"] = name
-    assert_problem(raw, "wall[1].name", name, "matching ^[A-Za-z][A-Za-z0-9_]*$")
-
-
-def test_zero_normal(raw):
-    raw["wall"][1]["normal"] = [0, 0.0]
-    assert_problem(raw, "wall[1].normal", [0, 0.0], "non-zero")
-
-
-@pytest.mark.parametrize("center", [[0.0], [0, 0.01, 0], "0 0.01", [0, "x"], [0, math.nan], [True, 0.01]])
-def test_bad_vector(raw, center):
-    raw["grain"][0]["center"] = center
-    assert_problem(raw, "grain[0].center", center, "an array [x, y] of 2 finite numbers (m)")
-
-
-def test_missing_stop_condition(raw):
-    del raw["stop"]
-    assert_problem(raw, "time.end", MISSING, "give time.end or one of stop.wall_displacement, stop.phi")
-
-
-def test_phi_stop_needs_a_box(raw):
-    raw["stop"] = {"phi": 0.9}
-    assert_problem(raw, "stop.phi", 0.9, "needs four [[wall]]s with normals")
-
-
-@pytest.mark.parametrize("key, value", [("phi", 1.0), ("phi", 0.0), ("vertical_strain", 0.1)])
-def test_stop_targets_out_of_range(raw, key, value):
-    raw["stop"] = {key: value}
-    assert_problem(raw, f"stop.{key}", value, "")
-
-
-def test_unknown_stop_wall(raw):
-    raw["stop"]["wall"] = "tpo"
-    assert_problem(raw, "stop.wall", "tpo", "did you mean 'top'?")
-
-
-def test_stop_displacement_needs_a_wall(raw):
-    del raw["stop"]["wall"]
-    assert_problem(raw, "stop.wall", MISSING, "required when stop.wall_displacement is given")
 
 
 def test_toml_syntax_error_names_file_and_line(tmp_path):
@@ -386,12 +163,6 @@ def test_toml_syntax_error_names_file_and_line(tmp_path):
     assert key == f"{path}:3"
     assert value == "end = abc"
     assert str(path) in allowed and "line 3" in allowed and "TOML syntax error" in allowed
-
-
-def test_file_not_found(tmp_path):
-    path = tmp_path / "nope.toml"
-    key, value, allowed = problems_of(path).problems[0]
-    assert key == str(path) and "not found" in allowed
 
 
 def test_source_of_the_wrong_type():
@@ -447,27 +218,6 @@ def test_override_creates_an_optional_table(raw):
 def test_override_bare_word_is_a_string(raw):
     # The bottom wall moved along its normal, so that watching it can stop the run.
     assert load_scenario(raw, ["stop.wall=bottom", "wall.bottom.velocity=[0,0.1]"]).stop.wall == "bottom"
-
-
-def test_overrides_are_validated(raw):
-    assert_problem(raw, "time.dt", -1, "> 0", overrides=["time.dt=-1"])
-    assert_problem(raw, "time.dtt", 1, "did you mean 'dt'?", overrides=["time.dtt=1"])
-
-
-@pytest.mark.parametrize(
-    "override, key, says",
-    [
-        ("foo.bar=1", "foo.bar", "unknown table 'foo'"),
-        ("material.steel.mu=1", "material.steel.mu", "'rubber'"),
-        ("grain.3.diameter=1", "grain.3.diameter", "an index 0..0"),
-        ("wall.left.friction=1", "wall.left.friction", "'bottom', 'top'"),
-        ("time.dt.x=1", "time.dt.x", "'time.dt' is not a table"),
-        ("time.dt", "time.dt", "KEY=VALUE"),
-        ("time..dt=1", "time..dt", "dotted key"),
-    ],
-)
-def test_override_of_unknown_path(raw, override, key, says):
-    assert_problem(raw, key, None, says, overrides=[override])
 
 
 @pytest.mark.parametrize(
@@ -654,39 +404,6 @@ def test_no_friction_table_means_frictionless_grains(raw):
     assert s.frictions == [] and s.friction_table() == [[0.0]]
 
 
-def test_friction_with_an_unknown_material(raw):
-    raw["friction"] = [{"materials": ["rubber", "stell"], "coefficient": 0.3}]
-    assert_problem(raw, "friction[0].materials", ("rubber", "stell"), "unknown material 'stell'; known: 'rubber'")
-
-
-def test_duplicate_friction_pair_in_either_order(raw):
-    two_materials(raw)
-    raw["friction"] = [
-        {"materials": ["rubber", "steel"], "coefficient": 0.3},
-        {"materials": ["steel", "rubber"], "coefficient": 0.4},
-    ]
-    assert_problem(raw, "friction[1].materials", ("steel", "rubber"), "duplicate pair; friction[0]")
-
-
-@pytest.mark.parametrize(
-    "materials", [["rubber"], "rubber", ["rubber", 1], ["rubber", "rubber", "rubber"], ["", "rubber"]]
-)
-def test_friction_materials_must_be_two_names(raw, materials):
-    raw["friction"] = [{"materials": materials, "coefficient": 0.3}]
-    assert_problem(raw, "friction[0].materials", materials, "an array of 2 material names")
-
-
-@pytest.mark.parametrize("coefficient", [-0.1, math.nan, "0.3"])
-def test_friction_coefficient_must_be_a_number_ge_0(raw, coefficient):
-    raw["friction"] = [{"materials": ["rubber", "rubber"], "coefficient": coefficient}]
-    assert_problem(raw, "friction[0].coefficient", coefficient, "a finite number >= 0")
-
-
-def test_friction_coefficient_is_required(raw):
-    raw["friction"] = [{"materials": ["rubber", "rubber"]}]
-    assert_problem(raw, "friction[0].coefficient", MISSING, "required")
-
-
 def test_override_of_a_friction_coefficient(raw):
     raw["friction"] = [{"materials": ["rubber", "rubber"], "coefficient": 0.3}]
     assert load_scenario(raw, ["friction.0.coefficient=0.7"]).friction_table() == [[0.7]]
@@ -763,138 +480,12 @@ def test_packing_from_an_override(raw, tmp_path):
     assert len(s.grains) == 1
 
 
-def test_packing_file_not_found(raw, tmp_path):
-    raw["packing"] = {"file": "nope.csv", "material": "rubber"}
-    path = tmp_path / "s.toml"
-    import tomli_w
-
-    path.write_text(tomli_w.dumps(raw))
-    _, _, allowed = assert_problem(str(path), "packing.file", "nope.csv", "not found")
-    assert str(tmp_path / "nope.csv") in allowed and "scenario file's directory" in allowed
-
-
-def test_packing_file_is_a_directory(raw, tmp_path):
-    raw["packing"] = {"file": str(tmp_path), "material": "rubber"}
-    assert_problem(raw, "packing.file", str(tmp_path), "cannot read the packing file")
-
-
-@pytest.mark.parametrize("text", ["", "\n\n"])
-def test_empty_packing_file(raw, tmp_path, text):
-    path = with_packing(tmp_path, raw, text, material="rubber")
-    assert_problem(path, "packing.file", "pack.csv", "is empty; expected a header line x,y,diameter[,material]")
-
-
-def test_packing_file_with_a_header_only(raw, tmp_path):
-    path = with_packing(tmp_path, raw, "x,y,diameter\n", material="rubber")
-    assert_problem(path, "packing.file", "pack.csv", "has a header but no grain")
-
-
-def test_packing_file_missing_a_column(raw, tmp_path):
-    path = with_packing(tmp_path, raw, "x,y\n0.0,0.05\n", material="rubber")
-    assert_problem(path, "packing.file", "pack.csv", "missing column 'diameter' in the header of")
-
-
-def test_packing_file_with_an_unknown_column(raw, tmp_path):
-    path = with_packing(tmp_path, raw, "x,y,diamter\n0.0,0.05,0.01\n", material="rubber")
-    assert_problem(path, "packing.file", "pack.csv", "unknown column 'diamter' in the header of")
-    assert_problem(path, "packing.file", "pack.csv", "did you mean 'diameter'?")
-
-
-def test_packing_file_with_a_column_twice(raw, tmp_path):
-    path = with_packing(tmp_path, raw, "x,y,x,diameter\n0.0,0.05,0.0,0.01\n", material="rubber")
-    assert_problem(path, "packing.file", "pack.csv", "column 'x' appears twice")
-
-
-@pytest.mark.parametrize("cell", ["abc", "nan", "inf", ""])
-def test_packing_cell_not_a_number(raw, tmp_path, cell):
-    path = with_packing(tmp_path, raw, f"x,y,diameter\n0.05,0.05,0.01\n{cell},0.05,0.01\n", material="rubber")
-    key = f"{tmp_path / 'pack.csv'}:3.x"
-    _, _, allowed = assert_problem(path, key, cell, "expected a finite number (m)")
-    assert str(tmp_path / "pack.csv") in allowed and "line 3" in allowed
-
-
-@pytest.mark.parametrize("diameter", ["0", "-0.01"])
-def test_packing_diameter_must_be_positive(raw, tmp_path, diameter):
-    path = with_packing(tmp_path, raw, f"x,y,diameter\n0.05,0.05,{diameter}\n", material="rubber")
-    assert_problem(path, f"{tmp_path / 'pack.csv'}:2.diameter", diameter, "expected a finite number > 0 (m)")
-
-
-def test_packing_row_with_too_many_fields(raw, tmp_path):
-    path = with_packing(tmp_path, raw, "x,y,diameter\n0.05,0.05,0.01,1\n", material="rubber")
-    assert_problem(path, f"{tmp_path / 'pack.csv'}:2", "0.05,0.05,0.01,1", "4 fields, the header has 3")
-
-
-def test_packing_row_with_an_unknown_material(raw, tmp_path):
-    path = with_packing(tmp_path, raw, "x,y,diameter,material\n0.05,0.05,0.01,rubbr\n")
-    assert_problem(path, f"{tmp_path / 'pack.csv'}:2.material", "rubbr", "did you mean 'rubber'?")
-
-
-def test_packing_row_without_material_needs_the_default(raw, tmp_path):
-    path = with_packing(tmp_path, raw, "x,y,diameter,material\n0.05,0.05,0.01,\n")
-    assert_problem(path, f"{tmp_path / 'pack.csv'}:2.material", MISSING, "no packing.material")
-
-
-def test_packing_without_a_material_column_needs_the_default(raw, tmp_path):
-    path = with_packing(tmp_path, raw, "x,y,diameter\n0.05,0.05,0.01\n")
-    assert_problem(path, "packing.material", MISSING, "has no material column")
-
-
-def test_packing_default_material_must_exist(raw, tmp_path):
-    path = with_packing(tmp_path, raw, "x,y,diameter,material\n0.05,0.05,0.01,rubber\n", material="steel")
-    assert_problem(path, "packing.material", "steel", "unknown material")
-
-
-@pytest.mark.parametrize(
-    "table, says",
-    [({}, "required"), ({"file": ""}, "a path to a CSV file"), ({"file": "p.csv", "speed": 1}, "unknown key")],
-)
-def test_bad_packing_table(raw, table, says):
-    raw["packing"] = table
-    error = problems_of(raw)
-    assert any(k.startswith("packing.") and says in a for k, _, a in error.problems), error.problems
-
-
-def test_packing_must_be_a_table(raw):
-    raw["packing"] = "pack.csv"
-    assert_problem(raw, "packing", "pack.csv", "expected a table [packing]")
-
-
-def test_packing_grains_overlapping_each_other(raw, tmp_path):
-    path = with_packing(tmp_path, box(raw), "x,y,diameter\n0.0,0.05,0.02\n0.015,0.05,0.02\n", material="rubber")
-    pack = tmp_path / "pack.csv"
-    says = f"the grain of {pack}:3 overlaps the grain of {pack}:2"
-    _, _, allowed = assert_problem(path, f"{pack}:3", (0.015, 0.05), says)
-    assert "0.015 m < sum of radii 0.02 m" in allowed
-
-
-def test_packing_grain_overlapping_a_grain_table(raw, tmp_path):
-    path = with_packing(tmp_path, raw, "x,y,diameter\n0.015,0.01,0.02\n", material="rubber")
-    assert_problem(path, f"{tmp_path / 'pack.csv'}:2", (0.015, 0.01), "overlaps grain[0]")
-
-
-def test_packing_grain_crossing_a_wall(raw, tmp_path):
-    path = with_packing(tmp_path, box(raw), "x,y,diameter\n0.0,0.005,0.02\n", material="rubber")
-    assert_problem(path, f"{tmp_path / 'pack.csv'}:2", (0.0, 0.005), "crosses wall 'bottom'")
-
-
-def test_packing_grain_too_small_for_the_grid(raw, tmp_path):
-    path = with_packing(tmp_path, raw, "x,y,diameter\n0.05,0.01,0.001\n", material="rubber")
-    _, _, allowed = assert_problem(path, "discretisation.cell_size", 1e-3, "at least 2 cells")
-    assert f"{tmp_path / 'pack.csv'}:2.diameter = 0.001 m" in allowed
-
-
 def test_many_bad_packing_rows_are_capped(raw, tmp_path):
     rows = "".join(f"{0.03 * i},-1.0,abc\n" for i in range(100))
     path = with_packing(tmp_path, raw, "x,y,diameter\n" + rows, material="rubber")
     problems = problems_of(path).problems
     assert len(problems) == MAX_LISTED
     assert "more problems with" in problems[-1][2] and ":[].diameter" in problems[-1][2]
-
-
-def test_no_grain_at_all(raw):
-    raw["grain"] = []
-    _, _, allowed = assert_problem(raw, "grain", [], "at least one grain in total")
-    assert "[packing]" in allowed
 
 
 def test_the_resource_estimate_counts_the_points_the_model_builds():
@@ -913,12 +504,8 @@ def test_the_resource_estimate_counts_the_points_the_model_builds():
             assert abs(estimated / built - 1) < 0.02, (h, layout, estimated, built)
 
 
-def test_a_run_that_cannot_fit_in_memory_is_refused_before_anything_is_built(raw):
-    """Issue 14: cell_size = 1e-9 m passed validation and then allocated gigabytes with no
-    message. The estimate (about 1.3e15 points here) is refused against the machine's memory,
-    or against solver.max_memory, which also lets a user who knows better through."""
-    assert_problem(raw, "discretisation.cell_size", 1e-9, "more than this machine's memory",
-                   overrides=["discretisation.cell_size=1e-9"])  # fmt: skip
-    assert_problem(raw, "discretisation.cell_size", raw["discretisation"]["cell_size"],
-                   "more than solver.max_memory (1 MB)", overrides=["solver.max_memory=1e6"])  # fmt: skip
+def test_solver_max_memory_lets_a_run_through(raw):
+    """Issue 14: a run that would not fit in this machine's memory, or in solver.max_memory,
+    is refused (the resource cases of test_bad_input.SCENARIO_CASES); solver.max_memory
+    above the estimate lets a user who knows better through."""
     assert load_scenario(raw, ["discretisation.cell_size=1e-6", "solver.max_memory=1e30"]).solver.max_memory == 1e30
