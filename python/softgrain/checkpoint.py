@@ -56,6 +56,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _native
 from .config import Scenario, load_scenario
 from .errors import CheckpointError, OutputError, ScenarioError
 from .io import _atomic_path
@@ -63,11 +64,8 @@ from .io import _atomic_path
 FORMAT = "softgrain-checkpoint"
 FORMAT_VERSION = 1
 
-#: Columns of ``/model/contacts`` (the native model's contact record).
-CONTACT_FIELDS = (
-    "alpha", "alpha_node", "beta_kind", "beta", "beta_node", "node_i", "node_j", "normal_x", "normal_y",
-    "tangent_x", "tangent_y", "reduced_mass", "friction", "f_n", "f_t",
-)  # fmt: skip
+#: Columns of ``/model/contacts``: the core's contact record (``crates/core/src/state.rs``).
+CONTACT_FIELDS = tuple(_native.contact_fields())
 
 #: Integer entries of a step report kept in ``/loop/last_report``.
 REPORT_COUNTS = ("newton_iterations", "contact_iterations", "active_contact_nodes", "active_contacts", "grain_contacts")
@@ -192,7 +190,7 @@ class Checkpoint:
     scenario_toml: str
     softgrain_version: str
     dt: float
-    state: dict  # time, step, points_per_grain, x (N, 2), v (N, 2), F (N, 3, 3), contacts (M, 15)
+    state: dict  # the model's restore(): time, step, points_per_grain, x, v (N, 2), B, F, contacts
     initial_positions: np.ndarray
     mass: np.ndarray
     last_report: dict

@@ -31,7 +31,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .balance import balance, bisection, imbalance
-from . import errors
+from . import _native, errors
 from .errors import OtherRankFailed, SoftgrainError, SolverError
 
 
@@ -46,6 +46,9 @@ RANK_VARIABLES = ("PMI_RANK", "OMPI_COMM_WORLD_RANK")
 LOCAL_SIZE_VARIABLES = ("MPI_LOCALNRANKS", "OMPI_COMM_WORLD_LOCAL_SIZE")
 
 _TAG = 7  # every point-to-point message of a step; MPI keeps them in order per source
+#: The column of a contact record (``state()["contacts"]``) that names its grain α: every rank's
+#: records come in (α, β, node) order and each α is one rank's, so a stable sort on it merges them.
+ALPHA = _native.contact_fields().index("alpha")
 
 #: MPICH waits for messages by polling without pause, which is right with a core per process
 #: but starves the computing processes of an oversubscribed node (3 processes on 2 cores:
@@ -380,7 +383,7 @@ class DistributedModel:
             raise getattr(errors, real[0][0])("\n".join(dict.fromkeys(message for _, message in real)))
         return report
 
-    def set_state(self, time, step, points_per_grain, x, v, B, F, contacts) -> None:  # noqa: N803
+    def restore(self, state: dict) -> None:
         """Restore a global state (``state()`` of any run of this scenario, on any number of
         ranks): onto the whole model, rebuilt if it was partitioned; the partition follows at
         the next step. No communication."""
@@ -388,7 +391,7 @@ class DistributedModel:
             self.native = self._build()
             self.partitioned = False
         self._cache.clear()
-        self.native.set_state(time, step, points_per_grain, x, v, B, F, contacts)
+        self.native.restore(state)
 
     # -- global answers ----------------------------------------------------
     def _fetch(self) -> None:
@@ -439,7 +442,7 @@ class DistributedModel:
         return total
 
     def state(self) -> dict:
-        """The global state (``set_state``'s arguments), as the native model of the whole run
+        """The global state (what :meth:`restore` takes), as the native model of the whole run
         gives it: points grain by grain, contacts in (α, β, node) order."""
         if not self.partitioned:
             return self.native.state()
@@ -480,5 +483,5 @@ def _merge_states(parts: list[dict], n_grains: int) -> dict:
         "v": points("v", (2,)).ravel(),
         "B": points("B", (2, 2)).ravel(),
         "F": points("F", (3, 3)),
-        "contacts": contacts[np.argsort(contacts[:, 0], kind="stable")] if len(contacts) else contacts,
+        "contacts": contacts[np.argsort(contacts[:, ALPHA], kind="stable")] if len(contacts) else contacts,
     }

@@ -217,12 +217,8 @@ class Simulation:
                 raise CheckpointError(
                     f"{where}: the {name} of grain[{g}]'s points differ, by up to {diff[grain == g].max():.3g}{unit}"
                 )
-        st = ck.state
         try:
-            self.model.set_state(
-                st["time"], st["step"], counts.tolist(), np.ravel(st["x"]).tolist(), np.ravel(st["v"]).tolist(),
-                np.ravel(st["B"]).tolist(), np.ravel(st["F"]).tolist(), np.ravel(st["contacts"]).tolist(),
-            )  # fmt: skip
+            self.model.restore(ck.state)
         except ValueError as e:
             raise CheckpointError(f"{where}: {e}") from None
         self.last_report = dict(ck.last_report)

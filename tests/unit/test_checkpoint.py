@@ -88,6 +88,17 @@ def test_the_file_documents_itself(good):
         assert "[[grain]]" in f["scenario"].asstr()[()]
 
 
+def test_the_contact_columns_are_those_of_format_version_1():
+    """The columns come from the core's contact record (``_native.contact_fields()``); the
+    checkpoints of format version 1 hold these, so a change to the record is a new format
+    version (and a reader of version 1's columns)."""
+    assert ckpt.FORMAT_VERSION == 1
+    assert ckpt.CONTACT_FIELDS == (
+        "alpha", "alpha_node", "beta_kind", "beta", "beta_node", "node_i", "node_j", "normal_x", "normal_y",
+        "tangent_x", "tangent_y", "reduced_mass", "friction", "f_n", "f_t",
+    )  # fmt: skip
+
+
 def test_a_failed_write_keeps_the_previous_checkpoint(good, tmp_path, monkeypatch):
     path = tmp_path / "checkpoint.h5"
     path.write_bytes(good[0].read_bytes())
@@ -219,6 +230,28 @@ def test_another_number_of_grains(good, tmp_path):
 
     path = rewrite(good[0], tmp_path / "two.h5", two_grains)
     assert "the checkpoint holds 1 grain, the scenario builds 2 grains" in error(path)
+
+
+@pytest.mark.parametrize(
+    "column, value, expected",
+    [
+        ("beta_kind", 2.0, "corrupt contact record: row 0 has beta_kind = 2"),
+        ("alpha_node", 0.5, "corrupt contact record: row 0 has alpha_node = 0.5"),
+        ("beta_node", 3.0, "corrupt contact record: row 0 has beta_node = 3"),  # a wall's contact with a node
+        ("f_n", np.nan, "corrupt contact record: row 0 has f_n = NaN"),
+        ("beta", 7.0, "the checkpoint's contacts name grains or walls the scenario does not have"),
+    ],
+    ids=["beta_kind", "alpha_node", "beta_node", "f_n", "wall"],
+)
+def test_a_corrupt_contact_record(good, tmp_path, column, value, expected):
+    """The checkpoint's contacts (one, with the bottom wall) edited, its checksum updated."""
+
+    def corrupt(tree):
+        tree["model/contacts"][0, ckpt.CONTACT_FIELDS.index(column)] = value
+
+    path = rewrite(good[0], tmp_path / "contacts.h5", corrupt)
+    message = error(path)
+    assert "does not match the model its scenario builds" in message and expected in message, message
 
 
 # --------------------------------------------------------------------------- the command line

@@ -10,4 +10,5 @@ pub mod grid;
 pub mod implicit;
 pub mod material;
 pub mod parallel;
+pub mod state;
 pub mod step;

@@ -184,7 +184,8 @@ pub(crate) fn interrupted() -> bool {
     INTERRUPT.load(Ordering::Relaxed)
 }
 
-/// Grains, walls and the common grid: all state needed to continue a run.
+/// Grains, walls and the common grid: all state needed to continue a run
+/// (what a checkpoint keeps of it: `state::State`).
 #[derive(Debug, Clone)]
 pub struct Model {
     pub grid: Grid,
@@ -234,6 +235,12 @@ impl Model {
     /// Whether this rank steps grain `g`.
     pub fn owns(&self, g: usize) -> bool {
         self.owner(g) == self.rank
+    }
+
+    /// The last step's contact nodes of the pairs whose α this rank owns
+    /// (all of them in a serial run): each contact once over the ranks.
+    pub fn own_contacts(&self) -> impl Iterator<Item = &ContactNode> {
+        self.contacts.iter().filter(|c| self.owns(c.alpha))
     }
 
     /// The rank whose part this model is (0 until `set_partition`).

@@ -5,6 +5,7 @@ mod comm;
 mod convert;
 mod errors;
 mod model;
+mod state;
 
 use pyo3::prelude::*;
 
@@ -13,6 +14,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::PyModel>()?;
     m.add_function(wrap_pyfunction!(convert::choices, m)?)?;
     m.add_function(wrap_pyfunction!(convert::step_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(state::contact_fields, m)?)?;
     m.add_function(wrap_pyfunction!(errors::solver_error_kinds, m)?)?;
     Ok(())
 }

@@ -14,6 +14,7 @@ use softgrain_core::step::{Model, StepParams};
 use crate::comm::PyComm;
 use crate::convert;
 use crate::errors::{solver_error, value_error};
+use crate::state;
 
 #[pyclass(name = "Model", module = "softgrain._native", unsendable)]
 pub struct PyModel {
@@ -47,68 +48,6 @@ fn array33<'py>(py: Python<'py>, t: impl Iterator<Item = Tensor2>) -> PyResult<B
 
 fn mat2_row_major(m: &Mat2) -> [f64; 4] {
     [m[(0, 0)], m[(0, 1)], m[(1, 0)], m[(1, 1)]]
-}
-
-/// Floats per contact in a checkpoint (see `contact_record`).
-const CONTACT_FIELDS: usize = 15;
-
-/// A contact as floats: α, its node, β's kind (0 grain, 1 wall) and index,
-/// β's node (−1 for a wall), the common-grid node (i, j), n, t, m*, μ_f, f_n,
-/// f_t. Indices are exact in f64 far beyond any grid.
-fn contact_record(c: &ContactNode) -> [f64; CONTACT_FIELDS] {
-    let (kind, index) = match c.beta {
-        Body::Grain(b) => (0.0, b as f64),
-        Body::Wall(w) => (1.0, w as f64),
-    };
-    [
-        c.alpha as f64,
-        c.alpha_node as f64,
-        kind,
-        index,
-        c.beta_node.map_or(-1.0, |b| b as f64),
-        c.node[0] as f64,
-        c.node[1] as f64,
-        c.normal.x,
-        c.normal.y,
-        c.tangent.x,
-        c.tangent.y,
-        c.reduced_mass,
-        c.friction,
-        c.f_n,
-        c.f_t,
-    ]
-}
-
-fn contact_from_record(r: &[f64]) -> PyResult<ContactNode> {
-    let index = |x: f64| -> PyResult<usize> {
-        (x >= 0.0 && x.fract() == 0.0).then_some(x as usize).ok_or_else(|| value_error("corrupt contact record"))
-    };
-    let beta = match r[2] {
-        0.0 => Body::Grain(index(r[3])?),
-        1.0 => Body::Wall(index(r[3])?),
-        _ => return Err(value_error("corrupt contact record")),
-    };
-    Ok(ContactNode {
-        alpha: index(r[0])?,
-        alpha_node: index(r[1])?,
-        beta,
-        beta_node: if r[4] < 0.0 { None } else { Some(index(r[4])?) },
-        node: [r[5] as i64, r[6] as i64],
-        normal: Vec2::new(r[7], r[8]),
-        tangent: Vec2::new(r[9], r[10]),
-        reduced_mass: r[11],
-        friction: r[12],
-        f_n: r[13],
-        f_t: r[14],
-    })
-}
-
-impl PyModel {
-    /// The last step's active contacts of the pairs whose α this rank owns
-    /// (all of them in a serial run).
-    fn own_contacts(&self) -> impl Iterator<Item = &ContactNode> {
-        self.model.contacts.iter().filter(|c| self.model.owns(c.alpha))
-    }
 }
 
 /// How often the thread that started a step runs Python's signal handlers while
@@ -280,7 +219,7 @@ impl PyModel {
 
     /// Makes this model rank `rank`'s part of a run distributed by `owner`
     /// (the rank of each grain): the other ranks' grains drop their points.
-    /// Call it after building the model and after `set_state`.
+    /// Call it after building the model and after `restore`.
     fn set_partition(&mut self, owner: Vec<usize>, rank: usize) -> PyResult<()> {
         self.model.set_partition(owner, rank).map_err(value_error)?;
         self.cache.clear();
@@ -388,85 +327,18 @@ impl PyModel {
         self.model.walls.iter().map(|w| w.displacement(self.model.time)).collect()
     }
 
-    /// Everything a checkpoint needs beyond the scenario: time, step count
-    /// and, as flat float64 arrays, every point's x, v, B (2×2), F (3×3) per grain
-    /// (`points_per_grain` says how to split them; 0 for other ranks'
-    /// grains) and every field of the last step's contacts of this rank's
-    /// pairs (the warm start). `set_state` restores it.
+    /// Everything a checkpoint needs beyond the scenario: the core's `State`
+    /// (`crates/py/src/state.rs` says its arrays), this rank's part under MPI;
+    /// `restore` takes it back.
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let m = &self.model;
-        let d = PyDict::new(py);
-        d.set_item("time", m.time)?;
-        d.set_item("step", m.step)?;
-        let counts: Vec<i64> = m.grains.iter().map(|g| g.points.len() as i64).collect();
-        d.set_item("points_per_grain", PyArray1::from_vec(py, counts))?;
-        let pts = || m.grains.iter().flat_map(|g| (0..g.points.len()).map(move |p| (g, p)));
-        let x: Vec<f64> = pts().flat_map(|(g, p)| [g.points.x[p].x, g.points.x[p].y]).collect();
-        let v: Vec<f64> = pts().flat_map(|(g, p)| [g.points.v[p].x, g.points.v[p].y]).collect();
-        let b: Vec<f64> = pts().flat_map(|(g, p)| mat2_row_major(&g.points.b[p])).collect();
-        d.set_item("x", PyArray1::from_vec(py, x))?;
-        d.set_item("v", PyArray1::from_vec(py, v))?;
-        d.set_item("B", PyArray1::from_vec(py, b))?;
-        d.set_item("F", array33(py, pts().map(|(g, p)| g.points.f[p]))?)?;
-        let contacts: Vec<f64> = self.own_contacts().flat_map(contact_record).collect();
-        d.set_item("contacts", array2(py, contacts, CONTACT_FIELDS)?)?;
-        Ok(d)
+        state::to_dict(py, &self.model.state())
     }
 
     /// Restores `state()` onto a model built from the same scenario; a
-    /// mismatch (grain or point counts, array sizes) is a ValueError.
-    #[allow(clippy::too_many_arguments)]
-    fn set_state(
-        &mut self,
-        time: f64,
-        step: u64,
-        points_per_grain: Vec<i64>,
-        x: Vec<f64>,
-        v: Vec<f64>,
-        b: Vec<f64>,
-        f: Vec<f64>,
-        contacts: Vec<f64>,
-    ) -> PyResult<()> {
-        let counts: Vec<i64> = self.model.grains.iter().map(|g| g.points.len() as i64).collect();
-        if counts != points_per_grain {
-            return Err(value_error(format!(
-                "the checkpoint holds {} grains ({} points) but the scenario builds {} grains ({} points)",
-                points_per_grain.len(),
-                points_per_grain.iter().sum::<i64>(),
-                counts.len(),
-                counts.iter().sum::<i64>()
-            )));
-        }
-        let n: usize = counts.iter().sum::<i64>() as usize;
-        let sizes = x.len() != 2 * n || v.len() != 2 * n || b.len() != 4 * n || f.len() != 9 * n;
-        if sizes || contacts.len() % CONTACT_FIELDS != 0 {
-            return Err(value_error("the checkpoint's arrays do not match its point and contact counts"));
-        }
-        let mut k = 0;
-        for g in self.model.grains.iter_mut() {
-            for p in 0..g.points.len() {
-                g.points.x[p] = Vec2::new(x[2 * k], x[2 * k + 1]);
-                g.points.v[p] = Vec2::new(v[2 * k], v[2 * k + 1]);
-                g.points.b[p] = Mat2::from_row_slice(&b[4 * k..4 * k + 4]);
-                g.points.f[p] = Tensor2::from_row_slice(&f[9 * k..9 * k + 9]);
-                k += 1;
-            }
-        }
-        let contacts: Vec<ContactNode> =
-            contacts.chunks(CONTACT_FIELDS).map(contact_from_record).collect::<PyResult<_>>()?;
-        let (n_grains, n_walls) = (self.model.grains.len(), self.model.walls.len());
-        if contacts.iter().any(|c| {
-            c.alpha >= n_grains
-                || match c.beta {
-                    Body::Grain(b) => b >= n_grains,
-                    Body::Wall(w) => w >= n_walls,
-                }
-        }) {
-            return Err(value_error("the checkpoint's contacts name grains or walls the scenario does not have"));
-        }
-        self.model.contacts = contacts;
-        self.model.time = time;
-        self.model.step = step;
+    /// mismatch (grain or point counts, array sizes, a corrupt contact) is a
+    /// ValueError and leaves the model as it was.
+    fn restore(&mut self, state: &Bound<'_, PyDict>) -> PyResult<()> {
+        self.model.restore(&state::from_dict(state)?).map_err(|e| value_error(e.to_string()))?;
         self.cache.clear();
         Ok(())
     }
@@ -476,7 +348,7 @@ impl PyModel {
     /// (−1 for a grain); `node` (common-grid position, m); `normal` (from β
     /// to α); `f_n`, `f_t` and `force` = f_n n + f_t t, all on α (N/m).
     fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let (cs, grid): (Vec<&ContactNode>, _) = (self.own_contacts().collect(), &self.model.grid);
+        let (cs, grid): (Vec<&ContactNode>, _) = (self.model.own_contacts().collect(), &self.model.grid);
         let d = PyDict::new(py);
         d.set_item("alpha", PyArray1::from_vec(py, cs.iter().map(|c| c.alpha as i64).collect()))?;
         let beta = |grain: bool| -> Vec<i64> {
