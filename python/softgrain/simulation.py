@@ -31,6 +31,7 @@ from typing import Any, Callable, Iterable, NoReturn
 import numpy as np
 
 from . import _native
+from .checkpoint import REPORT_COUNTS
 from .config import Scenario
 from .errors import CheckpointError, ScenarioError, SoftgrainError, SolverError
 from .measures import COLUMNS as COMPACTION_COLUMNS
@@ -99,9 +100,8 @@ class Simulation:
         self.stops = stop_conditions(scenario)
         #: The retried attempts of this process, as (step, Δt, the first line of the failure).
         self.retried: list[tuple[int, float, str]] = []
-        self.last_report: dict = {"newton_iterations": 0, "contact_iterations": 0, "active_contact_nodes": 0,
-                                  "active_contacts": 0, "grain_contacts": 0,
-                                  "wall_forces": np.zeros((len(scenario.walls), 2))}  # fmt: skip
+        #: The last step's report, as much of it as a checkpoint keeps (no step yet: zeros).
+        self.last_report: dict = {**dict.fromkeys(REPORT_COUNTS, 0), "wall_forces": np.zeros((len(scenario.walls), 2))}
         #: The resolved scenario as TOML text (that of the checkpoint, once restored).
         self.scenario_toml = scenario.to_toml()
         #: Step of the last series row handed to the observers (-1: none yet).
