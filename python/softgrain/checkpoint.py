@@ -20,7 +20,8 @@ version 1, as HDF5 paths (``@`` marks an attribute)::
                              runs were all FLIP: read as zero
     /model/F                 (N, 3, 3) float64: deformation gradients
     /model/contacts          (M, 15) float64: the last step's contact nodes (the warm
-                             start); @fields names the columns
+                             start), one record a row; @fields names the columns
+                             (CONTACT_FIELDS, the core's record: crates/core/src/state.rs)
     /reference/initial_positions (N, 2), /reference/mass (N,): the model the scenario
                              builds at t = 0 (the ``displacement`` field's origin; and a
                              check that the scenario still builds the same points)
