@@ -7,6 +7,8 @@
 
 use std::fmt;
 
+use nalgebra::SMatrix;
+
 use crate::contact::{Body, ContactNode};
 use crate::grid::{Mat2, Vec2};
 use crate::material::Tensor2;
@@ -175,6 +177,11 @@ impl std::error::Error for StateError {}
 /// Floats a point in `State::x`, `v`, `b` and `f`.
 const POINT_FLOATS: [usize; 4] = [2, 2, 4, 9];
 
+/// The entries of a square matrix row by row (`from_row_slice` reads them back).
+fn row_major<const N: usize>(m: &SMatrix<f64, N, N>) -> impl Iterator<Item = f64> + '_ {
+    (0..N).flat_map(move |i| (0..N).map(move |j| m[(i, j)]))
+}
+
 impl Model {
     /// This rank's state (`State`); `restore` puts it back.
     pub fn state(&self) -> State {
@@ -185,8 +192,8 @@ impl Model {
             points_per_grain: points().map(|p| p.len()).collect(),
             x: points().flat_map(|p| p.x.iter().flat_map(|x| [x.x, x.y])).collect(),
             v: points().flat_map(|p| p.v.iter().flat_map(|v| [v.x, v.y])).collect(),
-            b: points().flat_map(|p| p.b.iter().flat_map(|b| b.transpose().as_slice().to_vec())).collect(),
-            f: points().flat_map(|p| p.f.iter().flat_map(|f| f.transpose().as_slice().to_vec())).collect(),
+            b: points().flat_map(|p| p.b.iter().flat_map(row_major)).collect(),
+            f: points().flat_map(|p| p.f.iter().flat_map(row_major)).collect(),
             contacts: self.own_contacts().map(ContactRecord::from).collect(),
         }
     }
