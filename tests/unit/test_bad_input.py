@@ -11,7 +11,7 @@ Three tables:
   in and each kind of check, are checked through ``softgrain run`` as well (exit code 2,
   ``softgrain: invalid scenario in FILE:`` then one line per problem, no traceback, the
   output directory never created, no file added or changed): in this process through
-  ``cli.main``, and a few as a process of their own. The scenario is loaded before
+  ``cli.main``, and one as a process of its own. The scenario is loaded before
   anything is built or written, so every ScenarioError takes the same way out.
 * ``OUTPUT_CASES``: output directories that exist, are files, or cannot be written
   (``OutputError``).
@@ -617,8 +617,8 @@ CLI_CASES = (
     "packing file not found",
     "TOML syntax error",
 )
-#: Of these, the ones run as a process of their own (``python -m softgrain.cli``).
-PROCESS_CASES = ("unknown table by --set", "packing file not found", "TOML syntax error")
+#: Of these, the one run as a process of its own (``python -m softgrain.cli``).
+PROCESS_CASE = "unknown table by --set"
 
 
 def _write_case(case: Case, tmp_path: Path) -> tuple[Path, dict[str, str]]:
@@ -711,25 +711,19 @@ def test_scenario_case_through_the_command_line_writes_nothing(name, tmp_path, c
     assert _tree(tmp_path) == before  # not even the output directory
 
 
-def test_scenario_cases_through_a_softgrain_process(tmp_path):
-    """The PROCESS_CASES through ``python -m softgrain.cli run``, each a process of its own
-    started from another directory: the exit status and the output a user sees. They are
-    started together (each takes most of a second to import softgrain)."""
-    cases = [SCENARIO_CASES[name] for name in PROCESS_CASES]
-    for i in range(len(cases)):
-        (tmp_path / str(i)).mkdir()
-    written = [_write_case(case, tmp_path / str(i)) for i, case in enumerate(cases)]
+def test_scenario_case_through_a_softgrain_process(tmp_path):
+    """PROCESS_CASE through ``python -m softgrain.cli run``, a process of its own started in
+    another directory: the exit status and the output a user sees. One is enough: each such
+    process takes most of a second to import softgrain, and the CLI_CASES, through the same
+    ``main``, cover the rest."""
+    case = SCENARIO_CASES[PROCESS_CASE]
+    path, subs = _write_case(case, tmp_path)
     before = _tree(tmp_path)
-    processes = [
-        subprocess.Popen([sys.executable, "-m", "softgrain.cli", *_run_args(case, path, tmp_path / str(i) / "out")],
-                         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        for i, (case, (path, _)) in enumerate(zip(cases, written))
-    ]  # fmt: skip
-    for process, case, (path, subs) in zip(processes, cases, written):
-        out, err = process.communicate(timeout=120)
-        assert process.returncode == 2, err
-        assert out == ""
-        _assert_refused(err, path, case, subs)
+    command = [sys.executable, "-m", "softgrain.cli", *_run_args(case, path, tmp_path / "out")]
+    done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert done.stdout == ""
+    _assert_refused(done.stderr, path, case, subs)
     assert _tree(tmp_path) == before
 
 
