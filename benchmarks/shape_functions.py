@@ -16,6 +16,7 @@ most) or, with `--dynamic`, as the demo does (0.5 m/s, Δt = 1 µs, inertia), an
 - the run's wall time.
 
     .venv/bin/python benchmarks/shape_functions.py [--lambdas 3e6 100e6] [--cells 2e-3 1e-3] [--threads 2] [--dynamic]
+        [--shapes bilinear quadratic_bspline] [--set KEY=VALUE ...]
     .venv/bin/python benchmarks/shape_functions.py --fe-convergence   # the reference's own mesh study
 
 Prints; asserts nothing.
@@ -43,11 +44,11 @@ D, MU = 0.02, 1.5e6
 AT = (0.02, 0.05, 0.08, 0.1)
 
 
-def compress(shape: str, lam: float, cell: float, threads: int, dynamic: bool) -> tuple[np.ndarray, np.ndarray, float, float]:
+def compress(shape: str, lam: float, cell: float, threads: int, dynamic: bool, sets: list[str]) -> tuple[np.ndarray, np.ndarray, float, float]:
     loading = ["time.dt=1e-6"] if dynamic else ["time.integrator=quasi_static", "time.dt=1e-3", "wall.top.velocity=[0,-0.02]"]
     overrides = [f"discretisation.shape_functions={shape}", f"material.rubber.lambda={lam}",
                  f"discretisation.cell_size={cell}", *loading, f"stop.wall_displacement={2.1 * 0.1 * D}",
-                 "output.every=1", "output.vtk_every=0", f"solver.threads={threads}"]  # fmt: skip
+                 "output.every=1", "output.vtk_every=0", f"solver.threads={threads}", *sets]  # fmt: skip
     start = time.perf_counter()
     rows: list[dict] = []
     sim = Simulation(load_scenario(DEMO, overrides))
@@ -76,6 +77,9 @@ def main() -> None:
     parser.add_argument("--cells", type=float, nargs="+", default=[2e-3, 1e-3])
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--dynamic", action="store_true", help="the demo's 0.5 m/s at Δt = 1 µs instead")
+    parser.add_argument("--shapes", nargs="+", default=["bilinear", "quadratic_bspline"])
+    parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                        help="a scenario override for every run (repeatable), e.g. solver.contact_detection=point")
     parser.add_argument("--fe-convergence", action="store_true", help="F_FE at 8, 16, 32 quadrilaterals per quarter")
     args = parser.parse_args()
     if args.fe_convergence:
@@ -91,8 +95,8 @@ def main() -> None:
     for lam in args.lambdas:
         fe = plate_force(grid, D, lam, MU, n=16)
         for cell in args.cells:
-            for shape in ("bilinear", "quadratic_bspline"):
-                d, force, beyond, wall = compress(shape, lam, cell, args.threads, args.dynamic)
+            for shape in args.shapes:
+                d, force, beyond, wall = compress(shape, lam, cell, args.threads, args.dynamic, args.sets)
                 ratios = [force[np.abs(d / D - x) < 0.004].mean() / np.interp(x * D, grid, fe) for x in AT]
                 print(f"{shape:<18} {lam:8.0e} {cell * 1e3:6.2f}  " + "  ".join(f"{r:9.3f}" for r in ratios)
                       + f"  {scatter(d, force):7.2%}  {beyond * 1e3:11.3f}  {wall:8.1f}", flush=True)  # fmt: skip

@@ -19,9 +19,11 @@ version 1, as HDF5 paths (``@`` marks an attribute)::
                              FLIP). Absent in checkpoints of softgrain before APIC, whose
                              runs were all FLIP: read as zero
     /model/F                 (N, 3, 3) float64: deformation gradients
-    /model/contacts          (M, 15) float64: the last step's contact nodes (the warm
+    /model/contacts          (M, 16) float64: the last step's contact nodes (the warm
                              start), one record a row; @fields names the columns
-                             (CONTACT_FIELDS, the core's record: crates/core/src/state.rs)
+                             (CONTACT_FIELDS, the core's record: crates/core/src/state.rs).
+                             Format version 1 had no ``point`` column (no contact was
+                             held at a point then): read as −1
     /reference/initial_positions (N, 2), /reference/mass (N,): the model the scenario
                              builds at t = 0 (the ``displacement`` field's origin; and a
                              check that the scenario still builds the same points)
@@ -63,7 +65,9 @@ from .errors import CheckpointError, OutputError, ScenarioError
 from .io import _atomic_path
 
 FORMAT = "softgrain-checkpoint"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: The versions this softgrain reads: 1 is 2's without the contacts' ``point`` column.
+READS = (1, 2)
 
 #: Columns of ``/model/contacts``: the core's contact record (``crates/core/src/state.rs``).
 CONTACT_FIELDS = tuple(_native.contact_fields())
@@ -72,7 +76,7 @@ CONTACT_FIELDS = tuple(_native.contact_fields())
 REPORT_COUNTS = ("newton_iterations", "contact_iterations", "active_contact_nodes", "active_contacts", "grain_contacts")
 
 RANDOM_NOTE = (
-    "softgrain draws no random numbers (format version 1): nothing to restore. "
+    "softgrain draws no random numbers (format version 2): nothing to restore. "
     "A later version that does stores its generator state in this group."
 )
 
@@ -271,8 +275,8 @@ def _require(tree: dict, path: Path, key: str, kind: type | tuple) -> Any:
 
 
 def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
-    """Read and check a checkpoint: an HDF5 file, a softgrain checkpoint of this format
-    version, its checksum, every entry present with consistent shapes, and a valid scenario.
+    """Read and check a checkpoint: an HDF5 file, a softgrain checkpoint of a format
+    version in :data:`READS`, its checksum, every entry present with consistent shapes, and a valid scenario.
     Raises :class:`CheckpointError` naming the file and the problem. Whether the scenario
     still builds the same model is checked by :meth:`Simulation.restore`."""
     path = Path(path)
@@ -286,10 +290,10 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
     writer = tree.get("@softgrain_version", "unknown")
     if isinstance(version, str) or version is None or np.asarray(version).dtype.kind not in "iu":
         raise CheckpointError(f"checkpoint {path}: malformed: no integer 'format_version' attribute")
-    if int(version) != FORMAT_VERSION:
+    if int(version) not in READS:
         raise CheckpointError(
             f"checkpoint {path}: format version {int(version)} (written by softgrain {writer}); "
-            f"this softgrain ({softgrain_version()}) reads format version {FORMAT_VERSION} only"
+            f"this softgrain ({softgrain_version()}) reads format versions {', '.join(map(str, READS))} only"
         )
     stored = tree.get("@sha256")
     if not isinstance(stored, str) or stored != _digest(tree):
@@ -326,6 +330,8 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
             f"expected ({n}, 2, 2) float64"
         )
     contacts = np.asarray(_require(tree, path, "model/contacts", num), dtype=np.float64)
+    if int(version) == 1 and contacts.ndim == 2 and contacts.shape[1] == len(CONTACT_FIELDS) - 1:
+        contacts = np.column_stack([contacts, np.full(len(contacts), -1.0)])  # no point contacts then
     if contacts.ndim != 2 or contacts.shape[1] != len(CONTACT_FIELDS):
         raise CheckpointError(
             f"checkpoint {path}: malformed: 'model/contacts' has shape {contacts.shape}, "

@@ -184,6 +184,16 @@ def test_a_quadratic_b_spline_run_on_two_ranks_is_the_serial_run_bit_for_bit(tmp
     assert_same_run(tmp_path / "n2", tmp_path / "n1")
 
 
+def test_a_run_with_point_contacts_on_two_ranks_is_the_serial_run_bit_for_bit(tmp_path):
+    """Wall contacts held at material points stay with their grain's owner: the run is the
+    same on 2 ranks as on one, outputs and checkpoint."""
+    point = [*SHORT, "solver.contact_detection=point"]
+    for n in (1, 2):
+        done = run(n, tmp_path / f"n{n}", overrides=point)
+        assert done.returncode == 0, done.stderr
+    assert_same_run(tmp_path / "n2", tmp_path / "n1")
+
+
 @pytest.mark.parametrize("ranks", [2, 3, 1])
 def test_a_run_stopped_on_two_ranks_continues_on_any_number_of_ranks(serial, stopped, tmp_path, ranks):
     """The checkpoint holds the global state: written by 2 ranks, it restarts on 2, 3 or 1, and

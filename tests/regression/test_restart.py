@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from softgrain.checkpoint import read_checkpoint, read_tree
+from softgrain.checkpoint import CONTACT_FIELDS, read_checkpoint, read_tree
 from softgrain.cli import main, run_in_directory
 from softgrain.config import load_scenario
 from softgrain.io import LOCK, TMP_MARKER, atomic_write_text, prepare_output_dir, read_series
@@ -105,6 +105,23 @@ def test_an_apic_run_restarts_bit_for_bit(tmp_path):
     sim, out = start(tmp_path / "out", apic)
     assert run_in_directory(sim, out, quiet=True, stop_after_steps=50) == 0
     assert np.any(read_checkpoint(out / "checkpoint.h5").state["B"] != 0)
+    again = Simulation.from_checkpoint(out / "checkpoint.h5")
+    assert run_in_directory(again, out, quiet=True, resume=True) == 0
+    assert files(out) == files(ref_out)
+    assert_same_state(model_state(out / "checkpoint.h5"), model_state(ref_out / "checkpoint.h5"))
+
+
+def test_a_run_with_point_contacts_restarts_bit_for_bit(tmp_path):
+    """A wall contact held at a material point is warm-started under its point's key: the
+    checkpoint holds the point, and a run stopped at step 50 continues to the files and
+    state of the run in one go."""
+    point = ("solver.contact_detection=point", "time.end=0.01")
+    reference, ref_out = start(tmp_path / "one_go", point)
+    assert run_in_directory(reference, ref_out, quiet=True) == 0
+    sim, out = start(tmp_path / "out", point)
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=50) == 0
+    contacts = read_checkpoint(out / "checkpoint.h5").state["contacts"]
+    assert np.any(contacts[:, CONTACT_FIELDS.index("point")] >= 0)
     again = Simulation.from_checkpoint(out / "checkpoint.h5")
     assert run_in_directory(again, out, quiet=True, resume=True) == 0
     assert files(out) == files(ref_out)

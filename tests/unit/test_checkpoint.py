@@ -88,15 +88,35 @@ def test_the_file_documents_itself(good):
         assert "[[grain]]" in f["scenario"].asstr()[()]
 
 
-def test_the_contact_columns_are_those_of_format_version_1():
+def test_the_contact_columns_are_those_of_format_version_2():
     """The columns come from the core's contact record (``_native.contact_fields()``); the
-    checkpoints of format version 1 hold these, so a change to the record is a new format
-    version (and a reader of version 1's columns)."""
-    assert ckpt.FORMAT_VERSION == 1
+    checkpoints of format version 2 hold these, so a change to the record is a new format
+    version (and a reader of the older columns)."""
+    assert ckpt.FORMAT_VERSION == 2 and ckpt.READS == (1, 2)
     assert ckpt.CONTACT_FIELDS == (
         "alpha", "alpha_node", "beta_kind", "beta", "beta_node", "node_i", "node_j", "normal_x", "normal_y",
-        "tangent_x", "tangent_y", "reduced_mass", "friction", "f_n", "f_t",
+        "tangent_x", "tangent_y", "reduced_mass", "friction", "f_n", "f_t", "point",
     )  # fmt: skip
+
+
+def test_a_checkpoint_of_format_version_1_continues_as_written(good, tmp_path):
+    """Version 1 had no ``point`` column (every contact was at a node): its contacts read
+    as node contacts, and the run continues to the state the version-2 checkpoint gives."""
+
+    def as_version_1(tree):
+        tree["@format_version"] = 1
+        tree["model/contacts"] = tree["model/contacts"][:, :-1]
+        tree["model/contacts@fields"] = ",".join(ckpt.CONTACT_FIELDS[:-1])
+
+    path, _ = good
+    old = rewrite(path, tmp_path / "v1.h5", as_version_1)
+    contacts = ckpt.read_checkpoint(old).state["contacts"]
+    assert len(contacts) and np.all(contacts[:, -1] == -1)
+    assert np.array_equal(contacts, ckpt.read_checkpoint(path).state["contacts"])
+    runs = [Simulation.from_checkpoint(p) for p in (path, old)]
+    for sim in runs:
+        sim.run(stop_after_steps=3)
+    assert [s.model.state()["x"].tobytes() for s in runs] == [runs[0].model.state()["x"].tobytes()] * 2
 
 
 def test_a_failed_write_keeps_the_previous_checkpoint(good, tmp_path, monkeypatch):
@@ -175,9 +195,9 @@ def test_an_hdf5_file_that_is_no_checkpoint(tmp_path):
 
 
 def test_another_format_version(good, tmp_path):
-    path = rewrite(good[0], tmp_path / "v2.h5", lambda t: t.update({"@format_version": 2}))
+    path = rewrite(good[0], tmp_path / "v3.h5", lambda t: t.update({"@format_version": 3}))
     message = error(path)
-    assert "format version 2" in message and f"reads format version {ckpt.FORMAT_VERSION} only" in message
+    assert "format version 3" in message and "reads format versions 1, 2 only" in message
 
 
 def test_a_missing_entry(good, tmp_path):
@@ -239,9 +259,11 @@ def test_another_number_of_grains(good, tmp_path):
         ("alpha_node", 0.5, "corrupt contact record: row 0 has alpha_node = 0.5"),
         ("beta_node", 3.0, "corrupt contact record: row 0 has beta_node = 3"),  # a wall's contact with a node
         ("f_n", np.nan, "corrupt contact record: row 0 has f_n = NaN"),
-        ("beta", 7.0, "the checkpoint's contacts name grains or walls the scenario does not have"),
+        ("beta", 7.0, "the checkpoint's contacts name grains, walls or points the scenario does not have"),
+        ("point", 1e6, "the checkpoint's contacts name grains, walls or points the scenario does not have"),
+        ("point", -0.5, "corrupt contact record: row 0 has point = -0.5"),
     ],
-    ids=["beta_kind", "alpha_node", "beta_node", "f_n", "wall"],
+    ids=["beta_kind", "alpha_node", "beta_node", "f_n", "wall", "point", "point_not_whole"],
 )
 def test_a_corrupt_contact_record(good, tmp_path, column, value, expected):
     """The checkpoint's contacts (one, with the bottom wall) edited, its checksum updated."""

@@ -9,15 +9,18 @@ use std::fmt;
 
 use nalgebra::SMatrix;
 
-use crate::contact::{Body, ContactNode};
+use crate::contact::{Body, ContactNode, PointContact};
 use crate::grid::{Mat2, Vec2};
 use crate::material::Tensor2;
 use crate::step::Model;
 
 /// The columns of a `ContactRecord`, in order: α and its active node; β's
 /// kind (`GRAIN` or `WALL`), index and active node (−1 for a wall); the
-/// common-grid node (i, j); n; t; m*; μ_f; f_n; f_t (`ContactNode`'s fields).
-pub const CONTACT_FIELDS: [&str; 15] = [
+/// common-grid node (i, j); n; t; m*; μ_f; f_n; f_t; a point contact's
+/// material point (−1 for a node contact; its gap is not kept, since the next
+/// step detects its contacts again and only warm-starts their forces)
+/// (`ContactNode`'s fields).
+pub const CONTACT_FIELDS: [&str; 16] = [
     "alpha",
     "alpha_node",
     "beta_kind",
@@ -33,6 +36,7 @@ pub const CONTACT_FIELDS: [&str; 15] = [
     "friction",
     "f_n",
     "f_t",
+    "point",
 ];
 
 /// `beta_kind` of a contact with a grain and with a wall.
@@ -67,6 +71,7 @@ impl From<&ContactNode> for ContactRecord {
             c.friction,
             c.f_n,
             c.f_t,
+            c.point.map_or(-1.0, |p| p.point as f64),
         ])
     }
 }
@@ -96,9 +101,13 @@ impl ContactRecord {
             _ => return Err(corrupt(2)),
         };
         let node = [whole(5).ok_or(corrupt(5))? as i64, whole(6).ok_or(corrupt(6))? as i64];
-        if let Some(field) = (7..r.len()).find(|&k| !r[k].is_finite()) {
+        if let Some(field) = (7..15).find(|&k| !r[k].is_finite()) {
             return Err(corrupt(field));
         }
+        let point = match r[15] {
+            -1.0 => None,
+            _ => Some(PointContact { point: index(15)?, gap: 0.0 }),
+        };
         Ok(ContactNode {
             alpha,
             alpha_node,
@@ -111,6 +120,7 @@ impl ContactRecord {
             friction: r[12],
             f_n: r[13],
             f_t: r[14],
+            point,
         })
     }
 }
@@ -145,7 +155,7 @@ pub enum StateError {
     ArraySizes,
     /// Contact record `row` holds in `field` a value no contact node writes.
     CorruptContact { row: usize, field: &'static str, value: f64 },
-    /// Contact record `row` names a grain or a wall the model does not have.
+    /// Contact record `row` names a grain, a wall or a point the model does not have.
     UnknownBody { row: usize },
 }
 
@@ -166,7 +176,7 @@ impl fmt::Display for StateError {
             }
             StateError::UnknownBody { row } => write!(
                 f,
-                "the checkpoint's contacts name grains or walls the scenario does not have (contact record row {row})"
+                "the checkpoint's contacts name grains, walls or points the scenario does not have (contact record row {row})"
             ),
         }
     }
@@ -229,7 +239,7 @@ impl Model {
         Ok(())
     }
 
-    /// The contact nodes of `records`, each naming grains and walls of this model.
+    /// The contact nodes of `records`, each naming grains, walls and points of this model.
     fn contact_nodes(&self, records: &[ContactRecord]) -> Result<Vec<ContactNode>, StateError> {
         let (grains, walls) = (self.grains.len(), self.walls.len());
         let known = |c: &ContactNode| {
@@ -238,6 +248,7 @@ impl Model {
                     Body::Grain(b) => b < grains,
                     Body::Wall(w) => w < walls,
                 }
+                && c.point.is_none_or(|p| p.point < self.grains[c.alpha].points.len())
         };
         let nodes: Vec<ContactNode> =
             records.iter().enumerate().map(|(row, r)| r.node(row)).collect::<Result<_, _>>()?;
@@ -285,11 +296,12 @@ mod tests {
             friction: 0.3,
             f_n: 12.25,
             f_t: -0.125,
+            point: None,
         }
     }
 
     /// A model moved on from `model()`: points displaced, spun and sheared,
-    /// two contacts, time and step advanced.
+    /// three contacts (one held at a point), time and step advanced.
     fn stepped() -> Model {
         let mut m = model();
         for (g, grain) in m.grains.iter_mut().enumerate() {
@@ -302,7 +314,8 @@ mod tests {
                 p.f[i] = Tensor2::new(1.01, 2e-3 * s, 0.0, -1e-3, 0.99, 0.0, 0.0, 0.0, 1.0);
             }
         }
-        m.contacts = vec![contact(Body::Grain(1), Some(9)), contact(Body::Wall(0), None)];
+        let at_point = ContactNode { point: Some(PointContact { point: 7, gap: 0.0 }), ..contact(Body::Wall(0), None) };
+        m.contacts = vec![contact(Body::Grain(1), Some(9)), contact(Body::Wall(0), None), at_point];
         (m.time, m.step) = (1.25e-4, 125);
         m
     }
@@ -322,7 +335,8 @@ mod tests {
     #[test]
     fn a_contact_node_round_trips_through_its_record() {
         let column = |name: &str| CONTACT_FIELDS.iter().position(|f| *f == name).unwrap();
-        for c in [contact(Body::Grain(5), Some(9)), contact(Body::Wall(1), None)] {
+        let at_point = ContactNode { point: Some(PointContact { point: 7, gap: 0.0 }), ..contact(Body::Wall(1), None) };
+        for c in [contact(Body::Grain(5), Some(9)), contact(Body::Wall(1), None), at_point] {
             let r = ContactRecord::from(&c).0;
             let (kind, beta, beta_node) = match c.beta {
                 Body::Grain(b) => (GRAIN, b as f64, c.beta_node.unwrap() as f64),
@@ -344,6 +358,7 @@ mod tests {
                 ("friction", 0.3),
                 ("f_n", 12.25),
                 ("f_t", -0.125),
+                ("point", c.point.map_or(-1.0, |p| p.point as f64)),
             ];
             assert_eq!(expected.len(), CONTACT_FIELDS.len());
             for (name, value) in expected {
@@ -390,7 +405,8 @@ mod tests {
         m.contacts.push(ContactNode { alpha: 1, beta: Body::Grain(0), ..contact(Body::Grain(0), Some(4)) });
         let state = m.state();
         assert_eq!(state.points_per_grain[1], 0);
-        assert_eq!(state.contacts, [ContactRecord::from(&m.contacts[0]), ContactRecord::from(&m.contacts[1])]);
+        let own: Vec<ContactRecord> = m.contacts[..3].iter().map(ContactRecord::from).collect();
+        assert_eq!(state.contacts, own);
     }
 
     #[test]
@@ -417,8 +433,8 @@ mod tests {
         ] {
             assert_eq!(e, StateError::ArraySizes);
         }
-        assert_eq!(ContactRecord::rows(&[0.0; 16]), Err(StateError::ArraySizes));
-        assert_eq!(ContactRecord::rows(&[0.0; 30]).unwrap().len(), 2);
+        assert_eq!(ContactRecord::rows(&[0.0; 17]), Err(StateError::ArraySizes));
+        assert_eq!(ContactRecord::rows(&[0.0; 32]).unwrap().len(), 2);
         assert_eq!(
             StateError::ArraySizes.to_string(),
             "the checkpoint's arrays do not match its point and contact counts"
@@ -428,7 +444,7 @@ mod tests {
     /// A record that no contact node writes names its row, field and value.
     #[test]
     fn corrupt_contact_records_are_refused() {
-        let cases: [(usize, usize, f64); 10] = [
+        let cases: [(usize, usize, f64); 12] = [
             (0, 0, -1.0),     // α negative
             (0, 1, 2.5),      // α's node not whole
             (0, 2, 2.0),      // β neither grain nor wall
@@ -439,6 +455,8 @@ mod tests {
             (1, 6, f64::INFINITY),
             (0, 8, f64::NAN),  // the normal
             (1, 13, f64::NAN), // f_n
+            (2, 15, -2.0),     // the point negative
+            (2, 15, 1.5),      // the point not whole
         ];
         for (row, field, value) in cases {
             match refusal(|s| s.contacts[row].0[field] = value) {
@@ -455,12 +473,12 @@ mod tests {
     }
 
     #[test]
-    fn contacts_with_unknown_grains_or_walls_are_refused() {
-        for (row, field, value) in [(0, 0, 2.0), (0, 3, 2.0), (1, 3, 1.0)] {
+    fn contacts_with_unknown_grains_walls_or_points_are_refused() {
+        for (row, field, value) in [(0, 0, 2.0), (0, 3, 2.0), (1, 3, 1.0), (2, 15, 1e6)] {
             assert_eq!(refusal(|s| s.contacts[row].0[field] = value), StateError::UnknownBody { row });
         }
         assert!(StateError::UnknownBody { row: 1 }
             .to_string()
-            .starts_with("the checkpoint's contacts name grains or walls the scenario does not have"));
+            .starts_with("the checkpoint's contacts name grains, walls or points the scenario does not have"));
     }
 }

@@ -19,11 +19,12 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::contact::{
-    delassus, pair_contacts, project, wall_contacts, Body, ContactNode, ContactNormal, ContactSide, Detection, Wall,
+    delassus, pair_contacts, project, wall_contacts, Body, ContactNode, ContactNormal, ContactSide, Detection, Site,
+    Wall,
 };
 use crate::error::SolverError;
 use crate::grain::{Grain, MaterialPoints, Transfer};
-use crate::grid::{Grid, NodeIndex, Vec2};
+use crate::grid::{Grid, Vec2};
 use crate::implicit::{GrainSystem, Integrator, Kinematics, NewtonParams, Timings};
 use crate::parallel::phases::{
     gather_active_pairs, gather_windows, send_beta_velocities, send_sides_to_alpha_owners, share_contact_nodes,
@@ -152,7 +153,7 @@ pub struct StepReport {
     pub weakened_warm_starts: usize,
 }
 
-type ContactKey = (usize, Body, NodeIndex);
+type ContactKey = (usize, Body, Site);
 
 /// A contact iteration stalls when its last `STALL_WINDOW` residuals are none
 /// below half the smallest one before them: an iteration that contracts by
@@ -659,7 +660,8 @@ impl Model {
         }
         for c in mine {
             if let Body::Wall(w) = c.beta {
-                let work = dt * c.force().dot(&self.walls[w].velocity);
+                // With the gap term of a point contact: g's gradient is −Δt v_rel, shift included.
+                let work = dt * (c.force().dot(&self.walls[w].velocity) - c.f_n * c.velocity_shift(dt));
                 value.add(work);
                 scale.add(work.abs());
             }
@@ -751,7 +753,8 @@ impl Model {
         comm: &mut dyn Comm,
     ) -> Result<Vec<Vec2>, SolverError> {
         let plan = contacts.plan;
-        let velocity = |g: usize, node: usize| systems[g].as_ref().expect("an owned grain").end_velocity(node, dt);
+        let system = |g: usize| systems[g].as_ref().expect("an owned grain");
+        let velocity = |g: usize, node: usize| system(g).end_velocity(node, dt);
         let foreign = &*contacts.foreign;
         let v_foreign: Vec<Vec2> = foreign
             .iter()
@@ -771,7 +774,11 @@ impl Model {
                     Body::Grain(b) if plan.owns(b) => velocity(b, c.beta_node.expect("β node")),
                     Body::Grain(_) => remote.expect("β's owner sent"),
                 };
-                velocity(c.alpha, c.alpha_node) - v_beta
+                let v_alpha = match c.point {
+                    Some(p) => system(c.alpha).point_end_velocity(p.point, dt),
+                    None => velocity(c.alpha, c.alpha_node),
+                };
+                v_alpha - v_beta + c.normal * c.velocity_shift(dt)
             })
             .collect())
     }
@@ -1031,8 +1038,10 @@ fn nodal_contact_forces<'a>(
     let mut f: Vec<Vec<Vec2>> =
         systems.iter().map(|s| vec![Vec2::zeros(); s.as_ref().map_or(0, |s| s.nodes.len())]).collect();
     for c in contacts {
-        if systems[c.alpha].is_some() {
-            f[c.alpha][c.alpha_node] += c.force();
+        match (&systems[c.alpha], c.point) {
+            (Some(s), Some(p)) => s.point_stencil(p.point).for_each(|(a, n)| f[c.alpha][a] += c.force() * n),
+            (Some(_), None) => f[c.alpha][c.alpha_node] += c.force(),
+            (None, _) => {}
         }
         if let (Body::Grain(b), Some(nb)) = (c.beta, c.beta_node) {
             if systems[b].is_some() {

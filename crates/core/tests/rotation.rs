@@ -19,7 +19,7 @@
 mod common;
 
 use common::*;
-use softgrain_core::contact::Wall;
+use softgrain_core::contact::{Detection, Wall};
 use softgrain_core::grain::{Grain, Transfer};
 use softgrain_core::grid::{Grid, ShapeFunctions, Vec2};
 use softgrain_core::implicit::GrainSystem;
@@ -29,6 +29,8 @@ const D: f64 = 0.01;
 const G: f64 = 9.81;
 const APIC: Transfer = Transfer::Apic;
 const FLIP: Transfer = Transfer::Flip { pic_fraction: 0.0 };
+const GAP: Detection = Detection::Gap;
+const POINT: Detection = Detection::Point;
 
 fn disk(center: Vec2, h: f64) -> Grain {
     Grain::disk_rings(center, D, h, 2, RHO, Vec2::zeros(), neo_hookean(3e6, 1.5e6))
@@ -160,10 +162,18 @@ struct Roll {
 /// coefficient `friction`, launched at `v0` along +x without spin, under
 /// gravity tilted by `theta` (the floor is then an incline going down to
 /// +x), for `time` at Δt.
-fn roll(transfer: Transfer, cells_per_d: f64, friction: f64, theta: f64, v0: f64, dt: f64, time: f64) -> Roll {
+fn roll(
+    (transfer, detection): (Transfer, Detection),
+    cells_per_d: f64,
+    friction: f64,
+    theta: f64,
+    v0: f64,
+    dt: f64,
+    time: f64,
+) -> Roll {
     roll_on(
         Grid::new(Vec2::new(0.37, -0.21) * (D / cells_per_d), D / cells_per_d),
-        transfer,
+        (transfer, detection),
         friction,
         theta,
         v0,
@@ -173,7 +183,15 @@ fn roll(transfer: Transfer, cells_per_d: f64, friction: f64, theta: f64, v0: f64
 }
 
 /// `roll` on a given grid.
-fn roll_on(grid: Grid, transfer: Transfer, friction: f64, theta: f64, v0: f64, dt: f64, time: f64) -> Roll {
+fn roll_on(
+    grid: Grid,
+    (transfer, detection): (Transfer, Detection),
+    friction: f64,
+    theta: f64,
+    v0: f64,
+    dt: f64,
+    time: f64,
+) -> Roll {
     let h = grid.h;
     let mut grain = disk(Vec2::new(0.0123, 0.5 * D), h);
     grain.points.v.iter_mut().for_each(|v| *v = Vec2::new(v0, 0.0));
@@ -186,7 +204,7 @@ fn roll_on(grid: Grid, transfer: Transfer, friction: f64, theta: f64, v0: f64, d
     };
     let mut model = Model::new(grid, vec![grain], vec![floor]);
     let gravity = Vec2::new(theta.sin(), -theta.cos()) * G;
-    let params = StepParams { transfer, gravity, ..StepParams::with_dt(dt) };
+    let params = StepParams { transfer, gravity, detection, ..StepParams::with_dt(dt) };
     let mut cache = Vec::new();
     let mut samples = Vec::new();
     for step in 1..=(time / dt).round() as usize {
@@ -243,7 +261,8 @@ const RESOLUTIONS: [f64; 3] = [10.0, 20.0, 40.0];
 /// (FLIP gives the same final speed within 0.3 %): the disk is held by one or
 /// two nodes of the floor, and the node that stops the descending front
 /// carries the normal force ahead of the centre (0.1–0.7 h ahead at D/h =
-/// 20), a torque against the spin: a polygon of side h rolling. Asserted:
+/// 20), a torque against the spin: a polygon of side h rolling (contacts at
+/// material points, the next test, lift most of it). Asserted:
 /// each halving of h divides its error by at least 1.6 (first order gives
 /// 2), and the Richardson extrapolation of the two finest grids is within
 /// the issue's 1 % of 2.
@@ -253,7 +272,7 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
     // One thread per resolution: the coarser two run beside the finest, which takes the longest.
     let runs = std::thread::scope(|s| {
         RESOLUTIONS
-            .map(|cells| s.spawn(move || roll(APIC, cells, mu, 0.0, v0, 5e-5, 27e-3)))
+            .map(|cells| s.spawn(move || roll((APIC, GAP), cells, mu, 0.0, v0, 5e-5, 27e-3)))
             .map(|run| run.join().expect("a rolling run"))
     });
     let ratio = runs.each_ref().map(|r| r.spin_acceleration(1e-3, 10e-3) / -r.acceleration(1e-3, 10e-3));
@@ -271,6 +290,47 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
     assert!((extrapolated / 2.0 - 1.0).abs() < 0.01, "extrapolated ratio {extrapolated}");
 }
 
+/// With the floor's contacts held at material points (`Detection::Point`)
+/// the friction force acts where the disk touches, through the touching
+/// points' shape functions, instead of at the grid nodes that stop the
+/// descending front, and the same disk ends rolling at 2 v0/3 in the limit:
+/// each halving of h divides the error of the final speed (mean over 20–27
+/// ms) and of the spin-up ratio by at least 1.6 (first order gives 2), and the
+/// Richardson extrapolations of the two finest grids are within the issue's
+/// 1 % of 2 v0/3 and of 2. Rolling down 20° with μ_f = 0.2 it is within 2 %
+/// of (2/3) g sin θ at D/h = 10 and 20 (the tolerance of the sliding test
+/// below, for the same ringing of the normal force in a least-squares slope).
+#[test]
+fn with_point_contacts_a_sliding_disk_ends_rolling_at_two_thirds_of_its_speed() {
+    let (v0, mu, theta) = (0.2, 0.5, 20f64.to_radians());
+    let runs = std::thread::scope(|s| {
+        RESOLUTIONS
+            .map(|cells| s.spawn(move || roll((APIC, POINT), cells, mu, 0.0, v0, 5e-5, 27e-3)))
+            .map(|run| run.join().expect("a rolling run"))
+    });
+    let speed = runs.each_ref().map(|r| r.mean(20e-3, 27e-3).0 / v0);
+    let ratio = runs.each_ref().map(|r| r.spin_acceleration(1e-3, 10e-3) / -r.acceleration(1e-3, 10e-3));
+    let reference = 2.0 / 3.0 * G * theta.sin();
+    let rolls = [10.0, 20.0]
+        .map(|cells| roll((APIC, POINT), cells, 0.2, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3) / reference);
+    println!(
+        "point contacts, D/h = 10, 20, 40: final speed {:.4}, {:.4}, {:.4} v0 (0.6667); spin-up / deceleration \
+         {:.4}, {:.4}, {:.4} (2); 20° roll at D/h = 10, 20: {:.4}, {:.4} of (2/3) g sin θ",
+        speed[0], speed[1], speed[2], ratio[0], ratio[1], ratio[2], rolls[0], rolls[1]
+    );
+    for (values, exact) in [(speed, 2.0 / 3.0), (ratio, 2.0)] {
+        let errors = values.map(|q| q / exact - 1.0);
+        for k in 0..2 {
+            assert!(errors[k + 1].abs() * 1.6 <= errors[k].abs(), "not first order: {errors:?}");
+        }
+        let extrapolated = 2.0 * values[2] - values[1];
+        assert!((extrapolated / exact - 1.0).abs() < 0.01, "extrapolated {extrapolated} against {exact}");
+    }
+    for roll in rolls {
+        assert!((roll - 1.0).abs() < 0.02, "rolls at {roll} of (2/3) g sin θ");
+    }
+}
+
 /// For the record (`cargo test --release --test rotation -- --ignored
 /// --nocapture`): the roll down 20° of μ_f = 0.2 (tan θ = 0.36 < 3 μ_f) at
 /// D/h = 10, 20, 40, which should be (2/3) g sin θ; the grid's rolling
@@ -283,16 +343,16 @@ fn rolling_records() {
     let (v0, mu, theta) = (0.2, 0.2, 20f64.to_radians());
     let reference = 2.0 / 3.0 * G * theta.sin();
     for cells in RESOLUTIONS {
-        let rolling = roll(APIC, cells, mu, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
+        let rolling = roll((APIC, GAP), cells, mu, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
         println!("bilinear, D/h = {cells}: 20° roll {:.4} of (2/3) g sin θ", rolling / reference);
     }
     for cells in RESOLUTIONS {
         let h = D / cells;
         let grid = Grid::new(Vec2::new(0.37 * h, -0.21 * h), h).with_shape(ShapeFunctions::QuadraticBSpline);
-        let sliding = roll_on(grid, APIC, 0.5, 0.0, v0, 5e-5, 27e-3);
+        let sliding = roll_on(grid, (APIC, GAP), 0.5, 0.0, v0, 5e-5, 27e-3);
         let ratio = sliding.spin_acceleration(1e-3, 10e-3) / -sliding.acceleration(1e-3, 10e-3);
         let speed = sliding.mean(20e-3, 27e-3).0 / v0;
-        let rolling = roll_on(grid, APIC, mu, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
+        let rolling = roll_on(grid, (APIC, GAP), mu, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
         println!(
             "quadratic B-spline, D/h = {cells}: spin-up / deceleration {ratio:.4} (2), final speed {speed:.4} v0 \
              (0.6667), 20° roll {:.4} of (2/3) g sin θ",
@@ -310,7 +370,7 @@ fn rolling_records() {
 fn a_disk_on_an_incline_steeper_than_tan_theta_3_mu_slides() {
     let mu = 0.2;
     let slides = 40f64.to_radians();
-    let a = roll(APIC, 20.0, mu, slides, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
+    let a = roll((APIC, GAP), 20.0, mu, slides, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
     let expected = G * (slides.sin() - mu * slides.cos());
     println!("incline 40°: a = {a:.4} m/s² vs {expected:.4}");
     assert!((a / expected - 1.0).abs() < 0.02, "θ = 40°: a = {a} m/s², expected {expected}");

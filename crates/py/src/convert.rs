@@ -53,8 +53,10 @@ pub const INTEGRATOR: Choice<Integrator> = Choice {
 };
 pub const COUPLING: Choice<Coupling> =
     Choice { key: "solver.coupling", options: &[("delassus", Coupling::Delassus), ("paper", Coupling::Paper)] };
-pub const DETECTION: Choice<Detection> =
-    Choice { key: "solver.contact_detection", options: &[("gap", Detection::Gap), ("node", Detection::Node)] };
+pub const DETECTION: Choice<Detection> = Choice {
+    key: "solver.contact_detection",
+    options: &[("gap", Detection::Gap), ("node", Detection::Node), ("point", Detection::Point)],
+};
 pub const NORMAL: Choice<ContactNormal> =
     Choice { key: "solver.contact_normal", options: &[("pair", ContactNormal::Pair), ("node", ContactNormal::Node)] };
 pub const POINT_LAYOUT: Choice<Layout> = Choice {

@@ -345,7 +345,8 @@ impl PyModel {
 
     /// The contact nodes of the last step that carry f_n > 0, ordered by
     /// (α, β, node): `alpha`; `beta_grain` (−1 for a wall) and `beta_wall`
-    /// (−1 for a grain); `node` (common-grid position, m); `normal` (from β
+    /// (−1 for a grain); `node` (common-grid position, m; a point contact's
+    /// material point's position); `normal` (from β
     /// to α); `f_n`, `f_t` and `force` = f_n n + f_t t, all on α (N/m).
     fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let (cs, grid): (Vec<&ContactNode>, _) = (self.model.own_contacts().collect(), &self.model.grid);
@@ -369,7 +370,11 @@ impl PyModel {
                 })
                 .collect()
         };
-        d.set_item("node", array2(py, vec2(&|c| grid.node_position(c.node)), 2)?)?;
+        let site = |c: &ContactNode| match c.point {
+            Some(p) => self.model.grains[c.alpha].points.x[p.point],
+            None => grid.node_position(c.node),
+        };
+        d.set_item("node", array2(py, vec2(&site), 2)?)?;
         d.set_item("normal", array2(py, vec2(&|c| c.normal), 2)?)?;
         d.set_item("force", array2(py, vec2(&|c| c.force()), 2)?)?;
         d.set_item("f_n", PyArray1::from_vec(py, cs.iter().map(|c| c.f_n).collect()))?;

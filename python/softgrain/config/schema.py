@@ -203,11 +203,14 @@ class SolverConfig(_Section):
     )
     contact_detection: DetectionName = _field(
         "gap",
-        doc="which grid nodes are potential contact nodes with a wall: `\"node\"` is the paper's rule (a node with "
+        doc="where a grain meets a wall: `\"node\"` is the paper's rule (a node with "
         "grain mass on or beyond the wall plane: contact acts up to one cell before the material touches, over a "
         "whole row of nodes at once); `\"gap\"` takes the nodes of the material points whose surface (centre moved "
         "over the step, less half the point size) reaches the wall, on the wall side of each point: contact starts "
-        "when the material touches",
+        "when the material touches; `\"point\"` holds each material point whose surface comes within half its "
+        "size of the wall, its force acting through the point's shape functions and its condition on the point's "
+        "own gap at the step's end, so no point goes into a wall and the force acts where the material touches "
+        "(see [method.md](method.md#wall-contacts-at-material-points)). Between grains `\"point\"` is `\"gap\"`",
     )
     contact_normal: NormalName = _field(
         "pair",

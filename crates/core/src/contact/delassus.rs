@@ -26,7 +26,7 @@ use rayon::prelude::*;
 use super::{Body, ContactNode};
 use crate::error::SolverError;
 use crate::grid::Vec2;
-use crate::implicit::GrainSystem;
+use crate::implicit::{Direction, GrainSystem};
 use crate::parallel::phases::{send_compliance_rows, share_increments, Increment};
 use crate::parallel::{agree, max_over_ranks, Comm, Plan};
 
@@ -343,22 +343,27 @@ fn grain_blocks(
         .filter(|(_, (s, list))| s.is_some() && !list.is_empty())
         .map(|(k, (system, mut list))| {
             list.sort_by_key(|c| c.key());
-            let mut dirs: Vec<(usize, Vec2)> = Vec::new();
+            let system = system.as_mut().expect("an owned grain");
+            let mut dirs: Vec<Direction> = Vec::new();
             let mut firsts: Vec<(PairKey, usize, usize)> = Vec::new();
             for c in &list {
                 let key = (c.alpha, c.beta);
                 if firsts.last().map(|f| f.0) != Some(key) {
                     firsts.push((key, dirs.len(), 0));
                 }
-                let (node, sign) =
-                    if c.alpha == k { (c.alpha_node, 1.0) } else { (c.beta_node.expect("β node"), -1.0) };
-                dirs.push((node, c.normal * sign));
+                let (stencil, sign): (Vec<(usize, f64)>, f64) = match (c.alpha == k, c.point) {
+                    (true, Some(p)) => (system.point_stencil(p.point).collect(), 1.0),
+                    (true, None) => (vec![(c.alpha_node, 1.0)], 1.0),
+                    (false, _) => (vec![(c.beta_node.expect("β node"), 1.0)], -1.0),
+                };
+                let along = |d: Vec2| -> Direction { stencil.iter().map(|&(a, n)| (a, d * (n * sign))).collect() };
+                dirs.push(along(c.normal));
                 if c.friction > 0.0 {
-                    dirs.push((node, c.tangent * sign));
+                    dirs.push(along(c.tangent));
                 }
                 firsts.last_mut().expect("a pair").2 += c.dofs();
             }
-            let w = system.as_mut().expect("an owned grain").compliance(&dirs, dt)?;
+            let w = system.compliance(&dirs, dt)?;
             let width = dirs.len();
             let columns: FxHashMap<PairKey, usize> = firsts.iter().map(|&(key, first, _)| (key, first)).collect();
             Ok(firsts

@@ -1,9 +1,10 @@
 //! Potential contact nodes.
 
-use super::{Body, ContactNode, Wall, CONTACT_WEIGHT};
+use super::{Body, ContactNode, PointContact, Wall, CONTACT_WEIGHT};
 use crate::grain::Grain;
 use crate::grid::{Grid, Vec2};
 use crate::implicit::GrainSystem;
+use crate::material::Tensor2;
 
 /// Which grid nodes are potential contact nodes: of a grain with a wall, or
 /// of two grains among the nodes where both have mass.
@@ -24,6 +25,14 @@ pub enum Detection {
     /// `CONTACT_WEIGHT` of it. Contact then starts when the material touches,
     /// and the contact patch grows with the indentation.
     Gap,
+    /// Against a wall, a contact at each material point whose surface — its
+    /// centre less its half-extent along the normal, ½√V⁰ (|(Fᵀn)_x| + |(Fᵀn)_y|),
+    /// that of the parallelogram F maps its initial square to — comes within
+    /// that half-extent of the wall plane at t_{n+1} when moved by its velocity
+    /// over the step (`PointContact`): the condition holds the point's own
+    /// gap, so the wall neither goes into the material nor holds it early,
+    /// and the force acts where the material touches. Between grains, as `Gap`.
+    Point,
 }
 
 /// Every potential contact of grain `g` with the walls, in wall, node order.
@@ -42,6 +51,10 @@ pub fn wall_contacts(
                 sys.nodes.iter().map(|node| wall.distance(&grid.node_position(*node), t_next) <= 0.0).collect()
             }
             Detection::Gap => touched_nodes(grain, sys, grid, wall, dt, t_next),
+            Detection::Point => {
+                contacts.extend(point_contacts((g, grain, sys), (w, wall), dt, t_next));
+                continue;
+            }
         };
         for (a, node) in sys.nodes.iter().enumerate().filter(|(a, _)| flags[*a]) {
             contacts.push(ContactNode {
@@ -56,6 +69,7 @@ pub fn wall_contacts(
                 friction: wall.friction,
                 f_n: 0.0,
                 f_t: 0.0,
+                point: None,
             });
         }
     }
@@ -77,4 +91,67 @@ fn touched_nodes(grain: &Grain, sys: &GrainSystem, grid: &Grid, wall: &Wall, dt:
         }
     }
     flags
+}
+
+/// The point contacts of grain `g` with wall `w` (`Detection::Point`), in point order.
+fn point_contacts<'a>(
+    (g, grain, sys): (usize, &'a Grain, &'a GrainSystem),
+    (w, wall): (usize, &'a Wall),
+    dt: f64,
+    t_next: f64,
+) -> impl Iterator<Item = ContactNode> + 'a {
+    let pts = &grain.points;
+    (0..pts.len()).filter_map(move |p| {
+        let half = half_extent(pts.vol0[p], &pts.f[p], wall.normal);
+        if wall.distance(&(pts.x[p] + pts.v[p] * dt), t_next) - half > half {
+            return None;
+        }
+        let (heaviest, _) = sys.point_stencil(p).fold((0, f64::MIN), |m, (a, n)| if n > m.1 { (a, n) } else { m });
+        Some(ContactNode {
+            alpha: g,
+            alpha_node: heaviest,
+            beta: Body::Wall(w),
+            beta_node: None,
+            node: sys.nodes[heaviest],
+            normal: wall.normal,
+            tangent: Vec2::new(-wall.normal.y, wall.normal.x),
+            reduced_mass: sys.point_contact_mass(p),
+            friction: wall.friction,
+            f_n: 0.0,
+            f_t: 0.0,
+            point: Some(PointContact { point: p, gap: wall.distance(&pts.x[p], t_next - dt) - half }),
+        })
+    })
+}
+
+/// Half the extent along the unit vector n of the parallelogram F maps a
+/// point's initial square of area V⁰ to: ½√V⁰ (|(Fᵀn)_x| + |(Fᵀn)_y|).
+fn half_extent(vol0: f64, f: &Tensor2, n: Vec2) -> f64 {
+    let (x, y) = (f[(0, 0)] * n.x + f[(1, 0)] * n.y, f[(0, 1)] * n.x + f[(1, 1)] * n.y);
+    0.5 * vol0.sqrt() * (x.abs() + y.abs())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::half_extent;
+    use crate::grid::Vec2;
+    use crate::material::Tensor2;
+
+    /// The parallelogram's half-extent: half the side of the square at rest;
+    /// a rotation by θ shows its corner, ½ s (|cos θ| + |sin θ|); a stretch
+    /// along n scales it; a shear along the wall does not change it.
+    #[test]
+    fn half_extent_of_a_deformed_square() {
+        let (vol0, side) = (4e-6, 2e-3);
+        let up = Vec2::new(0.0, 1.0);
+        assert_eq!(half_extent(vol0, &Tensor2::identity(), up), 0.5 * side);
+        let t: f64 = 0.3;
+        let rotation = Tensor2::new(t.cos(), -t.sin(), 0.0, t.sin(), t.cos(), 0.0, 0.0, 0.0, 1.0);
+        let rotated = half_extent(vol0, &rotation, up);
+        assert!((rotated - 0.5 * side * (t.cos() + t.sin())).abs() < 1e-18);
+        let squeezed = Tensor2::new(1.2, 0.0, 0.0, 0.0, 0.7, 0.0, 0.0, 0.0, 1.0);
+        assert!((half_extent(vol0, &squeezed, up) - 0.35 * side).abs() < 1e-18);
+        let sheared = Tensor2::new(1.0, 0.4, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        assert_eq!(half_extent(vol0, &sheared, up), 0.5 * side);
+    }
 }

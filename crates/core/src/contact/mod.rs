@@ -62,6 +62,27 @@ pub struct ContactNode {
     /// Normal and tangential force on α (N per unit thickness).
     pub f_n: f64,
     pub f_t: f64,
+    /// With `Detection::Point`, the material point of α whose surface this
+    /// contact holds; `node` is then the point's heaviest stencil node.
+    pub point: Option<PointContact>,
+}
+
+/// A contact held at a material point p of α (`Detection::Point`): its force
+/// acts on α's nodes through p's stencil, f_i = N_i(x_p) f, and its velocity
+/// is the one p moves with, v = Σ_i N_i(x_p) v_i, so the Signorini condition
+/// is on p's own gap at t_{n+1}, g + Δt v_n ≥ 0 (`ContactNode::velocity_shift`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointContact {
+    pub point: usize,
+    /// Gap of p's surface to β along the normal at t_n (m; < 0: p is in β).
+    pub gap: f64,
+}
+
+/// Where a contact acts: a common-grid node, or a material point of α.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Site {
+    Node(NodeIndex),
+    Point(usize),
 }
 
 impl ContactNode {
@@ -71,8 +92,16 @@ impl ContactNode {
     }
 
     /// Key under which the force is warm-started in the next step.
-    pub fn key(&self) -> (usize, Body, NodeIndex) {
-        (self.alpha, self.beta, self.node)
+    pub fn key(&self) -> (usize, Body, Site) {
+        let site = self.point.map_or(Site::Node(self.node), |p| Site::Point(p.point));
+        (self.alpha, self.beta, site)
+    }
+
+    /// What the contact conditions add to the relative normal velocity: g/Δt
+    /// at a point contact, whose condition g + Δt v_n ≥ 0 is the velocity
+    /// Signorini condition on v_n + g/Δt; none at a node contact.
+    pub fn velocity_shift(&self, dt: f64) -> f64 {
+        self.point.map_or(0.0, |p| p.gap / dt)
     }
 
     /// Unknowns of the contact problem at this node: f_n, and f_t with friction.

@@ -64,7 +64,7 @@ pub fn pair_contacts(
     };
     let keep = match detection {
         Detection::Node => vec![true; shared.len()],
-        Detection::Gap => overlapping((sa, sb), &shared, &normals),
+        Detection::Gap | Detection::Point => overlapping((sa, sb), &shared, &normals),
     };
     shared
         .iter()
@@ -85,6 +85,7 @@ pub fn pair_contacts(
                 friction,
                 f_n: 0.0,
                 f_t: 0.0,
+                point: None,
             }
         })
         .collect()

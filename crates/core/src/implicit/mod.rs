@@ -187,10 +187,14 @@ fn pulled_gradients_of(stencils: &[Stencil], f_n: &[Tensor2]) -> Vec<Vec2> {
 /// (`LinearSolver::generation`), the contact directions and Δt.
 struct Compliance {
     generation: u64,
-    dirs: Vec<(usize, Vec2)>,
+    dirs: Vec<Direction>,
     dt: f64,
     w: Vec<f64>,
 }
+
+/// A contact direction of `GrainSystem::compliance`: a sparse vector over
+/// the grain's active nodes, (node, its vector).
+pub type Direction = Vec<(usize, Vec2)>;
 
 /// Contact directions solved together by `GrainSystem::compliance`.
 const COMPLIANCE_BLOCK: usize = 64;
@@ -388,6 +392,27 @@ impl GrainSystem {
         &self.stencils[p].n[..self.stencils[p].len]
     }
 
+    /// (active node, N_i(x_p^n)) of the nodes of point `p`'s stencil where the
+    /// grain has mass.
+    pub fn point_stencil(&self, p: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.point_nodes(p)
+            .iter()
+            .zip(self.point_weights(p))
+            .filter(|(&a, _)| a != u32::MAX)
+            .map(|(&a, &n)| (a as usize, n))
+    }
+
+    /// Velocity at t_{n+1} that material point `p` moves with, Σ_i N_i v_i.
+    pub fn point_end_velocity(&self, p: usize, dt: f64) -> Vec2 {
+        self.point_stencil(p).map(|(a, n)| self.end_velocity(a, dt) * n).sum()
+    }
+
+    /// Mass a force at point `p` meets through its stencil with the lumped
+    /// masses, 1 / Σ_i N_i² / m_i: the m* of eqs. (6–7) at a point contact.
+    pub fn point_contact_mass(&self, p: usize) -> f64 {
+        1.0 / self.point_stencil(p).map(|(a, n)| n * n / self.mass[a]).sum::<f64>()
+    }
+
     /// Entries of a point's block over its unknowns, (2n)² for stencils of
     /// n nodes (the same for every point of the grid).
     pub(crate) fn block_len(&self) -> usize {
@@ -412,11 +437,12 @@ impl GrainSystem {
     /// Newton iteration: W only steers the contact iteration, whose fixed
     /// point is checked against true grain solves, so a tangent some iterates
     /// old (`NewtonParams::reuse_contraction`) costs nothing in accuracy.
-    /// `dirs` are (active node, direction); returns W row-major. Its cost
+    /// `dirs` are sparse vectors over the active nodes (`Direction`: one
+    /// entry at a node contact, a point's stencil at a point contact); returns W row-major. Its cost
     /// counts as contact time, not in `timings`. A grain whose factorisation
     /// has not changed since the last call (its Newton took no step, or only
     /// chord steps) gets the same W again without a solve.
-    pub fn compliance(&mut self, dirs: &[(usize, Vec2)], dt: f64) -> Result<Vec<f64>, SolverError> {
+    pub fn compliance(&mut self, dirs: &[Direction], dt: f64) -> Result<Vec<f64>, SolverError> {
         if !self.solver.has_factorisation() {
             self.solver
                 .factorise(&self.pattern, &self.tangent)
@@ -436,14 +462,17 @@ impl GrainSystem {
         for first in (0..m).step_by(COMPLIANCE_BLOCK) {
             let block = &dirs[first..m.min(first + COMPLIANCE_BLOCK)];
             let mut x = vec![0.0; n * block.len()];
-            for (j, (nj, dj)) in block.iter().enumerate() {
-                x[j * n + 2 * nj] = dj.x;
-                x[j * n + 2 * nj + 1] = dj.y;
+            for (j, dj) in block.iter().enumerate() {
+                for &(a, d) in dj {
+                    x[j * n + 2 * a] += d.x;
+                    x[j * n + 2 * a + 1] += d.y;
+                }
             }
             self.solver.solve_last(&mut x, n);
             for (j, xj) in x.chunks_exact(n).enumerate() {
-                for (i, (ni, di)) in dirs.iter().enumerate() {
-                    w[i * m + first + j] = (di.x * xj[2 * ni] + di.y * xj[2 * ni + 1]) / dt;
+                for (i, di) in dirs.iter().enumerate() {
+                    let dot: f64 = di.iter().map(|&(a, d)| d.x * xj[2 * a] + d.y * xj[2 * a + 1]).sum();
+                    w[i * m + first + j] = dot / dt;
                 }
             }
         }

@@ -10,7 +10,7 @@
 use super::codec::{Reader, Writer};
 use super::phases::ActivePair;
 use crate::contact::delassus::BlockRows;
-use crate::contact::{Body, ContactNode, ContactSide, SideNode, SidePoint};
+use crate::contact::{Body, ContactNode, ContactSide, PointContact, SideNode, SidePoint};
 use crate::grid::{Vec2, Window, MAX_STENCIL};
 
 /// A type's byte layout in messages: `read` takes back exactly what `write`
@@ -147,7 +147,8 @@ impl Wire for ActivePair {
 }
 
 /// α, α's node (usize), β (`Body`), β's node (i64, −1 for none), the
-/// common-grid node (2 × i64), normal, tangent, m*, μ_f, f_n, f_t.
+/// common-grid node (2 × i64), normal, tangent, m*, μ_f, f_n, f_t, and a
+/// point contact's point (i64, −1 for none) and gap.
 impl Wire for ContactNode {
     fn write(&self, w: &mut Writer) {
         w.usize(self.alpha);
@@ -159,6 +160,8 @@ impl Wire for ContactNode {
         w.vec2(self.normal);
         w.vec2(self.tangent);
         [self.reduced_mass, self.friction, self.f_n, self.f_t].into_iter().for_each(|x| w.f64(x));
+        w.i64(self.point.map_or(-1, |p| p.point as i64));
+        w.f64(self.point.map_or(0.0, |p| p.gap));
     }
     fn read(r: &mut Reader) -> ContactNode {
         ContactNode {
@@ -173,6 +176,10 @@ impl Wire for ContactNode {
             friction: r.f64(),
             f_n: r.f64(),
             f_t: r.f64(),
+            point: {
+                let (point, gap) = (r.i64(), r.f64());
+                usize::try_from(point).ok().map(|point| PointContact { point, gap })
+            },
         }
     }
 }
@@ -276,18 +283,21 @@ mod tests {
             friction: 0.3,
             f_n: 12.25,
             f_t: -0.125,
+            point: None,
         }
     }
 
     /// A body is one i64 (a grain's index, −1 − a wall's); a contact node
-    /// 14 numbers, a missing β node −1.
+    /// 16 numbers, a missing β node or point −1.
     #[test]
     fn bodies_and_contact_nodes() {
         assert_eq!(bytes(&Body::Grain(3)), 3i64.to_le_bytes());
         assert_eq!(bytes(&Body::Wall(0)), (-1i64).to_le_bytes());
         assert_eq!(bytes(&ActivePair::Wall(4)), (-5i64).to_le_bytes());
-        for c in [contact(Body::Grain(5), Some(9)), contact(Body::Wall(1), None)] {
-            assert_eq!(bytes(&c).len(), 14 * 8);
+        let at_point =
+            ContactNode { point: Some(PointContact { point: 33, gap: -2.5e-6 }), ..contact(Body::Wall(0), None) };
+        for c in [contact(Body::Grain(5), Some(9)), contact(Body::Wall(1), None), at_point] {
+            assert_eq!(bytes(&c).len(), 16 * 8);
             assert_eq!(round_trip(&c), c);
         }
         assert_eq!(bytes(&contact(Body::Wall(1), None))[24..32], (-1i64).to_le_bytes());

@@ -1,0 +1,88 @@
+//! Wall contacts held at material points (`Detection::Point`) on the §6.1
+//! grain at test size: a Neo-Hookean disk (D = 20 mm, h = D/10, 2×2 points
+//! per cell, λ = 100 MPa, μ = 1.5 MPa) between a fixed bottom wall and a top
+//! wall moving down at 0.5 m/s, Δt = 10 µs, 200 steps (2 mm of travel).
+//!
+//! References: (a) the Signorini condition on each point's own gap: a point
+//! moves by Δt Σ_i N_i(x_p) v_i, the velocity its contact holds, so its
+//! surface at t_{n+1} — its new centre less the half-extent along the normal
+//! of the parallelogram F_n maps its initial square to — is not beyond a wall
+//! by more than what the contact iteration's tolerance leaves; the node rule
+//! (`Detection::Gap`) holds nodes, not points, and lets the plate into the
+//! material; (b) momentum balance: a point's force is shared to its stencil
+//! with weights that sum to one, so p_{n+1} − p_n = Δt Σ (−F_wall) to
+//! round-off; (c) a contact pushes, never pulls.
+
+mod common;
+
+use common::*;
+use softgrain_core::contact::Detection;
+use softgrain_core::grain::Grain;
+use softgrain_core::grid::Vec2;
+use softgrain_core::step::{Model, StepParams};
+
+const D: f64 = 0.02;
+const H: f64 = 2e-3;
+const DT: f64 = 1e-5;
+const STEPS: usize = 200;
+
+/// Half the extent along n of the parallelogram F maps point p's initial
+/// square (side √V⁰) to, written out independently of the core's.
+fn half_extent(grain: &Grain, p: usize, n: Vec2) -> f64 {
+    let f = &grain.points.f[p];
+    let edge = |column: usize| Vec2::new(f[(0, column)], f[(1, column)]) * grain.points.vol0[p].sqrt();
+    0.5 * (edge(0).dot(&n).abs() + edge(1).dot(&n).abs())
+}
+
+/// The deepest any point's surface goes into a wall over the run (m), the
+/// surface taken with each step's starting F; asserts (b) and (c) on the way.
+fn deepest_surface(detection: Detection) -> f64 {
+    let mut model: Model = compression(D, H, 2, neo_hookean(100e6, 1.5e6), 0.5);
+    let params = StepParams { detection, ..params(DT) };
+    let (mut cache, mut deepest) = (Vec::new(), 0.0f64);
+    for n in 1..=STEPS {
+        let grain = &model.grains[0];
+        let halves: Vec<Vec<f64>> = model
+            .walls
+            .iter()
+            .map(|w| (0..grain.points.len()).map(|p| half_extent(grain, p, w.normal)).collect())
+            .collect();
+        let p_before = grain.momentum();
+        let report = model.step(&params, &mut cache).unwrap_or_else(|e| panic!("step {n}: {e}"));
+        let grain = &model.grains[0];
+        for (wall, half) in model.walls.iter().zip(&halves) {
+            for (x, h) in grain.points.x.iter().zip(half) {
+                deepest = deepest.max(h - wall.distance(x, model.time));
+            }
+        }
+        // (b) as in `single_grain_compression`: 1e-9 of the impulse plus 1e-12
+        // of Σ m|v| is decades above round-off and below any lost share.
+        let (bottom, top) = (report.wall_forces[0], report.wall_forces[1]);
+        let dp = grain.momentum() - p_before;
+        let scale = 1e-9 * DT * (top.norm() + bottom.norm())
+            + 1e-12 * grain.points.v.iter().zip(&grain.points.mass).map(|(v, m)| m * v.norm()).sum::<f64>();
+        assert!((dp + (top + bottom) * DT).norm() <= scale, "step {n}: Δp = {dp:?}, forces {top:?}, {bottom:?}");
+        // (c)
+        let tiny = 1e-12 * (top.norm() + bottom.norm());
+        assert!(top.y >= -tiny && bottom.y <= tiny, "step {n}: pulling contact: top {top:?}, bottom {bottom:?}");
+    }
+    deepest
+}
+
+/// (a) With the contact at points no surface goes into a wall by more than
+/// 1e-6 h. The bound: the contact iteration stops when the forces change
+/// by less than 1e-6 of their size, which leaves a normal velocity of about
+/// that share of what the forces impose on a step, well under a micrometre
+/// per second here, times Δt: 1e-6 h = 2 nm is far above it and far below
+/// the node rule's depth, which the same run measures at over 1 % of h.
+#[test]
+fn point_contacts_keep_every_point_out_of_the_walls() {
+    let (point, gap) = std::thread::scope(|s| {
+        let point = s.spawn(|| deepest_surface(Detection::Point));
+        let gap = s.spawn(|| deepest_surface(Detection::Gap));
+        (point.join().expect("the point run"), gap.join().expect("the gap run"))
+    });
+    println!("deepest surface inside a wall: {point:.3e} m at points, {gap:.3e} m with the node rule (h = {H} m)");
+    assert!(point <= 1e-6 * H, "a point's surface is {point:.3e} m inside a wall");
+    assert!(gap > 1e-2 * H, "the node rule no longer lets the wall in ({gap:.3e} m): revisit this test");
+}
