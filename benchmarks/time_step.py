@@ -23,7 +23,9 @@ F = (F_top − F_bottom)/2 averaged over windows of 0.25 mm of top-wall travel f
 2 mm, as a largest relative difference to the reference's windows; for the compaction,
 σ/M_p and the rattler-free Z averaged over windows of 0.01 in Φ from 0.80 to 0.87, as the
 largest difference relative to the reference's last window (σ/M_p) and the largest absolute
-difference (Z); the grain's are also printed window by window. ``--set KEY=VALUE`` applies
+difference (Z); the grain's are also printed window by window, with the kinetic over the
+strain energy in its last window (``kinetic_over_strain``: what of the vibration the wall's
+impact set off the run's Δt keeps). ``--set KEY=VALUE`` applies
 an override to every run (e.g. ``discretisation.shape_functions=quadratic_bspline``).
 Asserts nothing.
 
@@ -105,9 +107,20 @@ def window_means(x: np.ndarray, y: np.ndarray, centres: np.ndarray, half: float)
     return np.array([y[np.abs(x - c) <= half].mean() if np.any(np.abs(x - c) <= half) else np.nan for c in centres])
 
 
+GRAIN_WINDOWS = np.arange(0.5e-3, 2.01e-3, 0.25e-3)
+
+
 def grain_curve(series: dict) -> np.ndarray:
     force = (series["top_wall_force_y"] - series["bottom_wall_force_y"]) / 2
-    return window_means(series["top_wall_displacement"], force, np.arange(0.5e-3, 2.01e-3, 0.25e-3), 0.125e-3)
+    return window_means(series["top_wall_displacement"], force, GRAIN_WINDOWS, 0.125e-3)
+
+
+def grain_vibration(series: dict) -> float:
+    """Kinetic over strain energy in the last window: what of the impact's vibration the run keeps."""
+    last = GRAIN_WINDOWS[-1:]
+    d = series["top_wall_displacement"]
+    kinetic, strain = (window_means(d, series[c], last, 0.125e-3)[0] for c in ("kinetic_energy", "strain_energy"))
+    return float(kinetic / strain)
 
 
 def compaction_curves(series: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -169,10 +182,11 @@ def main() -> None:
                 f, f_ref = grain_curve(r["series"]), grain_curve(ref["series"])
                 r["force_windows"] = [float(x) for x in f / f_ref - 1]
                 r["force_diff"] = float(np.nanmax(np.abs(f / f_ref - 1)))
+                r["kinetic_over_strain"] = grain_vibration(r["series"])
             else:
                 curves = compaction_curves(r["series"]), compaction_curves(ref["series"])
                 r["stress_diff"], r["Z_diff"] = compaction_differences(*curves)
-        diffs = ["force_diff"] if stats == "grain" else ["stress_diff", "Z_diff"]
+        diffs = ["force_diff", "kinetic_over_strain"] if stats == "grain" else ["stress_diff", "Z_diff"]
         table(f"{name} (reference: Δt = {dts[0]:g} s, the first row)", runs,
               ["scheme", "dt", "wall_s", "speedup", "vs_paper", "steps", "retries", "smallest_dt", "reached",
                "projected_s", *diffs])  # fmt: skip
