@@ -24,9 +24,12 @@ import tempfile
 import time
 import traceback
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from . import pack
 from .errors import OutputError, ScenarioError, SoftgrainError
+
+if TYPE_CHECKING:
+    from . import pack
 
 #: The checkpoint file of a run, in its output directory.
 CHECKPOINT = "checkpoint.h5"
@@ -401,6 +404,7 @@ def _parse_number(text: object, kind: type) -> object:
 def run_pack(args: argparse.Namespace) -> int:
     """``softgrain pack``: validate, pack (:func:`softgrain.pack.pack`), write; a summary on stderr.
     Returns the exit status 0."""
+    from . import pack  # scipy's optimisers and trees: only this command needs them at once
     kinds = {"grains": int, "d_min": float, "d_max": float, "aspect": float, "seed": int}
     if getattr(args, "d", None):
         args.d_min, args.d_max = args.d

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..measures import find_box
 from .messages import MAX_LISTED, MISSING, Problem, _known_text, _Lister, _pattern
@@ -424,6 +423,8 @@ def _check_overlaps(grains: _GrainArrays) -> list[Problem]:
     n = len(grains.diameters)
     if n < 2:
         return []
+    from scipy.spatial import cKDTree  # half a second to import: only scenarios of several grains need it
+
     e = _pow2_exponent(grains.centers, grains.diameters)
     c, r = np.ldexp(grains.centers, -e), np.ldexp(grains.diameters, -e - 1)
     tree = cKDTree(c)
