@@ -17,7 +17,12 @@ most) or, with `--dynamic`, as the demo does (0.5 m/s, Δt = 1 µs, inertia), an
 
     .venv/bin/python benchmarks/shape_functions.py [--lambdas 3e6 100e6] [--cells 2e-3 1e-3] [--threads 2] [--dynamic]
         [--shapes bilinear quadratic_bspline] [--set KEY=VALUE ...]
+    .venv/bin/python benchmarks/shape_functions.py --cases neo_hookean_lambda0 saint_venant_kirchhoff [...]
     .venv/bin/python benchmarks/shape_functions.py --fe-convergence   # the reference's own mesh study
+
+`--cases` runs examples/single_grain/NAME.toml (each with its own material; the FE is given its
+law and λ; `linear_elastic` has none there) instead of the demo grain at each of `--lambdas`;
+`--dt` and `--travel-per-step` set the quasi-static step (default 1 ms and 20 µm).
 
 Prints; asserts nothing.
 """
@@ -44,14 +49,19 @@ D, MU = 0.02, 1.5e6
 AT = (0.02, 0.05, 0.08, 0.1)
 
 
-def compress(shape: str, lam: float, cell: float, threads: int, dynamic: bool, sets: list[str]) -> tuple[np.ndarray, np.ndarray, float, float]:
-    loading = ["time.dt=1e-6"] if dynamic else ["time.integrator=quasi_static", "time.dt=1e-3", "wall.top.velocity=[0,-0.02]"]
-    overrides = [f"discretisation.shape_functions={shape}", f"material.rubber.lambda={lam}",
+def compress(shape: str, lam: float | None, cell: float, threads: int, dynamic: bool, sets: list[str],
+             scenario: Path = DEMO, dt: float = 1e-3, travel: float = 2e-5) -> tuple[np.ndarray, np.ndarray, float, float]:  # fmt: skip
+    """The run of `scenario` (λ of its material "rubber" set to `lam` unless None); quasi-static
+    steps of `dt` moving the top plate `travel` each."""
+    loading = (["time.dt=1e-6"] if dynamic
+               else ["time.integrator=quasi_static", f"time.dt={dt!r}", f"wall.top.velocity=[0,{-travel / dt!r}]"])  # fmt: skip
+    material = [] if lam is None else [f"material.rubber.lambda={lam}"]
+    overrides = [f"discretisation.shape_functions={shape}", *material,
                  f"discretisation.cell_size={cell}", *loading, f"stop.wall_displacement={2.1 * 0.1 * D}",
                  "output.every=1", "output.vtk_every=0", f"solver.threads={threads}", *sets]  # fmt: skip
     start = time.perf_counter()
     rows: list[dict] = []
-    sim = Simulation(load_scenario(DEMO, overrides))
+    sim = Simulation(load_scenario(scenario, overrides))
     sim.run([lambda _s, row: rows.append(row)])
     wall = time.perf_counter() - start
     d, force = force_displacement({c: np.array([r[c] for r in rows]) for c in rows[0]})
@@ -80,6 +90,10 @@ def main() -> None:
     parser.add_argument("--shapes", nargs="+", default=["bilinear", "quadratic_bspline"])
     parser.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                         help="a scenario override for every run (repeatable), e.g. solver.contact_detection=point")
+    parser.add_argument("--cases", nargs="+", metavar="NAME",
+                        help="examples/single_grain/NAME.toml instead of the demo grain at each of --lambdas")
+    parser.add_argument("--dt", type=float, default=1e-3, help="quasi-static Δt (s)")
+    parser.add_argument("--travel-per-step", type=float, default=2e-5, help="quasi-static plate travel a step (m)")
     parser.add_argument("--fe-convergence", action="store_true", help="F_FE at 8, 16, 32 quadrilaterals per quarter")
     args = parser.parse_args()
     if args.fe_convergence:
@@ -92,11 +106,23 @@ def main() -> None:
     grid = np.linspace(0.005, 0.1, 20) * D
     print(f"{'shape':<18} {'λ (Pa)':>8} {'h (mm)':>6}  " + "  ".join(f"d/D={x:<5g}" for x in AT)
           + "  scatter  beyond (mm)  wall (s)", flush=True)  # fmt: skip
-    for lam in args.lambdas:
-        fe = plate_force(grid, D, lam, MU, n=16)
+    runs = [(None, lam, "neo_hookean", DEMO) for lam in args.lambdas]
+    if args.cases:
+        runs = []
+        for case in args.cases:
+            path = DEMO.parent / f"{case}.toml"
+            material = load_scenario(path).materials[0]
+            if material.model not in ("neo_hookean", "saint_venant_kirchhoff"):
+                parser.error(f"{case}: the FE reference (fe_disk.py) has no {material.model} law")
+            runs.append((case, material.lam, material.model, path))
+    for case, lam, model, path in runs:
+        fe = plate_force(grid, D, lam, MU, n=16, model=model)
+        if case:
+            print(case, flush=True)
         for cell in args.cells:
             for shape in args.shapes:
-                d, force, beyond, wall = compress(shape, lam, cell, args.threads, args.dynamic, args.sets)
+                d, force, beyond, wall = compress(shape, None if case else lam, cell, args.threads, args.dynamic,
+                                                  args.sets, path, args.dt, args.travel_per_step)  # fmt: skip
                 ratios = [force[np.abs(d / D - x) < 0.004].mean() / np.interp(x * D, grid, fe) for x in AT]
                 print(f"{shape:<18} {lam:8.0e} {cell * 1e3:6.2f}  " + "  ".join(f"{r:9.3f}" for r in ratios)
                       + f"  {scatter(d, force):7.2%}  {beyond * 1e3:11.3f}  {wall:8.1f}", flush=True)  # fmt: skip

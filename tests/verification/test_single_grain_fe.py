@@ -1,0 +1,131 @@
+"""Issue 12 §3: the five §6.1 cases (examples/single_grain/*.toml) against the finite-strain FE
+reference (`fe_disk.py`) up to d/D = 0.1, with the tolerance each resolution earns.
+
+The combination that meets the reference: quadratic B-splines with wall contacts held at the
+material points (`solver.contact_detection = "point"`), quasi-statically (`time.integrator =
+"quasi_static"`: no inertia, so the grain alone carries the plates' force; docs/method.md,
+"Wall contacts at material points"). Each example is run as it is, with only the grid, the
+shape functions, the contact rule and the loading overridden: the top plate moves 10 µm per
+step of 0.25 ms (`time.dt_max` holds it there; a step that fails is retried at half its Δt,
+which λ = 100 MPa and Saint-Venant–Kirchhoff need two or three times past d/D = 0.095, where a
+Newton solve stalls near ‖R‖ ≈ 1e-5). F is the mean of the two plate forces averaged over
+±0.004 D about each d/D (`benchmarks/shape_functions.py`'s measure), F_FE the reference's force at
+that d/D with 8 × 8 quadrilaterals per quarter: within 1.1 % of 16 × 16 at d/D = 0.02 and
+0.6 % from 0.05 on (measured for all four laws; 16 × 16 costs 10 s a law instead of 3), always
+below it.
+
+Runs in its own file so that pytest-xdist's `--dist loadfile` gives it a worker of its own.
+"""
+
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+from softgrain.config import load_scenario
+from softgrain.measures import force_displacement
+from softgrain.simulation import run
+
+from ..conftest import ROOT
+from .fe_disk import plate_force
+
+D, MU = 0.02, 1.5e6
+AT = np.array([0.02, 0.05, 0.08, 0.1])
+"""The d/D compared: one small indentation, where point contacts bear like a flat punch and are
+stiffest against the FE, and three at large strain."""
+
+CASES = {
+    "neo_hookean_lambda0": (0.0, "neo_hookean", 0.1),
+    "neo_hookean_lambda3": (3e6, "neo_hookean", 0.1),
+    "neo_hookean_lambda100": (100e6, "neo_hookean", 0.1),
+    "saint_venant_kirchhoff": (100e6, "saint_venant_kirchhoff", 0.08),
+}
+"""Each case's Lamé λ and law for the FE, and the largest d/D compared. Saint-Venant–Kirchhoff
+stops at 0.08: the FE loses strong ellipticity only at d/D ≈ 0.125, but softgrain's points
+under the plates carry more pressure and lose it first (21 of 1258 points at h = D/20 by
+d/D ≈ 0.097, the step that fails when retries are forbidden), after which the solution is not
+unique (docs/method.md, "Saint-Venant–Kirchhoff in compression"). At d/D = 0.1 it measured
+1.067 at h = D/10 and 1.029 at D/20, not asserted."""
+
+NO_FE_LAW = ("fe_disk.py has no linear elastic law (only neo_hookean and saint_venant_kirchhoff); "
+             "softgrain's is ε = sym(F − I), σ = λ tr ε I + 2μ ε, not objective, and has no finite-strain reference")  # fmt: skip
+
+COARSE, FINE = 2e-3, 1e-3
+"""h = D/10 and D/20 (m)."""
+
+TOLERANCE = {COARSE: (0.20, 0.15), FINE: (0.14, 0.10)}
+"""|F/F_FE − 1| allowed at d/D = 0.02 and at d/D ≥ 0.05, for each h. Measured against the 16 × 16
+FE (`benchmarks/shape_functions.py`'s), at d/D = 0.02, 0.05, 0.08, 0.1:
+
+| case | h = D/10 | h = D/20 |
+|---|---|---|
+| neo_hookean_lambda0 | 1.165, 1.113, 1.107, 1.078 | 1.103, 1.070, 1.045, 1.042 |
+| neo_hookean_lambda3 | 1.123, 1.100, 1.064, 1.055 | 1.095, 1.049, 1.035, 1.036 |
+| neo_hookean_lambda100 | 1.083, 1.056, 1.051, 1.072 | 1.053, 1.036, 1.031, 1.041 |
+| saint_venant_kirchhoff | 1.104, 1.057, 1.059, (1.067) | 1.054, 1.033, 1.025, (1.029) |
+
+(the D/20 runs of λ = 100 MPa and SVK, 35 s each, are not in the test: `.venv/bin/python
+benchmarks/shape_functions.py --cases neo_hookean_lambda100 saint_venant_kirchhoff --cells 1e-3
+--threads 1 --dt 2.5e-4 --travel-per-step 1e-5 --set time.dt_max=2.5e-4`). Against the test's
+8 × 8 FE they read up to 1.2 % higher (`pytest -s` prints them). The worst is λ = 0 at both
+resolutions; as the test reads it, 17.8 % at d/D = 0.02 and 11.9 % from 0.05 on at D/10, 11.5 % and
+7.6 % at D/20. Each tolerance is that worst plus 2–3 points for the loading: at D/10 the force
+depends on the plate travel per step (λ = 100 MPa at 5 µm per step, the benchmark's adaptive 1 ms
+runs, reads 1.020, 1.015, 1.021 at d/D ≥ 0.05, 3.6–5.1 points lower, towards the FE; λ = 3 MPa
+moves by ≤ 1.2 points), at D/20 by ≤ 1.1 points (λ = 100 MPa against the benchmark's), and a
+retried step moves where Δt halves. With the contact rule switched back to "gap" every case
+fails at D/10 (a throwaway run of this test): λ = 0 reads 0.702, 0.849, 0.724, 0.789, λ = 3 MPa
+0.663, 0.827, 0.725, 0.783, λ = 100 MPa 0.673, 0.797, 0.728, 0.766, SVK 0.697, 0.838, 0.804: 10–14
+points outside the tolerance at d/D = 0.02 and at 0.08."""
+
+CONVERGED = ("neo_hookean_lambda0", "neo_hookean_lambda3")
+"""The cases run at h = D/20 as well (13–15 s each; λ = 100 MPa and SVK take 35 s): no locking,
+and the largest errors."""
+
+
+@lru_cache
+def fe_force(case: str) -> np.ndarray:
+    lam, model, _ = CASES[case]
+    return plate_force(AT * D, D, lam, MU, n=8, model=model)
+
+
+@lru_cache
+def force_ratios(case: str, cell: float) -> np.ndarray:
+    """F/F_FE at `AT` (NaN beyond the case's largest d/D) for the case at cell size `cell`."""
+    up_to = CASES[case][2]
+    overrides = ["discretisation.shape_functions=quadratic_bspline", "solver.contact_detection=point",
+                 f"discretisation.cell_size={cell!r}", "time.integrator=quasi_static", "time.dt=2.5e-4",
+                 "time.dt_max=2.5e-4", "wall.top.velocity=[0,-0.04]", f"stop.wall_displacement={2.1 * (up_to + 0.004) * D!r}",
+                 "output.every=1", "output.vtk_every=0", "solver.threads=1"]  # fmt: skip
+    series = run(load_scenario(ROOT / "examples" / "single_grain" / f"{case}.toml", overrides))
+    d, force = force_displacement(series)
+    mean = np.array([force[np.abs(d / D - x) < 0.004].mean() if x <= up_to + 1e-12 else np.nan for x in AT])
+    ratios = mean / fe_force(case)
+    print(f"\n{case}, h = D/{D / cell:.0f}: F/F_FE at d/D = {AT}: {np.round(ratios, 3)} "
+          f"({series['retries'][-1]} retried steps)")  # fmt: skip
+    return ratios
+
+
+def check_tolerance(case: str, cell: float) -> None:
+    ratios = force_ratios(case, cell)
+    valid = ~np.isnan(ratios)
+    assert valid.sum() >= 3, f"{case}: the run did not reach d/D = {AT[valid.sum()]}"
+    error = np.abs(ratios[valid] - 1)
+    allowed = np.where(AT[valid] < 0.05, *TOLERANCE[cell])
+    assert np.all(error < allowed), (
+        f"{case}, h = D/{D / cell:.0f}: F/F_FE = {np.round(ratios, 3)} at d/D = {AT}, allowed ±{TOLERANCE[cell]}")
+
+
+@pytest.mark.parametrize("case", [*CASES, pytest.param("linear_elastic", marks=pytest.mark.skip(reason=NO_FE_LAW))])
+def test_force_within_the_tolerance_of_h_D10(case):
+    """At h = D/10 every case is within `TOLERANCE` of the FE from d/D = 0.02 to its largest."""
+    check_tolerance(case, COARSE)
+
+
+@pytest.mark.parametrize("case", CONVERGED)
+def test_refining_to_h_D20_brings_the_force_to_the_fe(case):
+    """At h = D/20 the case is within the finer `TOLERANCE`, and closer to the FE than at D/10 at
+    every d/D compared (measured for all four cases: 1.9–6.2 points closer)."""
+    check_tolerance(case, FINE)
+    coarse, fine = (np.abs(force_ratios(case, cell) - 1) for cell in (COARSE, FINE))
+    assert np.all(fine < coarse), f"{case}: |F/F_FE − 1| at D/20 {np.round(fine, 3)}, at D/10 {np.round(coarse, 3)}"
