@@ -448,9 +448,10 @@ impl Model {
     /// With the compliance update and no friction, the update is a projected
     /// Newton step of the dual problem, and it is damped so that the dual
     /// function rises (`UpdateSearch`): for each grain, u(f) minimises
-    /// E(u) − f·D u, so g(f) = Σ_grains min_u E + Σ_walls Δt f·v_wall is
+    /// E(u) − f·D u, so g(f) = Σ_grains min_u E + Σ_walls Δt f·v_wall
+    /// (− Σ f_n g_c over point contacts of gap g_c, `ContactNode::velocity_shift`) is
     /// concave in the contact forces f, its gradient is −Δt times the relative
-    /// velocities at the contact nodes and its Hessian −Δt W, with W the
+    /// velocities at the contacts (shifted by g_c/Δt at a point) and its Hessian −Δt W, with W the
     /// Delassus operator (`delassus`). The contact solution maximises g over
     /// f_n ≥ 0 (its optimality conditions are velocity Signorini). The update f̂
     /// raises g's quadratic model q at the current forces over f_n ≥ 0 (the
@@ -660,7 +661,7 @@ impl Model {
         }
         for c in mine {
             if let Body::Wall(w) = c.beta {
-                // With the gap term of a point contact: g's gradient is −Δt v_rel, shift included.
+                // A point contact's gap term keeps the gradient −Δt v_rel with its shift.
                 let work = dt * (c.force().dot(&self.walls[w].velocity) - c.f_n * c.velocity_shift(dt));
                 value.add(work);
                 scale.add(work.abs());
