@@ -262,7 +262,7 @@ impl Model {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::contact::Wall;
+    use crate::contact::{sample_contact as contact, Wall};
     use crate::grain::Grain;
     use crate::grid::Grid;
     use crate::material::{Lame, Material, NeoHookean};
@@ -281,23 +281,6 @@ mod tests {
             friction: 0.2,
         };
         Model::new(Grid::new(Vec2::zeros(), H), vec![disk(5e-3), disk(15e-3)], vec![floor])
-    }
-
-    fn contact(beta: Body, beta_node: Option<usize>) -> ContactNode {
-        ContactNode {
-            alpha: 0,
-            alpha_node: 17,
-            beta,
-            beta_node,
-            node: [-3, 40],
-            normal: Vec2::new(0.6, -0.8),
-            tangent: Vec2::new(0.8, 0.6),
-            reduced_mass: 1.5e-3,
-            friction: 0.3,
-            f_n: 12.25,
-            f_t: -0.125,
-            point: None,
-        }
     }
 
     /// A model moved on from `model()`: points displaced, spun and sheared,

@@ -1,4 +1,5 @@
-//! Potential contact nodes.
+//! Potential contacts with the walls: grid nodes, or material points
+//! (`Detection::Point`).
 
 use super::{Body, ContactNode, PointContact, Wall, CONTACT_WEIGHT};
 use crate::grain::Grain;
@@ -35,7 +36,8 @@ pub enum Detection {
     Point,
 }
 
-/// Every potential contact of grain `g` with the walls, in wall, node order.
+/// Every potential contact of grain `g` with the walls, in wall, then node
+/// (or point) order.
 pub fn wall_contacts(
     (g, grain, sys): (usize, &Grain, &GrainSystem),
     walls: &[Wall],

@@ -42,7 +42,8 @@ pub enum Body {
     Wall(usize),
 }
 
-/// A potential contact node of the pair (α, β) on the common grid.
+/// A potential contact of the pair (α, β): at a node of the common grid, or
+/// at a material point of α (`point`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ContactNode {
     /// Grain α and its active node at this common-grid node.
@@ -107,5 +108,25 @@ impl ContactNode {
     /// Unknowns of the contact problem at this node: f_n, and f_t with friction.
     pub fn dofs(&self) -> usize {
         1 + usize::from(self.friction > 0.0)
+    }
+}
+
+/// A contact of α = 0 at node 17 with every field set, for the record and
+/// message tests.
+#[cfg(test)]
+pub(crate) fn sample_contact(beta: Body, beta_node: Option<usize>) -> ContactNode {
+    ContactNode {
+        alpha: 0,
+        alpha_node: 17,
+        beta,
+        beta_node,
+        node: [-3, 40],
+        normal: Vec2::new(0.6, -0.8),
+        tangent: Vec2::new(0.8, 0.6),
+        reduced_mass: 1.5e-3,
+        friction: 0.3,
+        f_n: 12.25,
+        f_t: -0.125,
+        point: None,
     }
 }

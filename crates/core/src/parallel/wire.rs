@@ -255,6 +255,7 @@ impl Wire for BlockRows {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::contact::sample_contact as contact;
 
     fn bytes(x: &impl Wire) -> Vec<u8> {
         let mut w = Writer::default();
@@ -268,23 +269,6 @@ mod tests {
         let back = T::read(&mut r);
         assert!(r.is_empty(), "read back fewer bytes than written");
         back
-    }
-
-    fn contact(beta: Body, beta_node: Option<usize>) -> ContactNode {
-        ContactNode {
-            alpha: 2,
-            alpha_node: 17,
-            beta,
-            beta_node,
-            node: [-3, 40],
-            normal: Vec2::new(0.6, -0.8),
-            tangent: Vec2::new(0.8, 0.6),
-            reduced_mass: 1.5e-3,
-            friction: 0.3,
-            f_n: 12.25,
-            f_t: -0.125,
-            point: None,
-        }
     }
 
     /// A body is one i64 (a grain's index, −1 − a wall's); a contact node
