@@ -50,11 +50,15 @@ def test_the_binding_refuses_an_unknown_name_with_the_key_and_the_allowed_names(
     assert str(e.value) == 'material.model = "mooney_rivlin" is not one of linear_elastic, saint_venant_kirchhoff, neo_hookean'
 
 
-def test_the_numeric_solver_defaults_are_the_cores():
-    """The defaults of the keys the core's step parameters carry are read from the core
-    (``StepParams::with_dt``) and are the schema's: written once."""
+def test_the_solver_defaults_are_the_cores():
+    """The defaults of the keys the core's step parameters and grid carry, numbers and
+    choices, are read from the core (``StepParams::with_dt``, ``Grid::new``) and are the
+    schema's: written once. Each choice's default is one of its names."""
     defaults = _native.step_defaults()
-    assert len(defaults) == 8
+    assert len(defaults) == 16
+    for key, value in defaults.items():
+        if isinstance(value, str):
+            assert value in CHOICES[key], key
     for key, value in defaults.items():
         section, name = key.split(".")
         assert SECTIONS[section].model_fields[name].default == value, key

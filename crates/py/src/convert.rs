@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use softgrain_core::contact::{ContactNormal, Detection};
 use softgrain_core::grain::{Grain, Transfer};
-use softgrain_core::grid::{ShapeFunctions, Vec2};
+use softgrain_core::grid::{Grid, ShapeFunctions, Vec2};
 use softgrain_core::implicit::{Integrator, Kinematics};
 use softgrain_core::material::{Lame, LinearElastic, Material, NeoHookean, SaintVenantKirchhoff};
 use softgrain_core::step::{Coupling, StepParams};
@@ -33,6 +33,11 @@ impl<T: Copy> Choice<T> {
 
     fn names(&self) -> Vec<&'static str> {
         self.options.iter().map(|(n, _)| *n).collect()
+    }
+
+    /// The name of the first option `is` holds for: the core's default as the scenario names it.
+    fn name_where(&self, is: impl Fn(&T) -> bool) -> &'static str {
+        self.options.iter().find(|(_, value)| is(value)).map(|(n, _)| *n).expect("the core's default has a name")
     }
 }
 
@@ -77,13 +82,24 @@ pub const SHAPE_FUNCTIONS: Choice<ShapeFunctions> = Choice {
     options: &[("bilinear", ShapeFunctions::Bilinear), ("quadratic_bspline", ShapeFunctions::QuadraticBSpline)],
 };
 
-/// `softgrain._native.step_defaults()`: the core's default of each numeric
-/// scenario key that `StepParams` carries (`StepParams::with_dt`), by key: the
-/// schema's defaults are these, so that they are written once.
+/// `softgrain._native.step_defaults()`: the core's default of each scenario key
+/// that `StepParams` (`StepParams::with_dt`) or the grid (`Grid::new`) carries,
+/// by key, a choice by its name: the schema's defaults are these, so that they
+/// are written once.
 #[pyfunction]
 pub fn step_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let p = StepParams::with_dt(1.0);
     let d = PyDict::new(py);
+    d.set_item(INTEGRATOR.key, INTEGRATOR.name_where(|v| *v == p.integrator))?;
+    d.set_item(COUPLING.key, COUPLING.name_where(|v| *v == p.coupling))?;
+    d.set_item(DETECTION.key, DETECTION.name_where(|v| *v == p.detection))?;
+    d.set_item(NORMAL.key, NORMAL.name_where(|v| *v == p.normal))?;
+    d.set_item(ANTI_LOCKING.key, ANTI_LOCKING.name_where(|v| *v == p.kinematics))?;
+    let Transfer::Flip { pic_fraction } = p.transfer else { unreachable!("the core's default transfer is FLIP") };
+    d.set_item(TRANSFER.key, TRANSFER.name_where(|make| make(pic_fraction) == p.transfer))?;
+    d.set_item("discretisation.pic_fraction", pic_fraction)?;
+    let shape = Grid::new(Vec2::zeros(), 1.0).shape;
+    d.set_item(SHAPE_FUNCTIONS.key, SHAPE_FUNCTIONS.name_where(|v| *v == shape))?;
     d.set_item("solver.newton_tol_displacement", p.newton.tol_displacement)?;
     d.set_item("solver.newton_tol_energy", p.newton.tol_energy)?;
     d.set_item("solver.newton_tol_residual", p.newton.tol_residual)?;

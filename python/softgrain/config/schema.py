@@ -72,9 +72,9 @@ NAME_PATTERN = r"^[A-Za-z][A-Za-z0-9_]*$"
 #: conversion tables (crates/py/src/convert.rs), the one place they are written.
 CHOICES: dict[str, list[str]] = _native.choices()
 
-#: The core's defaults of the numeric keys that its step parameters carry
-#: (`StepParams::with_dt`, through the binding): the defaults below, written once.
-CORE_DEFAULTS: dict[str, float | int] = _native.step_defaults()
+#: The core's defaults of the keys that its step parameters and grid carry (`StepParams::with_dt`,
+#: `Grid::new`, through the binding; a choice by its name): the defaults below, written once.
+CORE_DEFAULTS: dict[str, float | int | str] = _native.step_defaults()
 
 
 def _choice(key: str) -> Any:
@@ -159,7 +159,7 @@ class TimeConfig(_Section):
     )  # fmt: skip
 
     integrator: IntegratorName = _field(
-        "dynamic",
+        CORE_DEFAULTS["time.integrator"],
         doc="`dynamic`: backward Euler, each step carries the momentum of the last. `quasi_static`: every step "
         "starts from rest, so the walls move by `velocity × Δt` a step and the grains relax to equilibrium with "
         "them; the only inertia left is the drag M u/Δt², which falls as (t_e/Δt)² for a grain of elastic time "
@@ -194,7 +194,7 @@ class StopConfig(_Section):
 
 class SolverConfig(_Section):
     coupling: CouplingName = _field(
-        "delassus",
+        CORE_DEFAULTS["solver.coupling"],
         doc="how contact forces are updated between grain solves: `\"paper\"` uses the local relations of eqs. "
         "(6)–(7) with the lumped nodal masses; `\"delassus\"` solves the contact problem with each grain's condensed "
         "compliance (its factorised tangent). The paper's update stalls where a contact node holds a sliver of mass "
@@ -202,7 +202,7 @@ class SolverConfig(_Section):
         "[method.md](method.md)); `\"delassus\"` converges in about two passes",
     )
     contact_detection: DetectionName = _field(
-        "gap",
+        CORE_DEFAULTS["solver.contact_detection"],
         doc="where a grain meets a wall: `\"node\"` is the paper's rule (a node with "
         "grain mass on or beyond the wall plane: contact acts up to one cell before the material touches, over a "
         "whole row of nodes at once); `\"gap\"` takes the nodes of the material points whose surface (centre moved "
@@ -213,7 +213,7 @@ class SolverConfig(_Section):
         "(see [method.md](method.md#wall-contacts-at-material-points)). Between grains `\"point\"` is `\"gap\"`",
     )
     contact_normal: NormalName = _field(
-        "pair",
+        CORE_DEFAULTS["solver.contact_normal"],
         doc="normal of a grain–grain contact, from the two grains' nodal mass gradients d_i = ∇m^β_i − ∇m^α_i "
         "(pointing from β to α): `\"node\"` is the paper's, each node its own d_i/‖d_i‖; `\"pair\"` normalises "
         "Σ_i d_i over the pair's shared nodes, one normal per pair. Per-node normals tilt at the rim of a contact "
@@ -301,18 +301,18 @@ class DiscretisationConfig(_Section):
         "discretisation.point_layout=lattice`)",
     )
     transfer: TransferName = _field(
-        "flip",
+        CORE_DEFAULTS["discretisation.transfer"],
         doc="how velocity passes between points and grid: `\"flip\"`, the point gains the grid's velocity increment "
         "(blended with PIC by `pic_fraction`); `\"apic\"`, the point takes the grid's velocity and its affine part "
         "B_p, which the next P2G gives back (Jiang et al. 2015): linear and angular momentum are conserved and a "
         "rigid rotation is carried exactly (see \"Rotation\" in [method.md](method.md))",
     )
     pic_fraction: Num = _field(
-        0.0, doc="PIC/FLIP blend of the velocity update: 0 is pure FLIP, 1 is pure PIC",
+        CORE_DEFAULTS["discretisation.pic_fraction"], doc="PIC/FLIP blend of the velocity update: 0 is pure FLIP, 1 is pure PIC",
         rule="only with `transfer = \"flip\"`", ge=0, le=1,
     )  # fmt: skip
     anti_locking: AntiLockingName = _field(
-        "fbar",
+        CORE_DEFAULTS["discretisation.anti_locking"],
         doc="`\"fbar\"`: the volume change of a step is averaged over the points of each grid cell (F-bar, with its "
         "consistent tangent), which removes the volumetric locking of bilinear MPM at ν → 0.5; `\"none\"`: each "
         "point's own F, as in the paper. On the §6.1 grain (λ = 100 MPa, ν = 0.49, h = D/10) F-bar lowers the plate "
@@ -320,7 +320,7 @@ class DiscretisationConfig(_Section):
         "(`pytest -s tests/verification/test_single_grain.py -k fbar`)",
     )
     shape_functions: ShapeFunctionsName = _field(
-        "bilinear",
+        CORE_DEFAULTS["discretisation.shape_functions"],
         doc="the grid's shape functions, for every grain and every phase (P2G, the implicit step and its tangent, "
         "G2P, contact nodes and normals): `\"bilinear\"`, the paper's, 2 × 2 nodes per point; "
         "`\"quadratic_bspline\"`, C¹ tensor-product quadratic B-splines, 3 × 3 nodes per point, two to four times "
