@@ -398,8 +398,15 @@ SCENARIO_CASES: dict[str, Case] = {
         ("required key missing; expected a finite number >= 0",)),
     **{f"friction materials not two names ({m!r})": Case(
         _friction(m), (f"friction[0].materials = {m!r}",),
-        ('expected an array of 2 material names, e.g. ["rubber", "steel"]',))
-       for m in [["rubber"], "rubber", ["rubber", 1], ["rubber", "rubber", "rubber"], ["", "rubber"]]},
+        (f'expected an array of 2 material names, e.g. ["rubber", "steel"]; got {got}',))
+       for m, got in [(["rubber"], "an array of 1 item"), ("rubber", "a string"),
+                      (["rubber", "rubber", "rubber"], "an array of 3 items")]},
+    **{f"friction material not a name ({m!r})": Case(  # was: "of which item 0 is a string", whichever was wrong
+        _friction(m), (f"friction[0].materials = {m!r}",),
+        (f"got an array of 2 items, of which item {got}, not a non-empty string",))
+       for m, got in [(["rubber", 1], "1 is an integer (1)"), ([1, "rubber"], "0 is an integer (1)"),
+                      (["", "rubber"], "0 is an empty string ('')"), (["rubber", ""], "1 is an empty string ('')"),
+                      (["rubber", ["steel"]], "1 is an array of 1 item (['steel'])")]},
     "friction pair given twice": Case(
         _two_pairs, ("friction[1].materials = ('steel', 'rubber')",),
         ("duplicate pair; friction[0] gives the same pair (in either order)",)),

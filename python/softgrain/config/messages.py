@@ -70,7 +70,8 @@ def _translate(err: dict, model: type[BaseModel], prefix: tuple) -> Problem:
     if kind == "zero_vector":
         return (key, value, "must be a non-zero vector")
     if kind.endswith("_type"):
-        return (key, value, f"expected {expect}; got {_type_text(value)}")
+        ctx = err.get("ctx") or {}
+        return (key, value, f"expected {expect}; got {_type_text(value, ctx.get('index'), ctx.get('item'))}")
     return (key, value, f"expected {expect}")
 
 
@@ -131,7 +132,10 @@ def _bounds_text(metadata: list) -> str:
     return ""
 
 
-def _type_text(value: object) -> str:
+def _type_text(value: object, index: int | None = None, item: str = "") -> str:
+    """``"an integer"``, ``"an array of 2 items, of which item 1 is an integer (1), not a non-empty
+    string"``: what ``value`` is; of an array, its item ``index`` (its validator's first wrong one) and
+    ``item``, what each item must be."""
     if isinstance(value, bool):
         return "a boolean"
     if isinstance(value, int):
@@ -139,11 +143,12 @@ def _type_text(value: object) -> str:
     if isinstance(value, float):
         return "a number"
     if isinstance(value, str):
-        return "a string"
+        return "a string" if value else "an empty string"
     if isinstance(value, (list, tuple)):
         items = f"an array of {len(value)} item{'s' if len(value) != 1 else ''}"
-        odd = next(((k, v) for k, v in enumerate(value) if isinstance(v, (bool, str, list, tuple, dict))), None)
-        return items if odd is None else f"{items}, of which item {odd[0]} is {_type_text(odd[1])}"
+        if index is None:
+            return items
+        return f"{items}, of which item {index} is {_type_text(value[index])} ({value[index]!r}), not {item}"
     if isinstance(value, dict):
         return "a table"
     if value is None:

@@ -43,9 +43,9 @@ def _vec2(value: object) -> tuple[float, float]:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise PydanticCustomError("vec2_type", "expected an array of 2 numbers")
     out = []
-    for x in value:
+    for k, x in enumerate(value):
         if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise PydanticCustomError("vec2_type", "expected an array of 2 numbers")
+            raise _item_error("vec2_type", "expected an array of 2 numbers", k, "a finite number")
         try:
             f = float(x)
         except OverflowError:
@@ -58,9 +58,18 @@ def _vec2(value: object) -> tuple[float, float]:
 
 def _name_pair(value: object) -> tuple[str, str]:
     """Validate ``["a", "b"]``: a list or tuple of two non-empty strings."""
-    if isinstance(value, (list, tuple)) and len(value) == 2 and all(isinstance(v, str) and v for v in value):
-        return (value[0], value[1])
-    raise PydanticCustomError("pair_type", "expected an array of 2 names")
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise PydanticCustomError("pair_type", "expected an array of 2 names")
+    for k, v in enumerate(value):
+        if not (isinstance(v, str) and v):
+            raise _item_error("pair_type", "expected an array of 2 names", k, "a non-empty string")
+    return (value[0], value[1])
+
+
+def _item_error(kind: str, message: str, index: int, item: str) -> PydanticCustomError:
+    """The error of an array whose item ``index`` is not ``item`` (what each item must be), which the
+    message names (:func:`.messages._type_text`)."""
+    return PydanticCustomError(kind, message, {"index": index, "item": item})
 
 
 Num = Annotated[float, AllowInfNan(False)]  # models are strict: int accepted, bool and str not
