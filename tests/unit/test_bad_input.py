@@ -285,7 +285,11 @@ SCENARIO_CASES: dict[str, Case] = {
         _set("wall.1.velocity", [0, -0.5, 0]), ("wall[1].velocity = [0, -0.5, 0]",), ("expected an array [x, y]",)),
     "table for an array of tables": Case(
         lambda raw: raw.__setitem__("grain", raw["grain"][0]), (f"grain = {base()['grain'][0]!r}",),
-        ("expected an array of tables [[grain]]; got a table",)),
+        ("expected an array of tables [[grain]] (at least one), or a [packing] file; got a table",)),  # was: "[[grain]]; got"
+    "table for [[friction]]": Case(
+        lambda raw: raw.__setitem__("friction", {"materials": ["rubber", "rubber"], "coefficient": 0.3}),
+        ("friction = {'materials': ['rubber', 'rubber'], 'coefficient': 0.3}",),
+        ("expected an array of tables [[friction]]; got a table",)),
     "table for [[material]]": Case(
         lambda raw: raw.__setitem__("material", raw["material"][0]), (f"material = {base()['material'][0]!r}",),
         ("expected an array of tables [[material]] (at least one); got a table",)),

@@ -13,11 +13,11 @@ from typing import Any
 import numpy as np
 
 from ..measures import find_box
-from .messages import MAX_LISTED, MISSING, Problem, _known_text, _Lister, _pattern
+from .messages import MAX_LISTED, MISSING, Problem, _expect, _fields, _known_text, _Lister, _pattern
 from .packing import _PackedRows
 from .schema import (
     MAX_GRID_CELLS, MEMORY_BASE, MEMORY_PER_POINT, MIN_CELLS_PER_DIAMETER, TOUCH_TOL, DiscretisationConfig,
-    FrictionConfig, GrainConfig, MaterialConfig, SolverConfig, StopConfig, TimeConfig, WallConfig,
+    FrictionConfig, GrainConfig, MaterialConfig, SolverConfig, StopConfig, TimeConfig, WallConfig, _TopLevel,
 )  # fmt: skip
 
 #: Overlaps are looked for among each grain's this many nearest centres first (`_check_overlaps`).
@@ -229,7 +229,7 @@ def _check_some_grain(raw: dict) -> list[Problem]:
     grains = raw.get("grain", [])
     if "packing" in raw or not isinstance(grains, list) or grains:
         return []  # a packing file without grains, or grain of the wrong type, is reported elsewhere
-    expect = "an array of tables [[grain]] (at least one), or a [packing] file: at least one grain in total"
+    expect = f"{_expect(_fields(_TopLevel)['grain'])}: at least one grain in total"
     if "grain" not in raw:
         return [("grain", MISSING, f"required key missing; expected {expect}")]
     return [("grain", raw["grain"], f"expected {expect}")]

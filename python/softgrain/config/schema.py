@@ -449,6 +449,12 @@ def _normalised(n: tuple[float, float]) -> tuple[float, float]:
     return (x / h, y / h)
 
 
+def _array_of_tables(name: str, at_least_one: bool = False, alternative: str = "") -> str:
+    """The ``expect`` of a top-level array of tables: ``an array of tables [[name]]``, then ``(at least
+    one)`` where it may not be empty, and ``alternative``, what may stand in for its elements."""
+    return f"an array of tables [[{name}]]" + (" (at least one)" if at_least_one else "") + alternative
+
+
 class _TopLevel(BaseModel):
     """Shape of the top level only; the tables are validated one by one."""
 
@@ -458,12 +464,13 @@ class _TopLevel(BaseModel):
     stop: dict = _field({}, doc="stop conditions", expect="a table [stop]")
     solver: dict = _field({}, doc="solver settings", expect="a table [solver]")
     discretisation: dict = _field(doc="grid and material points", expect="a table [discretisation]")
-    material: list[dict] = _field(doc="materials", expect="an array of tables [[material]] (at least one)", min_length=1)
+    material: list[dict] = _field(doc="materials", expect=_array_of_tables("material", at_least_one=True), min_length=1)
     grain: list[dict] = _field(
-        [], doc="grains", expect="an array of tables [[grain]]", rule="at least one grain in total with `[packing]`"
-    )
-    wall: list[dict] = _field([], doc="rigid walls", expect="an array of tables [[wall]]")
-    friction: list[dict] = _field([], doc="friction between materials", expect="an array of tables [[friction]]")
+        [], doc="grains", expect=_array_of_tables("grain", at_least_one=True, alternative=", or a [packing] file"),
+        rule="at least one grain in total with `[packing]`",
+    )  # fmt: skip
+    wall: list[dict] = _field([], doc="rigid walls", expect=_array_of_tables("wall"))
+    friction: list[dict] = _field([], doc="friction between materials", expect=_array_of_tables("friction"))
     packing: dict | None = _field(None, doc="more grains from a CSV file", expect="a table [packing]")
     output: dict = _field({}, doc="what is written, and how often", expect="a table [output]")
 
