@@ -192,7 +192,13 @@ SCENARIO_CASES: dict[str, Case] = {
     "unknown table by --set": Case(
         sets=("tme.dt=1e-6",), problems=("tme.dt = 1e-06",), says=("unknown table 'tme'", "did you mean 'time'?")),
     "unknown table by --set, nothing like it": Case(
-        sets=("foo.bar=1",), problems=("foo.bar = 1",), says=("foo.bar = 1: unknown table 'foo'; known: 'material'",)),
+        sets=("foo.bar=1",), problems=("foo.bar = 1",),  # was: the file's order ('material', 'grain', ..., 'time')
+        says=("foo.bar = 1: unknown table 'foo'; known: 'time', 'stop', 'solver', 'discretisation', 'material', "
+              "'grain', 'wall', 'packing', 'output'",)),
+    "misspelt table by --set": Case(
+        sets=("tiem.dt=1e-6",), problems=("tiem.dt = 1e-06",),
+        says=("unknown table 'tiem'; did you mean 'time'? known: 'time', 'stop', 'solver', 'discretisation', "
+              "'material', 'grain', 'wall', 'packing', 'output'",)),
     "override without =": Case(  # test_config.py::test_parse_override_rejects
         sets=("time.dt",), problems=("time.dt = 'time.dt'",), says=("expected an override KEY=VALUE",)),
     "override of an element out of range": Case(

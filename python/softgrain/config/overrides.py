@@ -7,8 +7,8 @@ import tomllib
 from typing import Any
 
 from ..errors import ScenarioError
-from .messages import Problem, _known_text
-from .schema import _INPUT_TABLES, _TABLES
+from .messages import Problem, _fields, _known_text
+from .schema import _INPUT_TABLES, _TABLES, _TopLevel
 
 def _override_list(overrides: object, where: str | None) -> list:
     if overrides is None:
@@ -88,13 +88,23 @@ def _descend(node: Any, part: str, where: str, at_root: bool) -> Any:
         if part not in node and at_root and (part in _TABLES or part in _INPUT_TABLES):
             node[part] = {}
         if part not in node:
-            known = [str(k) for k, v in node.items() if isinstance(v, (dict, list))]
+            known = _known_tables(node, at_root)
             known_text = f"; {_known_text(part, known)}" if known else ""
             raise _PathError(f"unknown table '{where}'{known_text}")
         child = node[part]
     if not isinstance(child, (dict, list)):
         raise _PathError(f"'{where}' is not a table or an array")
     return child
+
+
+def _known_tables(node: dict, at_root: bool) -> list[str]:
+    """The tables and arrays an override can go into from ``node``. At the top level the schema's, in its
+    order (that of docs/scenario.md and of "allowed keys"), not the file's: those present and those made
+    when absent. Below it, those present, sorted."""
+    if at_root:
+        made = (*_TABLES, *_INPUT_TABLES)
+        return [k for k in _fields(_TopLevel) if k in made or isinstance(node.get(k), (dict, list))]
+    return sorted(str(k) for k, v in node.items() if isinstance(v, (dict, list)))
 
 
 def _assign(node: Any, part: str, value: object, where: str) -> None:
