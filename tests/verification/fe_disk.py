@@ -49,28 +49,47 @@ def quarter_disk(radius: float, n: int) -> MeshQuad:
     return tris
 
 
-def _piola(F, lam: float, mu: float, model: str):
-    if model == "neo_hookean":
-        J = det(F)
-        return mu * F + (lam * np.log(J) - mu) * transpose(inv(F))
-    gamma = 0.5 * (mul(transpose(F), F) - identity(F))
-    S = lam * (gamma[0, 0] + gamma[1, 1]) * identity(F) + 2 * mu * gamma
-    return mul(F, S)
+def _neo_hookean_piola(F, lam: float, mu: float):
+    J = det(F)
+    return mu * F + (lam * np.log(J) - mu) * transpose(inv(F))
 
 
-def _tangent(F, du, dv, lam: float, mu: float, model: str):
-    """dv : (∂P/∂F) : du for the material."""
-    if model == "neo_hookean":
-        J = det(F)
-        Finv = inv(F)
-        Fit = transpose(Finv)
-        return (mu * ddot(dv, du) + lam * ddot(Fit, du) * ddot(Fit, dv)
-                - (lam * np.log(J) - mu) * ddot(mul(dv, Finv), transpose(mul(du, Finv))))  # fmt: skip
+def _neo_hookean_tangent(F, du, dv, lam: float, mu: float):
+    J = det(F)
+    Finv = inv(F)
+    Fit = transpose(Finv)
+    return (mu * ddot(dv, du) + lam * ddot(Fit, du) * ddot(Fit, dv)
+            - (lam * np.log(J) - mu) * ddot(mul(dv, Finv), transpose(mul(du, Finv))))  # fmt: skip
+
+
+def _svk_stress(F, lam: float, mu: float):
+    """S = λ tr γ I + 2μ γ, γ = (FᵀF − I)/2."""
     gamma = 0.5 * (mul(transpose(F), F) - identity(F))
-    S = lam * (gamma[0, 0] + gamma[1, 1]) * identity(F) + 2 * mu * gamma
+    return lam * (gamma[0, 0] + gamma[1, 1]) * identity(F) + 2 * mu * gamma
+
+
+def _svk_piola(F, lam: float, mu: float):
+    return mul(F, _svk_stress(F, lam, mu))
+
+
+def _svk_tangent(F, du, dv, lam: float, mu: float):
     dgamma = 0.5 * (mul(transpose(du), F) + mul(transpose(F), du))
     dS = lam * (dgamma[0, 0] + dgamma[1, 1]) * identity(F) + 2 * mu * dgamma
-    return ddot(dv, mul(du, S) + mul(F, dS))
+    return ddot(dv, mul(du, _svk_stress(F, lam, mu)) + mul(F, dS))
+
+
+LAWS = {
+    "neo_hookean": (_neo_hookean_piola, _neo_hookean_tangent),
+    "saint_venant_kirchhoff": (_svk_piola, _svk_tangent),
+}
+"""The material laws by name: P(F, λ, μ) and dv : (∂P/∂F) : du (F, du, dv, λ, μ)."""
+
+
+def _law(model: str):
+    """The (P, tangent) of ``model``; a ValueError naming it and the laws there are if there is none."""
+    if model not in LAWS:
+        raise ValueError(f"unknown material law {model!r}; fe_disk has {', '.join(map(repr, LAWS))}")
+    return LAWS[model]
 
 
 def plate_force(d_values, diameter: float, lam: float, mu: float, **options) -> np.ndarray:
@@ -97,6 +116,7 @@ def compress(d_values, diameter: float, lam: float, mu: float, n: int = 24,
     The plate y = R − d acts by a penalty k⟨y + u_y − (R − d)⟩₊ per unit length of
     the arc, integrated at the arc's quadrature points; k defaults to 10⁴ (λ + 2μ)/R,
     so the penetration is 10⁻⁴ R times the contact pressure over the P-wave modulus."""
+    piola, tangent_of = _law(model)
     radius = diameter / 2
     mesh = quarter_disk(radius, n)
     element = ElementVector(ElementTriP2())
@@ -108,11 +128,11 @@ def compress(d_values, diameter: float, lam: float, mu: float, n: int = 24,
 
     @LinearForm
     def internal(v, w):
-        return ddot(_piola(grad(w["u"]) + identity(grad(w["u"])), lam, mu, model), grad(v))
+        return ddot(piola(grad(w["u"]) + identity(grad(w["u"])), lam, mu), grad(v))
 
     @BilinearForm
     def stiffness(du, dv, w):
-        return _tangent(grad(w["u"]) + identity(grad(w["u"])), grad(du), grad(dv), lam, mu, model)
+        return tangent_of(grad(w["u"]) + identity(grad(w["u"])), grad(du), grad(dv), lam, mu)
 
     @LinearForm
     def contact(v, w):

@@ -46,3 +46,11 @@ def test_the_penalty_is_stiff_enough():
     base = reference_force(3e6, 8)[LATE]
     stiff = plate_force(D_OVER[LATE] * D, D, 3e6, MU, n=8, penalty=1e5 * (3e6 + 2 * MU) / (D / 2))
     assert np.all(np.abs(stiff / base - 1) < 5e-4)
+
+
+def test_an_unknown_law_is_refused():
+    """A law fe_disk does not have is a ValueError naming it and the laws it has, before any work
+    (any name but neo_hookean was taken for Saint-Venant-Kirchhoff)."""
+    says = "unknown material law 'linear_elastic'; fe_disk has 'neo_hookean', 'saint_venant_kirchhoff'"
+    with pytest.raises(ValueError, match=f"^{says}$"):
+        plate_force([1e-4], D, 3e6, MU, n=2, model="linear_elastic")
