@@ -238,10 +238,19 @@ def test_parse_override(text, path, value):
     assert parse_override(text) == (path, value)
 
 
-@pytest.mark.parametrize("text", ["nothing", "=1", "a..b=1", ".a=1"])
-def test_parse_override_rejects(text):
-    with pytest.raises(ScenarioError):
+NO_EQUALS = "expected an override KEY=VALUE, e.g. time.dt=2e-7"
+EMPTY_PART = "expected a dotted key such as material.rubber.lambda"
+
+
+@pytest.mark.parametrize(
+    "text, key, allowed",
+    [("nothing", "nothing", NO_EQUALS), ("=1", "=1", EMPTY_PART), ("a..b=1", "a..b", EMPTY_PART), (".a=1", ".a", EMPTY_PART)],
+)
+def test_parse_override_rejects(text, key, allowed):
+    """One problem: the key (the text where it has none), the whole text as its value, what is allowed."""
+    with pytest.raises(ScenarioError) as info:
         parse_override(text)
+    assert info.value.problems == [(key, text, allowed)]
 
 
 # --------------------------------------------------------------------------- many grains
