@@ -92,7 +92,7 @@ def _pingpong(comm) -> dict:
 
 def worker(steps: int, threads: int, pingpong: bool, partition: str) -> None:
     from softgrain.config import load_scenario
-    from softgrain.parallel import launched_size
+    from softgrain.parallel.launcher import launched_size
     from softgrain.simulation import Simulation
 
     comm = None

@@ -479,7 +479,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .parallel import launched_size
+    from .parallel.launcher import launched_size
 
     if launched_size() > 1:  # from the launcher's environment: a serial run never imports mpi4py
         return _main_distributed(argv)
@@ -502,14 +502,15 @@ def _main_distributed(argv: list[str] | None) -> int:
     exit code, and an error is printed once. A rank that cannot go on with the others (an
     unexpected exception, Ctrl-C outside the loop) ends them all (MPI_Abort) rather than
     leaving them waiting."""
-    from . import parallel
+    from .parallel.comm import MpiComm
+    from .parallel.launcher import launched_rank, launched_size
 
     try:
-        comm = parallel.MpiComm()
+        comm = MpiComm()
     except ImportError as e:
-        if parallel.launched_rank() == 0:
+        if launched_rank() == 0:
             print(
-                f"softgrain: started by an MPI launcher with {parallel.launched_size()} processes, but mpi4py cannot "
+                f"softgrain: started by an MPI launcher with {launched_size()} processes, but mpi4py cannot "
                 f"be imported ({e}); install mpi4py and an MPI library (pip install mpi4py mpich), or run without "
                 "mpiexec",
                 file=sys.stderr,

@@ -36,6 +36,7 @@ from .config import Scenario
 from .errors import CheckpointError, ScenarioError, SoftgrainError, SolverError
 from .measures import COLUMNS as COMPACTION_COLUMNS
 from .measures import box_size, compaction_row, find_box
+from .model import ModelInterface
 from .stability import svk_instability
 from .stops import stop_conditions
 from .timestep import TimeStep
@@ -66,14 +67,16 @@ class Simulation:
         #: The :class:`~softgrain.parallel.MpiComm` of a distributed run (None: one process).
         self.parallel = None
         if comm is not None:
-            from .parallel import as_mpi_comm
+            from .parallel.comm import as_mpi_comm
 
             mpi = as_mpi_comm(comm)
             self.parallel = mpi if mpi.size > 1 else None
         native = self._build_model()
         pts = native.points()
+        #: What the loop steps and reads: the native model, or distributed, a DistributedModel.
+        self.model: ModelInterface
         if self.parallel is not None:
-            from .parallel import DistributedModel
+            from .parallel.distributed import DistributedModel
 
             self.model = DistributedModel(
                 self._build_model, self.parallel, native=native, partition=scenario.solver.partition
@@ -124,7 +127,7 @@ class Simulation:
         s = scenario.solver
         threads = s.threads
         if threads == 0 and self.parallel is not None:
-            from .parallel import threads_per_rank
+            from .parallel.launcher import threads_per_rank
 
             threads = threads_per_rank()
         model = _native.Model(scenario.discretisation.cell_size, threads=threads)

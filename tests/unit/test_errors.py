@@ -69,7 +69,7 @@ class _Native:
 
 def distributed(mine: Exception, theirs: tuple[str, str]):
     """A DistributedModel whose native step fails with ``mine`` on this rank."""
-    from softgrain.parallel import DistributedModel
+    from softgrain.parallel.distributed import DistributedModel
 
     model = object.__new__(DistributedModel)
     model.comm, model.native, model._cache, model._partition = _Comm(theirs), _Native(mine), {}, lambda: None

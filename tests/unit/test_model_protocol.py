@@ -1,0 +1,86 @@
+"""The model interface of the time loop (softgrain.model.ModelInterface) is explicit: the
+native model and the distributed one both have every member of it, and the distributed one
+forwards nothing else to the native model it wraps.
+
+On one rank (a communicator of size 1 that moves bytes in-process) the distributed model
+answers every member as the native model of the same scenario does, bit for bit.
+"""
+
+import numpy as np
+
+from softgrain import _native
+from softgrain.config import load_scenario
+from softgrain.model import ModelInterface
+from softgrain.parallel.distributed import DistributedModel
+from softgrain.simulation import Simulation
+
+from ..conftest import DEMO
+
+MEMBERS = [name for name in vars(ModelInterface) if not name.startswith("_")]
+
+
+def test_the_interface_names_what_the_loop_calls():
+    assert MEMBERS == ["time", "step_count", "n_grains", "set_dt", "step", "points", "contacts", "grain_volumes",
+                       "grain_volume", "wall_displacements", "state", "restore"]  # fmt: skip
+
+
+def test_both_models_have_every_member_and_the_distributed_one_forwards_nothing_else():
+    for cls in (_native.Model, DistributedModel):
+        assert [m for m in MEMBERS if not hasattr(cls, m)] == [], cls
+    assert not hasattr(DistributedModel, "__getattr__")
+    assert not hasattr(DistributedModel, "configure")
+
+
+class _OneRank:
+    """An MpiComm of one rank, without MPI."""
+
+    rank, size = 0, 1
+
+    def start(self):
+        pass
+
+    def begin_step(self):
+        pass
+
+    def end_step(self):
+        pass
+
+    def exchange(self, send_to, payloads, recv_from):
+        return []
+
+    def allgather(self, payload):
+        return [bytes(payload)]
+
+    def gather_objects(self, obj):
+        return [obj]
+
+
+def _same(a, b):
+    if isinstance(a, dict):
+        assert sorted(a) == sorted(b)
+        for k in a:
+            _same(a[k], b[k])
+    else:
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_on_one_rank_the_distributed_model_answers_as_the_native_one():
+    scenario = load_scenario(DEMO, ["time.end=2e-5"])
+    native = Simulation(scenario).model
+    sim = Simulation(scenario)
+    distributed = DistributedModel(sim._build_model, _OneRank(), native=sim.model)
+    assert isinstance(native, ModelInterface) and isinstance(distributed, ModelInterface)
+    start = native.state()
+    for model in (native, distributed):
+        model.set_dt(1e-6, give_up_on_stall=False)
+        for _ in range(3):
+            report = model.step()
+        assert report["newton_iterations"] > 0
+    assert (distributed.time, distributed.step_count, distributed.n_grains) == (native.time, native.step_count,
+                                                                                 native.n_grains)  # fmt: skip
+    for member in ("points", "contacts", "grain_volumes", "grain_volume", "wall_displacements", "state"):
+        _same(getattr(distributed, member)(), getattr(native, member)())
+    distributed.restore(start)
+    native.restore(start)
+    assert distributed.step_count == native.step_count == 0
+    _same(distributed.state(), native.state())
