@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
+import numpy as np
+
 
 @runtime_checkable
 class ModelInterface(Protocol):
@@ -62,6 +64,10 @@ class ModelInterface(Protocol):
 
     def wall_displacements(self) -> list[float]:
         """Each wall's displacement along its inward normal since t = 0 (m)."""
+        ...
+
+    def wall_points(self, t: float) -> np.ndarray:
+        """Each wall's point at time ``t`` (s), (W, 2) m."""
         ...
 
     def state(self) -> dict:

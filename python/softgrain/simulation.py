@@ -279,8 +279,8 @@ class Simulation:
 
     # -- stop conditions -------------------------------------------------
     def wall_points(self, t: float) -> np.ndarray:
-        """Each wall's point at time t (m)."""
-        return np.array([np.add(w.point, np.multiply(w.velocity, t)) for w in self.scenario.walls]).reshape(-1, 2)
+        """Each wall's point at time t (m), as the core moves it (`Wall::point_at`)."""
+        return self.model.wall_points(t)
 
     def phi(self) -> float:
         """Packing fraction Φ = V_S/V of the box now (NaN without a box)."""

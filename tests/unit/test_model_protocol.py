@@ -21,7 +21,7 @@ MEMBERS = [name for name in vars(ModelInterface) if not name.startswith("_")]
 
 def test_the_interface_names_what_the_loop_calls():
     assert MEMBERS == ["time", "step_count", "n_grains", "set_dt", "step", "points", "contacts", "grain_volumes",
-                       "grain_volume", "wall_displacements", "state", "restore"]  # fmt: skip
+                       "grain_volume", "wall_displacements", "wall_points", "state", "restore"]  # fmt: skip
 
 
 def test_both_models_have_every_member_and_the_distributed_one_forwards_nothing_else():
@@ -80,7 +80,17 @@ def test_on_one_rank_the_distributed_model_answers_as_the_native_one():
                                                                                  native.n_grains)  # fmt: skip
     for member in ("points", "contacts", "grain_volumes", "grain_volume", "wall_displacements", "state"):
         _same(getattr(distributed, member)(), getattr(native, member)())
+    _same(distributed.wall_points(native.time), native.wall_points(native.time))
     distributed.restore(start)
     native.restore(start)
     assert distributed.step_count == native.step_count == 0
     _same(distributed.state(), native.state())
+
+
+def test_wall_points_are_the_scenario_walls_moved_by_the_core():
+    """The loop's box and stop conditions read the walls' points from the core (`Wall::point_at`):
+    each the scenario's point plus its velocity times t, to the bit (one product and one sum)."""
+    sim = Simulation(load_scenario(DEMO))
+    for t in (0.0, 1.25e-3, 3.0):
+        expected = np.array([np.add(w.point, np.multiply(w.velocity, t)) for w in sim.scenario.walls])
+        assert np.array_equal(sim.wall_points(t), expected)

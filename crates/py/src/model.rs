@@ -140,7 +140,9 @@ impl PyModel {
     }
 
     fn add_wall(&mut self, name: String, point: (f64, f64), normal: (f64, f64), velocity: (f64, f64), friction: f64) {
-        let n = v2(normal).normalize();
+        // A unit normal: the schema has normalised it (`config.schema._normalised`).
+        let n = v2(normal);
+        debug_assert!((n.norm() - 1.0).abs() < 1e-12, "wall {name}'s normal {n:?} is not a unit vector");
         self.model.walls.push(Wall { name, point: v2(point), normal: n, velocity: v2(velocity), friction });
     }
 
@@ -325,6 +327,12 @@ impl PyModel {
     /// Displacement of each wall along its inward normal since t = 0 (m).
     fn wall_displacements(&self) -> Vec<f64> {
         self.model.walls.iter().map(|w| w.displacement(self.model.time)).collect()
+    }
+
+    /// Each wall's point at time `t` (s), (W, 2) m: `Wall::point_at`.
+    fn wall_points<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyAny>> {
+        let xy: Vec<f64> = self.model.walls.iter().map(|w| w.point_at(t)).flat_map(|p| [p.x, p.y]).collect();
+        array2(py, xy, 2)
     }
 
     /// Everything a checkpoint needs beyond the scenario: the core's `State`

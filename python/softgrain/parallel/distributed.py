@@ -115,6 +115,9 @@ class DistributedModel:
     def wall_displacements(self) -> list[float]:
         return self.native.wall_displacements()
 
+    def wall_points(self, t: float) -> np.ndarray:
+        return self.native.wall_points(t)
+
     # -- the step ----------------------------------------------------------
     def set_dt(self, dt: float, give_up_on_stall: bool = False) -> None:
         """The Δt of the next steps (the native model's ``set_dt``; no communication)."""
