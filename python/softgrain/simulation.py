@@ -490,7 +490,7 @@ class Simulation:
                     self.retried.append((self.model.step_count + 1, dt, str(e).splitlines()[0]))
                     continue
                 self._fail(e, checkpoint, stop_outputs, dt, in_solver=True)
-            self.time_step.succeeded(dt, self.last_report["largest_move"])
+            self.time_step.succeeded(dt, self.last_report["largest_move"], self.last_report["stable_dt"])
             self.wall_seconds += wallclock.perf_counter() - started
             taken += 1
             step = self.model.step_count

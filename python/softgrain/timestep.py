@@ -21,6 +21,7 @@ uninterrupted one takes.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 from .config import TimeConfig
@@ -56,16 +57,21 @@ class TimeStep:
     def of(cls, time: TimeConfig) -> "TimeStep":
         return cls(time.largest, time.smallest, time.max_cell_fraction, dt=time.dt, last=time.dt)
 
-    def succeeded(self, dt: float, largest_move: float) -> None:
-        """A step of ``dt`` committed, its points moving at most ``largest_move`` cells."""
+    def succeeded(self, dt: float, largest_move: float, stable_dt: float = math.inf) -> None:
+        """A step of ``dt`` committed, its points moving at most ``largest_move`` cells,
+        after which the next step should not exceed ``stable_dt`` (the core's rotation
+        limit, ``StepReport::stable_dt``: beyond it a compressed grain's step has no
+        minimum to converge to). Δt halves down to it, without a retry, and does not
+        grow past it."""
         self.last = dt
         self.streak += 1
-        if self.streak < self.grow_after or self.dt >= self.largest:
-            return
-        grown = min(2.0 * self.dt, self.largest)
-        if largest_move * (grown / dt) <= self.max_cell_fraction:
-            self.dt, self.streak = grown, 0
-            self.grow_after = max(GROW_AFTER, self.grow_after // 2)
+        if self.streak >= self.grow_after and self.dt < self.largest:
+            grown = min(2.0 * self.dt, self.largest)
+            if largest_move * (grown / dt) <= self.max_cell_fraction and grown <= stable_dt:
+                self.dt, self.streak = grown, 0
+                self.grow_after = max(GROW_AFTER, self.grow_after // 2)
+        while self.dt > stable_dt and self.can_retry(self.dt):
+            self.dt *= 0.5
 
     def can_retry(self, dt: float) -> bool:
         """Whether a failed step of ``dt`` would be retried (at ``dt``/2 ≥ ``time.dt_min``)."""

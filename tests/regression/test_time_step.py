@@ -128,3 +128,24 @@ def test_the_last_step_lands_on_the_vertical_strain():
     sim.run([lambda _s, row: rows.append(row)])
     assert rows[-1]["vertical_strain"] == pytest.approx(-0.002, rel=1e-12, abs=0)
     assert rows[-1]["dt"] < 1e-6 and all(r["dt"] == 1e-6 for r in rows[1:-1])
+
+
+def test_quasi_static_steps_stay_inside_the_rotation_limit_instead_of_failing():
+    """The λ = 3 MPa grain pressed quasi-statically by 20 µm per 1 ms step: held at 1 ms
+    (`time.dt_min`) its Newton solve fails where the core's rotation limit falls below Δt (at
+    about 0.75 kN/m; `crates/core/tests/quasi_static.rs` checks where), and with the controller
+    free to shorten Δt, every step is taken at or below the `stable_dt` its last step
+    reported, with no retry."""
+    qs = ["material.rubber.lambda=3e6", "time.integrator=quasi_static", "wall.top.velocity=[0,-0.02]",
+          "time.dt=1e-3", "stop.wall_displacement=2e-3"]  # fmt: skip
+    with pytest.raises(SolverError, match="Newton did not converge"):
+        rows_of([*qs, "time.dt_min=1e-3"])
+    sim = Simulation(load_scenario(DEMO, [*COARSE, *qs]))
+    limits, dts = [math.inf], []
+    def record(s, _row):
+        dts.append(s.time_step.last)
+        limits.append(s.last_report.get("stable_dt", math.inf))  # none before the first step
+    sim.run([record])
+    assert sim.time_step.retries == 0
+    assert all(dt <= limit for dt, limit in zip(dts[1:], limits[1:-1])), list(zip(dts, limits))
+    assert min(dts) < 1e-3, "the case no longer reaches the rotation limit"

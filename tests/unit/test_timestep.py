@@ -94,3 +94,20 @@ def test_state_round_trip():
     other = control(dt_max=4e-6)
     other.restore(ts.state())
     assert other == ts
+
+
+def test_dt_halves_below_the_rotation_limit_without_a_retry():
+    ts = control(dt_max=4e-6, dt_min=2.5e-7)
+    ts.succeeded(1e-6, largest_move=0.0, stable_dt=3e-7)
+    assert ts.dt == 2.5e-7 and ts.retries == 0 and ts.grow_after == GROW_AFTER
+    ts.succeeded(2.5e-7, largest_move=0.0, stable_dt=1e-7)  # below dt_min: the run tries dt_min
+    assert ts.dt == 2.5e-7
+
+
+def test_growth_waits_while_the_doubled_step_would_pass_the_rotation_limit():
+    ts = control(dt_max=4e-6)
+    for _ in range(GROW_AFTER):
+        ts.succeeded(1e-6, largest_move=0.0, stable_dt=1.9e-6)
+    assert ts.dt == 1e-6
+    ts.succeeded(1e-6, largest_move=0.0, stable_dt=2e-6)
+    assert ts.dt == 2e-6

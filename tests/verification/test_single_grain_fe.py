@@ -6,9 +6,9 @@ material points (`solver.contact_detection = "point"`), quasi-statically (`time.
 "quasi_static"`: no inertia, so the grain alone carries the plates' force; docs/method.md,
 "Wall contacts at material points"). Each example is run as it is, with only the grid, the
 shape functions, the contact rule and the loading overridden: the top plate moves 10 µm per
-step of 0.25 ms (`time.dt_max` holds it there; a step that fails is retried at half its Δt,
-which λ = 100 MPa and Saint-Venant–Kirchhoff need two or three times past d/D = 0.095, where a
-Newton solve stalls near ‖R‖ ≈ 1e-5). F is the mean of the two plate forces averaged over
+step of 0.25 ms (`time.dt_max` holds it there; Δt halves where the rotation limit of
+docs/method.md falls below it, and a step that fails is retried at half its Δt, which λ = 100 MPa
+needs once past d/D = 0.095). F is the mean of the two plate forces averaged over
 ±0.004 D about each d/D (`benchmarks/shape_functions.py`'s measure), F_FE the reference's force at
 that d/D with 8 × 8 quadrilaterals per quarter: within 1.1 % of 16 × 16 at d/D = 0.02 and
 0.6 % from 0.05 on (measured for all four laws; 16 × 16 costs 10 s a law instead of 3), always

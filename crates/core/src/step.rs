@@ -137,6 +137,10 @@ pub struct StepReport {
     /// The largest displacement of a material point in the step, in cells
     /// (what `StepParams::max_cell_fraction` bounds).
     pub largest_move: f64,
+    /// The largest Δt the next step should take: `STABLE_FRACTION` of the
+    /// smallest `GrainSystem::rotation_limit` over the grains (∞ where none is
+    /// compressed), the same on every rank.
+    pub stable_dt: f64,
     /// The dual function g of the damped contact update and its round-off
     /// scale at each accepted update (`Model::coupled_iteration`; empty
     /// with the paper's coupling or with friction): g rises along them.
@@ -154,6 +158,11 @@ pub struct StepReport {
 }
 
 type ContactKey = (usize, Body, Site);
+
+/// `StepReport::stable_dt` as a fraction of the rotation limit: the stress
+/// grows within the next step, and near the limit E is nearly flat along the
+/// rotation and Newton slow.
+pub const STABLE_FRACTION: f64 = 0.9;
 
 /// A contact iteration stalls when its last `STALL_WINDOW` residuals are none
 /// below half the smallest one before them: an iteration that contracts by
@@ -306,7 +315,7 @@ impl Model {
         let mut contacts = Contacts { plan: &plan, mine: &mut mine, foreign: &mut foreign };
         let coupled =
             self.coupled_iteration(&mut systems, &mut contacts, &f_ext, params, &mut contact_seconds, comm)?;
-        let largest_move = self.largest_move(&systems, comm)?;
+        let (largest_move, stable_dt) = self.limits(&systems, comm)?;
         if largest_move > params.max_cell_fraction {
             return Err(SolverError::StepTooLarge { largest_move, limit: params.max_cell_fraction });
         }
@@ -320,6 +329,7 @@ impl Model {
         report.contact_seconds = contact_seconds;
         report.comm_seconds = comm.seconds;
         report.largest_move = largest_move;
+        report.stable_dt = stable_dt;
         report.dual = coupled.dual;
         report.contact_residuals = coupled.residuals;
         report.unsolvable_trials = coupled.unsolvable_trials;
@@ -355,10 +365,17 @@ impl Model {
     }
 
     /// The largest displacement of a material point of any rank's grains over
-    /// the step, in cells (the same on every rank).
-    fn largest_move(&self, systems: &[Option<GrainSystem>], comm: &mut dyn Comm) -> Result<f64, SolverError> {
-        let local = systems.par_iter().flatten().map(GrainSystem::largest_point_displacement).reduce(|| 0.0, f64::max);
-        Ok(agree(comm, Ok(local))? / self.grid.h)
+    /// the step, in cells, and `StepReport::stable_dt` after the step's last
+    /// solves (both the same on every rank).
+    fn limits(&self, systems: &[Option<GrainSystem>], comm: &mut dyn Comm) -> Result<(f64, f64), SolverError> {
+        let grid = &self.grid;
+        let local = systems
+            .par_iter()
+            .flatten()
+            .map(|s| [s.largest_point_displacement(), 1.0 / s.rotation_limit(grid)])
+            .reduce(|| [0.0; 2], |a, b| [a[0].max(b[0]), a[1].max(b[1])]);
+        let [moved, inverse_limit] = max_over_ranks(comm, &local)?[..] else { unreachable!("two values") };
+        Ok((moved / grid.h, STABLE_FRACTION / inverse_limit))
     }
 
     /// Every grain's window, gathered from the owners, and the step's plan.
@@ -818,6 +835,7 @@ impl Model {
             contact_seconds: 0.0,
             comm_seconds: 0.0,
             largest_move: 0.0,
+            stable_dt: f64::INFINITY,
             dual: Vec::new(),
             contact_residuals: Vec::new(),
             unsolvable_trials: 0,

@@ -11,10 +11,11 @@
 mod common;
 
 use common::*;
+use softgrain_core::error::SolverError;
 use softgrain_core::grain::Grain;
 use softgrain_core::grid::{Grid, Vec2};
-use softgrain_core::implicit::Integrator;
-use softgrain_core::step::{Model, StepParams};
+use softgrain_core::implicit::{Integrator, Kinematics};
+use softgrain_core::step::{Model, StepParams, STABLE_FRACTION};
 
 fn quasi_static(dt: f64) -> StepParams {
     StepParams { integrator: Integrator::QuasiStatic, newton: tight_newton(), ..params(dt) }
@@ -113,4 +114,36 @@ fn the_single_grain_compressed_quasi_statically_balances_its_walls_to_the_drag()
     let difference = (top.y - dynamic).abs() / dynamic;
     println!("at 0.5 mm: quasi-static {:.5e}, dynamic {dynamic:.5e} N/m: {:.2} %", top.y, 100.0 * difference);
     assert!(difference < 0.03, "quasi-static {:e} against dynamic {dynamic:e} N/m", top.y);
+}
+
+/// (d) The rotation limit (`GrainSystem::rotation_limit`): with its contact
+/// forces fixed, E of a compressed grain's step is concave along the step's
+/// rotation once Δt exceeds √(I / −Σ_p V⁰_p tr τ_p), and Newton then has no
+/// minimum to converge to. The λ = 3 MPa disk (D = 20 mm, h = D/10) pressed
+/// quasi-statically by 20 µm per 1 ms step: the limit falls as the force
+/// grows, and the first step that fails comes where it crosses Δt: the limit
+/// after the last good step is within 5 % of Δt. The rotation is not exactly
+/// K's softest mode, and the limit falls by 3–4 % a step here, so the failure
+/// comes within about a step of the crossing (2.8 % past it in this set-up,
+/// 1.3 % before it in `examples/single_grain/demo.toml` at the same h and
+/// load); `STABLE_FRACTION` keeps the steps a run takes 10 % inside it.
+#[test]
+fn a_quasi_static_step_fails_where_the_rotation_limit_falls_below_its_dt() {
+    let dt = 1e-3;
+    let mut model = compression(0.02, 2e-3, 2, neo_hookean(3e6, 1.5e6), 0.02);
+    let params = StepParams { integrator: Integrator::QuasiStatic, kinematics: Kinematics::FBar, ..params(dt) };
+    let mut cache = Vec::new();
+    let mut limits = Vec::new();
+    let failure = loop {
+        match model.step(&params, &mut cache) {
+            Ok(report) => limits.push(report.stable_dt / STABLE_FRACTION),
+            Err(e) => break e,
+        }
+        assert!(limits.len() < 60, "no step failed; rotation limits {limits:?}");
+    };
+    println!("step {} failed: {}", limits.len() + 1, failure.to_string().lines().next().unwrap_or(""));
+    println!("rotation limits of the last good steps (ms): {:?}", &limits[limits.len().saturating_sub(5)..]);
+    assert!(matches!(failure, SolverError::NewtonNotConverged { .. }), "{failure}");
+    let last = limits[limits.len() - 1];
+    assert!((last / dt - 1.0).abs() < 0.05, "the step after a limit of {last:e} s failed at Δt = {dt:e} s: {limits:?}");
 }

@@ -271,6 +271,7 @@ impl PyModel {
         d.set_item("active_contacts", report.active_contacts)?;
         d.set_item("grain_contacts", report.grain_contacts)?;
         d.set_item("largest_move", report.largest_move)?;
+        d.set_item("stable_dt", report.stable_dt)?;
         let t = PyDict::new(py);
         t.set_item("transfers", report.timings.transfers)?;
         t.set_item("assembly", report.timings.assembly)?;

@@ -27,7 +27,7 @@ use super::fbar;
 use super::{since, Deformed, GrainSystem};
 use crate::error::{NewtonRecord, SolverError};
 use crate::grain::Grain;
-use crate::grid::Vec2;
+use crate::grid::{Grid, Vec2};
 use crate::material::{Hyperelastic, PlaneResponse};
 use std::time::Instant;
 
@@ -63,6 +63,16 @@ impl Default for NewtonParams {
             reuse_contraction: 0.25,
         }
     }
+}
+
+/// Σ_p V⁰_p tr τ_p in the plane, τ = Π F̄ᵀ at each point's response
+/// (`GrainSystem::rotation_limit`).
+fn virial(vol0: &[f64], deformed: &Deformed, response: &Response) -> f64 {
+    let plane = |p: usize| {
+        let (pi, f) = (&response.stress_and_tangent[p].pi, &deformed.f_new[p]);
+        (0..2).flat_map(|a| (0..2).map(move |d| (a, d))).map(|(a, d)| pi[(a, d)] * f[(a, d)]).sum::<f64>()
+    };
+    (0..vol0.len()).map(|p| vol0[p] * plane(p)).sum()
 }
 
 /// Halvings of the line search (an inverted point counts as E = ∞).
@@ -168,6 +178,29 @@ impl GrainSystem {
         self.potential
     }
 
+    /// The largest Δt at which E of the last solve has a minimum along the
+    /// step's rotation u_i = θ W (x_i − x_c) about the centre of mass x_c of
+    /// the nodes x_i (W the unit rotation; ∞ where the grain is not
+    /// compressed). That increment, linear in the step, rotates and stretches:
+    /// F_new = (I + θW) F̄ has C_new = (1 + θ²) C, so the stored energy changes
+    /// by ½ θ² Σ_p V⁰_p tr τ_p at second order (τ = Π F̄ᵀ, in the plane), the
+    /// fixed forces' work is linear in u, and the inertia adds ½ θ² I/Δt² with
+    /// I = Σ_i m_i |x_i − x_c|²: E is concave along the rotation once
+    /// Δt > √(I / −Σ_p V⁰_p tr τ_p). A compressed grain under fixed contact
+    /// forces then has no minimum to go to, and Newton stalls (the quasi-static
+    /// §6.1 grain fails the step in which this falls below its Δt, to 3 %:
+    /// `Model::step_on`'s `stable_dt`).
+    pub fn rotation_limit(&self, grid: &Grid) -> f64 {
+        if self.virial >= 0.0 {
+            return f64::INFINITY;
+        }
+        let x: Vec<Vec2> = self.nodes.iter().map(|&n| grid.node_position(n)).collect();
+        let total: f64 = self.mass.iter().sum();
+        let centre = x.iter().zip(&self.mass).fold(Vec2::zeros(), |c, (x, m)| c + x * *m) / total;
+        let inertia: f64 = x.iter().zip(&self.mass).map(|(x, m)| m * (x - centre).norm_squared()).sum();
+        (inertia / -self.virial).sqrt()
+    }
+
     /// Size of the terms of R at the step's first iterate (N per unit thickness).
     pub fn force_scale(&self) -> f64 {
         self.reference.map_or(0.0, |r| r.scale)
@@ -216,6 +249,7 @@ impl GrainSystem {
             });
             if rn <= ROUND_OFF * scales.round_off || criteria_met {
                 self.potential = (at.energy, at.energy_scale);
+                self.virial = virial(&grain.points.vol0, &at.deformed, &response);
                 if !self.solver.has_factorisation() {
                     // No Newton step this step: the contact compliance needs K here.
                     self.tangent = self.timed_stiffness(grain, dt, (&at.deformed, &response), Tangent::Consistent);
