@@ -490,8 +490,10 @@ impl Model {
     /// It is a feasible-direction method on a
     /// concave function with Lipschitz gradient, whose limit points are
     /// maxima (Bertsekas, *Nonlinear Programming*, 1999, §2.2), where each
-    /// grain's E is convex (M/Δt² makes it so near equilibrium and at small
-    /// Δt). Where g does not rise even at the shortest step, that premise is
+    /// grain's E is convex (M/Δt² makes it so near equilibrium below the
+    /// rotation limit, `GrainSystem::rotation_limit`, which the caller keeps
+    /// the steps within through `StepReport::stable_dt`). Where g does not
+    /// rise even at the shortest step, that premise is
     /// broken and the step fails (`NoDualAscent`), to be retried at a smaller
     /// Δt.
     ///
