@@ -21,7 +21,7 @@ most) or, with `--dynamic`, as the demo does (0.5 m/s, Δt = 1 µs, inertia), an
     .venv/bin/python benchmarks/shape_functions.py --fe-convergence   # the reference's own mesh study
 
 `--cases` runs examples/single_grain/NAME.toml (each with its own material; the FE is given its
-law and λ; `linear_elastic` has none there) instead of the demo grain at each of `--lambdas`;
+law and λ) instead of the demo grain at each of `--lambdas`;
 `--dt` and `--travel-per-step` set the quasi-static step (default 1 ms and 20 µm).
 
 Prints; asserts nothing.
@@ -42,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 from softgrain.config import load_scenario  # noqa: E402
 from softgrain.measures import force_displacement  # noqa: E402
 from softgrain.simulation import Simulation  # noqa: E402
-from tests.verification.fe_disk import plate_force  # noqa: E402
+from tests.verification.fe_disk import LAWS, plate_force  # noqa: E402
 
 DEMO = ROOT / "examples" / "single_grain" / "demo.toml"
 D, MU = 0.02, 1.5e6
@@ -112,7 +112,7 @@ def main() -> None:
         for case in args.cases:
             path = DEMO.parent / f"{case}.toml"
             material = load_scenario(path).materials[0]
-            if material.model not in ("neo_hookean", "saint_venant_kirchhoff"):
+            if material.model not in LAWS:
                 parser.error(f"{case}: the FE reference (fe_disk.py) has no {material.model} law")
             runs.append((case, material.lam, material.model, path))
     for case, lam, model, path in runs:

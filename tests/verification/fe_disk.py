@@ -8,10 +8,17 @@ node-on-plane Signorini constraint solved by an active set; the load is
 applied in increments of the centre displacement d, and each increment is
 solved by Newton on the consistent tangent. Plane strain, per unit thickness.
 
-Materials, with W the stored energy per reference area (paper eqs. 17–18):
+Materials, with W the stored energy per reference area (paper eqs. 17–18) of the
+in-plane F (F₃₃ = 1), each as softgrain's core has it (crates/core/src/material/):
 - ``neo_hookean``: W = μ/2 (I₁ − 3) − μ ln J + λ/2 (ln J)², I₁ = tr C + 1,
   P = μ F + (λ ln J − μ) F⁻ᵀ;
-- ``saint_venant_kirchhoff``: W = λ/2 (tr γ)² + μ γ:γ, P = F S, S = λ tr γ I + 2μ γ.
+- ``saint_venant_kirchhoff``: W = λ/2 (tr γ)² + μ γ:γ, P = F S, S = λ tr γ I + 2μ γ;
+- ``linear_elastic``: W = λ/2 (tr ε)² + μ ε:ε with ε = sym(F − I), P = λ tr ε I + 2μ ε,
+  the paper's small-strain law taken as a function of F. It is not objective (a rigid
+  rotation strains it), but it is a hyperelastic W(F) like the others, so this FE with the
+  same W is the same problem softgrain solves: linear elasticity in u, with the plate met
+  at the deformed position y + u_y. W is convex in F (its tangent is constant and positive
+  semi-definite), so that problem has one solution, and Newton only follows the contact.
 
 The force F(d) is the plate's reaction per unit thickness (N/m): twice the
 sum of the quarter's contact reactions.
@@ -24,7 +31,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.sparse.linalg import splu
 from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, FacetBasis, LinearForm, MeshQuad, asm
-from skfem.helpers import ddot, det, grad, identity, inv, mul, transpose
+from skfem.helpers import ddot, det, grad, identity, inv, mul, trace, transpose
 
 
 MAX_INCREMENT = 0.01
@@ -49,6 +56,11 @@ def quarter_disk(radius: float, n: int) -> MeshQuad:
     return tris
 
 
+def _neo_hookean_energy(F, lam: float, mu: float):
+    J = det(F)
+    return mu / 2 * (ddot(F, F) - 2) - mu * np.log(J) + lam / 2 * np.log(J) ** 2
+
+
 def _neo_hookean_piola(F, lam: float, mu: float):
     J = det(F)
     return mu * F + (lam * np.log(J) - mu) * transpose(inv(F))
@@ -62,10 +74,19 @@ def _neo_hookean_tangent(F, du, dv, lam: float, mu: float):
             - (lam * np.log(J) - mu) * ddot(mul(dv, Finv), transpose(mul(du, Finv))))  # fmt: skip
 
 
+def _green_lagrange(F):
+    return 0.5 * (mul(transpose(F), F) - identity(F))
+
+
+def _svk_energy(F, lam: float, mu: float):
+    gamma = _green_lagrange(F)
+    return lam / 2 * trace(gamma) ** 2 + mu * ddot(gamma, gamma)
+
+
 def _svk_stress(F, lam: float, mu: float):
     """S = λ tr γ I + 2μ γ, γ = (FᵀF − I)/2."""
-    gamma = 0.5 * (mul(transpose(F), F) - identity(F))
-    return lam * (gamma[0, 0] + gamma[1, 1]) * identity(F) + 2 * mu * gamma
+    gamma = _green_lagrange(F)
+    return lam * trace(gamma) * identity(F) + 2 * mu * gamma
 
 
 def _svk_piola(F, lam: float, mu: float):
@@ -78,15 +99,37 @@ def _svk_tangent(F, du, dv, lam: float, mu: float):
     return ddot(dv, mul(du, _svk_stress(F, lam, mu)) + mul(F, dS))
 
 
+def _small_strain(F):
+    """ε = sym(F − I)."""
+    h = F - identity(F)
+    return 0.5 * (h + transpose(h))
+
+
+def _linear_elastic_energy(F, lam: float, mu: float):
+    eps = _small_strain(F)
+    return lam / 2 * trace(eps) ** 2 + mu * ddot(eps, eps)
+
+
+def _linear_elastic_piola(F, lam: float, mu: float):
+    eps = _small_strain(F)
+    return lam * trace(eps) * identity(F) + 2 * mu * eps
+
+
+def _linear_elastic_tangent(F, du, dv, lam: float, mu: float):
+    return lam * trace(du) * trace(dv) + mu * ddot(dv, du + transpose(du))
+
+
 LAWS = {
-    "neo_hookean": (_neo_hookean_piola, _neo_hookean_tangent),
-    "saint_venant_kirchhoff": (_svk_piola, _svk_tangent),
+    "neo_hookean": (_neo_hookean_energy, _neo_hookean_piola, _neo_hookean_tangent),
+    "saint_venant_kirchhoff": (_svk_energy, _svk_piola, _svk_tangent),
+    "linear_elastic": (_linear_elastic_energy, _linear_elastic_piola, _linear_elastic_tangent),
 }
-"""The material laws by name: P(F, λ, μ) and dv : (∂P/∂F) : du (F, du, dv, λ, μ)."""
+"""The material laws by name: W(F, λ, μ), P(F, λ, μ) = ∂W/∂F and dv : (∂P/∂F) : du
+(F, du, dv, λ, μ), on fields of 2 × 2 tensors (shape 2 × 2 × elements × points)."""
 
 
 def _law(model: str):
-    """The (P, tangent) of ``model``; a ValueError naming it and the laws there are if there is none."""
+    """The (W, P, tangent) of ``model``; a ValueError naming it and the laws there are if there is none."""
     if model not in LAWS:
         raise ValueError(f"unknown material law {model!r}; fe_disk has {', '.join(map(repr, LAWS))}")
     return LAWS[model]
@@ -116,7 +159,7 @@ def compress(d_values, diameter: float, lam: float, mu: float, n: int = 24,
     The plate y = R − d acts by a penalty k⟨y + u_y − (R − d)⟩₊ per unit length of
     the arc, integrated at the arc's quadrature points; k defaults to 10⁴ (λ + 2μ)/R,
     so the penetration is 10⁻⁴ R times the contact pressure over the P-wave modulus."""
-    piola, tangent_of = _law(model)
+    _, piola, tangent_of = _law(model)
     radius = diameter / 2
     mesh = quarter_disk(radius, n)
     element = ElementVector(ElementTriP2())

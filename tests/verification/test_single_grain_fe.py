@@ -11,7 +11,7 @@ docs/method.md falls below it, and a step that fails is retried at half its Δt,
 needs once past d/D = 0.095). F is the mean of the two plate forces averaged over
 ±0.004 D about each d/D (`benchmarks/shape_functions.py`'s measure), F_FE the reference's force at
 that d/D with 8 × 8 quadrilaterals per quarter: within 1.1 % of 16 × 16 at d/D = 0.02 and
-0.6 % from 0.05 on (measured for all four laws; 16 × 16 costs 10 s a law instead of 3), always
+0.6 % from 0.05 on (measured for all five cases; 16 × 16 costs 10 s a law instead of 3), always
 below it.
 
 Runs in its own file so that pytest-xdist's `--dist loadfile` gives it a worker of its own.
@@ -39,16 +39,20 @@ CASES = {
     "neo_hookean_lambda3": (3e6, "neo_hookean", 0.1),
     "neo_hookean_lambda100": (100e6, "neo_hookean", 0.1),
     "saint_venant_kirchhoff": (100e6, "saint_venant_kirchhoff", 0.08),
+    "linear_elastic": (100e6, "linear_elastic", 0.1),
 }
 """Each case's Lamé λ and law for the FE, and the largest d/D compared. Saint-Venant–Kirchhoff
 stops at 0.08: the FE loses strong ellipticity only at d/D ≈ 0.125, but softgrain's points
 under the plates carry more pressure and lose it first (21 of 1258 points at h = D/20 by
 d/D ≈ 0.097, the step that fails when retries are forbidden), after which the solution is not
 unique (docs/method.md, "Saint-Venant–Kirchhoff in compression"). At d/D = 0.1 it measured
-1.067 at h = D/10 and 1.029 at D/20, not asserted."""
-
-NO_FE_LAW = ("fe_disk.py has no linear elastic law (only neo_hookean and saint_venant_kirchhoff); "
-             "softgrain's is ε = sym(F − I), σ = λ tr ε I + 2μ ε, not objective, and has no finite-strain reference")  # fmt: skip
+1.067 at h = D/10 and 1.029 at D/20, not asserted. The linear elastic law, W = λ/2 (tr ε)² + μ ε:ε
+with ε = sym(F − I), is not objective, but both codes minimise the same W(F) (fe_disk.py), and
+it is convex in F, so the FE problem (linear in u but for the plate, met at y + u_y) has one
+solution at every d/D: it is compared to 0.1. That solution is not the finite-strain one of an
+objective material: its points under the plates' edges rotate by up to 0.35 rad at d/D = 0.1,
+where a rotation alone strains the law by 1 − cos θ = 0.06 against the largest |ε| = 0.31, and
+its FE force is 16 % below Neo-Hookean's at the same λ (5.5 % at 0.05)."""
 
 COARSE, FINE = 2e-3, 1e-3
 """h = D/10 and D/20 (m)."""
@@ -63,24 +67,30 @@ FE (`benchmarks/shape_functions.py`'s), at d/D = 0.02, 0.05, 0.08, 0.1:
 | neo_hookean_lambda3 | 1.123, 1.100, 1.064, 1.055 | 1.095, 1.049, 1.035, 1.036 |
 | neo_hookean_lambda100 | 1.083, 1.056, 1.051, 1.072 | 1.053, 1.036, 1.031, 1.041 |
 | saint_venant_kirchhoff | 1.104, 1.057, 1.059, (1.067) | 1.054, 1.033, 1.025, (1.029) |
+| linear_elastic | 1.124, 1.069, 1.092, 1.099 | 1.056, 1.040, 1.037, 1.037 |
 
 (the D/20 runs of λ = 100 MPa and SVK, 35 s each, are not in the test: `.venv/bin/python
 benchmarks/shape_functions.py --cases neo_hookean_lambda100 saint_venant_kirchhoff --cells 1e-3
---threads 1 --dt 2.5e-4 --travel-per-step 1e-5 --set time.dt_max=2.5e-4`). Against the test's
+--threads 1 --dt 2.5e-4 --travel-per-step 1e-5 --set time.dt_max=2.5e-4 --shapes quadratic_bspline
+--set solver.contact_detection=point`; `--cases linear_elastic --cells 2e-3 1e-3` for its row). Against the test's
 8 × 8 FE they read up to 1.2 % higher (`pytest -s` prints them). The worst is λ = 0 at both
 resolutions; as the test reads it, 17.8 % at d/D = 0.02 and 11.9 % from 0.05 on at D/10, 11.5 % and
 7.6 % at D/20. Each tolerance is that worst plus 2–3 points for the loading: at D/10 the force
 depends on the plate travel per step (λ = 100 MPa at 5 µm per step, the benchmark's adaptive 1 ms
 runs, reads 1.020, 1.015, 1.021 at d/D ≥ 0.05, 3.6–5.1 points lower, towards the FE; λ = 3 MPa
 moves by ≤ 1.2 points), at D/20 by ≤ 1.1 points (λ = 100 MPa against the benchmark's), and a
-retried step moves where Δt halves. With the contact rule switched back to "gap" every case
+retried step moves where Δt halves. The linear elastic case is not the worst either (13.4 % and
+10.0 % at D/10, 6.5 % and 4.4 % at D/20 as the test reads it; at 5 µm per step, the same command
+with `--travel-per-step 5e-6`, 1.2–3.5 points lower at D/10 and 0.2–1.0 at D/20, towards the FE),
+so it is held to the same tolerance. With the contact rule switched back to "gap" every case
 fails at D/10 (a throwaway run of this test): λ = 0 reads 0.702, 0.849, 0.724, 0.789, λ = 3 MPa
 0.663, 0.827, 0.725, 0.783, λ = 100 MPa 0.673, 0.797, 0.728, 0.766, SVK 0.697, 0.838, 0.804: 10–14
 points outside the tolerance at d/D = 0.02 and at 0.08."""
 
-CONVERGED = ("neo_hookean_lambda0", "neo_hookean_lambda3")
+CONVERGED = ("neo_hookean_lambda0", "neo_hookean_lambda3", "linear_elastic")
 """The cases run at h = D/20 as well (13–15 s each; λ = 100 MPa and SVK take 35 s): no locking,
-and the largest errors."""
+and the largest errors; and the linear elastic one, whose constant tangent makes its D/20 run at
+λ = 100 MPa cost what λ = 3 MPa's does."""
 
 
 @lru_cache
@@ -116,7 +126,7 @@ def check_tolerance(case: str, cell: float) -> None:
         f"{case}, h = D/{D / cell:.0f}: F/F_FE = {np.round(ratios, 3)} at d/D = {AT}, allowed ±{TOLERANCE[cell]}")
 
 
-@pytest.mark.parametrize("case", [*CASES, pytest.param("linear_elastic", marks=pytest.mark.skip(reason=NO_FE_LAW))])
+@pytest.mark.parametrize("case", CASES)
 def test_force_within_the_tolerance_of_h_D10(case):
     """At h = D/10 every case is within `TOLERANCE` of the FE from d/D = 0.02 to its largest."""
     check_tolerance(case, COARSE)
@@ -125,7 +135,7 @@ def test_force_within_the_tolerance_of_h_D10(case):
 @pytest.mark.parametrize("case", CONVERGED)
 def test_refining_to_h_D20_brings_the_force_to_the_fe(case):
     """At h = D/20 the case is within the finer `TOLERANCE`, and closer to the FE than at D/10 at
-    every d/D compared (measured for all four cases: 1.9–6.2 points closer)."""
+    every d/D compared (measured for all five cases: 1.9–6.9 points closer)."""
     check_tolerance(case, FINE)
     coarse, fine = (np.abs(force_ratios(case, cell) - 1) for cell in (COARSE, FINE))
     assert np.all(fine < coarse), f"{case}: |F/F_FE − 1| at D/20 {np.round(fine, 3)}, at D/10 {np.round(coarse, 3)}"
