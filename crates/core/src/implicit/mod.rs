@@ -125,8 +125,9 @@ pub struct GrainSystem {
     reference: Option<newton::Reference>,
     /// E and its round-off scale at the last solve's solution.
     potential: (f64, f64),
-    /// Σ_p V⁰_p tr τ_p at the last solve's solution (`rotation_limit`).
-    virial: f64,
+    /// The stored energy's curvature along the step's rotation at the last
+    /// solve's solution (`rotation_limit`).
+    rotation_curvature: f64,
     /// K at the last converged solve (for the contact compliance).
     tangent: Vec<f64>,
     /// The last compliance, kept while its inputs stay the same.
@@ -291,7 +292,7 @@ impl GrainSystem {
             tangent: Vec::new(),
             compliance: None,
             potential: (0.0, 0.0),
-            virial: 0.0,
+            rotation_curvature: 0.0,
             reference: None,
             pattern,
             cell_of_point,

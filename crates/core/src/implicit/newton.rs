@@ -28,7 +28,7 @@ use super::{since, Deformed, GrainSystem};
 use crate::error::{NewtonRecord, SolverError};
 use crate::grain::Grain;
 use crate::grid::{Grid, Vec2};
-use crate::material::{Hyperelastic, PlaneResponse};
+use crate::material::{Hyperelastic, PlaneResponse, Tensor2};
 use std::time::Instant;
 
 /// Tolerances of eq. (16) and the residual guard.
@@ -65,14 +65,18 @@ impl Default for NewtonParams {
     }
 }
 
-/// Σ_p V⁰_p tr τ_p in the plane, τ = Π F̄ᵀ at each point's response
-/// (`GrainSystem::rotation_limit`).
-fn virial(vol0: &[f64], deformed: &Deformed, response: &Response) -> f64 {
-    let plane = |p: usize| {
-        let (pi, f) = (&response.stress_and_tangent[p].pi, &deformed.f_new[p]);
-        (0..2).flat_map(|a| (0..2).map(move |d| (a, d))).map(|(a, d)| pi[(a, d)] * f[(a, d)]).sum::<f64>()
-    };
-    (0..vol0.len()).map(|p| vol0[p] * plane(p)).sum()
+/// Σ_p V⁰_p (WF̄_p):𝔸_p:(WF̄_p), W the unit rotation of the plane: the
+/// curvature of the stored energy along the step's rotation
+/// (`GrainSystem::rotation_limit`), with each point's response.
+fn rotation_curvature(vol0: &[f64], deformed: &Deformed, response: &Response) -> f64 {
+    (0..vol0.len()).map(|p| vol0[p] * rotation_quadratic(&deformed.f_new[p], &response.stress_and_tangent[p])).sum()
+}
+
+/// (WF):𝔸:(WF) at one point, over the in-plane rows r = 2a + D of `PlaneResponse`.
+fn rotation_quadratic(f: &Tensor2, plane: &PlaneResponse) -> f64 {
+    // (WF)_aD = Σ_b W_ab F_bD with W = [[0, −1], [1, 0]].
+    let wf = [-f[(1, 0)], -f[(1, 1)], f[(0, 0)], f[(0, 1)]];
+    (0..4).map(|r| (0..4).map(|s| wf[r] * plane.a[r][s] * wf[s]).sum::<f64>()).sum()
 }
 
 /// Halvings of the line search (an inverted point counts as E = ∞).
@@ -180,25 +184,26 @@ impl GrainSystem {
 
     /// The largest Δt at which E of the last solve has a minimum along the
     /// step's rotation u_i = θ W (x_i − x_c) about the centre of mass x_c of
-    /// the nodes x_i (W the unit rotation; ∞ where the grain is not
-    /// compressed). That increment, linear in the step, rotates and stretches:
-    /// F_new = (I + θW) F̄ has C_new = (1 + θ²) C, so the stored energy changes
-    /// by ½ θ² Σ_p V⁰_p tr τ_p at second order (τ = Π F̄ᵀ, in the plane), the
-    /// fixed forces' work is linear in u, and the inertia adds ½ θ² I/Δt² with
-    /// I = Σ_i m_i |x_i − x_c|²: E is concave along the rotation once
-    /// Δt > √(I / −Σ_p V⁰_p tr τ_p). A compressed grain under fixed contact
-    /// forces then has no minimum to go to, and Newton stalls (the quasi-static
-    /// §6.1 grain fails the step in which this falls below its Δt, to 3 %:
-    /// `Model::step_on`'s `stable_dt`).
+    /// the nodes x_i (W the unit rotation; ∞ where the stored energy does not
+    /// soften along it). That increment is linear in the step, F_new =
+    /// (I + θW) F̄ (F-bar's J̄/J does not change: both scale by 1 + θ²), so the
+    /// stored energy's curvature along it is Σ_p V⁰_p (WF̄):𝔸:(WF̄)
+    /// (`rotation_curvature`), the fixed forces' work is linear in u, and the
+    /// inertia adds I/Δt² with I = Σ_i m_i |x_i − x_c|²: E is concave along the
+    /// rotation once Δt > √(I / −Σ_p V⁰_p (WF̄):𝔸:(WF̄)). For an objective law
+    /// (W of C, and C_new = (1 + θ²) C) that curvature is Σ_p V⁰_p tr τ_p, so a
+    /// compressed grain under fixed contact forces then has no minimum to go
+    /// to, and Newton stalls (the quasi-static §6.1 grain fails the step in
+    /// which this falls below its Δt, to 3 %: `Model::step_on`'s `stable_dt`).
     pub fn rotation_limit(&self, grid: &Grid) -> f64 {
-        if self.virial >= 0.0 {
+        if self.rotation_curvature >= 0.0 {
             return f64::INFINITY;
         }
         let x: Vec<Vec2> = self.nodes.iter().map(|&n| grid.node_position(n)).collect();
         let total: f64 = self.mass.iter().sum();
         let centre = x.iter().zip(&self.mass).fold(Vec2::zeros(), |c, (x, m)| c + x * *m) / total;
         let inertia: f64 = x.iter().zip(&self.mass).map(|(x, m)| m * (x - centre).norm_squared()).sum();
-        (inertia / -self.virial).sqrt()
+        (inertia / -self.rotation_curvature).sqrt()
     }
 
     /// Size of the terms of R at the step's first iterate (N per unit thickness).
@@ -249,7 +254,7 @@ impl GrainSystem {
             });
             if rn <= ROUND_OFF * scales.round_off || criteria_met {
                 self.potential = (at.energy, at.energy_scale);
-                self.virial = virial(&grain.points.vol0, &at.deformed, &response);
+                self.rotation_curvature = rotation_curvature(&grain.points.vol0, &at.deformed, &response);
                 if !self.solver.has_factorisation() {
                     // No Newton step this step: the contact compliance needs K here.
                     self.tangent = self.timed_stiffness(grain, dt, (&at.deformed, &response), Tangent::Consistent);
@@ -662,6 +667,50 @@ mod tests {
 
     const SHAPES: [ShapeFunctions; 2] = [ShapeFunctions::Bilinear, ShapeFunctions::QuadraticBSpline];
     use crate::material::{Lame, Material, NeoHookean};
+
+    /// `rotation_quadratic`, the stored energy's curvature along the step's
+    /// rotation: against central second differences of W((I + θW)F) (θ = 1e-4:
+    /// truncation ~1e-8, round-off ~ε W/θ² ~ 1e-8 of the curvature), and for the
+    /// objective laws against the closed form tr(Π Fᵀ) in the plane, which
+    /// `GrainSystem::rotation_limit` states (W of C, C_new = (1 + θ²) C: to
+    /// 1e-9 of |𝔸||F|², the size of the terms both sides sum). Linear elastic,
+    /// not objective, has a curvature that is not tr τ: at F = 0.9 I it is 0
+    /// where tr τ < 0, so it has no rotation limit.
+    #[test]
+    fn the_rotation_curvature_is_the_energy_s_second_derivative_along_the_rotation() {
+        use crate::material::{LinearElastic, SaintVenantKirchhoff};
+        let lame = Lame { lambda: 100e6, mu: 1.5e6 };
+        let laws = [
+            Material::NeoHookean(NeoHookean(lame)),
+            Material::SaintVenantKirchhoff(SaintVenantKirchhoff(lame)),
+            Material::LinearElastic(LinearElastic(lame)),
+        ];
+        let sheared = Tensor2::new(0.9, 0.1, 0.0, 0.05, 0.85, 0.0, 0.0, 0.0, 1.0);
+        let compressed = Tensor2::new(0.9, 0.0, 0.0, 0.0, 0.9, 0.0, 0.0, 0.0, 1.0);
+        for law in &laws {
+            for f in [sheared, compressed] {
+                let plane = law.plane_stress_and_tangent(&f);
+                let q = rotation_quadratic(&f, &plane);
+                let size = plane.tangent_norm() * f.norm_squared();
+                let turned =
+                    |t: f64| law.energy_and_scale(&(Tensor2::new(1.0, -t, 0.0, t, 1.0, 0.0, 0.0, 0.0, 1.0) * f)).0;
+                let theta = 1e-4;
+                let second = (turned(theta) - 2.0 * turned(0.0) + turned(-theta)) / (theta * theta);
+                assert!((q - second).abs() <= 1e-6 * size, "{law:?} at {f}: {q:e} against {second:e}");
+                let trace_tau: f64 = (0..2).flat_map(|a| (0..2).map(move |d| plane.pi[(a, d)] * f[(a, d)])).sum();
+                match law {
+                    Material::LinearElastic(_) if f == compressed => {
+                        assert!(q.abs() <= 1e-9 * size && trace_tau < 0.0, "{law:?}: {q:e}, tr τ = {trace_tau:e}")
+                    }
+                    Material::LinearElastic(_) => {}
+                    _ => assert!(
+                        (q - trace_tau).abs() <= 1e-9 * size,
+                        "{law:?} at {f}: {q:e} against tr τ = {trace_tau:e}"
+                    ),
+                }
+            }
+        }
+    }
 
     /// The incremental potential E (module docs) against the residual: −∇E = R,
     /// by central differences of E along a few directions, for both kinematics,
