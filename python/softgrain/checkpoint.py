@@ -38,6 +38,11 @@ version 1, as HDF5 paths (``@`` marks an attribute)::
                              for (and the run's limits). Absent in checkpoints of
                              softgrain before adaptive Δt, whose runs kept time.dt:
                              such a checkpoint continues as if just started at time.dt
+    /loop/progress@best, @step, @time
+                             the best progress so far (:class:`softgrain.stops.ProgressWatch`):
+                             the largest fraction done over the stop conditions, and the step
+                             and time it was reached at. Absent in checkpoints of softgrain
+                             before it: such a run watches its progress afresh
     /observers/<name>@...    state of the output writers (e.g. the last frame step)
     /random@generator        "none": softgrain draws no random numbers yet; a future
                              generator's state goes in this group
@@ -203,6 +208,7 @@ class Checkpoint:
     wall_seconds: float
     observers: dict[str, dict] = field(default_factory=dict)
     time_step: dict | None = None  # TimeStep.state(), None in checkpoints from before adaptive Δt
+    progress_watch: dict | None = None  # ProgressWatch.state(), None in checkpoints from before it
 
     @property
     def step(self) -> int:
@@ -248,6 +254,8 @@ def snapshot(sim: Any, observers: Any = ()) -> dict[str, Any]:
         tree[f"loop/last_report@{k}"] = int(sim.last_report[k])
     for k, v in sim.time_step.state().items():
         tree[f"loop/time_step@{k}"] = v
+    for k, v in sim.progress_watch.state().items():
+        tree[f"loop/progress@{k}"] = v
     for obs in observers:
         name = getattr(obs, "checkpoint_name", None)
         if name is None:
@@ -356,6 +364,10 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
         kinds = {"largest": num, "smallest": num, "max_cell_fraction": num, "dt": num, "last": num,
                  "streak": whole, "retries": whole, "grow_after": whole}  # fmt: skip
         time_step = {k: np.asarray(_require(tree, path, f"loop/time_step@{k}", v)).item() for k, v in kinds.items()}
+    progress_watch = None
+    if any(k.startswith("loop/progress@") for k in tree):
+        kinds = {"best": num, "step": whole, "time": num}
+        progress_watch = {k: np.asarray(_require(tree, path, f"loop/progress@{k}", v)).item() for k, v in kinds.items()}
     return Checkpoint(
         path=path,
         scenario=scenario,
@@ -373,4 +385,5 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
         wall_seconds=float(_require(tree, path, "loop@wall_seconds", num)),
         observers=observers,
         time_step=time_step,
+        progress_watch=progress_watch,
     )

@@ -2,8 +2,9 @@
 lines and summary are here), run (from a scenario, or ``--restart`` from a checkpoint), plot, analyse.
 
 Exit codes: 0 the run got to its end (or a restarted one had nothing left to do); 2 an
-invalid scenario, command line, output directory or checkpoint, or a failed step; 128 + the
-signal's number when SIGINT (130) or SIGTERM (143) stopped the run.
+invalid scenario, command line, output directory or checkpoint, a failed step, or a run that
+makes no progress towards its stop conditions (:class:`~softgrain.errors.NoProgress`); 128 +
+the signal's number when SIGINT (130) or SIGTERM (143) stopped the run.
 
 Started by an MPI launcher with more than one process (``mpiexec -n N softgrain run ...``),
 ``run`` is distributed over the processes (:mod:`softgrain.parallel`): rank 0 alone checks

@@ -82,6 +82,13 @@ class StepInterrupted(SolverError):
     """A signal stopped the step before its end; the model is as it was."""
 
 
+class NoProgress(SoftgrainError):
+    """A run made no progress towards any of its stop conditions for a long stretch, and the
+    walls' motion brings none of them about (:class:`softgrain.stops.ProgressWatch`): it would
+    never end. Raised after the outputs and the checkpoint of its last step are written; the
+    message names each condition, its present value and how long nothing moved."""
+
+
 class CheckpointError(OutputError):
     """A checkpoint cannot be read or restored: not a softgrain checkpoint, corrupt or
     truncated, of another format version, or not matching the model its scenario builds.

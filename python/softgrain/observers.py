@@ -194,8 +194,10 @@ class Progress:
     ETA (from the pace since the first line, so a restarted run estimates
     from its own part; "–" until there is a pace); before it, a line for each
     step retried since the last one, saying what failed. The fraction done is
-    shown within [0, 100] %, and a wall push below 1e-9 of the largest (the
-    contact solver's round-off, such as 1e-251 N/m) as 0."""
+    shown within [0, 100] % (0 where it is not a number), the ETA as "–" where it
+    is not a finite number of seconds ahead (no pace yet, or a run going back),
+    and a wall push below 1e-9 of the largest (the contact solver's round-off,
+    such as 1e-251 N/m) as 0."""
 
     def __init__(self, every_seconds: float, stream=None):
         self.every = every_seconds
@@ -214,6 +216,7 @@ class Progress:
             print(f"retried step {step} at dt={dt:.1e}: {why}", file=self.stream)
         self.retries_told = len(sim.retried)
         done = sim.progress()
+        done = min(max(done, 0.0), 1.0) if np.isfinite(done) else 0.0  # never a negative or NaN percentage
         if self.start_done is None:
             self.start_done = done
         elapsed = now - self.start
@@ -224,7 +227,7 @@ class Progress:
         floor = 1e-9 * max((abs(f) for f in push.values()), default=0.0)
         # + 0.0: no "-0"
         forces = " ".join(f"F_{name}={(f if abs(f) > floor else 0.0) + 0.0:.4g}" for name, f in push.items())
-        percent = min(max(100 * done, 0.0), 100.0) + 0.0
+        percent = 100 * done + 0.0
         packing = f"  Z={row['coordination_number']:.2f}" + (f"  phi={row['phi']:.4f}" if np.isfinite(row["phi"]) else "")
         print(
             f"step {row['step']:>8d}  t={row['time']:.4e} s  dt={row['dt']:.1e}  newton={row['newton_iterations']}"

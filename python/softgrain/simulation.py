@@ -33,12 +33,12 @@ import numpy as np
 from . import _native
 from .checkpoint import REPORT_COUNTS
 from .config import Scenario
-from .errors import CheckpointError, ScenarioError, SoftgrainError, SolverError
+from .errors import CheckpointError, NoProgress, ScenarioError, SoftgrainError, SolverError
 from .measures import COLUMNS as COMPACTION_COLUMNS
 from .measures import box_size, compaction_row, find_box
 from .model import ModelInterface
 from .stability import svk_instability
-from .stops import stop_conditions
+from .stops import ProgressWatch, stop_conditions
 from .timestep import TimeStep
 
 Observer = Callable[["Simulation", dict], None]
@@ -101,6 +101,8 @@ class Simulation:
         #: The adaptive Δt (:mod:`softgrain.timestep`).
         self.time_step = TimeStep.of(scenario.time)
         self.stops = stop_conditions(scenario)
+        #: The best progress so far, which stops a run that makes none (:class:`ProgressWatch`).
+        self.progress_watch = ProgressWatch()
         #: The retried attempts of this process, as (step, Δt, the first line of the failure).
         self.retried: list[tuple[int, float, str]] = []
         #: The last step's report, as much of it as a checkpoint keeps (no step yet: zeros).
@@ -232,6 +234,10 @@ class Simulation:
                 self.time_step.restore(ck.time_step)
             else:  # other [time] settings: Δt starts afresh from them; the count of retries goes on
                 self.time_step.retries = int(ck.time_step["retries"])
+        if ck.progress_watch is not None and (ck.scenario.stop, ck.scenario.time.end) == (
+            self.scenario.stop, self.scenario.time.end
+        ):  # the same stop conditions: their best so far goes on
+            self.progress_watch.restore(ck.progress_watch)
         if ck.scenario == self.scenario:
             self.scenario_toml = ck.scenario_toml  # the same text, comments included
         self.restored_from = ck
@@ -307,24 +313,44 @@ class Simulation:
                 "stop the run before (stop.phi, stop.vertical_strain, time.end) or move the walls slower"
             )
 
-    def progress(self) -> float:
-        """Fraction of the run done, by the nearest stop condition (0..1)."""
-        fractions = []
-        if self.scenario.time.end is not None:
-            fractions.append(self.model.time / self.scenario.time.end)
+    def fractions(self) -> list[float]:
+        """The fraction done towards each stop condition, in the order of :attr:`stops`: 0 at
+        the start, 1 where it holds, below 0 while the run moves away from it (NaN where it
+        cannot be measured)."""
+        return [self._fraction(c.column) for c in self.stops]
+
+    def _fraction(self, column: str) -> float:
         stop = self.scenario.stop
-        if stop.wall_displacement is not None:
-            i = [w.name for w in self.scenario.walls].index(stop.wall)
-            fractions.append(self.model.wall_displacements()[i] / stop.wall_displacement)
-        if stop.phi is not None:
+        if column == "time":
+            return self.model.time / self.scenario.time.end
+        if column == "phi":
             # Of the box area to shed (at the current grain volume), not of Φ: the area goes
             # linearly with a wall moving at a constant speed, Φ as its inverse, so that an
             # ETA from Φ ran long (40 % on the paper's compaction).
             area_i, area = (np.prod(box_size(self.box, self.wall_points(t))) for t in (0.0, self.model.time))
-            fractions.append((area_i - area) / (area_i - self.model.grain_volume() / stop.phi))
-        if stop.vertical_strain is not None:
-            fractions.append(self.vertical_strain() / stop.vertical_strain)
-        return min(1.0, max(fractions))
+            with np.errstate(all="ignore"):
+                return float((area_i - area) / (area_i - self.model.grain_volume() / stop.phi))
+        if column == "vertical_strain":
+            return self.vertical_strain() / stop.vertical_strain
+        return self.measured(column) / stop.wall_displacement
+
+    def progress(self) -> float:
+        """Fraction of the run done, by the nearest stop condition: the largest of
+        :meth:`fractions` that is a number, within [0, 1]."""
+        return min(1.0, max(0.0, max((f for f in self.fractions() if math.isfinite(f)), default=0.0)))
+
+    def coming(self) -> bool:
+        """Whether the walls' prescribed motion alone brings one of the stop conditions about
+        from the present state: ``time.end`` always; ``stop.wall_displacement`` when the
+        watched wall moves along its normal; ``stop.vertical_strain`` when the box's top and
+        bottom approach (:meth:`time_to_stop`); ``stop.phi`` when the box's width or height
+        shrinks (the area then goes to zero, below any grain volume over Φ)."""
+        if math.isfinite(self.time_to_stop()):
+            return True
+        if self.scenario.stop.phi is None or self.box is None:
+            return False
+        rates = box_size(self.box, np.array([w.velocity for w in self.scenario.walls]).reshape(-1, 2))
+        return min(rates) < 0
 
     def time_to_stop(self) -> float:
         """Time (s) until the nearest stop condition that follows from the walls' prescribed
@@ -434,7 +460,9 @@ class Simulation:
         so the first row comes after the next step.
 
         A failing step raises :class:`SolverError` naming the step and time; the model keeps
-        the last good state, the observers get its row and the checkpoint holds it.
+        the last good state, the observers get its row and the checkpoint holds it. A run that
+        makes no progress towards any stop condition (:class:`~softgrain.stops.ProgressWatch`)
+        raises :class:`NoProgress` the same way, after the step that shows it.
         """
         observers = list(observers)
         every = self.scenario.output.every
@@ -465,6 +493,7 @@ class Simulation:
             # continue its outputs drop it (observers.replayed), so it is handed out again if
             # this part stops here too.
             self.last_row_step = min(self.last_row_step, self.model.step_count // every * every)
+        self.watch_progress()
         taken = 0
         while not self.finished():
             signum = stop.signum if stop is not None else None
@@ -496,10 +525,52 @@ class Simulation:
             step = self.model.step_count
             if step % every == 0 or self.finished():
                 notify()
+            if self.watch_progress():
+                self._no_progress(checkpoint, stop_outputs)
             if checkpoint_every > 0 and step % checkpoint_every == 0 and not self.finished():
                 save()
         save()
         return True
+
+    def watch_progress(self) -> bool:
+        """Take this step's progress into :attr:`progress_watch`; whether the run makes no
+        progress and never will (the rule: :class:`~softgrain.stops.ProgressWatch`)."""
+        step, t = self.model.step_count, self.model.time
+        self.progress_watch.update(step, t, max((f for f in self.fractions() if math.isfinite(f)), default=math.nan))
+        return self.progress_watch.stalled(step, t) and not self.finished() and not self.coming()
+
+    def _no_progress(self, checkpoint, stop_outputs: Callable[[], None]) -> NoReturn:
+        """Raise :class:`NoProgress` for a run that makes none, after writing the outputs (and
+        checkpoint) of its last step: each stop condition, its present value, its fraction done,
+        and the stretch without progress."""
+        watch, step, t = self.progress_watch, self.model.step_count, self.model.time
+        now = "; ".join(f"{c.text} is {self._now_text(c.column, f)}" for c, f in zip(self.stops, self.fractions()))
+        best = f"{100 * watch.best:.3g} %" if math.isfinite(watch.best) else "nothing"
+        several = len(self.stops) > 1
+        since = f"{step - watch.step:,} steps ({t - watch.time:.6g} s)"
+        message = (
+            f"the run makes no progress towards its stop condition{'s' * several}: {now}; the most done, {best}, was "
+            f"at step {watch.step} (t = {watch.time:.6g} s), and the {since} since have done no better; the walls' "
+            f"motion never brings {'any of them' if several else 'it'} about, so the run would never end: change the "
+            "walls' velocities or the stop condition"
+        )
+        try:
+            stop_outputs()
+        except (SoftgrainError, OSError) as again:
+            message += f"\nwriting the outputs of the last step ({step}) failed too: {again}"
+        else:
+            if checkpoint is not None:
+                where = f"(step {step}, t = {t:.6g} s)"
+                message += f"\nthe outputs and the state of its last step {where} are in {checkpoint}"
+        raise NoProgress(message)
+
+    def _now_text(self, column: str, fraction: float) -> str:
+        """A stop condition's present value and fraction done, as the message of NoProgress says them."""
+        unit = {"time": " s", "phi": "", "vertical_strain": ""}.get(column, " m")
+        value = self.measured(column)
+        if not (math.isfinite(value) and math.isfinite(fraction)):
+            return "not measured"
+        return f"now {value:.6g}{unit} ({100 * fraction:.3g} % of the way)"
 
     def _fail(
         self, error: SolverError, checkpoint, stop_outputs: Callable[[], None], dt: float, in_solver: bool = False

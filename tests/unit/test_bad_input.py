@@ -179,6 +179,18 @@ def _still_box(stop: dict) -> Callable[[dict], None]:
     return change
 
 
+def _moving_box(stop: dict, bottom: list, top: list, left: list = (0, 0)) -> Callable[[dict], None]:
+    """The base's grain in a box of four walls, the bottom, top and left ones moving at these
+    velocities (m/s), stopped by ``stop``."""
+
+    def change(raw: dict) -> None:
+        _still_box(stop)(raw)
+        for wall, velocity in zip(raw["wall"], (left, (0, 0), bottom, top)):
+            wall["velocity"] = list(velocity)
+
+    return change
+
+
 _PACK_LINE = "{pack}, line"
 
 SCENARIO_CASES: dict[str, Case] = {
@@ -256,6 +268,10 @@ SCENARIO_CASES: dict[str, Case] = {
     "packing fraction of a box no wall of which moves in": Case(
         _still_box({"phi": 0.9}), ("stop.phi = 0.9",),
         ("stop.phi = 0.9: is never reached: no wall of the box moves in",)),
+    "packing fraction of a box that gets no smaller": Case(  # the top moves in, the bottom away faster
+        _moving_box({"phi": 0.9}, bottom=(0, -0.5), top=(0, -0.1)), ("stop.phi = 0.9",),
+        ("stop.phi = 0.9: is never reached: the box gets no smaller (its width changes at +0 m/s, its height at "
+         "+0.4 m/s): a wall that moves in is outpaced by the wall opposite",)),
     "packing fraction without a box": Case(
         _set("stop", {"phi": 0.9}), ("stop.phi = 0.9",),
         ("needs four [[wall]]s with normals [1, 0], [-1, 0], [0, 1], [0, -1] (one each) bounding the box",)),
@@ -814,6 +830,118 @@ def test_the_base_scenario_is_valid(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["run", str(path), "-o", str(out), "-q", "--set", "time.end=2e-6"]) == 0
     assert (out / "series.csv").is_file() and (out / "checkpoint.h5").is_file()
+
+
+# --------------------------------------------------------------------------- runs that can never end
+
+#: A run towards stop.phi in a box that grows (the top wall moves in at 0.1 m/s, the bottom one
+#: away at 0.5 m/s): validation refuses it ("packing fraction of a box that gets no smaller").
+NEVER_ENDS = Case(lambda raw: (_moving_box({"phi": 0.9}, bottom=(0, -0.5), top=(0, -0.1))(raw),
+                               _set("output.every", 10)(raw)))
+
+
+@pytest.fixture
+def unseen_by_validation(monkeypatch):
+    """Validation's check of the walls' motion switched off (a scenario made in Python, or a stop
+    it cannot judge), and a window of 20 steps without progress instead of 10 000."""
+    from softgrain import stops
+
+    monkeypatch.setattr(config.checks, "_check_stop_reachable", lambda *args: [])
+    monkeypatch.setattr(stops, "STALL_STEPS", 20)
+
+
+def _no_progress_message(err: str, out: Path, step: int, since: int) -> None:
+    """``err`` is the one message of a run stopped for making no progress at ``step``, its best at
+    step ``since``: the condition, its value and fraction, the stretch, the checkpoint; no traceback."""
+    lines = [line for line in err.splitlines() if not line.startswith("softgrain: 1 grain")]
+    assert len(lines) == 2, err
+    assert re.fullmatch(
+        r"softgrain: the run makes no progress towards its stop condition: stop\.phi = 0\.9 is now 0\.\d+ "
+        rf"\(-0\.\d+ % of the way\); the most done, 0 %, was at step {since} \(t = [-\de.]+ s\), and the "
+        rf"{step - since} steps \([-\de.]+ s\) since have done no better; the walls' motion never brings it "
+        r"about, so the run would never end: change the walls' velocities or the stop condition", lines[0]), err
+    assert lines[1].startswith(f"the outputs and the state of its last step (step {step}, t = "), err
+    assert lines[1].endswith(f" s) are in {out / 'checkpoint.h5'}"), err
+    assert "Traceback" not in err
+
+
+def test_a_run_that_makes_no_progress_stops_with_its_outputs_written(tmp_path, capsys, unseen_by_validation):
+    """Issue 14: a stop condition that cannot be met ran forever, showing "-6450.0 %  ETA nan s".
+    The run stops once 20 steps (here) have done no better than step 0 and the walls' motion brings
+    no stop condition about: exit code 2, one message naming the condition, its value, how far it
+    is and for how long nothing moved; series.csv ends with the row of that step and the checkpoint
+    holds it; nothing outside the output directory is written; a restart stops again, at once,
+    appending one row."""
+    path, _ = _write_case(NEVER_ENDS, tmp_path)
+    out = tmp_path / "out"
+    before = _tree(tmp_path)
+    assert main(["run", str(path), "-o", str(out), "-q"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    _no_progress_message(captured.err, out, step=20, since=0)
+    series = read_series(out / "series.csv")
+    assert list(series["step"]) == [0, 10, 20] and series["phi"][-1] < series["phi"][0]
+    assert ckpt.read_checkpoint(out / "checkpoint.h5").step == 20
+    assert {k: v for k, v in _tree(tmp_path).items() if not k.startswith("out")} == before
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 2  # its best is still step 0's
+    _no_progress_message(capsys.readouterr().err, out, step=21, since=0)
+    assert list(read_series(out / "series.csv")["step"]) == [0, 10, 20, 21]
+    assert ckpt.read_checkpoint(out / "checkpoint.h5").step == 21
+
+
+def test_a_run_stopped_and_restarted_stops_for_no_progress_where_the_whole_run_does(tmp_path, unseen_by_validation):
+    """The best progress so far is in the checkpoint: a run stopped at step 15 and restarted stops
+    at step 20 too, with the outputs of the run done in one go."""
+    from softgrain.cli import run_in_directory
+    from softgrain.errors import NoProgress
+
+    scenario = load_scenario(_write_case(NEVER_ENDS, tmp_path)[0])
+    whole, parts = tmp_path / "whole", tmp_path / "parts"
+    for out in (whole, parts):
+        out.mkdir()
+        (out / "scenario.toml").write_text(scenario.to_toml())
+    with pytest.raises(NoProgress, match="the 20 steps"):
+        run_in_directory(Simulation(scenario), whole, quiet=True)
+    assert run_in_directory(Simulation(scenario), parts, quiet=True, stop_after_steps=15) == 0
+    with pytest.raises(NoProgress, match="the 20 steps"):
+        run_in_directory(Simulation.from_checkpoint(parts / "checkpoint.h5"), parts, quiet=True, resume=True)
+    assert (whole / "series.csv").read_bytes() == (parts / "series.csv").read_bytes()
+
+
+def _run_until(case: Case, tmp_path: Path, steps: int) -> Simulation:
+    """The case's scenario (validated) run for ``steps`` steps, with a window of 5 steps
+    without progress; it must not stop for making none."""
+    from softgrain import stops
+
+    sim = Simulation(load_scenario(_write_case(case, tmp_path)[0]))
+    old, stops.STALL_STEPS = stops.STALL_STEPS, 5
+    try:
+        assert sim.run(stop_after_steps=steps) is False  # stopped by stop_after_steps, not by NoProgress
+    finally:
+        stops.STALL_STEPS = old
+    return sim
+
+
+def test_a_slow_run_is_not_stopped_for_making_no_progress(tmp_path):
+    """The control: a wall at 1 nm/s, 2 mm of travel to go (63 years of simulated time): its
+    fraction done grows at every step, however little, so the run goes on."""
+    sim = _run_until(Case(_set("wall.1.velocity", [0, -1e-9])), tmp_path, 40)
+    assert sim.progress_watch.step == 40 and 0 < sim.progress() < 1e-10
+
+
+def test_a_run_with_an_end_time_is_not_stopped(tmp_path, unseen_by_validation):
+    """The control: the box of NEVER_ENDS with time.end as well, 40 steps with a window of 20:
+    t/end grows at every step, so the run goes on (to its end)."""
+    sim = Simulation(load_scenario(_write_case(NEVER_ENDS, tmp_path)[0], ["time.end=1"]))
+    assert sim.run(stop_after_steps=40) is False and sim.progress_watch.step == 40
+
+
+def test_a_box_that_grows_before_it_closes_is_not_stopped(tmp_path):
+    """The control: towards stop.phi, the top moving up faster than the left wall moves in makes
+    the box's area grow at first (the fraction done falls below 0 and stays there for 40 steps),
+    but the box's width shrinks, so its walls bring Φ about: the run goes on."""
+    sim = _run_until(Case(_moving_box({"phi": 0.9}, bottom=(0, 0), top=(0, 5.0), left=(0.1, 0))), tmp_path, 40)
+    assert sim.progress_watch.step == 0 and sim.fractions()[0] < 0 and sim.coming()
 
 
 # --------------------------------------------------------------------------- output directories

@@ -2,6 +2,7 @@
 
 import io
 import math
+import re
 from types import SimpleNamespace
 
 import pytest
@@ -11,17 +12,27 @@ from softgrain.observers import Progress
 from softgrain.simulation import Simulation
 
 
-def _line(done: float, pushes: dict[str, float]) -> str:
-    """One progress line of a stub run `done` finished, with walls of normal +y pushed by `pushes` (N/m)."""
+def _lines(done: list[float], pushes: dict[str, float]) -> list[str]:
+    """The progress lines of a stub run `done[k]` finished at its k-th line, with walls of normal +y
+    pushed by `pushes` (N/m)."""
     walls = [SimpleNamespace(name=name, normal=(0.0, 1.0)) for name in pushes]
-    sim = SimpleNamespace(retried=[], finished=lambda: False, progress=lambda: done, scenario=SimpleNamespace(walls=walls))
+    fractions = iter(done)
+    sim = SimpleNamespace(retried=[], finished=lambda: False, progress=lambda: next(fractions),
+                          scenario=SimpleNamespace(walls=walls))  # fmt: skip
     row = {"step": 0, "time": 0.0, "dt": 1e-6, "newton_iterations": 0, "contact_iterations": 0,
            "coordination_number": 0.0, "phi": float("nan")}  # fmt: skip
     for name, push in pushes.items():
         row[f"{name}_wall_force_x"], row[f"{name}_wall_force_y"] = 0.0, -push
     stream = io.StringIO()
-    Progress(0.0, stream)(sim, row)
-    return stream.getvalue()
+    progress = Progress(0.0, stream)
+    for _ in done:
+        progress(sim, row)
+    return stream.getvalue().splitlines()
+
+
+def _line(done: float, pushes: dict[str, float]) -> str:
+    """One progress line of a stub run `done` finished, with walls of normal +y pushed by `pushes` (N/m)."""
+    return _lines([done], pushes)[0]
 
 
 def test_the_first_line_has_no_negative_percentage_and_no_nan_eta():
@@ -29,6 +40,22 @@ def test_the_first_line_has_no_negative_percentage_and_no_nan_eta():
     line = _line(-1e-17, {"top": 0.0})
     assert "  0.0%" in line and "-0.0" not in line
     assert "ETA      – s" in line and "nan" not in line
+
+
+@pytest.mark.parametrize(
+    "done",
+    [[0.0, -64.5], [0.2, 0.1], [float("nan"), float("nan")], [0.0, float("nan")], [0.0, 5e-324], [-math.inf, 0.5]],
+    ids=["moving away", "going back", "NaN", "NaN later", "inf ETA", "-inf at first"],
+)
+def test_no_negative_percentage_and_no_nan_or_inf_eta(done):
+    """Issue 14: a run moving away from its stop showed "-6450.0 %  ETA nan s". Whatever the
+    fraction done (below 0, falling, NaN, a pace so slow that the ETA overflows), the percentage
+    is within [0, 100] and the ETA a number of seconds or "–"."""
+    for line in _lines(done, {"top": 1.0}):
+        percent, eta = re.search(r"  ([-\d.a-z]+)%  ETA (.*) s$", line).groups()
+        assert 0.0 <= float(percent) <= 100.0 and "-" not in percent, line
+        assert eta.strip() == "–" or float(eta) >= 0, line
+        assert "nan" not in line and "inf" not in line, line
 
 
 def test_round_off_wall_forces_show_as_zero():

@@ -169,7 +169,8 @@ def _check_stop_reachable(stop: StopConfig | None, walls: list[WallConfig]) -> l
     """Stop conditions that the walls' prescribed motion can never bring about: a run
     waiting for one would never end. The watched wall must move along its normal (its
     displacement is measured along it); stop.vertical_strain needs the box to get lower,
-    stop.phi some wall of the box to move in (the grains' volume only shrinks under load)."""
+    stop.phi the box's width or height to shrink (the grains' volume only shrinks under load; a
+    box that gets no smaller never reaches a Φ above its initial one)."""
     if stop is None:
         return []
     problems = []
@@ -188,8 +189,13 @@ def _check_stop_reachable(stop: StopConfig | None, walls: list[WallConfig]) -> l
     if stop.vertical_strain is not None and v[box.top, 1] - v[box.bottom, 1] >= 0:
         problems.append(("stop.vertical_strain", stop.vertical_strain,
                          "is never reached: the box's top and bottom walls do not approach each other"))  # fmt: skip
+    width_rate, height_rate = v[box.right, 0] - v[box.left, 0], v[box.top, 1] - v[box.bottom, 1]
     if stop.phi is not None and max(inward) <= 0:
         problems.append(("stop.phi", stop.phi, "is never reached: no wall of the box moves in"))
+    elif stop.phi is not None and width_rate >= 0 and height_rate >= 0:
+        rates = f"its width changes at {width_rate:+g} m/s, its height at {height_rate:+g} m/s"
+        problems.append(("stop.phi", stop.phi, f"is never reached: the box gets no smaller ({rates}): a wall that "
+                         "moves in is outpaced by the wall opposite"))  # fmt: skip
     return problems
 
 
