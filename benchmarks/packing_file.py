@@ -4,9 +4,12 @@ For each size, writes a packing file of N disks (diameters 0.9-1 mm, as `repr` f
 `softgrain pack` writes them) on a square lattice of pitch 1.2 mm, none overlapping, inside a box
 of four walls, and loads it (`load_scenario`) in a fresh process, twice: with one row moved behind
 the top wall (refused: every check runs, no grain is built), and valid (every check, then the
-Scenario's list of GrainConfig and labels). `solver.max_memory = 1e30` keeps the memory estimate
-from refusing the large ones. Prints the wall time, rows/s and the process's peak RSS (the
-interpreter and its imports, about 100 MB, included). Prints; asserts nothing.
+Scenario's grains as columns, `Grains`, and labels), and of the valid one also the resolved
+scenario's text (`Scenario.to_toml`, the `scenario.toml` and checkpoint text `softgrain run`
+writes before its first step). `solver.max_memory = 1e30` keeps the memory estimate from
+refusing the large ones. Prints the wall time, rows/s and the process's peak RSS (the
+interpreter and its imports, about 100 MB, included; the peak after to_toml is the process's
+over both). Prints; asserts nothing.
 
     .venv/bin/python benchmarks/packing_file.py [--sizes 10000 100000 1000000] [--dir /tmp/packing_bench]
 """
@@ -30,13 +33,20 @@ import json, resource, sys, time
 from softgrain.config import load_scenario
 from softgrain.errors import ScenarioError
 t = time.perf_counter()
+peak = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+toml_seconds = toml_peak = None
 try:
-    n, outcome = len(load_scenario(sys.argv[1]).grains), "loaded"
+    scenario = load_scenario(sys.argv[1])
+    n, outcome = len(scenario.grains), "loaded"
 except ScenarioError as e:
     n, outcome = 0, f"refused ({len(e.problems)} problem{'s' if len(e.problems) != 1 else ''})"
-seconds = time.perf_counter() - t
-print(json.dumps({"seconds": seconds, "outcome": outcome, "grains": n,
-                  "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+seconds, load_peak = time.perf_counter() - t, peak()
+if n:
+    t = time.perf_counter()
+    scenario.to_toml()
+    toml_seconds, toml_peak = time.perf_counter() - t, peak()
+print(json.dumps({"seconds": seconds, "outcome": outcome, "grains": n, "peak_mb": load_peak,
+                  "toml_seconds": toml_seconds, "toml_peak_mb": toml_peak}))
 """
 
 SCENARIO = """\
@@ -111,9 +121,11 @@ def main() -> None:
             t = time.perf_counter()
             out = subprocess.run([sys.executable, "-c", CHILD, path], capture_output=True, text=True, check=True)
             r = json.loads(out.stdout)
+            toml = "" if r["toml_seconds"] is None else (
+                f"; to_toml {r['toml_seconds']:.2f} s, peak {r['toml_peak_mb']:.0f} MB")  # fmt: skip
             print(f"{n:>9} {size / 1e6:>6.1f}MB {'bad' if bad else 'valid':>6} {r['outcome']:>20} "
                   f"{r['seconds']:>7.2f} {n / r['seconds']:>10,.0f} {r['peak_mb']:>6.0f} MB"
-                  f"  (process {time.perf_counter() - t:.1f} s)")
+                  f"  (process {time.perf_counter() - t:.1f} s{toml})")
 
 
 if __name__ == "__main__":

@@ -93,9 +93,10 @@ class Simulation:
         self.box = find_box(np.array([w.normal for w in scenario.walls]).reshape(-1, 2))
         self.initial_height = box_size(self.box, self.wall_points(0.0))[1] if self.box else float("nan")
         self.initial_grain_volume = float(np.sum(pts["vol0"]))
-        volumes = np.array([np.pi * g.diameter**2 / 4 for g in scenario.grains])
-        moduli = np.array([scenario.material(g.material).lam + 2 * scenario.material(g.material).mu
-                           for g in scenario.grains])  # fmt: skip
+        grains = scenario.grains
+        volumes = np.pi * grains.diameters**2 / 4
+        moduli = np.array([scenario.material(m).lam + 2 * scenario.material(m).mu for m in grains.material_names])
+        moduli = moduli[grains.materials]
         self.pwave_modulus = float(np.sum(volumes * moduli) / np.sum(volumes))
         self.columns = series_columns(scenario)
         #: The adaptive Δt (:mod:`softgrain.timestep`).
@@ -154,17 +155,21 @@ class Simulation:
             integrator=scenario.time.integrator,
             transfer=scenario.discretisation.transfer,
         )
-        d = scenario.discretisation
-        labels = scenario.grain_labels or [f"grain[{i}]" for i in range(len(scenario.grains))]
-        for g, label in zip(scenario.grains, labels):
-            m = scenario.material(g.material)
+        d, grains = scenario.discretisation, scenario.grains
+        materials = [scenario.material(name) for name in grains.material_names]
+        indices = [scenario.material_index(name) for name in grains.material_names]
+        columns = (grains.centers.tolist(), grains.diameters.tolist(), grains.materials.tolist(),
+                   grains.velocities.tolist(), grains.angular_velocities.tolist())  # fmt: skip
+        for i, (center, diameter, k, velocity, spin) in enumerate(zip(*columns)):
+            m = materials[k]
             try:
                 model.add_disk(
-                    g.center, g.diameter, d.point_layout, d.points_per_cell, m.density, g.velocity, m.model, m.lam,
-                    m.mu, material_id=scenario.material_index(g.material), angular_velocity=g.angular_velocity,
+                    tuple(center), diameter, d.point_layout, d.points_per_cell, m.density, tuple(velocity), m.model,
+                    m.lam, m.mu, material_id=indices[k], angular_velocity=spin,
                 )  # fmt: skip
             except ValueError as e:
-                raise ScenarioError([(label, g.diameter, f"cannot discretise this grain: {e}")]) from None
+                label = scenario.grain_labels[i] if scenario.grain_labels else f"grain[{i}]"
+                raise ScenarioError([(label, diameter, f"cannot discretise this grain: {e}")]) from None
         model.set_friction(scenario.friction_table())
         for w in scenario.walls:
             model.add_wall(w.name, w.point, w.normal, w.velocity, w.friction)

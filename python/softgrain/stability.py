@@ -110,14 +110,16 @@ def svk_instability(scenario, points: Callable[[], dict]) -> str | None:
     material points (``points()``, called only when the scenario has such a grain:
     ``Model.points()``, with ``grain_id``, ``F``, ``x``) have lost strong ellipticity or
     passed the law's limit point, joined; None when there is none."""
-    svk = [g for g, grain in enumerate(scenario.grains) if scenario.material(grain.material).model == SVK]
+    grains = scenario.grains
+    codes = [k for k, name in enumerate(grains.material_names) if scenario.material(name).model == SVK]
+    svk = np.flatnonzero(np.isin(grains.materials, codes)).tolist()
     if not svk:
         return None
     points = points()
     grain_id = np.asarray(points["grain_id"])
     sentences = []
     for g in svk:
-        m = scenario.material(scenario.grains[g].material)
+        m = scenario.material(grains.material_of(g))
         mine = np.flatnonzero(grain_id == g)
         if mine.size == 0:
             continue

@@ -9,6 +9,7 @@ import tomllib
 
 import numpy as np
 import pytest
+import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -466,6 +467,24 @@ def test_resolved_scenario_inlines_the_packing(raw, tmp_path):
     (tmp_path / "resolved.toml").write_text(text)
     again = load_scenario(tmp_path / "resolved.toml")
     assert again == s and len(again.grains) == 2 and again.packing is None
+
+
+def test_the_grains_are_written_as_tomli_w_writes_them(raw, tmp_path):
+    """Issue 14: the resolved scenario's [[grain]] tables are written by Grains.toml_tables (a
+    million in seconds, not a minute of tomli_w): the same text, to the byte, for grains of the
+    tables and of a packing file, of two materials, at round-off and extreme numbers."""
+    two_materials(raw)
+    raw["wall"][1]["point"] = [0.0, 1e3]
+    raw["grain"].append({"center": [-0.5, 0.1 + 0.2 + 1e-300], "diameter": 0.1 + 0.2, "material": "steel",
+                         "velocity": [-0.0, 5e-324], "angular_velocity": -1e22})  # fmt: skip
+    path = with_packing(tmp_path, raw, "x,y,diameter,material\n0.3,0.01,0.02,steel\n0.6,12.5,0.02,\n",
+                        material="rubber", velocity=[0, -1], angular_velocity=2.5)  # fmt: skip
+    s = load_scenario(path)
+    assert "".join(s._toml_pieces()) == tomli_w.dumps(s.to_dict())
+    assert load_scenario(tomllib.loads(s.to_toml())) == s
+    assert s.grains[-1] == GrainConfig(center=(0.6, 12.5), diameter=0.02, material="rubber", velocity=(0.0, -1.0),
+                                       angular_velocity=2.5)  # fmt: skip
+    assert s.grains[1:3] == list(s.grains)[1:3] and len(s.grains) == 4 and s.grains != s.grains[:3]
 
 
 def test_packing_alone_gives_the_grains(raw, tmp_path):

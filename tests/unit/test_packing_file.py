@@ -263,6 +263,28 @@ def edit_line(path, line: int, text: str) -> None:
     path.write_text("\n".join(lines))
 
 
+def test_the_rows_of_a_valid_file_stay_columns(tmp_path, monkeypatch):
+    """Issue 14: a million valid rows took 9 s and 1.1 GB to become one GrainConfig each, and
+    tomli_w a minute more to write them into scenario.toml. 2 × 10^4 rows load and write their
+    resolved scenario without one GrainConfig (Simulation reads the same columns); the grains are
+    the rows."""
+    pack = tmp_path / "pack.csv"
+    side = lattice_file(pack, 20_000)
+    path = box_scenario(tmp_path, side)
+
+    def no_object(*args, **kwargs):
+        raise AssertionError("a GrainConfig was made")
+
+    with monkeypatch.context() as m:
+        m.setattr(config.GrainConfig, "model_construct", no_object)
+        s = load_scenario(path)
+        text = s.to_toml()
+    rows = np.loadtxt(pack, delimiter=",", skiprows=1)
+    assert isinstance(s.grains, config.Grains) and len(s.grains) == 20_000
+    assert np.array_equal(s.grains.centers, rows[:, :2]) and np.array_equal(s.grains.diameters, rows[:, 2])
+    assert text.count("[[grain]]") == 20_000 and s.grains[7].center == tuple(rows[7, :2])
+
+
 def test_twenty_thousand_rows_with_one_bad_are_refused_with_its_message(tmp_path):
     """2 × 10^4 rows (more than one chunk of PACKING_CHUNK_CHARS; every check on arrays, the messages
     those of a small file): one grain behind the top wall, then one cell that is not a CSV number,

@@ -44,7 +44,7 @@ from .overrides import parse_override
 from .packing import (
     CSV_NUMBER, MAX_PACKING_CHARS, PACKING_CHUNK_CHARS, PACKING_COLUMNS, _csv_numbers, _packing_header, _read_packing,
 )  # fmt: skip
-from .scenario import Scenario
+from .scenario import Grains, Scenario
 from .schema import (
     _ARRAYS, _TABLES, CHOICES, MAX_GRID_CELLS, MEMORY_PER_POINT, TOUCH_TOL, DiscretisationConfig, FrictionConfig,
     GrainConfig, MaterialConfig, OutputConfig, PackingConfig, SolverConfig, StopConfig, TimeConfig, WallConfig,
@@ -56,6 +56,7 @@ __all__ = [
     "DiscretisationConfig",
     "FrictionConfig",
     "GrainConfig",
+    "Grains",
     "MaterialConfig",
     "OutputConfig",
     "PackingConfig",

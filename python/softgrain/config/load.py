@@ -14,7 +14,7 @@ from .checks import _cross_checks, _material_names
 from .messages import Problem, _capped, _check, _known_text
 from .overrides import _apply_override, _copy_tree, _override_list
 from .packing import _PackedRows, _read_packing
-from .scenario import Scenario
+from .scenario import Grains, Scenario, _Labels
 from .schema import _ARRAYS, _TABLES, _TopLevel, PackingConfig
 
 def load_scenario(source: str | os.PathLike | dict, overrides: Sequence[str] = ()) -> Scenario:
@@ -108,14 +108,13 @@ def _validate(raw: object, where: str | None) -> Scenario:
     problems += _cross_checks(raw, tables, arrays, packed)
     if problems:
         raise ScenarioError(_capped(problems), where)
-    labels = tuple(f"grain[{i}]" for i in range(len(arrays["grain"])))
     return Scenario(
         materials=arrays["material"],
-        grains=arrays["grain"] + (packed.grains() if packed else []),
+        grains=Grains.of(arrays["grain"], packed),
         walls=arrays["wall"],
         gravity=top.gravity,
         frictions=arrays["friction"],
-        grain_labels=labels + (packed.labels() if packed else ()),
+        grain_labels=_Labels(len(arrays["grain"]), packed),
         packing=packing,
         packed_grains=len(packed.diameters) if packed else 0,
         **tables,

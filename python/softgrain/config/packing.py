@@ -51,11 +51,10 @@ class _PackedRows:
         return tuple(f"{self.path}:{line}" for line in self.lines.tolist())
 
     def grains(self) -> list[GrainConfig]:
-        """The rows as grains (built once the scenario is valid: a million take about 9 s and 1.2 GB)."""
-        names = [self.names[m] for m in range(len(self.names))]
+        """The rows as grains (a Scenario keeps them as columns: :class:`~softgrain.config.scenario.Grains`)."""
         v, w, construct = self.velocity, self.angular_velocity, GrainConfig.model_construct
         return [
-            construct(center=(x, y), diameter=d, material=names[m], velocity=v, angular_velocity=w)  # checked
+            construct(center=(x, y), diameter=d, material=self.names[m], velocity=v, angular_velocity=w)  # checked
             for (x, y), d, m in zip(self.centers.tolist(), self.diameters.tolist(), self.materials.tolist())
         ]
 
