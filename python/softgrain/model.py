@@ -62,6 +62,10 @@ class ModelInterface(Protocol):
         """The sum of the grains' volumes, in grain order (m² per unit thickness)."""
         ...
 
+    def grain_centers(self) -> np.ndarray:
+        """Each grain's centre of mass, (n, 2) m."""
+        ...
+
     def wall_displacements(self) -> list[float]:
         """Each wall's displacement along its inward normal since t = 0 (m)."""
         ...

@@ -27,18 +27,6 @@ CONTACT_COLUMNS = [
 ]  # fmt: skip
 
 
-def grain_centers(points: Mapping[str, np.ndarray], n_grains: int) -> np.ndarray:
-    """Centre of mass of each grain (n_grains, 2), m, from ``Model.points()`` (``x``, ``mass``, ``grain_id``)."""
-    ids = np.asarray(points["grain_id"], dtype=np.int64)
-    mass = np.asarray(points["mass"], dtype=float)
-    x = np.asarray(points["x"], dtype=float).reshape(-1, 2)
-    total = np.bincount(ids, weights=mass, minlength=n_grains)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.stack(
-            [np.bincount(ids, weights=mass * x[:, k], minlength=n_grains) / total for k in range(2)], axis=1
-        )
-
-
 def contact_pairs(contacts: Mapping[str, np.ndarray], centers: np.ndarray) -> dict[str, np.ndarray]:
     """One entry per contact pair, from the nodes of ``Model.contacts()``.
 

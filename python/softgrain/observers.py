@@ -17,7 +17,7 @@ import numpy as np
 
 from .errors import OutputError
 from .io import PvdSeries, SeriesWriter, write_points_vtu, write_table_csv
-from .network import CONTACT_COLUMNS, contact_pairs, contact_rows, grain_centers
+from .network import CONTACT_COLUMNS, contact_pairs, contact_rows
 
 
 def frame_due(sim, step: int, vtk_every: int) -> bool:
@@ -180,8 +180,7 @@ class ContactNetwork:
             self.write(sim, step)
 
     def write(self, sim, step: int) -> None:
-        centers = grain_centers(sim.model.points(), len(sim.scenario.grains))
-        pairs = contact_pairs(sim.model.contacts(), centers)
+        pairs = contact_pairs(sim.model.contacts(), sim.model.grain_centers())
         rows = contact_rows(pairs, step, sim.model.time, [w.name for w in sim.scenario.walls])
         write_table_csv(self.dir / f"contacts_{step:08d}.csv", CONTACT_COLUMNS, rows)
         self.last_step = step

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from softgrain.network import CONTACT_COLUMNS, contact_pairs, contact_rows, grain_centers
+from softgrain.network import CONTACT_COLUMNS, contact_pairs, contact_rows
 
 
 def hand_made() -> dict:
@@ -89,13 +89,6 @@ def test_no_contact():
     assert all(len(v) == 0 for v in p.values())
     assert p["force"].shape == (0, 2) and p["branch"].shape == (0, 2)
     assert contact_rows(p, 0, 0.0, ["w"]) == []
-
-
-def test_grain_centers_are_mass_weighted():
-    points = {
-        "grain_id": np.array([0, 0, 1]), "mass": np.array([1.0, 3.0, 2.0]), "x": np.array([[0, 0], [4, 8], [1, 1]])
-    }
-    np.testing.assert_allclose(grain_centers(points, 2), [[3.0, 6.0], [1.0, 1.0]])
 
 
 def test_rows_follow_the_columns():

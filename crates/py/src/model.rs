@@ -325,6 +325,13 @@ impl PyModel {
         self.model.grains.iter().map(Grain::volume).collect()
     }
 
+    /// Each grain's centre of mass (n, 2) m, `Grain::center` (NaN for another
+    /// rank's grains, whose points are not here).
+    fn grain_centers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let xs: Vec<f64> = self.model.grains.iter().flat_map(|g| <[f64; 2]>::from(g.center())).collect();
+        array2(py, xs, 2)
+    }
+
     /// Displacement of each wall along its inward normal since t = 0 (m).
     fn wall_displacements(&self) -> Vec<f64> {
         self.model.walls.iter().map(|w| w.displacement(self.model.time)).collect()

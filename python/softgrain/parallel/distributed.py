@@ -158,14 +158,16 @@ class DistributedModel:
 
     # -- global answers ----------------------------------------------------
     def _fetch(self) -> None:
-        """Gather the points, the contacts and the grain volumes of every rank (one allgather)."""
+        """Gather the points, the contacts, the grain volumes and the grain centres of every rank
+        (one allgather)."""
         if "points" in self._cache:
             return
         n = self.native
-        parts = self.comm.gather_objects((n.points(), n.contacts(), n.grain_volumes()))
-        self._cache["points"] = _merge_by_key([p for p, _, _ in parts], "grain_id")
-        self._cache["contacts"] = _merge_by_key([c for _, c, _ in parts], "alpha")
-        self._cache["volumes"] = self._from_owners([v for _, _, v in parts])
+        parts = self.comm.gather_objects((n.points(), n.contacts(), n.grain_volumes(), n.grain_centers()))
+        self._cache["points"] = _merge_by_key([p for p, _, _, _ in parts], "grain_id")
+        self._cache["contacts"] = _merge_by_key([c for _, c, _, _ in parts], "alpha")
+        self._cache["volumes"] = self._from_owners([v for _, _, v, _ in parts])
+        self._cache["centers"] = np.array([parts[r][3][g] for g, r in enumerate(self.owner)]).reshape(-1, 2)
 
     def _from_owners(self, per_rank: list[list[float]]) -> list[float]:
         return [float(per_rank[r][g]) for g, r in enumerate(self.owner)]
@@ -193,6 +195,13 @@ class DistributedModel:
         if "volumes" not in self._cache:
             self._cache["volumes"] = self._from_owners(self.comm.gather_objects(list(self.native.grain_volumes())))
         return list(self._cache["volumes"])
+
+    def grain_centers(self) -> np.ndarray:
+        """Each grain's centre of mass (n, 2) m, from its owner (`Grain::center`)."""
+        if not self.partitioned:
+            return self.native.grain_centers()
+        self._fetch()
+        return self._cache["centers"].copy()
 
     def grain_volume(self) -> float:
         """Σ of the grains' volumes in grain order, one addition after the other: the sum the
