@@ -3,10 +3,10 @@
 A checkpoint holds the *global* state of a run, independent of how it was
 computed (one process now, several MPI ranks later: they gather on writing
 and share out on reading; the file does not record a rank count). Format
-version 1, as HDF5 paths (``@`` marks an attribute)::
+version 3, as HDF5 paths (``@`` marks an attribute)::
 
     /@format              "softgrain-checkpoint"
-    /@format_version      1
+    /@format_version      3
     /@softgrain_version   the version that wrote it
     /@layout              "global": every array holds all grains, in grain order
     /@step, /@time        the step count and time (s) of the state (as in model/)
@@ -19,11 +19,13 @@ version 1, as HDF5 paths (``@`` marks an attribute)::
                              FLIP). Absent in checkpoints of softgrain before APIC, whose
                              runs were all FLIP: read as zero
     /model/F                 (N, 3, 3) float64: deformation gradients
-    /model/contacts          (M, 16) float64: the last step's contact nodes (the warm
+    /model/contacts          (M, 17) float64: the last step's contact nodes (the warm
                              start), one record a row; @fields names the columns
                              (CONTACT_FIELDS, the core's record: crates/core/src/state.rs).
-                             Format version 1 had no ``point`` column (no contact was
-                             held at a point then): read as −1
+                             Format version 2 had no ``point_grain`` column (a point
+                             contact was a wall's, at a point of α then): read as α
+                             where ``point`` is not −1, else −1. Format version 1 had
+                             neither (no contact was held at a point then): both read as −1
     /reference/initial_positions (N, 2), /reference/mass (N,): the model the scenario
                              builds at t = 0 (the ``displacement`` field's origin; and a
                              check that the scenario still builds the same points)
@@ -65,9 +67,10 @@ from .errors import CheckpointError, OutputError, ScenarioError
 from .io import _atomic_path
 
 FORMAT = "softgrain-checkpoint"
-FORMAT_VERSION = 2
-#: The versions this softgrain reads: 1 is 2's without the contacts' ``point`` column.
-READS = (1, 2)
+FORMAT_VERSION = 3
+#: The versions this softgrain reads: 2 is 3's without the contacts' ``point_grain`` column,
+#: 1 is 2's without their ``point`` column.
+READS = (1, 2, 3)
 
 #: Columns of ``/model/contacts``: the core's contact record (``crates/core/src/state.rs``).
 CONTACT_FIELDS = tuple(_native.contact_fields())
@@ -76,7 +79,7 @@ CONTACT_FIELDS = tuple(_native.contact_fields())
 REPORT_COUNTS = ("newton_iterations", "contact_iterations", "active_contact_nodes", "active_contacts", "grain_contacts")
 
 RANDOM_NOTE = (
-    "softgrain draws no random numbers (format version 2): nothing to restore. "
+    "softgrain draws no random numbers (format version 3): nothing to restore. "
     "A later version that does stores its generator state in this group."
 )
 
@@ -274,6 +277,18 @@ def _require(tree: dict, path: Path, key: str, kind: type | tuple) -> Any:
     return value
 
 
+def _contacts_of_version(version: int, contacts: np.ndarray) -> np.ndarray:
+    """The contact records of a checkpoint of format ``version`` with the columns of
+    :data:`CONTACT_FIELDS` (a table of another width is left for the shape check)."""
+    missing = {1: 2, 2: 1}.get(version, 0)
+    if not missing or contacts.ndim != 2 or contacts.shape[1] != len(CONTACT_FIELDS) - missing:
+        return contacts
+    if version == 1:  # no point contacts then
+        contacts = np.column_stack([contacts, np.full(len(contacts), -1.0)])
+    point, alpha = contacts[:, CONTACT_FIELDS.index("point")], contacts[:, CONTACT_FIELDS.index("alpha")]
+    return np.column_stack([contacts, np.where(point == -1.0, -1.0, alpha)])  # a wall's points were α's
+
+
 def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
     """Read and check a checkpoint: an HDF5 file, a softgrain checkpoint of a format
     version in :data:`READS`, its checksum, every entry present with consistent shapes, and a valid scenario.
@@ -330,8 +345,7 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
             f"expected ({n}, 2, 2) float64"
         )
     contacts = np.asarray(_require(tree, path, "model/contacts", num), dtype=np.float64)
-    if int(version) == 1 and contacts.ndim == 2 and contacts.shape[1] == len(CONTACT_FIELDS) - 1:
-        contacts = np.column_stack([contacts, np.full(len(contacts), -1.0)])  # no point contacts then
+    contacts = _contacts_of_version(int(version), contacts)
     if contacts.ndim != 2 or contacts.shape[1] != len(CONTACT_FIELDS):
         raise CheckpointError(
             f"checkpoint {path}: malformed: 'model/contacts' has shape {contacts.shape}, "

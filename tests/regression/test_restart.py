@@ -112,16 +112,21 @@ def test_an_apic_run_restarts_bit_for_bit(tmp_path):
 
 
 def test_a_run_with_point_contacts_restarts_bit_for_bit(tmp_path):
-    """A wall contact held at a material point is warm-started under its point's key: the
-    checkpoint holds the point, and a run stopped at step 50 continues to the files and
-    state of the run in one go."""
+    """A contact held at a material point is warm-started under its point's key (grain and
+    point): the checkpoint holds both, for the walls' contacts and for the pairs', whose
+    points are α's or β's (both carry forces at step 60), and a run stopped there continues
+    to the files and state of the run in one go."""
     point = ("solver.contact_detection=point", "time.end=0.01")
     reference, ref_out = start(tmp_path / "one_go", point)
     assert run_in_directory(reference, ref_out, quiet=True) == 0
     sim, out = start(tmp_path / "out", point)
-    assert run_in_directory(sim, out, quiet=True, stop_after_steps=50) == 0
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=60) == 0
     contacts = read_checkpoint(out / "checkpoint.h5").state["contacts"]
-    assert np.any(contacts[:, CONTACT_FIELDS.index("point")] >= 0)
+    column = {name: contacts[:, CONTACT_FIELDS.index(name)] for name in CONTACT_FIELDS}
+    at_point, of_pair = column["point"] >= 0, column["beta_kind"] == 0
+    assert np.any(at_point & ~of_pair), "a wall holds a point"
+    for grain in ("alpha", "beta"):
+        assert np.any(at_point & of_pair & (column["point_grain"] == column[grain])), f"a pair holds {grain}'s point"
     again = Simulation.from_checkpoint(out / "checkpoint.h5")
     assert run_in_directory(again, out, quiet=True, resume=True) == 0
     assert files(out) == files(ref_out)

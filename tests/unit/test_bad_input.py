@@ -972,8 +972,8 @@ CHECKPOINT_CASES: dict[str, FileCase] = {
     "checkpoint with a changed byte": FileCase(  # test_checkpoint.py::test_a_changed_byte_in_the_data_is_found
         _checkpoint_from(_flip_in_x), _restored("run"), CheckpointError, (_CK + "checksum mismatch",)),
     "checkpoint of another format version": FileCase(  # test_checkpoint.py::test_another_format_version
-        _checkpoint_from(_rewritten(lambda t: t.update({"@format_version": 3}))), _restored("run"), CheckpointError,
-        (_CK + "format version 3",)),
+        _checkpoint_from(_rewritten(lambda t: t.update({"@format_version": 4}))), _restored("run"), CheckpointError,
+        (_CK + "format version 4",)),
     "checkpoint missing an entry": FileCase(  # test_checkpoint.py::test_a_missing_entry
         _checkpoint_from(_rewritten(lambda t: t.pop("model/v"))), _restored("run"), CheckpointError,
         (_CK + "malformed: 'model/v' is missing",)),

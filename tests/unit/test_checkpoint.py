@@ -88,32 +88,64 @@ def test_the_file_documents_itself(good):
         assert "[[grain]]" in f["scenario"].asstr()[()]
 
 
-def test_the_contact_columns_are_those_of_format_version_2():
+def test_the_contact_columns_are_those_of_format_version_3():
     """The columns come from the core's contact record (``_native.contact_fields()``); the
-    checkpoints of format version 2 hold these, so a change to the record is a new format
+    checkpoints of format version 3 hold these, so a change to the record is a new format
     version (and a reader of the older columns)."""
-    assert ckpt.FORMAT_VERSION == 2 and ckpt.READS == (1, 2)
+    assert ckpt.FORMAT_VERSION == 3 and ckpt.READS == (1, 2, 3)
     assert ckpt.CONTACT_FIELDS == (
         "alpha", "alpha_node", "beta_kind", "beta", "beta_node", "node_i", "node_j", "normal_x", "normal_y",
-        "tangent_x", "tangent_y", "reduced_mass", "friction", "f_n", "f_t", "point",
+        "tangent_x", "tangent_y", "reduced_mass", "friction", "f_n", "f_t", "point", "point_grain",
     )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def good_at_points(tmp_path_factory) -> Path:
+    """A checkpoint of the test-sized §6.1 grain held at material points by the walls."""
+    path = tmp_path_factory.mktemp("ck") / "checkpoint.h5"
+    sim = Simulation(load_scenario(DEMO, [*SMALL, "solver.contact_detection=point"]))
+    assert sim.run(checkpoint=path, stop_after_steps=STEPS) is False
+    return path
+
+
+def as_version(version: int):
+    """The change of a version-3 tree into one of ``version``: fewer contact columns."""
+    keep = len(ckpt.CONTACT_FIELDS) - {1: 2, 2: 1}[version]
+
+    def change(tree):
+        tree["@format_version"] = version
+        tree["model/contacts"] = tree["model/contacts"][:, :keep]
+        tree["model/contacts@fields"] = ",".join(ckpt.CONTACT_FIELDS[:keep])
+
+    return change
 
 
 def test_a_checkpoint_of_format_version_1_continues_as_written(good, tmp_path):
     """Version 1 had no ``point`` column (every contact was at a node): its contacts read
-    as node contacts, and the run continues to the state the version-2 checkpoint gives."""
-
-    def as_version_1(tree):
-        tree["@format_version"] = 1
-        tree["model/contacts"] = tree["model/contacts"][:, :-1]
-        tree["model/contacts@fields"] = ",".join(ckpt.CONTACT_FIELDS[:-1])
-
+    as node contacts, and the run continues to the state the version-3 checkpoint gives."""
     path, _ = good
-    old = rewrite(path, tmp_path / "v1.h5", as_version_1)
+    old = rewrite(path, tmp_path / "v1.h5", as_version(1))
     contacts = ckpt.read_checkpoint(old).state["contacts"]
-    assert len(contacts) and np.all(contacts[:, -1] == -1)
+    assert len(contacts) and np.all(contacts[:, -2:] == -1)
     assert np.array_equal(contacts, ckpt.read_checkpoint(path).state["contacts"])
     runs = [Simulation.from_checkpoint(p) for p in (path, old)]
+    for sim in runs:
+        sim.run(stop_after_steps=3)
+    assert [s.model.state()["x"].tobytes() for s in runs] == [runs[0].model.state()["x"].tobytes()] * 2
+
+
+def test_a_checkpoint_of_format_version_2_continues_as_written(good_at_points, tmp_path):
+    """Version 2 had no ``point_grain`` column: its point contacts were the walls', at points
+    of α, so they read as α's, and the run continues to the state the version-3 checkpoint
+    gives, bit for bit."""
+    old = rewrite(good_at_points, tmp_path / "v2.h5", as_version(2))
+    contacts = ckpt.read_checkpoint(old).state["contacts"]
+    point = contacts[:, ckpt.CONTACT_FIELDS.index("point")]
+    assert np.any(point >= 0), "the walls hold the grain at points"
+    assert np.array_equal(contacts, ckpt.read_checkpoint(good_at_points).state["contacts"])
+    column = contacts[:, ckpt.CONTACT_FIELDS.index("point_grain")]
+    assert np.array_equal(column, np.where(point >= 0, contacts[:, ckpt.CONTACT_FIELDS.index("alpha")], -1))
+    runs = [Simulation.from_checkpoint(p) for p in (good_at_points, old)]
     for sim in runs:
         sim.run(stop_after_steps=3)
     assert [s.model.state()["x"].tobytes() for s in runs] == [runs[0].model.state()["x"].tobytes()] * 2
@@ -195,9 +227,9 @@ def test_an_hdf5_file_that_is_no_checkpoint(tmp_path):
 
 
 def test_another_format_version(good, tmp_path):
-    path = rewrite(good[0], tmp_path / "v3.h5", lambda t: t.update({"@format_version": 3}))
+    path = rewrite(good[0], tmp_path / "v4.h5", lambda t: t.update({"@format_version": 4}))
     message = error(path)
-    assert "format version 3" in message and "reads format versions 1, 2 only" in message
+    assert "format version 4" in message and "reads format versions 1, 2, 3 only" in message
 
 
 def test_a_missing_entry(good, tmp_path):
@@ -253,23 +285,28 @@ def test_another_number_of_grains(good, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "column, value, expected",
+    "edits, expected",
     [
-        ("beta_kind", 2.0, "corrupt contact record: row 0 has beta_kind = 2"),
-        ("alpha_node", 0.5, "corrupt contact record: row 0 has alpha_node = 0.5"),
-        ("beta_node", 3.0, "corrupt contact record: row 0 has beta_node = 3"),  # a wall's contact with a node
-        ("f_n", np.nan, "corrupt contact record: row 0 has f_n = NaN"),
-        ("beta", 7.0, "the checkpoint's contacts name grains, walls or points the scenario does not have"),
-        ("point", 1e6, "the checkpoint's contacts name grains, walls or points the scenario does not have"),
-        ("point", -0.5, "corrupt contact record: row 0 has point = -0.5"),
+        ({"beta_kind": 2.0}, "corrupt contact record: row 0 has beta_kind = 2"),
+        ({"alpha_node": 0.5}, "corrupt contact record: row 0 has alpha_node = 0.5"),
+        ({"beta_node": 3.0}, "corrupt contact record: row 0 has beta_node = 3"),  # a wall's contact with a node
+        ({"f_n": np.nan}, "corrupt contact record: row 0 has f_n = NaN"),
+        ({"beta": 7.0}, "the checkpoint's contacts name grains, walls or points the scenario does not have"),
+        ({"point": 1e6, "point_grain": 0.0},
+         "the checkpoint's contacts name grains, walls or points the scenario does not have"),
+        ({"point": -0.5, "point_grain": 0.0}, "corrupt contact record: row 0 has point = -0.5"),
+        ({"point": 3.0}, "corrupt contact record: row 0 has point_grain = -1"),  # a point without its grain
+        ({"point": 3.0, "point_grain": 1.0}, "corrupt contact record: row 0 has point_grain = 1"),  # not α's
     ],
-    ids=["beta_kind", "alpha_node", "beta_node", "f_n", "wall", "point", "point_not_whole"],
-)
-def test_a_corrupt_contact_record(good, tmp_path, column, value, expected):
+    ids=["beta_kind", "alpha_node", "beta_node", "f_n", "wall", "point", "point_not_whole", "point_without_grain",
+         "point_of_another_grain"],
+)  # fmt: skip
+def test_a_corrupt_contact_record(good, tmp_path, edits, expected):
     """The checkpoint's contacts (one, with the bottom wall) edited, its checksum updated."""
 
     def corrupt(tree):
-        tree["model/contacts"][0, ckpt.CONTACT_FIELDS.index(column)] = value
+        for column, value in edits.items():
+            tree["model/contacts"][0, ckpt.CONTACT_FIELDS.index(column)] = value
 
     path = rewrite(good[0], tmp_path / "contacts.h5", corrupt)
     message = error(path)

@@ -59,11 +59,16 @@ pub struct Stencil {
     pub grad: [Vec2; MAX_STENCIL],
 }
 
+/// The k-th node of a stencil of `len` nodes from `lowest`, in x-fastest order.
+pub fn stencil_node(lowest: NodeIndex, len: usize, k: usize) -> NodeIndex {
+    let w = if len == 4 { 2 } else { 3 };
+    [lowest[0] + (k % w) as i64, lowest[1] + (k / w) as i64]
+}
+
 impl Stencil {
     /// The k-th node, in x-fastest order from the lowest.
     pub fn node(&self, k: usize) -> NodeIndex {
-        let w = if self.len == 4 { 2 } else { 3 };
-        [self.lowest[0] + (k % w) as i64, self.lowest[1] + (k / w) as i64]
+        stencil_node(self.lowest, self.len, k)
     }
 
     /// The highest node (the last).

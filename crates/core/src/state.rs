@@ -9,7 +9,7 @@ use std::fmt;
 
 use nalgebra::SMatrix;
 
-use crate::contact::{Body, ContactNode, PointContact};
+use crate::contact::{Body, ContactNode, PointContact, Weights};
 use crate::grid::{Mat2, Vec2};
 use crate::material::Tensor2;
 use crate::step::Model;
@@ -17,10 +17,11 @@ use crate::step::Model;
 /// The columns of a `ContactRecord`, in order: α and its active node; β's
 /// kind (`GRAIN` or `WALL`), index and active node (−1 for a wall); the
 /// common-grid node (i, j); n; t; m*; μ_f; f_n; f_t; a point contact's
-/// material point (−1 for a node contact; its gap is not kept, since the next
-/// step detects its contacts again and only warm-starts their forces)
-/// (`ContactNode`'s fields).
-pub const CONTACT_FIELDS: [&str; 16] = [
+/// material point and its grain (α or β; −1 and −1 for a node contact; its
+/// gap and weights are not kept, since the next step detects its contacts
+/// again and only warm-starts their forces, and `Model::restore` puts back
+/// its position from the point's) (`ContactNode`'s fields).
+pub const CONTACT_FIELDS: [&str; 17] = [
     "alpha",
     "alpha_node",
     "beta_kind",
@@ -37,6 +38,7 @@ pub const CONTACT_FIELDS: [&str; 16] = [
     "f_n",
     "f_t",
     "point",
+    "point_grain",
 ];
 
 /// `beta_kind` of a contact with a grain and with a wall.
@@ -72,6 +74,7 @@ impl From<&ContactNode> for ContactRecord {
             c.f_n,
             c.f_t,
             c.point.map_or(-1.0, |p| p.point as f64),
+            c.point.map_or(-1.0, |p| p.grain as f64),
         ])
     }
 }
@@ -104,9 +107,17 @@ impl ContactRecord {
         if let Some(field) = (7..15).find(|&k| !r[k].is_finite()) {
             return Err(corrupt(field));
         }
-        let point = match r[15] {
-            -1.0 => None,
-            _ => Some(PointContact { point: index(15)?, gap: 0.0 }),
+        let point = match (r[15], r[16]) {
+            (-1.0, -1.0) => None,
+            (-1.0, _) => return Err(corrupt(16)),
+            _ => {
+                let (point, grain) = (index(15)?, index(16)?);
+                if grain != alpha && Some(grain) != beta_grain(beta) {
+                    return Err(corrupt(16));
+                }
+                let (x, alpha, beta) = (Vec2::zeros(), Weights::NONE, Weights::NONE);
+                Some(PointContact { grain, point, gap: 0.0, x, alpha, beta })
+            }
         };
         Ok(ContactNode {
             alpha,
@@ -122,6 +133,14 @@ impl ContactRecord {
             f_t: r[14],
             point,
         })
+    }
+}
+
+/// β's index if it is a grain.
+fn beta_grain(beta: Body) -> Option<usize> {
+    match beta {
+        Body::Grain(b) => Some(b),
+        Body::Wall(_) => None,
     }
 }
 
@@ -234,6 +253,9 @@ impl Model {
             }
         }
         self.contacts = contacts;
+        for p in self.contacts.iter_mut().filter_map(|c| c.point.as_mut()) {
+            p.x = self.grains[p.grain].points.x[p.point];
+        }
         self.time = state.time;
         self.step = state.step;
         Ok(())
@@ -248,7 +270,7 @@ impl Model {
                     Body::Grain(b) => b < grains,
                     Body::Wall(w) => w < walls,
                 }
-                && c.point.is_none_or(|p| p.point < self.grains[c.alpha].points.len())
+                && c.point.is_none_or(|p| p.point < self.grains[p.grain].points.len())
         };
         let nodes: Vec<ContactNode> =
             records.iter().enumerate().map(|(row, r)| r.node(row)).collect::<Result<_, _>>()?;
@@ -297,8 +319,13 @@ mod tests {
                 p.f[i] = Tensor2::new(1.01, 2e-3 * s, 0.0, -1e-3, 0.99, 0.0, 0.0, 0.0, 1.0);
             }
         }
-        let at_point = ContactNode { point: Some(PointContact { point: 7, gap: 0.0 }), ..contact(Body::Wall(0), None) };
-        m.contacts = vec![contact(Body::Grain(1), Some(9)), contact(Body::Wall(0), None), at_point];
+        let at_point = |grain: usize, beta: Body, beta_node: Option<usize>| {
+            let x = m.grains[grain].points.x[7];
+            let point = PointContact { grain, point: 7, gap: 0.0, x, alpha: Weights::NONE, beta: Weights::NONE };
+            ContactNode { point: Some(point), ..contact(beta, beta_node) }
+        };
+        let (on_wall, of_beta) = (at_point(0, Body::Wall(0), None), at_point(1, Body::Grain(1), Some(9)));
+        m.contacts = vec![contact(Body::Grain(1), Some(9)), of_beta, contact(Body::Wall(0), None), on_wall];
         (m.time, m.step) = (1.25e-4, 125);
         m
     }
@@ -318,8 +345,18 @@ mod tests {
     #[test]
     fn a_contact_node_round_trips_through_its_record() {
         let column = |name: &str| CONTACT_FIELDS.iter().position(|f| *f == name).unwrap();
-        let at_point = ContactNode { point: Some(PointContact { point: 7, gap: 0.0 }), ..contact(Body::Wall(1), None) };
-        for c in [contact(Body::Grain(5), Some(9)), contact(Body::Wall(1), None), at_point] {
+        let at_point = |grain: usize, beta: Body, beta_node: Option<usize>| {
+            let point =
+                PointContact { grain, point: 7, gap: 0.0, x: Vec2::zeros(), alpha: Weights::NONE, beta: Weights::NONE };
+            ContactNode { point: Some(point), ..contact(beta, beta_node) }
+        };
+        for c in [
+            contact(Body::Grain(5), Some(9)),
+            contact(Body::Wall(1), None),
+            at_point(0, Body::Wall(1), None),
+            at_point(0, Body::Grain(5), Some(9)),
+            at_point(5, Body::Grain(5), Some(9)),
+        ] {
             let r = ContactRecord::from(&c).0;
             let (kind, beta, beta_node) = match c.beta {
                 Body::Grain(b) => (GRAIN, b as f64, c.beta_node.unwrap() as f64),
@@ -342,6 +379,7 @@ mod tests {
                 ("f_n", 12.25),
                 ("f_t", -0.125),
                 ("point", c.point.map_or(-1.0, |p| p.point as f64)),
+                ("point_grain", c.point.map_or(-1.0, |p| p.grain as f64)),
             ];
             assert_eq!(expected.len(), CONTACT_FIELDS.len());
             for (name, value) in expected {
@@ -388,7 +426,7 @@ mod tests {
         m.contacts.push(ContactNode { alpha: 1, beta: Body::Grain(0), ..contact(Body::Grain(0), Some(4)) });
         let state = m.state();
         assert_eq!(state.points_per_grain[1], 0);
-        let own: Vec<ContactRecord> = m.contacts[..3].iter().map(ContactRecord::from).collect();
+        let own: Vec<ContactRecord> = m.contacts[..4].iter().map(ContactRecord::from).collect();
         assert_eq!(state.contacts, own);
     }
 
@@ -416,8 +454,8 @@ mod tests {
         ] {
             assert_eq!(e, StateError::ArraySizes);
         }
-        assert_eq!(ContactRecord::rows(&[0.0; 17]), Err(StateError::ArraySizes));
-        assert_eq!(ContactRecord::rows(&[0.0; 32]).unwrap().len(), 2);
+        assert_eq!(ContactRecord::rows(&[0.0; 18]), Err(StateError::ArraySizes));
+        assert_eq!(ContactRecord::rows(&[0.0; 34]).unwrap().len(), 2);
         assert_eq!(
             StateError::ArraySizes.to_string(),
             "the checkpoint's arrays do not match its point and contact counts"
@@ -427,19 +465,23 @@ mod tests {
     /// A record that no contact node writes names its row, field and value.
     #[test]
     fn corrupt_contact_records_are_refused() {
-        let cases: [(usize, usize, f64); 12] = [
+        let cases: [(usize, usize, f64); 16] = [
             (0, 0, -1.0),     // α negative
             (0, 1, 2.5),      // α's node not whole
             (0, 2, 2.0),      // β neither grain nor wall
             (1, 3, f64::NAN), // β's index not a number
             (0, 4, -1.0),     // a grain β without its node
-            (1, 4, 3.0),      // a wall β with a node
+            (2, 4, 3.0),      // a wall β with a node
             (0, 5, 0.5),      // the grid node not whole
             (1, 6, f64::INFINITY),
             (0, 8, f64::NAN),  // the normal
             (1, 13, f64::NAN), // f_n
-            (2, 15, -2.0),     // the point negative
-            (2, 15, 1.5),      // the point not whole
+            (3, 15, -2.0),     // the point negative
+            (3, 15, 1.5),      // the point not whole
+            (0, 16, 0.0),      // a node contact with a point's grain
+            (1, 16, -1.0),     // a point without its grain
+            (1, 16, 2.0),      // a point of neither grain of the pair
+            (3, 16, 1.0),      // a wall's point of another grain than α
         ];
         for (row, field, value) in cases {
             match refusal(|s| s.contacts[row].0[field] = value) {
@@ -457,7 +499,7 @@ mod tests {
 
     #[test]
     fn contacts_with_unknown_grains_walls_or_points_are_refused() {
-        for (row, field, value) in [(0, 0, 2.0), (0, 3, 2.0), (1, 3, 1.0), (2, 15, 1e6)] {
+        for (row, field, value) in [(0, 0, 2.0), (0, 3, 2.0), (2, 3, 1.0), (3, 15, 1e6), (1, 15, 1e6)] {
             assert_eq!(refusal(|s| s.contacts[row].0[field] = value), StateError::UnknownBody { row });
         }
         assert!(StateError::UnknownBody { row: 1 }

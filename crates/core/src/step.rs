@@ -7,7 +7,7 @@
 //! Under MPI (paper §5) each rank steps the grains it owns; the pair (α, β)
 //! is detected and updated by α's owner, which receives from β's owner only
 //! contact-side data: β's nodes and surface points near α
-//! (`ContactSide`), β's nodal velocities at the pair's contact nodes and the
+//! (`ContactSide`), β's velocities at the pair's contacts (at a node, or through its weights at a point) and the
 //! rows of β's compliance; β's owner receives the pair's contact nodes and
 //! forces. Each of those exchanges is a named function of
 //! `parallel::phases`, which says who sends what to whom and in what order.
@@ -660,12 +660,14 @@ impl Model {
             scale.add(e_scale);
         }
         for c in mine {
-            if let Body::Wall(w) = c.beta {
-                // A point contact's gap term keeps the gradient −Δt v_rel with its shift.
-                let work = dt * (c.force().dot(&self.walls[w].velocity) - c.f_n * c.velocity_shift(dt));
-                value.add(work);
-                scale.add(work.abs());
-            }
+            // A point contact's gap term keeps the gradient −Δt v_rel with its shift.
+            let work = match c.beta {
+                Body::Wall(w) => dt * (c.force().dot(&self.walls[w].velocity) - c.f_n * c.velocity_shift(dt)),
+                Body::Grain(_) if c.point.is_some() => -dt * c.f_n * c.velocity_shift(dt),
+                Body::Grain(_) => continue,
+            };
+            value.add(work);
+            scale.add(work.abs());
         }
         let sums = sum_over_ranks(comm, &[value, scale])?;
         Ok(Merit { value: sums[0], scale: sums[1] })
@@ -757,11 +759,15 @@ impl Model {
         let system = |g: usize| systems[g].as_ref().expect("an owned grain");
         let velocity = |g: usize, node: usize| system(g).end_velocity(node, dt);
         let foreign = &*contacts.foreign;
+        let beta_velocity = |c: &ContactNode, b: usize| match &c.point {
+            Some(p) => system(b).weighted_end_velocity(&p.beta, dt),
+            None => velocity(b, c.beta_node.expect("β node")),
+        };
         let v_foreign: Vec<Vec2> = foreign
             .iter()
             .map(|c| {
                 let Body::Grain(b) = c.beta else { unreachable!("a foreign contact is between grains") };
-                velocity(b, c.beta_node.expect("β node"))
+                beta_velocity(c, b)
             })
             .collect();
         let remote = send_beta_velocities(comm, plan, (foreign, &v_foreign), contacts.mine)?;
@@ -772,11 +778,11 @@ impl Model {
             .map(|(c, remote)| {
                 let v_beta = match c.beta {
                     Body::Wall(w) => self.walls[w].velocity,
-                    Body::Grain(b) if plan.owns(b) => velocity(b, c.beta_node.expect("β node")),
+                    Body::Grain(b) if plan.owns(b) => beta_velocity(c, b),
                     Body::Grain(_) => remote.expect("β's owner sent"),
                 };
-                let v_alpha = match c.point {
-                    Some(p) => system(c.alpha).point_end_velocity(p.point, dt),
+                let v_alpha = match &c.point {
+                    Some(p) => system(c.alpha).weighted_end_velocity(&p.alpha, dt),
                     None => velocity(c.alpha, c.alpha_node),
                 };
                 v_alpha - v_beta + c.normal * c.velocity_shift(dt)
@@ -1039,14 +1045,16 @@ fn nodal_contact_forces<'a>(
     let mut f: Vec<Vec<Vec2>> =
         systems.iter().map(|s| vec![Vec2::zeros(); s.as_ref().map_or(0, |s| s.nodes.len())]).collect();
     for c in contacts {
-        match (&systems[c.alpha], c.point) {
-            (Some(s), Some(p)) => s.point_stencil(p.point).for_each(|(a, n)| f[c.alpha][a] += c.force() * n),
+        match (&systems[c.alpha], &c.point) {
+            (Some(_), Some(p)) => p.alpha.iter().for_each(|(a, n)| f[c.alpha][a] += c.force() * n),
             (Some(_), None) => f[c.alpha][c.alpha_node] += c.force(),
             (None, _) => {}
         }
         if let (Body::Grain(b), Some(nb)) = (c.beta, c.beta_node) {
-            if systems[b].is_some() {
-                f[b][nb] -= c.force();
+            match (&systems[b], &c.point) {
+                (Some(_), Some(p)) => p.beta.iter().for_each(|(a, n)| f[b][a] -= c.force() * n),
+                (Some(_), None) => f[b][nb] -= c.force(),
+                (None, _) => {}
             }
         }
     }

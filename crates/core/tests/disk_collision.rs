@@ -3,7 +3,7 @@
 //! at 0.1 towards the other), here Neo-Hookean with the same Lamé constants
 //! (the same small-strain response), h = R/5, 2×2 points per cell, rings,
 //! Δt = 0.01 (h/c ≈ 0.04), the scenario defaults otherwise (F-bar, gap
-//! detection, compliance update). The disks start one cell apart, mirror
+//! detection, compliance update), and again with point contacts. The disks start one cell apart, mirror
 //! images of each other about x = 0, a node line of the grid. The centres
 //! are offset from the grid (x by 0.0123 h, y by 0.29 h) so that no point
 //! ever lands exactly on a node line: there the bilinear gradient is one-
@@ -32,6 +32,7 @@
 mod common;
 
 use common::*;
+use softgrain_core::contact::Detection;
 use softgrain_core::grain::{Grain, Transfer};
 use softgrain_core::grid::{Grid, Vec2};
 use softgrain_core::step::{Model, StepParams};
@@ -71,9 +72,9 @@ struct Outcome {
     rebound: f64,
 }
 
-fn collide(dt: f64, transfer: Transfer) -> Outcome {
+fn collide(dt: f64, transfer: Transfer, detection: Detection) -> Outcome {
     let mut model = two_disks();
-    let params = StepParams { transfer, ..StepParams::with_dt(dt) };
+    let params = StepParams { transfer, detection, ..StepParams::with_dt(dt) };
     let mut cache = Vec::new();
     let e0: f64 = model.grains.iter().map(Grain::kinetic_energy).sum();
     let p_one = model.grains[0].momentum().norm();
@@ -103,7 +104,7 @@ fn collide(dt: f64, transfer: Transfer) -> Outcome {
         rebound: model.grains[0].momentum().x / model.grains[0].mass(),
     };
     println!(
-        "{transfer:?}, Δt = {dt}: last contact at t = {:.3}; rebound velocity {:.4} (impact {SPEED}); KE/E0 = {:.4}, \
+        "{transfer:?}, {detection:?}, Δt = {dt}: last contact at t = {:.3}; rebound velocity {:.4} (impact {SPEED}); KE/E0 = {:.4}, \
          (KE+SE)/E0 = {:.4}; largest overlap of point centres {:.3} h; momentum {worst_momentum:.2e}; \
          mirror {worst_mirror:.2e} R",
         last_contact as f64 * dt,
@@ -113,26 +114,43 @@ fn collide(dt: f64, transfer: Transfer) -> Outcome {
         worst_overlap / H
     );
     assert!(worst_momentum < 1e-12, "total momentum {worst_momentum:.3e} of one disk's");
-    assert!(worst_mirror < 1e-10, "mirror symmetry broken by {worst_mirror:.3e} R");
+    let mirror = match detection {
+        Detection::Point => 1e-6,
+        _ => 1e-10,
+    };
+    assert!(worst_mirror < mirror, "mirror symmetry broken by {worst_mirror:.3e} R");
     assert!(worst_overlap < H, "points overlap by {:.3} cells", worst_overlap / H);
     out
 }
 
 #[test]
 fn disks_rebound_symmetrically_conserving_momentum() {
-    rebound(Transfer::Flip { pic_fraction: 0.0 });
+    rebound(Transfer::Flip { pic_fraction: 0.0 }, Detection::Gap);
+}
+
+/// The same figures with the pair held at material points
+/// (`Detection::Point`), whose forces are action–reaction through the two
+/// grains' weights at each point. Mirror symmetry holds to 1e-6 R instead
+/// of 1e-10: each disk's points hold the other's surface, so the two disks'
+/// mirror-image contacts hold nearly the same gaps, and how the force splits
+/// between them is the Gauss–Seidel sweep's (α's points first), settled only
+/// to the contact tolerance (1e-6 of the forces); measured 3e-8 R. The energy
+/// loss is the node rule's to 0.2 points (printed).
+#[test]
+fn disks_held_at_points_rebound_conserving_momentum() {
+    rebound(Transfer::Flip { pic_fraction: 0.0 }, Detection::Point);
 }
 
 /// The same figures with the affine transfer (`Transfer::Apic`), whose
 /// momentum conservation and mirror symmetry are those of FLIP.
 #[test]
 fn disks_rebound_symmetrically_conserving_momentum_under_apic() {
-    rebound(Transfer::Apic);
+    rebound(Transfer::Apic, Detection::Gap);
 }
 
-fn rebound(transfer: Transfer) {
-    let coarse = collide(DT, transfer);
-    let fine = collide(0.5 * DT, transfer);
+fn rebound(transfer: Transfer, detection: Detection) {
+    let coarse = collide(DT, transfer, detection);
+    let fine = collide(0.5 * DT, transfer, detection);
     assert!(coarse.rebound < 0.0 && fine.rebound < 0.0, "the left disk moves back to the left");
     assert!(coarse.total > 0.7, "energy kept {:.4}", coarse.total);
     assert!(

@@ -1,7 +1,8 @@
-//! Wall contacts held at material points (`Detection::Point`) on the §6.1
+//! Contacts held at material points (`Detection::Point`) on the §6.1
 //! grain at test size: a Neo-Hookean disk (D = 20 mm, h = D/10, 2×2 points
 //! per cell, λ = 100 MPa, μ = 1.5 MPa) between a fixed bottom wall and a top
-//! wall moving down at 0.5 m/s, Δt = 10 µs, 200 steps (2 mm of travel).
+//! wall moving down at 0.5 m/s, Δt = 10 µs, 200 steps (2 mm of travel); and
+//! two such disks stacked between the walls, 400 steps (4 mm).
 //!
 //! References: (a) the Signorini condition on each point's own gap: a point
 //! moves by Δt Σ_i N_i(x_p) v_i, the velocity its contact holds, so its
@@ -9,16 +10,21 @@
 //! of the parallelogram F_n maps its initial square to — is not beyond a wall
 //! by more than what the contact iteration's tolerance leaves; the node rule
 //! (`Detection::Gap`) holds nodes, not points, and lets the plate into the
-//! material; (b) momentum balance: a point's force is shared to its stencil
-//! with weights that sum to one, so p_{n+1} − p_n = Δt Σ (−F_wall) to
+//! material; between two grains the partner's velocity is taken at the
+//! point, Σ_j w_j v_j with its weights there, where the partner's surface
+//! point it faces moves with its own: the two differ by the velocity
+//! gradient across half a cell, so the points' surfaces keep apart up to
+//! Δt |∇v| h/2 a step; (b) momentum balance: a point's force is shared to
+//! its stencil with weights that sum to one, and between grains β gets the
+//! opposite through its own weights, so p_{n+1} − p_n = Δt Σ (−F_wall) to
 //! round-off; (c) a contact pushes, never pulls.
 
 mod common;
 
 use common::*;
-use softgrain_core::contact::Detection;
+use softgrain_core::contact::{Detection, Wall};
 use softgrain_core::grain::Grain;
-use softgrain_core::grid::Vec2;
+use softgrain_core::grid::{Grid, Vec2};
 use softgrain_core::step::{Model, StepParams};
 
 const D: f64 = 0.02;
@@ -85,4 +91,89 @@ fn point_contacts_keep_every_point_out_of_the_walls() {
     println!("deepest surface inside a wall: {point:.3e} m at points, {gap:.3e} m with the node rule (h = {H} m)");
     assert!(point <= 1e-6 * H, "a point's surface is {point:.3e} m inside a wall");
     assert!(gap > 1e-2 * H, "the node rule no longer lets the wall in ({gap:.3e} m): revisit this test");
+}
+
+/// Half the extent along n of the ellipse F maps the disk inscribed in point
+/// p's initial square to, ½√V⁰ |Fᵀn|: a pair's points' extent.
+fn ellipse_half_extent(grain: &Grain, p: usize, n: Vec2) -> f64 {
+    let f = &grain.points.f[p];
+    let ftn = Vec2::new(f[(0, 0)] * n.x + f[(1, 0)] * n.y, f[(0, 1)] * n.x + f[(1, 1)] * n.y);
+    0.5 * grain.points.vol0[p].sqrt() * ftn.norm()
+}
+
+/// Two disks of the wall test's stacked between its walls (the top one at
+/// 2D), one on the other, touching at y = D.
+fn stack() -> Model {
+    let mut model = compression(D, H, 2, neo_hookean(100e6, 1.5e6), 0.5);
+    let upper = Grain::disk(Vec2::new(0.0, 1.5 * D), D, H, 2, RHO, Vec2::zeros(), neo_hookean(100e6, 1.5e6));
+    model.grains.push(upper);
+    model.walls[1] = Wall { point: Vec2::new(0.0, 2.0 * D), ..model.walls[1].clone() };
+    Model::new(Grid::new(Vec2::zeros(), H), model.grains, model.walls)
+}
+
+/// The deepest the two disks' surfaces overlap over the run (m): over the
+/// pairs of points (p of the lower disk, q of the upper) one of whose centres
+/// lies within the other's half-extent across (along x), the overlap of their
+/// extents (`ellipse_half_extent`) along y at the step's end, with each step's starting F (the pair's
+/// normal is y by the symmetry of the set-up); asserts (b) and (c).
+fn deepest_pair_overlap(detection: Detection) -> f64 {
+    let mut model = stack();
+    let params = StepParams { detection, ..params(DT) };
+    let (mut cache, mut deepest) = (Vec::new(), 0.0f64);
+    let (across, along) = (Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0));
+    let momentum = |m: &Model| -> Vec2 { m.grains.iter().map(Grain::momentum).sum() };
+    for n in 1..=2 * STEPS {
+        let extents: Vec<Vec<(f64, f64)>> = model
+            .grains
+            .iter()
+            .map(|g| {
+                (0..g.points.len())
+                    .map(|p| (ellipse_half_extent(g, p, across), ellipse_half_extent(g, p, along)))
+                    .collect()
+            })
+            .collect();
+        let p_before = momentum(&model);
+        let report = model.step(&params, &mut cache).unwrap_or_else(|e| panic!("step {n}: {e}"));
+        let (lower, upper) = (&model.grains[0].points.x, &model.grains[1].points.x);
+        for (xp, ep) in lower.iter().zip(&extents[0]) {
+            for (xq, eq) in upper.iter().zip(&extents[1]) {
+                if (xp.x - xq.x).abs() <= ep.0.max(eq.0) {
+                    deepest = deepest.max(ep.1 + eq.1 - (xq.y - xp.y));
+                }
+            }
+        }
+        // (b), with the bound of `deepest_surface`; the pair's forces cancel.
+        let (bottom, top) = (report.wall_forces[0], report.wall_forces[1]);
+        let dp = momentum(&model) - p_before;
+        let scale = 1e-9 * DT * (top.norm() + bottom.norm())
+            + 1e-12
+                * model
+                    .grains
+                    .iter()
+                    .flat_map(|g| g.points.v.iter().zip(&g.points.mass))
+                    .map(|(v, m)| m * v.norm())
+                    .sum::<f64>();
+        assert!((dp + (top + bottom) * DT).norm() <= scale, "step {n}: Δp = {dp:?}, forces {top:?}, {bottom:?}");
+        // (c)
+        assert!(model.contacts.iter().all(|c| c.f_n >= 0.0), "step {n}: a pulling contact");
+    }
+    deepest
+}
+
+/// (a) between grains: with point contacts the two disks' surfaces overlap
+/// by at most 3e-3 h, and by a fifth of what the node rule lets them at most.
+/// The bound: the lag of (a), Δt |∇v| h/2, is about 1e-6 m at the strain
+/// rates under the contact (tens per second), and the partner's point a
+/// point faces changes as they slide across each other; measured 1.0e-3 h at
+/// points, 1.4e-2 h (14 times more) with the node rule.
+#[test]
+fn point_contacts_keep_two_grains_apart() {
+    let (point, gap) = std::thread::scope(|s| {
+        let point = s.spawn(|| deepest_pair_overlap(Detection::Point));
+        let gap = s.spawn(|| deepest_pair_overlap(Detection::Gap));
+        (point.join().expect("the point run"), gap.join().expect("the gap run"))
+    });
+    println!("deepest overlap of two grains: {point:.3e} m at points, {gap:.3e} m with the node rule (h = {H} m)");
+    assert!(point <= 3e-3 * H, "the grains' surfaces overlap by {point:.3e} m");
+    assert!(point <= 0.2 * gap, "points {point:.3e} m, node rule {gap:.3e} m");
 }

@@ -8,7 +8,7 @@ mod common;
 use std::sync::mpsc::{channel, Receiver, Sender};
 
 use common::hex_stack;
-use softgrain_core::contact::Body;
+use softgrain_core::contact::{Body, ContactNode, Detection};
 use softgrain_core::error::SolverError;
 use softgrain_core::parallel::Comm;
 use softgrain_core::step::{Model, StepParams, StepReport};
@@ -80,8 +80,8 @@ fn stack() -> Model {
 const STEPS: usize = 400;
 
 /// Reports without timings, and the final model, of `ranks` ranks.
-fn run(ranks: usize) -> (Vec<StepReport>, Vec<Model>) {
-    let params = StepParams::with_dt(1e-6);
+fn run(ranks: usize, detection: Detection, steps: usize) -> (Vec<StepReport>, Vec<Model>) {
+    let params = StepParams { detection, ..StepParams::with_dt(1e-6) };
     let handles: Vec<_> = comms(ranks)
         .into_iter()
         .map(|mut comm| {
@@ -92,7 +92,7 @@ fn run(ranks: usize) -> (Vec<StepReport>, Vec<Model>) {
                     model.set_partition(owner, comm.rank).unwrap();
                 }
                 let mut cache = Vec::new();
-                let reports: Vec<StepReport> = (0..STEPS)
+                let reports: Vec<StepReport> = (0..steps)
                     .map(|step| {
                         let mut r = model
                             .step_on(&params, &mut cache, &mut comm)
@@ -117,15 +117,32 @@ fn run(ranks: usize) -> (Vec<StepReport>, Vec<Model>) {
 
 #[test]
 fn two_and_three_ranks_match_one_bit_for_bit() {
-    let (serial_reports, serial) = run(1);
+    ranks_match_one(Detection::Gap, STEPS);
+}
+
+/// The same with contacts at material points: a pair's point contacts carry
+/// both grains' weights, and β's owner computes β's velocities and
+/// compliance rows from them; the run exercises points of β, whose grain
+/// α's owner does not hold.
+#[test]
+fn two_and_three_ranks_match_one_bit_for_bit_with_point_contacts() {
+    ranks_match_one(Detection::Point, STEPS);
+}
+
+fn ranks_match_one(detection: Detection, steps: usize) {
+    let (serial_reports, serial) = run(1, detection, steps);
     let serial = &serial[0];
     let grain_contacts: usize = serial_reports.iter().map(|r| r.grain_contacts).sum();
     assert!(
         grain_contacts > 0 && serial.contacts.iter().any(|c| c.f_t != 0.0),
         "the run exercises friction between grains"
     );
+    if detection == Detection::Point {
+        let of_beta = |c: &ContactNode| matches!((c.beta, c.point), (Body::Grain(b), Some(p)) if p.grain == b);
+        assert!(serial.contacts.iter().any(of_beta), "a pair is held at a point of β");
+    }
     for ranks in [2, 3] {
-        let (reports, parts) = run(ranks);
+        let (reports, parts) = run(ranks, detection, steps);
         assert_eq!(reports, serial_reports, "{ranks} ranks: step reports");
         for (g, grain) in serial.grains.iter().enumerate() {
             assert_eq!(&parts[g % ranks].grains[g], grain, "{ranks} ranks: grain {g}");

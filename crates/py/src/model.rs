@@ -353,8 +353,9 @@ impl PyModel {
 
     /// The contact nodes of the last step that carry f_n > 0, ordered by
     /// (α, β, node): `alpha`; `beta_grain` (−1 for a wall) and `beta_wall`
-    /// (−1 for a grain); `node` (common-grid position, m; a point contact's
-    /// material point's position); `normal` (from β
+    /// (−1 for a grain); `node` (common-grid position, m; a wall's point
+    /// contact's material point's position, and a pair's at the start of the
+    /// step, since the point may be β's, which another rank moves); `normal` (from β
     /// to α); `f_n`, `f_t` and `force` = f_n n + f_t t, all on α (N/m).
     fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let (cs, grid): (Vec<&ContactNode>, _) = (self.model.own_contacts().collect(), &self.model.grid);
@@ -378,9 +379,10 @@ impl PyModel {
                 })
                 .collect()
         };
-        let site = |c: &ContactNode| match c.point {
-            Some(p) => self.model.grains[c.alpha].points.x[p.point],
-            None => grid.node_position(c.node),
+        let site = |c: &ContactNode| match (&c.point, c.beta) {
+            (Some(p), Body::Wall(_)) => self.model.grains[c.alpha].points.x[p.point],
+            (Some(p), Body::Grain(_)) => p.x,
+            (None, _) => grid.node_position(c.node),
         };
         d.set_item("node", array2(py, vec2(&site), 2)?)?;
         d.set_item("normal", array2(py, vec2(&|c| c.normal), 2)?)?;

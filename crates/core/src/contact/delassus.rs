@@ -351,10 +351,11 @@ fn grain_blocks(
                 if firsts.last().map(|f| f.0) != Some(key) {
                     firsts.push((key, dirs.len(), 0));
                 }
-                let (stencil, sign): (Vec<(usize, f64)>, f64) = match (c.alpha == k, c.point) {
-                    (true, Some(p)) => (system.point_stencil(p.point).collect(), 1.0),
+                let (stencil, sign): (Vec<(usize, f64)>, f64) = match (c.alpha == k, &c.point) {
+                    (true, Some(p)) => (p.alpha.iter().collect(), 1.0),
                     (true, None) => (vec![(c.alpha_node, 1.0)], 1.0),
-                    (false, _) => (vec![(c.beta_node.expect("β node"), 1.0)], -1.0),
+                    (false, Some(p)) => (p.beta.iter().collect(), -1.0),
+                    (false, None) => (vec![(c.beta_node.expect("β node"), 1.0)], -1.0),
                 };
                 let along = |d: Vec2| -> Direction { stencil.iter().map(|&(a, n)| (a, d * (n * sign))).collect() };
                 dirs.push(along(c.normal));

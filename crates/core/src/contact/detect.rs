@@ -1,9 +1,9 @@
 //! Potential contacts with the walls: grid nodes, or material points
 //! (`Detection::Point`).
 
-use super::{Body, ContactNode, PointContact, Wall, CONTACT_WEIGHT};
+use super::{Body, ContactNode, PointContact, Wall, Weights, CONTACT_WEIGHT};
 use crate::grain::Grain;
-use crate::grid::{Grid, Vec2};
+use crate::grid::{Grid, Mat2, Vec2};
 use crate::implicit::GrainSystem;
 use crate::material::Tensor2;
 
@@ -32,7 +32,10 @@ pub enum Detection {
     /// that half-extent of the wall plane at t_{n+1} when moved by its velocity
     /// over the step (`PointContact`): the condition holds the point's own
     /// gap, so the wall neither goes into the material nor holds it early,
-    /// and the force acts where the material touches. Between grains, as `Gap`.
+    /// and the force acts where the material touches. Between grains, the
+    /// same at each point of either grain against the other's surface
+    /// (`pairs::point_contacts`), the other grain weighing at the point with
+    /// its nodes there (`PointContact`).
     Point,
 }
 
@@ -104,11 +107,12 @@ fn point_contacts<'a>(
 ) -> impl Iterator<Item = ContactNode> + 'a {
     let pts = &grain.points;
     (0..pts.len()).filter_map(move |p| {
-        let half = half_extent(pts.vol0[p], &pts.f[p], wall.normal);
+        let half = half_extent(pts.vol0[p], &in_plane(&pts.f[p]), wall.normal);
         if wall.distance(&(pts.x[p] + pts.v[p] * dt), t_next) - half > half {
             return None;
         }
-        let (heaviest, _) = sys.point_stencil(p).fold((0, f64::MIN), |m, (a, n)| if n > m.1 { (a, n) } else { m });
+        let alpha = Weights::new(sys.point_stencil(p));
+        let heaviest = alpha.heaviest().expect("a point's stencil has a node with mass");
         Some(ContactNode {
             alpha: g,
             alpha_node: heaviest,
@@ -121,21 +125,34 @@ fn point_contacts<'a>(
             friction: wall.friction,
             f_n: 0.0,
             f_t: 0.0,
-            point: Some(PointContact { point: p, gap: wall.distance(&pts.x[p], t_next - dt) - half }),
+            point: Some(PointContact {
+                grain: g,
+                point: p,
+                gap: wall.distance(&pts.x[p], t_next - dt) - half,
+                x: pts.x[p],
+                alpha,
+                beta: Weights::NONE,
+            }),
         })
     })
 }
 
 /// Half the extent along the unit vector n of the parallelogram F maps a
-/// point's initial square of area V⁰ to: ½√V⁰ (|(Fᵀn)_x| + |(Fᵀn)_y|).
-fn half_extent(vol0: f64, f: &Tensor2, n: Vec2) -> f64 {
+/// point's initial square of area V⁰ to: ½√V⁰ (|(Fᵀn)_x| + |(Fᵀn)_y|), with
+/// F its in-plane part.
+fn half_extent(vol0: f64, f: &Mat2, n: Vec2) -> f64 {
     let (x, y) = (f[(0, 0)] * n.x + f[(1, 0)] * n.y, f[(0, 1)] * n.x + f[(1, 1)] * n.y);
     0.5 * vol0.sqrt() * (x.abs() + y.abs())
 }
 
+/// The in-plane part of a plane-strain F.
+pub(crate) fn in_plane(f: &Tensor2) -> Mat2 {
+    f.fixed_view::<2, 2>(0, 0).into_owned()
+}
+
 #[cfg(test)]
 mod tests {
-    use super::half_extent;
+    use super::{half_extent, in_plane};
     use crate::grid::Vec2;
     use crate::material::Tensor2;
 
@@ -146,14 +163,14 @@ mod tests {
     fn half_extent_of_a_deformed_square() {
         let (vol0, side) = (4e-6, 2e-3);
         let up = Vec2::new(0.0, 1.0);
-        assert_eq!(half_extent(vol0, &Tensor2::identity(), up), 0.5 * side);
+        assert_eq!(half_extent(vol0, &in_plane(&Tensor2::identity()), up), 0.5 * side);
         let t: f64 = 0.3;
         let rotation = Tensor2::new(t.cos(), -t.sin(), 0.0, t.sin(), t.cos(), 0.0, 0.0, 0.0, 1.0);
-        let rotated = half_extent(vol0, &rotation, up);
+        let rotated = half_extent(vol0, &in_plane(&rotation), up);
         assert!((rotated - 0.5 * side * (t.cos() + t.sin())).abs() < 1e-18);
         let squeezed = Tensor2::new(1.2, 0.0, 0.0, 0.0, 0.7, 0.0, 0.0, 0.0, 1.0);
-        assert!((half_extent(vol0, &squeezed, up) - 0.35 * side).abs() < 1e-18);
+        assert!((half_extent(vol0, &in_plane(&squeezed), up) - 0.35 * side).abs() < 1e-18);
         let sheared = Tensor2::new(1.0, 0.4, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
-        assert_eq!(half_extent(vol0, &sheared, up), 0.5 * side);
+        assert_eq!(half_extent(vol0, &in_plane(&sheared), up), 0.5 * side);
     }
 }

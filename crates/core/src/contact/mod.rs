@@ -16,7 +16,7 @@ pub use side::ContactSide;
 pub(crate) use side::{SideNode, SidePoint};
 pub use wall::Wall;
 
-use crate::grid::{NodeIndex, Vec2};
+use crate::grid::{NodeIndex, Vec2, MAX_STENCIL};
 
 /// With `Detection::Gap`, a material point that reaches its partner makes
 /// contact nodes only of the nodes of its stencil that carry at least this
@@ -63,27 +63,88 @@ pub struct ContactNode {
     /// Normal and tangential force on α (N per unit thickness).
     pub f_n: f64,
     pub f_t: f64,
-    /// With `Detection::Point`, the material point of α whose surface this
-    /// contact holds; `node` is then the point's heaviest stencil node.
+    /// With `Detection::Point`, the material point whose surface this contact
+    /// holds; `node` and `alpha_node` (and `beta_node` for a grain β) are then
+    /// the heaviest nodes of the point's own grain and of each grain at it.
     pub point: Option<PointContact>,
 }
 
-/// A contact held at a material point p of α (`Detection::Point`): its force
-/// acts on α's nodes through p's stencil, f_i = N_i(x_p) f, and its velocity
-/// is the one p moves with, v = Σ_i N_i(x_p) v_i, so the Signorini condition
-/// is on p's own gap at t_{n+1}, g + Δt v_n ≥ 0 (`ContactNode::velocity_shift`).
+/// A contact held at a material point p (`Detection::Point`), of α or, between
+/// grains, of β: its force acts on each grain's nodes through that grain's
+/// weights at p, f_i = w_i f on α and −w_j f on β, and its velocity is the
+/// difference of the velocities the two grains have at p, Σ_i w_i v_i, so
+/// the Signorini condition is on p's own gap at t_{n+1}, g + Δt v_n ≥ 0
+/// (`ContactNode::velocity_shift`). p's own grain weighs with its shape
+/// functions N_i(x_p) over its active nodes; the other grain with the same
+/// N_i renormalised over the nodes where it has mass; a wall has none.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PointContact {
+    /// The grain whose material point p is (α for a wall contact).
+    pub grain: usize,
     pub point: usize,
     /// Gap of p's surface to β along the normal at t_n (m; < 0: p is in β).
     pub gap: f64,
+    /// p's position at t_n (m), where the contact acts.
+    pub x: Vec2,
+    /// α's nodes at p and their weights.
+    pub alpha: Weights,
+    /// β's nodes at p and their weights (empty for a wall).
+    pub beta: Weights,
 }
 
-/// Where a contact acts: a common-grid node, or a material point of α.
+/// One grain's active nodes at a point contact and their weights w_i, in
+/// the order of the point's stencil.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weights {
+    len: usize,
+    node: [u32; MAX_STENCIL],
+    w: [f64; MAX_STENCIL],
+}
+
+impl Weights {
+    /// No node (a wall's side).
+    pub const NONE: Weights = Weights { len: 0, node: [u32::MAX; MAX_STENCIL], w: [0.0; MAX_STENCIL] };
+
+    /// (active node, weight) pairs, at most `MAX_STENCIL`, in order.
+    pub fn new(entries: impl IntoIterator<Item = (usize, f64)>) -> Weights {
+        let mut weights = Weights::NONE;
+        for (a, w) in entries {
+            weights.node[weights.len] = a as u32;
+            weights.w[weights.len] = w;
+            weights.len += 1;
+        }
+        weights
+    }
+
+    /// (active node, weight), in order.
+    pub fn iter(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.node[..self.len].iter().zip(&self.w[..self.len]).map(|(&a, &w)| (a as usize, w))
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The node of the largest weight (the first of equals), if any.
+    pub fn heaviest(&self) -> Option<usize> {
+        self.iter()
+            .fold(None, |m: Option<(usize, f64)>, (a, w)| match m {
+                Some((_, best)) if best >= w => m,
+                _ => Some((a, w)),
+            })
+            .map(|(a, _)| a)
+    }
+}
+
+/// Where a contact acts: a common-grid node, or a material point of a grain.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Site {
     Node(NodeIndex),
-    Point(usize),
+    Point { grain: usize, point: usize },
 }
 
 impl ContactNode {
@@ -94,7 +155,7 @@ impl ContactNode {
 
     /// Key under which the force is warm-started in the next step.
     pub fn key(&self) -> (usize, Body, Site) {
-        let site = self.point.map_or(Site::Node(self.node), |p| Site::Point(p.point));
+        let site = self.point.map_or(Site::Node(self.node), |p| Site::Point { grain: p.grain, point: p.point });
         (self.alpha, self.beta, site)
     }
 

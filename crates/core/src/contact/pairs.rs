@@ -16,8 +16,8 @@
 
 use rustc_hash::FxHashMap;
 
-use super::{Body, ContactNode, ContactSide, Detection};
-use crate::grid::Vec2;
+use super::{Body, ContactNode, ContactSide, Detection, PointContact, SidePoint, Weights};
+use crate::grid::{NodeIndex, Vec2};
 
 /// Where the contact normal of a pair of grains is taken.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,7 +64,21 @@ pub fn pair_contacts(
     };
     let keep = match detection {
         Detection::Node => vec![true; shared.len()],
-        Detection::Gap | Detection::Point => overlapping((sa, sb), &shared, &normals),
+        Detection::Gap => overlapping((sa, sb), &shared, &normals),
+        Detection::Point => {
+            // With per-node normals, a point's is d interpolated with its
+            // weights over the shared nodes of its stencil.
+            let at: FxHashMap<NodeIndex, usize> =
+                shared.iter().enumerate().map(|(k, &(ia, _))| (sa.nodes[ia].node, k)).collect();
+            let normal_at = |p: &SidePoint| match normal {
+                ContactNormal::Pair => normals[0],
+                ContactNormal::Node => {
+                    let near = || (0..p.len).filter_map(|k| at.get(&p.node(k)).map(|&s| (s, p.weights[k])));
+                    unit(near().map(|(s, w)| d[s] * w).sum(), near().map(|(s, w)| w * size(&shared[s])).sum())
+                }
+            };
+            return point_contacts((sa, sb), &normal_at, friction);
+        }
     };
     shared
         .iter()
@@ -121,4 +135,105 @@ fn overlapping((sa, sb): (&ContactSide, &ContactSide), shared: &[(usize, usize)]
         }
     }
     alpha_surface.iter().zip(&beta_surface).map(|(lo, hi)| lo - hi <= 0.0).collect()
+}
+
+/// `Detection::Point` for a pair: a contact at each material point of either
+/// grain whose surface comes within its half-extent of the partner's surface
+/// along the normal at t_{n+1}, when both are moved by their velocities over
+/// the step (as a wall's, `detect::point_contacts`), in α's then β's point
+/// order; each grain's points hold the other's surface, so neither goes into
+/// the other.
+///
+/// The surface is the material's, not a level set of the nodal mass, which
+/// lies up to a cell beyond it (the error point contacts remove). A point
+/// stands for the ellipse F maps the disk inscribed in its initial square
+/// to, half-extent h(u) along u (`SidePoint::half_extent`), and its gap is
+/// measured along its own centre line: to the partner's points whose extent
+/// across covers that line, |(x_p − x_q)·t| ≤ h_q(t),
+/// g = min_q [±(x_p − x_q)·n − h_p(n) − h_q(n)] (+ for a point of α). The
+/// centre line, not the points' whole widths: towards a contact patch's rim
+/// the surfaces slope against n, and two points side by side whose widths
+/// just overlap would count their extents' overlap along n as a penetration
+/// (measured: 5e-5 m, h/40, on the two pressed disks of
+/// `tests/point_contacts.rs`, where the material was apart). The contact
+/// holds g + Δt v_n ≥ 0 with the partner's velocity at p, Σ_j w_j v_j, where
+/// the point q it faces moves with its own: the two grains' forces then act
+/// at one place, with no couple between p and q, and the gap at t_{n+1} is
+/// left to Δt (v_β(x_p) − v_β(x_q))·n, the velocity gradient over half a
+/// cell.
+fn point_contacts(
+    (sa, sb): (&ContactSide, &ContactSide),
+    normal_at: &dyn Fn(&SidePoint) -> Vec2,
+    friction: f64,
+) -> Vec<ContactNode> {
+    let index = |s: &ContactSide| -> FxHashMap<NodeIndex, usize> {
+        s.nodes.iter().enumerate().map(|(k, n)| (n.node, k)).collect()
+    };
+    let (in_a, in_b) = (index(sa), index(sb));
+    let mut contacts = Vec::new();
+    for (own, partner, partner_index, sign) in [(sa, sb, &in_b, 1.0), (sb, sa, &in_a, -1.0)] {
+        for p in &own.points {
+            let n = normal_at(p);
+            let Some((gap, gap_end)) = facing_gap(p, &partner.points, n, sign) else { continue };
+            if gap_end > p.half_extent(n) {
+                continue;
+            }
+            let Some((partner_weights, partner_mobility)) = weights_at(p, partner, partner_index) else { continue };
+            let own_weights = p.own_weights();
+            let (alpha, beta) =
+                if sign > 0.0 { (own_weights, partner_weights) } else { (partner_weights, own_weights) };
+            let heaviest = |w: &Weights| w.heaviest().expect("a grain with mass at the point");
+            contacts.push(ContactNode {
+                alpha: sa.grain,
+                alpha_node: heaviest(&alpha),
+                beta: Body::Grain(sb.grain),
+                beta_node: Some(heaviest(&beta)),
+                node: p.node(p.heaviest()),
+                normal: n,
+                tangent: Vec2::new(-n.y, n.x),
+                // 1/m* = Σ_i w_i²/m_i over both grains' nodes: eqs. (6–7)'s
+                // m^α m^β/(m^α + m^β) at a single node.
+                reduced_mass: 1.0 / (p.mobility + partner_mobility),
+                friction,
+                f_n: 0.0,
+                f_t: 0.0,
+                point: Some(PointContact { grain: own.grain, point: p.point, gap, x: p.x, alpha, beta }),
+            });
+        }
+    }
+    contacts
+}
+
+/// The gap along n of point p to the nearest of the partner's points whose
+/// extent across covers p's centre line, t = (−n_y, n_x) (`point_contacts`),
+/// at t_n and with the centres moved over the step; `sign` is +1 for a point
+/// of α, −1 for one of β. None: no partner point faces p.
+fn facing_gap(p: &SidePoint, partner: &[SidePoint], n: Vec2, sign: f64) -> Option<(f64, f64)> {
+    let t = Vec2::new(-n.y, n.x);
+    let along = p.half_extent(n);
+    let mut gaps: Option<(f64, f64)> = None;
+    for q in partner {
+        if (p.x - q.x).dot(&t).abs() > q.half_extent(t) {
+            continue;
+        }
+        let extents = along + q.half_extent(n);
+        let (now, end) = (sign * (p.x - q.x).dot(&n) - extents, sign * (p.end - q.end).dot(&n) - extents);
+        gaps = Some(gaps.map_or((now, end), |(g, e)| (g.min(now), e.min(end))));
+    }
+    gaps
+}
+
+/// The partner's active nodes among point p's stencil nodes, with p's
+/// weights N_k(x_p) renormalised over them, and Σ w²/m over them; None where
+/// the partner has no mass at p's stencil.
+fn weights_at(p: &SidePoint, partner: &ContactSide, index: &FxHashMap<NodeIndex, usize>) -> Option<(Weights, f64)> {
+    let found: Vec<(usize, f64)> =
+        (0..p.len).filter_map(|k| index.get(&p.node(k)).map(|&i| (i, p.weights[k]))).collect();
+    let total: f64 = found.iter().map(|e| e.1).sum();
+    if total <= 0.0 {
+        return None;
+    }
+    let weights = Weights::new(found.iter().map(|&(i, n)| (partner.nodes[i].active, n / total)));
+    let mobility = found.iter().map(|&(i, n)| (n / total).powi(2) / partner.nodes[i].mass).sum();
+    Some((weights, mobility))
 }

@@ -4,9 +4,10 @@
 //! its byte layout is in `parallel::wire`, its exchange
 //! `parallel::phases::send_sides_to_alpha_owners`).
 
-use super::CONTACT_WEIGHT;
+use super::detect::in_plane;
+use super::{Weights, CONTACT_WEIGHT};
 use crate::grain::Grain;
-use crate::grid::{NodeIndex, Vec2, Window, MAX_STENCIL};
+use crate::grid::{stencil_node, Mat2, NodeIndex, Vec2, Window, MAX_STENCIL};
 use crate::implicit::GrainSystem;
 
 /// An active node of the grain inside the partner's window.
@@ -23,15 +24,67 @@ pub struct SideNode {
 /// at least `CONTACT_WEIGHT` of it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SidePoint {
-    /// Centre moved by its velocity over the step, x + v Δt.
+    /// The point's index in its grain.
+    pub point: usize,
+    /// Centre at t_n, and moved by its velocity over the step, x + v Δt.
+    pub x: Vec2,
     pub end: Vec2,
     /// Half-size ½√(J V⁰).
     pub half_size: f64,
+    /// V⁰ and the in-plane F at t_n: the point's extent
+    /// (`SidePoint::half_extent`).
+    pub vol0: f64,
+    pub f: Mat2,
+    /// The stencil's lowest common-grid node (`Stencil`) and its weights
+    /// N_k(x); the first `len` entries are the stencil's.
+    pub lowest: NodeIndex,
+    pub weights: [f64; MAX_STENCIL],
+    /// The grain's active node of each stencil entry (`u32::MAX`: no mass).
+    pub active: [u32; MAX_STENCIL],
+    /// Σ_k N_k² / m_k over them (`GrainSystem::point_mobility`).
+    pub mobility: f64,
     /// Index into the side's nodes of each stencil node (`u32::MAX`: none, or
-    /// a node carrying less than `CONTACT_WEIGHT` of the point); the first
-    /// `len` entries are the stencil's.
+    /// a node carrying less than `CONTACT_WEIGHT` of the point).
     pub nodes: [u32; MAX_STENCIL],
     pub len: usize,
+}
+
+impl SidePoint {
+    /// Half the extent along the unit vector u of the ellipse F maps the
+    /// disk inscribed in the point's initial square to, ½√V⁰ |Fᵀu|: what
+    /// the parallelogram's ½√V⁰ (|(Fᵀu)_x| + |(Fᵀu)_y|) is along the axes of
+    /// an undeformed point, without its corners, which along a normal at θ
+    /// to the axes stand out by ½√V⁰ (|cos θ| + |sin θ| − 1), a fifth of a
+    /// point at 45°. A pair's normal takes any direction, and at its corners
+    /// two disks at rest that touch at 60° would overlap by 0.37 √V⁰.
+    pub fn half_extent(&self, u: Vec2) -> f64 {
+        0.5 * self.vol0.sqrt() * (self.f.transpose() * u).norm()
+    }
+
+    /// The common-grid node of stencil entry k.
+    pub fn node(&self, k: usize) -> NodeIndex {
+        stencil_node(self.lowest, self.len, k)
+    }
+
+    /// (active node, N_k) of the stencil's nodes where the grain has mass
+    /// (`GrainSystem::point_stencil`).
+    pub fn own_weights(&self) -> Weights {
+        Weights::new(
+            (0..self.len).filter(|&k| self.active[k] != u32::MAX).map(|k| (self.active[k] as usize, self.weights[k])),
+        )
+    }
+
+    /// The stencil entry of the largest weight where the grain has mass
+    /// (the first of equals).
+    pub fn heaviest(&self) -> usize {
+        (0..self.len)
+            .filter(|&k| self.active[k] != u32::MAX)
+            .fold(None, |m: Option<usize>, k| match m {
+                Some(best) if self.weights[best] >= self.weights[k] => m,
+                _ => Some(k),
+            })
+            .expect("a point's stencil has a node with mass")
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -66,9 +119,18 @@ impl ContactSide {
                     Some(&a) if a != u32::MAX && weights[k] >= CONTACT_WEIGHT => index[a as usize],
                     _ => u32::MAX,
                 });
+                let shape = system.point_shape(p);
                 stencil.iter().any(|&k| k != u32::MAX).then(|| SidePoint {
+                    point: p,
+                    x: pts.x[p],
                     end: pts.x[p] + pts.v[p] * dt,
                     half_size: 0.5 * (pts.vol0[p] * pts.f[p].determinant()).sqrt(),
+                    vol0: pts.vol0[p],
+                    f: in_plane(&pts.f[p]),
+                    lowest: shape.lowest,
+                    weights: shape.n,
+                    active: std::array::from_fn(|k| nodes.get(k).copied().unwrap_or(u32::MAX)),
+                    mobility: system.point_mobility(p),
                     nodes: stencil,
                     len: nodes.len(),
                 })

@@ -29,6 +29,7 @@ use std::time::Instant;
 
 use rustc_hash::FxHashMap;
 
+use crate::contact::Weights;
 use crate::error::SolverError;
 use crate::grain::{Grain, Transfer};
 use crate::grid::{Grid, Mat2, NodeIndex, Stencil, Vec2, Window, MAX_STENCIL};
@@ -402,15 +403,26 @@ impl GrainSystem {
             .map(|(&a, &n)| (a as usize, n))
     }
 
-    /// Velocity at t_{n+1} that material point `p` moves with, Σ_i N_i v_i.
-    pub fn point_end_velocity(&self, p: usize, dt: f64) -> Vec2 {
-        self.point_stencil(p).map(|(a, n)| self.end_velocity(a, dt) * n).sum()
+    /// The shape functions of material point `p` at x_p^n.
+    pub fn point_shape(&self, p: usize) -> &Stencil {
+        &self.stencils[p]
     }
 
-    /// Mass a force at point `p` meets through its stencil with the lumped
-    /// masses, 1 / Σ_i N_i² / m_i: the m* of eqs. (6–7) at a point contact.
+    /// Velocity at t_{n+1} of the grain at a point contact: Σ_i w_i v_i over
+    /// the grain's nodes and weights there.
+    pub fn weighted_end_velocity(&self, weights: &Weights, dt: f64) -> Vec2 {
+        weights.iter().map(|(a, n)| self.end_velocity(a, dt) * n).sum()
+    }
+
+    /// Σ_i N_i² / m_i over point `p`'s stencil with the lumped masses: the
+    /// inverse of the mass a force at p meets through its stencil.
+    pub fn point_mobility(&self, p: usize) -> f64 {
+        self.point_stencil(p).map(|(a, n)| n * n / self.mass[a]).sum::<f64>()
+    }
+
+    /// 1 / `point_mobility`: the m* of eqs. (6–7) at a wall contact at point `p`.
     pub fn point_contact_mass(&self, p: usize) -> f64 {
-        1.0 / self.point_stencil(p).map(|(a, n)| n * n / self.mass[a]).sum::<f64>()
+        1.0 / self.point_mobility(p)
     }
 
     /// Entries of a point's block over its unknowns, (2n)² for stencils of

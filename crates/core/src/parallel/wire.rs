@@ -10,8 +10,8 @@
 use super::codec::{Reader, Writer};
 use super::phases::ActivePair;
 use crate::contact::delassus::BlockRows;
-use crate::contact::{Body, ContactNode, ContactSide, PointContact, SideNode, SidePoint};
-use crate::grid::{Vec2, Window, MAX_STENCIL};
+use crate::contact::{Body, ContactNode, ContactSide, PointContact, SideNode, SidePoint, Weights};
+use crate::grid::{Mat2, Vec2, Window, MAX_STENCIL};
 
 /// A type's byte layout in messages: `read` takes back exactly what `write`
 /// appended.
@@ -148,7 +148,8 @@ impl Wire for ActivePair {
 
 /// α, α's node (usize), β (`Body`), β's node (i64, −1 for none), the
 /// common-grid node (2 × i64), normal, tangent, m*, μ_f, f_n, f_t, and a
-/// point contact's point (i64, −1 for none) and gap.
+/// point contact's point (i64, −1 for none) and gap; a point contact then
+/// its point's grain (usize), position, and α's and β's `Weights`.
 impl Wire for ContactNode {
     fn write(&self, w: &mut Writer) {
         w.usize(self.alpha);
@@ -162,6 +163,12 @@ impl Wire for ContactNode {
         [self.reduced_mass, self.friction, self.f_n, self.f_t].into_iter().for_each(|x| w.f64(x));
         w.i64(self.point.map_or(-1, |p| p.point as i64));
         w.f64(self.point.map_or(0.0, |p| p.gap));
+        if let Some(p) = &self.point {
+            w.usize(p.grain);
+            w.vec2(p.x);
+            p.alpha.write(w);
+            p.beta.write(w);
+        }
     }
     fn read(r: &mut Reader) -> ContactNode {
         ContactNode {
@@ -178,9 +185,28 @@ impl Wire for ContactNode {
             f_t: r.f64(),
             point: {
                 let (point, gap) = (r.i64(), r.f64());
-                usize::try_from(point).ok().map(|point| PointContact { point, gap })
+                usize::try_from(point).ok().map(|point| {
+                    let (grain, x) = (r.usize(), r.vec2());
+                    let alpha = Weights::read(r);
+                    PointContact { grain, point, gap, x, alpha, beta: Weights::read(r) }
+                })
             },
         }
+    }
+}
+
+/// The number of nodes, then each node (u64) and its weight.
+impl Wire for Weights {
+    fn write(&self, w: &mut Writer) {
+        w.usize(self.len());
+        self.iter().for_each(|(a, n)| {
+            w.u64(a as u64);
+            w.f64(n);
+        });
+    }
+    fn read(r: &mut Reader) -> Weights {
+        let len = r.usize();
+        Weights::new((0..len).map(|_| (r.u64() as usize, r.f64())).collect::<Vec<_>>())
     }
 }
 
@@ -198,19 +224,36 @@ impl Wire for SideNode {
     }
 }
 
-/// The end position, the half-size, the stencil's length, then its first
-/// `len` side-node indices (u64 each; `u32::MAX` for none).
+/// The end position, the half-size, the stencil's length, its first `len`
+/// side-node indices (u64 each; `u32::MAX` for none), then the point's index
+/// (usize), position, V⁰, F row by row (4 × f64), the stencil's lowest node
+/// (2 × i64), its `len` weights, its `len` active nodes (u64 each) and the
+/// mobility.
 impl Wire for SidePoint {
     fn write(&self, w: &mut Writer) {
         w.vec2(self.end);
         w.f64(self.half_size);
         w.usize(self.len);
         self.nodes[..self.len].iter().for_each(|&k| w.u64(k as u64));
+        w.usize(self.point);
+        w.vec2(self.x);
+        w.f64(self.vol0);
+        [self.f[(0, 0)], self.f[(0, 1)], self.f[(1, 0)], self.f[(1, 1)]].into_iter().for_each(|x| w.f64(x));
+        w.i64(self.lowest[0]);
+        w.i64(self.lowest[1]);
+        self.weights[..self.len].iter().for_each(|&n| w.f64(n));
+        self.active[..self.len].iter().for_each(|&a| w.u64(a as u64));
+        w.f64(self.mobility);
     }
     fn read(r: &mut Reader) -> SidePoint {
         let (end, half_size, len) = (r.vec2(), r.f64(), r.usize());
         let nodes: [u32; MAX_STENCIL] = std::array::from_fn(|k| if k < len { r.u64() as u32 } else { u32::MAX });
-        SidePoint { end, half_size, nodes, len }
+        let (point, x, vol0) = (r.usize(), r.vec2(), r.f64());
+        let f = Mat2::new(r.f64(), r.f64(), r.f64(), r.f64());
+        let lowest = [r.i64(), r.i64()];
+        let weights: [f64; MAX_STENCIL] = std::array::from_fn(|k| if k < len { r.f64() } else { 0.0 });
+        let active: [u32; MAX_STENCIL] = std::array::from_fn(|k| if k < len { r.u64() as u32 } else { u32::MAX });
+        SidePoint { point, x, end, half_size, vol0, f, lowest, weights, active, mobility: r.f64(), nodes, len }
     }
 }
 
@@ -272,16 +315,32 @@ mod tests {
     }
 
     /// A body is one i64 (a grain's index, −1 − a wall's); a contact node
-    /// 16 numbers, a missing β node or point −1.
+    /// 16 numbers, a missing β node or point −1; a point contact then its
+    /// grain, position and both grains' weights (a count, then node and
+    /// weight each).
     #[test]
     fn bodies_and_contact_nodes() {
         assert_eq!(bytes(&Body::Grain(3)), 3i64.to_le_bytes());
         assert_eq!(bytes(&Body::Wall(0)), (-1i64).to_le_bytes());
         assert_eq!(bytes(&ActivePair::Wall(4)), (-5i64).to_le_bytes());
-        let at_point =
-            ContactNode { point: Some(PointContact { point: 33, gap: -2.5e-6 }), ..contact(Body::Wall(0), None) };
-        for c in [contact(Body::Grain(5), Some(9)), contact(Body::Wall(1), None), at_point] {
+        let point = |grain: usize, beta: Weights| PointContact {
+            grain,
+            point: 33,
+            gap: -2.5e-6,
+            x: Vec2::new(1e-3, -2e-3),
+            alpha: Weights::new([(4, 0.25), (5, 0.75)]),
+            beta,
+        };
+        let on_wall = ContactNode { point: Some(point(0, Weights::NONE)), ..contact(Body::Wall(0), None) };
+        let beta = Weights::new([(8, 0.5), (2, 0.375), (1, 0.125)]);
+        let of_beta = ContactNode { point: Some(point(5, beta)), ..contact(Body::Grain(5), Some(8)) };
+        for c in [contact(Body::Grain(5), Some(9)), contact(Body::Wall(1), None)] {
             assert_eq!(bytes(&c).len(), 16 * 8);
+            assert_eq!(round_trip(&c), c);
+        }
+        assert_eq!(bytes(&on_wall).len(), (16 + 3 + 1 + 2 * 2 + 1) * 8);
+        assert_eq!(bytes(&of_beta).len(), (16 + 3 + 1 + 2 * 2 + 1 + 3 * 2) * 8);
+        for c in [on_wall, of_beta] {
             assert_eq!(round_trip(&c), c);
         }
         assert_eq!(bytes(&contact(Body::Wall(1), None))[24..32], (-1i64).to_le_bytes());
@@ -304,9 +363,23 @@ mod tests {
                     mass_gradient: Vec2::new(1.0, -2.0),
                 })
                 .collect(),
-            points: vec![SidePoint { end: Vec2::new(3.0, 4.0), half_size: 0.25, nodes, len: 3 }],
+            points: vec![SidePoint {
+                point: 12,
+                x: Vec2::new(2.5, 3.5),
+                end: Vec2::new(3.0, 4.0),
+                half_size: 0.25,
+                vol0: 0.2,
+                f: Mat2::new(1.1, 0.2, -0.1, 0.9),
+                lowest: [3, -4],
+                weights: [0.5, 0.25, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                active: [7, u32::MAX, 9, u32::MAX, u32::MAX, u32::MAX, u32::MAX, u32::MAX, u32::MAX],
+                mobility: 40.0,
+                nodes,
+                len: 3,
+            }],
         };
-        assert_eq!(bytes(&side).len(), (1 + 2 + 1 + 2 * 6 + 1 + 3 + 1 + 3) * 8);
+        let point = 2 + 1 + 1 + 3 + 1 + 2 + 1 + 4 + 2 + 3 + 3 + 1;
+        assert_eq!(bytes(&side).len(), (1 + 2 + 1 + 2 * 6 + 1 + point) * 8);
         assert_eq!(round_trip(&side), side);
     }
 
