@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from softgrain.checkpoint import read_checkpoint
+from softgrain.checkpoint import CONTACT_FIELDS, read_checkpoint
 from softgrain.io import read_series
 
 from ..conftest import DEMO, ROOT
@@ -184,14 +184,20 @@ def test_a_quadratic_b_spline_run_on_two_ranks_is_the_serial_run_bit_for_bit(tmp
     assert_same_run(tmp_path / "n2", tmp_path / "n1")
 
 
-def test_a_run_with_point_contacts_on_two_ranks_is_the_serial_run_bit_for_bit(tmp_path):
-    """Wall contacts held at material points stay with their grain's owner: the run is the
-    same on 2 ranks as on one, outputs and checkpoint."""
+def test_a_run_with_point_contacts_on_two_and_three_ranks_is_the_serial_run_bit_for_bit(tmp_path):
+    """Contacts held at material points: a wall's stay with their grain's owner; a pair's,
+    at points of α or of β, carry both grains' weights to β's owner. The run is the same on
+    2 and 3 ranks as on one, outputs and checkpoint, and its checkpoint holds pairs held at
+    points of β."""
     point = [*SHORT, "solver.contact_detection=point"]
-    for n in (1, 2):
+    for n in (1, 2, 3):
         done = run(n, tmp_path / f"n{n}", overrides=point)
         assert done.returncode == 0, done.stderr
-    assert_same_run(tmp_path / "n2", tmp_path / "n1")
+    contacts = read_checkpoint(tmp_path / "n1" / "checkpoint.h5").state["contacts"]
+    column = {name: contacts[:, CONTACT_FIELDS.index(name)] for name in CONTACT_FIELDS}
+    assert np.any((column["beta_kind"] == 0) & (column["point_grain"] == column["beta"])), "a point of β"
+    for n in (2, 3):
+        assert_same_run(tmp_path / f"n{n}", tmp_path / "n1")
 
 
 @pytest.mark.parametrize("ranks", [2, 3, 1])

@@ -134,8 +134,9 @@ fn disks_rebound_symmetrically_conserving_momentum() {
 /// of 1e-10: each disk's points hold the other's surface, so the two disks'
 /// mirror-image contacts hold nearly the same gaps, and how the force splits
 /// between them is the Gauss–Seidel sweep's (α's points first), settled only
-/// to the contact tolerance (1e-6 of the forces); measured 3e-8 R. The energy
-/// loss is the node rule's to 0.2 points (printed).
+/// to the contact tolerance (1e-6 of the forces); measured 6e-8 R. The energy
+/// loss is the node rule's within a point: 26.0 and 20.2 % at Δt and Δt/2
+/// (printed), against 25.4 and 19.6 %.
 #[test]
 fn disks_held_at_points_rebound_conserving_momentum() {
     rebound(Transfer::Flip { pic_fraction: 0.0 }, Detection::Point);

@@ -212,14 +212,17 @@ class SolverConfig(_Section):
     )
     contact_detection: DetectionName = _field(
         CORE_DEFAULTS["solver.contact_detection"],
-        doc="where a grain meets a wall: `\"node\"` is the paper's rule (a node with "
-        "grain mass on or beyond the wall plane: contact acts up to one cell before the material touches, over a "
-        "whole row of nodes at once); `\"gap\"` takes the nodes of the material points whose surface (centre moved "
-        "over the step, less half the point size) reaches the wall, on the wall side of each point: contact starts "
-        "when the material touches; `\"point\"` holds each material point whose surface comes within half its "
-        "size of the wall, its force acting through the point's shape functions and its condition on the point's "
-        "own gap at the step's end, so no point goes into a wall and the force acts where the material touches "
-        "(see [method.md](method.md#wall-contacts-at-material-points)). Between grains `\"point\"` is `\"gap\"`",
+        doc="where a grain meets a wall or another grain: `\"node\"` is the paper's rule (a node with "
+        "grain mass on or beyond the wall plane, or with both grains' mass: contact acts up to one cell before the "
+        "material touches, over a whole row of nodes at once); `\"gap\"` takes the nodes of the material points "
+        "whose surface (centre moved over the step, less half the point size) reaches the wall or the partner's "
+        "points, on the wall side of each point: contact starts when the material touches; `\"point\"` holds each "
+        "material point whose surface comes within half its size of the wall, or of the other grain's surface "
+        "(each grain's points against the other's), its force acting through the shape functions at the point "
+        "(both grains' nodes there between grains) and its condition on the point's own gap at the step's end, "
+        "so no point goes into a wall or, to a lag of Δt times the velocity gradient over half a cell, into another "
+        "grain, and the force acts where the material touches "
+        "(see [method.md](method.md#contacts-at-material-points))",
     )
     contact_normal: NormalName = _field(
         CORE_DEFAULTS["solver.contact_normal"],
