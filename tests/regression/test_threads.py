@@ -1,6 +1,7 @@
 """Results do not depend on the thread count: the small compaction
 (examples/compaction/small.toml, 300 steps of 1 µs; its grains touch from the start) on 1 and 2
-threads writes the same series.csv and contact network files, byte for byte.
+threads writes the same series.csv and contact network files, byte for byte; with point contacts
+too.
 
 Reference: bitwise equality. Grains are solved independently in parallel,
 contacts are detected pair by pair and sorted by (α, β, node) before the
@@ -10,6 +11,8 @@ reduction runs in a fixed order, so the number of threads cannot change a
 single bit.
 """
 
+import pytest
+
 from softgrain.cli import main
 
 from ..conftest import ROOT
@@ -17,12 +20,16 @@ from ..conftest import ROOT
 SMALL = ROOT / "examples" / "compaction" / "small.toml"
 
 
-def test_one_and_two_threads_agree_bit_for_bit(tmp_path):
+@pytest.mark.parametrize("detection, end", [("gap", "3e-4"), ("point", "1e-4")])
+def test_one_and_two_threads_agree_bit_for_bit(tmp_path, detection, end):
+    """With point contacts too (100 steps): the contacts at the points of both grains of a
+    pair are detected pair by pair and sorted by (α, β, grain, point)."""
     outs = []
     for threads in (1, 2):
         out = tmp_path / f"threads{threads}"
-        args = ["run", str(SMALL), "-o", str(out), "-q", "--threads", str(threads),
-                "--set", "time.end=3e-4", "--set", "output.every=10", "--set", "output.vtk_every=100"]  # fmt: skip
+        args = ["run", str(SMALL), "-o", str(out), "-q", "--threads", str(threads), "--set", f"time.end={end}",
+                "--set", "output.every=10", "--set", "output.vtk_every=100",
+                "--set", f"solver.contact_detection={detection}"]  # fmt: skip
         assert main(args) == 0
         outs.append(out)
     one, two = outs

@@ -7,9 +7,9 @@
 //! Under MPI (paper §5) each rank steps the grains it owns; the pair (α, β)
 //! is detected and updated by α's owner, which receives from β's owner only
 //! contact-side data: β's nodes and surface points near α
-//! (`ContactSide`), β's velocities at the pair's contacts (at a node, or through its weights at a point) and the
-//! rows of β's compliance; β's owner receives the pair's contact nodes and
-//! forces. Each of those exchanges is a named function of
+//! (`ContactSide`), β's velocities at the pair's contacts (at a node, or
+//! through β's weights at a point) and the rows of β's compliance; β's owner
+//! receives the pair's contact nodes and forces. Each of those exchanges is a named function of
 //! `parallel::phases`, which says who sends what to whom and in what order.
 //! With one rank (`Serial`) this is the same code.
 

@@ -147,7 +147,10 @@ fn overlapping((sa, sb): (&ContactSide, &ContactSide), shared: &[(usize, usize)]
 /// The surface is the material's, not a level set of the nodal mass, which
 /// lies up to a cell beyond it (the error point contacts remove). A point
 /// stands for the ellipse F maps the disk inscribed in its initial square
-/// to, half-extent h(u) along u (`SidePoint::half_extent`), and its gap is
+/// to, half-extent h(u) along u (`SidePoint::half_extent`; not the wall's
+/// parallelogram, whose corners stand out along a normal at θ to its edges
+/// by ½√V⁰ (|cos θ| + |sin θ| − 1): a pair's normal takes any direction, and
+/// two disks at rest touching at 60° would overlap by 0.37 √V⁰), and its gap is
 /// measured along its own centre line: to the partner's points whose extent
 /// across covers that line, |(x_p − x_q)·t| ≤ h_q(t),
 /// g = min_q [±(x_p − x_q)·n − h_p(n) − h_q(n)] (+ for a point of α). The

@@ -51,12 +51,9 @@ pub struct SidePoint {
 
 impl SidePoint {
     /// Half the extent along the unit vector u of the ellipse F maps the
-    /// disk inscribed in the point's initial square to, ½√V⁰ |Fᵀu|: what
-    /// the parallelogram's ½√V⁰ (|(Fᵀu)_x| + |(Fᵀu)_y|) is along the axes of
-    /// an undeformed point, without its corners, which along a normal at θ
-    /// to the axes stand out by ½√V⁰ (|cos θ| + |sin θ| − 1), a fifth of a
-    /// point at 45°. A pair's normal takes any direction, and at its corners
-    /// two disks at rest that touch at 60° would overlap by 0.37 √V⁰.
+    /// disk inscribed in the point's initial square to, ½√V⁰ |Fᵀu|: the
+    /// wall's parallelogram along its edges, without the corners that stand
+    /// out along other directions (`pairs::point_contacts` says why).
     pub fn half_extent(&self, u: Vec2) -> f64 {
         0.5 * self.vol0.sqrt() * (self.f.transpose() * u).norm()
     }
