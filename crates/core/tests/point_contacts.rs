@@ -22,9 +22,10 @@
 mod common;
 
 use common::*;
-use softgrain_core::contact::{Detection, Wall};
+use softgrain_core::contact::{pair_contacts, ContactNormal, ContactSide, Detection, Wall, Weights};
 use softgrain_core::grain::Grain;
 use softgrain_core::grid::{Grid, Vec2};
+use softgrain_core::implicit::GrainSystem;
 use softgrain_core::step::{Model, StepParams};
 
 const D: f64 = 0.02;
@@ -176,4 +177,41 @@ fn point_contacts_keep_two_grains_apart() {
     println!("deepest overlap of two grains: {point:.3e} m at points, {gap:.3e} m with the node rule (h = {H} m)");
     assert!(point <= 3e-3 * H, "the grains' surfaces overlap by {point:.3e} m");
     assert!(point <= 0.2 * gap, "points {point:.3e} m, node rule {gap:.3e} m");
+}
+
+/// The gap of a pair's point contacts is the material's: two blocks of
+/// 4 × 2 cells (2 × 2 points per cell), one on the other with their faces
+/// 0.1 h apart, make a contact at each point of either face (8 a face), each
+/// with gap 0.1 h to round-off (the points' extents tile the blocks, so the
+/// faces are at a quarter cell from the outer points' centres), the normal
+/// from the upper block to the lower (−y), the partner's weights summing to
+/// one and 1/m* = Σ w²/m over both grains' nodes. Faces 0.3 h apart, more
+/// than a point's half-extent (h/4), make none.
+#[test]
+fn a_pair_of_flat_faces_is_held_at_the_gap_between_them() {
+    let h = 1e-3;
+    let grid = Grid::new(Vec2::zeros(), h);
+    let contacts = |gap: f64| {
+        let lower = block([0, 0], 4, 2, h, 2, RHO, neo_hookean(3e6, 1.5e6));
+        let mut upper = block([0, 2], 4, 2, h, 2, RHO, neo_hookean(3e6, 1.5e6));
+        upper.points.x.iter_mut().for_each(|x| x.y += gap);
+        let (sa, sb) = (GrainSystem::new(0, &lower, &grid, None), GrainSystem::new(1, &upper, &grid, None));
+        let side_a = ContactSide::new(&lower, &sa, &sb.window, DT);
+        let side_b = ContactSide::new(&upper, &sb, &sa.window, DT);
+        (pair_contacts(&side_a, &side_b, (Detection::Point, ContactNormal::Pair), 0.0), sa, sb)
+    };
+    let (held, sa, sb) = contacts(0.1 * h);
+    let of = |g: usize| held.iter().filter(|c| c.point.expect("a point contact").grain == g).count();
+    assert_eq!((of(0), of(1)), (8, 8));
+    for c in &held {
+        let p = c.point.expect("a point contact");
+        assert!((p.gap - 0.1 * h).abs() < 1e-12 * h, "gap {:.6e} h", p.gap / h);
+        assert!((c.normal - Vec2::new(0.0, -1.0)).norm() < 1e-12, "normal {:?}", c.normal);
+        let partner = if p.grain == 0 { p.beta } else { p.alpha };
+        assert!((partner.iter().map(|(_, w)| w).sum::<f64>() - 1.0).abs() < 1e-15);
+        let mobility = |w: &Weights, s: &GrainSystem| w.iter().map(|(a, w)| w * w / s.mass[a]).sum::<f64>();
+        let expected = 1.0 / (mobility(&p.alpha, &sa) + mobility(&p.beta, &sb));
+        assert!((c.reduced_mass - expected).abs() <= 1e-14 * expected);
+    }
+    assert!(contacts(0.3 * h).0.is_empty(), "faces 0.3 h apart are held");
 }

@@ -1,6 +1,8 @@
 //! Potential contact nodes between grains (paper §2, Fig. 1): nodes of the
 //! common grid where two grains both have mass, found pair by pair, so a node
-//! shared by three grains is a contact node of each of the three pairs.
+//! shared by three grains is a contact node of each of the three pairs; with
+//! `Detection::Point`, contacts at the material points of both grains near
+//! each other instead (`point_contacts`).
 //!
 //! Normals come from the nodal mass gradients ∇m_i = Σ_p m_p ∇N_i(x_p)
 //! (Bardenhagen et al. 2000). ∇N_i(x_p) points from the point towards the
@@ -35,7 +37,8 @@ pub enum ContactNormal {
 }
 
 /// The potential contact nodes of the pair (α, β) = (`sa.grain`, `sb.grain`),
-/// α < β, in α's node order; `friction` is the pair's Coulomb coefficient.
+/// α < β, in α's node order (with `Detection::Point`, its point contacts in
+/// α's then β's point order); `friction` is the pair's Coulomb coefficient.
 pub fn pair_contacts(
     sa: &ContactSide,
     sb: &ContactSide,
