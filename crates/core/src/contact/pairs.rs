@@ -163,10 +163,13 @@ fn overlapping((sa, sb): (&ContactSide, &ContactSide), shared: &[(usize, usize)]
 /// (measured: 5e-5 m, h/40, on the two pressed disks of
 /// `tests/point_contacts.rs`, where the material was apart). The contact
 /// holds g + Δt v_n ≥ 0 with the partner's velocity at p, Σ_j w_j v_j, where
-/// the point q it faces moves with its own: the two grains' forces then act
-/// at one place, with no couple between p and q, and the gap at t_{n+1} is
-/// left to Δt (v_β(x_p) − v_β(x_q))·n, the velocity gradient over half a
-/// cell.
+/// the point q it faces moves with its own, so the gap at t_{n+1} is left to
+/// Δt (v_β(x_p) − v_β(x_q))·n, the velocity gradient over half a cell. The
+/// partner's weights at q would make that exact, but would put its force at
+/// x_q, across the normal from α's by up to half a cell: a couple in every
+/// contact. At p the partner's force acts at the centroid of its weights,
+/// which differs from x_p only along n where the partner has mass at a
+/// whole row of p's stencil, so a normal force makes no couple there.
 fn point_contacts(
     (sa, sb): (&ContactSide, &ContactSide),
     normal_at: &dyn Fn(&SidePoint) -> Vec2,
