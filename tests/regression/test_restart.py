@@ -301,22 +301,26 @@ def test_a_signal_stops_cleanly_and_the_restart_completes_the_run(one_go, tmp_pa
 
 def test_a_second_signal_stops_the_run_inside_its_step(tmp_path):
     """Issue 14: a second SIGINT during a long step waited for the step's end. Now the step
-    stops at its grains' next Newton iteration, with the model as it was. A grain of 125 000
-    points (h = 0.1 mm) takes seconds per step. Both signals go half a second after step 1's
-    checkpoint is on disk, so into step 2: the message names step 2 (had step 2 run to its
-    end it would name step 3), and the series and the checkpoint end at step 1."""
+    stops at its grains' next Newton iteration, with the model as it was. A grain of 255 000
+    points (h = 0.07 mm) takes about 2 s per step on the project's 2-core machine. The signals
+    go 0.1 s and 0.2 s after step 1's checkpoint is on disk, so into step 2 (the loop gets from
+    the checkpoint to the step in well under a millisecond) and long before its end on a
+    machine ten times faster: the message names step 2 (had step 2 run to its end it would
+    name step 3), and the series and the checkpoint end at step 1. (With h = 0.1 mm, 0.7 s a
+    step, and the signals 0.5 s and 0.7 s after, on a quiet day the second came after step 2
+    had ended.)"""
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    big = ["discretisation.cell_size=1e-4", "output.every=1", "output.checkpoint_every=1", "time.end=1e-5"]
+    big = ["discretisation.cell_size=7e-5", "output.every=1", "output.checkpoint_every=1", "time.end=1e-5"]
     proc = subprocess.Popen([sys.executable, "-m", "softgrain.cli", "run", str(DEMO), "-o", str(out), "-q",
                              *sets(big)], stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None and not (out / "checkpoint.h5").exists():
         time.sleep(0.005)
-    time.sleep(0.5)
+    time.sleep(0.1)
     assert proc.poll() is None, "the run ended before it could be signalled"
     proc.send_signal(signal.SIGINT)
-    time.sleep(0.2)
+    time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
