@@ -378,6 +378,8 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
         kinds = {"largest": num, "smallest": num, "max_cell_fraction": num, "dt": num, "last": num,
                  "streak": whole, "retries": whole, "grow_after": whole}  # fmt: skip
         time_step = {k: np.asarray(_require(tree, path, f"loop/time_step@{k}", v)).item() for k, v in kinds.items()}
+        if "loop/time_step@stable" in tree:  # none in checkpoints from before the rotation limit
+            time_step["stable"] = np.asarray(_require(tree, path, "loop/time_step@stable", num)).item()
     progress_watch = None
     if any(k.startswith("loop/progress@") for k in tree):
         kinds = {"best": num, "step": whole, "time": num}

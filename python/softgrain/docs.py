@@ -250,10 +250,9 @@ rule allows it. Each failure doubles the steps the next growth waits for (up to
 {MAX_GROW_AFTER}) and each growth halves them (down to {GROW_AFTER}), so a Δt that keeps failing is tried
 less often, and a run is back at its largest Δt within a few dozen steps once
 its hard moment has passed. A compressed grain's step also has a largest Δt of its
-own, the rotation limit ([method.md](method.md#the-rotation-limit)): after each step
-Δt halves, without a retry, until it is within a margin of that limit
-(`step::STABLE_FRACTION` of it, but not below `dt_min`), and it grows only while the
-doubled Δt stays within it. A run whose steps never fail and whose `dt_max` is `dt` steps
+own, the rotation limit ([method.md](method.md#the-rotation-limit)): no step is longer
+than the margin of it the last step reported (`step::STABLE_FRACTION` of it, but none
+shorter than `dt_min`), and that is not a retry. A run whose steps never fail and whose `dt_max` is `dt` steps
 exactly as with a fixed Δt. The last step is
 cut to land on `time.end`, `stop.wall_displacement` and `stop.vertical_strain`,
 which follow from the walls' prescribed motion. `stop.phi` is not landed on: Φ

@@ -383,7 +383,7 @@ class Simulation:
     def next_dt(self) -> float:
         """Δt of the next attempt: the adaptive one, cut to land on the nearest stop condition
         (a cut of less than a relative 1e-9 is round-off of t and is not made)."""
-        dt = self.time_step.dt
+        dt = self.time_step.attempt
         remaining = self.time_to_stop()
         return remaining if remaining < dt * (1 - 1e-9) else dt
 

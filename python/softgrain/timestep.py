@@ -11,10 +11,13 @@ steps that growth then waits for (up to :data:`MAX_GROW_AFTER`), and each growth
 halves them again (down to :data:`GROW_AFTER`): a run whose larger Δt keeps
 failing tries it less often, instead of failing every few steps, and a run
 whose hard moment has passed is back at its largest Δt within a few dozen
-steps.
+steps. No attempt is longer than the rotation limit the last step reported
+(the core's ``StepReport::stable_dt``; docs/method.md, "The rotation limit"):
+the limit caps each attempt, not the Δt above, so the steps follow it as it
+moves, and a failure or growth halves or doubles what they would be without it.
 
-The controller is deterministic and its inputs (a step's success, its Δt and its
-largest move) are the same on every MPI rank, so every rank takes the same Δt.
+The controller is deterministic and its inputs (a step's success, its Δt, its
+largest move and the rotation limit) are the same on every MPI rank, so every rank takes the same Δt.
 Its state is part of a checkpoint, so a restarted run takes the steps the
 uninterrupted one takes.
 """
@@ -42,7 +45,7 @@ class TimeStep:
     largest: float
     smallest: float
     max_cell_fraction: float
-    #: Δt of the next attempt (s), before it is cut to land on a stop condition.
+    #: Δt of the next attempt (s) unless the rotation limit is shorter (:attr:`attempt`).
     dt: float
     #: Δt of the last step taken (s; the first step's before any).
     last: float
@@ -52,26 +55,31 @@ class TimeStep:
     retries: int = 0
     #: Steps in a row without a retry that the next growth waits for.
     grow_after: int = GROW_AFTER
+    #: The rotation limit the last step reported (s; the core's ``StepReport::stable_dt``).
+    stable: float = math.inf
 
     @classmethod
     def of(cls, time: TimeConfig) -> "TimeStep":
         return cls(time.largest, time.smallest, time.max_cell_fraction, dt=time.dt, last=time.dt)
 
+    @property
+    def attempt(self) -> float:
+        """Δt of the next attempt (s), before it is cut to land on a stop condition: ``dt``,
+        but no longer than the rotation limit ``stable`` (beyond it a compressed grain's step
+        has no minimum to converge to), nor shorter than ``time.dt_min``."""
+        return max(min(self.dt, self.stable), self.smallest)
+
     def succeeded(self, dt: float, largest_move: float, stable_dt: float = math.inf) -> None:
-        """A step of ``dt`` committed, its points moving at most ``largest_move`` cells,
-        after which the next step should not exceed ``stable_dt`` (the core's rotation
-        limit, ``StepReport::stable_dt``: beyond it a compressed grain's step has no
-        minimum to converge to). Δt halves down to it, without a retry, and does not
-        grow past it."""
-        self.last = dt
+        """A step of ``dt`` committed, its points moving at most ``largest_move`` cells, after
+        which the next step should not exceed ``stable_dt`` (the core's rotation limit)."""
+        self.last, self.stable = dt, stable_dt
         self.streak += 1
-        if self.streak >= self.grow_after and self.dt < self.largest:
-            grown = min(2.0 * self.dt, self.largest)
-            if largest_move * (grown / dt) <= self.max_cell_fraction and grown <= stable_dt:
-                self.dt, self.streak = grown, 0
-                self.grow_after = max(GROW_AFTER, self.grow_after // 2)
-        while self.dt > stable_dt and self.can_retry(self.dt):
-            self.dt *= 0.5
+        if self.streak < self.grow_after or self.dt >= self.largest:
+            return
+        grown = min(2.0 * self.dt, self.largest)
+        if largest_move * (grown / dt) <= self.max_cell_fraction:
+            self.dt, self.streak = grown, 0
+            self.grow_after = max(GROW_AFTER, self.grow_after // 2)
 
     def can_retry(self, dt: float) -> bool:
         """Whether a failed step of ``dt`` would be retried (at ``dt``/2 ≥ ``time.dt_min``)."""
@@ -95,3 +103,4 @@ class TimeStep:
         self.dt, self.last = float(state["dt"]), float(state["last"])
         self.streak, self.retries = int(state["streak"]), int(state["retries"])
         self.grow_after = int(state["grow_after"])
+        self.stable = float(state.get("stable", math.inf))  # none in checkpoints from before the limit

@@ -96,18 +96,23 @@ def test_state_round_trip():
     assert other == ts
 
 
-def test_dt_halves_below_the_rotation_limit_without_a_retry():
+def test_no_attempt_is_longer_than_the_rotation_limit_and_none_is_a_retry():
     ts = control(dt_max=4e-6, dt_min=2.5e-7)
     ts.succeeded(1e-6, largest_move=0.0, stable_dt=3e-7)
-    assert ts.dt == 2.5e-7 and ts.retries == 0 and ts.grow_after == GROW_AFTER
-    ts.succeeded(2.5e-7, largest_move=0.0, stable_dt=1e-7)  # below dt_min: the run tries dt_min
-    assert ts.dt == 2.5e-7
+    assert ts.attempt == 3e-7 and ts.dt == 1e-6 and ts.retries == 0 and ts.grow_after == GROW_AFTER
+    ts.succeeded(3e-7, largest_move=0.0, stable_dt=1e-7)  # below dt_min: the run tries dt_min
+    assert ts.attempt == 2.5e-7
+    ts.succeeded(2.5e-7, largest_move=0.0, stable_dt=2e-6)  # the limit moves on: the attempt follows
+    assert ts.attempt == 1e-6
 
 
-def test_growth_waits_while_the_doubled_step_would_pass_the_rotation_limit():
+def test_a_failure_under_the_limit_halves_the_attempt_and_the_state_keeps_the_limit():
     ts = control(dt_max=4e-6)
-    for _ in range(GROW_AFTER):
-        ts.succeeded(1e-6, largest_move=0.0, stable_dt=1.9e-6)
-    assert ts.dt == 1e-6
-    ts.succeeded(1e-6, largest_move=0.0, stable_dt=2e-6)
-    assert ts.dt == 2e-6
+    ts.succeeded(1e-6, largest_move=0.0, stable_dt=6e-7)
+    assert ts.failed(ts.attempt) and ts.dt == 3e-7 and ts.attempt == 3e-7
+    restored = control(dt_max=4e-6)
+    restored.restore(ts.state())
+    assert restored.state() == ts.state() and restored.attempt == ts.attempt
+    old = {k: v for k, v in ts.state().items() if k != "stable"}  # a checkpoint from before the limit
+    restored.restore(old)
+    assert restored.stable == float("inf")

@@ -161,8 +161,13 @@ type ContactKey = (usize, Body, Site);
 
 /// `StepReport::stable_dt` as a fraction of the rotation limit: the stress
 /// grows within the next step, and near the limit E is nearly flat along the
-/// rotation and Newton slow.
-pub const STABLE_FRACTION: f64 = 0.9;
+/// rotation and Newton slow. 0.7 leaves half the inertia's curvature along it
+/// (1 − 0.7²). Quasi-static §6.1 grains taking every step at this fraction of
+/// the limit (20 µm a step from Δt = 1–4 ms, three laws and discretisations,
+/// `docs/method.md`) needed no retry and the fewest steps and least time of
+/// the fractions 0.5, 0.7 and 0.9; at 0.9 two of the three retried a step
+/// near the limit, which costs more than the steps it saves.
+pub const STABLE_FRACTION: f64 = 0.7;
 
 /// A contact iteration stalls when its last `STALL_WINDOW` residuals are none
 /// below half the smallest one before them: an iteration that contracts by
