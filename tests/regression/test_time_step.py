@@ -130,12 +130,13 @@ def test_the_last_step_lands_on_the_vertical_strain():
     assert rows[-1]["dt"] < 1e-6 and all(r["dt"] == 1e-6 for r in rows[1:-1])
 
 
-def test_quasi_static_steps_stay_inside_the_rotation_limit_instead_of_failing():
+def test_quasi_static_steps_stay_inside_the_rotation_limit_instead_of_failing(tmp_path):
     """The λ = 3 MPa grain pressed quasi-statically by 20 µm per 1 ms step: held at 1 ms
     (`time.dt_min`) its Newton solve fails where the core's rotation limit falls below Δt (at
     about 0.75 kN/m; `crates/core/tests/quasi_static.rs` checks where), and with the controller
     free to shorten Δt, every step is taken at or below the `stable_dt` its last step
-    reported, with no retry."""
+    reported, with no retry; stopped where the limit holds Δt down and restarted from its
+    checkpoint, the run takes the same steps to the bit."""
     qs = ["material.rubber.lambda=3e6", "time.integrator=quasi_static", "wall.top.velocity=[0,-0.02]",
           "time.dt=1e-3", "stop.wall_displacement=2e-3"]  # fmt: skip
     with pytest.raises(SolverError, match="Newton did not converge"):
@@ -149,3 +150,16 @@ def test_quasi_static_steps_stay_inside_the_rotation_limit_instead_of_failing():
     assert sim.time_step.retries == 0
     assert all(dt <= limit for dt, limit in zip(dts[1:], limits[1:-1])), list(zip(dts, limits))
     assert min(dts) < 1e-3, "the case no longer reaches the rotation limit"
+    # Stopped where the limit holds Δt down and restarted, the run takes the same steps: the
+    # checkpoint carries the limit the last step reported.
+    part = Simulation(load_scenario(DEMO, [*COARSE, *qs]))
+    rows = []
+    checkpoint = tmp_path / "checkpoint.h5"
+    held = next(k for k, (dt, limit) in enumerate(zip(dts[1:], limits[1:-1]), 1) if dt < 1e-3)
+    assert not part.run([lambda _s, row: rows.append(row)], checkpoint=checkpoint, stop_after_steps=held + 3)
+    assert math.isfinite(part.time_step.stable)
+    rest = Simulation.from_checkpoint(checkpoint)
+    assert rest.time_step == part.time_step
+    rest.run([lambda _s, row: rows.append(row)], resume=True)
+    assert [r["dt"] for r in rows[1:]] == dts[1:]
+    assert np.array_equal(rest.model.points()["x"], sim.model.points()["x"])
