@@ -306,3 +306,20 @@ def test_retried_steps_are_the_same_on_every_rank(tmp_path):
     series = read_series(outs[1] / "series.csv")
     assert series["retries"][-1] > 0 and series["dt"].min() < 1e-6
     assert_same_run(outs[2], outs[1])
+
+
+def test_steps_held_below_the_rotation_limit_are_the_same_on_every_rank(tmp_path):
+    """Quasi-static steps from 0.1 ms (the first is retried at 50 µs), longer than the
+    compressed grains' rotation limit (docs/method.md) from the fifth on: the limit (an agreed
+    maximum of its inverse over the ranks) shortens the steps alike on every rank, and 2 ranks
+    write what 1 does, byte for byte."""
+    held = [*SHORT, "time.end=4e-4", "time.dt=1e-4", "time.integrator=quasi_static", "output.every=1",
+            "output.vtk_every=0", "output.checkpoint_every=0"]  # fmt: skip
+    outs = {}
+    for ranks in (1, 2):
+        outs[ranks] = tmp_path / f"ranks{ranks}"
+        done = run(ranks, outs[ranks], overrides=held)
+        assert done.returncode == 0, done.stderr
+    series = read_series(outs[1] / "series.csv")
+    assert series["dt"].min() < 4.9e-5, "the case no longer reaches the rotation limit"
+    assert_same_run(outs[2], outs[1])
