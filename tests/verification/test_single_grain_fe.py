@@ -99,18 +99,28 @@ def fe_force(case: str) -> np.ndarray:
     return plate_force(AT * D, D, lam, MU, n=8, model=model)
 
 
+def loading(cell: float, up_to: float, shapes: str = "quadratic_bspline", contact: str = "point") -> list[str]:
+    """The overrides of the module docstring: grid, shape functions, contact rule, and the quasi-static
+    loading (the top plate 10 µm per 0.25 ms step) run until the window of d/D = `up_to` is passed."""
+    return [f"discretisation.shape_functions={shapes}", f"solver.contact_detection={contact}",
+            f"discretisation.cell_size={cell!r}", "time.integrator=quasi_static", "time.dt=2.5e-4",
+            "time.dt_max=2.5e-4", "wall.top.velocity=[0,-0.04]", f"stop.wall_displacement={2.1 * (up_to + 0.004) * D!r}",
+            "output.every=1", "output.vtk_every=0", "solver.threads=1"]  # fmt: skip
+
+
+def window_means(series: dict, up_to: float) -> np.ndarray:
+    """F (N/m) averaged over ±0.004 D about each d/D of `AT` (NaN beyond `up_to`), d and F as
+    `force_displacement` reads them from the series."""
+    d, force = force_displacement(series)
+    return np.array([force[np.abs(d / D - x) < 0.004].mean() if x <= up_to + 1e-12 else np.nan for x in AT])
+
+
 @lru_cache
 def force_ratios(case: str, cell: float) -> np.ndarray:
     """F/F_FE at `AT` (NaN beyond the case's largest d/D) for the case at cell size `cell`."""
     up_to = CASES[case][2]
-    overrides = ["discretisation.shape_functions=quadratic_bspline", "solver.contact_detection=point",
-                 f"discretisation.cell_size={cell!r}", "time.integrator=quasi_static", "time.dt=2.5e-4",
-                 "time.dt_max=2.5e-4", "wall.top.velocity=[0,-0.04]", f"stop.wall_displacement={2.1 * (up_to + 0.004) * D!r}",
-                 "output.every=1", "output.vtk_every=0", "solver.threads=1"]  # fmt: skip
-    series = run(load_scenario(ROOT / "examples" / "single_grain" / f"{case}.toml", overrides))
-    d, force = force_displacement(series)
-    mean = np.array([force[np.abs(d / D - x) < 0.004].mean() if x <= up_to + 1e-12 else np.nan for x in AT])
-    ratios = mean / fe_force(case)
+    series = run(load_scenario(ROOT / "examples" / "single_grain" / f"{case}.toml", loading(cell, up_to)))
+    ratios = window_means(series, up_to) / fe_force(case)
     print(f"\n{case}, h = D/{D / cell:.0f}: F/F_FE at d/D = {AT}: {np.round(ratios, 3)} "
           f"({series['retries'][-1]} retried steps)")  # fmt: skip
     return ratios
