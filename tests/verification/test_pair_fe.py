@@ -40,10 +40,15 @@ magnitude in the 20 steps from d/D = 0.035 to 0.040 (λ = 100 MPa; six in the 40
 force: 0.37 h by d/D = 0.054 at λ = 100 MPa, h = D/10 (pinned by the strict xfail below), 6.6 h at
 D/20 (where the offset is 9e-4 h already at d/D = 0.024); for λ = 3 MPa at D/10 the force peaks at
 d/D = 0.085 as the disks slide off each other and falls to 1.3 % of its peak by d/D = 0.105. Not
-known why; a lead, unverified: β's weights renormalised over its nodes at a contact patch's rim put
-β's force off x_p across the normal, a couple that may turn the disks (docs/method.md, "Between
-grains"). So the test compares at the d/D whose window the stack holds upright (`COMPARED`), in runs
-to d/D = 0.054 (`UP_TO`).
+known why; measured: the sliding follows a spin. From one step on (d/D = 0.036 at λ = 100 MPa, D/10,
+a step of 31 Newton and 16 contact iterations against 10–11 and 3 before) the material of each disk
+turns (the best-fit rotation of its points), the same way in both disks, and in the single disk too,
+under point wall contacts alone: by 4e-3 rad at d/D = 0.05 and 0.01–0.04 rad from 0.07 to 0.1 (λ =
+100 and 3 MPa, D/10), where with the gap rule it stays below 1e-11 rad. Turning the material of a
+round disk between frictionless plates costs no energy, so a single disk's force does not feel it
+(test_single_grain_fe.py holds with it); in the stack the two disks' turning slides their interface,
+and the offset grows from there. So the test compares at the d/D whose window the stack holds
+upright (`COMPARED`), in runs to d/D = 0.054 (`UP_TO`).
 
 Measured (`pytest -s` prints the D/10 rows; the D/20 ones by `report(case, 1e-3, shapes, contact)`
 of this module, 20–60 s each): F/F_FE of the stack at d/D = 0.02, 0.05, against the test's 8 × 8 FE,
