@@ -222,7 +222,9 @@ class SolverConfig(_Section):
         "(both grains' nodes there between grains) and its condition on the point's own gap at the step's end, "
         "so no point goes into a wall or, to a lag of Δt times the velocity gradient over half a cell, into another "
         "grain, and the force acts where the material touches "
-        "(see [method.md](method.md#contacts-at-material-points))",
+        "(see [method.md](method.md#contacts-at-material-points)). Between grains `\"point\"` is not yet "
+        "to be trusted at large strain: the material of a grain held at points starts to spin from d/D ≈ 0.035, "
+        "and a frictionless stack of two disks slides apart (`tests/verification/test_pair_fe.py`)",
     )
     contact_normal: NormalName = _field(
         CORE_DEFAULTS["solver.contact_normal"],
