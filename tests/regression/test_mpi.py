@@ -293,19 +293,24 @@ def test_a_failing_step_stops_every_rank_with_the_serial_message(tmp_path):
     assert np.all(np.diff(read_series(outs[2] / "series.csv")["step"]) > 0)
 
 
+def two_ranks_are_one(tmp_path: Path, overrides: list[str]) -> dict:
+    """Runs small.toml with ``overrides`` on 1 and on 2 ranks, asserts they wrote the same, byte
+    for byte, and returns the serial run's series."""
+    outs = {}
+    for ranks in (1, 2):
+        outs[ranks] = tmp_path / f"ranks{ranks}"
+        done = run(ranks, outs[ranks], overrides=overrides)
+        assert done.returncode == 0, done.stderr
+    assert_same_run(outs[2], outs[1])
+    return read_series(outs[1] / "series.csv")
+
+
 def test_retried_steps_are_the_same_on_every_rank(tmp_path):
     """With retries on, the steps that move a point more than 0.004 cells at 1 µs (the CFL
     rule, an agreed maximum over the ranks) are retried at half, from the unchanged state, on
     every rank alike: the run gets to its end, and 2 ranks write what 1 does, byte for byte."""
-    retried = [*SHORT, "time.max_cell_fraction=0.004"]
-    outs = {}
-    for ranks in (1, 2):
-        outs[ranks] = tmp_path / f"ranks{ranks}"
-        done = run(ranks, outs[ranks], overrides=retried)
-        assert done.returncode == 0, done.stderr
-    series = read_series(outs[1] / "series.csv")
+    series = two_ranks_are_one(tmp_path, [*SHORT, "time.max_cell_fraction=0.004"])
     assert series["retries"][-1] > 0 and series["dt"].min() < 1e-6
-    assert_same_run(outs[2], outs[1])
 
 
 def test_steps_held_below_the_rotation_limit_are_the_same_on_every_rank(tmp_path):
@@ -315,11 +320,5 @@ def test_steps_held_below_the_rotation_limit_are_the_same_on_every_rank(tmp_path
     write what 1 does, byte for byte."""
     held = [*SHORT, "time.end=4e-4", "time.dt=1e-4", "time.integrator=quasi_static", "output.every=1",
             "output.vtk_every=0", "output.checkpoint_every=0"]  # fmt: skip
-    outs = {}
-    for ranks in (1, 2):
-        outs[ranks] = tmp_path / f"ranks{ranks}"
-        done = run(ranks, outs[ranks], overrides=held)
-        assert done.returncode == 0, done.stderr
-    series = read_series(outs[1] / "series.csv")
+    series = two_ranks_are_one(tmp_path, held)
     assert series["dt"].min() < 4.9e-5, "the case no longer reaches the rotation limit"
-    assert_same_run(outs[2], outs[1])
