@@ -559,14 +559,8 @@ class Simulation:
             f"motion never brings {'any of them' if several else 'it'} about, so the run would never end: change the "
             "walls' velocities or the stop condition"
         )
-        try:
-            stop_outputs()
-        except (SoftgrainError, OSError) as again:
-            message += f"\nwriting the outputs of the last step ({step}) failed too: {again}"
-        else:
-            if checkpoint is not None:
-                where = f"(step {step}, t = {t:.6g} s)"
-                message += f"\nthe outputs and the state of its last step {where} are in {checkpoint}"
+        message += self._write_last(stop_outputs, checkpoint, f"the last step ({step})",
+                                    f"the outputs and the state of its last step (step {step}, t = {t:.6g} s) are in")  # fmt: skip
         raise NoProgress(message)
 
     def _now_text(self, column: str, fraction: float) -> str:
@@ -596,14 +590,19 @@ class Simulation:
                 unstable = f"(the points could not be checked for Saint-Venant–Kirchhoff's instability: {again})"
             if unstable:
                 message += "\n" + unstable
+        message += self._write_last(stop_outputs, checkpoint, f"the last good step ({good})",
+                                    f"the last good state (step {good}, t = {t:.6g} s) is in")  # fmt: skip
+        raise type(error)(message) from None
+
+    @staticmethod
+    def _write_last(stop_outputs: Callable[[], None], checkpoint, step: str, state_is: str) -> str:
+        """Write the outputs of the state a run ends in; the line its message gains: where the
+        checkpoint is (after ``state_is``), or that writing them (of ``step``) failed too."""
         try:
             stop_outputs()
         except (SoftgrainError, OSError) as again:
-            message += f"\nwriting the outputs of the last good step ({good}) failed too: {again}"
-        else:
-            if checkpoint is not None:
-                message += f"\nthe last good state (step {good}, t = {t:.6g} s) is in {checkpoint}"
-        raise type(error)(message) from None
+            return f"\nwriting the outputs of {step} failed too: {again}"
+        return f"\n{state_is} {checkpoint}" if checkpoint is not None else ""
 
 
 class StopRequest:

@@ -76,6 +76,15 @@ fn deepest_surface(detection: Detection) -> f64 {
     deepest
 }
 
+/// `run` with point contacts and with the gap rule, side by side on two threads.
+fn point_and_gap(run: fn(Detection) -> f64) -> (f64, f64) {
+    std::thread::scope(|s| {
+        let point = s.spawn(|| run(Detection::Point));
+        let gap = s.spawn(|| run(Detection::Gap));
+        (point.join().expect("the point run"), gap.join().expect("the gap run"))
+    })
+}
+
 /// (a) With the contact at points no surface goes into a wall by more than
 /// 1e-6 h. The bound: the contact iteration stops when the forces change
 /// by less than 1e-6 of their size, which leaves a normal velocity of about
@@ -84,11 +93,7 @@ fn deepest_surface(detection: Detection) -> f64 {
 /// the node rule's depth, which the same run measures at over 1 % of h.
 #[test]
 fn point_contacts_keep_every_point_out_of_the_walls() {
-    let (point, gap) = std::thread::scope(|s| {
-        let point = s.spawn(|| deepest_surface(Detection::Point));
-        let gap = s.spawn(|| deepest_surface(Detection::Gap));
-        (point.join().expect("the point run"), gap.join().expect("the gap run"))
-    });
+    let (point, gap) = point_and_gap(deepest_surface);
     println!("deepest surface inside a wall: {point:.3e} m at points, {gap:.3e} m with the node rule (h = {H} m)");
     assert!(point <= 1e-6 * H, "a point's surface is {point:.3e} m inside a wall");
     assert!(gap > 1e-2 * H, "the node rule no longer lets the wall in ({gap:.3e} m): revisit this test");
@@ -169,11 +174,7 @@ fn deepest_pair_overlap(detection: Detection) -> f64 {
 /// points, 1.4e-2 h (14 times more) with the node rule.
 #[test]
 fn point_contacts_keep_two_grains_apart() {
-    let (point, gap) = std::thread::scope(|s| {
-        let point = s.spawn(|| deepest_pair_overlap(Detection::Point));
-        let gap = s.spawn(|| deepest_pair_overlap(Detection::Gap));
-        (point.join().expect("the point run"), gap.join().expect("the gap run"))
-    });
+    let (point, gap) = point_and_gap(deepest_pair_overlap);
     println!("deepest overlap of two grains: {point:.3e} m at points, {gap:.3e} m with the node rule (h = {H} m)");
     assert!(point <= 3e-3 * H, "the grains' surfaces overlap by {point:.3e} m");
     assert!(point <= 0.2 * gap, "points {point:.3e} m, node rule {gap:.3e} m");
