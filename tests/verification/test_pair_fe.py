@@ -23,32 +23,24 @@ plate y = 0, the top plate moving down 10 µm a step), so stack against single i
 contact from the grid. What still breaks the symmetry: the contact solve, which visits the points of
 a pair in their order (mirror-image points are not in mirror order) and settles how the force splits
 between mirror-image contacts to its tolerance, and the order of floating-point sums. Measured
-(`stack`): with B-splines at h = D/10 the centres stay mirror images about y = D and on one vertical
-line to ≤ 1e-13 h up to d/D = 0.024, both rules (2e-11 h at D/20 for λ = 3 MPa; λ = 100 MPa has
-begun to slide apart by then); with bilinear shape functions the mirror asymmetry reaches 4e-5–1e-2
-h by d/D = 0.054, both rules (not investigated).
+(`stack`): with B-splines the centres stay mirror images about y = D and on one vertical line to
+≤ 1e-12 h up to d/D = 0.024, both rules and both h; with bilinear shape functions the mirror
+asymmetry reaches 1e-3–1e-2 h by d/D = 0.054, both rules (not investigated).
 
-What limits the comparison to d/D ≤ 0.05, and λ = 100 MPa to 0.02: the stack of two frictionless
-disks is laterally unstable (sliding apart lowers it, so a displacement-controlled stack gains
-energy; only the quasi-static drag M/Δt² holds it), and with point pair contacts it is far more
-unstable than the continuum. With the gap rule and B-splines the centres' lateral offset grows from
-round-off by e^0.04 a step at d/D = 0.05–0.07 and e^0.15 at 0.09–0.11 (λ = 3 MPa, D/10: 2e-11 h at
-d/D = 0.054, 8e-4 h at 0.11), of the order the continuum's negative stiffness of about F/D gives
-against M/Δt² (e^0.03 and e^0.07). With `"point"` it leaves round-off abruptly, by nine orders of
-magnitude in the 20 steps from d/D = 0.035 to 0.040 (λ = 100 MPa; six in the 40 from 0.04 to 0.05 at
-λ = 3 MPa), to 1e-7 m, then grows by e^0.16 to e^0.23 a step, five times the gap rule's at that
-force: 0.37 h by d/D = 0.054 at λ = 100 MPa, h = D/10 (pinned by the strict xfail below), 6.6 h at
-D/20 (where the offset is 9e-4 h already at d/D = 0.024); for λ = 3 MPa at D/10 the force peaks at
-d/D = 0.085 as the disks slide off each other and falls to 1.3 % of its peak by d/D = 0.105. Not
-known why; measured: the sliding follows a spin. From one step on (d/D = 0.036 at λ = 100 MPa, D/10,
-a step of 31 Newton and 16 contact iterations against 10–11 and 3 before) the material of each disk
-turns (the best-fit rotation of its points), the same way in both disks, and in the single disk too,
-under point wall contacts alone: by 4e-3 rad at d/D = 0.05 and 0.01–0.04 rad from 0.07 to 0.1 (λ =
-100 and 3 MPa, D/10), where with the gap rule it stays below 1e-11 rad. Turning the material of a
-round disk between frictionless plates costs no energy, so a single disk's force does not feel it
-(test_single_grain_fe.py holds with it); in the stack the two disks' turning slides their interface,
-and the offset grows from there. So the test compares at the d/D whose window the stack holds
-upright (`COMPARED`), in runs to d/D = 0.054 (`UP_TO`).
+What limits the comparison to d/D ≤ 0.05: the stack of two frictionless disks is laterally unstable
+(sliding apart lowers it, so a displacement-controlled stack gains energy; only the quasi-static drag
+M/Δt² holds it). With the gap rule and B-splines the centres' lateral offset grows from round-off by
+e^0.04 a step at d/D = 0.05–0.07 and e^0.15 at 0.09–0.11 (λ = 3 MPa, D/10: 2e-11 h at d/D = 0.054,
+8e-4 h at 0.11), of the order the continuum's negative stiffness of about F/D gives against M/Δt²
+(e^0.03 and e^0.07). With `"point"` and B-splines it stays within 3e-7 h to d/D = 0.054 (both λ, D/10
+and D/20), and then leaves round-off earlier than with the gap rule: at D/10 the λ = 3 MPa stack has
+slid off by d/D = 0.08 (offset 6.7 h), λ = 100 MPa holds to 0.08 (3e-3 h) and has slid off by 0.1
+(runs of `report` with `UP_TO = 0.1`). It follows a turn of the disks' material that a single disk
+held at points shows too, from d/D ≈ 0.038 at D/10 and 0.075 at D/20 (docs/method.md, "Walls"),
+where with the gap rule it stays below 1e-11 rad; turning the material of a round disk between
+frictionless plates costs no energy, so the single disk's force does not feel it. Before point
+contacts held the rims of the points (`contact::rim_offset`), the stack slid apart from d/D ≈ 0.035
+at λ = 100 MPa, D/10 (0.37 h by 0.054).
 
 Measured (`pytest -s` prints the D/10 rows; the D/20 ones by `report(case, 1e-3, shapes, contact)`
 of this module, 20–60 s each): F/F_FE of the stack at d/D = 0.02, 0.05, against the test's 8 × 8 FE,
@@ -59,35 +51,30 @@ up to d/D = 0.054, in h:
 |---|---|---|---|---|---|
 | 3 MPa | D/10 | gap | bilinear | 0.950, 0.868 (0.942, 0.860) | 1.0e-2, 7e-16 |
 | 3 MPa | D/10 | gap | B-spline | 0.687, 0.844 (0.663, 0.827) | 1e-12, 1.2e-11 |
-| 3 MPa | D/10 | point | bilinear | 1.184, 0.980 (1.242, 1.042) | 3.5e-3, 1.0e-3 |
-| 3 MPa | D/10 | point | B-spline | 1.104, 1.089 (1.134, 1.106) | 4.1e-4, 3.2e-4 |
+| 3 MPa | D/10 | point | bilinear | 1.076, 0.881 (1.061, 0.861) | 3.8e-3, 3.5e-4 |
+| 3 MPa | D/10 | point | B-spline | 0.935, 0.982 (0.923, 0.979) | 8e-14, 2.5e-8 |
 | 3 MPa | D/20 | gap | bilinear | 0.961, 0.829 (0.949, 0.820) | 3.8e-5, 1.1e-3 |
 | 3 MPa | D/20 | gap | B-spline | 0.918, 0.885 (0.888, 0.868) | 6e-13, 6e-11 |
-| 3 MPa | D/20 | point | bilinear | fails at step 81: contact iteration, Δt at its floor | |
-| 3 MPa | D/20 | point | B-spline | 1.086, 1.040 (1.106, 1.055) | 1.1e-5, 2.5e-5 |
+| 3 MPa | D/20 | point | bilinear | 0.982, 0.880 (0.976, 0.876) | 6.0e-3, 3.9e-4 |
+| 3 MPa | D/20 | point | B-spline | 1.016, 1.001 (1.004, 0.997) | 2e-13, 6e-13 |
 | 100 MPa | D/10 | gap | bilinear | 0.894, 0.923 (0.880, 0.911) | 2.6e-3, 3.5e-2 |
 | 100 MPa | D/10 | gap | B-spline | 0.687, 0.804 (0.673, 0.797) | 8e-13, 1.6e-12 |
-| 100 MPa | D/10 | point | bilinear | 1.150, 1.004 (1.212, 1.063) | 3.7e-3, 1.4e-3 |
-| 100 MPa | D/10 | point | B-spline | 1.073, (1.022) (1.090, 1.058) | 5.1e-4, 0.37 |
+| 100 MPa | D/10 | point | bilinear | 1.039, 0.894 (1.035, 0.898) | 4.3e-3, 9.0e-3 |
+| 100 MPa | D/10 | point | B-spline | 0.895, 0.930 (0.885, 0.927) | 5e-9, 3e-7 |
 | 100 MPa | D/20 | gap | bilinear | 0.987, 0.903 (0.975, 0.885) | 5.3e-3, 4.4e-3 |
 | 100 MPa | D/20 | gap | B-spline | 0.927, 0.910 (0.901, 0.901) | 5e-13, 1.6e-9 |
-| 100 MPa | D/20 | point | bilinear | 1.057, 0.946 (1.087, 0.969) | 5.9e-3, 2.2e-2 |
-| 100 MPa | D/20 | point | B-spline | 1.059, (0.767) (1.060, 1.038) | 2.2e-3, 6.6 |
+| 100 MPa | D/20 | point | bilinear | 1.002, 0.899 (0.996, 0.915) | 4.0e-3, 3.9e-3 |
+| 100 MPa | D/20 | point | B-spline | 1.003, 0.982 (0.995, 0.980) | 2e-13, 1.7e-9 |
 
-(in parentheses in the stack's column: a window the stack has slid apart in). Where the stack stands
-(lateral offset ≤ 0.04 h) the pair contact bears as the wall contact does within 6 %: with `"gap"`
-the stacked disk is 0.9–3.5 % stiffer than the single one, with `"point"` 0.1–6.0 % softer (0.1–2.7
-% with B-splines, 4.6–6.0 % bilinear). Against the FE the stack's errors are the single disk's moved
-by that difference, so the rules and shape functions compare as they do for the single disk
-(docs/method.md's table, which goes on to d/D = 0.1, where bilinear falls 25–32 % low; the stack
-does not get there). For making `"point"` the default between grains this is one for and one
-against: it makes a pair bear as a wall does, as closely as the gap rule (2.7 % against 3.5 % with
-B-splines), and the closest to the FE from d/D = 0.05 (4.0 % high at D/20, λ = 3 MPa, against 11.5 %
-low with the gap rule); but a frictionless stack does not stay upright under it past d/D ≈
-0.035–0.05 at D/10, and earlier at D/20, where the gap rule with B-splines keeps the offset within
-2e-9 h (with bilinear shape functions both rules drift, by up to 0.035 h).
+The pair contact bears as the wall contact does: with `"gap"` the stacked disk is 0.9–3.5 % stiffer
+than the single one, with `"point"` 0.3–1.3 % stiffer (B-splines) and within 2.3 % either way
+(bilinear, where the mirror asymmetry moves the interface). Against the FE the stack's errors are the
+single disk's moved by that difference, so the rules and shape functions compare as they do for the
+single disk (docs/method.md's table, which goes on to d/D = 0.1). With B-splines and `"point"` the
+stack is within 2 % of the FE at D/20 (1.6 % at d/D = 0.02, λ = 3 MPa), where the gap rule is 7–12 %
+low.
 
-Cost: 20–24 s on one worker (the two stacks and singles of the assertions, and the three other
+Cost: 15–25 s on one worker (the two stacks and singles of the assertions, and the three other
 rules' at λ = 3 MPa, D/10); the D/20 rows are not run (20–60 s each)."""
 
 import tomllib
@@ -159,20 +146,19 @@ def report(case: str, cell: float, shapes: str = "quadratic_bspline", contact: s
     return ratios, alone, mirror, offset
 
 
-COMPARED = {"neo_hookean_lambda3": (0.02, 0.05), "neo_hookean_lambda100": (0.02,)}
-"""The d/D compared for each case at h = D/10: those whose window the stack holds upright
-(`OFFSET_TOLERANCE`). λ = 100 MPa slides apart from d/D ≈ 0.035 (the module docstring)."""
+COMPARED = {"neo_hookean_lambda3": (0.02, 0.05), "neo_hookean_lambda100": (0.02, 0.05)}
+"""The d/D compared for each case at h = D/10."""
 
-PAIR_TOLERANCE = 0.04
-"""|F_stack/F_single − 1| allowed: measured 0.973, 0.985 (λ = 3 MPa) and 0.984 (λ = 100 MPa, d/D = 0.02)
-at h = D/10, 0.982, 0.986 and 0.999 at D/20. The worst, 2.7 %, plus 1.3 points for the loading: the
-stack's steps retried at half Δt (3 for λ = 3 MPa, in the window of d/D = 0.05) load it at half the
-travel per step, which at D/10 moves F by up to 1.2 points (test_single_grain_fe.py)."""
+PAIR_TOLERANCE = 0.03
+"""|F_stack/F_single − 1| allowed: measured 1.013, 1.003 (λ = 3 MPa) and 1.011, 1.003 (λ = 100 MPa)
+at h = D/10. The worst, 1.3 %, plus 1.7 points for the loading: a step retried at half Δt loads the
+disk at half the travel per step, which at D/10 moves F by up to 1.2 points (test_single_grain_fe.py),
+and the stack's and the single disk's retries need not fall in the same window."""
 
 MIRROR_TOLERANCE = OFFSET_TOLERANCE = 1e-3
 """The largest mirror asymmetry |(y₁ + y₂)/2 − D| and lateral offset |x₂ − x₁| of the centres, in h,
-up to the end of each compared window. Measured: ≤ 1e-13 h to d/D = 0.024 (round-off), and
-4.1e-4 h and 3.2e-4 h by 0.054 for λ = 3 MPa. A mirror error of 1e-3 h (2 µm at D/10) moves the
+up to the end of each compared window. Measured: ≤ 1e-12 h to d/D = 0.024 (round-off), and by 0.054
+8e-14 h and 2.3e-8 h for λ = 3 MPa, 5e-9 h and 3e-7 h for λ = 100 MPa. A mirror error of 1e-3 h (2 µm at D/10) moves the
 interface, and so each disk's compression, by about that much: 0.5 % of d at d/D = 0.02, below what
 `PAIR_TOLERANCE` allows. An offset of 1e-3 h tilts the line of centres by 1e-4 rad."""
 
@@ -200,23 +186,12 @@ def test_the_pair_contact_bears_as_the_wall_contact(case):
 @pytest.mark.parametrize("case", COMPARED)
 def test_the_stack_is_within_the_single_grain_tolerance_of_the_fe(case):
     """The stack's F/F_FE is within test_single_grain_fe.py's `TOLERANCE` for h = D/10: that
-    tolerance is the single disk's worst case (λ = 0) plus the loading's margin, and the stacked
-    disk is within 2.7 % of the single one, below it, so towards the FE (both read above it)."""
+    tolerance is the single disk's worst case (λ = 100 MPa) plus the loading's margin, and the stacked
+    disk is within 1.3 % of the single one, above it, so towards the FE (both read below it)."""
     ratios, _, _, _ = stack(case, COARSE)
     at = np.isin(AT, COMPARED[case])
     allowed = np.where(AT[at] < 0.05, *TOLERANCE[COARSE])
     assert np.all(np.abs(ratios[at] - 1) < allowed), f"{case}: F/F_FE {np.round(ratios, 4)} at d/D = {AT}"
-
-
-SLIDES_APART = ("point pair contacts let the stack slide apart from d/D ≈ 0.035 (0.37 h by d/D = 0.054 at "
-                "λ = 100 MPa, h = D/10); the gap rule with B-splines keeps it within 2e-12 h")
-
-
-@pytest.mark.xfail(strict=True, reason=SLIDES_APART)
-def test_point_pair_contacts_hold_the_stack_upright_to_d_D_0_05():
-    """The lateral offset stays within `OFFSET_TOLERANCE` up to d/D = 0.054 for λ = 100 MPa."""
-    _, _, offset, _ = stack("neo_hookean_lambda100", COARSE)
-    assert offset[AT == 0.05][0] < OFFSET_TOLERANCE * COARSE, f"lateral offset/h {offset / COARSE}"
 
 
 @pytest.mark.parametrize("shapes, contact", [("bilinear", "gap"), ("quadratic_bspline", "gap"), ("bilinear", "point")])

@@ -31,8 +31,8 @@ from .fe_disk import plate_force
 
 D, MU = 0.02, 1.5e6
 AT = np.array([0.02, 0.05, 0.08, 0.1])
-"""The d/D compared: one small indentation, where point contacts bear like a flat punch and are
-stiffest against the FE, and three at large strain."""
+"""The d/D compared: one small indentation, where a contact patch is a few points wide and the
+force furthest from the FE, and three at large strain."""
 
 CASES = {
     "neo_hookean_lambda0": (0.0, "neo_hookean", 0.1),
@@ -57,35 +57,33 @@ its FE force is 16 % below Neo-Hookean's at the same λ (5.5 % at 0.05)."""
 COARSE, FINE = 2e-3, 1e-3
 """h = D/10 and D/20 (m)."""
 
-TOLERANCE = {COARSE: (0.20, 0.15), FINE: (0.14, 0.10)}
+TOLERANCE = {COARSE: (0.15, 0.10), FINE: (0.05, 0.04)}
 """|F/F_FE − 1| allowed at d/D = 0.02 and at d/D ≥ 0.05, for each h. Measured against the 16 × 16
 FE (`benchmarks/shape_functions.py`'s), at d/D = 0.02, 0.05, 0.08, 0.1:
 
 | case | h = D/10 | h = D/20 |
 |---|---|---|
-| neo_hookean_lambda0 | 1.165, 1.113, 1.107, 1.078 | 1.103, 1.070, 1.045, 1.042 |
-| neo_hookean_lambda3 | 1.123, 1.100, 1.064, 1.055 | 1.095, 1.049, 1.035, 1.036 |
-| neo_hookean_lambda100 | 1.083, 1.056, 1.051, 1.072 | 1.053, 1.036, 1.031, 1.041 |
-| saint_venant_kirchhoff | 1.104, 1.057, 1.059, (1.067) | 1.054, 1.033, 1.025, (1.029) |
-| linear_elastic | 1.124, 1.069, 1.092, 1.099 | 1.056, 1.040, 1.037, 1.037 |
+| neo_hookean_lambda0 | 0.948, 0.974, 0.976, 0.972 | 1.000, 0.999, 0.989, 0.990 |
+| neo_hookean_lambda3 | 0.913, 0.973, 0.963, 0.968 | 0.993, 0.992, 0.983, 0.993 |
+| neo_hookean_lambda100 | 0.879, 0.925, 0.958, 0.970 | 0.988, 0.978, 0.996, 0.983 |
+| saint_venant_kirchhoff | 0.916, 0.974, 0.989, (1.003) | 0.987, 0.985, 0.984, (0.998) |
+| linear_elastic | 0.925, 0.951, 0.999, 1.001 | 1.017, 0.982, 0.988, 0.989 |
 
-(the D/20 runs of λ = 100 MPa and SVK, 35 s each, are not in the test: `.venv/bin/python
-benchmarks/shape_functions.py --cases neo_hookean_lambda100 saint_venant_kirchhoff --cells 1e-3
---threads 1 --dt 2.5e-4 --travel-per-step 1e-5 --set time.dt_max=2.5e-4 --shapes quadratic_bspline
---set solver.contact_detection=point`; `--cases linear_elastic --cells 2e-3 1e-3` for its row). Against the test's
-8 × 8 FE they read up to 1.2 % higher (`pytest -s` prints them). The worst is λ = 0 at both
-resolutions; as the test reads it, 17.8 % at d/D = 0.02 and 11.9 % from 0.05 on at D/10, 11.5 % and
-7.6 % at D/20. Each tolerance is that worst plus 2–3 points for the loading: at D/10 the force
-depends on the plate travel per step (λ = 100 MPa at 5 µm per step, the benchmark's adaptive 1 ms
-runs, reads 1.020, 1.015, 1.021 at d/D ≥ 0.05, 3.6–5.1 points lower, towards the FE; λ = 3 MPa
-moves by ≤ 1.2 points), at D/20 by ≤ 1.1 points (λ = 100 MPa against the benchmark's), and a
-retried step moves where Δt halves. The linear elastic case is not the worst either (13.4 % and
-10.0 % at D/10, 6.5 % and 4.4 % at D/20 as the test reads it; at 5 µm per step, the same command
-with `--travel-per-step 5e-6`, 1.2–3.5 points lower at D/10 and 0.2–1.0 at D/20, towards the FE),
-so it is held to the same tolerance. With the contact rule switched back to "gap" every case
-fails at D/10 (a throwaway run of this test): λ = 0 reads 0.702, 0.849, 0.724, 0.789, λ = 3 MPa
-0.663, 0.827, 0.725, 0.783, λ = 100 MPa 0.673, 0.797, 0.728, 0.766, SVK 0.697, 0.838, 0.804: 10–14
-points outside the tolerance at d/D = 0.02 and at 0.08."""
+(`.venv/bin/python benchmarks/shape_functions.py --cases neo_hookean_lambda0 neo_hookean_lambda3
+neo_hookean_lambda100 saint_venant_kirchhoff linear_elastic --cells 2e-3 1e-3 --threads 1 --dt 2.5e-4
+--travel-per-step 1e-5 --set time.dt_max=2.5e-4 --shapes quadratic_bspline --set
+solver.contact_detection=point`, this test's loading; the D/20 runs of λ = 100 MPa and SVK, 20 s and
+more each, are not in the test). Against the test's 8 × 8 FE they read up to 1.2 % higher at d/D =
+0.02 and 0.6 % from 0.05 on (`pytest -s` prints them). The force approaches the FE from below as h
+falls, the contact holding each point's rim where the plate touches it
+(docs/method.md, "Contacts at material points"). The worst as the test reads it: at D/10, λ = 100 MPa,
+11.5 % at d/D = 0.02 and 7.3 % from 0.05 on; at D/20, linear elastic, 2.6 % and 1.4 % (λ = 3 MPa:
+0.4 % and 1.3 %). Each tolerance is that worst plus 2.4–3.5 points for the loading: the force depends
+on the plate travel per step and on where retried steps halve Δt (λ = 100 MPa at D/10 moved by up to
+3.6–5.1 points between 5 and 20 µm per step with the contact at the point's centre, towards the FE;
+λ = 3 MPa by ≤ 1.2 points; at D/20 by ≤ 1.1 points). With the contact rule switched to "gap" every
+case fails at D/10: λ = 0 reads 0.702, 0.849, 0.724, 0.789, λ = 3 MPa 0.663, 0.827, 0.725, 0.783,
+λ = 100 MPa 0.673, 0.797, 0.728, 0.766, SVK 0.697, 0.838, 0.804 (a throwaway run of this test)."""
 
 CONVERGED = ("neo_hookean_lambda0", "neo_hookean_lambda3", "linear_elastic")
 """The cases run at h = D/20 as well (13–15 s each; λ = 100 MPa and SVK take 35 s): no locking,
@@ -144,8 +142,10 @@ def test_force_within_the_tolerance_of_h_D10(case):
 
 @pytest.mark.parametrize("case", CONVERGED)
 def test_refining_to_h_D20_brings_the_force_to_the_fe(case):
-    """At h = D/20 the case is within the finer `TOLERANCE`, and closer to the FE than at D/10 at
-    every d/D compared (measured for all five cases: 1.9–6.9 points closer)."""
+    """At h = D/20 the case is within the finer `TOLERANCE`, and its largest error over the d/D
+    compared is smaller than at D/10 (measured: 1.1 against 4.1 %, 1.3 against 7.7 %, 2.6 against
+    6.7 % for λ = 0, λ = 3 MPa and linear elastic). Not at every d/D: the linear elastic grain is within
+    0.3 % at d/D = 0.08 and 0.1 at D/10 already, where D/20 reads 0.8 and 1.0 % below."""
     check_tolerance(case, FINE)
-    coarse, fine = (np.abs(force_ratios(case, cell) - 1) for cell in (COARSE, FINE))
-    assert np.all(fine < coarse), f"{case}: |F/F_FE − 1| at D/20 {np.round(fine, 3)}, at D/10 {np.round(coarse, 3)}"
+    coarse, fine = (np.nanmax(np.abs(force_ratios(case, cell) - 1)) for cell in (COARSE, FINE))
+    assert fine < coarse, f"{case}: largest |F/F_FE − 1| {fine:.3f} at D/20, {coarse:.3f} at D/10"

@@ -748,13 +748,13 @@ impl Model {
             }
             [d2, f2]
         };
+        let [p_d2, p_f2] = changed_loads(mine, &proposed);
         // ∇g·(f̂ − f) = −Δt Σ (f̂ − f)·v_rel (`coupled_iteration`).
         let mut slope = ExactSum::default();
         for ((c, v), (f_n, f_t)) in mine.iter().zip(&v_rel).zip(&proposed) {
             slope.add(-dt * ((f_n - c.f_n) * v.dot(&c.normal) + (f_t - c.f_t) * v.dot(&c.tangent)));
         }
         let scale: ExactSum = systems.iter().flatten().map(GrainSystem::force_scale).collect();
-        let [p_d2, p_f2] = norms(&proposed);
         let [l_d2, l_f2] = norms(&local);
         let sums = sum_over_ranks(comm, &[p_d2, p_f2, l_d2, l_f2, scale, slope])?;
         let floor = params.newton.tol_residual / tol * sums[4];
@@ -1059,6 +1059,46 @@ impl Contacts<'_> {
         }
         Ok(())
     }
+}
+
+/// ‖Δ‖² and ‖·‖² of the loads the contacts put on the grains under
+/// `proposed` forces, over this rank's contacts: a node contact's force is
+/// the load on its node, and point contacts' are summed at the nodes they
+/// share with their weights, per pair of bodies and side. Points of one
+/// contact patch whose stencils nearly coincide share their forces in many
+/// ways that load the grain alike (the Delassus operator is singular along
+/// those ways, and the update drifts there: 7e-5 of the forces a pass, with
+/// the Signorini residual at 5e-11, on the §6.1 grain of λ = 3 MPa at
+/// h = D/20 near d/D = 0.05); only their nodal sum moves the grains.
+fn changed_loads(mine: &[ContactNode], proposed: &[(f64, f64)]) -> [ExactSum; 2] {
+    let (mut d2, mut f2) = (ExactSum::default(), ExactSum::default());
+    let mut at_nodes: rustc_hash::FxHashMap<(usize, Body, bool, usize), (Vec2, Vec2)> = Default::default();
+    for (c, &(f_n, f_t)) in mine.iter().zip(proposed) {
+        let (new, old) = (c.normal * f_n + c.tangent * f_t, c.force());
+        match &c.point {
+            Some(p) => {
+                let sides = [(false, &p.alpha, 1.0), (true, &p.beta, -1.0)];
+                for (beta_side, weights, sign) in sides {
+                    for (a, w) in weights.iter() {
+                        let load = at_nodes.entry((c.alpha, c.beta, beta_side, a)).or_default();
+                        load.0 += new * (sign * w);
+                        load.1 += old * (sign * w);
+                    }
+                }
+            }
+            None => {
+                d2.add((f_n - c.f_n).powi(2));
+                d2.add((f_t - c.f_t).powi(2));
+                f2.add(f_n * f_n);
+                f2.add(f_t * f_t);
+            }
+        }
+    }
+    for (new, old) in at_nodes.values() {
+        d2.add((new - old).norm_squared());
+        f2.add(new.norm_squared());
+    }
+    [d2, f2]
 }
 
 /// Contact force on each active node of each of this rank's grains: +f on

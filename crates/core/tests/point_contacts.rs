@@ -5,10 +5,11 @@
 //! two such disks stacked between the walls, 400 steps (4 mm).
 //!
 //! References: (a) the Signorini condition on each point's own gap: a point
-//! moves by Δt Σ_i N_i(x_p) v_i, the velocity its contact holds, so its
-//! surface at t_{n+1} — its new centre less the half-extent along the normal
-//! of the parallelogram F_n maps its initial square to — is not beyond a wall
-//! by more than what the contact iteration's tolerance leaves; the node rule
+//! is held at the material on its surface that faces the wall, which moves
+//! with the point's affine motion, so that material at t_{n+1} — the
+//! point's new centre plus F_{n+1} X, X the rim point of the disk inscribed
+//! in its initial square that F_n turned towards the wall — is not beyond a
+//! wall by more than what the contact iteration's tolerance leaves; the node rule
 //! (`Detection::Gap`) holds nodes, not points, and lets the plate into the
 //! material; between two grains the partner's velocity is taken at the
 //! point, Σ_j w_j v_j with its weights there, where the partner's surface
@@ -33,33 +34,41 @@ const H: f64 = 2e-3;
 const DT: f64 = 1e-5;
 const STEPS: usize = 200;
 
-/// Half the extent along n of the parallelogram F maps point p's initial
-/// square (side √V⁰) to, written out independently of the core's.
-fn half_extent(grain: &Grain, p: usize, n: Vec2) -> f64 {
+/// The initial-disk offset X of the material of point p that faces the wall
+/// of normal n: the rim point of the disk of diameter √V⁰ that F_n takes
+/// furthest along −n, X = −½√V⁰ Fᵀn/|Fᵀn|, written out independently of the core's.
+fn facing_material(grain: &Grain, p: usize, n: Vec2) -> Vec2 {
     let f = &grain.points.f[p];
-    let edge = |column: usize| Vec2::new(f[(0, column)], f[(1, column)]) * grain.points.vol0[p].sqrt();
-    0.5 * (edge(0).dot(&n).abs() + edge(1).dot(&n).abs())
+    let ftn = Vec2::new(f[(0, 0)] * n.x + f[(1, 0)] * n.y, f[(0, 1)] * n.x + f[(1, 1)] * n.y);
+    -ftn * (0.5 * grain.points.vol0[p].sqrt() / ftn.norm())
 }
 
-/// The deepest any point's surface goes into a wall over the run (m), the
-/// surface taken with each step's starting F; asserts (b) and (c) on the way.
+/// Where F takes the initial-disk offset X of point p, relative to its centre.
+fn deformed(grain: &Grain, p: usize, x: Vec2) -> Vec2 {
+    let f = &grain.points.f[p];
+    Vec2::new(f[(0, 0)] * x.x + f[(0, 1)] * x.y, f[(1, 0)] * x.x + f[(1, 1)] * x.y)
+}
+
+/// The deepest the material any point holds against a wall (`facing_material`,
+/// chosen with each step's starting F) goes into it over the run (m); asserts
+/// (b) and (c) on the way.
 fn deepest_surface(detection: Detection) -> f64 {
     let mut model: Model = compression(D, H, 2, neo_hookean(100e6, 1.5e6), 0.5);
     let params = StepParams { detection, ..params(DT) };
     let (mut cache, mut deepest) = (Vec::new(), 0.0f64);
     for n in 1..=STEPS {
         let grain = &model.grains[0];
-        let halves: Vec<Vec<f64>> = model
+        let facing: Vec<Vec<Vec2>> = model
             .walls
             .iter()
-            .map(|w| (0..grain.points.len()).map(|p| half_extent(grain, p, w.normal)).collect())
+            .map(|w| (0..grain.points.len()).map(|p| facing_material(grain, p, w.normal)).collect())
             .collect();
         let p_before = grain.momentum();
         let report = model.step(&params, &mut cache).unwrap_or_else(|e| panic!("step {n}: {e}"));
         let grain = &model.grains[0];
-        for (wall, half) in model.walls.iter().zip(&halves) {
-            for (x, h) in grain.points.x.iter().zip(half) {
-                deepest = deepest.max(h - wall.distance(x, model.time));
+        for (wall, facing) in model.walls.iter().zip(&facing) {
+            for (p, (x, rim)) in grain.points.x.iter().zip(facing).enumerate() {
+                deepest = deepest.max(-wall.distance(&(x + deformed(grain, p, *rim)), model.time));
             }
         }
         // (b) as in `single_grain_compression`: 1e-9 of the impulse plus 1e-12
@@ -182,12 +191,16 @@ fn point_contacts_keep_two_grains_apart() {
 
 /// The gap of a pair's point contacts is the material's: two blocks of
 /// 4 × 2 cells (2 × 2 points per cell), one on the other with their faces
-/// 0.1 h apart, make a contact at each point of either face (8 a face), each
-/// with gap 0.1 h to round-off (the points' extents tile the blocks, so the
-/// faces are at a quarter cell from the outer points' centres), the normal
-/// from the upper block to the lower (−y), the partner's weights summing to
-/// one and 1/m* = Σ w²/m over both grains' nodes. Faces 0.3 h apart, more
-/// than a point's half-extent (h/4), make none.
+/// 0.1 h apart, make a contact at each pair of facing points (8, each made
+/// once, from the side of the lower point index: the upper block's, whose
+/// face is its first row of points), each with gap 0.1 h to round-off (the
+/// points' extents tile the blocks, so the faces are at a quarter cell from
+/// the outer points' centres), the normal from the upper block to the lower
+/// (−y), both grains' weights summing to one and acting at one point, midway
+/// between the faces above the two points (Σ_i w_i x_i, which the bilinear
+/// shape functions make the rims' midpoint), and 1/m* = Σ w²/m over both
+/// grains' nodes. Faces 0.3 h apart, more than a point's half-extent (h/4),
+/// make none.
 #[test]
 fn a_pair_of_flat_faces_is_held_at_the_gap_between_them() {
     let h = 1e-3;
@@ -203,13 +216,18 @@ fn a_pair_of_flat_faces_is_held_at_the_gap_between_them() {
     };
     let (held, sa, sb) = contacts(0.1 * h);
     let of = |g: usize| held.iter().filter(|c| c.point.expect("a point contact").grain == g).count();
-    assert_eq!((of(0), of(1)), (8, 8));
+    assert_eq!((of(0), of(1)), (0, 8));
+    let at = |w: &Weights, s: &GrainSystem| -> Vec2 { w.iter().map(|(a, w)| grid.node_position(s.nodes[a]) * w).sum() };
     for c in &held {
         let p = c.point.expect("a point contact");
         assert!((p.gap - 0.1 * h).abs() < 1e-12 * h, "gap {:.6e} h", p.gap / h);
         assert!((c.normal - Vec2::new(0.0, -1.0)).norm() < 1e-12, "normal {:?}", c.normal);
-        let partner = if p.grain == 0 { p.beta } else { p.alpha };
-        assert!((partner.iter().map(|(_, w)| w).sum::<f64>() - 1.0).abs() < 1e-15);
+        for w in [&p.alpha, &p.beta] {
+            assert!((w.iter().map(|(_, w)| w).sum::<f64>() - 1.0).abs() < 1e-14);
+        }
+        let (ya, yb) = (at(&p.alpha, &sa), at(&p.beta, &sb));
+        assert!((ya - yb).norm() < 1e-12 * h && (ya.y - 2.05 * h).abs() < 1e-12 * h, "forces at {ya:?} and {yb:?}");
+        assert!((ya.x - p.x.x).abs() < 1e-12 * h, "force at {ya:?}, the point at {:?}", p.x);
         let mobility = |w: &Weights, s: &GrainSystem| w.iter().map(|(a, w)| w * w / s.mass[a]).sum::<f64>();
         let expected = 1.0 / (mobility(&p.alpha, &sa) + mobility(&p.beta, &sb));
         assert!((c.reduced_mass - expected).abs() <= 1e-14 * expected);

@@ -218,13 +218,13 @@ class SolverConfig(_Section):
         "whose surface (centre moved over the step, less half the point size) reaches the wall or the partner's "
         "points, on the wall side of each point: contact starts when the material touches; `\"point\"` holds each "
         "material point whose surface comes within half its size of the wall, or of the other grain's surface "
-        "(each grain's points against the other's), its force acting through the shape functions at the point "
-        "(both grains' nodes there between grains) and its condition on the point's own gap at the step's end, "
-        "so no point goes into a wall or, to a lag of Δt times the velocity gradient over half a cell, into another "
-        "grain, and the force acts where the material touches "
-        "(see [method.md](method.md#contacts-at-material-points)). Between grains `\"point\"` is not yet "
-        "to be trusted at large strain: the material of a grain held at points starts to spin from d/D ≈ 0.035, "
-        "and a frictionless stack of two disks slides apart (`tests/verification/test_pair_fe.py`)",
+        "(each grain's points against the other's), at the material on its rim that faces the wall or the "
+        "partner, which the point's own motion carries, so no point goes into a wall or another grain and the "
+        "force acts where the material touches; with quadratic B-splines it meets the finite-strain FE "
+        "reference within 2.4 % at h = D/20 (see [method.md](method.md#contacts-at-material-points)). A grain "
+        "held at points between frictionless plates starts to turn at large strain (from d/D ≈ 0.038 at "
+        "h = D/10), which its force does not feel, and a frictionless stack of two disks slides apart sooner "
+        "than with `\"gap\"` (`tests/verification/test_pair_fe.py`)",
     )
     contact_normal: NormalName = _field(
         CORE_DEFAULTS["solver.contact_normal"],

@@ -1,7 +1,7 @@
 //! Potential contacts with the walls: grid nodes, or material points
 //! (`Detection::Point`).
 
-use super::{Body, ContactNode, PointContact, Wall, Weights, CONTACT_WEIGHT};
+use super::{half_extent, rim_offset, Body, ContactNode, PointContact, Wall, Weights, CONTACT_WEIGHT};
 use crate::grain::Grain;
 use crate::grid::{Grid, Mat2, Vec2};
 use crate::implicit::GrainSystem;
@@ -26,16 +26,17 @@ pub enum Detection {
     /// `CONTACT_WEIGHT` of it. Contact then starts when the material touches,
     /// and the contact patch grows with the indentation.
     Gap,
-    /// Against a wall, a contact at each material point whose surface — its
-    /// centre less its half-extent along the normal, ½√V⁰ (|(Fᵀn)_x| + |(Fᵀn)_y|),
-    /// that of the parallelogram F maps its initial square to — comes within
-    /// that half-extent of the wall plane at t_{n+1} when moved by its velocity
-    /// over the step (`PointContact`): the condition holds the point's own
-    /// gap, so the wall neither goes into the material nor holds it early,
-    /// and the force acts where the material touches. Between grains, the
-    /// same at each point of either grain against the other's surface
-    /// (`pairs::point_contacts`), the other grain weighing at the point with
-    /// its nodes there (`PointContact`).
+    /// Against a wall, a contact at each material point whose surface — the
+    /// ellipse F maps the disk inscribed in its initial square to
+    /// (`contact::half_extent`) — comes within its half-extent of the wall
+    /// plane at t_{n+1} when moved by its velocity over the step
+    /// (`PointContact`). The contact holds the material on that ellipse's rim
+    /// that faces the wall (`contact::rim_offset`), moving with the point's
+    /// affine motion (`GrainSystem::offset_weights`), so the wall neither
+    /// goes into the material nor holds it early, and the force acts where
+    /// the material touches. Between grains, the same at each point of either
+    /// grain against the other's surface (`pairs::point_contacts`), the other
+    /// grain weighing at the point with its nodes there (`PointContact`).
     Point,
 }
 
@@ -98,7 +99,15 @@ fn touched_nodes(grain: &Grain, sys: &GrainSystem, grid: &Grid, wall: &Wall, dt:
     flags
 }
 
-/// The point contacts of grain `g` with wall `w` (`Detection::Point`), in point order.
+/// The point contacts of grain `g` with wall `w` (`Detection::Point`), in
+/// point order. The force acts on the material at the rim of the point's
+/// ellipse, x_p + r (`rim_offset`), through the weights of the point's affine
+/// motion there (`GrainSystem::offset_weights`): the gap it holds at t_{n+1},
+/// g_n + Δt Σ_i w_i v_i·n, is then that of the same material after the
+/// step's F update, to first order in the step. Held at x_p with the extent
+/// of F_n instead, the gap lagged the grain's deformation by a step, and a
+/// compressed disk between plates began to turn near d/D = 0.07 (λ = 100 MPa,
+/// h = D/10), each step's turn some ten times the last's at any Δt.
 fn point_contacts<'a>(
     (g, grain, sys): (usize, &'a Grain, &'a GrainSystem),
     (w, wall): (usize, &'a Wall),
@@ -107,11 +116,12 @@ fn point_contacts<'a>(
 ) -> impl Iterator<Item = ContactNode> + 'a {
     let pts = &grain.points;
     (0..pts.len()).filter_map(move |p| {
-        let half = half_extent(pts.vol0[p], &in_plane(&pts.f[p]), wall.normal);
+        let f = in_plane(&pts.f[p]);
+        let half = half_extent(pts.vol0[p], &f, wall.normal);
         if wall.distance(&(pts.x[p] + pts.v[p] * dt), t_next) - half > half {
             return None;
         }
-        let alpha = Weights::new(sys.point_stencil(p));
+        let alpha = sys.offset_weights(p, rim_offset(pts.vol0[p], &f, wall.normal));
         let heaviest = alpha.heaviest().expect("a point's stencil has a node with mass");
         Some(ContactNode {
             alpha: g,
@@ -121,7 +131,7 @@ fn point_contacts<'a>(
             node: sys.nodes[heaviest],
             normal: wall.normal,
             tangent: Vec2::new(-wall.normal.y, wall.normal.x),
-            reduced_mass: sys.point_contact_mass(p),
+            reduced_mass: 1.0 / sys.mobility(&alpha),
             friction: wall.friction,
             f_n: 0.0,
             f_t: 0.0,
@@ -137,14 +147,6 @@ fn point_contacts<'a>(
     })
 }
 
-/// Half the extent along the unit vector n of the parallelogram F maps a
-/// point's initial square of area V⁰ to: ½√V⁰ (|(Fᵀn)_x| + |(Fᵀn)_y|), with
-/// F its in-plane part.
-fn half_extent(vol0: f64, f: &Mat2, n: Vec2) -> f64 {
-    let (x, y) = (f[(0, 0)] * n.x + f[(1, 0)] * n.y, f[(0, 1)] * n.x + f[(1, 1)] * n.y);
-    0.5 * vol0.sqrt() * (x.abs() + y.abs())
-}
-
 /// The in-plane part of a plane-strain F.
 pub(crate) fn in_plane(f: &Tensor2) -> Mat2 {
     f.fixed_view::<2, 2>(0, 0).into_owned()
@@ -152,25 +154,29 @@ pub(crate) fn in_plane(f: &Tensor2) -> Mat2 {
 
 #[cfg(test)]
 mod tests {
-    use super::{half_extent, in_plane};
+    use super::{half_extent, in_plane, rim_offset};
     use crate::grid::Vec2;
     use crate::material::Tensor2;
 
-    /// The parallelogram's half-extent: half the side of the square at rest;
-    /// a rotation by θ shows its corner, ½ s (|cos θ| + |sin θ|); a stretch
-    /// along n scales it; a shear along the wall does not change it.
+    /// The ellipse's half-extent: half the side of the square at rest, the
+    /// same after a rotation (a disk turned is the same disk), scaled by a
+    /// stretch along n; and its rim point facing −n lies that far along −n,
+    /// on the ellipse (F⁻¹ of it is on the initial disk's rim).
     #[test]
-    fn half_extent_of_a_deformed_square() {
+    fn a_points_ellipse() {
         let (vol0, side) = (4e-6, 2e-3);
         let up = Vec2::new(0.0, 1.0);
         assert_eq!(half_extent(vol0, &in_plane(&Tensor2::identity()), up), 0.5 * side);
         let t: f64 = 0.3;
         let rotation = Tensor2::new(t.cos(), -t.sin(), 0.0, t.sin(), t.cos(), 0.0, 0.0, 0.0, 1.0);
-        let rotated = half_extent(vol0, &in_plane(&rotation), up);
-        assert!((rotated - 0.5 * side * (t.cos() + t.sin())).abs() < 1e-18);
+        assert!((half_extent(vol0, &in_plane(&rotation), up) - 0.5 * side).abs() < 1e-18);
         let squeezed = Tensor2::new(1.2, 0.0, 0.0, 0.0, 0.7, 0.0, 0.0, 0.0, 1.0);
         assert!((half_extent(vol0, &in_plane(&squeezed), up) - 0.35 * side).abs() < 1e-18);
-        let sheared = Tensor2::new(1.0, 0.4, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
-        assert_eq!(half_extent(vol0, &in_plane(&sheared), up), 0.5 * side);
+        let f = in_plane(&Tensor2::new(1.1, 0.3, 0.0, -0.2, 0.8, 0.0, 0.0, 0.0, 1.0));
+        let n = Vec2::new(0.6, 0.8);
+        let r = rim_offset(vol0, &f, n);
+        assert!((r.dot(&n) + half_extent(vol0, &f, n)).abs() < 1e-18);
+        let on_disk = f.try_inverse().unwrap() * r;
+        assert!((on_disk.norm() - 0.5 * side).abs() < 1e-15);
     }
 }

@@ -16,7 +16,7 @@ pub use side::ContactSide;
 pub(crate) use side::{SideNode, SidePoint};
 pub use wall::Wall;
 
-use crate::grid::{NodeIndex, Vec2, MAX_STENCIL};
+use crate::grid::{Mat2, NodeIndex, Vec2, MAX_STENCIL};
 
 /// With `Detection::Gap`, a material point that reaches its partner makes
 /// contact nodes only of the nodes of its stencil that carry at least this
@@ -34,6 +34,27 @@ use crate::grid::{NodeIndex, Vec2, MAX_STENCIL};
 /// 3.2 % of the classical solution at h = D/10 and D/20, and that grain steps
 /// at Δt = 100 µs without a retry (`benchmarks/time_step.py`).
 pub const CONTACT_WEIGHT: f64 = 0.02;
+
+/// A material point's surface with `Detection::Point`: the ellipse F maps
+/// the disk inscribed in its initial square (diameter √V⁰) to, with F its
+/// in-plane part at t_n. Its half-extent along the unit vector n is
+/// ½√V⁰ |Fᵀn|. A disk, not the square: a rotated square shows its corners
+/// (½√V⁰ (|cos θ| + |sin θ|) along an edge's normal at θ), so the extent
+/// would turn with the material, and a grain's rigid turn, which costs it no
+/// energy, would change its points' gaps; the ellipse's extent depends on the
+/// stretch F Fᵀ alone.
+pub fn half_extent(vol0: f64, f: &Mat2, n: Vec2) -> f64 {
+    0.5 * vol0.sqrt() * (f.transpose() * n).norm()
+}
+
+/// The offset from a point's centre to the material on the rim of its
+/// ellipse (`half_extent`) that lies furthest along −n, where a surface of
+/// normal n touches it: F X for X = −½√V⁰ Fᵀn / |Fᵀn| on the initial disk's
+/// rim, so n · offset = −`half_extent`.
+pub fn rim_offset(vol0: f64, f: &Mat2, n: Vec2) -> Vec2 {
+    let ftn = f.transpose() * n;
+    -(f * ftn) * (0.5 * vol0.sqrt() / ftn.norm())
+}
 
 /// The body on the β side of a contact (α is always a grain).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -84,11 +105,12 @@ pub struct PointContact {
     pub point: usize,
     /// Gap of p's surface to β along the normal at t_n (m; < 0: p is in β).
     pub gap: f64,
-    /// p's position at t_n (m), where the contact acts.
+    /// p's position at t_n (m): the contact's site in the outputs.
     pub x: Vec2,
-    /// α's nodes at p and their weights.
+    /// α's nodes and their weights where the contact acts (the rim it
+    /// holds, `detect::point_contacts`, `pairs::point_contacts`).
     pub alpha: Weights,
-    /// β's nodes at p and their weights (empty for a wall).
+    /// β's nodes and their weights there (empty for a wall).
     pub beta: Weights,
 }
 

@@ -18,6 +18,7 @@
 
 use rustc_hash::FxHashMap;
 
+use super::rim_offset;
 use super::{Body, ContactNode, ContactSide, Detection, PointContact, SidePoint, Weights};
 use crate::grid::{NodeIndex, Vec2};
 
@@ -149,46 +150,58 @@ fn overlapping((sa, sb): (&ContactSide, &ContactSide), shared: &[(usize, usize)]
 ///
 /// The surface is the material's, not a level set of the nodal mass, which
 /// lies up to a cell beyond it (the error point contacts remove). A point
-/// stands for the ellipse F maps the disk inscribed in its initial square
-/// to, half-extent h(u) along u (`SidePoint::half_extent`; not the wall's
-/// parallelogram, whose corners stand out along a normal at θ to its edges
-/// by ½√V⁰ (|cos θ| + |sin θ| − 1): a pair's normal takes any direction, and
-/// two disks at rest touching at 60° would overlap by 0.37 √V⁰), and its gap is
-/// measured along its own centre line: to the partner's points whose extent
-/// across covers that line, |(x_p − x_q)·t| ≤ h_q(t),
-/// g = min_q [±(x_p − x_q)·n − h_p(n) − h_q(n)] (+ for a point of α). The
-/// centre line, not the points' whole widths: towards a contact patch's rim
-/// the surfaces slope against n, and two points side by side whose widths
-/// just overlap would count their extents' overlap along n as a penetration
-/// (measured: 5e-5 m, h/40, on the two pressed disks of
-/// `tests/point_contacts.rs`, where the material was apart). The contact
-/// holds g + Δt v_n ≥ 0 with the partner's velocity at p, Σ_j w_j v_j, where
-/// the point q it faces moves with its own, so the gap at t_{n+1} is left to
-/// Δt (v_β(x_p) − v_β(x_q))·n, the velocity gradient over half a cell. The
-/// partner's weights at q would make that exact, but would put its force at
-/// x_q, across the normal from α's by up to half a cell: a couple in every
-/// contact. At p the partner's force acts at the centroid of its weights,
-/// which differs from x_p only along n where the partner has mass at a
-/// whole row of p's stencil, so a normal force makes no couple there.
+/// stands for its ellipse (`contact::half_extent`), and its gap is measured
+/// along its own centre line: to the partner's points whose extent across
+/// covers that line, |(x_p − x_q)·t| ≤ h_q(t),
+/// g = min_q [±(x_p − x_q)·n − h_p(n) − h_q(n)] (+ for a point of α), q* the
+/// nearest. The centre line, not the points' whole widths: towards a contact
+/// patch's rim the surfaces slope against n, and two points side by side
+/// whose widths just overlap would count their extents' overlap along n as a
+/// penetration (measured: 5e-5 m, h/40, on the two pressed disks of
+/// `tests/point_contacts.rs`, where the material was apart).
+///
+/// The contact holds the two rims that face each other (`contact::rim_offset`),
+/// p's and q*'s, each moving with its point's affine motion
+/// (`SidePoint::offset_weights`), both at y, the midpoint of the two rims:
+/// the force acts at y on both grains (no couple), and g + Δt v_n is the gap
+/// of the same materials after the step, to first order. Where p and q* face
+/// each other, q*'s own contact would hold the same two rims again: it is
+/// made once, from the side of the lower point index. Held at x_p with both grains' weights there
+/// instead, the gap lagged the deformation by a step (as the wall's did,
+/// `detect::point_contacts`) and a frictionless stack of two disks slid
+/// apart from d/D ≈ 0.035 (`tests/verification/test_pair_fe.py`).
 fn point_contacts(
     (sa, sb): (&ContactSide, &ContactSide),
     normal_at: &dyn Fn(&SidePoint) -> Vec2,
     friction: f64,
 ) -> Vec<ContactNode> {
-    let index = |s: &ContactSide| -> FxHashMap<NodeIndex, usize> {
-        s.nodes.iter().enumerate().map(|(k, n)| (n.node, k)).collect()
+    let facing = |own: &ContactSide, partner: &ContactSide, sign: f64| -> Vec<Option<Facing>> {
+        own.points
+            .iter()
+            .map(|p| {
+                let n = normal_at(p);
+                facing_gap(p, &partner.points, n, sign).filter(|f| f.gap_end <= p.half_extent(n))
+            })
+            .collect()
     };
-    let (in_a, in_b) = (index(sa), index(sb));
+    let (of_a, of_b) = (facing(sa, sb, 1.0), facing(sb, sa, -1.0));
     let mut contacts = Vec::new();
-    for (own, partner, partner_index, sign) in [(sa, sb, &in_b, 1.0), (sb, sa, &in_a, -1.0)] {
-        for p in &own.points {
-            let n = normal_at(p);
-            let Some((gap, gap_end)) = facing_gap(p, &partner.points, n, sign) else { continue };
-            if gap_end > p.half_extent(n) {
+    for (own, partner, facings, back, sign) in [(sa, sb, &of_a, &of_b, 1.0), (sb, sa, &of_b, &of_a, -1.0)] {
+        for (k, (p, f)) in own.points.iter().zip(facings).enumerate() {
+            let Some(f) = f else { continue };
+            let q = &partner.points[f.q];
+            let mutual = back[f.q].as_ref().is_some_and(|b| b.q == k);
+            // A mutual pair is held from the side of the lower point index (α's
+            // on a tie): either holds the same rims, and so both grains' points
+            // key contacts whichever grain is α.
+            if mutual && (q.point, sign > 0.0) < (p.point, sign < 0.0) {
                 continue;
             }
-            let Some((partner_weights, partner_mobility)) = weights_at(p, partner, partner_index) else { continue };
-            let own_weights = p.own_weights();
+            let n = normal_at(p);
+            let (rim_p, rim_q) = (rim_offset(p.vol0, &p.f, sign * n), rim_offset(q.vol0, &q.f, -sign * n));
+            let y = 0.5 * ((p.x + rim_p) + (q.x + rim_q));
+            let (own_weights, own_mobility) = p.offset_weights(y - p.x);
+            let (partner_weights, partner_mobility) = q.offset_weights(y - q.x);
             let (alpha, beta) =
                 if sign > 0.0 { (own_weights, partner_weights) } else { (partner_weights, own_weights) };
             let heaviest = |w: &Weights| w.heaviest().expect("a grain with mass at the point");
@@ -202,47 +215,45 @@ fn point_contacts(
                 tangent: Vec2::new(-n.y, n.x),
                 // 1/m* = Σ_i w_i²/m_i over both grains' nodes: eqs. (6–7)'s
                 // m^α m^β/(m^α + m^β) at a single node.
-                reduced_mass: 1.0 / (p.mobility + partner_mobility),
+                reduced_mass: 1.0 / (own_mobility + partner_mobility),
                 friction,
                 f_n: 0.0,
                 f_t: 0.0,
-                point: Some(PointContact { grain: own.grain, point: p.point, gap, x: p.x, alpha, beta }),
+                point: Some(PointContact { grain: own.grain, point: p.point, gap: f.gap, x: p.x, alpha, beta }),
             });
         }
     }
     contacts
 }
 
+/// The partner's point a point faces (`facing_gap`).
+struct Facing {
+    /// The gap at t_n and with the centres moved over the step, and the
+    /// partner's point of the smaller at t_n (its index in the side).
+    gap: f64,
+    gap_end: f64,
+    q: usize,
+}
+
 /// The gap along n of point p to the nearest of the partner's points whose
 /// extent across covers p's centre line, t = (−n_y, n_x) (`point_contacts`),
 /// at t_n and with the centres moved over the step; `sign` is +1 for a point
 /// of α, −1 for one of β. None: no partner point faces p.
-fn facing_gap(p: &SidePoint, partner: &[SidePoint], n: Vec2, sign: f64) -> Option<(f64, f64)> {
+fn facing_gap(p: &SidePoint, partner: &[SidePoint], n: Vec2, sign: f64) -> Option<Facing> {
     let t = Vec2::new(-n.y, n.x);
     let along = p.half_extent(n);
-    let mut gaps: Option<(f64, f64)> = None;
-    for q in partner {
+    let mut nearest: Option<Facing> = None;
+    for (k, q) in partner.iter().enumerate() {
         if (p.x - q.x).dot(&t).abs() > q.half_extent(t) {
             continue;
         }
         let extents = along + q.half_extent(n);
         let (now, end) = (sign * (p.x - q.x).dot(&n) - extents, sign * (p.end - q.end).dot(&n) - extents);
-        gaps = Some(gaps.map_or((now, end), |(g, e)| (g.min(now), e.min(end))));
+        nearest = Some(match nearest {
+            Some(f) if f.gap <= now => Facing { gap_end: f.gap_end.min(end), ..f },
+            Some(f) => Facing { gap: now, gap_end: f.gap_end.min(end), q: k },
+            None => Facing { gap: now, gap_end: end, q: k },
+        });
     }
-    gaps
-}
-
-/// The partner's active nodes among point p's stencil nodes, with p's
-/// weights N_k(x_p) renormalised over them, and Σ w²/m over them; None where
-/// the partner has no mass at p's stencil.
-fn weights_at(p: &SidePoint, partner: &ContactSide, index: &FxHashMap<NodeIndex, usize>) -> Option<(Weights, f64)> {
-    let found: Vec<(usize, f64)> =
-        (0..p.len).filter_map(|k| index.get(&p.node(k)).map(|&i| (i, p.weights[k]))).collect();
-    let total: f64 = found.iter().map(|e| e.1).sum();
-    if total <= 0.0 {
-        return None;
-    }
-    let weights = Weights::new(found.iter().map(|&(i, n)| (partner.nodes[i].active, n / total)));
-    let mobility = found.iter().map(|&(i, n)| (n / total).powi(2) / partner.nodes[i].mass).sum();
-    Some((weights, mobility))
+    nearest
 }

@@ -41,8 +41,10 @@ pub struct SidePoint {
     pub weights: [f64; MAX_STENCIL],
     /// The grain's active node of each stencil entry (`u32::MAX`: no mass).
     pub active: [u32; MAX_STENCIL],
-    /// Σ_k N_k² / m_k over them (`GrainSystem::point_mobility`).
-    pub mobility: f64,
+    /// ∇N_k(x) and the grain's nodal mass m_k of each stencil entry (0
+    /// where it has none).
+    pub grad: [Vec2; MAX_STENCIL],
+    pub mass: [f64; MAX_STENCIL],
     /// Index into the side's nodes of each stencil node (`u32::MAX`: none, or
     /// a node carrying less than `CONTACT_WEIGHT` of the point).
     pub nodes: [u32; MAX_STENCIL],
@@ -50,12 +52,10 @@ pub struct SidePoint {
 }
 
 impl SidePoint {
-    /// Half the extent along the unit vector u of the ellipse F maps the
-    /// disk inscribed in the point's initial square to, ½√V⁰ |Fᵀu|: the
-    /// wall's parallelogram along its edges, without the corners that stand
-    /// out along other directions (`pairs::point_contacts` says why).
+    /// Half the extent along the unit vector u of the point's ellipse
+    /// (`contact::half_extent`).
     pub fn half_extent(&self, u: Vec2) -> f64 {
-        0.5 * self.vol0.sqrt() * (self.f.transpose() * u).norm()
+        super::half_extent(self.vol0, &self.f, u)
     }
 
     /// The common-grid node of stencil entry k.
@@ -63,12 +63,19 @@ impl SidePoint {
         stencil_node(self.lowest, self.len, k)
     }
 
-    /// (active node, N_k) of the stencil's nodes where the grain has mass
-    /// (`GrainSystem::point_stencil`).
-    pub fn own_weights(&self) -> Weights {
-        Weights::new(
-            (0..self.len).filter(|&k| self.active[k] != u32::MAX).map(|k| (self.active[k] as usize, self.weights[k])),
-        )
+    /// (active node, w_k) for the material at offset r from the point's
+    /// centre, carried by its affine motion (`GrainSystem::offset_weights`),
+    /// over the stencil's nodes where the grain has mass, and Σ_k w_k²/m_k.
+    pub fn offset_weights(&self, r: Vec2) -> (Weights, f64) {
+        let own = || (0..self.len).filter(|&k| self.active[k] != u32::MAX);
+        let w = |k: usize| self.offset_weight(k, r);
+        let mobility = own().map(|k| w(k) * w(k) / self.mass[k]).sum();
+        (Weights::new(own().map(|k| (self.active[k] as usize, w(k)))), mobility)
+    }
+
+    /// Stencil entry k's weight N_k + ∇N_k·r for the material at offset r.
+    pub fn offset_weight(&self, k: usize, r: Vec2) -> f64 {
+        self.weights[k] + self.grad[k].dot(&r)
     }
 
     /// The stencil entry of the largest weight where the grain has mass
@@ -127,7 +134,11 @@ impl ContactSide {
                     lowest: shape.lowest,
                     weights: shape.n,
                     active: std::array::from_fn(|k| nodes.get(k).copied().unwrap_or(u32::MAX)),
-                    mobility: system.point_mobility(p),
+                    grad: shape.grad,
+                    mass: std::array::from_fn(|k| match nodes.get(k) {
+                        Some(&a) if a != u32::MAX => system.mass[a as usize],
+                        _ => 0.0,
+                    }),
                     nodes: stencil,
                     len: nodes.len(),
                 })

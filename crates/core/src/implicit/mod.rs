@@ -397,16 +397,6 @@ impl GrainSystem {
         &self.stencils[p].n[..self.stencils[p].len]
     }
 
-    /// (active node, N_i(x_p^n)) of the nodes of point `p`'s stencil where the
-    /// grain has mass.
-    pub fn point_stencil(&self, p: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
-        self.point_nodes(p)
-            .iter()
-            .zip(self.point_weights(p))
-            .filter(|(&a, _)| a != u32::MAX)
-            .map(|(&a, &n)| (a as usize, n))
-    }
-
     /// The shape functions of material point `p` at x_p^n.
     pub fn point_shape(&self, p: usize) -> &Stencil {
         &self.stencils[p]
@@ -418,15 +408,27 @@ impl GrainSystem {
         weights.iter().map(|(a, n)| self.end_velocity(a, dt) * n).sum()
     }
 
-    /// Σ_i N_i² / m_i over point `p`'s stencil with the lumped masses: the
-    /// inverse of the mass a force at p meets through its stencil.
-    pub fn point_mobility(&self, p: usize) -> f64 {
-        self.point_stencil(p).map(|(a, n)| n * n / self.mass[a]).sum::<f64>()
+    /// (active node, w_i) of point `p`'s stencil for the material at offset
+    /// r from x_p^n, carried by the point's affine motion:
+    /// w_i = N_i(x_p) + ∇N_i(x_p)·r, so that Σ_i w_i u_i = u_p + (∇u) r is
+    /// the displacement the step's F update gives that material, and a force
+    /// shared with these weights acts at x_p + r (Σ_i w_i x_i = x_p + r where
+    /// the shape functions reproduce linear fields).
+    pub fn offset_weights(&self, p: usize, r: Vec2) -> Weights {
+        let st = &self.stencils[p];
+        Weights::new(
+            self.stencil_nodes[p][..st.len]
+                .iter()
+                .zip(st.n.iter().zip(&st.grad))
+                .filter(|(&a, _)| a != u32::MAX)
+                .map(|(&a, (n, grad))| (a as usize, n + grad.dot(&r))),
+        )
     }
 
-    /// 1 / `point_mobility`: the m* of eqs. (6–7) at a wall contact at point `p`.
-    pub fn point_contact_mass(&self, p: usize) -> f64 {
-        1.0 / self.point_mobility(p)
+    /// Σ_i w_i² / m_i: the inverse of the m* of eqs. (6–7) that a force
+    /// shared with weights w meets.
+    pub fn mobility(&self, weights: &Weights) -> f64 {
+        weights.iter().map(|(a, w)| w * w / self.mass[a]).sum()
     }
 
     /// Entries of a point's block over its unknowns, (2n)² for stencils of

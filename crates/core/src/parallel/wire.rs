@@ -227,8 +227,8 @@ impl Wire for SideNode {
 /// The end position, the half-size, the stencil's length, its first `len`
 /// side-node indices (u64 each; `u32::MAX` for none), then the point's index
 /// (usize), position, V⁰, F row by row (4 × f64), the stencil's lowest node
-/// (2 × i64), its `len` weights, its `len` active nodes (u64 each) and the
-/// mobility.
+/// (2 × i64), its `len` weights, its `len` active nodes (u64 each), its `len`
+/// weight gradients (2 × f64) and its `len` nodal masses.
 impl Wire for SidePoint {
     fn write(&self, w: &mut Writer) {
         w.vec2(self.end);
@@ -243,7 +243,8 @@ impl Wire for SidePoint {
         w.i64(self.lowest[1]);
         self.weights[..self.len].iter().for_each(|&n| w.f64(n));
         self.active[..self.len].iter().for_each(|&a| w.u64(a as u64));
-        w.f64(self.mobility);
+        self.grad[..self.len].iter().for_each(|&g| w.vec2(g));
+        self.mass[..self.len].iter().for_each(|&m| w.f64(m));
     }
     fn read(r: &mut Reader) -> SidePoint {
         let (end, half_size, len) = (r.vec2(), r.f64(), r.usize());
@@ -253,7 +254,9 @@ impl Wire for SidePoint {
         let lowest = [r.i64(), r.i64()];
         let weights: [f64; MAX_STENCIL] = std::array::from_fn(|k| if k < len { r.f64() } else { 0.0 });
         let active: [u32; MAX_STENCIL] = std::array::from_fn(|k| if k < len { r.u64() as u32 } else { u32::MAX });
-        SidePoint { point, x, end, half_size, vol0, f, lowest, weights, active, mobility: r.f64(), nodes, len }
+        let grad: [Vec2; MAX_STENCIL] = std::array::from_fn(|k| if k < len { r.vec2() } else { Vec2::zeros() });
+        let mass: [f64; MAX_STENCIL] = std::array::from_fn(|k| if k < len { r.f64() } else { 0.0 });
+        SidePoint { point, x, end, half_size, vol0, f, lowest, weights, active, grad, mass, nodes, len }
     }
 }
 
@@ -373,12 +376,13 @@ mod tests {
                 lowest: [3, -4],
                 weights: [0.5, 0.25, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
                 active: [7, u32::MAX, 9, u32::MAX, u32::MAX, u32::MAX, u32::MAX, u32::MAX, u32::MAX],
-                mobility: 40.0,
+                grad: std::array::from_fn(|k| if k < 3 { Vec2::new(k as f64, -0.5) } else { Vec2::zeros() }),
+                mass: [0.1, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
                 nodes,
                 len: 3,
             }],
         };
-        let point = 2 + 1 + 1 + 3 + 1 + 2 + 1 + 4 + 2 + 3 + 3 + 1;
+        let point = 2 + 1 + 1 + 3 + 1 + 2 + 1 + 4 + 2 + 3 + 3 + 2 * 3 + 3;
         assert_eq!(bytes(&side).len(), (1 + 2 + 1 + 2 * 6 + 1 + point) * 8);
         assert_eq!(round_trip(&side), side);
     }
