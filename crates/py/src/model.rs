@@ -55,21 +55,24 @@ fn mat2_row_major(m: &Mat2) -> [f64; 4] {
 /// without this a signal would wait for the step's end.
 const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(100);
 
-/// Runs `step` on a thread of its own while this one runs Python's signal
+/// Runs `step` on a thread of `pool` while this one runs Python's signal
 /// handlers every `SIGNAL_POLL`. A handler that raises (the run's second
 /// signal, `simulation.stop_on_signals`) interrupts the step
 /// (`step::interrupt`), which then returns `SolverError::Interrupted` with the
-/// model unchanged; its exception comes back beside the step's result.
-fn watching_signals<T: Send>(step: impl FnOnce() -> T + Send) -> (T, Option<PyErr>) {
+/// model unchanged; its exception comes back beside the step's result. The
+/// step is queued on the pool's idle workers rather than on a thread spawned
+/// for it: a step of a small grain takes a few hundred µs, of the order of
+/// starting a thread.
+fn watching_signals<T: Send>(pool: &rayon::ThreadPool, step: impl FnOnce() -> T + Send) -> (T, Option<PyErr>) {
     use std::sync::mpsc::RecvTimeoutError;
-    let watched = std::thread::scope(|scope| {
+    let watched = pool.in_place_scope(|scope| {
         let (done, finished) = std::sync::mpsc::channel();
-        scope.spawn(move || done.send(step()).expect("the watching thread waits"));
+        scope.spawn(move |_| done.send(step()).expect("the watching thread waits"));
         let mut raised = None;
         loop {
             match finished.recv_timeout(SIGNAL_POLL) {
                 Ok(result) => return Some((result, raised)),
-                // The step's thread panicked: the scope passes its panic on.
+                // The step panicked: the scope passes its panic on.
                 Err(RecvTimeoutError::Disconnected) => return None,
                 Err(RecvTimeoutError::Timeout) if raised.is_none() => {
                     if let Err(e) = Python::attach(|py| py.check_signals()) {
@@ -250,11 +253,9 @@ impl PyModel {
         }
         let (model, params, cache, pool) = (&mut self.model, &self.params, &mut self.cache, &self.pool);
         let (result, signal) = py.detach(|| {
-            watching_signals(|| {
-                pool.install(|| match comm.as_mut() {
-                    Some(c) => model.step_on(params, cache, c),
-                    None => model.step(params, cache),
-                })
+            watching_signals(pool, || match comm.as_mut() {
+                Some(c) => model.step_on(params, cache, c),
+                None => model.step(params, cache),
             })
         });
         // A signal handler that raised (a second SIGINT, or Python's default
