@@ -124,6 +124,8 @@ pub struct GrainSystem {
     cells: Option<fbar::Cells>,
     /// References of eq. (16) for the current step.
     reference: Option<newton::Reference>,
+    /// The last solve's solution, for the next solve from it (`newton::Settled`).
+    settled: Option<newton::Settled>,
     /// E and its round-off scale at the last solve's solution.
     potential: (f64, f64),
     /// The stored energy's curvature along the step's rotation at the last
@@ -295,6 +297,7 @@ impl GrainSystem {
             potential: (0.0, 0.0),
             rotation_curvature: 0.0,
             reference: None,
+            settled: None,
             pattern,
             cell_of_point,
             points_by_cell,

@@ -122,8 +122,37 @@ struct Response {
 /// round-off scale.
 struct Iterate {
     deformed: Deformed,
+    /// Σ_p V⁰_p W(F_p) and its round-off scale: E less its nodal terms,
+    /// which the forces enter (`GrainSystem::energy`).
+    stored: (f64, f64),
     energy: f64,
     energy_scale: f64,
+}
+
+/// What the residual computes from an iterate's deformation alone: the
+/// material's response and each active node's internal force f_int, with the
+/// sums of |point contributions| and of their stiffness-weighted rounding
+/// that make R's round-off scale (`Scales`).
+struct Internal {
+    response: Response,
+    f_int: Vec<Vec2>,
+    f_abs: Vec<Vec2>,
+    f_stiff: Vec<f64>,
+}
+
+/// The last solve's solution u and what Newton had computed there that does
+/// not depend on the forces: the next solve of the coupled iteration mostly
+/// starts from that u under changed contact forces, and then needs only the
+/// nodal terms of E and R anew.
+pub(crate) struct Settled {
+    u: Vec<Vec2>,
+    at: Iterate,
+    internal: Internal,
+}
+
+/// Whether two displacements are the same to the bit.
+fn same_bits(a: &[Vec2], b: &[Vec2]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits())
 }
 
 /// The references of eq. (16) and of the residual guard within one step.
@@ -235,11 +264,22 @@ impl GrainSystem {
         let mut r = vec![0.0; 2 * self.nodes.len()];
         let mut history: Vec<NewtonRecord> = Vec::new();
         let start = Instant::now();
-        let mut at = self.iterate(grain, dt, forces, &self.u).map_err(|e| self.inverted(e))?;
+        let (mut at, mut settled) = match self.settled.take() {
+            Some(s) if same_bits(&s.u, &self.u) => {
+                let (energy, energy_scale) = self.energy(dt, forces, s.at.stored, &self.u);
+                (Iterate { energy, energy_scale, ..s.at }, Some(s.internal))
+            }
+            _ => (self.iterate(grain, dt, forces, &self.u).map_err(|e| self.inverted(e))?, None),
+        };
         self.timings.assembly += since(start);
         loop {
             let start = Instant::now();
-            let (scales, response) = self.residual(grain, dt, forces, &at.deformed, &mut r)?;
+            let internal = match settled.take() {
+                Some(internal) => internal,
+                None => self.internal_forces(grain, &at.deformed),
+            };
+            let scales = self.balance(dt, forces, &internal, &mut r)?;
+            let response = &internal.response;
             self.timings.assembly += since(start);
             let rn = norm(&r);
             // Finite entries can still overflow the norm or the scales (|R| ≳ 1e154): the
@@ -254,11 +294,12 @@ impl GrainSystem {
             });
             if rn <= ROUND_OFF * scales.round_off || criteria_met {
                 self.potential = (at.energy, at.energy_scale);
-                self.rotation_curvature = rotation_curvature(&grain.points.vol0, &at.deformed, &response);
+                self.rotation_curvature = rotation_curvature(&grain.points.vol0, &at.deformed, response);
                 if !self.solver.has_factorisation() {
                     // No Newton step this step: the contact compliance needs K here.
-                    self.tangent = self.timed_stiffness(grain, dt, (&at.deformed, &response), Tangent::Consistent);
+                    self.tangent = self.timed_stiffness(grain, dt, (&at.deformed, response), Tangent::Consistent);
                 }
+                self.settled = Some(Settled { u: self.u.clone(), at, internal });
                 return Ok(history);
             }
             if history.len() >= params.max_iterations {
@@ -270,7 +311,7 @@ impl GrainSystem {
             let reuse = self.solver.has_factorisation()
                 && 2 * history.len() < params.max_iterations
                 && history.last().is_none_or(|h| rn < params.reuse_contraction * h.residual_norm);
-            let du = self.descent_direction(grain, dt, (&at.deformed, &response), &r, reuse)?;
+            let du = self.descent_direction(grain, dt, (&at.deformed, response), &r, reuse)?;
             let (alpha, accepted) = self.line_search(grain, dt, forces, &du, &r, &at)?;
             at = accepted;
             let du: Vec<f64> = du.iter().map(|x| x * alpha).collect();
@@ -435,13 +476,7 @@ impl GrainSystem {
     /// The deformation of `u` and E(u) of the module docs with the sum of the
     /// magnitudes of its terms (its round-off scale); E = ∞ where it
     /// overflows. Err with the first inverted point.
-    fn iterate(
-        &self,
-        grain: &Grain,
-        dt: f64,
-        (f_ext, f_c): (&[Vec2], &[Vec2]),
-        u: &[Vec2],
-    ) -> Result<Iterate, (usize, f64)> {
+    fn iterate(&self, grain: &Grain, dt: f64, forces: (&[Vec2], &[Vec2]), u: &[Vec2]) -> Result<Iterate, (usize, f64)> {
         let deformed = self.deformations(grain, u)?;
         let pts = &grain.points;
         let (mut e, mut scale) = (0.0, 0.0);
@@ -450,6 +485,16 @@ impl GrainSystem {
             e += pts.vol0[p] * w;
             scale += pts.vol0[p] * w_scale;
         }
+        let stored = (e, scale);
+        let (energy, energy_scale) = self.energy(dt, forces, stored, u);
+        Ok(Iterate { deformed, stored, energy, energy_scale })
+    }
+
+    /// E(u) and its round-off scale from the stored energy of u's
+    /// deformation and its scale, `stored` (`Iterate::stored`): the nodal
+    /// terms added to them; E = ∞ where it overflows.
+    fn energy(&self, dt: f64, (f_ext, f_c): (&[Vec2], &[Vec2]), stored: (f64, f64), u: &[Vec2]) -> (f64, f64) {
+        let (mut e, mut scale) = stored;
         for a in 0..u.len() {
             let inertia = self.mass[a] / (2.0 * dt * dt);
             let work = (f_ext[a] + f_c[a]).dot(&u[a]);
@@ -457,8 +502,11 @@ impl GrainSystem {
             e += inertia * (u[a] - carried).norm_squared() - work;
             scale += inertia * (u[a].norm_squared() + carried.norm_squared()) + work.abs();
         }
-        let (energy, energy_scale) = if e.is_finite() { (e, scale) } else { (f64::INFINITY, f64::INFINITY) };
-        Ok(Iterate { deformed, energy, energy_scale })
+        if e.is_finite() {
+            (e, scale)
+        } else {
+            (f64::INFINITY, f64::INFINITY)
+        }
     }
 
     /// Per point h_p = ∂ ln ΔJ_p/∂u and per cell H̄_c = ∂ΔJ̄_c/∂u over the
@@ -491,26 +539,30 @@ impl GrainSystem {
 
     /// Residual R = f_ext + f_int(u) + f_c − M a(u) (eq. A.4, a from eq. 12)
     /// of the displacement `u` deformed as `deformed`, into `r`. Returns the
-    /// force scales of R (`Scales`) and the material's response there.
+    /// force scales of R (`Scales`) and what it computed from the
+    /// deformation (`Internal`). (Newton computes the two parts apart, and the
+    /// first only where no earlier solve computed it: `Settled`.)
+    #[cfg(test)]
     fn residual(
         &self,
         grain: &Grain,
         dt: f64,
-        (f_ext, f_c): (&[Vec2], &[Vec2]),
+        forces: (&[Vec2], &[Vec2]),
         deformed: &Deformed,
         r: &mut [f64],
-    ) -> Result<(Scales, Response), SolverError> {
-        by_stencil!(self.residual_with(grain, dt, (f_ext, f_c), deformed, r))
+    ) -> Result<(Scales, Internal), SolverError> {
+        let internal = self.internal_forces(grain, deformed);
+        let scales = self.balance(dt, forces, &internal, r)?;
+        Ok((scales, internal))
     }
 
-    fn residual_with<const N: usize>(
-        &self,
-        grain: &Grain,
-        dt: f64,
-        (f_ext, f_c): (&[Vec2], &[Vec2]),
-        deformed: &Deformed,
-        r: &mut [f64],
-    ) -> Result<(Scales, Response), SolverError> {
+    /// The material's response and the nodal internal forces of `deformed`
+    /// (`Internal`).
+    fn internal_forces(&self, grain: &Grain, deformed: &Deformed) -> Internal {
+        by_stencil!(self.internal_forces_with(grain, deformed))
+    }
+
+    fn internal_forces_with<const N: usize>(&self, grain: &Grain, deformed: &Deformed) -> Internal {
         let pts = &grain.points;
         let n = self.nodes.len();
         let mut f_int = vec![Vec2::zeros(); n];
@@ -546,6 +598,20 @@ impl GrainSystem {
                 }
             }
         }
+        Internal { response, f_int, f_abs, f_stiff }
+    }
+
+    /// R of the current `u` into `r` from its internal forces and the fixed
+    /// external and contact forces, and R's force scales.
+    fn balance(
+        &self,
+        dt: f64,
+        (f_ext, f_c): (&[Vec2], &[Vec2]),
+        internal: &Internal,
+        r: &mut [f64],
+    ) -> Result<Scales, SolverError> {
+        let Internal { f_int, f_abs, f_stiff, .. } = internal;
+        let n = self.nodes.len();
         let (mut s_ext, mut s_c, mut s_int, mut s_inertia, mut s_abs, mut s_stiff) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let (mut s_displacement, mut s_momentum) = (0.0, 0.0);
         for a in 0..n {
@@ -575,7 +641,7 @@ impl GrainSystem {
                 + s_momentum.sqrt()
                 + STRESS_ROUND_OFF / ROUND_OFF * s_stiff.sqrt(),
         };
-        Ok((scales, response))
+        Ok(scales)
     }
 
     /// The tangent K = M/Δt² + Σ_p V⁰_p Gᵀ 𝔸̃ G (eq. A.3) at the displacement
@@ -783,8 +849,8 @@ mod tests {
             let dt = 1e-5;
             let at = sys.iterate(&grain, dt, (&zero, &zero), &sys.u).unwrap();
             let mut r = vec![0.0; 2 * n];
-            let (_, response) = sys.residual(&grain, dt, (&zero, &zero), &at.deformed, &mut r).unwrap();
-            let values = sys.stiffness(&grain, dt, (&at.deformed, &response), Tangent::Consistent);
+            let (_, internal) = sys.residual(&grain, dt, (&zero, &zero), &at.deformed, &mut r).unwrap();
+            let values = sys.stiffness(&grain, dt, (&at.deformed, &internal.response), Tangent::Consistent);
             assert_eq!(sys.solver.cholesky(&sys.pattern, &values), Ok(true));
             assert_eq!(sys.solver.is_supernodal(), supernodal, "{} dofs", 2 * n);
             let mut x = r.clone();
@@ -842,8 +908,8 @@ mod tests {
             };
             let at = sys.iterate(&grain, 1e-6, (&zero, &zero), &sys.u).unwrap();
             let mut r = vec![0.0; 2 * n];
-            let (_, response) = sys.residual(&grain, 1e-6, (&zero, &zero), &at.deformed, &mut r).unwrap();
-            let values = sys.stiffness(&grain, 1e-6, (&at.deformed, &response), Tangent::Consistent);
+            let (_, internal) = sys.residual(&grain, 1e-6, (&zero, &zero), &at.deformed, &mut r).unwrap();
+            let values = sys.stiffness(&grain, 1e-6, (&at.deformed, &internal.response), Tangent::Consistent);
             let eps = 1e-9;
             let mut worst: f64 = 0.0;
             for j in (0..2 * n).step_by(7) {
