@@ -9,7 +9,7 @@
 //! A nearly incompressible grain then has one volume constraint per cell
 //! instead of one per point.
 
-use super::assembly::{add_point_stiffness as add_point_stiffness_standard, Dofs};
+use super::assembly::{add_point_stiffness as add_point_stiffness_standard, Dofs, MAX_DOFS};
 use crate::grid::{Mat2, Vec2};
 use crate::material::{PlaneResponse, Tensor2};
 
@@ -69,7 +69,13 @@ pub fn log_jacobian_gradient(finc: &Tensor2, grad: &[Vec2], h: &mut [f64]) {
 #[inline(always)]
 pub fn log_beta_gradient<const N: usize>(h_bar: &[f64], dj_bar: f64, h_p: &[f64]) -> Dofs {
     let (h_bar, h_p) = (&h_bar[..2 * N], &h_p[..2 * N]);
-    std::array::from_fn(|i| if i < 2 * N { 0.5 * (h_bar[i] / dj_bar - h_p[i]) } else { 0.0 })
+    // A loop, not `array::from_fn`, which the compiler keeps out of line here
+    // (a call per point and iterate).
+    let mut gamma = [0.0; MAX_DOFS];
+    for i in 0..2 * N {
+        gamma[i] = 0.5 * (h_bar[i] / dj_bar - h_p[i]);
+    }
+    gamma
 }
 
 /// (Π g_k)_c for every unknown (k, c) of a point.
