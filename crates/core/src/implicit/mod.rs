@@ -594,6 +594,8 @@ impl GrainSystem {
         }
         let deformed = self.deformations(grain, &self.u).expect("a converged step inverts no point");
         grain.points.f = deformed.f_new;
+        // What the last solve computed holds for this step's points only.
+        self.settled = None;
         self.timings.transfers += since(start);
     }
 
