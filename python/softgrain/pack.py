@@ -151,6 +151,9 @@ MAX_GRAINS = 1_000_000
 #: was a ZeroDivisionError: its area underflows to 0).
 DIAMETER_RANGE = (1e-9, 1e3)
 MAX_SIZE_RATIO = 100.0
+#: Box aspect ratios W/H accepted: beyond 1/MAX_GRAINS and MAX_GRAINS the box is narrower than
+#: one grain for any packing this accepts, and by 1e±200 the cell list's distances overflow.
+ASPECT_RANGE = (1.0 / MAX_GRAINS, float(MAX_GRAINS))
 
 
 @dataclass(frozen=True)
@@ -228,8 +231,10 @@ def parameter_problems(grains: object, d_min: object, d_max: object, aspect: obj
     elif len(good) == 2 and good["d_max"] > MAX_SIZE_RATIO * good["d_min"]:
         problems.append((keys["d_max"], d_max, f"must be at most {MAX_SIZE_RATIO:g} x {keys['d_min']} = "
                          f"{MAX_SIZE_RATIO * good['d_min']!r} m (the widest size range)"))  # fmt: skip
-    if not _is_real(aspect) or not _finite(aspect) or not float(aspect) > 0:
-        problems.append((keys["aspect"], aspect, "the box aspect ratio width/height must be a finite number > 0"))
+    low, high = ASPECT_RANGE
+    if not _is_real(aspect) or not _finite(aspect) or not low <= float(aspect) <= high:
+        problems.append((keys["aspect"], aspect, f"the box aspect ratio width/height must be a number in "
+                         f"[{low:g}, {high:g}]"))  # fmt: skip
     if not _is_integer(seed) or int(seed) < 0:
         problems.append((keys["seed"], seed, "the random seed must be an integer >= 0"))
     return problems
@@ -239,8 +244,8 @@ def validate_parameters(grains: object, d_min: object, d_max: object, aspect: ob
     """Raise a ScenarioError listing every invalid parameter (keys: ``grains``, ``d_min``, ...).
 
     Allowed: ``grains`` an integer in [1, MAX_GRAINS]; diameters in ``DIAMETER_RANGE`` (m)
-    with ``d_min < d_max <= MAX_SIZE_RATIO d_min``; ``aspect`` = width/height finite and
-    > 0; ``seed`` an integer >= 0.
+    with ``d_min < d_max <= MAX_SIZE_RATIO d_min``; ``aspect`` = width/height in
+    ``ASPECT_RANGE``; ``seed`` an integer >= 0.
     """
     problems = parameter_problems(grains, d_min, d_max, aspect, seed, PARAMETER_KEYS)
     if problems:

@@ -201,6 +201,7 @@ BAD = [
     ("d_max", D_MIN), ("d_max", 1e-3), ("d_max", float("inf")), ("d_max", None),
     ("d_min", 1e-200), ("d_max", 1e9), ("d_max", 101 * D_MIN),  # issue 14: 1e-200 was a ZeroDivisionError
     ("aspect", 0.0), ("aspect", -1.0), ("aspect", float("nan")), ("aspect", float("inf")),
+    ("aspect", 1e-300), ("aspect", 1e300),  # issue 14: both were a ValueError traceback from the cell list
     ("seed", -1), ("seed", 1.5), ("seed", False),
 ]  # fmt: skip
 
@@ -208,7 +209,7 @@ BAD = [
 @pytest.mark.parametrize(("key", "value"), BAD)
 def test_invalid_parameter_names_the_option(key, value, monkeypatch):
     """Reference: the allowed ranges of validate_parameters (integer grains in [1, MAX_GRAINS],
-    diameters in DIAMETER_RANGE with d_min < d_max <= MAX_SIZE_RATIO d_min, aspect finite > 0, integer
+    diameters in DIAMETER_RANGE with d_min < d_max <= MAX_SIZE_RATIO d_min, aspect in ASPECT_RANGE, integer
     seed >= 0). Tolerance: exact — a ScenarioError with
     one problem whose key is the parameter and whose value is the one given, raised before any sampling."""
 
@@ -234,7 +235,8 @@ def test_every_problem_is_listed_at_once():
 @pytest.mark.parametrize(
     ("option", "value"),
     [("--grains", "0"), ("--grains", "3.5"), ("--grains", "many"), ("--d-min", "-1"), ("--d-min", "abc"),
-     ("--d-max", "1e-3"), ("--d-min", "1e-200"), ("--aspect", "0"), ("--aspect", "nan"), ("--seed", "-2")],
+     ("--d-max", "1e-3"), ("--d-min", "1e-200"), ("--aspect", "0"), ("--aspect", "nan"), ("--aspect", "1e300"),
+     ("--seed", "-2")],
 )  # fmt: skip
 def test_command_line_problem_names_the_option(option, value, tmp_path):
     """Reference: the options of cli.add_pack_arguments. Tolerance: exact — a ScenarioError whose problem key is the
