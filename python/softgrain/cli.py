@@ -198,6 +198,12 @@ def _prepare_restart_dir(out: Path, ck) -> None:
             raise OutputError(f"cannot create or write output directory {out}: {e.strerror or e}") from e
         return
     theirs = out / "scenario.toml"
+    own = out.resolve() == ck.path.parent.resolve()
+    if not theirs.is_file() and own:
+        raise OutputError(
+            f"{theirs} is missing from the directory of the run of {ck.path}: without it the outputs there "
+            f"cannot be told to be this run's; put it back, or continue in an empty directory (-o)"
+        )
     if not theirs.is_file():
         raise OutputError(
             f"output directory {out} is not empty and holds no scenario.toml of a softgrain run; "
@@ -209,7 +215,7 @@ def _prepare_restart_dir(out: Path, ck) -> None:
         raise OutputError(f"output directory {out}: its scenario.toml cannot be read back: {e.one_line()}") from None
     if scenario != ck.scenario:
         key = _first_difference(scenario.to_dict(), ck.scenario.to_dict())
-        if out.resolve() == ck.path.parent.resolve():
+        if own:
             raise OutputError(
                 f"the scenario.toml of the run of {ck.path} was changed since the run wrote it (first at {key}): "
                 f"the checkpoint continues the scenario stored in it; put that scenario.toml back, or continue "

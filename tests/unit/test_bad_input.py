@@ -1118,6 +1118,19 @@ CHECKPOINT_CASES: dict[str, FileCase] = {
         ("output directory {tmp}/other holds the outputs of another run", "(first at time.dt)")),
 }
 
+def _run_without_its_scenario(tmp: Path, good: Path) -> list[str]:
+    run = tmp / "run"
+    run.mkdir()
+    (run / "checkpoint.h5").write_bytes(good.read_bytes())
+    (run / "series.csv").write_text("step\n0\n")
+    return ["run", "--restart", str(run / "checkpoint.h5"), "-q"]
+
+
+CHECKPOINT_CASES["checkpoint in its own directory, whose scenario.toml is gone"] = FileCase(
+    # was: "holds no scenario.toml of a softgrain run; continue ... in its own directory", which it is
+    _run_without_its_scenario, None, OutputError,
+    ("{tmp}/run/scenario.toml is missing from the directory of the run of {tmp}/run/checkpoint.h5", "put it back"),
+)
 CHECKPOINT_CASES["checkpoint into a directory with a bad scenario.toml"] = FileCase(
     _broken_run, None, OutputError,  # was several lines: the ScenarioError quoted whole
     ("output directory {tmp}/other: its scenario.toml cannot be read back: ", "time.dt = -1: expected a finite number"),
