@@ -184,7 +184,6 @@ def _prepare_restart_dir(out: Path, ck) -> None:
     """Check that ``out`` can take the continued outputs of checkpoint ``ck``: the directory
     of the same run (its ``scenario.toml`` is the checkpoint's scenario), or one holding
     nothing but checkpoints (then the outputs start afresh at the checkpoint's step)."""
-    from .config import load_scenario
     from .io import LOCK, atomic_write_text, remove_temporaries
 
     if out.exists() and not out.is_dir():
@@ -209,6 +208,33 @@ def _prepare_restart_dir(out: Path, ck) -> None:
             f"output directory {out} is not empty and holds no scenario.toml of a softgrain run; "
             f"continue the run of {ck.path} in its own directory, or in an empty one (-o)"
         )
+    if not _holds_text(theirs, ck.scenario_toml):
+        _check_same_scenario(out, theirs, ck, own)
+    _check_continued_outputs(out, ck)
+    try:
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as e:
+        raise OutputError(f"cannot write in output directory {out}: {e.strerror or e}") from e
+    remove_temporaries(out)
+
+
+def _holds_text(path: Path, text: str) -> bool:
+    """Whether ``path`` holds ``text`` byte for byte: the scenario.toml a run wrote is then the
+    checkpoint's scenario without being parsed and validated again (54 s for 10^6 grains, whose
+    172 MiB are beyond what ``load_scenario`` reads from a file)."""
+    data = text.encode("utf-8")
+    try:
+        return path.stat().st_size == len(data) and path.read_bytes() == data
+    except OSError:
+        return False
+
+
+def _check_same_scenario(out: Path, theirs: Path, ck, own: bool) -> None:
+    """Refuse ``out`` unless its scenario.toml ``theirs``, read and validated, is the scenario of
+    checkpoint ``ck`` (``own``: ``out`` is the checkpoint's directory)."""
+    from .config import load_scenario
+
     try:
         scenario = load_scenario(theirs)
     except ScenarioError as e:
@@ -225,13 +251,6 @@ def _prepare_restart_dir(out: Path, ck) -> None:
             f"output directory {out} holds the outputs of another run: its scenario.toml differs from the "
             f"scenario of checkpoint {ck.path} (first at {key}); continue in the run's own directory or an empty one"
         )
-    _check_continued_outputs(out, ck)
-    try:
-        with tempfile.TemporaryFile(dir=out):
-            pass
-    except OSError as e:
-        raise OutputError(f"cannot write in output directory {out}: {e.strerror or e}") from e
-    remove_temporaries(out)
 
 
 def _check_continued_outputs(out: Path, ck) -> None:

@@ -170,6 +170,22 @@ def test_a_restart_removes_the_temporary_files_a_killed_run_left(one_go, tmp_pat
     assert files(out) == files(ref_out)
 
 
+def test_a_restart_takes_the_scenario_toml_the_run_wrote_without_reading_it_again(one_go, tmp_path, monkeypatch):
+    """Issue 14: a restart parsed and validated the run directory's scenario.toml again to compare
+    it with the checkpoint's: 54 s for 10^6 grains, whose 172 MiB load_scenario refuses to read
+    from a file (MAX_SCENARIO_BYTES, 64 MiB), so such a run could not be continued in its own
+    directory. A scenario.toml that is the checkpoint's text, byte for byte, is taken as the
+    run's unread: here with the limit below this run's file, the restart completes the run."""
+    from softgrain.config import load
+
+    _, ref_out = one_go
+    sim, out = start(tmp_path / "out")
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=50) == 0
+    monkeypatch.setattr(load, "MAX_SCENARIO_BYTES", (out / "scenario.toml").stat().st_size - 1)
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 0
+    assert files(out) == files(ref_out)
+
+
 def test_a_torn_series_is_refused_on_restart(tmp_path, capsys):
     """Issue 14: a series.csv whose last row was cut in the middle of a number (no line break
     at the end) was continued, keeping the wrong value. The restart refuses it, naming the
