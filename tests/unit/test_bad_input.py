@@ -525,6 +525,9 @@ SCENARIO_CASES: dict[str, Case] = {
     "packing file separated by semicolons": Case(  # was: unknown column 'x;y;diameter', did you mean 'diameter'?
         pack="x;y;diameter\n0.05;0.01;0.02\n", problems=("packing.file = 'pack.csv'",),
         says=("holds ';': columns must be separated by commas",)),
+    "packing file separated by spaces": Case(  # was: unknown column 'x y diameter', did you mean 'diameter'?
+        pack="x y diameter\n0.05 0.01 0.02\n", problems=("packing.file = 'pack.csv'",),
+        says=("holds ' ': columns must be separated by commas",)),
     "packing grains overlapping each other": Case(
         pack="x,y,diameter\n0.05,0.01,0.02\n0.06,0.01,0.02\n", problems=("{pack}:3 = (0.06, 0.01)",),
         says=("the grain of {pack}:3 overlaps the grain of {pack}:2: centre distance 0.01 m < sum of radii 0.02 m",)),

@@ -206,7 +206,8 @@ def _packing_header(path: str, line: int, header: list[str], packing: PackingCon
     key, given = "packing.file", packing.file
     where = f"the header of {path} (line {line})"
     columns = ", ".join(PACKING_COLUMNS)
-    delimiters = [d for d in ";\t|" if any(d in name for name in header)]
+    # A space inside a name, not around it (a name padded with spaces is reported as unknown).
+    delimiters = [d for d in ";\t| " if any(d in name.strip(" ") for name in header)]
     if delimiters:
         found = " or ".join(repr(d) for d in delimiters)
         return [(key, given, f"{where} holds {found}: columns must be separated by commas, "
