@@ -60,8 +60,13 @@ class RunDir:
 
     @cached_property
     def series(self) -> dict[str, np.ndarray]:
-        """``series.csv`` by column (:func:`softgrain.io.read_series`), read at the first use."""
-        return read_series(self.series_path)
+        """``series.csv`` by column (:func:`softgrain.io.read_series`), read at the first use;
+        OutputError if it has no row: a run writes its first at step 0, so the file was cut."""
+        series = read_series(self.series_path)
+        if len(next(iter(series.values()), ())) == 0:
+            raise OutputError(f"time series {self.series_path} has a header but no row (a run writes one at step 0: "
+                              "was the file cut?): nothing to read")  # fmt: skip
+        return series
 
     def scenario_table(self) -> dict:
         """``scenario.toml`` as its TOML table, unvalidated; OutputError if it cannot be read or parsed."""

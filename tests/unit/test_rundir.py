@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from softgrain.cli import main
 from softgrain.errors import OutputError
 from softgrain.rundir import RunDir, read_points_frame
 from tests.unit.test_analysis import make_compaction_run, write_frame
@@ -45,3 +46,19 @@ def test_bad_toml_and_frame(tmp_path):
     assert x.shape == (len(data["J"]), 2)
     with pytest.raises(OutputError, match="cannot read ParaView frame"):
         read_points_frame(tmp_path / "missing.vtu")
+
+
+@pytest.mark.parametrize("command", ["analyse", "plot"])
+def test_a_series_cut_to_its_header_is_refused(tmp_path, capsys, command):
+    """Issue 14: a series.csv with its header and no row was analysed as "not a compaction run in
+    a box" (exit 0, analysis.json written), and plotted as a single grain (an empty Fig. 9). Both
+    refuse it: exit code 2, one line naming the file, nothing written."""
+    run = make_compaction_run(tmp_path / "run", 3e6, frames=False)
+    series = run / "series.csv"
+    series.write_text(series.read_text().partition("\n")[0] + "\n")
+    before = sorted(p.name for p in run.iterdir())
+    assert main([command, str(run)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"softgrain: time series {series} has a header but no row (a run writes one at step 0: was the "
+                   "file cut?): nothing to read\n")
+    assert sorted(p.name for p in run.iterdir()) == before
