@@ -698,8 +698,8 @@ impl Model {
     }
 
     /// The contact update of every contact node (`Update`): the proposed
-    /// forces, the larger of the relative change of the forces,
-    /// ‖Δf‖ / max(‖f‖, f_floor), and
+    /// forces, the larger of the relative change of the loads they put on the
+    /// grains (`changed_loads`), ‖Δf‖ / max(‖f‖, f_floor), and
     /// the relative violation of the Signorini and Coulomb conditions by the
     /// current forces and velocities, ‖f − proj(f − (m*/Δt) v)‖ / max(‖f‖,
     /// f_floor): the natural residual of eqs. (6–7), zero exactly when the

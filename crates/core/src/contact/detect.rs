@@ -35,8 +35,8 @@ pub enum Detection {
     /// affine motion (`GrainSystem::offset_weights`), so the wall neither
     /// goes into the material nor holds it early, and the force acts where
     /// the material touches. Between grains, the same at each point of either
-    /// grain against the other's surface (`pairs::point_contacts`), the other
-    /// grain weighing at the point with its nodes there (`PointContact`).
+    /// grain against the other's surface, holding the two rims that face each
+    /// other (`pairs::point_contacts`).
     Point,
 }
 
@@ -105,9 +105,9 @@ fn touched_nodes(grain: &Grain, sys: &GrainSystem, grid: &Grid, wall: &Wall, dt:
 /// motion there (`GrainSystem::offset_weights`): the gap it holds at t_{n+1},
 /// g_n + Δt Σ_i w_i v_i·n, is then that of the same material after the
 /// step's F update, to first order in the step. Held at x_p with the extent
-/// of F_n instead, the gap lagged the grain's deformation by a step, and a
-/// compressed disk between plates began to turn near d/D = 0.07 (λ = 100 MPa,
-/// h = D/10), each step's turn some ten times the last's at any Δt.
+/// of F_n instead, the gap lagged the grain's deformation by a step, and the
+/// §6.1 grain's force sat 9–24 % above the FE reference at d/D = 0.02
+/// (docs/method.md, "Why the rim").
 fn point_contacts<'a>(
     (g, grain, sys): (usize, &'a Grain, &'a GrainSystem),
     (w, wall): (usize, &'a Wall),

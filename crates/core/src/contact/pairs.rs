@@ -165,11 +165,13 @@ fn overlapping((sa, sb): (&ContactSide, &ContactSide), shared: &[(usize, usize)]
 /// (`SidePoint::offset_weights`), both at y, the midpoint of the two rims:
 /// the force acts at y on both grains (no couple), and g + Δt v_n is the gap
 /// of the same materials after the step, to first order. Where p and q* face
-/// each other, q*'s own contact would hold the same two rims again: it is
-/// made once, from the side of the lower point index. Held at x_p with both grains' weights there
-/// instead, the gap lagged the deformation by a step (as the wall's did,
-/// `detect::point_contacts`) and a frictionless stack of two disks slid
-/// apart from d/D ≈ 0.035 (`tests/verification/test_pair_fe.py`).
+/// each other, q*'s own contact would hold the same two rims again (a second
+/// row of the Delassus operator, along which the force could split any way):
+/// the pair is held once, from the side of the lower point index. Held at x_p
+/// with both grains' weights there instead, the gap lagged the deformation by
+/// a step (as the wall's did, `detect::point_contacts`) and a frictionless
+/// stack of two disks slid apart from d/D ≈ 0.035
+/// (`tests/verification/test_pair_fe.py`).
 fn point_contacts(
     (sa, sb): (&ContactSide, &ContactSide),
     normal_at: &dyn Fn(&SidePoint) -> Vec2,
@@ -226,12 +228,12 @@ fn point_contacts(
     contacts
 }
 
-/// The partner's point a point faces (`facing_gap`).
+/// What a point faces of the partner (`facing_gap`).
 struct Facing {
-    /// The gap at t_n and with the centres moved over the step, and the
-    /// partner's point of the smaller at t_n (its index in the side).
+    /// The smallest gap at t_n and with the centres moved over the step.
     gap: f64,
     gap_end: f64,
+    /// The partner's point of the smallest gap at t_n (its index in the side).
     q: usize,
 }
 
