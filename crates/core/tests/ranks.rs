@@ -123,7 +123,7 @@ fn two_and_three_ranks_match_one_bit_for_bit() {
 /// The same with contacts at material points: a pair's point contacts carry
 /// both grains' weights (each at the rim of its own point), and β's owner
 /// computes β's velocities and compliance rows from them; the run exercises
-/// β's weights, whose grain α's owner does not hold.
+/// contacts keyed by points of β, whose grain α's owner does not hold.
 #[test]
 fn two_and_three_ranks_match_one_bit_for_bit_with_point_contacts() {
     ranks_match_one(Detection::Point, STEPS);
@@ -138,8 +138,8 @@ fn ranks_match_one(detection: Detection, steps: usize) {
         "the run exercises friction between grains"
     );
     if detection == Detection::Point {
-        let with_beta = |c: &ContactNode| matches!((c.beta, c.point), (Body::Grain(_), Some(p)) if !p.beta.is_empty());
-        assert!(serial.contacts.iter().any(with_beta), "a pair is held with β's weights");
+        let of_beta = |c: &ContactNode| matches!((c.beta, c.point), (Body::Grain(b), Some(p)) if p.grain == b);
+        assert!(serial.contacts.iter().any(of_beta), "a pair is held at a point of β");
     }
     for ranks in [2, 3] {
         let (reports, parts) = run(ranks, detection, steps);
