@@ -118,7 +118,9 @@ def _prepare_restart(args: argparse.Namespace, comm=None):
         return 0
     out = Path(args.output) if args.output is not None else ck.path.parent
     with _holding(out) as lock:
-        _prepare_restart_dir(out, ck)
+        note = _prepare_restart_dir(out, ck)
+    if note is not None:
+        print(note, file=sys.stderr, flush=True)
     return sim, out, True, lock
 
 
@@ -180,10 +182,11 @@ def _first_difference(a: object, b: object, key: str = "") -> str | None:
     return None if a == b else (key or "<top level>")
 
 
-def _prepare_restart_dir(out: Path, ck) -> None:
+def _prepare_restart_dir(out: Path, ck) -> str | None:
     """Check that ``out`` can take the continued outputs of checkpoint ``ck``: the directory
     of the same run (its ``scenario.toml`` is the checkpoint's scenario), or one holding
-    nothing but checkpoints (then the outputs start afresh at the checkpoint's step)."""
+    nothing but checkpoints (then the outputs start afresh at the checkpoint's step).
+    Returns the line to print about outputs the run wrote that are gone, if any."""
     from .io import LOCK, atomic_write_text, remove_temporaries
 
     if out.exists() and not out.is_dir():
@@ -195,7 +198,7 @@ def _prepare_restart_dir(out: Path, ck) -> None:
             atomic_write_text(out / "scenario.toml", ck.scenario_toml)
         except OSError as e:
             raise OutputError(f"cannot create or write output directory {out}: {e.strerror or e}") from e
-        return
+        return None
     theirs = out / "scenario.toml"
     own = out.resolve() == ck.path.parent.resolve()
     if not theirs.is_file() and own:
@@ -210,13 +213,14 @@ def _prepare_restart_dir(out: Path, ck) -> None:
         )
     if not _holds_text(theirs, ck.scenario_toml):
         _check_same_scenario(out, theirs, ck, own)
-    _check_continued_outputs(out, ck)
+    note = _check_continued_outputs(out, ck)
     try:
         with tempfile.TemporaryFile(dir=out):
             pass
     except OSError as e:
         raise OutputError(f"cannot write in output directory {out}: {e.strerror or e}") from e
     remove_temporaries(out)
+    return note
 
 
 def _holds_text(path: Path, text: str) -> bool:
@@ -253,10 +257,12 @@ def _check_same_scenario(out: Path, theirs: Path, ck, own: bool) -> None:
         )
 
 
-def _check_continued_outputs(out: Path, ck) -> None:
+def _check_continued_outputs(out: Path, ck) -> str | None:
     """Refuse to continue a series or a ParaView collection that was deleted after the run wrote
-    some of it: the continued file would start in the middle of the run."""
-    from .observers import ParaviewFrames, SeriesFile
+    some of it: the continued file would start in the middle of the run. Contact files deleted
+    from ``contacts/`` are, like frames deleted from ``frames/``, no index's entries: the network
+    continues without them, and the line returned says how many are gone."""
+    from .observers import ContactNetwork, ParaviewFrames, SeriesFile, contact_files
 
     written = (("series.csv", SeriesFile.checkpoint_name, "rows", "row"),
                ("points.pvd", ParaviewFrames.checkpoint_name, "frames", "frame"))  # fmt: skip
@@ -269,6 +275,12 @@ def _check_continued_outputs(out: Path, ck) -> None:
                 f"{ck.step}: continued, it would start in the middle of the run; put it back, or continue in an "
                 f"empty directory (-o), where every output starts afresh at step {ck.step}"
             )
+    wrote = int(ck.observers.get(ContactNetwork.checkpoint_name, {}).get("files", 0))
+    missing = wrote - len(contact_files(out / "contacts", ck.step))
+    if missing <= 0:
+        return None
+    return (f"softgrain: {missing} of the {wrote} contact file(s) that the run wrote to {out / 'contacts'} before "
+            f"its checkpoint at step {ck.step} are missing: the contact network continues without them")
 
 
 def run_in_directory(

@@ -50,6 +50,11 @@ def _remove_replayed(sim, directory: Path, prefix: str, pattern: str) -> None:
                 raise OutputError(f"cannot remove {f} (written after the checkpoint): {e.strerror or e}") from e
 
 
+def contact_files(directory: Path, step: int) -> list[Path]:
+    """The contact network files ``contacts_<s>.csv`` in ``directory`` with s <= ``step``."""
+    return [f for f in directory.glob("contacts_*.csv") if (s := _file_step(f, "contacts")) is not None and s <= step]
+
+
 class SeriesFile:
     """Writes every row to ``series.csv`` (atomic rewrites). ``resume=sim``: continue the
     file of a restored run (its columns must be the run's)."""
@@ -167,12 +172,16 @@ class ContactNetwork:
         self.dir.mkdir(exist_ok=True)
         self.vtk_every = vtk_every
         self.last_step = -1
+        #: The contact files in ``contacts/``: those a restart keeps (counted again, so that files
+        #: deleted before it are told once, by the restart's check), then every one written.
+        self.files = 0
         if resume is not None:
             _remove_replayed(resume, self.dir, "contacts", "contacts_*.csv")
             self.last_step = int(resume.restored_observers(self.checkpoint_name).get("last_step", -1))
+            self.files = len(contact_files(self.dir, resume.model.step_count))
 
     def checkpoint_state(self) -> dict:
-        return {"last_step": self.last_step}
+        return {"last_step": self.last_step, "files": self.files}
 
     def __call__(self, sim, row: dict) -> None:
         step = row["step"]
@@ -184,6 +193,7 @@ class ContactNetwork:
         rows = contact_rows(pairs, step, sim.model.time, [w.name for w in sim.scenario.walls])
         write_table_csv(self.dir / f"contacts_{step:08d}.csv", CONTACT_COLUMNS, rows)
         self.last_step = step
+        self.files += 1
 
 
 class Progress:

@@ -237,6 +237,26 @@ def test_a_restart_after_frames_were_deleted_drops_them_from_the_collection(one_
     assert all(ours[k] == theirs[k] for k in ours if k != "points.pvd")
 
 
+def test_a_restart_after_contacts_were_deleted_says_so_and_continues_without_them(one_go, tmp_path, capsys):
+    """Issue 14: after contacts/ was deleted, a restart continued silently, the contact network
+    then starting in the middle of the run. Like deleted frames, the missing files are told in
+    one line; the network continues without them, every other output is the run's in one go,
+    and the checkpoint counts only the files there, so a later restart tells nothing again."""
+    _, ref_out = one_go
+    sim, out = start(tmp_path / "out")
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=120) == 0
+    shutil.rmtree(out / "contacts")
+    capsys.readouterr()
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 0
+    told = [line for line in capsys.readouterr().err.splitlines() if line.startswith("softgrain:")]
+    assert told == [f"softgrain: 3 of the 3 contact file(s) that the run wrote to {out / 'contacts'} before its "
+                    "checkpoint at step 120 are missing: the contact network continues without them"]  # fmt: skip
+    ours, theirs = files(out), files(ref_out)
+    assert {k for k in theirs if k not in ours} == {f"contacts/contacts_{s:08d}.csv" for s in (0, 50, 100)}
+    assert all(ours[k] == theirs[k] for k in ours)
+    assert read_checkpoint(out / "checkpoint.h5").observers["contact_network"]["files"] == 2
+
+
 def test_restart_from_an_older_checkpoint_drops_what_came_after(one_go, tmp_path, capsys):
     """As after a crash (kill -9) that leaves outputs beyond the last checkpoint: the
     series rows, frames and contact files after the checkpoint's step go, the rest is
