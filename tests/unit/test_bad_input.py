@@ -286,11 +286,11 @@ SCENARIO_CASES: dict[str, Case] = {
         sets=("material.rubbr.mu=1e6",), problems=("material.rubbr.mu = 1000000.0",), says=("did you mean 'rubber'?",)),
     # -- wrong types ---------------------------------------------------------------------
     **_each("string for the time step", "time.dt", ["1e-6", "abc"],
-            ("expected a finite number > 0 (s); got a string",)),
+            ("expected a finite number >= 1e-100 (s); got a string",)),
     "boolean for a number": Case(
         _set("material.0.density", True), ("material[0].density = True",), ("got a boolean",)),
     "boolean for the time step": Case(
-        _set("time.dt", True), ("time.dt = True",), ("expected a finite number > 0 (s); got a boolean",)),
+        _set("time.dt", True), ("time.dt = True",), ("expected a finite number >= 1e-100 (s); got a boolean",)),
     "float for an integer": Case(
         _set("output.every", 2.5), ("output.every = 2.5",), ("expected an integer in [1, 1e+12]",)),
     "float for points per cell": Case(
@@ -337,7 +337,7 @@ SCENARIO_CASES: dict[str, Case] = {
     # -- missing required keys -----------------------------------------------------------
     "missing time.dt": Case(
         _delete("time.dt"), ("time.dt = <missing>",),
-        ("time.dt = <missing>: required key missing; expected a finite number > 0",)),
+        ("time.dt = <missing>: required key missing; expected a finite number >= 1e-100",)),
     "missing shear modulus": Case(
         _delete("material.0.mu"), ("material[0].mu = <missing>",),
         ("material[0].mu = <missing>: required key missing",)),
@@ -457,12 +457,15 @@ SCENARIO_CASES: dict[str, Case] = {
         sets=("output.every=18446744073709551616",), problems=("output.every = 18446744073709551616",),
         says=("in [1, 1e+12]",)),
     # -- time step -----------------------------------------------------------------------
-    **_each("time step not a finite number > 0", "time.dt", [0, 0.0, -1e-7, -1e-6, math.nan, math.inf, -math.inf],
-            ("expected a finite number > 0 (s)",)),
+    **_each("time step not a finite number >= 1e-100", "time.dt", [0, 0.0, -1e-7, -1e-6, math.nan, math.inf, -math.inf],
+            ("expected a finite number >= 1e-100 (s)",)),
     "negative time step by --set": Case(
-        sets=("time.dt=-1",), problems=("time.dt = -1",), says=("time.dt = -1: expected a finite number > 0 (s)",)),
+        sets=("time.dt=-1",), problems=("time.dt = -1",), says=("time.dt = -1: expected a finite number >= 1e-100 (s)",)),
     "infinite time step by --set": Case(
-        sets=("time.dt=inf",), problems=("time.dt = inf",), says=("time.dt = inf: expected a finite number > 0 (s)",)),
+        sets=("time.dt=inf",), problems=("time.dt = inf",), says=("time.dt = inf: expected a finite number >= 1e-100 (s)",)),
+    "time step whose square overflows": Case(  # issue 14: 1/Δt² overflowed, the step failed, "reduce time.dt"
+        sets=("time.dt=1e-300",), problems=("time.dt = 1e-300",),
+        says=("time.dt = 1e-300: expected a finite number >= 1e-100 (s)",)),
     # -- end before start ----------------------------------------------------------------
     "end equal to dt": Case(
         _set("time.end", 1e-6), ("time.end = 1e-06",), ("time.end = 1e-06: must be > time.dt = 1e-06 s",)),
@@ -478,7 +481,10 @@ SCENARIO_CASES: dict[str, Case] = {
     "smallest step above the first": Case(
         _set("time.dt_min", 2e-6), ("time.dt_min = 2e-06",), ("time.dt_min = 2e-06: must be <= time.dt = 1e-06 s",)),
     "zero smallest step": Case(
-        _set("time.dt_min", 0.0), ("time.dt_min = 0.0",), ("time.dt_min = 0.0: expected a finite number > 0 (s)",)),
+        _set("time.dt_min", 0.0), ("time.dt_min = 0.0",), ("time.dt_min = 0.0: expected a finite number >= 1e-100 (s)",)),
+    "smallest step whose square overflows": Case(  # issue 14: retries halved Δt down to it, 1/Δt² overflowed
+        _set("time.dt_min", 1e-300), ("time.dt_min = 1e-300",),
+        ("time.dt_min = 1e-300: expected a finite number >= 1e-100 (s)",)),
     "zero cell fraction": Case(
         _set("time.max_cell_fraction", 0.0), ("time.max_cell_fraction = 0.0",),
         ("time.max_cell_fraction = 0.0: expected a finite number in (0, 1]",)),
@@ -643,6 +649,7 @@ CLI_CASES = (
     "unknown table by --set",
     "misspelt array of tables",
     "huge newton_max_iterations",
+    "time step whose square overflows",
     "absurd thread count",
     "watched wall moving away",
     "cell size whose points cannot fit in memory",

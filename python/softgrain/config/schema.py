@@ -140,10 +140,20 @@ MAX_STEPS = 10**12
 
 #: Halvings of time.dt that the default time.dt_min allows.
 DEFAULT_HALVINGS = 10
+#: The smallest time.dt and time.dt_min (s). The step's inertia M/Δt² (and the contact's Δt²/M)
+#: then stay within 1e±200 times the masses, far from float64's overflow and underflow at any
+#: length scale; below about 1e-154 s, 1/Δt² is infinite and every step fails. Lengths and
+#: times scaled down together (a grain of 1e-9 m) still take Δt of 1e-16 s.
+MIN_DT = 1e-100
 
 
 class TimeConfig(_Section):
-    dt: Num = _field(unit="s", doc="the first time step, and the largest unless `dt_max` is given", gt=0)
+    dt: Num = _field(
+        unit="s",
+        doc="the first time step, and the largest unless `dt_max` is given. The bound keeps the step's inertia "
+        "M/Δt² far from float64's overflow (below about 1e-154 s, 1/Δt² is infinite and every step fails)",
+        ge=MIN_DT,
+    )  # fmt: skip
     end: Num | None = _field(
         None, unit="s", doc="end time; the run stops when it gets there (the last step is cut to land on it)",
         rule="> `dt`", gt=0,
@@ -157,7 +167,7 @@ class TimeConfig(_Section):
         doc="the smallest time step: a step that fails is retried from the unchanged state at half its Δt while "
         "that stays ≥ `dt_min`; below it the run fails as it always did, naming what failed. `dt_min = dt` turns "
         "retries off",
-        rule="≤ `dt`", absent=f"`dt`/{2**DEFAULT_HALVINGS}", gt=0,
+        rule="≤ `dt`", absent=f"`dt`/{2**DEFAULT_HALVINGS}, not below 1e-100 s", ge=MIN_DT,
     )  # fmt: skip
     max_cell_fraction: Num = _field(
         CORE_DEFAULTS["time.max_cell_fraction"],
@@ -183,8 +193,8 @@ class TimeConfig(_Section):
 
     @property
     def smallest(self) -> float:
-        """The smallest Δt (s): time.dt_min, or time.dt / 2^DEFAULT_HALVINGS."""
-        return self.dt / 2**DEFAULT_HALVINGS if self.dt_min is None else self.dt_min
+        """The smallest Δt (s): time.dt_min, or time.dt / 2^DEFAULT_HALVINGS but not below MIN_DT."""
+        return max(self.dt / 2**DEFAULT_HALVINGS, MIN_DT) if self.dt_min is None else self.dt_min
 
 
 class StopConfig(_Section):
