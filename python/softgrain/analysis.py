@@ -43,8 +43,8 @@ A run that never jams (or unjams before its end), or is too short to fit,
 gives NaN for every number it could not determine, ``None`` for
 ``jamming_row``/``jamming_step``, and a ``note`` saying why; it raises nothing.
 A run whose last row reaches none of its scenario's stop conditions (a failed
-step, a signal, a run still going) has ``ended_early`` true and a note that says
-so (:func:`ended_early`), and :func:`format_table` names every fitted number whose
+step, a signal; the directory of a run still running is refused, :meth:`RunDir.open`)
+has ``ended_early`` true and a note that says so (:func:`ended_early`), and :func:`format_table` names every fitted number whose
 standard uncertainty exceeds :data:`UNDETERMINED` of it.
 :func:`write_analysis` stores the dict as ``analysis.json`` (NaN as ``null``),
 :func:`format_table` lays several runs side by side.
@@ -319,7 +319,7 @@ def analyse_run(run: RunDir) -> dict:
 
 def ended_early(series: dict[str, np.ndarray], scenario) -> str | None:
     """What to say of a series whose last row reaches none of the scenario's stop
-    conditions (the run failed, was stopped, or is still running), by the conditions
+    conditions (the run failed or was stopped), by the conditions
     `Simulation.finished` stops at (:mod:`softgrain.stops`); None when it reached one, or
     when a condition's column is missing from the series, so that it cannot tell."""
     if len(series.get("step", ())) == 0:

@@ -419,6 +419,33 @@ def _is_running(pid: int) -> bool:
     return True
 
 
+def _live_holder(lock: Path) -> str | None:
+    """The run holding ``lock``, as the messages name it ("process PID on HOST"), or None when
+    it has gone: its pid no longer runs on this host (a killed run's stale lock). A lock of
+    another host cannot be checked from here, and one that cannot be read may be a run's being
+    written: both count as held."""
+    holder = _holder(lock)
+    if holder is None:
+        return "a run whose lock cannot be read"
+    pid, host = holder
+    if host == socket.gethostname() and not _is_running(pid):
+        return None
+    return f"process {pid} on {host}"
+
+
+def check_not_held(path: str | os.PathLike) -> None:
+    """OutputError if a running softgrain run holds the run directory ``path``
+    (`hold_output_dir`): its series and frames are still being written, and it ends where
+    its stops say, not where its outputs end now. A stale lock is left where it is."""
+    lock = Path(path) / LOCK
+    who = _live_holder(lock) if lock.is_file() else None
+    if who is not None:
+        raise OutputError(
+            f"run directory {Path(path)} is in use by a softgrain run that has not ended ({who}, {lock}): "
+            f"its outputs are still being written; read them once it ends; if no run is using it, remove {lock}"
+        )
+
+
 def hold_output_dir(path: str | os.PathLike) -> DirectoryLock:
     """Hold the run directory ``path`` (created if missing) for this run, before anything
     is written there, so that two runs never write into one directory. A lock whose run has
@@ -438,12 +465,11 @@ def hold_output_dir(path: str | os.PathLike) -> DirectoryLock:
         try:
             fd = os.open(lock, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         except FileExistsError:
-            holder = _holder(lock)
-            if holder is not None and holder[1] == here and not _is_running(holder[0]):
+            who = _live_holder(lock)
+            if who is None:
                 with contextlib.suppress(FileNotFoundError):
                     lock.unlink()  # the stale lock of a killed run on this host
                 continue
-            who = f"process {holder[0]} on {holder[1]}" if holder else "a run whose lock cannot be read"
             raise OutputError(
                 f"output directory {p} is in use by another softgrain run ({who}, {lock}); wait for it to "
                 f"end or choose another directory; if no run is using it, remove {lock}"

@@ -3,7 +3,8 @@
 A run directory (``softgrain run -o OUT``) holds ``series.csv`` (:func:`softgrain.io.read_series`),
 ``scenario.toml`` (the run's scenario as it ran) and the ParaView frames ``frames/points_<step>.vtu``.
 :meth:`RunDir.open` checks that it is one (it has ``series.csv``; with ``scenario=True`` also
-``scenario.toml``) and the rest is read on demand: :attr:`RunDir.series` (read once),
+``scenario.toml``) and that no running run holds it (:func:`softgrain.io.check_not_held`: its
+outputs are still being written), and the rest is read on demand: :attr:`RunDir.series` (read once),
 :meth:`RunDir.scenario_table` (the TOML as it stands, for the figures' few keys),
 :meth:`RunDir.scenario` (validated, :func:`softgrain.config.load_scenario`), :meth:`RunDir.frames`
 and :func:`read_points_frame`. Every failure is an OutputError naming the file (a ScenarioError
@@ -20,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from softgrain.errors import OutputError
-from softgrain.io import read_series
+from softgrain.io import check_not_held, read_series
 
 SERIES = "series.csv"
 SCENARIO = "scenario.toml"
@@ -37,10 +38,12 @@ class RunDir:
     @classmethod
     def open(cls, path: str | Path, *, scenario: bool = False) -> RunDir:
         """The run directory ``path``; OutputError if it has no ``series.csv`` (or, with
-        ``scenario``, no ``scenario.toml``), before anything is read."""
+        ``scenario``, no ``scenario.toml``), or if a running run holds it
+        (:func:`softgrain.io.check_not_held`), before anything is read."""
         run = cls(path)
         if not run.series_path.is_file():
             raise OutputError(f"run directory {run.path} has no {SERIES}; is it a softgrain run?")
+        check_not_held(run.path)
         if scenario:
             run.require_scenario()
         return run

@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import os
+import socket
+import subprocess
+import sys
+
 import pytest
 
 from softgrain.cli import main
 from softgrain.errors import OutputError
+from softgrain.io import LOCK
 from softgrain.rundir import RunDir, read_points_frame
 from tests.unit.test_analysis import make_compaction_run, write_frame
 
@@ -62,3 +68,36 @@ def test_a_series_cut_to_its_header_is_refused(tmp_path, capsys, command):
     assert err == (f"softgrain: time series {series} has a header but no row (a run writes one at step 0: was the "
                    "file cut?): nothing to read\n")
     assert sorted(p.name for p in run.iterdir()) == before
+
+
+def _files(run) -> dict[str, bytes]:
+    return {p.relative_to(run).as_posix(): p.read_bytes() for p in sorted(run.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("command", ["analyse", "plot"])
+def test_a_run_directory_held_by_a_running_run_is_refused(tmp_path, capsys, command):
+    """Issue 14: `analyse` on the directory of a run still running read its series as it was
+    being written, said "the run ended early" and wrote analysis.json there. A directory whose
+    lock names a live process (here this one) is refused, naming it, and nothing is written."""
+    run = make_compaction_run(tmp_path / "run", 3e6, frames=False)
+    lock = run / LOCK
+    lock.write_text(f"{os.getpid()} {socket.gethostname()}\n")
+    before = _files(run)
+    assert main([command, str(run)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"softgrain: run directory {run} is in use by a softgrain run that has not ended (process "
+                   f"{os.getpid()} on {socket.gethostname()}, {lock}): its outputs are still being written; read "
+                   f"them once it ends; if no run is using it, remove {lock}\n")  # fmt: skip
+    assert _files(run) == before
+
+
+def test_a_stale_lock_does_not_stop_analyse_and_stays(tmp_path):
+    """The lock of a run killed on this host (its pid gone) holds nothing: the run's outputs
+    are analysed, and the lock is left for the restart, which takes it over."""
+    run = make_compaction_run(tmp_path / "run", 3e6, frames=False)
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    (run / LOCK).write_text(f"{gone.pid} {socket.gethostname()}\n")
+    assert main(["analyse", str(run)]) == 0
+    assert (run / "analysis.json").is_file()
+    assert (run / LOCK).read_text() == f"{gone.pid} {socket.gethostname()}\n"
