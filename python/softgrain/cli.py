@@ -363,7 +363,7 @@ def _resources(sim) -> str:
 
     points, grains = int(sim.initial_points_per_grain.sum()), len(sim.scenario.grains)
     return (f"softgrain: {grains:,} grain{'s' if grains != 1 else ''}, {points:,} material points, "
-            f"about {format_bytes(memory_estimate(points))} of memory")  # fmt: skip
+            f"about {format_bytes(memory_estimate(points, sim.scenario.discretisation.shape_functions))} of memory")  # fmt: skip
 
 
 def _continue_command(sim) -> str:

@@ -212,5 +212,7 @@ def test_a_run_says_first_how_large_it_is(tmp_path, capsys):
     assert main(args + ["--set", "time.end=2e-6"]) == 0
     first = capsys.readouterr().err.splitlines()[0]
     points = int(first.split(", ")[1].split()[0].replace(",", ""))
-    assert first == f"softgrain: 1 grain, {points:,} material points, about {format_bytes(memory_estimate(points))} of memory"
+    shapes = load_scenario(DEMO, SMALL).discretisation.shape_functions
+    assert first == (f"softgrain: 1 grain, {points:,} material points, "
+                     f"about {format_bytes(memory_estimate(points, shapes))} of memory")  # fmt: skip
     assert points == len(load_scenario(DEMO, SMALL).grains) * 316  # the D = 20 mm grain at h = 2 mm

@@ -528,8 +528,27 @@ def test_the_resource_estimate_counts_the_points_the_model_builds():
             scenario = load_scenario(base_raw(), [f"discretisation.cell_size={h}", f"discretisation.point_layout={layout}"])
             built = len(Simulation(scenario).model.points()["vol0"])
             d = np.array([g.diameter for g in scenario.grains])
-            estimated = estimate_resources(h, scenario.discretisation.points_per_cell, d).points
+            estimated = estimate_resources(scenario.discretisation, d).points
             assert abs(estimated / built - 1) < 0.02, (h, layout, estimated, built)
+
+
+def test_the_memory_estimate_counts_the_shape_functions(raw):
+    """Issue 14: quadratic B-splines hold about twice the memory a point of bilinear shape
+    functions does (their nine-node stencils; `config.MEMORY_PER_POINT` has the measurements), so a
+    solver.max_memory between the two estimates lets the bilinear run through and refuses the
+    B-spline one, naming the cell size."""
+    from softgrain.config import estimate_resources
+
+    fine = "discretisation.cell_size=5e-4"
+    bilinear = load_scenario(raw, [fine])
+    bspline = load_scenario(raw, [fine, "discretisation.shape_functions=quadratic_bspline"])
+    d = np.array([g.diameter for g in bilinear.grains])
+    memory = [estimate_resources(s.discretisation, d).memory for s in (bilinear, bspline)]
+    assert memory[1] > memory[0]
+    between = f"solver.max_memory={sum(memory) / 2!r}"
+    load_scenario(raw, [fine, between])
+    with pytest.raises(ScenarioError, match="discretisation.cell_size"):
+        load_scenario(raw, [fine, "discretisation.shape_functions=quadratic_bspline", between])
 
 
 def test_solver_max_memory_lets_a_run_through(raw):

@@ -307,9 +307,10 @@ class Resources:
         return f"about {self.points:,} material points, {self.nodes:,} grid nodes and {format_bytes(self.memory)} of memory"
 
 
-def memory_estimate(points: float) -> float:
-    """Bytes a run of this many material points holds (:data:`MEMORY_PER_POINT`)."""
-    return MEMORY_BASE + MEMORY_PER_POINT * points
+def memory_estimate(points: float, shape_functions: str) -> float:
+    """Bytes a run of this many material points holds with these shape functions
+    (:data:`MEMORY_PER_POINT`)."""
+    return MEMORY_BASE + MEMORY_PER_POINT[shape_functions] * points
 
 
 def format_bytes(n: float) -> str:
@@ -317,15 +318,15 @@ def format_bytes(n: float) -> str:
     return f"{n / size:.3g} {unit}"
 
 
-def estimate_resources(cell_size: float, points_per_cell: int, diameters: np.ndarray) -> Resources:
+def estimate_resources(disc: DiscretisationConfig, diameters: np.ndarray) -> Resources:
     """Material points (a disk's area over the cell's, times points_per_cell²), the nodes of
     the grains' grid windows (each (d/h + 3)², the stencil's reach included) and memory
-    (:data:`MEMORY_PER_POINT`). Floats throughout: a tiny cell size must give a huge
+    (:func:`memory_estimate`). Floats throughout: a tiny cell size must give a huge
     number, not an overflow."""
-    cells = np.asarray(diameters, dtype=float) / cell_size
-    points = float(np.sum(np.pi / 4 * cells**2)) * points_per_cell**2
+    cells = np.asarray(diameters, dtype=float) / disc.cell_size
+    points = float(np.sum(np.pi / 4 * cells**2)) * disc.points_per_cell**2
     nodes = float(np.sum((cells + 3.0) ** 2))
-    return Resources(int(min(points, 1e30)), int(min(nodes, 1e30)), memory_estimate(points))
+    return Resources(int(min(points, 1e30)), int(min(nodes, 1e30)), memory_estimate(points, disc.shape_functions))
 
 
 def machine_memory() -> float:
@@ -339,7 +340,7 @@ def machine_memory() -> float:
 def _check_memory(solver: SolverConfig | None, disc: DiscretisationConfig | None, grains: _GrainArrays) -> list[Problem]:
     if solver is None or disc is None or len(grains.diameters) == 0:
         return []
-    need = estimate_resources(disc.cell_size, disc.points_per_cell, grains.diameters)
+    need = estimate_resources(disc, grains.diameters)
     limit, whose = (solver.max_memory, "solver.max_memory") if solver.max_memory else (machine_memory(), "this machine's memory")
     if need.memory <= limit:
         return []

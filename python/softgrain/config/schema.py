@@ -22,13 +22,16 @@ MIN_CELLS_PER_DIAMETER = 2.0
 MAX_GRID_CELLS = 1e9
 #: At most this many worker threads (the pool spawns every one of them when the model is built).
 MAX_THREADS = 1024
-#: Memory of a run per material point and before its first point (bytes): points, grid windows,
-#: tangents, factors and the outputs' arrays. Measured by the peak RSS of one-step runs
-#: (`/usr/bin/time -f %M softgrain run examples/single_grain/demo.toml --set time.end=2e-6 --set
-#: discretisation.cell_size=H` for H = 1e-3 ... 6.25e-5 m: 2.2-2.5 kB per point from 20 000 to
-#: 322 000 points in one grain, on 90 MB; the 300-grain λ = 100 MPa study: 2.1 kB on 201 526),
-#: with a margin of a fifth.
-MEMORY_PER_POINT = 3000
+#: Memory of a run per material point, by shape functions, and before its first point (bytes):
+#: points, grid windows, tangents, factors and the outputs' arrays. Measured by the peak RSS of
+#: one-step runs (`/usr/bin/time -f %M softgrain run examples/single_grain/demo.toml --set
+#: time.end=2e-6 --set discretisation.cell_size=H` for H = 1e-3 ... 6.25e-5 m: bilinear, 2.2-2.5 kB
+#: per point from 20 000 to 322 000 points in one grain, on 90 MB, and 2.1 kB on the 201 526 of the
+#: 300-grain λ = 100 MPa study; with `--set discretisation.shape_functions=quadratic_bspline`, whose
+#: nine-node stencils make blocks of 18 × 18 and fill the factor more, 2.2 kB on 20 108 points,
+#: 4.6 kB on 125 664 and 4.35 kB on 321 698, and 3.8 kB on the 300 grains of `lambda_3.toml`), with a
+#: margin of a fifth.
+MEMORY_PER_POINT = {"bilinear": 3000, "quadratic_bspline": 5500}
 MEMORY_BASE = 100e6
 
 
@@ -288,9 +291,10 @@ class SolverConfig(_Section):
     max_memory: Num | None = _field(
         None, unit="bytes",
         doc=f"a scenario whose estimated memory is above this is refused before anything is built: about "
-        f"{MEMORY_PER_POINT / 1e3:g} kB per material point (measured 2.1–2.5 kB, `config.MEMORY_PER_POINT`) plus "
-        f"{MEMORY_BASE / 1e6:g} MB, points estimated from the grains' areas. Set it to run beyond this machine's "
-        "memory, e.g. on several MPI nodes",
+        f"{MEMORY_PER_POINT['bilinear'] / 1e3:g} kB per material point with bilinear shape functions (measured "
+        f"2.1–2.5 kB) and {MEMORY_PER_POINT['quadratic_bspline'] / 1e3:g} kB with quadratic B-splines (measured "
+        f"2.2–4.6 kB; `config.MEMORY_PER_POINT`) plus {MEMORY_BASE / 1e6:g} MB, points estimated from the grains' "
+        "areas. Set it to run beyond this machine's memory, e.g. on several MPI nodes",
         absent="none (this machine's physical memory)", gt=0,
     )  # fmt: skip
     partition: Literal["greedy", "bisection"] = _field(
