@@ -4,7 +4,7 @@
 //! the initial state.
 
 use crate::grid::{Grid, Mat2, Vec2};
-use crate::material::{Hyperelastic, Material, Tensor2};
+use crate::material::{cauchy, equivalent_strain, green_lagrange, second_piola, Hyperelastic, Material, Tensor2};
 
 /// What a material point's velocity carries between the grid and the points
 /// (P2G and G2P, `implicit::GrainSystem`).
@@ -60,6 +60,24 @@ impl MaterialPoints {
     pub fn is_empty(&self) -> bool {
         self.x.is_empty()
     }
+}
+
+/// What the outputs derive from a material point's deformation gradient F
+/// under its grain's material (`Grain::point_fields`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointFields {
+    /// Cauchy stress σ = Π Fᵀ / J (Pa).
+    pub cauchy: Tensor2,
+    /// Second Piola–Kirchhoff stress S = F⁻¹ Π (Pa).
+    pub second_piola: Tensor2,
+    /// Green–Lagrange strain γ = ½(FᵀF − I).
+    pub green_lagrange: Tensor2,
+    /// J = det F.
+    pub jacobian: f64,
+    /// Equivalent strain γ_eq (eq. 24).
+    pub equivalent_strain: f64,
+    /// Strain energy W(F) per unit reference volume (J/m³).
+    pub energy_density: f64,
 }
 
 /// One grain: its material and its material points.
@@ -224,6 +242,20 @@ impl Grain {
         let m: Vec2 = self.points.x.iter().zip(&self.points.mass).map(|(x, m)| x * *m).sum();
         m / self.mass()
     }
+
+    /// The stresses, strains and energy density of point `p`.
+    pub fn point_fields(&self, p: usize) -> PointFields {
+        let f = &self.points.f[p];
+        let pi = self.material.first_piola(f);
+        PointFields {
+            cauchy: cauchy(f, &pi),
+            second_piola: second_piola(f, &pi),
+            green_lagrange: green_lagrange(f),
+            jacobian: f.determinant(),
+            equivalent_strain: equivalent_strain(f),
+            energy_density: self.material.energy(f),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -263,5 +295,31 @@ mod tests {
         // The outermost points lie half a ring width inside the circle.
         let r_max = g.points.x.iter().map(|x| (x - c).norm()).fold(0.0, f64::max);
         assert!((r_max - (0.5 * d - 0.25 * h)).abs() < 1e-15);
+    }
+
+    /// An undeformed point is free of stress and strain, with J = 1; under a
+    /// plane-strain stretch the fields are those of their definitions: J = det F,
+    /// γ = ½(FᵀF − I), S = F⁻¹Π, σ = Π Fᵀ/J, W(F), and γ_eq of the deviator.
+    #[test]
+    fn point_fields_of_a_stretched_point() {
+        let mut g = Grain::disk(Vec2::zeros(), 0.01, 1e-3, 2, 990.0, Vec2::zeros(), material());
+        let rest = g.point_fields(0);
+        assert_eq!((rest.jacobian, rest.equivalent_strain, rest.energy_density), (1.0, 0.0, 0.0));
+        assert!(rest.cauchy.norm() < 1e-9 && rest.second_piola.norm() < 1e-9 && rest.green_lagrange.norm() == 0.0);
+
+        let f = Tensor2::new(1.1, 0.02, 0.0, 0.0, 0.95, 0.0, 0.0, 0.0, 1.0);
+        g.points.f[3] = f;
+        let fields = g.point_fields(3);
+        let pi = g.material.first_piola(&f);
+        let j = 1.1 * 0.95;
+        assert!((fields.jacobian - j).abs() < 1e-15);
+        let gamma = 0.5 * (f.transpose() * f - Tensor2::identity());
+        assert!((fields.green_lagrange - gamma).norm() < 1e-15);
+        assert!((f * fields.second_piola - pi).norm() < 1e-9 * pi.norm());
+        assert!((fields.cauchy * j - pi * f.transpose()).norm() < 1e-9 * pi.norm());
+        assert_eq!(fields.energy_density, g.material.energy(&f));
+        let deviator = gamma - Tensor2::identity() * (gamma.trace() / 3.0);
+        let expected = (2.0 / 3.0 * deviator.norm_squared()).sqrt();
+        assert!((fields.equivalent_strain - expected).abs() < 1e-15);
     }
 }

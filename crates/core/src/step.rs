@@ -13,6 +13,7 @@
 //! `parallel::phases`, which says who sends what to whom and in what order.
 //! With one rank (`Serial`) this is the same code.
 
+use std::fmt;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -157,6 +158,32 @@ pub struct StepReport {
     pub weakened_warm_starts: usize,
 }
 
+/// The names of a step report's counts, in the order `StepReport::counts` gives
+/// them: the keys of the binding's report, which Python reads from here
+/// (`softgrain._native.report_counts()`) for its series columns and checkpoints.
+pub const REPORT_COUNTS: [&str; 6] = [
+    "newton_iterations",
+    "contact_iterations",
+    "contact_nodes",
+    "active_contact_nodes",
+    "active_contacts",
+    "grain_contacts",
+];
+
+impl StepReport {
+    /// The counts named by `REPORT_COUNTS`, in its order.
+    pub fn counts(&self) -> [usize; REPORT_COUNTS.len()] {
+        [
+            self.newton_iterations,
+            self.contact_iterations,
+            self.contact_nodes,
+            self.active_contact_nodes,
+            self.active_contacts,
+            self.grain_contacts,
+        ]
+    }
+}
+
 type ContactKey = (usize, Body, Site);
 
 /// `StepReport::stable_dt` as a fraction of the rotation limit: the stress
@@ -221,6 +248,26 @@ pub struct Model {
     rank: usize,
 }
 
+/// Why a model refuses a grain or a friction table while it is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BuildError {
+    /// `Model::add_grain`: the grain holds no material point.
+    EmptyGrain,
+    /// `Model::set_friction`: the table is not square, symmetric and >= 0.
+    FrictionTable,
+}
+
+impl fmt::Display for BuildError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            BuildError::EmptyGrain => write!(f, "the grain holds no material point; refine the cell size"),
+            BuildError::FrictionTable => write!(f, "the friction table must be square, symmetric and >= 0"),
+        }
+    }
+}
+
+impl std::error::Error for BuildError {}
+
 impl Model {
     pub fn new(grid: Grid, grains: Vec<Grain>, walls: Vec<Wall>) -> Model {
         Model {
@@ -234,6 +281,32 @@ impl Model {
             owner: Vec::new(),
             rank: 0,
         }
+    }
+
+    /// Adds a grain and returns its index; a grain without material points
+    /// (a disk smaller than the grid's sub-cells) is refused, since every
+    /// measure of a grain divides by its mass. (A grain of another rank keeps
+    /// no points, but it is built whole on every rank first: `set_partition`.)
+    pub fn add_grain(&mut self, grain: Grain) -> Result<usize, BuildError> {
+        if grain.points.is_empty() {
+            return Err(BuildError::EmptyGrain);
+        }
+        self.grains.push(grain);
+        Ok(self.grains.len() - 1)
+    }
+
+    /// Sets the Coulomb coefficients between grains by `material_id`
+    /// (`Model::friction`): `pair_friction` reads entry (i, j) for either
+    /// order of the pair, so the table must be symmetric, and square so that
+    /// both orders exist.
+    pub fn set_friction(&mut self, table: Vec<Vec<f64>>) -> Result<(), BuildError> {
+        let n = table.len();
+        let square = table.iter().all(|row| row.len() == n);
+        if !square || (0..n).any(|i| (0..n).any(|j| table[i][j] != table[j][i] || !(table[i][j] >= 0.0))) {
+            return Err(BuildError::FrictionTable);
+        }
+        self.friction = table;
+        Ok(())
     }
 
     /// Coulomb coefficient between grains `a` and `b`.
@@ -1128,7 +1201,85 @@ fn nodal_contact_forces<'a>(
 
 #[cfg(test)]
 mod tests {
-    use super::{stalled, STALL_WINDOW};
+    use super::{stalled, BuildError, Model, StepReport, REPORT_COUNTS, STALL_WINDOW};
+    use crate::grain::Grain;
+    use crate::grid::{Grid, Vec2};
+    use crate::implicit::Timings;
+    use crate::material::{Lame, Material, NeoHookean};
+
+    fn model() -> Model {
+        Model::new(Grid::new(Vec2::zeros(), 1e-3), Vec::new(), Vec::new())
+    }
+
+    fn disk(diameter: f64) -> Grain {
+        let material = Material::NeoHookean(NeoHookean(Lame { lambda: 3e6, mu: 1.5e6 }));
+        Grain::disk(Vec2::new(0.0, 0.0), diameter, 1e-3, 2, 990.0, Vec2::zeros(), material)
+    }
+
+    /// Each name of `REPORT_COUNTS` labels the count of that field: distinct
+    /// counts come out at the places of their names.
+    #[test]
+    fn report_counts_follow_their_names() {
+        let report = StepReport {
+            newton_iterations: 1,
+            contact_iterations: 2,
+            contact_nodes: 3,
+            active_contact_nodes: 4,
+            active_contacts: 5,
+            grain_contacts: 6,
+            wall_forces: Vec::new(),
+            timings: Timings::default(),
+            contact_seconds: 0.0,
+            comm_seconds: 0.0,
+            largest_move: 0.0,
+            stable_dt: f64::INFINITY,
+            dual: Vec::new(),
+            contact_residuals: Vec::new(),
+            unsolvable_trials: 0,
+            weakened_warm_starts: 0,
+        };
+        let counts = report.counts();
+        let at = |name: &str| counts[REPORT_COUNTS.iter().position(|n| *n == name).expect("a name")];
+        assert_eq!(at("newton_iterations"), report.newton_iterations);
+        assert_eq!(at("contact_iterations"), report.contact_iterations);
+        assert_eq!(at("contact_nodes"), report.contact_nodes);
+        assert_eq!(at("active_contact_nodes"), report.active_contact_nodes);
+        assert_eq!(at("active_contacts"), report.active_contacts);
+        assert_eq!(at("grain_contacts"), report.grain_contacts);
+    }
+
+    /// A disk smaller than a sub-cell's centre spacing holds no point and is
+    /// refused, the model unchanged; a grain with points gets the next index.
+    #[test]
+    fn an_empty_grain_is_refused() {
+        let mut m = model();
+        assert_eq!(m.add_grain(disk(0.02)), Ok(0));
+        let speck = disk(1e-5);
+        assert!(speck.points.is_empty());
+        assert_eq!(m.add_grain(speck), Err(BuildError::EmptyGrain));
+        assert_eq!(m.grains.len(), 1);
+        assert_eq!(m.add_grain(disk(0.01)), Ok(1));
+    }
+
+    /// A square, symmetric, non-negative table is taken; a ragged, an
+    /// asymmetric, a negative or a NaN one is refused and the table kept.
+    #[test]
+    fn the_friction_table_is_square_symmetric_and_non_negative() {
+        let mut m = model();
+        let good = vec![vec![0.0, 0.3], vec![0.3, 0.5]];
+        assert_eq!(m.set_friction(good.clone()), Ok(()));
+        for bad in [
+            vec![vec![0.0, 0.3], vec![0.3]],
+            vec![vec![0.0, 0.3, 0.1], vec![], vec![0.1, 0.0, 0.0]],
+            vec![vec![0.0, 0.3], vec![0.2, 0.5]],
+            vec![vec![-0.1]],
+            vec![vec![f64::NAN]],
+        ] {
+            assert_eq!(m.set_friction(bad.clone()), Err(BuildError::FrictionTable), "{bad:?}");
+        }
+        assert_eq!(m.friction, good);
+        assert_eq!(m.set_friction(Vec::new()), Ok(()));
+    }
 
     /// A residual falling by 0.85 per iteration (slower than the paper's
     /// coupling) never stalls; one cycling between two values does, once the

@@ -15,6 +15,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(convert::choices, m)?)?;
     m.add_function(wrap_pyfunction!(convert::step_defaults, m)?)?;
     m.add_function(wrap_pyfunction!(state::contact_fields, m)?)?;
+    m.add_function(wrap_pyfunction!(model::report_counts, m)?)?;
     m.add_function(wrap_pyfunction!(errors::solver_error_kinds, m)?)?;
     Ok(())
 }

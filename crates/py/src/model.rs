@@ -5,11 +5,11 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use softgrain_core::contact::{Body, ContactNode, Wall};
-use softgrain_core::grain::Grain;
+use softgrain_core::grain::{Grain, PointFields};
 use softgrain_core::grid::{Grid, Mat2, Vec2};
 use softgrain_core::implicit::{explicit_update, GrainSystem, NewtonParams};
-use softgrain_core::material::{cauchy, equivalent_strain, green_lagrange, second_piola, Hyperelastic, Lame, Tensor2};
-use softgrain_core::step::{Model, StepParams};
+use softgrain_core::material::{Lame, Tensor2};
+use softgrain_core::step::{Model, StepParams, REPORT_COUNTS};
 
 use crate::comm::PyComm;
 use crate::convert;
@@ -87,6 +87,12 @@ fn watching_signals<T: Send>(pool: &rayon::ThreadPool, step: impl FnOnce() -> T 
     watched.expect("a step that panicked has panicked the scope")
 }
 
+/// The integer entries of `Model.step()`'s report, in order: the core's `REPORT_COUNTS`.
+#[pyfunction]
+pub fn report_counts() -> Vec<&'static str> {
+    REPORT_COUNTS.to_vec()
+}
+
 #[pymethods]
 impl PyModel {
     /// A model on the common grid of spacing `cell_size` (m), origin (0, 0),
@@ -132,14 +138,10 @@ impl PyModel {
         let (c, v, h) = (v2(center), v2(velocity), self.model.grid.h);
         let mut grain = convert::POINT_LAYOUT.parse(layout)?(c, diameter, h, points_per_cell, density, v, m);
         grain.material_id = material_id;
-        if grain.points.is_empty() {
-            return Err(value_error("the grain holds no material point; refine the cell size"));
-        }
         if angular_velocity != 0.0 {
             grain.spin(angular_velocity, &self.model.grid, self.params.transfer);
         }
-        self.model.grains.push(grain);
-        Ok(self.model.grains.len() - 1)
+        self.model.add_grain(grain).map_err(|e| value_error(e.to_string()))
     }
 
     fn add_wall(&mut self, name: String, point: (f64, f64), normal: (f64, f64), velocity: (f64, f64), friction: f64) {
@@ -152,14 +154,7 @@ impl PyModel {
     /// Coulomb coefficients between grains by material number: a symmetric
     /// square table (missing entries are 0).
     fn set_friction(&mut self, table: Vec<Vec<f64>>) -> PyResult<()> {
-        let n = table.len();
-        for (i, row) in table.iter().enumerate() {
-            if row.len() != n || (0..n).any(|j| row[j] != table[j][i] || !(row[j] >= 0.0)) {
-                return Err(value_error("the friction table must be square, symmetric and >= 0"));
-            }
-        }
-        self.model.friction = table;
-        Ok(())
+        self.model.set_friction(table).map_err(|e| value_error(e.to_string()))
     }
 
     /// Sets the step parameters (see the scenario's [solver] and [time]).
@@ -265,12 +260,9 @@ impl PyModel {
         }
         let report = result.map_err(|e| solver_error(py, e))?;
         let d = PyDict::new(py);
-        d.set_item("newton_iterations", report.newton_iterations)?;
-        d.set_item("contact_iterations", report.contact_iterations)?;
-        d.set_item("contact_nodes", report.contact_nodes)?;
-        d.set_item("active_contact_nodes", report.active_contact_nodes)?;
-        d.set_item("active_contacts", report.active_contacts)?;
-        d.set_item("grain_contacts", report.grain_contacts)?;
+        for (name, count) in REPORT_COUNTS.iter().zip(report.counts()) {
+            d.set_item(name, count)?;
+        }
         d.set_item("largest_move", report.largest_move)?;
         d.set_item("stable_dt", report.stable_dt)?;
         let t = PyDict::new(py);
@@ -388,11 +380,7 @@ impl PyModel {
                 })
                 .collect()
         };
-        let site = |c: &ContactNode| match (&c.point, c.beta) {
-            (Some(p), Body::Wall(_)) => self.model.grains[c.alpha].points.x[p.point],
-            (Some(p), Body::Grain(_)) => p.x,
-            (None, _) => grid.node_position(c.node),
-        };
+        let site = |c: &ContactNode| c.position(&self.model.grains[c.alpha], grid);
         d.set_item("node", array2(py, vec2(&site), 2)?)?;
         d.set_item("normal", array2(py, vec2(&|c| c.normal), 2)?)?;
         d.set_item("force", array2(py, vec2(&|c| c.force()), 2)?)?;
@@ -422,23 +410,19 @@ impl PyModel {
         let bs: Vec<f64> = grains.iter().flat_map(|g| g.points.b.iter().flat_map(mat2_row_major)).collect();
         let n = bs.len() / 4;
         d.set_item("B", PyArray1::from_vec(py, bs).reshape([n, 2, 2])?)?;
-        let spins: Vec<f64> = grains
-            .iter()
-            .flat_map(|g| {
-                let omega = if g.points.is_empty() { 0.0 } else { g.angular_velocity() };
-                std::iter::repeat_n(omega, g.points.len())
-            })
-            .collect();
+        // A grain of another rank has no points, so its NaN ω is repeated for none.
+        let spins: Vec<f64> =
+            grains.iter().flat_map(|g| std::iter::repeat_n(g.angular_velocity(), g.points.len())).collect();
         d.set_item("angular_velocity", PyArray1::from_vec(py, spins))?;
-        let fs = || grains.iter().flat_map(|g| g.points.f.iter().copied());
-        d.set_item("F", array33(py, fs())?)?;
-        let stress = |g: &Grain, f: &Tensor2| (g.material.first_piola(f), *f);
-        let pis = || grains.iter().flat_map(|g| g.points.f.iter().map(move |f| stress(g, f)));
-        d.set_item("cauchy_stress", array33(py, pis().map(|(pi, f)| cauchy(&f, &pi)))?)?;
-        d.set_item("second_piola", array33(py, pis().map(|(pi, f)| second_piola(&f, &pi)))?)?;
-        d.set_item("green_lagrange", array33(py, fs().map(|f| green_lagrange(&f)))?)?;
-        d.set_item("J", PyArray1::from_vec(py, each(&|g, p| g.points.f[p].determinant())))?;
-        d.set_item("gamma_eq", PyArray1::from_vec(py, each(&|g, p| equivalent_strain(&g.points.f[p]))))?;
+        d.set_item("F", array33(py, grains.iter().flat_map(|g| g.points.f.iter().copied()))?)?;
+        let fields: Vec<PointFields> =
+            grains.iter().flat_map(|g| (0..g.points.len()).map(move |p| g.point_fields(p))).collect();
+        let field = |f: fn(&PointFields) -> f64| PyArray1::from_vec(py, fields.iter().map(f).collect());
+        d.set_item("cauchy_stress", array33(py, fields.iter().map(|f| f.cauchy))?)?;
+        d.set_item("second_piola", array33(py, fields.iter().map(|f| f.second_piola))?)?;
+        d.set_item("green_lagrange", array33(py, fields.iter().map(|f| f.green_lagrange))?)?;
+        d.set_item("J", field(|f| f.jacobian))?;
+        d.set_item("gamma_eq", field(|f| f.equivalent_strain))?;
         d.set_item("vol0", PyArray1::from_vec(py, each(&|g, p| g.points.vol0[p])))?;
         d.set_item("mass", PyArray1::from_vec(py, each(&|g, p| g.points.mass[p])))?;
         let fc: Vec<f64> = self
@@ -448,7 +432,7 @@ impl PyModel {
             .flat_map(|g| g.into_iter().flat_map(|f| [f.x, f.y]))
             .collect();
         d.set_item("contact_force", array2(py, fc, 2)?)?;
-        d.set_item("energy_density", PyArray1::from_vec(py, each(&|g, p| g.material.energy(&g.points.f[p]))))?;
+        d.set_item("energy_density", field(|f| f.energy_density))?;
         Ok(d)
     }
 }

@@ -16,7 +16,8 @@ pub use side::ContactSide;
 pub(crate) use side::{SideNode, SidePoint};
 pub use wall::Wall;
 
-use crate::grid::{Mat2, NodeIndex, Vec2, MAX_STENCIL};
+use crate::grain::Grain;
+use crate::grid::{Grid, Mat2, NodeIndex, Vec2, MAX_STENCIL};
 
 /// With `Detection::Gap`, a material point that reaches its partner makes
 /// contact nodes only of the nodes of its stencil that carry at least this
@@ -192,6 +193,19 @@ impl ContactNode {
     pub fn dofs(&self) -> usize {
         1 + usize::from(self.friction > 0.0)
     }
+
+    /// Where the outputs place the contact (m), given its grain α: its
+    /// common-grid node; held at a material point, that point, against a wall
+    /// where it is now (the point is α's, on α's rank), between grains where it
+    /// was at the start of the step (`PointContact::x`), since the point may be
+    /// β's, which another rank moves.
+    pub fn position(&self, alpha: &Grain, grid: &Grid) -> Vec2 {
+        match (&self.point, self.beta) {
+            (Some(p), Body::Wall(_)) => alpha.points.x[p.point],
+            (Some(p), Body::Grain(_)) => p.x,
+            (None, _) => grid.node_position(self.node),
+        }
+    }
 }
 
 /// A contact of α = 0 at node 17 with every field set, for the record and
@@ -211,5 +225,30 @@ pub(crate) fn sample_contact(beta: Body, beta_node: Option<usize>) -> ContactNod
         f_n: 12.25,
         f_t: -0.125,
         point: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::{Lame, Material, NeoHookean};
+
+    /// A node contact is placed at its node; a wall's point contact at α's
+    /// point now; a pair's point contact at the point's start-of-step position.
+    #[test]
+    fn the_reported_position_of_a_contact() {
+        let grid = Grid::new(Vec2::new(0.5, -0.25), 1e-3);
+        let material = Material::NeoHookean(NeoHookean(Lame { lambda: 3e6, mu: 1.5e6 }));
+        let mut alpha = Grain::disk(Vec2::zeros(), 0.01, 1e-3, 2, 990.0, Vec2::zeros(), material);
+        alpha.points.x[7] = Vec2::new(2.0, 3.0);
+        let start = Vec2::new(-1.0, 4.0);
+        let point =
+            |grain| PointContact { grain, point: 7, gap: 0.0, x: start, alpha: Weights::NONE, beta: Weights::NONE };
+        let at_node = sample_contact(Body::Wall(0), None);
+        assert_eq!(at_node.position(&alpha, &grid), Vec2::new(0.5 - 3e-3, -0.25 + 40e-3));
+        let on_wall = ContactNode { point: Some(point(0)), ..sample_contact(Body::Wall(0), None) };
+        assert_eq!(on_wall.position(&alpha, &grid), Vec2::new(2.0, 3.0));
+        let of_beta = ContactNode { point: Some(point(1)), ..sample_contact(Body::Grain(1), Some(9)) };
+        assert_eq!(of_beta.position(&alpha, &grid), start);
     }
 }
