@@ -11,7 +11,8 @@ Typical notebook use::
 from . import network
 from .config import Scenario, load_scenario
 from .errors import CheckpointError, OutputError, ScenarioError, SoftgrainError, SolverError
-from .simulation import Simulation, StopRequest, run, series_columns, stop_on_signals
+from .measures import series_columns
+from .simulation import Simulation, StopRequest, run, stop_on_signals
 
 __all__ = [
     "CheckpointError", "OutputError", "Scenario", "ScenarioError", "Simulation", "SoftgrainError", "SolverError",

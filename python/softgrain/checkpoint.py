@@ -70,6 +70,7 @@ from . import _native
 from .config import Scenario, load_scenario
 from .errors import CheckpointError, OutputError, ScenarioError
 from .io import _atomic_path
+from .model import REPORT_COUNTS
 
 FORMAT = "softgrain-checkpoint"
 FORMAT_VERSION = 3
@@ -80,8 +81,9 @@ READS = (1, 2, 3)
 #: Columns of ``/model/contacts``: the core's contact record (``crates/core/src/state.rs``).
 CONTACT_FIELDS = tuple(_native.contact_fields())
 
-#: Integer entries of a step report kept in ``/loop/last_report``.
-REPORT_COUNTS = ("newton_iterations", "contact_iterations", "active_contact_nodes", "active_contacts", "grain_contacts")
+#: Counts of the step report kept in ``/loop/last_report``: the core's (``model.REPORT_COUNTS``)
+#: but ``contact_nodes``, the size of the contact problem, which no series column reads.
+KEPT_COUNTS = tuple(k for k in REPORT_COUNTS if k != "contact_nodes")
 
 RANDOM_NOTE = (
     "softgrain draws no random numbers (format version 3): nothing to restore. "
@@ -253,7 +255,7 @@ def snapshot(sim: Any, observers: Any = ()) -> dict[str, Any]:
         "random@generator": "none",
         "random@note": RANDOM_NOTE,
     }
-    for k in REPORT_COUNTS:
+    for k in KEPT_COUNTS:
         tree[f"loop/last_report@{k}"] = int(sim.last_report[k])
     for k, v in sim.time_step.state().items():
         tree[f"loop/time_step@{k}"] = v
@@ -371,7 +373,7 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
         if key.startswith("observers/") and "@" in key:
             name, attr = key[len("observers/") :].rsplit("@", 1)
             observers.setdefault(name, {})[attr] = value.item() if isinstance(value, np.generic) else value
-    report = {k: int(_require(tree, path, f"loop/last_report@{k}", whole)) for k in REPORT_COUNTS}
+    report = {k: int(_require(tree, path, f"loop/last_report@{k}", whole)) for k in KEPT_COUNTS}
     report["wall_forces"] = arrays["loop/last_report/wall_forces"]
     time_step = None
     if any(k.startswith("loop/time_step@") for k in tree):

@@ -1,4 +1,5 @@
-"""The quantities of the compaction study (paper §6.2, DESIGN.md §1), as pure
+"""The series row of a run (:class:`Measures`, :func:`series_columns`) and the
+quantities it holds: of the compaction study (paper §6.2, DESIGN.md §1), as pure
 functions of the current state: packing fraction, strains, applied stress,
 coordination numbers with and without rattlers, and the spread of the
 material points' strain and volume change; and of the single-grain study
@@ -12,8 +13,20 @@ The box is the rectangle bounded by four axis-aligned walls (normals +x, −x,
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+from .model import REPORT_COUNTS, ModelInterface
+
+if TYPE_CHECKING:
+    from .config import Scenario
+    from .timestep import TimeStep
+
+#: The step report's counts that the series records as they are: ``grain_contacts``
+#: goes in as the coordination number, and ``contact_nodes`` (the size of the contact
+#: problem) only into the benchmarks.
+REPORT_COLUMNS = tuple(k for k in REPORT_COUNTS if k not in ("contact_nodes", "grain_contacts"))
 
 #: Columns of series.csv that this module fills (units in docs/outputs.md).
 COLUMNS = (
@@ -182,3 +195,88 @@ def force_displacement(series: dict[str, np.ndarray]) -> tuple[np.ndarray, np.nd
         return np.zeros(0), np.zeros(0)
     i0 = touching[0]
     return (disp[i0:] - disp[i0]) / 2, force[i0:]
+
+
+def series_columns(scenario: Scenario) -> list[str]:
+    """Columns of series.csv, in order (units in docs/outputs.md)."""
+    walls = [f"{w.name}_wall_{q}" for w in scenario.walls for q in ("displacement", "force_x", "force_y")]
+    return [
+        "step", "time", "dt", "retries", *REPORT_COLUMNS, "coordination_number",
+        *walls,
+        "kinetic_energy", "angular_momentum", "strain_energy", "grain_volume", "S_yy_mean", "gamma_yy_mean",
+        *COLUMNS,
+    ]  # fmt: skip
+
+
+def pwave_modulus(scenario: Scenario) -> float:
+    """The P-wave modulus M_p = λ + 2μ of the grains, weighted by their areas (Pa)."""
+    grains = scenario.grains
+    volumes = np.pi * grains.diameters**2 / 4
+    moduli = np.array([scenario.material(m).lam + 2 * scenario.material(m).mu for m in grains.material_names])
+    moduli = moduli[grains.materials]
+    return float(np.sum(volumes * moduli) / np.sum(volumes))
+
+
+class Measures:
+    """What a run measures of its model: the series row of the current state and the box's
+    Φ and ε, against the run's start (the model at t = 0, whose grains are undeformed)."""
+
+    def __init__(self, scenario: Scenario, model: ModelInterface, initial_points: dict):
+        self.scenario = scenario
+        self.model = model
+        #: Columns of the series, in order.
+        self.columns = series_columns(scenario)
+        #: The box of the compaction measures (None without four axis-aligned walls), its
+        #: initial height, the initial grain volume V_Si = Σ V⁰ (grains start undeformed)
+        #: and the volume-weighted P-wave modulus M_p = λ + 2μ of the grains.
+        self.box = find_box(np.array([w.normal for w in scenario.walls]).reshape(-1, 2))
+        self.initial_height = box_size(self.box, model.wall_points(0.0))[1] if self.box else float("nan")
+        self.initial_grain_volume = float(np.sum(initial_points["vol0"]))
+        self.pwave_modulus = pwave_modulus(scenario)
+
+    def box_size(self, t: float) -> tuple[float, float]:
+        """Width and height of the box at time t (m), its walls moved as the core moves them."""
+        return box_size(self.box, self.model.wall_points(t))
+
+    def phi(self) -> float:
+        """Packing fraction Φ = V_S/V of the box now (NaN without a box)."""
+        if self.box is None:
+            return float("nan")
+        width, height = self.box_size(self.model.time)
+        return self.model.grain_volume() / (width * height)
+
+    def vertical_strain(self) -> float:
+        """ε = ln(h/h_i) of the box now (NaN without a box)."""
+        if self.box is None:
+            return float("nan")
+        return float(np.log(self.box_size(self.model.time)[1] / self.initial_height))
+
+    def row(self, report: dict, time_step: TimeStep) -> dict:
+        """The series row of the current state, after the step of ``report`` taken at
+        ``time_step.last`` (distributed: gathers the points and contacts)."""
+        model, n_grains = self.model, len(self.scenario.grains)
+        pts = model.points()
+        vol0 = pts["vol0"]
+        row = {"step": model.step_count, "time": model.time, "dt": time_step.last, "retries": time_step.retries,
+               **{k: report[k] for k in REPORT_COLUMNS},
+               "coordination_number": 2.0 * report["grain_contacts"] / n_grains}  # fmt: skip
+        for w, disp, force in zip(self.scenario.walls, model.wall_displacements(), report["wall_forces"]):
+            row[f"{w.name}_wall_displacement"] = disp
+            row[f"{w.name}_wall_force_x"] = float(force[0])
+            row[f"{w.name}_wall_force_y"] = float(force[1])
+        with np.errstate(over="ignore"):  # absurd velocities: an inf energy, recorded, not a warning
+            row["kinetic_energy"] = float(0.5 * np.sum(pts["mass"] * np.sum(pts["v"] ** 2, axis=1)))
+        x, v, b = pts["x"], pts["v"], pts["B"]
+        spin = x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0] + b[:, 1, 0] - b[:, 0, 1]
+        row["angular_momentum"] = float(np.sum(pts["mass"] * spin))  # Grain::angular_momentum about the origin
+        row["strain_energy"] = float(np.sum(vol0 * pts["energy_density"]))
+        row["grain_volume"] = float(np.sum(vol0 * pts["J"]))
+        row["S_yy_mean"] = float(np.sum(vol0 * pts["second_piola"][:, 1, 1]) / np.sum(vol0))
+        row["gamma_yy_mean"] = float(np.sum(vol0 * pts["green_lagrange"][:, 1, 1]) / np.sum(vol0))
+        bottom = report["wall_forces"][self.box.bottom][1] if self.box else 0.0
+        row.update(compaction_row(box=self.box, wall_points=model.wall_points(model.time),
+                                  initial_height=self.initial_height, bottom_force_y=float(bottom),
+                                  grain_volume=row["grain_volume"], initial_grain_volume=self.initial_grain_volume,
+                                  pwave_modulus=self.pwave_modulus, points=pts, contacts=model.contacts(),
+                                  n_grains=n_grains))  # fmt: skip
+        return row

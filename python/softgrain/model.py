@@ -16,6 +16,12 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from . import _native
+
+#: The integer entries of a step report (:meth:`ModelInterface.step`), in order: the core's
+#: ``REPORT_COUNTS`` (``crates/core/src/step.rs``).
+REPORT_COUNTS = tuple(_native.report_counts())
+
 
 @runtime_checkable
 class ModelInterface(Protocol):
@@ -42,8 +48,9 @@ class ModelInterface(Protocol):
         ...
 
     def step(self) -> dict:
-        """One step from the current state: the step report (a dict), or a
-        :class:`softgrain.errors.SolverError` with the state unchanged."""
+        """One step from the current state: the step report (a dict: the counts of
+        :data:`REPORT_COUNTS`, ``largest_move``, ``stable_dt``, ``timings`` and ``wall_forces``),
+        or a :class:`softgrain.errors.SolverError` with the state unchanged."""
         ...
 
     def points(self) -> dict:

@@ -31,29 +31,15 @@ from typing import Any, Callable, Iterable, NoReturn
 import numpy as np
 
 from . import _native
-from .checkpoint import REPORT_COUNTS
 from .config import Scenario
 from .errors import CheckpointError, NoProgress, ScenarioError, SoftgrainError, SolverError
-from .measures import COLUMNS as COMPACTION_COLUMNS
-from .measures import box_size, compaction_row, find_box
-from .model import ModelInterface
+from .measures import Measures
+from .model import REPORT_COUNTS, ModelInterface
 from .stability import svk_instability
-from .stops import ProgressWatch, stop_conditions
+from .stops import ProgressWatch, Stops
 from .timestep import TimeStep
 
 Observer = Callable[["Simulation", dict], None]
-
-
-def series_columns(scenario: Scenario) -> list[str]:
-    """Columns of series.csv, in order (units in docs/outputs.md)."""
-    walls = [f"{w.name}_wall_{q}" for w in scenario.walls for q in ("displacement", "force_x", "force_y")]
-    return [
-        "step", "time", "dt", "retries", "newton_iterations", "contact_iterations", "active_contact_nodes",
-        "active_contacts", "coordination_number",
-        *walls,
-        "kinetic_energy", "angular_momentum", "strain_energy", "grain_volume", "S_yy_mean", "gamma_yy_mean",
-        *COMPACTION_COLUMNS,
-    ]  # fmt: skip
 
 
 class Simulation:
@@ -87,26 +73,22 @@ class Simulation:
         self.initial_mass = pts["mass"]
         #: Material points of each grain, as the scenario builds them.
         self.initial_points_per_grain = np.bincount(pts["grain_id"], minlength=len(scenario.grains))
-        #: The box of the compaction measures (None without four axis-aligned walls), its
-        #: initial height, the initial grain volume V_Si = Σ V⁰ (grains start undeformed)
-        #: and the volume-weighted P-wave modulus M_p = λ + 2μ of the grains.
-        self.box = find_box(np.array([w.normal for w in scenario.walls]).reshape(-1, 2))
-        self.initial_height = box_size(self.box, self.wall_points(0.0))[1] if self.box else float("nan")
-        self.initial_grain_volume = float(np.sum(pts["vol0"]))
-        grains = scenario.grains
-        volumes = np.pi * grains.diameters**2 / 4
-        moduli = np.array([scenario.material(m).lam + 2 * scenario.material(m).mu for m in grains.material_names])
-        moduli = moduli[grains.materials]
-        self.pwave_modulus = float(np.sum(volumes * moduli) / np.sum(volumes))
-        self.columns = series_columns(scenario)
+        #: The series row and the box's measures (:mod:`softgrain.measures`).
+        self.measures = Measures(scenario, self.model, pts)
+        #: The series columns, in order.
+        self.columns = self.measures.columns
+        #: The box of the compaction measures (None without four axis-aligned walls).
+        self.box = self.measures.box
         #: The adaptive Δt (:mod:`softgrain.timestep`).
         self.time_step = TimeStep.of(scenario.time)
-        self.stops = stop_conditions(scenario)
+        #: The stop conditions, measured on the model (:mod:`softgrain.stops`).
+        self.stops = Stops(scenario, self.measures)
         #: The best progress so far, which stops a run that makes none (:class:`ProgressWatch`).
         self.progress_watch = ProgressWatch()
         #: The retried attempts of this process, as (step, Δt, the first line of the failure).
         self.retried: list[tuple[int, float, str]] = []
-        #: The last step's report, as much of it as a checkpoint keeps (no step yet: zeros).
+        #: The last step's report (no step yet: zero counts and wall forces; restored: as much
+        #: of it as a checkpoint keeps).
         self.last_report: dict = {**dict.fromkeys(REPORT_COUNTS, 0), "wall_forces": np.zeros((len(scenario.walls), 2))}
         #: The resolved scenario as TOML text (that of the checkpoint, once restored).
         self.scenario_toml = scenario.to_toml()
@@ -288,157 +270,42 @@ class Simulation:
         (every ``output.every`` steps, from 0)."""
         return step % self.scenario.output.every == 0
 
-    # -- stop conditions -------------------------------------------------
+    # -- what the loop and the observers read ------------------------------
     def wall_points(self, t: float) -> np.ndarray:
         """Each wall's point at time t (m), as the core moves it (`Wall::point_at`)."""
         return self.model.wall_points(t)
 
     def phi(self) -> float:
         """Packing fraction Φ = V_S/V of the box now (NaN without a box)."""
-        if self.box is None:
-            return float("nan")
-        width, height = box_size(self.box, self.wall_points(self.model.time))
-        return self.model.grain_volume() / (width * height)
+        return self.measures.phi()
 
-    def vertical_strain(self) -> float:
-        """ε = ln(h/h_i) of the box now (NaN without a box)."""
-        if self.box is None:
-            return float("nan")
-        return float(np.log(box_size(self.box, self.wall_points(self.model.time))[1] / self.initial_height))
-
-    def check_box_ahead(self, dt: float) -> None:
-        """SolverError if a step of ``dt`` would make the box's opposite walls meet or cross
-        (walls tunnel through grains that fill less than a step's travel)."""
-        if self.box is None:
-            return
-        width, height = box_size(self.box, self.wall_points(self.model.time + dt))
-        if width <= 0 or height <= 0:
-            raise SolverError(
-                f"the box's walls would meet or cross in this step (width {width:.4g} m, height {height:.4g} m): "
-                "stop the run before (stop.phi, stop.vertical_strain, time.end) or move the walls slower"
-            )
-
-    def fractions(self) -> list[float]:
-        """The fraction done towards each stop condition, in the order of :attr:`stops`: 0 at
-        the start, 1 where it holds, below 0 while the run moves away from it (NaN where it
-        cannot be measured)."""
-        return [self._fraction(c.column) for c in self.stops]
-
-    def _fraction(self, column: str) -> float:
-        stop = self.scenario.stop
-        if column == "time":
-            return self.model.time / self.scenario.time.end
-        if column == "phi":
-            # Of the box area to shed (at the current grain volume), not of Φ: the area goes
-            # linearly with a wall moving at a constant speed, Φ as its inverse, so that an
-            # ETA from Φ ran long (40 % on the paper's compaction).
-            area_i, area = (np.prod(box_size(self.box, self.wall_points(t))) for t in (0.0, self.model.time))
-            with np.errstate(all="ignore"):
-                return float((area_i - area) / (area_i - self.model.grain_volume() / stop.phi))
-        if column == "vertical_strain":
-            return self.vertical_strain() / stop.vertical_strain
-        return self.measured(column) / stop.wall_displacement
-
-    def progress(self) -> float:
-        """Fraction of the run done, by the nearest stop condition: the largest of
-        :meth:`fractions` that is a number, within [0, 1]."""
-        return min(1.0, max(0.0, max((f for f in self.fractions() if math.isfinite(f)), default=0.0)))
-
-    def coming(self) -> bool:
-        """Whether the walls' prescribed motion alone brings one of the stop conditions about
-        from the present state: ``time.end`` always; ``stop.wall_displacement`` when the
-        watched wall moves along its normal; ``stop.vertical_strain`` when the box's top and
-        bottom approach (:meth:`time_to_stop`); ``stop.phi`` when the box's width or height
-        shrinks (the area then goes to zero, below any grain volume over Φ)."""
-        if math.isfinite(self.time_to_stop()):
-            return True
-        if self.scenario.stop.phi is None or self.box is None:
-            return False
-        rates = box_size(self.box, np.array([w.velocity for w in self.scenario.walls]).reshape(-1, 2))
-        return min(rates) < 0
-
-    def time_to_stop(self) -> float:
-        """Time (s) until the nearest stop condition that follows from the walls' prescribed
-        motion (time.end, stop.wall_displacement, stop.vertical_strain); inf if none. Not
-        stop.phi: Φ depends on the grain volume a step ends with, and a step cut by the box's
-        motion at the current grain volume lands short where grains compress, then again and
-        again by ever shorter steps."""
-        t, stop, walls = self.model.time, self.scenario.stop, self.scenario.walls
-        times = [math.inf]
-        if self.scenario.time.end is not None:
-            times.append(self.scenario.time.end - t)
-        if stop.wall_displacement is not None:
-            i = [w.name for w in walls].index(stop.wall)
-            speed = float(np.dot(walls[i].velocity, walls[i].normal))
-            if speed > 0:
-                times.append((stop.wall_displacement - self.model.wall_displacements()[i]) / speed)
-        if self.box is not None and stop.vertical_strain is not None:
-            # The box is affine in time: its height changes at the rate box_size gives for the velocities.
-            height = box_size(self.box, self.wall_points(t))[1]
-            rate = box_size(self.box, np.array([w.velocity for w in walls]).reshape(-1, 2))[1]
-            if rate < 0:
-                times.append((self.initial_height * math.exp(stop.vertical_strain) - height) / rate)
-        return min(x for x in times if x > 0)
-
-    def next_dt(self) -> float:
-        """Δt of the next attempt: the adaptive one, cut to land on the nearest stop condition
-        (a cut of less than a relative 1e-9 is round-off of t and is not made)."""
-        dt = self.time_step.attempt
-        remaining = self.time_to_stop()
-        return remaining if remaining < dt * (1 - 1e-9) else dt
+    def row(self) -> dict:
+        """The series row of the current state (:meth:`Measures.row`)."""
+        return self.measures.row(self.last_report, self.time_step)
 
     def finished(self) -> bool:
         """Whether one of the scenario's stop conditions holds (:mod:`softgrain.stops`)."""
-        return any(c.holds(self.measured(c.column), self.time_step.last) for c in self.stops)
+        return self.stops.finished(self.time_step.last)
 
     def measured(self, column: str) -> float:
         """The current value of the series column a stop condition reads."""
-        if column == "time":
-            return self.model.time
-        if column == "phi":
-            return self.phi()
-        if column == "vertical_strain":
-            return self.vertical_strain()
-        walls = [f"{w.name}_wall_displacement" for w in self.scenario.walls]
-        return float(self.model.wall_displacements()[walls.index(column)])
+        return self.stops.measured(column)
 
-    # -- measurements ----------------------------------------------------
-    def row(self) -> dict:
-        """The series row of the current state."""
-        r = self.last_report
-        pts = self.model.points()
-        vol0 = pts["vol0"]
-        row = {
-            "step": self.model.step_count,
-            "time": self.model.time,
-            "dt": self.time_step.last,
-            "retries": self.time_step.retries,
-            "newton_iterations": r["newton_iterations"],
-            "contact_iterations": r["contact_iterations"],
-            "active_contact_nodes": r["active_contact_nodes"],
-            "active_contacts": r["active_contacts"],
-            "coordination_number": 2.0 * r["grain_contacts"] / len(self.scenario.grains),
-        }
-        for w, disp, force in zip(self.scenario.walls, self.model.wall_displacements(), r["wall_forces"]):
-            row[f"{w.name}_wall_displacement"] = disp
-            row[f"{w.name}_wall_force_x"] = float(force[0])
-            row[f"{w.name}_wall_force_y"] = float(force[1])
-        with np.errstate(over="ignore"):  # absurd velocities: an inf energy, recorded, not a warning
-            row["kinetic_energy"] = float(0.5 * np.sum(pts["mass"] * np.sum(pts["v"] ** 2, axis=1)))
-        x, v, b = pts["x"], pts["v"], pts["B"]
-        spin = x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0] + b[:, 1, 0] - b[:, 0, 1]
-        row["angular_momentum"] = float(np.sum(pts["mass"] * spin))  # Grain::angular_momentum about the origin
-        row["strain_energy"] = float(np.sum(vol0 * pts["energy_density"]))
-        row["grain_volume"] = float(np.sum(vol0 * pts["J"]))
-        row["S_yy_mean"] = float(np.sum(vol0 * pts["second_piola"][:, 1, 1]) / np.sum(vol0))
-        row["gamma_yy_mean"] = float(np.sum(vol0 * pts["green_lagrange"][:, 1, 1]) / np.sum(vol0))
-        bottom = r["wall_forces"][self.box.bottom][1] if self.box else 0.0
-        row.update(compaction_row(box=self.box, wall_points=self.wall_points(self.model.time),
-                                  initial_height=self.initial_height, bottom_force_y=float(bottom),
-                                  grain_volume=row["grain_volume"], initial_grain_volume=self.initial_grain_volume,
-                                  pwave_modulus=self.pwave_modulus, points=pts, contacts=self.model.contacts(),
-                                  n_grains=len(self.scenario.grains)))  # fmt: skip
-        return row
+    def fractions(self) -> list[float]:
+        """The fraction done towards each stop condition (:meth:`Stops.fractions`)."""
+        return self.stops.fractions()
+
+    def progress(self) -> float:
+        """Fraction of the run done, by the nearest stop condition, within [0, 1]."""
+        return self.stops.progress()
+
+    def coming(self) -> bool:
+        """Whether the walls' prescribed motion alone brings a stop condition about (:meth:`Stops.coming`)."""
+        return self.stops.coming()
+
+    def next_dt(self) -> float:
+        """Δt of the next attempt: the adaptive one, cut to land on the nearest stop condition."""
+        return self.stops.landing_dt(self.time_step.attempt)
 
     # -- the loop ----------------------------------------------------------
     def run(
@@ -512,7 +379,7 @@ class Simulation:
             started = wallclock.perf_counter()
             dt = self.next_dt()
             try:
-                self.check_box_ahead(dt)
+                self.stops.check_box_ahead(dt)
             except SolverError as e:
                 self._fail(e, checkpoint, stop_outputs, dt)
             try:
@@ -541,7 +408,7 @@ class Simulation:
         """Take this step's progress into :attr:`progress_watch`; whether the run makes no
         progress and never will (the rule: :class:`~softgrain.stops.ProgressWatch`)."""
         step, t = self.model.step_count, self.model.time
-        self.progress_watch.update(step, t, max((f for f in self.fractions() if math.isfinite(f)), default=math.nan))
+        self.progress_watch.update(step, t, self.stops.best_fraction())
         return self.progress_watch.stalled(step, t) and not self.finished() and not self.coming()
 
     def _no_progress(self, checkpoint, stop_outputs: Callable[[], None]) -> NoReturn:
@@ -549,9 +416,9 @@ class Simulation:
         checkpoint) of its last step: each stop condition, its present value, its fraction done,
         and the stretch without progress."""
         watch, step, t = self.progress_watch, self.model.step_count, self.model.time
-        now = "; ".join(f"{c.text} is {self._now_text(c.column, f)}" for c, f in zip(self.stops, self.fractions()))
+        now = self.stops.now_text()
         best = f"{100 * watch.best:.3g} %" if math.isfinite(watch.best) else "nothing"
-        several = len(self.stops) > 1
+        several = len(self.stops.conditions) > 1
         since = f"{step - watch.step:,} steps ({t - watch.time:.6g} s)"
         message = (
             f"the run makes no progress towards its stop condition{'s' * several}: {now}; the most done, {best}, was "
@@ -562,14 +429,6 @@ class Simulation:
         message += self._write_last(stop_outputs, checkpoint, f"the last step ({step})",
                                     f"the outputs and the state of its last step (step {step}, t = {t:.6g} s) are in")  # fmt: skip
         raise NoProgress(message)
-
-    def _now_text(self, column: str, fraction: float) -> str:
-        """A stop condition's present value and fraction done, as the message of NoProgress says them."""
-        unit = {"time": " s", "phi": "", "vertical_strain": ""}.get(column, " m")
-        value = self.measured(column)
-        if not (math.isfinite(value) and math.isfinite(fraction)):
-            return "not measured"
-        return f"now {value:.6g}{unit} ({100 * fraction:.3g} % of the way)"
 
     def _fail(
         self, error: SolverError, checkpoint, stop_outputs: Callable[[], None], dt: float, in_solver: bool = False

@@ -17,7 +17,7 @@ from softgrain.cli import main
 from softgrain.config import load_scenario
 from softgrain.io import read_series
 from softgrain.network import CONTACT_COLUMNS
-from softgrain.simulation import series_columns
+from softgrain.measures import series_columns
 
 R = 0.01  # m
 STEPS, FRAMES_EVERY = 60, 20

@@ -82,7 +82,7 @@ def generic(column: str) -> str:
 
 
 def test_every_series_column_has_a_row():
-    from softgrain.simulation import series_columns
+    from softgrain.measures import series_columns
 
     table = only_table(sections((DOCS / "outputs.md").read_text())["`series.csv`"], "outputs.md, series.csv")
     columns = {generic(c) for c in series_columns(config.load_scenario(DEMO))}
