@@ -216,7 +216,7 @@ def test_invalid_parameter_names_the_option(key, value, monkeypatch):
     def no_work(*args, **kwargs):
         raise AssertionError("work started before validation")
 
-    monkeypatch.setattr(sp, "sample_diameters", no_work)
+    monkeypatch.setattr(sp.protocol, "sample_diameters", no_work)  # where pack() looks it up
     with pytest.raises(ScenarioError) as info:
         sp.pack(**{**GOOD, key: value})
     assert [p[0] for p in info.value.problems] == [key]
