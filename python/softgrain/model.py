@@ -1,10 +1,11 @@
 """The model as the time loop sees it: :class:`ModelInterface`, everything
 :class:`softgrain.simulation.Simulation` (its loop, rows, stop conditions and checkpoints), the
-observers and the benchmarks call on ``sim.model``.
+observers and the benchmarks call on ``sim.model``; the names of a step report's counts
+(:data:`REPORT_COUNTS`); and :func:`build_model`, the native model of a scenario.
 
 Two classes satisfy it: the native model of one process (``softgrain._native.Model``, which
 has more: the building calls ``configure``, ``add_disk``, ``set_friction``, ``add_wall``, which
-``Simulation._build_model`` makes before it is the loop's, ``set_partition`` and the
+``build_model`` makes before it is the loop's, ``set_partition`` and the
 benchmarks' ``time_explicit_update``), and
 :class:`softgrain.parallel.distributed.DistributedModel`, the native model distributed over
 MPI ranks, whose answers are the global ones.
@@ -12,11 +13,15 @@ MPI ranks, whose answers are the global ones.
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
 from . import _native
+from .errors import ScenarioError
+
+if TYPE_CHECKING:
+    from .config import Scenario
 
 #: The integer entries of a step report (:meth:`ModelInterface.step`), in order: the core's
 #: ``REPORT_COUNTS`` (``crates/core/src/step.rs``).
@@ -90,3 +95,50 @@ class ModelInterface(Protocol):
         """Put the model in ``state`` (a :meth:`state` of a model of the same scenario), or
         raise ValueError with the model unchanged."""
         ...
+
+
+def build_model(scenario: Scenario, threads: int) -> _native.Model:
+    """The native model of the whole scenario, every grain, wall and setting, solved with
+    ``threads`` threads (0: all cores). A grain the grid cannot discretise is a ScenarioError
+    naming it (validation cannot see it: it depends on where the grain lies on the grid)."""
+    s, d, grains = scenario.solver, scenario.discretisation, scenario.grains
+    model = _native.Model(d.cell_size, threads=threads)
+    # Before the grains: a grain's initial spin is carried as the transfer carries it.
+    model.configure(
+        dt=scenario.time.dt,
+        coupling=s.coupling,
+        detection=s.contact_detection,
+        normal=s.contact_normal,
+        anti_locking=d.anti_locking,
+        shape_functions=d.shape_functions,
+        tol_displacement=s.newton_tol_displacement,
+        tol_energy=s.newton_tol_energy,
+        tol_residual=s.newton_tol_residual,
+        max_iterations=s.newton_max_iterations,
+        reuse_contraction=s.newton_reuse_contraction,
+        contact_tol=s.contact_tol,
+        contact_max_iterations=s.contact_max_iterations,
+        pic_fraction=d.pic_fraction,
+        gravity=scenario.gravity,
+        max_cell_fraction=scenario.time.max_cell_fraction,
+        integrator=scenario.time.integrator,
+        transfer=d.transfer,
+    )
+    materials = [scenario.material(name) for name in grains.material_names]
+    indices = [scenario.material_index(name) for name in grains.material_names]
+    columns = (grains.centers.tolist(), grains.diameters.tolist(), grains.materials.tolist(),
+               grains.velocities.tolist(), grains.angular_velocities.tolist())  # fmt: skip
+    for i, (center, diameter, k, velocity, spin) in enumerate(zip(*columns)):
+        m = materials[k]
+        try:
+            model.add_disk(
+                tuple(center), diameter, d.point_layout, d.points_per_cell, m.density, tuple(velocity), m.model,
+                m.lam, m.mu, material_id=indices[k], angular_velocity=spin,
+            )  # fmt: skip
+        except ValueError as e:
+            label = scenario.grain_labels[i] if scenario.grain_labels else f"grain[{i}]"
+            raise ScenarioError([(label, diameter, f"cannot discretise this grain: {e}")]) from None
+    model.set_friction(scenario.friction_table())
+    for w in scenario.walls:
+        model.add_wall(w.name, w.point, w.normal, w.velocity, w.friction)
+    return model

@@ -30,11 +30,10 @@ from typing import Any, Callable, Iterable, NoReturn
 
 import numpy as np
 
-from . import _native
 from .config import Scenario
 from .errors import CheckpointError, NoProgress, ScenarioError, SoftgrainError, SolverError
 from .measures import Measures
-from .model import REPORT_COUNTS, ModelInterface
+from .model import REPORT_COUNTS, ModelInterface, build_model
 from .stability import svk_instability
 from .stops import ProgressWatch, Stops
 from .timestep import TimeStep
@@ -107,55 +106,14 @@ class Simulation:
         return self.parallel is None or self.parallel.rank == 0
 
     def _build_model(self):
-        """The native model of the whole scenario: every grain, wall and setting."""
-        scenario = self.scenario
-        s = scenario.solver
-        threads = s.threads
+        """The native model of the whole scenario (:func:`softgrain.model.build_model`); with
+        ``solver.threads = 0``, distributed, each rank takes its share of the node's cores."""
+        threads = self.scenario.solver.threads
         if threads == 0 and self.parallel is not None:
             from .parallel.launcher import threads_per_rank
 
             threads = threads_per_rank()
-        model = _native.Model(scenario.discretisation.cell_size, threads=threads)
-        # Before the grains: a grain's initial spin is carried as the transfer carries it.
-        model.configure(
-            dt=scenario.time.dt,
-            coupling=s.coupling,
-            detection=s.contact_detection,
-            normal=s.contact_normal,
-            anti_locking=scenario.discretisation.anti_locking,
-            shape_functions=scenario.discretisation.shape_functions,
-            tol_displacement=s.newton_tol_displacement,
-            tol_energy=s.newton_tol_energy,
-            tol_residual=s.newton_tol_residual,
-            max_iterations=s.newton_max_iterations,
-            reuse_contraction=s.newton_reuse_contraction,
-            contact_tol=s.contact_tol,
-            contact_max_iterations=s.contact_max_iterations,
-            pic_fraction=scenario.discretisation.pic_fraction,
-            gravity=scenario.gravity,
-            max_cell_fraction=scenario.time.max_cell_fraction,
-            integrator=scenario.time.integrator,
-            transfer=scenario.discretisation.transfer,
-        )
-        d, grains = scenario.discretisation, scenario.grains
-        materials = [scenario.material(name) for name in grains.material_names]
-        indices = [scenario.material_index(name) for name in grains.material_names]
-        columns = (grains.centers.tolist(), grains.diameters.tolist(), grains.materials.tolist(),
-                   grains.velocities.tolist(), grains.angular_velocities.tolist())  # fmt: skip
-        for i, (center, diameter, k, velocity, spin) in enumerate(zip(*columns)):
-            m = materials[k]
-            try:
-                model.add_disk(
-                    tuple(center), diameter, d.point_layout, d.points_per_cell, m.density, tuple(velocity), m.model,
-                    m.lam, m.mu, material_id=indices[k], angular_velocity=spin,
-                )  # fmt: skip
-            except ValueError as e:
-                label = scenario.grain_labels[i] if scenario.grain_labels else f"grain[{i}]"
-                raise ScenarioError([(label, diameter, f"cannot discretise this grain: {e}")]) from None
-        model.set_friction(scenario.friction_table())
-        for w in scenario.walls:
-            model.add_wall(w.name, w.point, w.normal, w.velocity, w.friction)
-        return model
+        return build_model(self.scenario, threads)
 
     # -- checkpoints -------------------------------------------------------
     @classmethod
