@@ -302,7 +302,8 @@ impl Model {
     pub fn set_friction(&mut self, table: Vec<Vec<f64>>) -> Result<(), BuildError> {
         let n = table.len();
         let square = table.iter().all(|row| row.len() == n);
-        if !square || (0..n).any(|i| (0..n).any(|j| table[i][j] != table[j][i] || !(table[i][j] >= 0.0))) {
+        let refused = |i: usize, j: usize| table[i][j] != table[j][i] || table[i][j].is_nan() || table[i][j] < 0.0;
+        if !square || (0..n).any(|i| (0..n).any(|j| refused(i, j))) {
             return Err(BuildError::FrictionTable);
         }
         self.friction = table;
