@@ -170,9 +170,9 @@ class Stops:
         units = {"time": " s", "phi": "", "vertical_strain": ""}
         texts = []
         for c, fraction in zip(self.conditions, self.fractions()):
-            value = self.measured(c.column)
+            value, unit = self.measured(c.column), units.get(c.column, " m")
             if math.isfinite(value) and math.isfinite(fraction):
-                texts.append(f"{c.text} is now {value:.6g}{units.get(c.column, ' m')} ({100 * fraction:.3g} % of the way)")
+                texts.append(f"{c.text} is now {value:.6g}{unit} ({100 * fraction:.3g} % of the way)")
             else:
                 texts.append(f"{c.text} is not measured")
         return "; ".join(texts)
