@@ -19,6 +19,7 @@
 
 use std::sync::{Mutex, MutexGuard};
 
+use nalgebra::{DMatrix, DVector};
 use rustc_hash::FxHashMap;
 
 use rayon::prelude::*;
@@ -75,6 +76,9 @@ struct Pair {
     sides: Vec<(usize, usize)>,
     v0: Vec<f64>,
     f: Vec<f64>,
+    /// Whether a pass solves this pair's own problem exactly
+    /// (`Pair::exact_sweep`) instead of one unknown at a time.
+    exact: bool,
 }
 
 /// One grain's part of a pair: its compliance rows for the pair's unknowns,
@@ -95,9 +99,9 @@ impl Side {
         Side { rows, by_column, u: vec![0.0; n] }
     }
 
-    /// W_k[i, i] of the pair's unknown i.
-    fn diagonal(&self, i: usize) -> f64 {
-        self.rows.rows[i * self.rows.width + self.rows.own + i]
+    /// W_k[i, j] between the pair's own unknowns i and j.
+    fn entry(&self, i: usize, j: usize) -> f64 {
+        self.rows.rows[i * self.rows.width + self.rows.own + j]
     }
 
     /// u += W_k[:, column of (pair, i)] δ.
@@ -202,7 +206,10 @@ pub fn solve(
             let (members, after) = std::mem::take(&mut rest).split_at_mut(n);
             rest = after;
             // Pairs of a colour share no grain; wall pairs (the last phase) may.
-            let sweep = |p: &mut Pair| p.sweep(&sides, mine);
+            let sweep = |p: &mut Pair| {
+                let exact = if p.exact { p.exact_sweep(&sides) } else { None };
+                exact.unwrap_or_else(|| p.sweep(&sides, mine))
+            };
             let changes: Vec<Vec<(usize, f64)>> = if phase < plan.colours {
                 members.par_iter_mut().map(sweep).collect()
             } else {
@@ -247,7 +254,7 @@ impl Pair {
             let (mut v, mut diag) = (self.v0[i], 0.0);
             for (&(_, index), grain) in self.sides.iter().zip(&held) {
                 v += grain[index].u[i];
-                diag += grain[index].diagonal(i);
+                diag += grain[index].entry(i, i);
             }
             let (c, tangential) = self.dofs[i];
             let trial = self.f[i] - v / diag;
@@ -267,6 +274,79 @@ impl Pair {
             }
         }
         changes
+    }
+
+    /// One block Gauss–Seidel pass over a frictionless pair: its own
+    /// linearised Signorini problem, v = v⁽ᵏ⁾ + W_pp δ ≥ 0, f + δ ≥ 0,
+    /// (f + δ)·v = 0 with the other pairs' forces held, solved exactly by a
+    /// primal active-set method (Lawson & Hanson, *Solving Least Squares
+    /// Problems*, 1974, ch. 23: W_pp is symmetric positive definite, each
+    /// step lowers the pair's quadratic and keeps f ≥ 0, and it ends in
+    /// finitely many). Point contacts need it: neighbouring points of one
+    /// patch have nearly proportional stencils, W_pp is nearly singular along
+    /// their difference, and scalar Gauss–Seidel contracts there at 1 − O(1/κ)
+    /// a sweep (the §6.1 grain with quadratic B-splines at 1 µs: 10 000 sweeps
+    /// an update for 80 updates, the iteration stalling at 1.3× its
+    /// tolerance). Returns the changes (unknown, δ), as `sweep`, or None,
+    /// changing nothing, where round-off leaves a free block not positive
+    /// definite (stencils that coincide to the last bits).
+    fn exact_sweep(&mut self, sides: &Sides) -> Option<Vec<(usize, f64)>> {
+        let mut held: Vec<MutexGuard<Vec<Side>>> =
+            self.sides.iter().map(|&(slot, _)| sides.of_grain[slot].lock().expect("a side lock")).collect();
+        let n = self.dofs.len();
+        let w = DMatrix::from_fn(n, n, |i, j| {
+            self.sides.iter().zip(&held).map(|(&(_, index), grain)| grain[index].entry(i, j)).sum::<f64>()
+        });
+        let mut v: DVector<f64> = DVector::from_fn(n, |i, _| {
+            self.sides.iter().zip(&held).fold(self.v0[i], |v, (&(_, index), grain)| v + grain[index].u[i])
+        });
+        let before = self.f.clone();
+        let mut free: Vec<bool> = self.f.iter().map(|&f| f > 0.0).collect();
+        for _ in 0..3 * n + 3 {
+            let set: Vec<usize> = (0..n).filter(|&i| free[i]).collect();
+            if !set.is_empty() {
+                let a = DMatrix::from_fn(set.len(), set.len(), |r, c| w[(set[r], set[c])]);
+                let Some(cholesky) = a.cholesky() else {
+                    self.f = before;
+                    return None;
+                };
+                let d = cholesky.solve(&DVector::from_fn(set.len(), |r, _| -v[set[r]]));
+                // The longest step along d that keeps every force ≥ 0.
+                let (mut step, mut blocking) = (1.0, None);
+                for (r, &i) in set.iter().enumerate() {
+                    if d[r] < 0.0 && -self.f[i] / d[r] < step {
+                        (step, blocking) = (-self.f[i] / d[r], Some(i));
+                    }
+                }
+                for (r, &i) in set.iter().enumerate() {
+                    self.f[i] += step * d[r];
+                    v += w.column(i) * (step * d[r]);
+                }
+                if let Some(i) = blocking {
+                    (self.f[i], free[i]) = (0.0, false);
+                    continue;
+                }
+            }
+            // Optimal on the free set: free the bound force that Gauss–Seidel
+            // would raise most, as long as it would raise it at all.
+            let largest = self.f.iter().fold(0.0f64, |m, &f| m.max(f));
+            let rise = |j: usize| -v[j] / w[(j, j)];
+            let pick = (0..n)
+                .filter(|&j| !free[j] && rise(j) > SWEEP_TOL * largest)
+                .max_by(|&a, &b| rise(a).total_cmp(&rise(b)));
+            match pick {
+                Some(j) => free[j] = true,
+                None => break,
+            }
+        }
+        let changes: Vec<(usize, f64)> =
+            self.f.iter().zip(&before).enumerate().filter(|(_, (f, b))| f != b).map(|(i, (f, b))| (i, f - b)).collect();
+        for &(i, delta) in &changes {
+            for grain in held.iter_mut() {
+                grain.iter_mut().for_each(|side| side.add_column(&self.key, i, delta));
+            }
+        }
+        Some(changes)
     }
 }
 
@@ -306,7 +386,10 @@ fn local_pairs(
             Body::Grain(b) => plan.colour[plan.pair_index(key.0, b).expect("a candidate pair")],
             Body::Wall(_) => plan.colours,
         };
-        pairs.push(Pair { key, phase, dofs, first_contact: start, sides, v0, f });
+        // Node contacts act on distinct nodes, and Gauss–Seidel contracts fast
+        // there (1.7 sweeps an update on the 30-grain compaction).
+        let exact = contacts.iter().all(|c| c.friction == 0.0) && contacts.iter().any(|c| c.point.is_some());
+        pairs.push(Pair { key, phase, dofs, first_contact: start, sides, v0, f, exact });
         start = end;
     }
     (pairs, Sides { slot, of_grain: of_grain.into_iter().map(Mutex::new).collect() })
@@ -376,4 +459,111 @@ fn grain_blocks(
                 .collect())
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One wall pair of `n` normal unknowns on grain 0, with compliance `w`
+    /// (row-major), relative velocities `v0` and forces 0.
+    fn wall_pair(w: &[f64], v0: &[f64]) -> (Pair, Sides) {
+        let (n, key) = (v0.len(), (0, Body::Wall(0)));
+        let rows = BlockRows { columns: [(key, 0)].into_iter().collect(), width: n, own: 0, rows: w.to_vec() };
+        let pair = Pair {
+            key,
+            phase: 0,
+            dofs: (0..n).map(|c| (c, false)).collect(),
+            first_contact: 0,
+            sides: vec![(0, 0)],
+            v0: v0.to_vec(),
+            f: vec![0.0; n],
+            exact: true,
+        };
+        let sides = Sides { slot: [(0, 0)].into_iter().collect(), of_grain: vec![Mutex::new(vec![Side::new(rows)])] };
+        (pair, sides)
+    }
+
+    /// Eight rims on a wall line, two a cell, each loading the grid with the
+    /// quadratic B-spline weights of its x (the y weights, common to all, drop
+    /// out): W = B Bᵀ + 1e-8 I has rank 7 but for the diagonal, and is nearly
+    /// singular along forces that B maps to nothing. The grain approaches
+    /// fastest at the middle (v0 = −1 + 0.2 (x − x̄)²), symmetric about x̄.
+    fn patch() -> (Vec<f64>, Vec<f64>) {
+        let weight = |t: f64| match t.abs() {
+            t if t < 0.5 => 0.75 - t * t,
+            t if t < 1.5 => 0.5 * (1.5 - t).powi(2),
+            _ => 0.0,
+        };
+        let x: Vec<f64> = (0..8).map(|i| 1.25 + 0.5 * i as f64).collect();
+        let b = |i: usize, node: usize| weight(x[i] - node as f64);
+        let w = (0..64)
+            .map(|k| {
+                (0..8).map(|node| b(k / 8, node) * b(k % 8, node)).sum::<f64>() + if k % 9 == 0 { 1e-8 } else { 0.0 }
+            })
+            .collect();
+        let mean = x.iter().sum::<f64>() / 8.0;
+        (w, x.iter().map(|x| -1.0 + 0.2 * (x - mean).powi(2)).collect())
+    }
+
+    /// The largest violation of the Signorini conditions f ≥ 0, v ≥ 0,
+    /// f·v = 0 with v = v0 + W f, relative to the largest force and to |v0| ≤ 1.
+    fn signorini_violation(w: &[f64], v0: &[f64], f: &[f64]) -> f64 {
+        let n = v0.len();
+        let scale = f.iter().fold(f64::MIN_POSITIVE, |m, x| m.max(x.abs()));
+        (0..n)
+            .map(|i| {
+                let v = v0[i] + (0..n).map(|j| w[i * n + j] * f[j]).sum::<f64>();
+                (-f[i] / scale).max(-v).max((f[i] / scale * v).abs())
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// The largest difference of two force vectors, relative to the largest force of `b`.
+    fn difference(a: &[f64], b: &[f64]) -> f64 {
+        let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        a.iter().zip(b).map(|(a, b)| (a - b).abs() / scale).fold(0.0, f64::max)
+    }
+
+    /// The exact pass solves the nearly singular patch in one pass, to the
+    /// solution found independently by trying every active set (W is positive
+    /// definite, so it is unique) and mirror-symmetric as the patch is.
+    /// Scalar Gauss–Seidel after 10 000 sweeps is still 15 % off it and
+    /// 15 % asymmetric (measured), the seed of a held grain's turn: the test
+    /// fails if the exact pass falls back to it. Tolerances: the Signorini
+    /// conditions to 1e-12, the round-off of v's O(1) terms, which also tells
+    /// the enumeration's one solution from active sets that miss it by
+    /// 1e-7 in v; the forces to 1e-6, round-off times W's condition, 2e8.
+    #[test]
+    fn the_exact_pass_solves_a_nearly_singular_pair() {
+        let (w, v0) = patch();
+        let n = v0.len();
+        let (mut pair, sides) = wall_pair(&w, &v0);
+        pair.exact_sweep(&sides).expect("a positive definite W");
+        let exact = pair.f.clone();
+        assert!(signorini_violation(&w, &v0, &exact) < 1e-12, "{exact:?}");
+
+        let (mut scalar, sides) = wall_pair(&w, &v0);
+        (0..MAX_SWEEPS).for_each(|_| drop(scalar.sweep(&sides, &[])));
+        assert!(difference(&scalar.f, &exact) > 1e-2, "Gauss–Seidel converged: {:?}", scalar.f);
+
+        let enumerated = (0..1usize << n)
+            .filter_map(|set| {
+                let free: Vec<usize> = (0..n).filter(|i| set >> i & 1 == 1).collect();
+                let a = DMatrix::from_fn(free.len(), free.len(), |r, c| w[free[r] * n + free[c]]);
+                let solved = if free.is_empty() {
+                    Some(DVector::zeros(0))
+                } else {
+                    a.lu().solve(&DVector::from_fn(free.len(), |r, _| -v0[free[r]]))
+                }?;
+                let mut f = vec![0.0; n];
+                free.iter().zip(solved.iter()).for_each(|(&i, &x)| f[i] = x);
+                (signorini_violation(&w, &v0, &f) < 1e-12).then_some(f)
+            })
+            .next()
+            .expect("an active set solves it");
+        assert!(difference(&exact, &enumerated) < 1e-6, "{exact:?} against {enumerated:?}");
+        let mirrored: Vec<f64> = exact.iter().rev().copied().collect();
+        assert!(difference(&mirrored, &exact) < 1e-6, "asymmetric: {exact:?}");
+    }
 }
