@@ -187,7 +187,7 @@ def _prepare_restart_dir(out: Path, ck) -> str | None:
     of the same run (its ``scenario.toml`` is the checkpoint's scenario), or one holding
     nothing but checkpoints (then the outputs start afresh at the checkpoint's step).
     Returns the line to print about outputs the run wrote that are gone, if any."""
-    from .io import LOCK, atomic_write_text, remove_temporaries
+    from .io import LOCK, atomic_write_text, remove_temporaries, special_kind
 
     if out.exists() and not out.is_dir():
         raise OutputError(f"output path {out} exists and is not a directory; choose another path")
@@ -201,6 +201,11 @@ def _prepare_restart_dir(out: Path, ck) -> str | None:
         return None
     theirs = out / "scenario.toml"
     own = out.resolve() == ck.path.parent.resolve()
+    for name in ("scenario.toml", "series.csv", "points.pvd"):  # the files a restart reads there
+        kind = special_kind(out / name)
+        if kind is not None:
+            raise OutputError(f"{out / name} is {kind}, not a regular file; expected the {name} of the run of "
+                              f"{ck.path}; put that back, or continue in an empty directory (-o)")  # fmt: skip
     if not theirs.is_file() and own:
         raise OutputError(
             f"{theirs} is missing from the directory of the run of {ck.path}: without it the outputs there "
@@ -225,8 +230,7 @@ def _prepare_restart_dir(out: Path, ck) -> str | None:
 
 def _holds_text(path: Path, text: str) -> bool:
     """Whether ``path`` holds ``text`` byte for byte: the scenario.toml a run wrote is then the
-    checkpoint's scenario without being parsed and validated again (54 s for 10^6 grains, whose
-    172 MiB are beyond what ``load_scenario`` reads from a file)."""
+    checkpoint's scenario without being parsed and validated again (11 s for 10^6 grains)."""
     data = text.encode("utf-8")
     try:
         return path.stat().st_size == len(data) and path.read_bytes() == data

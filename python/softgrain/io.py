@@ -1,4 +1,5 @@
-"""Output files: atomic writes, the CSV time series, ParaView frames, the output dir.
+"""Files: atomic writes, the CSV time series, ParaView frames, the output dir, and
+:func:`open_input`, which every reader of a file a user names opens it with.
 
 Every file softgrain writes goes through :func:`_atomic_path`: the content is
 written to a temporary file in the target's directory, flushed and fsync'ed,
@@ -15,6 +16,7 @@ import io
 import os
 import re
 import socket
+import stat
 import tempfile
 import time
 import xml.etree.ElementTree as ET
@@ -34,6 +36,74 @@ _INT_RE = re.compile(r"^[+-]?\d+$")
 # mkstemp creates files with mode 0600; give outputs the usual umask-based mode.
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
+
+
+# --------------------------------------------------------------------------- #
+# input files
+# --------------------------------------------------------------------------- #
+_KINDS = ((stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))  # fmt: skip
+
+
+class NotARegularFile(OSError):
+    """An input path that names a pipe, a device or a socket: reading it could block for ever
+    (a FIFO with no writer) or never end (``/dev/zero``). Its ``strerror`` says what it is and
+    what was expected (``a named pipe (FIFO), not a regular file; expected ...``); the readers
+    quote it as they quote any OSError's."""
+
+    def __init__(self, path: str, what: str):
+        super().__init__(what)
+        self.strerror, self.filename = what, path
+
+    def __str__(self) -> str:
+        return f"{self.filename} is {self.strerror}"
+
+
+def _refuse_special(mode: int, path: str, expected: str) -> None:
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(21, os.strerror(21), path)  # as open() says it
+    for test, kind in _KINDS:
+        if test(mode):
+            raise NotARegularFile(path, f"{kind}, not a regular file; expected {expected}")
+    if not stat.S_ISREG(mode):
+        raise NotARegularFile(path, f"not a regular file; expected {expected}")
+
+
+def special_kind(path: str | os.PathLike) -> str | None:
+    """What ``path`` is when it is there but neither a regular file nor a directory (``a named
+    pipe (FIFO)``, ``a character device``...), else None; never opens it."""
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):
+        return None
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+        return None
+    return next((kind for test, kind in _KINDS if test(mode)), "not a regular file")
+
+
+def check_input(path: str | os.PathLike, expected: str) -> None:
+    """Raise :class:`NotARegularFile` (an OSError) if ``path`` is a pipe, a device or a socket,
+    IsADirectoryError for a directory, and what ``os.stat`` raises (FileNotFoundError...),
+    without opening it: for readers that open the file by its name themselves (h5py)."""
+    _refuse_special(os.stat(path).st_mode, os.fspath(path), expected)
+
+
+def open_input(path: str | os.PathLike, expected: str, **text: str | None) -> io.IOBase:
+    """``open(path, "rb")`` (with ``text``'s encoding and newline: ``open(path, "r", ...)``) of a
+    regular file only; ``expected`` says what the file should be, for the message of
+    :class:`NotARegularFile`. Refused by :func:`check_input` before it is opened, and again
+    after, on the file opened without blocking (had the path been swapped for a FIFO
+    between the two, opening it the plain way would wait for a writer)."""
+    check_input(path, expected)
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    try:
+        _refuse_special(os.fstat(fd).st_mode, os.fspath(path), expected)
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "r" if text else "rb", **text)
+    except BaseException:
+        os.close(fd)
+        raise
 
 
 # --------------------------------------------------------------------------- #
@@ -218,7 +288,8 @@ def write_table_csv(path: str | os.PathLike, columns: list[str], rows: list[list
 def _read_csv_lines(path: Path) -> tuple[list[str], list[str]]:
     """Header fields and the raw data lines of a series file; OutputError if unreadable."""
     try:
-        text = path.read_text(encoding="utf-8")
+        with open_input(path, "a softgrain time series (CSV)", encoding="utf-8") as f:
+            text = f.read()
     except OSError as e:
         raise OutputError(f"cannot read time series {path}: {e.strerror or e}") from e
     except UnicodeDecodeError as e:
@@ -403,7 +474,8 @@ class DirectoryLock:
 def _holder(lock: Path) -> tuple[int, str] | None:
     """(pid, host) written in a lock file, or None if it cannot be read as such."""
     try:
-        pid, host = lock.read_text(encoding="utf-8").split()[:2]
+        with open_input(lock, "a softgrain lock file", encoding="utf-8") as f:
+            pid, host = f.read(4096).split()[:2]
         return int(pid), host
     except (OSError, ValueError, UnicodeDecodeError):
         return None

@@ -14,14 +14,13 @@ for an invalid scenario from :meth:`RunDir.scenario`).
 from __future__ import annotations
 
 import re
-import tomllib
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from softgrain.errors import OutputError
-from softgrain.io import check_not_held, read_series
+from softgrain.errors import OutputError, ScenarioError
+from softgrain.io import check_not_held, read_series, special_kind
 
 SERIES = "series.csv"
 SCENARIO = "scenario.toml"
@@ -41,6 +40,10 @@ class RunDir:
         ``scenario``, no ``scenario.toml``), or if a running run holds it
         (:func:`softgrain.io.check_not_held`), before anything is read."""
         run = cls(path)
+        for name in (SERIES, SCENARIO):
+            kind = special_kind(run.path / name)
+            if kind is not None:
+                raise OutputError(f"{run.path / name} is {kind}, not a regular file; expected the {name} a run wrote")
         if not run.series_path.is_file():
             raise OutputError(f"run directory {run.path} has no {SERIES}; is it a softgrain run?")
         check_not_held(run.path)
@@ -72,13 +75,15 @@ class RunDir:
         return series
 
     def scenario_table(self) -> dict:
-        """``scenario.toml`` as its TOML table, unvalidated; OutputError if it cannot be read or parsed."""
+        """``scenario.toml`` as its TOML table, unvalidated (:func:`softgrain.config.read_scenario_file`:
+        read as :meth:`scenario` reads it, within the same bounds); OutputError if it cannot be read or parsed."""
+        from softgrain.config import read_scenario_file
+
         try:
-            return tomllib.loads(self.scenario_path.read_text(encoding="utf-8"))
-        except OSError as e:
-            raise OutputError(f"cannot read {self.scenario_path}: {e.strerror or e}") from e
-        except tomllib.TOMLDecodeError as e:
-            raise OutputError(f"{self.scenario_path} is not valid TOML: {e}") from e
+            return read_scenario_file(str(self.scenario_path))
+        except ScenarioError as e:
+            (_, _, why), = e.problems
+            raise OutputError(f"cannot read {self.scenario_path}: {why}") from None
 
     def scenario(self):
         """``scenario.toml`` loaded and validated (:func:`softgrain.config.load_scenario`; ScenarioError)."""
@@ -91,7 +96,7 @@ class RunDir:
         found = {}
         for p in (self.path / FRAMES).glob("points_*.vtu"):
             m = _FRAME.fullmatch(p.name)
-            if m:
+            if m and p.is_file():  # not a FIFO that reading would wait on
                 found[int(m.group(1))] = p
         return dict(sorted(found.items()))
 

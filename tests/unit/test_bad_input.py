@@ -39,6 +39,8 @@ import os
 import re
 import subprocess
 import sys
+import threading
+import time
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -770,6 +772,34 @@ def test_scenario_case_through_a_softgrain_process(tmp_path):
     assert _tree(tmp_path) == before
 
 
+#: The FIFOs of _fifo that a reader opened.
+_OPENED: list[Path] = []
+
+
+def _fifo(path: Path) -> Path:
+    """A named pipe at ``path`` with no writer: opening it to read waits for one. Against a
+    regression hanging the suite, a thread opens it to write (and closes it at once: the reader
+    sees an empty file) whenever a reader is waiting, for a minute, and notes it in _OPENED."""
+    os.mkfifo(path)
+
+    def unblock() -> None:
+        for _ in range(600):
+            try:
+                os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))
+                _OPENED.append(path)
+            except OSError:  # no reader (ENXIO), or the test's directory is gone
+                pass
+            time.sleep(0.1)
+
+    threading.Thread(target=unblock, daemon=True).start()
+    return path
+
+
+def _assert_no_fifo_opened(root: Path) -> None:
+    time.sleep(0.15)  # the unblocking thread's period
+    assert not [p for p in _OPENED if root in p.parents], "a reader opened the FIFO"
+
+
 def _latin1(where: Path) -> Path:
     (where / "latin1.toml").write_bytes("[time]\ndt = 1e-6 # µs\n".encode("latin-1"))
     return where / "latin1.toml"
@@ -781,12 +811,15 @@ def _latin1(where: Path) -> Path:
         (lambda d: d / "nope.toml", "file not found"),
         (lambda d: d, "cannot read the file: Is a directory"),
         (_latin1, "not UTF-8 text (invalid start byte at byte 19)"),
+        (lambda d: _fifo(d / "fifo.toml"), "a named pipe (FIFO), not a regular file; expected a scenario file (TOML)"),
+        (lambda d: Path("/dev/zero"), "a character device, not a regular file; expected a scenario file (TOML)"),
     ],
-    ids=["missing", "a directory", "not UTF-8"],
+    ids=["missing", "a directory", "not UTF-8", "a FIFO", "a device"],
 )
 def test_unreadable_scenario_file(tmp_path, capsys, make, says):
     """The scenario file itself: one problem whose key is the path; through softgrain run,
-    exit code 2 and nothing written."""
+    exit code 2 and nothing written. Issue 14: a FIFO with no writer waited for ever in open(),
+    and /dev/zero was read to 64 MiB; neither is opened now."""
     (tmp_path / "in").mkdir()
     path = make(tmp_path / "in")
     with pytest.raises(ScenarioError) as info:
@@ -798,24 +831,51 @@ def test_unreadable_scenario_file(tmp_path, capsys, make, says):
     assert len(lines) == 2 and lines[0] == f"softgrain: invalid scenario in {path}:", lines
     assert lines[1].startswith(f"  {path} = ") and says in lines[1], lines
     assert _tree(tmp_path) == before
+    _assert_no_fifo_opened(tmp_path)
 
 
-def test_a_scenario_that_never_ends_is_refused_after_a_bounded_read():
-    """Issue 14: a path to a device was read without a bound. /dev/zero is refused once
-    `MAX_SCENARIO_BYTES` are read, naming the path."""
-    with pytest.raises(ScenarioError, match="larger than 64 MiB: not a scenario file"):
-        load_scenario("/dev/zero")
+def test_a_scenario_file_too_large_is_refused(tmp_path, monkeypatch):
+    """Issue 14: a scenario file was read without a bound. One larger than MAX_WRITTEN_SCENARIO_BYTES
+    (lowered here to 1 KiB) is refused before it is read, naming the path and the bounds
+    (test_grain_tables.py: a run's own scenario.toml between the two bounds)."""
+    monkeypatch.setattr(config.load, "MAX_SCENARIO_BYTES", 1 << 10)
+    monkeypatch.setattr(config.load, "MAX_WRITTEN_SCENARIO_BYTES", 1 << 10)
+    path = tmp_path / "big.toml"
+    path.write_text("# padding\n" * 200)
+    with pytest.raises(ScenarioError, match="0.00191 MiB: a scenario file larger than 0.000977 MiB is read only as "):
+        load_scenario(path)
 
 
-def test_a_packing_file_that_never_ends_is_refused_after_a_bounded_read(monkeypatch):
-    """Issue 14: the packing file was read whole, without a bound. /dev/zero as the packing file
-    is refused once `MAX_PACKING_CHARS` are read (lowered here to 1 Mi, so that the test does
-    not take in 256 MiB), naming the file."""
+def test_a_packing_file_too_large_is_refused_after_a_bounded_read(tmp_path, monkeypatch):
+    """Issue 14: the packing file was read whole, without a bound. One larger than
+    `MAX_PACKING_CHARS` (lowered here to 1 Mi, so that the test does not write 256 MiB) is refused
+    once that much is read, naming the file."""
     monkeypatch.setattr(config.packing, "MAX_PACKING_CHARS", 1 << 20)
+    (tmp_path / "pack.csv").write_text("x,y,diameter\n" + "0.05,0.01,0.02\n" * 80_000)
     raw = base()
-    raw["packing"] = {"file": "/dev/zero", "material": "rubber"}
-    with pytest.raises(ScenarioError, match="packing file /dev/zero is larger than 1 Mi characters"):
+    raw["packing"] = {"file": str(tmp_path / "pack.csv"), "material": "rubber"}
+    with pytest.raises(ScenarioError, match="pack.csv is larger than 1 Mi characters"):
         load_scenario(raw)
+
+
+@pytest.mark.parametrize("kind", ["FIFO", "device"])
+def test_a_packing_file_that_is_not_a_regular_file_is_refused_unread(tmp_path, capsys, kind):
+    """Issue 14: a packing file that is a FIFO with no writer waited for ever in open(); one that is
+    a device was read to its bound. Refused before it is opened: through softgrain run, exit code 2,
+    the problem's line and nothing written."""
+    pack = _fifo(tmp_path / "pack.csv") if kind == "FIFO" else Path("/dev/zero")
+    raw = base()
+    raw["packing"] = {"file": str(pack), "material": "rubber"}
+    (tmp_path / "s.toml").write_text(tomli_w.dumps(raw))
+    before = _tree(tmp_path)
+    assert main(["run", str(tmp_path / "s.toml"), "-o", str(tmp_path / "out"), "-q"]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    what = "a named pipe (FIFO)" if kind == "FIFO" else "a character device"
+    assert lines == [f"softgrain: invalid scenario in {tmp_path / 's.toml'}:",
+                     f"  packing.file = '{pack}': packing file {pack} is {what}, not a regular file; expected a "
+                     f"packing file (CSV)"]  # fmt: skip
+    assert _tree(tmp_path) == before
+    _assert_no_fifo_opened(tmp_path)
 
 
 def test_a_scenario_with_a_byte_order_mark_loads(tmp_path):
@@ -1146,6 +1206,76 @@ CHECKPOINT_CASES["checkpoint into a directory with a bad scenario.toml"] = FileC
     ("output directory {tmp}/other: its scenario.toml cannot be read back: ", "time.dt = -1: expected a finite number"),
 )
 
+
+
+# Issue 14: a FIFO with no writer where softgrain reads a file waited for ever in open() (h5py's,
+# ElementTree's, read_text's); each is refused before it is opened, naming the path and what it is.
+def _fifo_checkpoint(tmp: Path, _good: Path) -> list[str]:
+    (tmp / "run").mkdir()
+    _fifo(tmp / "run" / "checkpoint.h5")
+    return ["run", "--restart", str(tmp / "run" / "checkpoint.h5"), "-q"]
+
+
+def _run_with_a_fifo(name: str) -> Callable[[Path, Path], list[str]]:
+    """The good checkpoint's run directory, its scenario.toml the checkpoint's, ``name`` a FIFO."""
+
+    def setup(tmp: Path, good: Path) -> list[str]:
+        run = tmp / "run"
+        run.mkdir()
+        (run / "checkpoint.h5").write_bytes(good.read_bytes())
+        for file, text in (("scenario.toml", ckpt.read_checkpoint(good).scenario_toml), ("series.csv", "step\n0\n")):
+            if file != name:
+                (run / file).write_text(text, encoding="utf-8")
+        _fifo(run / name)
+        return ["run", "--restart", str(run / "checkpoint.h5"), "-q"]
+
+    return setup
+
+
+def _reading_a_fifo(command: str, name: str) -> Callable[[Path, Path], list[str]]:
+    """``softgrain analyse`` or ``plot`` of a run directory whose ``name`` is a FIFO."""
+
+    def setup(tmp: Path, _good: Path) -> list[str]:
+        run = tmp / "run"
+        run.mkdir()
+        for file, text in (("scenario.toml", load_scenario(DEMO, SMALL).to_toml()), ("series.csv", "step\n0\n")):
+            if file != name:
+                (run / file).write_text(text, encoding="utf-8")
+        _fifo(run / name)
+        return [command, str(run)]
+
+    return setup
+
+
+def _fifo_lock(tmp: Path, _good: Path) -> list[str]:
+    (tmp / "out").mkdir()
+    _fifo(tmp / "out" / ".softgrain.lock")
+    return _scenario_args(tmp / "out")
+
+
+_NOT_REGULAR = "is a named pipe (FIFO), not a regular file; expected "
+CHECKPOINT_CASES |= {
+    "checkpoint that is a FIFO": FileCase(
+        _fifo_checkpoint, _restored("run"), CheckpointError,
+        (_CK + _NOT_REGULAR + "a softgrain checkpoint (HDF5)",)),
+    "restart whose scenario.toml is a FIFO": FileCase(
+        _run_with_a_fifo("scenario.toml"), None, OutputError,
+        ("{tmp}/run/scenario.toml " + _NOT_REGULAR + "the scenario.toml of the run of {tmp}/run/checkpoint.h5",)),
+    "restart whose series.csv is a FIFO": FileCase(
+        _run_with_a_fifo("series.csv"), None, OutputError, ("{tmp}/run/series.csv " + _NOT_REGULAR,)),
+    "restart whose points.pvd is a FIFO": FileCase(
+        _run_with_a_fifo("points.pvd"), None, OutputError, ("{tmp}/run/points.pvd " + _NOT_REGULAR,)),
+}  # fmt: skip
+OUTPUT_CASES |= {
+    "output directory whose lock is a FIFO": FileCase(
+        _fifo_lock, None, OutputError, ("is in use by another softgrain run (a run whose lock cannot be read",)),
+    "analyse of a run whose scenario.toml is a FIFO": FileCase(
+        _reading_a_fifo("analyse", "scenario.toml"), None, OutputError,
+        ("{tmp}/run/scenario.toml " + _NOT_REGULAR + "the scenario.toml a run wrote",)),
+    "plot of a run whose series.csv is a FIFO": FileCase(
+        _reading_a_fifo("plot", "series.csv"), None, OutputError,
+        ("{tmp}/run/series.csv " + _NOT_REGULAR + "the series.csv a run wrote",)),
+}  # fmt: skip
 FILE_CASES = {**OUTPUT_CASES, **CHECKPOINT_CASES}
 
 
@@ -1174,6 +1304,7 @@ def test_file_case_is_one_line_exit_2_and_writes_nothing(name, tmp_path, good_ch
             assert says.format(tmp=work) in err, err
         assert _tree(tmp_path) == before  # not even an empty output directory is left
         assert good_checkpoint.read_bytes() == good_before
+        _assert_no_fifo_opened(tmp_path)
         if case.api is not None:
             with pytest.raises(case.error) as info:
                 case.api(work, good_checkpoint)

@@ -45,7 +45,7 @@ def test_series_scenario_and_frames(tmp_path):
 def test_bad_toml_and_frame(tmp_path):
     path = make_compaction_run(tmp_path / "run", 3e6, frames=False)
     (path / "scenario.toml").write_text("x = [")
-    with pytest.raises(OutputError, match="is not valid TOML"):
+    with pytest.raises(OutputError, match="cannot read .*scenario.toml: TOML syntax error: Invalid value"):
         RunDir.open(path).scenario_table()
     write_frame(tmp_path / "f.vtu", 0.1)
     x, data = read_points_frame(tmp_path / "f.vtu")

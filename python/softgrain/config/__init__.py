@@ -36,9 +36,9 @@ modules before it in that order; this one re-exports the names that callers impo
 
 from __future__ import annotations
 
-from . import checks, load, messages, overrides, packing, scenario, schema  # noqa: F401 (softgrain.config.packing, ...)
+from . import checks, grain_tables, load, messages, overrides, packing, scenario, schema  # noqa: F401 (softgrain.config.packing, ...)
 from .checks import estimate_resources, format_bytes, memory_estimate
-from .load import load_scenario
+from .load import load_scenario, read_scenario_file
 from .messages import MAX_LISTED, MISSING, _capped, _known_text
 from .overrides import parse_override
 from .packing import (
@@ -66,5 +66,6 @@ __all__ = [
     "TimeConfig",
     "WallConfig",
     "load_scenario",
+    "read_scenario_file",
     "parse_override",
 ]

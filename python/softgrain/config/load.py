@@ -11,6 +11,7 @@ from typing import Sequence
 
 from ..errors import ScenarioError
 from .checks import _cross_checks, _material_names
+from .grain_tables import loads, paused_gc, read_written
 from .messages import Problem, _capped, _check, _known_text
 from .overrides import _apply_override, _copy_tree, _override_list
 from .packing import _PackedRows, _read_packing
@@ -26,21 +27,27 @@ def load_scenario(source: str | os.PathLike | dict, overrides: Sequence[str] = (
     ``packing.file`` is read from the directory of the scenario file (from the
     working directory when ``source`` is a dict).  Raises ScenarioError only.
     """
-    raw, where = _read_source(source)
-    overrides = _override_list(overrides, where)
-    if overrides and where is None:
-        raw = _copy_tree(raw)  # never modify the caller's dict
-    problems: list[Problem] = []
-    for text in overrides:
-        problems += _apply_override(raw, text)
-    if problems:
-        raise ScenarioError(problems, where)
-    return _validate(raw, where)
+    with paused_gc():
+        raw, where = _read_source(source)
+        overrides = _override_list(overrides, where)
+        if overrides and where is None:
+            raw = _copy_tree(raw)  # never modify the caller's dict
+        problems: list[Problem] = []
+        for text in overrides:
+            problems += _apply_override(raw, text)
+        if problems:
+            raise ScenarioError(problems, where)
+        return _validate(raw, where)
 
 
-#: The largest scenario file read (bytes): far above any scenario, and a bound on what a
-#: path to a device or a pipe can make the reader take in.
+#: The largest scenario file read as TOML in general (bytes): far above any scenario written by
+#: hand (list many grains in a [packing] file), and some 20 s for tomllib.
 MAX_SCENARIO_BYTES = 64 << 20
+#: The largest scenario file read at all (bytes): one larger than MAX_SCENARIO_BYTES is read only
+#: as softgrain writes one (a run's ``scenario.toml``, every grain a ``[[grain]]`` table as
+#: :meth:`Grains.toml_tables` writes it, read by :mod:`.grain_tables`; 163 MiB for 10^6 grains,
+#: 4.7 s), the rest of it within MAX_SCENARIO_BYTES: this bound is some 6 million grains.
+MAX_WRITTEN_SCENARIO_BYTES = 1 << 30
 
 
 def _read_source(source: object) -> tuple[dict, str | None]:
@@ -52,23 +59,53 @@ def _read_source(source: object) -> tuple[dict, str | None]:
     path = os.fspath(source)
     if isinstance(path, bytes):
         path = os.fsdecode(path)
+    return read_scenario_file(path), path
+
+
+def read_scenario_file(path: str) -> dict:
+    """The TOML table of the scenario file ``path``, unvalidated: what ``tomllib`` reads
+    (:func:`.grain_tables.loads`). A ScenarioError whose one problem's key is the path (the
+    line, for a syntax error) if it is not a regular file (a FIFO, a device: refused before it
+    is read, :func:`softgrain.io.open_input`), cannot be read, is not UTF-8, not TOML, or is
+    larger than the bounds above."""
+    from ..io import NotARegularFile, open_input
+
     try:
-        with open(path, "rb") as f:
-            data = f.read(MAX_SCENARIO_BYTES + 1)
-        if len(data) > MAX_SCENARIO_BYTES:
-            raise ScenarioError([(path, path, f"larger than {MAX_SCENARIO_BYTES >> 20} MiB: not a scenario file "
-                                  "(a device or a pipe?); list many grains in a [packing] file")], path)  # fmt: skip
+        with open_input(path, "a scenario file (TOML)") as f:
+            size = os.fstat(f.fileno()).st_size
+            if size > MAX_WRITTEN_SCENARIO_BYTES:
+                raise ScenarioError([_too_large(path, size)], path)
+            data = f.read(MAX_WRITTEN_SCENARIO_BYTES + 1)
+        if len(data) > MAX_WRITTEN_SCENARIO_BYTES:  # it grew while it was read
+            raise ScenarioError([_too_large(path, len(data))], path)
         text = data.decode("utf-8-sig")  # -sig: a byte-order mark, as some editors write, is not TOML
     except FileNotFoundError:
         raise ScenarioError([(path, path, "file not found")], path) from None
+    except NotARegularFile as e:
+        raise ScenarioError([(path, path, e.strerror)], path) from None
     except UnicodeDecodeError as e:
         raise ScenarioError([(path, path, f"not UTF-8 text ({e.reason} at byte {e.start})")], path) from None
     except (OSError, ValueError) as e:  # ValueError: a NUL in the path
         raise ScenarioError([(path, path, f"cannot read the file: {getattr(e, 'strerror', None) or e}")], path) from None
+    if len(data) > MAX_SCENARIO_BYTES:
+        written = read_written(text)
+        if written is None or written[1] > MAX_SCENARIO_BYTES:
+            raise ScenarioError([_too_large(path, len(data))], path)
+        return written[0]
     try:
-        return tomllib.loads(text), path
+        return loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError([_syntax_problem(path, text, e)], path) from None
+
+
+def _too_large(path: str, size: int) -> Problem:
+    return (path, path, f"{_mib(size)}: a scenario file larger than {_mib(MAX_SCENARIO_BYTES)} is read only as "
+            f"softgrain writes one (a run's scenario.toml, its [[grain]] tables as written), at most "
+            f"{_mib(MAX_WRITTEN_SCENARIO_BYTES)}; list many grains in a [packing] file")  # fmt: skip
+
+
+def _mib(size: int) -> str:
+    return f"{size / (1 << 20):.3g} MiB"
 
 
 def _syntax_problem(path: str, text: str, error: tomllib.TOMLDecodeError) -> Problem:

@@ -15,14 +15,15 @@ from typing import Sequence
 
 import numpy as np
 
+from ..io import NotARegularFile, open_input
 from .messages import MISSING, Problem, _known_text, _Lister, _pattern
 from .schema import GrainConfig, PackingConfig
 
 #: Columns of a packing file (``material`` is optional).
 PACKING_COLUMNS = ("x", "y", "diameter", "material")
 #: The largest packing file read (characters): a row of three full-precision numbers takes about
-#: 64, so this holds some 4 million rows, four times `softgrain pack`'s largest packing; a bound
-#: on what a path to a device or a pipe can make the reader take in.
+#: 64, so this holds some 4 million rows, four times `softgrain pack`'s largest packing (a path
+#: to a device or a pipe is refused before it is opened: softgrain.io.open_input).
 MAX_PACKING_CHARS = 256 << 20
 #: Characters of a packing file split into rows at a time (about 16 000 rows): bounds the memory
 #: the cells' strings take while their columns become arrays.
@@ -167,14 +168,16 @@ def _read_packing(path: str, packing: PackingConfig, materials: list[str] | None
     counted (:class:`_Unlisted`)."""
     key, given = "packing.file", packing.file
     try:
-        with open(path, encoding="utf-8-sig", newline="") as f:
+        with open_input(path, "a packing file (CSV)", encoding="utf-8-sig", newline="") as f:
             text = f.read(MAX_PACKING_CHARS + 1)
         if len(text) > MAX_PACKING_CHARS:
             return None, [(key, given, f"packing file {path} is larger than {MAX_PACKING_CHARS >> 20} Mi characters "
-                           f"(some {MAX_PACKING_CHARS // 64:.0e} rows): not a packing file (a device or a pipe?)")]  # fmt: skip
+                           f"(some {MAX_PACKING_CHARS // 64:.0e} rows), the most that is read")]  # fmt: skip
     except FileNotFoundError:
         relative = "" if os.path.isabs(given) else " (a relative path is read from the scenario file's directory)"
         return None, [(key, given, f"packing file {path} not found{relative}")]
+    except NotARegularFile as e:
+        return None, [(key, given, f"packing file {path} is {e.strerror}")]
     except UnicodeDecodeError as e:
         return None, [(key, given, f"packing file {path} is not UTF-8 text ({e.reason} at byte {e.start})")]
     except (OSError, ValueError) as e:  # a directory, no permission, a NUL in the name
