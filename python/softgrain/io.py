@@ -314,6 +314,14 @@ def _read_csv_lines(path: Path) -> tuple[list[str], list[str]]:
     return header, rows
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def read_series(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a series CSV: one array per column, in file order.
 
@@ -332,8 +340,10 @@ def read_series(path: str | os.PathLike) -> dict[str, np.ndarray]:
         else:
             try:
                 out[name] = np.array([float(v) for v in values], dtype=np.float64)
-            except ValueError as e:
-                raise OutputError(f"time series {path}, column {name!r}: {e}") from e
+            except ValueError:
+                k, bad = next((k, v) for k, v in enumerate(values, start=2) if not _is_number(v))
+                raise OutputError(f"time series {path}, line {k}, column {name!r}: {bad!r} is not a number, as every "
+                                  "value of a series is (was the file edited?)") from None  # fmt: skip
     return out
 
 

@@ -156,6 +156,19 @@ def test_a_torn_or_binary_series_is_refused(tmp_path):
         sio.read_series(tmp_path / "binary.csv")
 
 
+@pytest.mark.parametrize("row", ["2,x1.25", "step,x"], ids=["a letter", "the header again"])
+def test_a_series_with_a_cell_that_is_not_a_number_names_its_line(tmp_path, row):
+    """Issue 14 (the hostile reading): a cell that is not a number gave "column 'x': could not convert
+    string to float: 'x1.25'", without its line or what a series holds."""
+    (tmp_path / "edited.csv").write_text(f"step,x\n1,2.5\n{row}\n3,1.0\n")
+    bad = row.split(",")[0 if row.startswith("step") else 1]
+    column = "step" if row.startswith("step") else "x"
+    with pytest.raises(OutputError) as info:
+        sio.read_series(tmp_path / "edited.csv")
+    assert str(info.value) == (f"time series {tmp_path / 'edited.csv'}, line 3, column {column!r}: {bad!r} is not a "
+                               f"number, as every value of a series is (was the file edited?)")  # fmt: skip
+
+
 def test_table_csv_round_trip(tmp_path):
     import csv
 
