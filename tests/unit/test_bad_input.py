@@ -274,6 +274,18 @@ SCENARIO_CASES: dict[str, Case] = {
         _moving_box({"phi": 0.9}, bottom=(0, -0.5), top=(0, -0.1)), ("stop.phi = 0.9",),
         ("stop.phi = 0.9: is never reached: the box gets no smaller (its width changes at +0 m/s, its height at "
          "+0.4 m/s): a wall that moves in is outpaced by the wall opposite",)),
+    # Issue 14: a stop reached only after more than MAX_STEPS steps passed validation, and the run
+    # never ended (its progress grows at every step: not a stall).
+    "watched wall moving in at 1e-300 m/s": Case(
+        _set("wall.1.velocity", [0, -1e-300]), ("stop.wall_displacement = 0.002",),
+        ("stop.wall_displacement = 0.002: is reached after 2e+297 s (wall 'top' moving in at 1e-300 m/s), more than "
+         "1e+12 steps of at most time.dt_max = 1e-06 s, and no other stop comes sooner: the run would never end",)),
+    "end time beyond every step count": Case(
+        _set("time.end", 1e300), ("stop.wall_displacement = 0.002", "time.end = 1e+300"),
+        ("time.end = 1e+300: is reached after 1e+300 s (the run's end time)",), sets=("wall.1.velocity=[0, -1e-300]",)),
+    "vertical strain of a box that gets lower at 1e-20 m/s": Case(
+        _moving_box({"vertical_strain": -0.1}, bottom=(0, 0), top=(0, -1e-20)), ("stop.vertical_strain = -0.1",),
+        ("is reached after 1.9e+17 s (the box's height of 0.02 m falling at 1e-20 m/s)",)),
     "packing fraction without a box": Case(
         _set("stop", {"phi": 0.9}), ("stop.phi = 0.9",),
         ("needs four [[wall]]s with normals [1, 0], [-1, 0], [0, 1], [0, -1] (one each) bounding the box",)),
@@ -451,6 +463,14 @@ SCENARIO_CASES: dict[str, Case] = {
         sets=("solver.newton_max_iterations=100000000000000000000000000000",),
         problems=("solver.newton_max_iterations = 100000000000000000000000000000",),
         says=("in [1, 10000]",)),
+    # Issue 14 (the hostile reading): an integer of more than Python's 4300 digits was a ValueError
+    # traceback from tomllib, exit 1.
+    "integer of 5000 digits by --set": Case(
+        sets=(f"solver.threads={'9' * 5000}",), problems=("solver.threads = '999999999999...(5000 digits)'",),
+        says=("an integer of 5000 digits, more than the 4300 that are read; every integer key has a bound",)),
+    "integer of 5000 digits in the file": Case(
+        text=lambda t: f"x = {'9' * 5000}\n{t}", problems=("{scenario}:1 = '999999999999...(5000 digits)'",),
+        says=("an integer of 5000 digits, more than the 4300 that are read",)),
     "huge contact_max_iterations": Case(
         sets=("solver.contact_max_iterations=18446744073709551616",),
         problems=("solver.contact_max_iterations = 18446744073709551616",),
@@ -651,6 +671,8 @@ CLI_CASES = (
     "unknown table by --set",
     "misspelt array of tables",
     "huge newton_max_iterations",
+    "integer of 5000 digits by --set",
+    "integer of 5000 digits in the file",
     "time step whose square overflows",
     "absurd thread count",
     "watched wall moving away",
@@ -993,10 +1015,11 @@ def _run_until(case: Case, tmp_path: Path, steps: int) -> Simulation:
 
 
 def test_a_slow_run_is_not_stopped_for_making_no_progress(tmp_path):
-    """The control: a wall at 1 nm/s, 2 mm of travel to go (63 years of simulated time): its
-    fraction done grows at every step, however little, so the run goes on."""
-    sim = _run_until(Case(_set("wall.1.velocity", [0, -1e-9])), tmp_path, 40)
-    assert sim.progress_watch.step == 40 and 0 < sim.progress() < 1e-10
+    """The control: a wall at 1 µm/s, 2 mm of travel to go (2000 s of simulated time, 2e9 steps
+    of 1 µs: one at 1 nm/s, 2e12 steps, is refused by validation as never ending): its fraction
+    done grows at every step, however little, so the run goes on."""
+    sim = _run_until(Case(_set("wall.1.velocity", [0, -1e-6])), tmp_path, 40)
+    assert sim.progress_watch.step == 40 and 0 < sim.progress() < 1e-7
 
 
 def test_a_run_with_an_end_time_is_not_stopped(tmp_path, unseen_by_validation):

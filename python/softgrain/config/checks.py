@@ -16,7 +16,7 @@ from ..measures import find_box
 from .messages import MAX_LISTED, MISSING, Problem, _expect, _fields, _known_text, _Lister, _pattern
 from .packing import _PackedRows
 from .schema import (
-    MAX_GRID_CELLS, MEMORY_BASE, MEMORY_PER_POINT, MIN_CELLS_PER_DIAMETER, TOUCH_TOL, DiscretisationConfig,
+    MAX_GRID_CELLS, MAX_STEPS, MEMORY_BASE, MEMORY_PER_POINT, MIN_CELLS_PER_DIAMETER, TOUCH_TOL, DiscretisationConfig,
     FrictionConfig, GrainConfig, MaterialConfig, SolverConfig, StopConfig, TimeConfig, WallConfig, _TopLevel,
 )  # fmt: skip
 
@@ -40,6 +40,7 @@ def _cross_checks(
             + _check_stop_wall(tables["stop"], _raw_names(raw, "wall"))
             + _check_stop_box(tables["stop"], walls)
             + _check_stop_reachable(tables["stop"], walls)
+            + _check_stop_in_reach(tables["time"], tables["stop"], walls)
             + _check_lambda(arrays["material"])
             + _check_grain_materials(arrays["grain"], material_names)
             + _check_friction_pairs(arrays["friction"], material_names)
@@ -197,6 +198,44 @@ def _check_stop_reachable(stop: StopConfig | None, walls: list[WallConfig]) -> l
         problems.append(("stop.phi", stop.phi, f"is never reached: the box gets no smaller ({rates}): a wall that "
                          "moves in is outpaced by the wall opposite"))  # fmt: skip
     return problems
+
+
+def _check_stop_in_reach(time: TimeConfig | None, stop: StopConfig | None, walls: list[WallConfig]) -> list[Problem]:
+    """Stop conditions that the walls' prescribed motion brings about only after more than
+    MAX_STEPS steps of the largest Δt (``time.dt_max``, else ``time.dt``): a watched wall moving
+    in at 1e-300 m/s, ``time.end = 1e300``. Such a run is merely slow for :class:`ProgressWatch`
+    (its fraction grows at every step) and would never end. Refused when every condition it has is
+    that far: one within reach ends it. ``stop.phi`` is not judged (the grains' volume may shrink),
+    nor are conditions that are never reached (:func:`_check_stop_reachable`)."""
+    if time is None or (stop is not None and stop.phi is not None):
+        return []
+    dt = time.dt_max if time.dt_max is not None else time.dt
+    far = []  # (key, value, the simulated time it needs at least (s), why)
+    if time.end is not None:
+        far.append(("time.end", time.end, time.end, "the run's end time"))
+    if stop is not None and stop.wall_displacement is not None:
+        watched = [w for w in walls if w.name == stop.wall]
+        speed = float(np.dot(watched[0].velocity, watched[0].normal)) if watched else 0.0
+        if not speed > 0:
+            return []
+        far.append(("stop.wall_displacement", stop.wall_displacement, stop.wall_displacement / speed,
+                    f"wall {stop.wall!r} moving in at {speed:.3g} m/s"))  # fmt: skip
+    if stop is not None and stop.vertical_strain is not None:
+        box = find_box([w.normal for w in walls])
+        if box is None:
+            return []
+        top, bottom = walls[box.top], walls[box.bottom]
+        height, rate = top.point[1] - bottom.point[1], top.velocity[1] - bottom.velocity[1]
+        if not (height > 0 and rate < 0):
+            return []
+        far.append(("stop.vertical_strain", stop.vertical_strain, -height * math.expm1(stop.vertical_strain) / -rate,
+                    f"the box's height of {height:.3g} m falling at {-rate:.3g} m/s"))  # fmt: skip
+    if not far or any(seconds / dt <= MAX_STEPS for _, _, seconds, _ in far):
+        return []
+    return [(key, value, f"is reached after {seconds:.3g} s ({why}), more than {MAX_STEPS:.0e} steps of at most "
+             f"time.dt_max = {dt:g} s, and no other stop comes sooner: the run would never end; choose a stop that "
+             f"comes sooner, or move the walls faster")  # fmt: skip
+            for key, value, seconds, why in far]
 
 
 def _check_names(items: list, array: str) -> list[Problem]:

@@ -12,7 +12,7 @@ from typing import Sequence
 from ..errors import ScenarioError
 from .checks import _cross_checks, _material_names
 from .grain_tables import loads, paused_gc, read_written
-from .messages import Problem, _capped, _check, _known_text
+from .messages import Problem, _capped, _check, _known_text, _too_many_digits
 from .overrides import _apply_override, _copy_tree, _override_list
 from .packing import _PackedRows, _read_packing
 from .scenario import Grains, Scenario, _Labels
@@ -96,6 +96,9 @@ def read_scenario_file(path: str) -> dict:
         return loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError([_syntax_problem(path, text, e)], path) from None
+    except ValueError:  # tomllib: an integer of more digits than Python converts
+        line, shown, allowed = _too_many_digits(text) or (0, path, "not a TOML value that can be read")
+        raise ScenarioError([(f"{path}:{line}" if line else path, shown, allowed)], path) from None
 
 
 def _too_large(path: str, size: int) -> Problem:

@@ -233,3 +233,20 @@ def _capped(problems: list) -> list[Problem]:
 def _pattern(key: str) -> str:
     """``grain[3].center`` -> ``grain[].center``; ``pack.csv:7.x`` -> ``pack.csv:[].x``."""
     return re.sub(r":\d+(?=$|\.)", ":[]", re.sub(r"\[\d+\]", "[]", key))
+
+
+def _too_many_digits(text: str) -> tuple[int, str, str] | None:
+    """The first decimal integer of ``text`` with more digits than Python converts to an int
+    (``sys.get_int_max_str_digits()``, 4300: tomllib raises a ValueError on it): its line, the
+    integer shortened for a message, and what is allowed; None if there is none."""
+    import re
+    import sys
+
+    limit = sys.get_int_max_str_digits()
+    m = re.search(rf"[0-9][0-9_]{{{limit},}}", text) if limit else None
+    if m is None:
+        return None
+    digits = m.group().replace("_", "")
+    shown = f"{digits[:12]}...({len(digits)} digits)"
+    return text.count("\n", 0, m.start()) + 1, shown, (f"an integer of {len(digits)} digits, more than the {limit} that are read; every integer key has "
+                   f"a bound far below (docs/scenario.md)")  # fmt: skip

@@ -7,7 +7,7 @@ import tomllib
 from typing import Any
 
 from ..errors import ScenarioError
-from .messages import Problem, _fields, _known_text
+from .messages import Problem, _fields, _known_text, _too_many_digits
 from .schema import _INPUT_TABLES, _TABLES, _TopLevel
 
 def _override_list(overrides: object, where: str | None) -> list:
@@ -44,7 +44,11 @@ def parse_override(text: str) -> tuple[list[str], object]:
     path = [part.strip() for part in key.split(".")]
     if not all(path):
         raise ScenarioError([(key.strip() or text, text, "expected a dotted key such as material.rubber.lambda")])
-    return path, _parse_value(value_text.strip())
+    try:
+        return path, _parse_value(value_text.strip())
+    except ValueError:  # tomllib: an integer of more digits than Python converts
+        _, shown, allowed = _too_many_digits(value_text) or (0, value_text.strip(), "not a value that can be read")
+        raise ScenarioError([(".".join(path), shown, allowed)]) from None
 
 
 def _parse_value(text: str) -> object:
