@@ -187,7 +187,7 @@ def _prepare_restart_dir(out: Path, ck) -> str | None:
     of the same run (its ``scenario.toml`` is the checkpoint's scenario), or one holding
     nothing but checkpoints (then the outputs start afresh at the checkpoint's step).
     Returns the line to print about outputs the run wrote that are gone, if any."""
-    from .io import LOCK, atomic_write_text, remove_temporaries, special_kind
+    from .io import LOCK, atomic_write_text, check_own_names, remove_temporaries, special_kind
 
     if out.exists() and not out.is_dir():
         raise OutputError(f"output path {out} exists and is not a directory; choose another path")
@@ -206,6 +206,7 @@ def _prepare_restart_dir(out: Path, ck) -> str | None:
         if kind is not None:
             raise OutputError(f"{out / name} is {kind}, not a regular file; expected the {name} of the run of "
                               f"{ck.path}; put that back, or continue in an empty directory (-o)")  # fmt: skip
+    check_own_names(out)
     if not theirs.is_file() and own:
         raise OutputError(
             f"{theirs} is missing from the directory of the run of {ck.path}: without it the outputs there "

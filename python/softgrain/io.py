@@ -598,6 +598,7 @@ def prepare_output_dir(path: str | os.PathLike, overwrite: bool) -> Path:
                 f"output directory {p} already exists and is not empty; "
                 "pass --overwrite to replace softgrain's outputs in it, or choose another path"
             )
+        check_own_names(p)  # before anything is removed
         try:
             _remove_own_outputs(p)
         except OSError as e:
@@ -613,6 +614,26 @@ def prepare_output_dir(path: str | os.PathLike, overwrite: bool) -> Path:
                 p.rmdir()
         raise OutputError(f"cannot create or write output directory {p}: {e.strerror or e}") from e
     return p
+
+
+def check_own_names(p: Path) -> None:
+    """OutputError if the run directory ``p`` holds, under a name softgrain writes, something it
+    cannot write there without removing what is not its own: ``frames`` or ``contacts`` that is
+    not a directory, or a ``series.csv``... (:data:`OWN_OUTPUTS`) that is a directory, a FIFO or a
+    device. Making ``frames/`` there was a FileExistsError traceback after the first files were
+    written."""
+    for name in OWN_DIRS:
+        d = p / name
+        if os.path.lexists(d) and not d.is_dir():
+            what = special_kind(d) or ("a symbolic link to nothing" if d.is_symlink() else "a file")
+            raise OutputError(f"output directory {p} holds {d}, which is {what}, not a directory: softgrain writes "
+                              f"its {name}/ there; move it away, or choose another directory")  # fmt: skip
+    for pattern in OWN_OUTPUTS:
+        for f in p.glob(pattern):
+            if not (f.is_file() or f.is_symlink()):
+                what = special_kind(f) or "a directory"
+                raise OutputError(f"output directory {p} holds {f}, which is {what}, not a regular file: softgrain "
+                                  f"writes its own {f.name} there; move it away, or choose another directory")  # fmt: skip
 
 
 def _remove_own_outputs(p: Path) -> None:

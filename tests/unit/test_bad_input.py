@@ -1299,6 +1299,50 @@ OUTPUT_CASES |= {
         _reading_a_fifo("plot", "series.csv"), None, OutputError,
         ("{tmp}/run/series.csv " + _NOT_REGULAR + "the series.csv a run wrote",)),
 }  # fmt: skip
+
+
+# Issue 14 (the hostile reading): a file named frames or contacts in an output directory reused with
+# --overwrite (or continued by --restart) was a FileExistsError traceback, exit 1, after
+# scenario.toml and series.csv were written; one of softgrain's own names held by a directory or a
+# FIFO was replaced or a traceback. Refused before anything is removed or written.
+def _holding_own_name(name: str, make: Callable[[Path], None]) -> Callable[[Path, Path], list[str]]:
+    def setup(tmp: Path, _good: Path) -> list[str]:
+        (tmp / "out").mkdir()
+        make(tmp / "out" / name)
+        return _scenario_args(tmp / "out", "--overwrite")
+
+    return setup
+
+
+def _restart_with_frames_a_file(tmp: Path, good: Path) -> list[str]:
+    run = tmp / "run"
+    run.mkdir()
+    (run / "checkpoint.h5").write_bytes(good.read_bytes())
+    (run / "scenario.toml").write_text(ckpt.read_checkpoint(good).scenario_toml, encoding="utf-8")
+    (run / "frames").write_text("mine")
+    return ["run", "--restart", str(run / "checkpoint.h5"), "-q"]
+
+
+def _a_dir_with_a_file(path: Path) -> None:
+    path.mkdir()
+    (path / "mine.txt").write_text("mine")
+
+
+OUTPUT_CASES |= {
+    "output directory whose frames is a file": FileCase(
+        _holding_own_name("frames", lambda p: p.write_text("mine")), None, OutputError,
+        ("output directory {tmp}/out holds {tmp}/out/frames, which is a file, not a directory: softgrain writes its "
+         "frames/ there; move it away",)),
+    "output directory whose contacts is a FIFO": FileCase(
+        _holding_own_name("contacts", _fifo), None, OutputError,
+        ("holds {tmp}/out/contacts, which is a named pipe (FIFO), not a directory",)),
+    "output directory whose series.csv is a directory": FileCase(
+        _holding_own_name("series.csv", _a_dir_with_a_file), None, OutputError,
+        ("holds {tmp}/out/series.csv, which is a directory, not a regular file: softgrain writes its own series.csv",)),
+}  # fmt: skip
+CHECKPOINT_CASES["restart whose frames is a file"] = FileCase(
+    _restart_with_frames_a_file, None, OutputError,
+    ("output directory {tmp}/run holds {tmp}/run/frames, which is a file, not a directory",))
 FILE_CASES = {**OUTPUT_CASES, **CHECKPOINT_CASES}
 
 
