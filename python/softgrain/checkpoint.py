@@ -330,7 +330,7 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
     toml = _require(tree, path, "scenario", str)
     try:
         scenario = load_scenario(grain_tables.loads(toml))  # 10^6 grains: 5 s, through tomllib 50 s
-    except tomllib.TOMLDecodeError as e:
+    except (tomllib.TOMLDecodeError, ValueError) as e:  # ValueError: an integer of more than 4300 digits
         raise CheckpointError(f"checkpoint {path}: its scenario is not valid TOML: {e}") from None
     except ScenarioError as e:
         raise CheckpointError(f"checkpoint {path}: its scenario is not valid: {e.one_line()}") from None

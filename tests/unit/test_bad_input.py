@@ -1201,6 +1201,9 @@ CHECKPOINT_CASES: dict[str, FileCase] = {
     "checkpoint with an invalid scenario": FileCase(  # test_checkpoint.py::test_an_invalid_scenario
         _checkpoint_from(_rewritten(_scenario_key("material.0.mu", -1.0))), _restored("run"), CheckpointError,
         (_CK + "its scenario is not valid", "material[0].mu")),
+    "checkpoint whose scenario holds an integer of 5000 digits": FileCase(  # was a ValueError traceback
+        _checkpoint_from(_rewritten(lambda t: t.update(scenario=f"x = {'9' * 5000}\n{t['scenario']}"))),
+        _restored("run"), CheckpointError, (_CK + "its scenario is not valid TOML: Exceeds the limit (4300 digits)",)),
     "checkpoint not matching its model": FileCase(  # test_checkpoint.py::test_a_scenario_that_builds_another_model
         _checkpoint_from(_rewritten(_scenario_key("discretisation.cell_size", 1e-3))), _restored("run"),
         CheckpointError,
