@@ -170,3 +170,19 @@ def test_read_points_frame_roundtrip(tmp_path):
     assert len(data["J"]) == len(x)
     with pytest.raises(OutputError):
         plot.read_points_frame(tmp_path / "missing.vtu")
+
+
+def test_a_figure_path_held_by_a_directory_is_one_line_exit_2(tmp_path, capsys):
+    """Issue 14 (the hostile reading): a directory named fig7_force_displacement.png in the run
+    directory was an IsADirectoryError traceback, exit 1. Now one line naming the figure; the
+    directory and what it holds stay."""
+    from softgrain.cli import main
+
+    a = _make_run(tmp_path / "run", "neo_hookean", 3e6)
+    (a / plot.FIG7).mkdir()
+    (a / plot.FIG7 / "mine.txt").write_text("mine")
+    assert main(["plot", str(a)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"softgrain: cannot write figure {a / plot.FIG7}: Is a directory\n", err
+    assert (a / plot.FIG7 / "mine.txt").read_text() == "mine"
+    assert not list(a.glob(".*sgtmp*"))

@@ -18,10 +18,15 @@ log = logging.getLogger("softgrain.plot")
 
 
 def save(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` as the PNG ``path``, atomically; OutputError naming it if it cannot be (a
+    directory of that name: was an IsADirectoryError traceback)."""
     buf = io.BytesIO()
     FigureCanvasAgg(fig)
     fig.savefig(buf, format="png", dpi=150)
-    atomic_write_bytes(path, buf.getvalue())
+    try:
+        atomic_write_bytes(path, buf.getvalue())
+    except OSError as e:
+        raise OutputError(f"cannot write figure {path}: {e.strerror or e}") from None
     return path
 
 
