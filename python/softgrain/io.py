@@ -241,6 +241,11 @@ class SeriesWriter:
         i = self.columns.index(column)
         self._lines = [line for line in self._lines if not drop(float(line.split(",")[i]))]
 
+    def values(self, column: str) -> list[float]:
+        """The ``column`` of every row, in order."""
+        i = self.columns.index(column)
+        return [float(line.split(",")[i]) for line in self._lines]
+
     def last_value(self, column: str) -> float | None:
         """The ``column`` of the last row (None if there is no row)."""
         if not self._lines:

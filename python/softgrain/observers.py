@@ -86,6 +86,15 @@ class SeriesFile:
                 f"{path} ends at step {int(last)}, but the checkpoint is at step {k} (its last row "
                 f"is at step {expected}): the series does not belong to this checkpoint"
             )
+        steps, schedule = self.writer.values("step"), range(0, expected + 1, every)
+        if steps != list(schedule):
+            at = next(n for n, (s, t) in enumerate(zip([*steps, None], [*schedule, None])) if s != t)
+            raise OutputError(
+                f"{path} holds {len(steps)} rows up to step {expected}, where the run wrote {len(schedule)} (one "
+                f"every {every} steps from 0): rows were removed or added (row {at + 1} is not at step "
+                f"{at * every}); put back the series the run wrote, or continue in an empty directory (-o), "
+                f"where every output starts afresh at step {k}"
+            )
         self.writer.flush()
 
     def __call__(self, sim, row: dict) -> None:

@@ -202,6 +202,30 @@ def test_a_torn_series_is_refused_on_restart(tmp_path, capsys):
     assert series.read_bytes() == before
 
 
+@pytest.mark.parametrize("edit", ["a row removed", "a row repeated"])
+def test_a_series_whose_rows_were_removed_or_added_is_refused_on_restart(tmp_path, capsys, edit):
+    """Issue 14 (the hostile reading): a series.csv with a row removed from its middle (or one
+    repeated) was continued with exit 0, the gap kept. The restart refuses it, naming the first row
+    off the schedule and the way out, and leaves the file as it was."""
+    sim, out = start(tmp_path / "out")
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=20) == 0
+    capsys.readouterr()
+    series = out / "series.csv"
+    lines = series.read_text().splitlines(keepends=True)
+    assert len(lines) == 4  # the header and the rows at steps 0, 10, 20
+    lines[2:3] = [] if edit == "a row removed" else [lines[2], lines[2]]
+    series.write_text("".join(lines))
+    before = files(out)
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 2
+    err = capsys.readouterr().err
+    rows = 2 if edit == "a row removed" else 4
+    wrong = "row 2 is not at step 10" if edit == "a row removed" else "row 3 is not at step 20"
+    assert err == (f"softgrain: {series} holds {rows} rows up to step 20, where the run wrote 3 (one every 10 steps "
+                   f"from 0): rows were removed or added ({wrong}); put back the series the run wrote, or continue "
+                   f"in an empty directory (-o), where every output starts afresh at step 20\n"), err
+    assert files(out) == before
+
+
 @pytest.mark.parametrize("deleted, count", [("series.csv", "3 rows"), ("points.pvd", "1 frame")])
 def test_a_restart_whose_series_or_collection_was_deleted_is_refused(tmp_path, capsys, deleted, count):
     """Issue 14: after series.csv or points.pvd was deleted, a restart continued with exit 0 and
