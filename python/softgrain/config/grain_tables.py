@@ -1,7 +1,7 @@
 """Reading a scenario's TOML text: :func:`loads` is ``tomllib.loads``, but reads the ``[[grain]]``
 tables a tenth of the time when they are exactly as :meth:`Grains.toml_tables` writes them (a
-run's ``scenario.toml``, a checkpoint's scenario): 10^6 grains, 163 MiB, take some 50 s through
-tomllib. Anything else (a table written by hand, another spacing, a comment, an integer where
+run's ``scenario.toml``, a checkpoint's scenario): 10^6 grains, 163 MiB, take 54-58 s through
+tomllib, 4.7 s here. Anything else (a table written by hand, another spacing, a comment, an integer where
 the writer writes a float) is read by tomllib, whole: the result is always what tomllib gives.
 
 The strict reader takes the first line ``[[grain]]`` and the grain tables that follow it, each
