@@ -267,6 +267,7 @@ def _check_continued_outputs(out: Path, ck) -> str | None:
     some of it: the continued file would start in the middle of the run. Contact files deleted
     from ``contacts/`` are, like frames deleted from ``frames/``, no index's entries: the network
     continues without them, and the line returned says how many are gone."""
+    from .io import PvdSeries
     from .observers import ContactNetwork, ParaviewFrames, SeriesFile, contact_files
 
     written = (("series.csv", SeriesFile.checkpoint_name, "rows", "row"),
@@ -280,6 +281,8 @@ def _check_continued_outputs(out: Path, ck) -> str | None:
                 f"{ck.step}: continued, it would start in the middle of the run; put it back, or continue in an "
                 f"empty directory (-o), where every output starts afresh at step {ck.step}"
             )
+    if (out / "points.pvd").is_file():
+        PvdSeries.open_existing(out / "points.pvd")  # refused here, not after series.csv was rewritten
     wrote = int(ck.observers.get(ContactNetwork.checkpoint_name, {}).get("files", 0))
     missing = wrote - len(contact_files(out / "contacts", ck.step))
     if missing <= 0:

@@ -226,6 +226,21 @@ def test_a_series_whose_rows_were_removed_or_added_is_refused_on_restart(tmp_pat
     assert files(out) == before
 
 
+def test_a_garbled_collection_is_refused_on_restart_before_anything_is_written(tmp_path, capsys):
+    """Issue 14 (the hostile reading): a restart whose points.pvd was not XML any more was refused,
+    but only after it had rewritten series.csv without the rows it replays. The collection is read
+    with the other checks, before anything is written."""
+    sim, out = start(tmp_path / "out")
+    assert run_in_directory(sim, out, quiet=True, stop_after_steps=25) == 0
+    capsys.readouterr()
+    (out / "points.pvd").write_text("<VTKFile><Collection><DataSet")
+    before = files(out)
+    assert main(["run", "--restart", str(out / "checkpoint.h5"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"softgrain: cannot read ParaView collection {out / 'points.pvd'}: unclosed token"), err
+    assert files(out) == before
+
+
 @pytest.mark.parametrize("deleted, count", [("series.csv", "3 rows"), ("points.pvd", "1 frame")])
 def test_a_restart_whose_series_or_collection_was_deleted_is_refused(tmp_path, capsys, deleted, count):
     """Issue 14: after series.csv or points.pvd was deleted, a restart continued with exit 0 and
