@@ -420,7 +420,11 @@ class PvdSeries:
         except (OSError, ET.ParseError) as e:
             raise OutputError(f"cannot read ParaView collection {self.path}: {e}") from e
         for ds in root.iter("DataSet"):
-            self.entries.append((float(ds.get("timestep", "nan")), ds.get("file", "")))
+            try:
+                self.entries.append((float(ds.get("timestep", "nan")), ds.get("file", "")))
+            except ValueError:
+                raise OutputError(f"cannot read ParaView collection {self.path}: the DataSet of {ds.get('file')!r} "
+                                  f"has timestep={ds.get('timestep')!r}, not a number (was the file edited?)") from None
         return self
 
     def add(self, time: float, vtu_path: str | os.PathLike) -> None:

@@ -399,3 +399,15 @@ def test_prepare_output_dir_unwritable_reports_os_reason(tmp_path, monkeypatch):
     monkeypatch.setattr(sio.tempfile, "TemporaryFile", denied)
     with pytest.raises(OutputError, match=r"cannot create or write output directory .*out: Permission denied"):
         sio.prepare_output_dir(tmp_path / "out", overwrite=False)
+
+
+def test_a_collection_entry_whose_timestep_is_not_a_number_is_an_output_error(tmp_path):
+    """Issue 14 (the hostile reading): a points.pvd edited to hold timestep="abc" was a ValueError
+    traceback on restart."""
+    pvd = sio.PvdSeries(tmp_path / "points.pvd")
+    pvd.add(0.0, tmp_path / "frames" / "points_00000000.vtu")
+    pvd.write()
+    text = (tmp_path / "points.pvd").read_text()
+    (tmp_path / "points.pvd").write_text(text.replace('timestep="0.0"', 'timestep="abc"'))
+    with pytest.raises(OutputError, match="the DataSet of 'frames/points_00000000.vtu' has timestep='abc', not a num"):
+        sio.PvdSeries.open_existing(tmp_path / "points.pvd")
