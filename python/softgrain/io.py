@@ -1,4 +1,5 @@
-"""Output files: atomic writes, the CSV time series, ParaView frames, the output dir.
+"""Files: atomic writes, the CSV time series, ParaView frames, the output dir, and
+:func:`open_input`, which every reader of a file a user names opens it with.
 
 Every file softgrain writes goes through :func:`_atomic_path`: the content is
 written to a temporary file in the target's directory, flushed and fsync'ed,
@@ -15,6 +16,7 @@ import io
 import os
 import re
 import socket
+import stat
 import tempfile
 import time
 import xml.etree.ElementTree as ET
@@ -34,6 +36,74 @@ _INT_RE = re.compile(r"^[+-]?\d+$")
 # mkstemp creates files with mode 0600; give outputs the usual umask-based mode.
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
+
+
+# --------------------------------------------------------------------------- #
+# input files
+# --------------------------------------------------------------------------- #
+_KINDS = ((stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))  # fmt: skip
+
+
+class NotARegularFile(OSError):
+    """An input path that names a pipe, a device or a socket: reading it could block for ever
+    (a FIFO with no writer) or never end (``/dev/zero``). Its ``strerror`` says what it is and
+    what was expected (``a named pipe (FIFO), not a regular file; expected ...``); the readers
+    quote it as they quote any OSError's."""
+
+    def __init__(self, path: str, what: str):
+        super().__init__(what)
+        self.strerror, self.filename = what, path
+
+    def __str__(self) -> str:
+        return f"{self.filename} is {self.strerror}"
+
+
+def _refuse_special(mode: int, path: str, expected: str) -> None:
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(21, os.strerror(21), path)  # as open() says it
+    for test, kind in _KINDS:
+        if test(mode):
+            raise NotARegularFile(path, f"{kind}, not a regular file; expected {expected}")
+    if not stat.S_ISREG(mode):
+        raise NotARegularFile(path, f"not a regular file; expected {expected}")
+
+
+def special_kind(path: str | os.PathLike) -> str | None:
+    """What ``path`` is when it is there but neither a regular file nor a directory (``a named
+    pipe (FIFO)``, ``a character device``...), else None; never opens it."""
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):
+        return None
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+        return None
+    return next((kind for test, kind in _KINDS if test(mode)), "not a regular file")
+
+
+def check_input(path: str | os.PathLike, expected: str) -> None:
+    """Raise :class:`NotARegularFile` (an OSError) if ``path`` is a pipe, a device or a socket,
+    IsADirectoryError for a directory, and what ``os.stat`` raises (FileNotFoundError...),
+    without opening it: for readers that open the file by its name themselves (h5py)."""
+    _refuse_special(os.stat(path).st_mode, os.fspath(path), expected)
+
+
+def open_input(path: str | os.PathLike, expected: str, **text: str | None) -> io.IOBase:
+    """``open(path, "rb")`` (with ``text``'s encoding and newline: ``open(path, "r", ...)``) of a
+    regular file only; ``expected`` says what the file should be, for the message of
+    :class:`NotARegularFile`. Refused by :func:`check_input` before it is opened, and again
+    after, on the file opened without blocking (had the path been swapped for a FIFO
+    between the two, opening it the plain way would wait for a writer)."""
+    check_input(path, expected)
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    try:
+        _refuse_special(os.fstat(fd).st_mode, os.fspath(path), expected)
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "r" if text else "rb", **text)
+    except BaseException:
+        os.close(fd)
+        raise
 
 
 # --------------------------------------------------------------------------- #
@@ -171,6 +241,11 @@ class SeriesWriter:
         i = self.columns.index(column)
         self._lines = [line for line in self._lines if not drop(float(line.split(",")[i]))]
 
+    def values(self, column: str) -> list[float]:
+        """The ``column`` of every row, in order."""
+        i = self.columns.index(column)
+        return [float(line.split(",")[i]) for line in self._lines]
+
     def last_value(self, column: str) -> float | None:
         """The ``column`` of the last row (None if there is no row)."""
         if not self._lines:
@@ -218,7 +293,8 @@ def write_table_csv(path: str | os.PathLike, columns: list[str], rows: list[list
 def _read_csv_lines(path: Path) -> tuple[list[str], list[str]]:
     """Header fields and the raw data lines of a series file; OutputError if unreadable."""
     try:
-        text = path.read_text(encoding="utf-8")
+        with open_input(path, "a softgrain time series (CSV)", encoding="utf-8") as f:
+            text = f.read()
     except OSError as e:
         raise OutputError(f"cannot read time series {path}: {e.strerror or e}") from e
     except UnicodeDecodeError as e:
@@ -243,6 +319,14 @@ def _read_csv_lines(path: Path) -> tuple[list[str], list[str]]:
     return header, rows
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def read_series(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read a series CSV: one array per column, in file order.
 
@@ -261,8 +345,10 @@ def read_series(path: str | os.PathLike) -> dict[str, np.ndarray]:
         else:
             try:
                 out[name] = np.array([float(v) for v in values], dtype=np.float64)
-            except ValueError as e:
-                raise OutputError(f"time series {path}, column {name!r}: {e}") from e
+            except ValueError:
+                k, bad = next((k, v) for k, v in enumerate(values, start=2) if not _is_number(v))
+                raise OutputError(f"time series {path}, line {k}, column {name!r}: {bad!r} is not a number, as every "
+                                  "value of a series is (was the file edited?)") from None  # fmt: skip
     return out
 
 
@@ -334,7 +420,11 @@ class PvdSeries:
         except (OSError, ET.ParseError) as e:
             raise OutputError(f"cannot read ParaView collection {self.path}: {e}") from e
         for ds in root.iter("DataSet"):
-            self.entries.append((float(ds.get("timestep", "nan")), ds.get("file", "")))
+            try:
+                self.entries.append((float(ds.get("timestep", "nan")), ds.get("file", "")))
+            except ValueError:
+                raise OutputError(f"cannot read ParaView collection {self.path}: the DataSet of {ds.get('file')!r} "
+                                  f"has timestep={ds.get('timestep')!r}, not a number (was the file edited?)") from None
         return self
 
     def add(self, time: float, vtu_path: str | os.PathLike) -> None:
@@ -403,7 +493,8 @@ class DirectoryLock:
 def _holder(lock: Path) -> tuple[int, str] | None:
     """(pid, host) written in a lock file, or None if it cannot be read as such."""
     try:
-        pid, host = lock.read_text(encoding="utf-8").split()[:2]
+        with open_input(lock, "a softgrain lock file", encoding="utf-8") as f:
+            pid, host = f.read(4096).split()[:2]
         return int(pid), host
     except (OSError, ValueError, UnicodeDecodeError):
         return None
@@ -516,6 +607,7 @@ def prepare_output_dir(path: str | os.PathLike, overwrite: bool) -> Path:
                 f"output directory {p} already exists and is not empty; "
                 "pass --overwrite to replace softgrain's outputs in it, or choose another path"
             )
+        check_own_names(p)  # before anything is removed
         try:
             _remove_own_outputs(p)
         except OSError as e:
@@ -531,6 +623,26 @@ def prepare_output_dir(path: str | os.PathLike, overwrite: bool) -> Path:
                 p.rmdir()
         raise OutputError(f"cannot create or write output directory {p}: {e.strerror or e}") from e
     return p
+
+
+def check_own_names(p: Path) -> None:
+    """OutputError if the run directory ``p`` holds, under a name softgrain writes, something it
+    cannot write there without removing what is not its own: ``frames`` or ``contacts`` that is
+    not a directory, or a ``series.csv``... (:data:`OWN_OUTPUTS`) that is a directory, a FIFO or a
+    device. Making ``frames/`` there was a FileExistsError traceback after the first files were
+    written."""
+    for name in OWN_DIRS:
+        d = p / name
+        if os.path.lexists(d) and not d.is_dir():
+            what = special_kind(d) or ("a symbolic link to nothing" if d.is_symlink() else "a file")
+            raise OutputError(f"output directory {p} holds {d}, which is {what}, not a directory: softgrain writes "
+                              f"its {name}/ there; move it away, or choose another directory")  # fmt: skip
+    for pattern in OWN_OUTPUTS:
+        for f in p.glob(pattern):
+            if not (f.is_file() or f.is_symlink()):
+                what = special_kind(f) or "a directory"
+                raise OutputError(f"output directory {p} holds {f}, which is {what}, not a regular file: softgrain "
+                                  f"writes its own {f.name} there; move it away, or choose another directory")  # fmt: skip
 
 
 def _remove_own_outputs(p: Path) -> None:

@@ -39,6 +39,8 @@ import os
 import re
 import subprocess
 import sys
+import threading
+import time
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -272,6 +274,18 @@ SCENARIO_CASES: dict[str, Case] = {
         _moving_box({"phi": 0.9}, bottom=(0, -0.5), top=(0, -0.1)), ("stop.phi = 0.9",),
         ("stop.phi = 0.9: is never reached: the box gets no smaller (its width changes at +0 m/s, its height at "
          "+0.4 m/s): a wall that moves in is outpaced by the wall opposite",)),
+    # Issue 14: a stop reached only after more than MAX_STEPS steps passed validation, and the run
+    # never ended (its progress grows at every step: not a stall).
+    "watched wall moving in at 1e-300 m/s": Case(
+        _set("wall.1.velocity", [0, -1e-300]), ("stop.wall_displacement = 0.002",),
+        ("stop.wall_displacement = 0.002: is reached after 2e+297 s (wall 'top' moving in at 1e-300 m/s), more than "
+         "1e+12 steps of at most time.dt_max = 1e-06 s, and no other stop comes sooner: the run would never end",)),
+    "end time beyond every step count": Case(
+        _set("time.end", 1e300), ("stop.wall_displacement = 0.002", "time.end = 1e+300"),
+        ("time.end = 1e+300: is reached after 1e+300 s (the run's end time)",), sets=("wall.1.velocity=[0, -1e-300]",)),
+    "vertical strain of a box that gets lower at 1e-20 m/s": Case(
+        _moving_box({"vertical_strain": -0.1}, bottom=(0, 0), top=(0, -1e-20)), ("stop.vertical_strain = -0.1",),
+        ("is reached after 1.9e+17 s (the box's height of 0.02 m falling at 1e-20 m/s)",)),
     "packing fraction without a box": Case(
         _set("stop", {"phi": 0.9}), ("stop.phi = 0.9",),
         ("needs four [[wall]]s with normals [1, 0], [-1, 0], [0, 1], [0, -1] (one each) bounding the box",)),
@@ -449,6 +463,14 @@ SCENARIO_CASES: dict[str, Case] = {
         sets=("solver.newton_max_iterations=100000000000000000000000000000",),
         problems=("solver.newton_max_iterations = 100000000000000000000000000000",),
         says=("in [1, 10000]",)),
+    # Issue 14 (the hostile reading): an integer of more than Python's 4300 digits was a ValueError
+    # traceback from tomllib, exit 1.
+    "integer of 5000 digits by --set": Case(
+        sets=(f"solver.threads={'9' * 5000}",), problems=("solver.threads = '999999999999...(5000 digits)'",),
+        says=("an integer of 5000 digits, more than the 4300 that are read; every integer key has a bound",)),
+    "integer of 5000 digits in the file": Case(
+        text=lambda t: f"x = {'9' * 5000}\n{t}", problems=("{scenario}:1 = '999999999999...(5000 digits)'",),
+        says=("an integer of 5000 digits, more than the 4300 that are read",)),
     "huge contact_max_iterations": Case(
         sets=("solver.contact_max_iterations=18446744073709551616",),
         problems=("solver.contact_max_iterations = 18446744073709551616",),
@@ -649,6 +671,8 @@ CLI_CASES = (
     "unknown table by --set",
     "misspelt array of tables",
     "huge newton_max_iterations",
+    "integer of 5000 digits by --set",
+    "integer of 5000 digits in the file",
     "time step whose square overflows",
     "absurd thread count",
     "watched wall moving away",
@@ -770,6 +794,34 @@ def test_scenario_case_through_a_softgrain_process(tmp_path):
     assert _tree(tmp_path) == before
 
 
+#: The FIFOs of _fifo that a reader opened.
+_OPENED: list[Path] = []
+
+
+def _fifo(path: Path) -> Path:
+    """A named pipe at ``path`` with no writer: opening it to read waits for one. Against a
+    regression hanging the suite, a thread opens it to write (and closes it at once: the reader
+    sees an empty file) whenever a reader is waiting, for a minute, and notes it in _OPENED."""
+    os.mkfifo(path)
+
+    def unblock() -> None:
+        for _ in range(600):
+            try:
+                os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))
+                _OPENED.append(path)
+            except OSError:  # no reader (ENXIO), or the test's directory is gone
+                pass
+            time.sleep(0.1)
+
+    threading.Thread(target=unblock, daemon=True).start()
+    return path
+
+
+def _assert_no_fifo_opened(root: Path) -> None:
+    time.sleep(0.15)  # the unblocking thread's period
+    assert not [p for p in _OPENED if root in p.parents], "a reader opened the FIFO"
+
+
 def _latin1(where: Path) -> Path:
     (where / "latin1.toml").write_bytes("[time]\ndt = 1e-6 # µs\n".encode("latin-1"))
     return where / "latin1.toml"
@@ -781,12 +833,15 @@ def _latin1(where: Path) -> Path:
         (lambda d: d / "nope.toml", "file not found"),
         (lambda d: d, "cannot read the file: Is a directory"),
         (_latin1, "not UTF-8 text (invalid start byte at byte 19)"),
+        (lambda d: _fifo(d / "fifo.toml"), "a named pipe (FIFO), not a regular file; expected a scenario file (TOML)"),
+        (lambda d: Path("/dev/zero"), "a character device, not a regular file; expected a scenario file (TOML)"),
     ],
-    ids=["missing", "a directory", "not UTF-8"],
+    ids=["missing", "a directory", "not UTF-8", "a FIFO", "a device"],
 )
 def test_unreadable_scenario_file(tmp_path, capsys, make, says):
     """The scenario file itself: one problem whose key is the path; through softgrain run,
-    exit code 2 and nothing written."""
+    exit code 2 and nothing written. Issue 14: a FIFO with no writer waited for ever in open(),
+    and /dev/zero was read to 64 MiB; neither is opened now."""
     (tmp_path / "in").mkdir()
     path = make(tmp_path / "in")
     with pytest.raises(ScenarioError) as info:
@@ -798,24 +853,51 @@ def test_unreadable_scenario_file(tmp_path, capsys, make, says):
     assert len(lines) == 2 and lines[0] == f"softgrain: invalid scenario in {path}:", lines
     assert lines[1].startswith(f"  {path} = ") and says in lines[1], lines
     assert _tree(tmp_path) == before
+    _assert_no_fifo_opened(tmp_path)
 
 
-def test_a_scenario_that_never_ends_is_refused_after_a_bounded_read():
-    """Issue 14: a path to a device was read without a bound. /dev/zero is refused once
-    `MAX_SCENARIO_BYTES` are read, naming the path."""
-    with pytest.raises(ScenarioError, match="larger than 64 MiB: not a scenario file"):
-        load_scenario("/dev/zero")
+def test_a_scenario_file_too_large_is_refused(tmp_path, monkeypatch):
+    """Issue 14: a scenario file was read without a bound. One larger than MAX_WRITTEN_SCENARIO_BYTES
+    (lowered here to 1 KiB) is refused before it is read, naming the path and the bounds
+    (test_grain_tables.py: a run's own scenario.toml between the two bounds)."""
+    monkeypatch.setattr(config.load, "MAX_SCENARIO_BYTES", 1 << 10)
+    monkeypatch.setattr(config.load, "MAX_WRITTEN_SCENARIO_BYTES", 1 << 10)
+    path = tmp_path / "big.toml"
+    path.write_text("# padding\n" * 200)
+    with pytest.raises(ScenarioError, match="0.00191 MiB: a scenario file larger than 0.000977 MiB is read only as "):
+        load_scenario(path)
 
 
-def test_a_packing_file_that_never_ends_is_refused_after_a_bounded_read(monkeypatch):
-    """Issue 14: the packing file was read whole, without a bound. /dev/zero as the packing file
-    is refused once `MAX_PACKING_CHARS` are read (lowered here to 1 Mi, so that the test does
-    not take in 256 MiB), naming the file."""
+def test_a_packing_file_too_large_is_refused_after_a_bounded_read(tmp_path, monkeypatch):
+    """Issue 14: the packing file was read whole, without a bound. One larger than
+    `MAX_PACKING_CHARS` (lowered here to 1 Mi, so that the test does not write 256 MiB) is refused
+    once that much is read, naming the file."""
     monkeypatch.setattr(config.packing, "MAX_PACKING_CHARS", 1 << 20)
+    (tmp_path / "pack.csv").write_text("x,y,diameter\n" + "0.05,0.01,0.02\n" * 80_000)
     raw = base()
-    raw["packing"] = {"file": "/dev/zero", "material": "rubber"}
-    with pytest.raises(ScenarioError, match="packing file /dev/zero is larger than 1 Mi characters"):
+    raw["packing"] = {"file": str(tmp_path / "pack.csv"), "material": "rubber"}
+    with pytest.raises(ScenarioError, match="pack.csv is larger than 1 Mi characters"):
         load_scenario(raw)
+
+
+@pytest.mark.parametrize("kind", ["FIFO", "device"])
+def test_a_packing_file_that_is_not_a_regular_file_is_refused_unread(tmp_path, capsys, kind):
+    """Issue 14: a packing file that is a FIFO with no writer waited for ever in open(); one that is
+    a device was read to its bound. Refused before it is opened: through softgrain run, exit code 2,
+    the problem's line and nothing written."""
+    pack = _fifo(tmp_path / "pack.csv") if kind == "FIFO" else Path("/dev/zero")
+    raw = base()
+    raw["packing"] = {"file": str(pack), "material": "rubber"}
+    (tmp_path / "s.toml").write_text(tomli_w.dumps(raw))
+    before = _tree(tmp_path)
+    assert main(["run", str(tmp_path / "s.toml"), "-o", str(tmp_path / "out"), "-q"]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    what = "a named pipe (FIFO)" if kind == "FIFO" else "a character device"
+    assert lines == [f"softgrain: invalid scenario in {tmp_path / 's.toml'}:",
+                     f"  packing.file = '{pack}': packing file {pack} is {what}, not a regular file; expected a "
+                     f"packing file (CSV)"]  # fmt: skip
+    assert _tree(tmp_path) == before
+    _assert_no_fifo_opened(tmp_path)
 
 
 def test_a_scenario_with_a_byte_order_mark_loads(tmp_path):
@@ -933,10 +1015,11 @@ def _run_until(case: Case, tmp_path: Path, steps: int) -> Simulation:
 
 
 def test_a_slow_run_is_not_stopped_for_making_no_progress(tmp_path):
-    """The control: a wall at 1 nm/s, 2 mm of travel to go (63 years of simulated time): its
-    fraction done grows at every step, however little, so the run goes on."""
-    sim = _run_until(Case(_set("wall.1.velocity", [0, -1e-9])), tmp_path, 40)
-    assert sim.progress_watch.step == 40 and 0 < sim.progress() < 1e-10
+    """The control: a wall at 1 µm/s, 2 mm of travel to go (2000 s of simulated time, 2e9 steps
+    of 1 µs: one at 1 nm/s, 2e12 steps, is refused by validation as never ending): its fraction
+    done grows at every step, however little, so the run goes on."""
+    sim = _run_until(Case(_set("wall.1.velocity", [0, -1e-6])), tmp_path, 40)
+    assert sim.progress_watch.step == 40 and 0 < sim.progress() < 1e-7
 
 
 def test_a_run_with_an_end_time_is_not_stopped(tmp_path, unseen_by_validation):
@@ -1118,6 +1201,9 @@ CHECKPOINT_CASES: dict[str, FileCase] = {
     "checkpoint with an invalid scenario": FileCase(  # test_checkpoint.py::test_an_invalid_scenario
         _checkpoint_from(_rewritten(_scenario_key("material.0.mu", -1.0))), _restored("run"), CheckpointError,
         (_CK + "its scenario is not valid", "material[0].mu")),
+    "checkpoint whose scenario holds an integer of 5000 digits": FileCase(  # was a ValueError traceback
+        _checkpoint_from(_rewritten(lambda t: t.update(scenario=f"x = {'9' * 5000}\n{t['scenario']}"))),
+        _restored("run"), CheckpointError, (_CK + "its scenario is not valid TOML: Exceeds the limit (4300 digits)",)),
     "checkpoint not matching its model": FileCase(  # test_checkpoint.py::test_a_scenario_that_builds_another_model
         _checkpoint_from(_rewritten(_scenario_key("discretisation.cell_size", 1e-3))), _restored("run"),
         CheckpointError,
@@ -1146,6 +1232,120 @@ CHECKPOINT_CASES["checkpoint into a directory with a bad scenario.toml"] = FileC
     ("output directory {tmp}/other: its scenario.toml cannot be read back: ", "time.dt = -1: expected a finite number"),
 )
 
+
+
+# Issue 14: a FIFO with no writer where softgrain reads a file waited for ever in open() (h5py's,
+# ElementTree's, read_text's); each is refused before it is opened, naming the path and what it is.
+def _fifo_checkpoint(tmp: Path, _good: Path) -> list[str]:
+    (tmp / "run").mkdir()
+    _fifo(tmp / "run" / "checkpoint.h5")
+    return ["run", "--restart", str(tmp / "run" / "checkpoint.h5"), "-q"]
+
+
+def _run_with_a_fifo(name: str) -> Callable[[Path, Path], list[str]]:
+    """The good checkpoint's run directory, its scenario.toml the checkpoint's, ``name`` a FIFO."""
+
+    def setup(tmp: Path, good: Path) -> list[str]:
+        run = tmp / "run"
+        run.mkdir()
+        (run / "checkpoint.h5").write_bytes(good.read_bytes())
+        for file, text in (("scenario.toml", ckpt.read_checkpoint(good).scenario_toml), ("series.csv", "step\n0\n")):
+            if file != name:
+                (run / file).write_text(text, encoding="utf-8")
+        _fifo(run / name)
+        return ["run", "--restart", str(run / "checkpoint.h5"), "-q"]
+
+    return setup
+
+
+def _reading_a_fifo(command: str, name: str) -> Callable[[Path, Path], list[str]]:
+    """``softgrain analyse`` or ``plot`` of a run directory whose ``name`` is a FIFO."""
+
+    def setup(tmp: Path, _good: Path) -> list[str]:
+        run = tmp / "run"
+        run.mkdir()
+        for file, text in (("scenario.toml", load_scenario(DEMO, SMALL).to_toml()), ("series.csv", "step\n0\n")):
+            if file != name:
+                (run / file).write_text(text, encoding="utf-8")
+        _fifo(run / name)
+        return [command, str(run)]
+
+    return setup
+
+
+def _fifo_lock(tmp: Path, _good: Path) -> list[str]:
+    (tmp / "out").mkdir()
+    _fifo(tmp / "out" / ".softgrain.lock")
+    return _scenario_args(tmp / "out")
+
+
+_NOT_REGULAR = "is a named pipe (FIFO), not a regular file; expected "
+CHECKPOINT_CASES |= {
+    "checkpoint that is a FIFO": FileCase(
+        _fifo_checkpoint, _restored("run"), CheckpointError,
+        (_CK + _NOT_REGULAR + "a softgrain checkpoint (HDF5)",)),
+    "restart whose scenario.toml is a FIFO": FileCase(
+        _run_with_a_fifo("scenario.toml"), None, OutputError,
+        ("{tmp}/run/scenario.toml " + _NOT_REGULAR + "the scenario.toml of the run of {tmp}/run/checkpoint.h5",)),
+    "restart whose series.csv is a FIFO": FileCase(
+        _run_with_a_fifo("series.csv"), None, OutputError, ("{tmp}/run/series.csv " + _NOT_REGULAR,)),
+    "restart whose points.pvd is a FIFO": FileCase(
+        _run_with_a_fifo("points.pvd"), None, OutputError, ("{tmp}/run/points.pvd " + _NOT_REGULAR,)),
+}  # fmt: skip
+OUTPUT_CASES |= {
+    "output directory whose lock is a FIFO": FileCase(
+        _fifo_lock, None, OutputError, ("is in use by another softgrain run (a run whose lock cannot be read",)),
+    "analyse of a run whose scenario.toml is a FIFO": FileCase(
+        _reading_a_fifo("analyse", "scenario.toml"), None, OutputError,
+        ("{tmp}/run/scenario.toml " + _NOT_REGULAR + "the scenario.toml a run wrote",)),
+    "plot of a run whose series.csv is a FIFO": FileCase(
+        _reading_a_fifo("plot", "series.csv"), None, OutputError,
+        ("{tmp}/run/series.csv " + _NOT_REGULAR + "the series.csv a run wrote",)),
+}  # fmt: skip
+
+
+# Issue 14 (the hostile reading): a file named frames or contacts in an output directory reused with
+# --overwrite (or continued by --restart) was a FileExistsError traceback, exit 1, after
+# scenario.toml and series.csv were written; one of softgrain's own names held by a directory or a
+# FIFO was replaced or a traceback. Refused before anything is removed or written.
+def _holding_own_name(name: str, make: Callable[[Path], None]) -> Callable[[Path, Path], list[str]]:
+    def setup(tmp: Path, _good: Path) -> list[str]:
+        (tmp / "out").mkdir()
+        make(tmp / "out" / name)
+        return _scenario_args(tmp / "out", "--overwrite")
+
+    return setup
+
+
+def _restart_with_frames_a_file(tmp: Path, good: Path) -> list[str]:
+    run = tmp / "run"
+    run.mkdir()
+    (run / "checkpoint.h5").write_bytes(good.read_bytes())
+    (run / "scenario.toml").write_text(ckpt.read_checkpoint(good).scenario_toml, encoding="utf-8")
+    (run / "frames").write_text("mine")
+    return ["run", "--restart", str(run / "checkpoint.h5"), "-q"]
+
+
+def _a_dir_with_a_file(path: Path) -> None:
+    path.mkdir()
+    (path / "mine.txt").write_text("mine")
+
+
+OUTPUT_CASES |= {
+    "output directory whose frames is a file": FileCase(
+        _holding_own_name("frames", lambda p: p.write_text("mine")), None, OutputError,
+        ("output directory {tmp}/out holds {tmp}/out/frames, which is a file, not a directory: softgrain writes its "
+         "frames/ there; move it away",)),
+    "output directory whose contacts is a FIFO": FileCase(
+        _holding_own_name("contacts", _fifo), None, OutputError,
+        ("holds {tmp}/out/contacts, which is a named pipe (FIFO), not a directory",)),
+    "output directory whose series.csv is a directory": FileCase(
+        _holding_own_name("series.csv", _a_dir_with_a_file), None, OutputError,
+        ("holds {tmp}/out/series.csv, which is a directory, not a regular file: softgrain writes its own series.csv",)),
+}  # fmt: skip
+CHECKPOINT_CASES["restart whose frames is a file"] = FileCase(
+    _restart_with_frames_a_file, None, OutputError,
+    ("output directory {tmp}/run holds {tmp}/run/frames, which is a file, not a directory",))
 FILE_CASES = {**OUTPUT_CASES, **CHECKPOINT_CASES}
 
 
@@ -1174,6 +1374,7 @@ def test_file_case_is_one_line_exit_2_and_writes_nothing(name, tmp_path, good_ch
             assert says.format(tmp=work) in err, err
         assert _tree(tmp_path) == before  # not even an empty output directory is left
         assert good_checkpoint.read_bytes() == good_before
+        _assert_no_fifo_opened(tmp_path)
         if case.api is not None:
             with pytest.raises(case.error) as info:
                 case.api(work, good_checkpoint)
