@@ -207,7 +207,7 @@ pub fn solve(
             rest = after;
             // Pairs of a colour share no grain; wall pairs (the last phase) may.
             let sweep = |p: &mut Pair| {
-                let exact = if p.exact { p.exact_sweep(&sides) } else { None };
+                let exact = if p.exact { p.exact_sweep(&sides, mine) } else { None };
                 exact.unwrap_or_else(|| p.sweep(&sides, mine))
             };
             let changes: Vec<Vec<(usize, f64)>> = if phase < plan.colours {
@@ -276,21 +276,26 @@ impl Pair {
         changes
     }
 
-    /// One block Gauss–Seidel pass over a frictionless pair: its own
-    /// linearised Signorini problem, v = v⁽ᵏ⁾ + W_pp δ ≥ 0, f + δ ≥ 0,
-    /// (f + δ)·v = 0 with the other pairs' forces held, solved exactly by a
-    /// primal active-set method (Lawson & Hanson, *Solving Least Squares
-    /// Problems*, 1974, ch. 23: W_pp is symmetric positive definite, each
-    /// step lowers the pair's quadratic and keeps f ≥ 0, and it ends in
-    /// finitely many). Point contacts need it: neighbouring points of one
-    /// patch have nearly proportional stencils, W_pp is nearly singular along
-    /// their difference, and scalar Gauss–Seidel contracts there at 1 − O(1/κ)
-    /// a sweep (the §6.1 grain with quadratic B-splines at 1 µs: 10 000 sweeps
+    /// One block Gauss–Seidel pass over a pair: its own linearised contact
+    /// problem with the other pairs' forces held, v = v⁽ᵏ⁾ + W_pp δ, each
+    /// normal force f_n ≥ 0 with v_n ≥ 0 and f_n v_n = 0, each tangential
+    /// force within ±μ_f f_n of the normal force the pass starts from, where
+    /// v_t is 0 unless it is at a bound that v_t pushes it against. That is a
+    /// convex quadratic over a box, solved exactly by a primal active-set
+    /// method (Lawson & Hanson, *Solving Least Squares Problems*, 1974,
+    /// ch. 23, with two-sided bounds: W_pp is symmetric positive definite,
+    /// each step lowers the quadratic and stays in the box, and it ends in
+    /// finitely many); the next pass takes the friction bounds from the
+    /// normal forces this one ends with, and the passes' fixed point is the
+    /// Coulomb law. Point contacts need it: neighbouring points of one patch
+    /// have nearly proportional stencils, W_pp is nearly singular along their
+    /// difference, and scalar Gauss–Seidel contracts there at 1 − O(1/κ) a
+    /// sweep (the §6.1 grain with quadratic B-splines at 1 µs: 10 000 sweeps
     /// an update for 80 updates, the iteration stalling at 1.3× its
     /// tolerance). Returns the changes (unknown, δ), as `sweep`, or None,
     /// changing nothing, where round-off leaves a free block not positive
     /// definite (stencils that coincide to the last bits).
-    fn exact_sweep(&mut self, sides: &Sides) -> Option<Vec<(usize, f64)>> {
+    fn exact_sweep(&mut self, sides: &Sides, mine: &[ContactNode]) -> Option<Vec<(usize, f64)>> {
         let mut held: Vec<MutexGuard<Vec<Side>>> =
             self.sides.iter().map(|&(slot, _)| sides.of_grain[slot].lock().expect("a side lock")).collect();
         let n = self.dofs.len();
@@ -301,7 +306,22 @@ impl Pair {
             self.sides.iter().zip(&held).fold(self.v0[i], |v, (&(_, index), grain)| v + grain[index].u[i])
         });
         let before = self.f.clone();
-        let mut free: Vec<bool> = self.f.iter().map(|&f| f > 0.0).collect();
+        let bounds: Vec<(f64, f64)> = (0..n)
+            .map(|i| match self.dofs[i] {
+                (c, true) => {
+                    let b = mine[self.first_contact + c].friction * before[i - 1];
+                    (-b, b)
+                }
+                (_, false) => (0.0, f64::INFINITY),
+            })
+            .collect();
+        // A friction force the last pass's normal force allowed may lie beyond this one's.
+        for (i, &(lo, hi)) in bounds.iter().enumerate() {
+            let clamped = self.f[i].clamp(lo, hi);
+            v += w.column(i) * (clamped - self.f[i]);
+            self.f[i] = clamped;
+        }
+        let mut free: Vec<bool> = (0..n).map(|i| bounds[i].0 < self.f[i] && self.f[i] < bounds[i].1).collect();
         for _ in 0..3 * n + 3 {
             let set: Vec<usize> = (0..n).filter(|&i| free[i]).collect();
             if !set.is_empty() {
@@ -311,29 +331,39 @@ impl Pair {
                     return None;
                 };
                 let d = cholesky.solve(&DVector::from_fn(set.len(), |r, _| -v[set[r]]));
-                // The longest step along d that keeps every force ≥ 0.
+                // The longest step along d that stays in the box, and the bound it meets.
                 let (mut step, mut blocking) = (1.0, None);
-                for (r, &i) in set.iter().enumerate() {
-                    if d[r] < 0.0 && -self.f[i] / d[r] < step {
-                        (step, blocking) = (-self.f[i] / d[r], Some(i));
+                for (r, &i) in set.iter().enumerate().filter(|&(r, _)| d[r] != 0.0) {
+                    let bound = if d[r] < 0.0 { bounds[i].0 } else { bounds[i].1 };
+                    let reach = (bound - self.f[i]) / d[r];
+                    if reach < step {
+                        (step, blocking) = (reach.max(0.0), Some((i, bound)));
                     }
                 }
                 for (r, &i) in set.iter().enumerate() {
                     self.f[i] += step * d[r];
                     v += w.column(i) * (step * d[r]);
                 }
-                if let Some(i) = blocking {
-                    (self.f[i], free[i]) = (0.0, false);
+                if let Some((i, bound)) = blocking {
+                    (self.f[i], free[i]) = (bound, false);
                     continue;
                 }
             }
             // Optimal on the free set: free the bound force that Gauss–Seidel
-            // would raise most, as long as it would raise it at all.
-            let largest = self.f.iter().fold(0.0f64, |m, &f| m.max(f));
-            let rise = |j: usize| -v[j] / w[(j, j)];
+            // would move most into the box, as long as it would move it at all.
+            let largest = self.f.iter().fold(0.0f64, |m, &f| m.max(f.abs()));
+            let into_box = |j: usize| {
+                let rise = -v[j] / w[(j, j)];
+                let (lo, hi) = bounds[j];
+                if (self.f[j] <= lo && rise > 0.0) || (self.f[j] >= hi && rise < 0.0) {
+                    rise.abs()
+                } else {
+                    0.0
+                }
+            };
             let pick = (0..n)
-                .filter(|&j| !free[j] && rise(j) > SWEEP_TOL * largest)
-                .max_by(|&a, &b| rise(a).total_cmp(&rise(b)));
+                .filter(|&j| !free[j] && bounds[j].0 < bounds[j].1 && into_box(j) > SWEEP_TOL * largest)
+                .max_by(|&a, &b| into_box(a).total_cmp(&into_box(b)));
             match pick {
                 Some(j) => free[j] = true,
                 None => break,
@@ -388,7 +418,7 @@ fn local_pairs(
         };
         // Node contacts act on distinct nodes, and Gauss–Seidel contracts fast
         // there (1.7 sweeps an update on the 30-grain compaction).
-        let exact = contacts.iter().all(|c| c.friction == 0.0) && contacts.iter().any(|c| c.point.is_some());
+        let exact = contacts.iter().any(|c| c.point.is_some());
         pairs.push(Pair { key, phase, dofs, first_contact: start, sides, v0, f, exact });
         start = end;
     }
@@ -465,15 +495,15 @@ fn grain_blocks(
 mod tests {
     use super::*;
 
-    /// One wall pair of `n` normal unknowns on grain 0, with compliance `w`
-    /// (row-major), relative velocities `v0` and forces 0.
-    fn wall_pair(w: &[f64], v0: &[f64]) -> (Pair, Sides) {
+    /// One wall pair on grain 0 of unknowns `dofs` (contact, tangential), with
+    /// compliance `w` (row-major), relative velocities `v0` and forces 0.
+    fn wall_pair(w: &[f64], v0: &[f64], dofs: Vec<(usize, bool)>) -> (Pair, Sides) {
         let (n, key) = (v0.len(), (0, Body::Wall(0)));
         let rows = BlockRows { columns: [(key, 0)].into_iter().collect(), width: n, own: 0, rows: w.to_vec() };
         let pair = Pair {
             key,
             phase: 0,
-            dofs: (0..n).map(|c| (c, false)).collect(),
+            dofs,
             first_contact: 0,
             sides: vec![(0, 0)],
             v0: v0.to_vec(),
@@ -538,12 +568,13 @@ mod tests {
     fn the_exact_pass_solves_a_nearly_singular_pair() {
         let (w, v0) = patch();
         let n = v0.len();
-        let (mut pair, sides) = wall_pair(&w, &v0);
-        pair.exact_sweep(&sides).expect("a positive definite W");
+        let normals = || (0..n).map(|c| (c, false)).collect();
+        let (mut pair, sides) = wall_pair(&w, &v0, normals());
+        pair.exact_sweep(&sides, &[]).expect("a positive definite W");
         let exact = pair.f.clone();
         assert!(signorini_violation(&w, &v0, &exact) < 1e-12, "{exact:?}");
 
-        let (mut scalar, sides) = wall_pair(&w, &v0);
+        let (mut scalar, sides) = wall_pair(&w, &v0, normals());
         (0..MAX_SWEEPS).for_each(|_| drop(scalar.sweep(&sides, &[])));
         assert!(difference(&scalar.f, &exact) > 1e-2, "Gauss–Seidel converged: {:?}", scalar.f);
 
@@ -565,5 +596,102 @@ mod tests {
         assert!(difference(&exact, &enumerated) < 1e-6, "{exact:?} against {enumerated:?}");
         let mirrored: Vec<f64> = exact.iter().rev().copied().collect();
         assert!(difference(&mirrored, &exact) < 1e-6, "asymmetric: {exact:?}");
+    }
+
+    /// Three frictional contacts (μ_f = 0.3) of a patch, each loading the
+    /// grid through its B-spline weights along the wall's normal (y) and
+    /// tangent (x), with node compliances that couple the two; the grain
+    /// approaches (v0_n < 0) and slides (v0_t > 0).
+    fn frictional_patch() -> (Vec<f64>, Vec<f64>, Vec<(usize, bool)>) {
+        let weight = |t: f64| match t.abs() {
+            t if t < 0.5 => 0.75 - t * t,
+            t if t < 1.5 => 0.5 * (1.5 - t).powi(2),
+            _ => 0.0,
+        };
+        let x = [1.25, 1.75, 2.3];
+        let dofs: Vec<(usize, bool)> = (0..3).flat_map(|c| [(c, false), (c, true)]).collect();
+        // The load of unknown i on node a's (x, y) components, through a node
+        // compliance [[1, 0.3], [0.3, 1]] (its square root's rows).
+        let load = |(c, tangential): (usize, bool), a: usize| {
+            let w = weight(x[c] - a as f64);
+            if tangential {
+                [0.98 * w, 0.2 * w]
+            } else {
+                [0.2 * w, 0.98 * w]
+            }
+        };
+        let n = dofs.len();
+        let w = (0..n * n)
+            .map(|k| {
+                let (i, j) = (dofs[k / n], dofs[k % n]);
+                let dot: f64 = (0..4).map(|a| load(i, a)[0] * load(j, a)[0] + load(i, a)[1] * load(j, a)[1]).sum();
+                dot + if k / n == k % n { 1e-6 } else { 0.0 }
+            })
+            .collect();
+        let v0 = vec![-1.0, 0.4, -0.8, 0.5, -0.2, 0.3];
+        (w, v0, dofs)
+    }
+
+    /// Repeated exact passes, as `solve` makes them, reach the Coulomb
+    /// solution of the frictional patch found independently by trying, for
+    /// each contact, every state (apart, stuck, sliding either way) and
+    /// keeping the one assignment that meets all of the law's conditions.
+    /// Tolerance: the passes stop at 1e-14 of the largest force, and W's
+    /// condition (about 1e6) takes the forces' round-off to about 1e-10.
+    #[test]
+    fn exact_passes_reach_the_coulomb_solution() {
+        let (w, v0, dofs) = frictional_patch();
+        let (n, mu) = (v0.len(), 0.3);
+        let contact = ContactNode { friction: mu, ..crate::contact::sample_contact(Body::Wall(0), None) };
+        let mine = vec![contact.clone(), contact.clone(), contact];
+        let (mut pair, sides) = wall_pair(&w, &v0, dofs);
+        for pass in 0.. {
+            let changes = pair.exact_sweep(&sides, &mine).expect("a positive definite W");
+            let largest = pair.f.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            if changes.iter().all(|&(_, d)| d.abs() <= 1e-14 * largest) {
+                break;
+            }
+            assert!(pass < 100, "the passes do not settle: {:?}", pair.f);
+        }
+        let velocity = |f: &[f64], i: usize| v0[i] + (0..n).map(|j| w[i * n + j] * f[j]).sum::<f64>();
+        let solutions: Vec<Vec<f64>> = (0..4usize.pow(3))
+            .filter_map(|code| {
+                let states: Vec<usize> = (0..3).map(|c| code / 4usize.pow(c) % 4).collect();
+                // Rows of the linear conditions of each state: 0 apart (f = 0), 1 stuck
+                // (v = 0), 2 and 3 sliding (v_n = 0, f_t = ∓μ f_n).
+                let mut a = DMatrix::zeros(n, n);
+                let mut b = DVector::zeros(n);
+                for (c, &state) in states.iter().enumerate() {
+                    let (i, t) = (2 * c, 2 * c + 1);
+                    match state {
+                        0 => (a[(i, i)], a[(t, t)]) = (1.0, 1.0),
+                        _ => {
+                            (0..n).for_each(|j| a[(i, j)] = w[i * n + j]);
+                            b[i] = -v0[i];
+                            if state == 1 {
+                                (0..n).for_each(|j| a[(t, j)] = w[t * n + j]);
+                                b[t] = -v0[t];
+                            } else {
+                                (a[(t, t)], a[(t, i)]) = (1.0, if state == 2 { mu } else { -mu });
+                            }
+                        }
+                    }
+                }
+                let f: Vec<f64> = a.lu().solve(&b)?.iter().copied().collect();
+                let meets = (0..3).all(|c| {
+                    let (i, t) = (2 * c, 2 * c + 1);
+                    let (v_n, v_t) = (velocity(&f, i), velocity(&f, t));
+                    match states[c] {
+                        0 => v_n >= 0.0,
+                        1 => f[i] >= 0.0 && f[t].abs() <= mu * f[i],
+                        2 => f[i] >= 0.0 && v_t >= 0.0,
+                        _ => f[i] >= 0.0 && v_t <= 0.0,
+                    }
+                });
+                meets.then_some(f)
+            })
+            .collect();
+        assert_eq!(solutions.len(), 1, "{solutions:?}");
+        assert!(difference(&pair.f, &solutions[0]) < 1e-9, "{:?} against {:?}", pair.f, solutions[0]);
     }
 }
