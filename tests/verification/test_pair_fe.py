@@ -32,13 +32,11 @@ What limits the comparison to d/D ≤ 0.05: the stack of two frictionless disks 
 M/Δt² holds it). With the gap rule and B-splines the centres' lateral offset grows from round-off by
 e^0.04 a step at d/D = 0.05–0.07 and e^0.15 at 0.09–0.11 (λ = 3 MPa, D/10: 2e-11 h at d/D = 0.054,
 8e-4 h at 0.11), of the order the continuum's negative stiffness of about F/D gives against M/Δt²
-(e^0.03 and e^0.07). With `"point"` and B-splines it stays within 3e-7 h to d/D = 0.054 (both λ, D/10
+(e^0.03 and e^0.07). With `"point"` and B-splines it stays within 8e-8 h to d/D = 0.054 (both λ, D/10
 and D/20), and then leaves round-off earlier than with the gap rule: at D/10 the λ = 3 MPa stack has
-slid off by d/D = 0.08 (offset 6.7 h), λ = 100 MPa holds to 0.08 (3e-3 h) and has slid off by 0.1
-(runs of `report` with `UP_TO = 0.1`). It follows a turn of the disks' material that a single disk
-held at points shows too, from d/D ≈ 0.038 at D/10 and 0.075 at D/20 (docs/method.md, "Walls"),
-where with the gap rule it stays below 1e-11 rad; turning the material of a round disk between
-frictionless plates costs no energy, so the single disk's force does not feel it. Before point
+slid off by d/D = 0.08 (offset 6 h), λ = 100 MPa holds to 0.08 (1e-3 h) and has slid off by 0.1
+(runs of `report` with `UP_TO = 0.1`): the buckling of a stack that nothing holds sideways, of which
+the FE reference is the symmetric branch. Before point
 contacts held the rims of the points (`contact::rim_offset`), the stack slid apart from d/D ≈ 0.035
 at λ = 100 MPa, D/10 (0.37 h by 0.054).
 
@@ -52,19 +50,19 @@ up to d/D = 0.054, in h:
 | 3 MPa | D/10 | gap | bilinear | 0.950, 0.868 (0.942, 0.860) | 1.0e-2, 7e-16 |
 | 3 MPa | D/10 | gap | B-spline | 0.687, 0.844 (0.663, 0.827) | 1e-12, 1.2e-11 |
 | 3 MPa | D/10 | point | bilinear | 1.076, 0.881 (1.061, 0.861) | 3.8e-3, 3.5e-4 |
-| 3 MPa | D/10 | point | B-spline | 0.935, 0.982 (0.923, 0.979) | 8e-14, 2.5e-8 |
+| 3 MPa | D/10 | point | B-spline | 0.935, 0.982 (0.923, 0.979) | 6e-14, 6.9e-10 |
 | 3 MPa | D/20 | gap | bilinear | 0.961, 0.829 (0.949, 0.820) | 3.8e-5, 1.1e-3 |
 | 3 MPa | D/20 | gap | B-spline | 0.918, 0.885 (0.888, 0.868) | 6e-13, 6e-11 |
-| 3 MPa | D/20 | point | bilinear | 0.982, 0.880 (0.976, 0.876) | 6.0e-3, 3.9e-4 |
+| 3 MPa | D/20 | point | bilinear | 0.982, 0.883 (0.976, 0.876) | 3.0e-3, 1.1e-4 |
 | 3 MPa | D/20 | point | B-spline | 1.016, 1.001 (1.004, 0.997) | 2e-13, 6e-13 |
 | 100 MPa | D/10 | gap | bilinear | 0.894, 0.923 (0.880, 0.911) | 2.6e-3, 3.5e-2 |
 | 100 MPa | D/10 | gap | B-spline | 0.687, 0.804 (0.673, 0.797) | 8e-13, 1.6e-12 |
 | 100 MPa | D/10 | point | bilinear | 1.039, 0.894 (1.035, 0.898) | 4.3e-3, 9.0e-3 |
-| 100 MPa | D/10 | point | B-spline | 0.895, 0.930 (0.885, 0.927) | 5e-9, 3e-7 |
+| 100 MPa | D/10 | point | B-spline | 0.895, 0.930 (0.885, 0.927) | 1.3e-9, 7.5e-8 |
 | 100 MPa | D/20 | gap | bilinear | 0.987, 0.903 (0.975, 0.885) | 5.3e-3, 4.4e-3 |
 | 100 MPa | D/20 | gap | B-spline | 0.927, 0.910 (0.901, 0.901) | 5e-13, 1.6e-9 |
 | 100 MPa | D/20 | point | bilinear | 1.002, 0.899 (0.996, 0.915) | 4.0e-3, 3.9e-3 |
-| 100 MPa | D/20 | point | B-spline | 1.003, 0.982 (0.995, 0.980) | 2e-13, 1.7e-9 |
+| 100 MPa | D/20 | point | B-spline | 1.003, 0.982 (0.995, 0.980) | 2e-13, 1.9e-9 |
 
 The pair contact bears as the wall contact does: with `"gap"` the stacked disk is 0.9–3.5 % stiffer
 than the single one, with `"point"` 0.3–1.3 % stiffer (B-splines) and within 2.3 % either way
@@ -158,7 +156,7 @@ and the stack's and the single disk's retries need not fall in the same window."
 MIRROR_TOLERANCE = OFFSET_TOLERANCE = 1e-3
 """The largest mirror asymmetry |(y₁ + y₂)/2 − D| and lateral offset |x₂ − x₁| of the centres, in h,
 up to the end of each compared window. Measured: ≤ 1e-12 h to d/D = 0.024 (round-off), and by 0.054
-8e-14 h and 2.3e-8 h for λ = 3 MPa, 5e-9 h and 3e-7 h for λ = 100 MPa. A mirror error of 1e-3 h (2 µm at D/10) moves the
+6e-14 h and 7e-10 h for λ = 3 MPa, 1.3e-9 h and 7.5e-8 h for λ = 100 MPa. A mirror error of 1e-3 h (2 µm at D/10) moves the
 interface, and so each disk's compression, by about that much: 0.5 % of d at d/D = 0.02, below what
 `PAIR_TOLERANCE` allows. An offset of 1e-3 h tilts the line of centres by 1e-4 rad."""
 
