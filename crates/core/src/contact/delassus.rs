@@ -281,11 +281,8 @@ impl Pair {
     /// normal force f_n ≥ 0 with v_n ≥ 0 and f_n v_n = 0, each tangential
     /// force within ±μ_f f_n of the normal force the pass starts from, where
     /// v_t is 0 unless it is at a bound that v_t pushes it against. That is a
-    /// convex quadratic over a box, solved exactly by a primal active-set
-    /// method (Lawson & Hanson, *Solving Least Squares Problems*, 1974,
-    /// ch. 23, with two-sided bounds: W_pp is symmetric positive definite,
-    /// each step lowers the quadratic and stays in the box, and it ends in
-    /// finitely many); the next pass takes the friction bounds from the
+    /// convex quadratic over a box, solved exactly (`box_active_set`); the
+    /// next pass takes the friction bounds from the
     /// normal forces this one ends with, and the passes' fixed point is the
     /// Coulomb law. Point contacts need it: neighbouring points of one patch
     /// have nearly proportional stencils, W_pp is nearly singular along their
@@ -321,53 +318,9 @@ impl Pair {
             v += w.column(i) * (clamped - self.f[i]);
             self.f[i] = clamped;
         }
-        let mut free: Vec<bool> = (0..n).map(|i| bounds[i].0 < self.f[i] && self.f[i] < bounds[i].1).collect();
-        for _ in 0..3 * n + 3 {
-            let set: Vec<usize> = (0..n).filter(|&i| free[i]).collect();
-            if !set.is_empty() {
-                let a = DMatrix::from_fn(set.len(), set.len(), |r, c| w[(set[r], set[c])]);
-                let Some(cholesky) = a.cholesky() else {
-                    self.f = before;
-                    return None;
-                };
-                let d = cholesky.solve(&DVector::from_fn(set.len(), |r, _| -v[set[r]]));
-                // The longest step along d that stays in the box, and the bound it meets.
-                let (mut step, mut blocking) = (1.0, None);
-                for (r, &i) in set.iter().enumerate().filter(|&(r, _)| d[r] != 0.0) {
-                    let bound = if d[r] < 0.0 { bounds[i].0 } else { bounds[i].1 };
-                    let reach = (bound - self.f[i]) / d[r];
-                    if reach < step {
-                        (step, blocking) = (reach.max(0.0), Some((i, bound)));
-                    }
-                }
-                for (r, &i) in set.iter().enumerate() {
-                    self.f[i] += step * d[r];
-                    v += w.column(i) * (step * d[r]);
-                }
-                if let Some((i, bound)) = blocking {
-                    (self.f[i], free[i]) = (bound, false);
-                    continue;
-                }
-            }
-            // Optimal on the free set: free the bound force that Gauss–Seidel
-            // would move most into the box, as long as it would move it at all.
-            let largest = self.f.iter().fold(0.0f64, |m, &f| m.max(f.abs()));
-            let into_box = |j: usize| {
-                let rise = -v[j] / w[(j, j)];
-                let (lo, hi) = bounds[j];
-                if (self.f[j] <= lo && rise > 0.0) || (self.f[j] >= hi && rise < 0.0) {
-                    rise.abs()
-                } else {
-                    0.0
-                }
-            };
-            let pick = (0..n)
-                .filter(|&j| !free[j] && bounds[j].0 < bounds[j].1 && into_box(j) > SWEEP_TOL * largest)
-                .max_by(|&a, &b| into_box(a).total_cmp(&into_box(b)));
-            match pick {
-                Some(j) => free[j] = true,
-                None => break,
-            }
+        if !box_active_set(&w, &mut v, &mut self.f, &bounds) {
+            self.f = before;
+            return None;
         }
         let changes: Vec<(usize, f64)> =
             self.f.iter().zip(&before).enumerate().filter(|(_, (f, b))| f != b).map(|(i, (f, b))| (i, f - b)).collect();
@@ -378,6 +331,64 @@ impl Pair {
         }
         Some(changes)
     }
+}
+
+/// Minimises ½ δᵀ W δ + vᵀ δ over f + δ in the box `bounds` (lower, upper
+/// per unknown), from f in it, by a primal active-set method (Lawson &
+/// Hanson, *Solving Least Squares Problems*, 1974, ch. 23, with two-sided
+/// bounds): Newton on the free unknowns, stopping at the first bound met,
+/// then freeing the bound unknown that the gradient pushes furthest into the
+/// box. W symmetric positive definite: each step lowers the quadratic and it
+/// ends in finitely many. f and v (= v⁰ + W (f − f⁰)) are updated in place;
+/// false where round-off leaves a free block not positive definite.
+fn box_active_set(w: &DMatrix<f64>, v: &mut DVector<f64>, f: &mut [f64], bounds: &[(f64, f64)]) -> bool {
+    let n = f.len();
+    let mut free: Vec<bool> = (0..n).map(|i| bounds[i].0 < f[i] && f[i] < bounds[i].1).collect();
+    for _ in 0..3 * n + 3 {
+        let set: Vec<usize> = (0..n).filter(|&i| free[i]).collect();
+        if !set.is_empty() {
+            let a = DMatrix::from_fn(set.len(), set.len(), |r, c| w[(set[r], set[c])]);
+            let Some(cholesky) = a.cholesky() else { return false };
+            let d = cholesky.solve(&DVector::from_fn(set.len(), |r, _| -v[set[r]]));
+            // The longest step along d that stays in the box, and the bound it meets.
+            let (mut step, mut blocking) = (1.0, None);
+            for (r, &i) in set.iter().enumerate().filter(|&(r, _)| d[r] != 0.0) {
+                let bound = if d[r] < 0.0 { bounds[i].0 } else { bounds[i].1 };
+                let reach = (bound - f[i]) / d[r];
+                if reach < step {
+                    (step, blocking) = (reach.max(0.0), Some((i, bound)));
+                }
+            }
+            for (r, &i) in set.iter().enumerate() {
+                f[i] += step * d[r];
+                *v += w.column(i) * (step * d[r]);
+            }
+            if let Some((i, bound)) = blocking {
+                (f[i], free[i]) = (bound, false);
+                continue;
+            }
+        }
+        // Optimal on the free set: free the bound force that Gauss–Seidel
+        // would move most into the box, as long as it would move it at all.
+        let largest = f.iter().fold(0.0f64, |m, &f| m.max(f.abs()));
+        let into_box = |j: usize| {
+            let rise = -v[j] / w[(j, j)];
+            let (lo, hi) = bounds[j];
+            if (f[j] <= lo && rise > 0.0) || (f[j] >= hi && rise < 0.0) {
+                rise.abs()
+            } else {
+                0.0
+            }
+        };
+        let pick = (0..n)
+            .filter(|&j| !free[j] && bounds[j].0 < bounds[j].1 && into_box(j) > SWEEP_TOL * largest)
+            .max_by(|&a, &b| into_box(a).total_cmp(&into_box(b)));
+        match pick {
+            Some(j) => free[j] = true,
+            None => break,
+        }
+    }
+    true
 }
 
 /// This rank's pairs, grouped from `mine`, with their rows and starting state.
