@@ -10,6 +10,18 @@ output row with a plate force; gap-based detection starts contact when the
 material touches). F is the mean of the two plate forces, averaged over
 windows of ±0.004 D in d so that the grain's rocking between the plates
 (period ≈ 1 ms) averages out.
+
+No convergence order is asserted here, because none exists: the classical solution is a
+small-strain one, which the finite-strain grain does not converge to, and bilinear MPM does not
+converge to the finite-strain solution either (docs/method.md, "The single grain at large
+strain"). What is asserted is agreement within the classical solution's own reach. The single
+grain's convergence order is asserted in crates/core/tests/vibration.rs, where the reference is
+exact: the breathing period of a free disk against its Bessel root, second order with quadratic
+B-splines (measured 2.02 and 1.93 over D/h = 10, 20, 40; bilinear reads 1.20 and 0.43 there).
+test_single_grain_fe.py does not assert one either: against the FE (extrapolated from 8, 16 and
+32 quadrilaterals per quarter), B-splines with point contacts reduce the largest error from D/10
+to D/20 (5.7 → 1.2 % for λ = 0, 9.1 → 1.7 % for λ = 3 MPa, 8.0 → 2.1 % linear elastic), but at
+D/40 the error stays about where it was (0.75 %, 3.9 % with 10 retried steps, 1.3 %).
 """
 
 import numpy as np

@@ -145,7 +145,14 @@ def test_refining_to_h_D20_brings_the_force_to_the_fe(case):
     """At h = D/20 the case is within the finer `TOLERANCE`, and its largest error over the d/D
     compared is smaller than at D/10 (measured: 1.1 against 4.1 %, 1.3 against 7.7 %, 2.6 against
     6.7 % for λ = 0, λ = 3 MPa and linear elastic). Not at every d/D: the linear elastic grain is within
-    0.3 % at d/D = 0.08 and 0.1 at D/10 already, where D/20 reads 0.8 and 1.0 % below."""
+    0.3 % at d/D = 0.08 and 0.1 at D/10 already, where D/20 reads 0.8 and 1.0 % below.
+
+    No order is asserted: refinement does not carry on past D/20. Against the FE extrapolated
+    from 8, 16 and 32 quadrilaterals per quarter (1.4–1.6 % above the 8 × 8 at d/D = 0.02), the
+    largest error over the d/D compared is 5.7, 1.2, 0.75 % for λ = 0 at D/10, D/20, D/40; 9.1,
+    1.7, 3.9 % for λ = 3 MPa (10 retried steps at D/40); 8.0, 2.1, 1.3 % linear elastic (observed
+    orders 1.9–2.4, then −1.2–0.7). The order is asserted where the reference is exact:
+    crates/core/tests/vibration.rs, the disk's breathing mode."""
     check_tolerance(case, FINE)
     coarse, fine = (np.nanmax(np.abs(force_ratios(case, cell) - 1)) for cell in (COARSE, FINE))
     assert fine < coarse, f"{case}: largest |F/F_FE − 1| {fine:.3f} at D/20, {coarse:.3f} at D/10"

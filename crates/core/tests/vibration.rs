@@ -1,4 +1,7 @@
-//! Free vibration of an elastic bar: the period of its fundamental mode.
+//! Free vibration: the period of a bar's fundamental mode and of a disk's
+//! breathing mode, each converging at the order its discretisation has.
+//!
+//! ## The bar
 //!
 //! Reference: a free–free bar of length L in plane strain with λ = 0 has no
 //! Poisson coupling (σ_yy = 2μ ε_yy = 0 with ε_yy = 0 on the free lateral
@@ -35,12 +38,42 @@
 //! (the 0.37 % above plus margin; 5 % would already be met with N = 10; N = 20
 //! cells along the bar, 2 across). Refined at a fixed Courant number, every error
 //! above is O(h²): the error against the continuum must fall at order ≥ 1.8.
+//!
+//! ## The disk
+//!
+//! The single grain's own convergence order (the §6.1 tests compare with
+//! solutions the grain does not converge to: tests/verification/
+//! test_single_grain.py says why). Reference: a free disk of radius R in plane
+//! strain has the axisymmetric mode u_r = U J1(kr) sin(ωt), ω = k c_p,
+//! c_p = sqrt((λ + 2μ)/ρ), whose traction-free rim,
+//! σ_rr = (λ + 2μ) ∂u_r/∂r + λ u_r/r = 0 at r = R, fixes kR as the first root of
+//! (λ + 2μ) x J0(x) = 2μ J1(x) (for λ = 0, J1'(x) = 0: x = 1.841 183 781,
+//! Abramowitz & Stegun table 9.5, which the test checks its Bessel series
+//! against). The Bessel functions are summed here from their power series.
+//!
+//! Quadratic B-splines, the rings layout (the default, its points exactly
+//! tiling the disk), λ = 3 MPa, μ = 1.5 MPa, linear elastic at strain
+//! amplitude 1e-3, the disk off the grid's nodes by (0.3, 0.2) h, refined at a
+//! fixed Courant number (10 D/h steps a period). Every error is O(h²): the
+//! B-spline interpolation and the point quadrature of an integrand whose ∇N is
+//! continuous across cell edges (Steffen, Kirby & Berzins, IJNME 76, 2008),
+//! the FLIP round trip, and
+//! backward Euler's period error (ωΔt)²/3 at fixed Courant. Measured
+//! T/T_exact − 1 = 3.66, 0.902, 0.237 % at D/h = 10, 20, 40, orders 2.02 and
+//! 1.93 (λ = 0 and 100 MPa, other offsets, and the lattice layout read 1.86–1.96
+//! from D/h = 20 to 40). The test asserts order ≥ 1.8 at both refinements, as
+//! for the bar: 0.13 below this case's 1.93, and far above a first-order
+//! error, which would read about 1. Bilinear shape functions have one: on the
+//! rings layout they read 1.20 and 0.43 here (2.79, 1.22, 0.90 %), the
+//! quadrature error of points whose ∇N jumps at the cell edges between them.
+//! It also asserts the error at D/h = 40 below 0.5 %, twice the measured.
 
 mod common;
 
 use common::*;
-use softgrain_core::grid::{Grid, Vec2};
-use softgrain_core::step::Model;
+use softgrain_core::grain::Grain;
+use softgrain_core::grid::{Grid, ShapeFunctions, Vec2};
+use softgrain_core::step::{Model, StepParams};
 
 /// Period of the map (x, w) ↦ (x', w') of backward Euler with the FLIP
 /// round-trip factor s (module docs): x' = α(x + Δt w), w' = w − sΔtω²x',
@@ -50,6 +83,24 @@ fn discrete_period(omega: f64, s: f64, dt: f64) -> f64 {
     let trace = alpha + 1.0 - s * (omega * dt).powi(2) * alpha;
     let theta = (4.0 * alpha - trace * trace).sqrt().atan2(trace);
     2.0 * std::f64::consts::PI * dt / theta
+}
+
+/// The times at which `signal` of the model's grain changes sign over 1.6
+/// periods of `steps_per_period` steps of `dt` (interpolated linearly between
+/// steps), solved with tight Newton tolerances.
+fn zero_crossings(model: &mut Model, dt: f64, steps_per_period: f64, signal: impl Fn(&Grain) -> f64) -> Vec<f64> {
+    let p = StepParams { newton: tight_newton(), ..params(dt) };
+    let mut cache = Vec::new();
+    let (mut prev, mut crossings) = (0.0, Vec::new());
+    for n in 1..=(1.6 * steps_per_period) as usize {
+        model.step(&p, &mut cache).expect("vibration step");
+        let e = signal(&model.grains[0]);
+        if n > 1 && prev * e < 0.0 {
+            crossings.push(dt * ((n - 1) as f64 + prev / (prev - e)));
+        }
+        prev = e;
+    }
+    crossings
 }
 
 struct Measured {
@@ -76,7 +127,7 @@ fn bar(n_cells: usize, steps_per_period: f64) -> Measured {
     }
     // ℓ: mean x of the last column of points minus that of the first.
     let x0 = grain.points.x.clone();
-    let length = |g: &softgrain_core::grain::Grain| {
+    let length = |g: &Grain| {
         let dx = 0.5 * h;
         let (mut left, mut right, mut nl, mut nr) = (0.0, 0.0, 0.0, 0.0);
         for (x0, x) in x0.iter().zip(&g.points.x) {
@@ -92,20 +143,8 @@ fn bar(n_cells: usize, steps_per_period: f64) -> Measured {
     };
     let length0 = length(&grain);
     let mut model = Model::new(Grid::new(Vec2::zeros(), h), vec![grain], vec![]);
-    let mut p = params(dt);
-    p.newton = tight_newton();
-    let mut cache = Vec::new();
     // The ends first move inwards: ℓ − ℓ₀ ∝ −sin(ωt), zero at T/2, T, 3T/2.
-    let (mut prev, mut crossings) = (0.0, Vec::new());
-    let steps = (1.6 * steps_per_period) as usize;
-    for n in 1..=steps {
-        model.step(&p, &mut cache).expect("bar step");
-        let e = length(&model.grains[0]) - length0;
-        if n > 1 && prev * e < 0.0 {
-            crossings.push(dt * ((n - 1) as f64 + prev / (prev - e)));
-        }
-        prev = e;
-    }
+    let crossings = zero_crossings(&mut model, dt, steps_per_period, |g| length(g) - length0);
     assert_eq!(crossings.len(), 3, "N = {n_cells}: zero crossings of ℓ − ℓ₀: {crossings:?}");
     let kh = std::f64::consts::PI / n_cells as f64;
     let discrete = discrete_period(2.0 * c / h * (0.5 * kh).sin(), (5.0 + 3.0 * kh.cos()) / 8.0, dt);
@@ -146,4 +185,85 @@ fn free_free_bar_fundamental_period_converges_at_second_order() {
     let order = (errors[1] / errors[2]).log2();
     println!("observed order (N = 20 → 40): {order:.2} ({:?})", t0.elapsed());
     assert!(order >= 1.8, "period error converges at order {order:.2}: {errors:?}");
+}
+
+/// J_n(x) from its power series Σ_m (−1)^m (x/2)^(2m+n) / (m! (m+n)!), to
+/// round-off for the |x| < 4 used here (40 terms).
+fn bessel_j(n: i32, x: f64) -> f64 {
+    let mut term = (0.5 * x).powi(n) / (1..=n).map(f64::from).product::<f64>();
+    let mut sum = 0.0;
+    for m in 0..40 {
+        sum += term;
+        let m = f64::from(m);
+        term *= -0.25 * x * x / ((m + 1.0) * (m + 1.0 + f64::from(n)));
+    }
+    sum
+}
+
+/// kR of a free disk's breathing mode: the first root of
+/// (λ + 2μ) x J0(x) = 2μ J1(x) (module docs), by bisection.
+fn breathing_root(lambda: f64, mu: f64) -> f64 {
+    let rim_stress = |x: f64| (lambda + 2.0 * mu) * x * bessel_j(0, x) - 2.0 * mu * bessel_j(1, x);
+    let (mut lo, mut hi) = (0.5, 3.8);
+    assert!(rim_stress(lo) > 0.0 && rim_stress(hi) < 0.0, "no root of the rim condition in [{lo}, {hi}]");
+    while hi - lo > 1e-14 {
+        let mid = 0.5 * (lo + hi);
+        if rim_stress(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The breathing period of a disk (D = 20 mm, rings layout, quadratic
+/// B-splines, h = D / `cells`, linear elastic λ = 3 MPa, μ = 1.5 MPa) started
+/// in its mode at strain amplitude 1e-3, from the zero crossings of its polar
+/// moment Σ m |x − c|² about its initial value (∝ sin ωt), and the exact one.
+fn disk(cells: usize) -> (f64, f64) {
+    let (d, lambda, mu) = (0.02, 3e6, 1.5e6);
+    let h = d / cells as f64;
+    let k = breathing_root(lambda, mu) / (0.5 * d);
+    let c = ((lambda + 2.0 * mu) / RHO).sqrt();
+    let period = 2.0 * std::f64::consts::PI / (k * c);
+    let steps_per_period = 10.0 * cells as f64;
+    let center = Vec2::new(0.5 * d + 0.3 * h, 0.5 * d + 0.2 * h);
+    let mut grain = Grain::disk_rings(center, d, h, 2, RHO, Vec2::zeros(), linear_elastic(lambda, mu));
+    let v0 = 1e-3 * c;
+    for (x, v) in grain.points.x.iter().zip(grain.points.v.iter_mut()) {
+        let r = x - center;
+        *v = r * (v0 * bessel_j(1, k * r.norm()) / r.norm());
+    }
+    let moment = |g: &Grain| {
+        let c = g.center();
+        g.points.x.iter().zip(&g.points.mass).map(|(x, m)| m * (x - c).norm_squared()).sum::<f64>()
+    };
+    let moment0 = moment(&grain);
+    let mut grid = Grid::new(Vec2::zeros(), h);
+    grid.shape = ShapeFunctions::QuadraticBSpline;
+    let mut model = Model::new(grid, vec![grain], vec![]);
+    let dt = period / steps_per_period;
+    let crossings = zero_crossings(&mut model, dt, steps_per_period, |g| moment(g) - moment0);
+    assert_eq!(crossings.len(), 3, "D/h = {cells}: zero crossings of the polar moment: {crossings:?}");
+    (crossings[2] - crossings[0], period)
+}
+
+/// D/h = 10, 20, 40 at 10 D/h steps a period; the module docs give the bounds' reasons.
+#[test]
+fn free_disk_breathing_period_converges_at_second_order_with_b_splines() {
+    let x = breathing_root(0.0, 1.5e6);
+    assert!((x - 1.841_183_781).abs() < 1e-9, "J1'(x) = 0 at x = {x}, tabulated 1.841183781");
+    let t0 = std::time::Instant::now();
+    let mut errors = Vec::new();
+    for cells in [10, 20, 40] {
+        let (measured, exact) = disk(cells);
+        let err = measured / exact - 1.0;
+        println!("disk, D/h = {cells}: T = {measured:.6e} s, exact {exact:.6e} s (error {:+.3} %)", 100.0 * err);
+        errors.push(err.abs());
+    }
+    let orders: Vec<f64> = errors.windows(2).map(|e| (e[0] / e[1]).log2()).collect();
+    println!("observed orders (D/h = 10 → 20 → 40): {orders:.2?} ({:?})", t0.elapsed());
+    assert!(orders.iter().all(|&p| p >= 1.8), "breathing period error converges at orders {orders:.2?}: {errors:?}");
+    assert!(errors[2] < 5e-3, "D/h = 40: breathing period off by {:.3} %", 100.0 * errors[2]);
 }
