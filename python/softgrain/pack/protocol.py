@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SolverError
+from ..measures import RATTLER_CONTACTS
 from .dem import CONTACT_OVERLAP, Relaxer, find_contacts
 from .parameters import SIZE_LAW, sample_diameters, validate_parameters
 
@@ -141,7 +142,8 @@ class Packing:
             "mean_contact_number_without_rattlers": self.mean_contact_number_without_rattlers,
             "contact_number_definition": (
                 f"Z = 2 N_gg / N over grain-grain contacts (relative overlap > {CONTACT_OVERLAP:g}) of the jammed "
-                "state; without rattlers: over the grains with >= 3 contacts (walls included), found by repeated removal"
+                f"state; without rattlers: over the grains with >= {RATTLER_CONTACTS} contacts (walls included), found by "
+                "repeated removal"
             ),
             "contacts_grain_grain": self.contacts_grain_grain,
             "contacts_grain_wall": self.contacts_grain_wall,
