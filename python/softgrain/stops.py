@@ -137,7 +137,7 @@ class Stops:
             times.append(self.scenario.time.end - t)
         if stop.wall_displacement is not None:
             i = [w.name for w in walls].index(stop.wall)
-            speed = float(np.dot(walls[i].velocity, walls[i].normal))
+            speed = walls[i].inward_speed
             if speed > 0:
                 times.append((stop.wall_displacement - self.model.wall_displacements()[i]) / speed)
         if self.measures.box is not None and stop.vertical_strain is not None:

@@ -177,7 +177,7 @@ def _check_stop_reachable(stop: StopConfig | None, walls: list[WallConfig]) -> l
     watched = [w for w in walls if w.name == stop.wall]
     if stop.wall_displacement is not None and watched:
         w = watched[0]
-        if float(np.dot(w.velocity, w.normal)) <= 0:
+        if w.inward_speed <= 0:
             problems.append(("stop.wall_displacement", stop.wall_displacement,
                              f"is never reached: wall {w.name!r} moves at {list(w.velocity)} m/s, not along its "
                              f"normal {list(w.normal)} (into the domain); move it along the normal, or stop by time.end"))  # fmt: skip
@@ -185,7 +185,7 @@ def _check_stop_reachable(stop: StopConfig | None, walls: list[WallConfig]) -> l
     if box is None:
         return problems
     v = np.array([w.velocity for w in walls], dtype=float)
-    inward = [float(np.dot(walls[i].velocity, walls[i].normal)) for i in (box.left, box.right, box.bottom, box.top)]
+    inward = [walls[i].inward_speed for i in (box.left, box.right, box.bottom, box.top)]
     if stop.vertical_strain is not None and v[box.top, 1] - v[box.bottom, 1] >= 0:
         problems.append(("stop.vertical_strain", stop.vertical_strain,
                          "is never reached: the box's top and bottom walls do not approach each other"))  # fmt: skip

@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
+import numpy as np
+
 from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, PlainValidator, field_validator
 from pydantic_core import PydanticCustomError
 
@@ -432,6 +434,12 @@ class WallConfig(_Section):
     @classmethod
     def _unit_normal(cls, n: tuple[float, float]) -> tuple[float, float]:
         return _normalised(n)
+
+    @property
+    def inward_speed(self) -> float:
+        """The wall's speed along its normal, into the domain (m/s): the rate of the displacement
+        that `stop.wall_displacement` measures (the core's `Wall::displacement`)."""
+        return float(np.dot(self.velocity, self.normal))
 
 
 class OutputConfig(_Section):
