@@ -40,9 +40,15 @@ test-rust: build
 	PYO3_PYTHON=$(abspath $(BIN)/python) cargo test --release --workspace --quiet
 
 # Two workers (pytest-xdist), each file's tests on one of them so that a file's shared
-# runs are computed once: 3.3 instead of 5 minutes on two cores.
+# runs are computed once; then, alone, the tests marked whole_machine (MPI ranks and
+# thread counts, which need both cores: a rank waiting at a collective spins on the
+# core the other rank needs). On the project's two cores while another job compiled:
+# 112 + 61 s instead of 248 s in one pool (an MPI test 51 s instead of 9 s); on the
+# same cores idle, 70 + 42 s against 107 s: a little slower, and no MPI run near its
+# 120 s timeout when the machine is shared.
 test-python: build
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not whole_machine"
+	$(BIN)/python -m pytest -q -p no:xdist -m whole_machine
 
 test: test-rust test-python
 

@@ -32,6 +32,9 @@ from ..conftest import DEMO, ROOT
 from .test_restart import assert_same_state, files, model_state
 
 SMALL = ROOT / "examples" / "compaction" / "small.toml"
+#: Each rank (each thread) wants a core: beside another test's work, a rank waiting at a
+#: collective spins on the core the other rank needs (a 2-rank run took 51 s instead of 9 s).
+pytestmark = pytest.mark.whole_machine
 SHORT = ["time.end=6e-5", "output.every=10", "output.vtk_every=20", "output.checkpoint_every=25", "solver.threads=1"]
 STEPS = 60
 MPIEXEC = Path(sys.executable).parent / "mpiexec"

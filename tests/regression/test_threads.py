@@ -18,6 +18,8 @@ from softgrain.cli import main
 from ..conftest import ROOT
 
 SMALL = ROOT / "examples" / "compaction" / "small.toml"
+#: Two threads want both cores: beside another test's work the 2-thread run took 17 s instead of 4.5 s.
+pytestmark = pytest.mark.whole_machine
 
 
 @pytest.mark.parametrize("detection, end", [("gap", "3e-4"), ("point", "1e-4")])
