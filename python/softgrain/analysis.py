@@ -61,7 +61,7 @@ import numpy as np
 from scipy.optimize import OptimizeWarning, curve_fit
 
 from softgrain.errors import OutputError
-from softgrain.io import atomic_write_text
+from softgrain.io import atomic_write_text, special_kind
 from softgrain.rundir import RunDir
 from softgrain.stops import stop_conditions
 
@@ -346,12 +346,26 @@ def _json_ready(value):
     return value
 
 
+def check_analysis_path(run_dir: str | Path) -> Path:
+    """``run_dir/analysis.json``; OutputError if something other than a file is there (a FIFO,
+    a device, a socket, a directory): writing the analysis would replace it (the file is
+    written beside and renamed onto the name), and it is not softgrain's. Never opens it."""
+    path = Path(run_dir) / ANALYSIS_FILE
+    if path.is_symlink() or not path.exists() or path.is_file():
+        return path
+    what = special_kind(path) or "a directory"
+    raise OutputError(f"run directory {Path(run_dir)} holds {path}, which is {what}, not a regular file: softgrain "
+                      f"writes its own {ANALYSIS_FILE} there; move it away")  # fmt: skip
+
+
 def write_analysis(run_dir: str | Path, result: dict | None = None) -> Path:
     """Write ``run_dir/analysis.json`` (the :func:`analyse` dict, or ``result``;
-    NaN and infinities as ``null``), atomically. Returns its path."""
+    NaN and infinities as ``null``), atomically. Returns its path. OutputError, before
+    anything is read or written, where something other than a file holds the name
+    (:func:`check_analysis_path`)."""
     run_dir = Path(run_dir)
+    path = check_analysis_path(run_dir)
     result = analyse(run_dir) if result is None else result
-    path = run_dir / ANALYSIS_FILE
     try:
         atomic_write_text(path, json.dumps(_json_ready(result), indent=2, allow_nan=False) + "\n")
     except OSError as e:

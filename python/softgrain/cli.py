@@ -27,7 +27,7 @@ import traceback
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .errors import OutputError, ScenarioError, SoftgrainError
+from .errors import OutputError, ParameterError, ScenarioError, SoftgrainError
 
 if TYPE_CHECKING:
     from . import pack
@@ -388,8 +388,10 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _analyse(args: argparse.Namespace) -> int:
-    from .analysis import analyse, format_table, write_analysis
+    from .analysis import analyse, check_analysis_path, format_table, write_analysis
 
+    for run in args.runs:  # nothing is read where an analysis.json could not be written
+        check_analysis_path(Path(run))
     results = [analyse(Path(run)) for run in args.runs]  # every run is read before anything is written
     for run, result in zip(args.runs, results):
         print(f"wrote {write_analysis(Path(run), result)}", file=sys.stderr)
@@ -459,7 +461,8 @@ def run_pack(args: argparse.Namespace) -> int:
     problems = pack.parameter_problems(**values, keys=PACK_OPTIONS)
     if problems:  # show each value as typed
         typed = {PACK_OPTIONS[name]: text for name, text in given.items()}
-        raise ScenarioError([(key, typed[key], allowed) for key, _, allowed in problems], source="softgrain pack")
+        raise ParameterError([(key, typed[key], allowed) for key, _, allowed in problems], source="softgrain pack",
+                             what="command-line options")  # fmt: skip
     pack.check_output(args.output, args.overwrite)
     t0 = time.perf_counter()
     packing = pack.pack(**values, progress=_PackProgressLines(t0))

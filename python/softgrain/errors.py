@@ -12,14 +12,17 @@ class ScenarioError(SoftgrainError):
 
     ``problems`` lists every problem found, each as ``(key, value, allowed)``:
     the dotted key (``material[0].lambda``), the offending value as given, and
-    a sentence saying what is allowed.
+    a sentence saying what is allowed. ``what`` names the kind of input in the message's
+    first line ("invalid scenario in run.toml:").
     """
+
+    what = "scenario"
 
     def __init__(self, problems: list[tuple[str, object, str]], source: str | None = None):
         self.problems = list(problems)
         self.source = source
         where = f" in {source}" if source else ""
-        lines = [f"invalid scenario{where}:"]
+        lines = [f"invalid {self.what}{where}:"]
         for key, value, allowed in self.problems:
             lines.append(f"  {key} = {value!r}: {allowed}")
         super().__init__("\n".join(lines))
@@ -27,6 +30,16 @@ class ScenarioError(SoftgrainError):
     def one_line(self) -> str:
         """The problems on one line, ``key = value: allowed; ...``, for a message that quotes this one."""
         return "; ".join(f"{key} = {value!r}: {allowed}" for key, value, allowed in self.problems)
+
+
+class ParameterError(ScenarioError):
+    """The parameters of a command or function that reads no scenario are invalid: the options
+    of ``softgrain pack`` (keys ``--d-min``, ...) or the arguments of ``softgrain.pack.pack``.
+    A ScenarioError, with ``problems`` of the same form; its message says what was given."""
+
+    def __init__(self, problems: list[tuple[str, object, str]], source: str | None = None, what: str = "parameters"):
+        self.what = what
+        super().__init__(problems, source)
 
 
 class OutputError(SoftgrainError):

@@ -56,6 +56,7 @@ from hypothesis import strategies as st
 from softgrain import checkpoint as ckpt
 from softgrain import config
 from softgrain.cli import main
+from softgrain.analysis import write_analysis
 from softgrain.config import load_scenario
 from softgrain.errors import CheckpointError, OutputError, ScenarioError, SoftgrainError, SolverError
 from softgrain.io import prepare_output_dir, read_series
@@ -488,6 +489,13 @@ SCENARIO_CASES: dict[str, Case] = {
     "time step whose square overflows": Case(  # issue 14: 1/Δt² overflowed, the step failed, "reduce time.dt"
         sets=("time.dt=1e-300",), problems=("time.dt = 1e-300",),
         says=("time.dt = 1e-300: expected a finite number >= 1e-100 (s)",)),
+    "time step that underflows to zero by --set": Case(  # issue 14: was "time.dt = 0.0", not what was written
+        sets=("time.dt=1e-400",), problems=("time.dt = '1e-400'",),
+        says=("time.dt = '1e-400': 1e-400 is nearer 0 than the smallest positive double (about 4.9e-324) and would "
+              "be read as 0.0, not the number written",)),
+    "modulus that overflows to infinity by --set": Case(  # was "lambda = inf"
+        sets=("material.rubber.lambda=1e400",), problems=("material.rubber.lambda = '1e400'",),
+        says=("1e400 is larger than the largest double (about 1.8e308) and would be read as inf",)),
     # -- end before start ----------------------------------------------------------------
     "end equal to dt": Case(
         _set("time.end", 1e-6), ("time.end = 1e-06",), ("time.end = 1e-06: must be > time.dt = 1e-06 s",)),
@@ -674,6 +682,7 @@ CLI_CASES = (
     "integer of 5000 digits by --set",
     "integer of 5000 digits in the file",
     "time step whose square overflows",
+    "time step that underflows to zero by --set",
     "absurd thread count",
     "watched wall moving away",
     "cell size whose points cannot fit in memory",
@@ -792,6 +801,33 @@ def test_scenario_case_through_a_softgrain_process(tmp_path):
     assert done.stdout == ""
     _assert_refused(done.stderr, path, case, subs)
     assert _tree(tmp_path) == before
+
+
+#: ``softgrain pack`` options: the arguments and the lines of the message after its first.
+PACK_CASES = {
+    "pack grain count not an integer": (["-n", "3.5"], ("--grains = '3.5': the number of grains must be an integer",)),
+    "pack diameter below the smallest": (["--d-min", "1e-200"], ("--d-min = '1e-200': a diameter must be a number in",)),
+    "pack diameters the wrong way round": (["--d", "3e-3", "2e-3"], ("--d-max = '2e-3': must be > --d-min = 0.003 m",)),
+    "pack aspect and seed out of range": (["--aspect", "0", "--seed", "-2"],
+                                          ("--aspect = '0': the box aspect ratio", "--seed = '-2': the random seed")),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", list(PACK_CASES))
+def test_pack_option_case_is_one_message_naming_the_options_exit_2_and_writes_nothing(name, tmp_path, capsys):
+    """Issue 14: the message began "invalid scenario in softgrain pack:", though pack reads no
+    scenario: it names what it checked, the command-line options, each as typed."""
+    args, lines = PACK_CASES[name]
+    assert main(["pack", *args, "-o", str(tmp_path / "p.csv")]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.splitlines()[0] == "softgrain: invalid command-line options in softgrain pack:", captured.err
+    assert "scenario" not in captured.err, captured.err
+    assert [line.partition(":")[0] for line in captured.err.splitlines()[1:]] == [
+        "  " + line.partition(":")[0] for line in lines], captured.err  # fmt: skip
+    for line in lines:
+        assert f"\n  {line}" in captured.err, captured.err
+    assert list(tmp_path.iterdir()) == []
 
 
 #: The FIFOs of _fifo that a reader opened.
@@ -1298,6 +1334,10 @@ OUTPUT_CASES |= {
     "analyse of a run whose scenario.toml is a FIFO": FileCase(
         _reading_a_fifo("analyse", "scenario.toml"), None, OutputError,
         ("{tmp}/run/scenario.toml " + _NOT_REGULAR + "the scenario.toml a run wrote",)),
+    "analyse of a run whose analysis.json is a FIFO": FileCase(  # issue 14: the FIFO was replaced by the file
+        _reading_a_fifo("analyse", "analysis.json"), lambda tmp, _good: write_analysis(tmp / "run", {}), OutputError,
+        ("run directory {tmp}/run holds {tmp}/run/analysis.json, which " + _NOT_REGULAR.partition(";")[0] + ": "
+         "softgrain writes its own analysis.json there",)),
     "plot of a run whose series.csv is a FIFO": FileCase(
         _reading_a_fifo("plot", "series.csv"), None, OutputError,
         ("{tmp}/run/series.csv " + _NOT_REGULAR + "the series.csv a run wrote",)),

@@ -3,6 +3,8 @@ to the raw document, elements of arrays of tables chosen by index or by name."""
 
 from __future__ import annotations
 
+import math
+import re
 import tomllib
 from typing import Any
 
@@ -45,10 +47,35 @@ def parse_override(text: str) -> tuple[list[str], object]:
     if not all(path):
         raise ScenarioError([(key.strip() or text, text, "expected a dotted key such as material.rubber.lambda")])
     try:
-        return path, _parse_value(value_text.strip())
+        value = _parse_value(value_text.strip())
     except ValueError:  # tomllib: an integer of more digits than Python converts
         _, shown, allowed = _too_many_digits(value_text) or (0, value_text.strip(), "not a value that can be read")
         raise ScenarioError([(".".join(path), shown, allowed)]) from None
+    unrepresentable = _unrepresentable(value_text.strip(), value)
+    if unrepresentable:
+        raise ScenarioError([(".".join(path), value_text.strip(), unrepresentable)])
+    return path, value
+
+
+#: A TOML float literal: sign, digits (with underscores), fraction, exponent.
+_FLOAT_LITERAL = re.compile(r"[+-]?[0-9_]+(\.[0-9_]+)?([eE][+-]?[0-9_]+)?")
+
+
+def _unrepresentable(text: str, value: object) -> str | None:
+    """What to say of a number written as ``text`` that no double holds: a literal with a digit
+    other than 0 that reads as 0.0 (``1e-400`` underflows), or a finite literal that reads as an
+    infinity (``1e400`` overflows); None for any other value. Validation would see only the 0.0
+    or the inf, and a message quoting it would not be what was written."""
+    if not isinstance(value, float) or not _FLOAT_LITERAL.fullmatch(text):
+        return None
+    mantissa = re.split(r"[eE]", text)[0]
+    if value == 0.0 and re.search(r"[1-9]", mantissa):
+        return (f"{text} is nearer 0 than the smallest positive double (about 4.9e-324) and would be read as "
+                f"{value!r}, not the number written; write 0 if 0 is meant")  # fmt: skip
+    if math.isinf(value):
+        return (f"{text} is larger than the largest double (about 1.8e308) and would be read as {value!r}, "
+                "not the number written")  # fmt: skip
+    return None
 
 
 def _parse_value(text: str) -> object:

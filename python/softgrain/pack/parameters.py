@@ -8,7 +8,7 @@ import numbers
 
 import numpy as np
 
-from ..errors import ScenarioError
+from ..errors import ParameterError
 
 #: Largest number of grains accepted.
 MAX_GRAINS = 1_000_000
@@ -74,7 +74,7 @@ def parameter_problems(grains: object, d_min: object, d_max: object, aspect: obj
 
 
 def validate_parameters(grains: object, d_min: object, d_max: object, aspect: object = 1.0, seed: object = 0) -> None:
-    """Raise a ScenarioError listing every invalid parameter (keys: ``grains``, ``d_min``, ...).
+    """Raise a ParameterError (a ScenarioError) listing every invalid parameter (keys: ``grains``, ``d_min``, ...).
 
     Allowed: ``grains`` an integer in [1, MAX_GRAINS]; diameters in ``DIAMETER_RANGE`` (m)
     with ``d_min < d_max <= MAX_SIZE_RATIO d_min``; ``aspect`` = width/height in
@@ -82,7 +82,7 @@ def validate_parameters(grains: object, d_min: object, d_max: object, aspect: ob
     """
     problems = parameter_problems(grains, d_min, d_max, aspect, seed, PARAMETER_KEYS)
     if problems:
-        raise ScenarioError(problems, source="pack parameters")
+        raise ParameterError(problems, source="softgrain.pack.pack", what="parameters")
 
 
 
