@@ -233,33 +233,44 @@ fn a_trial_a_grain_cannot_solve_under_leaves_no_trace_of_the_thread_schedule() {
 /// within 1e-6/(1 − q) of the solution for a contraction q. With friction
 /// (μ_f = 0.3) the merit's descent needs the exact Newton step, and the two
 /// must be the same bit for bit. Asserts that the early stop changed
-/// something without friction (else the test checks nothing).
+/// something without friction (else the test checks nothing). The two
+/// coefficients are two tests, so that the harness runs them side by side.
 #[test]
 fn sweeps_that_stop_early_reach_the_same_contact_solution() {
-    for friction in [0.0, 0.3] {
-        let (mut worst, mut changed, mut solves) = (0.0f64, 0, [0, 0]);
-        capped_compression(friction, 25, |before, report, params| {
-            let exact = StepParams { sweep_forcing: 0.0, ..*params };
-            let expected = before.clone().step(&exact, &mut Vec::new()).expect("the step with exact sweeps");
-            let largest = expected.wall_forces.iter().map(|f| f.norm()).fold(0.0, f64::max);
-            for (got, want) in report.wall_forces.iter().zip(&expected.wall_forces) {
-                let off = (got - want).norm() / largest.max(f64::MIN_POSITIVE);
-                worst = worst.max(off);
-                assert!(off <= 1e-5, "μ_f = {friction}: t = {:.4e} s: wall force {got} against {want}", before.time);
-            }
-            changed += usize::from(report.wall_forces != expected.wall_forces);
-            solves[0] += report.contact_iterations;
-            solves[1] += expected.contact_iterations;
-        });
-        println!(
-            "μ_f = {friction}: grain solves {} (exact sweeps: {}); steps whose wall forces moved: {changed}; \
-             largest difference {worst:.2e} of the largest wall force",
-            solves[0], solves[1]
-        );
-        if friction > 0.0 {
-            assert_eq!(changed, 0, "with friction the sweeps stopped early");
-        } else {
-            assert!(changed > 0, "stopping the sweeps early changed nothing: the test checks nothing");
+    early_sweeps_against_exact(0.0);
+}
+
+/// With friction: see `sweeps_that_stop_early_reach_the_same_contact_solution`.
+#[test]
+fn with_friction_sweeps_that_stop_early_reach_the_same_contact_solution() {
+    early_sweeps_against_exact(0.3);
+}
+
+/// The compression with Coulomb coefficient `friction`, each committed step
+/// against the same step with exact sweeps (see the tests above).
+fn early_sweeps_against_exact(friction: f64) {
+    let (mut worst, mut changed, mut solves) = (0.0f64, 0, [0, 0]);
+    capped_compression(friction, 25, |before, report, params| {
+        let exact = StepParams { sweep_forcing: 0.0, ..*params };
+        let expected = before.clone().step(&exact, &mut Vec::new()).expect("the step with exact sweeps");
+        let largest = expected.wall_forces.iter().map(|f| f.norm()).fold(0.0, f64::max);
+        for (got, want) in report.wall_forces.iter().zip(&expected.wall_forces) {
+            let off = (got - want).norm() / largest.max(f64::MIN_POSITIVE);
+            worst = worst.max(off);
+            assert!(off <= 1e-5, "μ_f = {friction}: t = {:.4e} s: wall force {got} against {want}", before.time);
         }
+        changed += usize::from(report.wall_forces != expected.wall_forces);
+        solves[0] += report.contact_iterations;
+        solves[1] += expected.contact_iterations;
+    });
+    println!(
+        "μ_f = {friction}: grain solves {} (exact sweeps: {}); steps whose wall forces moved: {changed}; \
+         largest difference {worst:.2e} of the largest wall force",
+        solves[0], solves[1]
+    );
+    if friction > 0.0 {
+        assert_eq!(changed, 0, "with friction the sweeps stopped early");
+    } else {
+        assert!(changed > 0, "stopping the sweeps early changed nothing: the test checks nothing");
     }
 }
