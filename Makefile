@@ -45,10 +45,13 @@ test-rust: build
 # core the other rank needs). On the project's two cores while another job compiled:
 # 112 + 61 s instead of 248 s in one pool (an MPI test 51 s instead of 9 s); on the
 # same cores idle, 70 + 42 s against 107 s: a little slower, and no MPI run near its
-# 120 s timeout when the machine is shared.
+# 120 s timeout when the machine is shared. Both phases run even when the first fails,
+# so that a failing run reports every test.
 test-python: build
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not whole_machine"
-	$(BIN)/python -m pytest -q -p no:xdist -m whole_machine
+	status=0; \
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not whole_machine" || status=1; \
+	$(BIN)/python -m pytest -q -p no:xdist -m whole_machine || status=1; \
+	exit $$status
 
 test: test-rust test-python
 
