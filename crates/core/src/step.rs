@@ -171,6 +171,31 @@ pub const REPORT_COUNTS: [&str; 6] = [
 ];
 
 impl StepReport {
+    /// A report of `counts` (in the order of `REPORT_COUNTS`) and the force on
+    /// each wall, before the step's timings, limits and diagnostics are added.
+    pub fn new(counts: [usize; REPORT_COUNTS.len()], wall_forces: Vec<Vec2>) -> StepReport {
+        let [newton_iterations, contact_iterations, contact_nodes, active_contact_nodes, active_contacts, grain_contacts] =
+            counts;
+        StepReport {
+            newton_iterations,
+            contact_iterations,
+            contact_nodes,
+            active_contact_nodes,
+            active_contacts,
+            grain_contacts,
+            wall_forces,
+            timings: Timings::default(),
+            contact_seconds: 0.0,
+            comm_seconds: 0.0,
+            largest_move: 0.0,
+            stable_dt: f64::INFINITY,
+            dual: Vec::new(),
+            contact_residuals: Vec::new(),
+            unsolvable_trials: 0,
+            weakened_warm_starts: 0,
+        }
+    }
+
     /// The counts named by `REPORT_COUNTS`, in its order.
     pub fn counts(&self) -> [usize; REPORT_COUNTS.len()] {
         [
@@ -910,24 +935,9 @@ impl Model {
             s.add(n as f64);
         }
         let totals = sum_over_ranks(comm, &sums)?;
-        Ok(StepReport {
-            newton_iterations,
-            contact_iterations,
-            contact_nodes: totals[0] as usize,
-            active_contact_nodes: totals[1] as usize,
-            active_contacts: totals[2] as usize,
-            grain_contacts: totals[3] as usize,
-            wall_forces: totals[4..].chunks(2).map(|f| Vec2::new(f[0], f[1])).collect(),
-            timings: Timings::default(),
-            contact_seconds: 0.0,
-            comm_seconds: 0.0,
-            largest_move: 0.0,
-            stable_dt: f64::INFINITY,
-            dual: Vec::new(),
-            contact_residuals: Vec::new(),
-            unsolvable_trials: 0,
-            weakened_warm_starts: 0,
-        })
+        let count = |k: usize| totals[k] as usize;
+        let counts = [newton_iterations, contact_iterations, count(0), count(1), count(2), count(3)];
+        Ok(StepReport::new(counts, totals[4..].chunks(2).map(|f| Vec2::new(f[0], f[1])).collect()))
     }
 }
 
@@ -1205,7 +1215,6 @@ mod tests {
     use super::{stalled, BuildError, Model, StepReport, REPORT_COUNTS, STALL_WINDOW};
     use crate::grain::Grain;
     use crate::grid::{Grid, Vec2};
-    use crate::implicit::Timings;
     use crate::material::{Lame, Material, NeoHookean};
 
     fn model() -> Model {
@@ -1217,28 +1226,15 @@ mod tests {
         Grain::disk(Vec2::new(0.0, 0.0), diameter, 1e-3, 2, 990.0, Vec2::zeros(), material)
     }
 
-    /// Each name of `REPORT_COUNTS` labels the count of that field: distinct
-    /// counts come out at the places of their names.
+    /// `StepReport::new` puts each count in its field, and each name of
+    /// `REPORT_COUNTS` labels the count of that field: distinct counts come
+    /// out at the places of their names.
     #[test]
     fn report_counts_follow_their_names() {
-        let report = StepReport {
-            newton_iterations: 1,
-            contact_iterations: 2,
-            contact_nodes: 3,
-            active_contact_nodes: 4,
-            active_contacts: 5,
-            grain_contacts: 6,
-            wall_forces: Vec::new(),
-            timings: Timings::default(),
-            contact_seconds: 0.0,
-            comm_seconds: 0.0,
-            largest_move: 0.0,
-            stable_dt: f64::INFINITY,
-            dual: Vec::new(),
-            contact_residuals: Vec::new(),
-            unsolvable_trials: 0,
-            weakened_warm_starts: 0,
-        };
+        let report = StepReport::new([1, 2, 3, 4, 5, 6], Vec::new());
+        let fields = (report.newton_iterations, report.contact_iterations, report.contact_nodes);
+        let more = (report.active_contact_nodes, report.active_contacts, report.grain_contacts);
+        assert_eq!((fields, more), ((1, 2, 3), (4, 5, 6)), "new puts each count in its field");
         let counts = report.counts();
         let at = |name: &str| counts[REPORT_COUNTS.iter().position(|n| *n == name).expect("a name")];
         assert_eq!(at("newton_iterations"), report.newton_iterations);
