@@ -33,11 +33,12 @@ version 3, as HDF5 paths (``@`` marks an attribute)::
     /loop@wall_seconds       wall-clock seconds spent stepping, over all parts of the run
     /loop/last_report@...    the last step's report (Newton and contact iterations,
                              contact counts) and /loop/last_report/wall_forces (W, 2)
-    /loop/time_step@dt, @last, @streak, @retries, @grow_after
+    /loop/time_step@dt, @last, @streak, @retries, @grow_after, @stable, @stable_scale
                              the adaptive Δt (:mod:`softgrain.timestep`): the next
                              attempt's Δt, the last step's, the steps since the last
                              change, the retries so far, the steps growth waits
-                             for (and the run's limits). Absent in checkpoints of
+                             for, the rotation limit and its scale (and the run's
+                             limits). Absent in checkpoints of
                              softgrain before adaptive Δt, whose runs kept time.dt:
                              such a checkpoint continues as if just started at time.dt
     /loop/progress@best, @step, @time
@@ -384,8 +385,9 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
         kinds = {"largest": num, "smallest": num, "max_cell_fraction": num, "dt": num, "last": num,
                  "streak": whole, "retries": whole, "grow_after": whole}  # fmt: skip
         time_step = {k: np.asarray(_require(tree, path, f"loop/time_step@{k}", v)).item() for k, v in kinds.items()}
-        if "loop/time_step@stable" in tree:  # none in checkpoints from before the rotation limit
-            time_step["stable"] = np.asarray(_require(tree, path, "loop/time_step@stable", num)).item()
+        for k in ("stable", "stable_scale"):  # none in checkpoints from before the rotation limit, its scale
+            if f"loop/time_step@{k}" in tree:
+                time_step[k] = np.asarray(_require(tree, path, f"loop/time_step@{k}", num)).item()
     progress_watch = None
     if any(k.startswith("loop/progress@") for k in tree):
         kinds = {"best": num, "step": whole, "time": num}

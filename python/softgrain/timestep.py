@@ -12,9 +12,12 @@ halves them again (down to :data:`GROW_AFTER`): a run whose larger Δt keeps
 failing tries it less often, instead of failing every few steps, and a run
 whose hard moment has passed is back at its largest Δt within a few dozen
 steps. No attempt is longer than the rotation limit the last step reported
-(the core's ``StepReport::stable_dt``; docs/method.md, "The rotation limit"):
-the limit caps each attempt, not the Δt above, so the steps follow it as it
-moves, and a failure or growth halves or doubles what they would be without it.
+(the core's ``StepReport::stable_dt``; docs/method.md, "The rotation limit")
+times a scale of its own: the limit caps each attempt, not the Δt above, so
+the steps follow it as it moves. An attempt that the limit set and that fails
+halves the scale, not Δt, and growth doubles the scale back to 1 before Δt:
+a limit that rises after such a failure is followed at once, instead of from
+half its old value by a doubling every few dozen steps.
 
 The controller is deterministic and its inputs (a step's success, its Δt, its
 largest move and the rotation limit) are the same on every MPI rank, so every rank takes the same Δt.
@@ -57,6 +60,8 @@ class TimeStep:
     grow_after: int = GROW_AFTER
     #: The rotation limit the last step reported (s; the core's ``StepReport::stable_dt``).
     stable: float = math.inf
+    #: What of the rotation limit an attempt may take (1, or halved by failures it set).
+    stable_scale: float = 1.0
 
     @classmethod
     def of(cls, time: TimeConfig) -> "TimeStep":
@@ -65,20 +70,33 @@ class TimeStep:
     @property
     def attempt(self) -> float:
         """Δt of the next attempt (s), before it is cut to land on a stop condition: ``dt``,
-        but no longer than the rotation limit ``stable`` (beyond it a compressed grain's step
-        has no minimum to converge to), nor shorter than ``time.dt_min``."""
-        return max(min(self.dt, self.stable), self.smallest)
+        but no longer than ``stable_scale`` times the rotation limit ``stable`` (beyond it a
+        compressed grain's step has no minimum to converge to), nor shorter than
+        ``time.dt_min``."""
+        return max(min(self.dt, self.limited), self.smallest)
+
+    @property
+    def limited(self) -> float:
+        """The rotation limit's cap on an attempt (s)."""
+        return self.stable_scale * self.stable
 
     def succeeded(self, dt: float, largest_move: float, stable_dt: float = math.inf) -> None:
         """A step of ``dt`` committed, its points moving at most ``largest_move`` cells, after
         which the next step should not exceed ``stable_dt`` (the core's rotation limit)."""
         self.last, self.stable = dt, stable_dt
         self.streak += 1
-        if self.streak < self.grow_after or self.dt >= self.largest:
+        if self.streak < self.grow_after:
             return
-        grown = min(2.0 * self.dt, self.largest)
-        if largest_move * (grown / dt) <= self.max_cell_fraction:
-            self.dt, self.streak = grown, 0
+        if self.stable_scale < 1.0:  # first give back what failures took from the limit
+            scale, grown = min(2.0 * self.stable_scale, 1.0), self.dt
+            attempt = min(grown, scale * self.stable)
+        elif self.dt < self.largest:
+            scale, grown = 1.0, min(2.0 * self.dt, self.largest)
+            attempt = grown
+        else:
+            return
+        if largest_move * (attempt / dt) <= self.max_cell_fraction:
+            self.stable_scale, self.dt, self.streak = scale, grown, 0
             self.grow_after = max(GROW_AFTER, self.grow_after // 2)
 
     def can_retry(self, dt: float) -> bool:
@@ -86,11 +104,16 @@ class TimeStep:
         return 0.5 * dt >= self.smallest
 
     def failed(self, dt: float) -> bool:
-        """A step of ``dt`` failed: the next attempt is at ``dt``/2. False, changing
-        nothing, when that is below ``time.dt_min`` (the run must fail)."""
+        """A step of ``dt`` failed: the next attempt is at ``dt``/2, by halving the rotation
+        limit's scale where the limit set ``dt``, else Δt. False, changing nothing, when that
+        is below ``time.dt_min`` (the run must fail)."""
         if not self.can_retry(dt):
             return False
-        self.dt, self.streak = 0.5 * dt, 0
+        if dt == self.limited < self.dt:
+            self.stable_scale *= 0.5
+        else:
+            self.dt = 0.5 * dt
+        self.streak = 0
         self.retries += 1
         self.grow_after = min(MAX_GROW_AFTER, 2 * self.grow_after)
         return True
@@ -104,3 +127,4 @@ class TimeStep:
         self.streak, self.retries = int(state["streak"]), int(state["retries"])
         self.grow_after = int(state["grow_after"])
         self.stable = float(state.get("stable", math.inf))  # none in checkpoints from before the limit
+        self.stable_scale = float(state.get("stable_scale", 1.0))  # nor from before its scale

@@ -109,10 +109,34 @@ def test_no_attempt_is_longer_than_the_rotation_limit_and_none_is_a_retry():
 def test_a_failure_under_the_limit_halves_the_attempt_and_the_state_keeps_the_limit():
     ts = control(dt_max=4e-6)
     ts.succeeded(1e-6, largest_move=0.0, stable_dt=6e-7)
-    assert ts.failed(ts.attempt) and ts.dt == 3e-7 and ts.attempt == 3e-7
+    assert ts.failed(ts.attempt) and ts.attempt == 3e-7
+    assert ts.dt == 1e-6 and ts.stable_scale == 0.5  # the limit's scale halved, not Δt
     restored = control(dt_max=4e-6)
     restored.restore(ts.state())
     assert restored.state() == ts.state() and restored.attempt == ts.attempt
-    old = {k: v for k, v in ts.state().items() if k != "stable"}  # a checkpoint from before the limit
+    old = {k: v for k, v in ts.state().items() if k not in ("stable", "stable_scale")}  # from before the limit
     restored.restore(old)
-    assert restored.stable == float("inf")
+    assert restored.stable == float("inf") and restored.stable_scale == 1.0
+
+
+def test_after_a_failure_under_the_limit_the_steps_follow_the_limit_at_its_scale():
+    """The wart this pins: the failure used to set Δt to half the capped attempt, so a limit
+    that then rose tenfold was followed from 0.3 µs by one doubling per streak."""
+    ts = control(dt_max=4e-6)
+    ts.succeeded(1e-6, largest_move=0.0, stable_dt=6e-7)
+    assert ts.failed(6e-7) and ts.grow_after == 2 * GROW_AFTER
+    ts.succeeded(3e-7, largest_move=0.0, stable_dt=6e-6)  # the limit rises past Δt
+    assert ts.attempt == 1e-6  # Δt again: 0.5 × 6 µs is above it
+    ts.succeeded(1e-6, largest_move=0.0, stable_dt=1.2e-6)  # and falls
+    assert ts.attempt == 6e-7  # half the limit
+    for _ in range(2 * GROW_AFTER - 2):
+        ts.succeeded(6e-7, largest_move=0.0, stable_dt=1.2e-6)
+    assert ts.stable_scale == 1.0 and ts.dt == 1e-6 and ts.attempt == 1e-6  # growth gave the scale back first
+    assert ts.grow_after == GROW_AFTER
+
+
+def test_a_failure_of_an_attempt_the_limit_did_not_set_halves_dt():
+    ts = control(dt_max=4e-6)
+    ts.succeeded(1e-6, largest_move=0.0, stable_dt=3e-6)
+    assert ts.failed(1e-6) and ts.dt == 5e-7 and ts.stable_scale == 1.0
+    assert ts.failed(2e-7) and ts.dt == 1e-7  # a step cut to land on a stop: Δt too

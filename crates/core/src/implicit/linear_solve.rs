@@ -39,21 +39,32 @@ enum Factor {
     Lu(Lu<u32, f64>),
 }
 
-/// Grains of at least this many dofs are factorised supernodally (dense
-/// blocks of L), smaller ones column by column (simplicial). On the §6.1
-/// grain (`benchmarks/single_grain.py`, 316, 1258 and 5030 material points at
-/// h = 2, 1 and 0.5 mm) supernodal factorises 2.4× faster at h = 0.5 mm (about
-/// 2700 dofs) and a Newton iteration costs 30 % less; at h = 1 mm (about 800
-/// dofs) it factorises 1.5× faster, 9 % per iteration, and at h = 2 mm (about
-/// 220 dofs) its slower triangular solves cancel the gain. faer's own rule (a
-/// flop count per entry of L above 40) picks simplicial for all three. The
-/// threshold sits above the grains of the paper's study (200–830 dofs), which
-/// keep the factorisation their committed results were computed with.
+/// Grains of at least this many dofs, or whose tangent couples each dof to at
+/// least `SUPERNODAL_MIN_ENTRIES` others on average, are factorised
+/// supernodally (dense blocks of L), the others column by column
+/// (simplicial). On the §6.1 grain with bilinear shape functions
+/// (`benchmarks/single_grain.py`, 316, 1258 and 5030 material points at h = 2,
+/// 1 and 0.5 mm; 18 entries a column inside the grain) supernodal factorises
+/// 2.4× faster at h = 0.5 mm (about 2700 dofs) and a Newton iteration costs
+/// 30 % less; at h = 1 mm (about 800 dofs) it factorises 1.5× faster, 9 % per
+/// iteration, and at h = 2 mm (about 220 dofs) its slower triangular solves
+/// cancel the gain. faer's own rule (a flop count per entry of L above 40)
+/// picks simplicial for all three. The dof threshold sits above the bilinear
+/// grains of the paper's study (200–830 dofs), which keep the factorisation
+/// their committed results were computed with. Quadratic B-splines couple a
+/// node to 5 × 5 (50 entries a column), and there supernodal is faster at
+/// every size measured: a Newton iteration of the §6.1 grain costs 0.50
+/// against 0.69 µs per point at h = 2 mm and 0.46–0.49 against 0.83 at 1 mm
+/// (its factorisation 0.07 against 0.19 and 0.08 against 0.33, and the
+/// compliance solves of the contact update gain too; interleaved runs on an
+/// idle machine).
 const SUPERNODAL_MIN_DOFS: usize = 1000;
+const SUPERNODAL_MIN_ENTRIES: usize = 30;
 
 impl Cholesky {
     fn analyse(sym: SymbolicSparseColMatRef<'_, u32>) -> Result<Self, String> {
-        let threshold = if sym.nrows() >= SUPERNODAL_MIN_DOFS {
+        let (n, entries) = (sym.nrows(), sym.compute_nnz());
+        let threshold = if n >= SUPERNODAL_MIN_DOFS || entries >= SUPERNODAL_MIN_ENTRIES * n {
             SupernodalThreshold::FORCE_SUPERNODAL
         } else {
             SupernodalThreshold::FORCE_SIMPLICIAL
@@ -137,7 +148,7 @@ impl LinearSolver {
         self.generation
     }
 
-    /// Whether the Cholesky factor is supernodal (`SUPERNODAL_MIN_DOFS`).
+    /// Whether the Cholesky factor is supernodal (`SUPERNODAL_MIN_DOFS`, `SUPERNODAL_MIN_ENTRIES`).
     #[cfg(test)]
     pub fn is_supernodal(&self) -> bool {
         self.llt.as_ref().is_some_and(Cholesky::is_supernodal)

@@ -828,17 +828,19 @@ mod tests {
     }
 
     /// K x = R solved by the factorisation, for a grain factorised column by
-    /// column (h = 2 mm, 218 dofs) and one factorised supernodally (h = 0.5 mm,
-    /// 2738 dofs): ‖K x − R‖ against ‖R‖. A backward-stable solve leaves
+    /// column (h = 2 mm, 218 dofs) and ones factorised supernodally (h = 0.5 mm,
+    /// 2738 dofs; h = 2 mm with quadratic B-splines, whose tangent is denser):
+    /// ‖K x − R‖ against ‖R‖. A backward-stable solve leaves
     /// ‖K x − R‖ ≈ ε ‖K‖ ‖x‖, a few 1e-16 ‖R‖ here (printed); 1e-9 is far
     /// above that and far below the O(1) of a wrong or mispermuted solve.
     #[test]
     fn both_cholesky_variants_solve_the_tangent_system() {
         let m = Material::NeoHookean(NeoHookean(Lame { lambda: 100e6, mu: 1.5e6 }));
         let c = Vec2::new(0.0, 0.01);
-        for (h, supernodal) in [(2e-3, false), (0.5e-3, true)] {
+        let (bilinear, spline) = (ShapeFunctions::Bilinear, ShapeFunctions::QuadraticBSpline);
+        for (h, shape, supernodal) in [(2e-3, bilinear, false), (0.5e-3, bilinear, true), (2e-3, spline, true)] {
             let grain = Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
-            let grid = Grid::new(Vec2::zeros(), h);
+            let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
             let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(Kinematics::FBar, &grain);
             let n = sys.nodes.len();
             for (a, u) in sys.u.iter_mut().enumerate() {
@@ -863,7 +865,7 @@ mod tests {
                 }
             }
             let err = kx.iter().zip(&r).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt() / norm(&r);
-            println!("h = {h}: {} dofs, supernodal {supernodal}: ‖Kx − R‖/‖R‖ = {err:.1e}", 2 * n);
+            println!("h = {h}, {shape:?}: {} dofs, supernodal {supernodal}: ‖Kx − R‖/‖R‖ = {err:.1e}", 2 * n);
             assert!(err < 1e-9, "h = {h}: relative residual {err:e}");
         }
     }
