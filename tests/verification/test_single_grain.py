@@ -21,7 +21,8 @@ B-splines (measured 2.02 and 1.93 over D/h = 10, 20, 40; bilinear reads 1.20 and
 test_single_grain_fe.py does not assert one either: against the FE (extrapolated from 8, 16 and
 32 quadrilaterals per quarter), B-splines with point contacts reduce the largest error from D/10
 to D/20 (5.7 → 1.2 % for λ = 0, 9.1 → 1.7 % for λ = 3 MPa, 8.0 → 2.1 % linear elastic), but at
-D/40 the error stays about where it was (0.75 %, 3.9 % with 10 retried steps, 1.3 %).
+D/40 the error stays about where it was (0.75 %, 3.9 % with 10 retried steps, whose rows crowd
+the window means, 1.3 %; docs/method.md).
 """
 
 import numpy as np

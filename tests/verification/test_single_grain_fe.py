@@ -150,7 +150,7 @@ def test_refining_to_h_D20_brings_the_force_to_the_fe(case):
     No order is asserted: refinement does not carry on past D/20. Against the FE extrapolated
     from 8, 16 and 32 quadrilaterals per quarter (1.4–1.6 % above the 8 × 8 at d/D = 0.02), the
     largest error over the d/D compared is 5.7, 1.2, 0.75 % for λ = 0 at D/10, D/20, D/40; 9.1,
-    1.7, 3.9 % for λ = 3 MPa (10 retried steps at D/40); 8.0, 2.1, 1.3 % linear elastic (observed
+    1.7, 3.9 % for λ = 3 MPa (10 retried steps at D/40, whose rows crowd the window means); 8.0, 2.1, 1.3 % linear elastic (observed
     orders 1.9–2.4, then −1.2–0.7). The order is asserted where the reference is exact:
     crates/core/tests/vibration.rs, the disk's breathing mode."""
     check_tolerance(case, FINE)
