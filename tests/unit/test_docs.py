@@ -3,6 +3,7 @@ each of its tables has one row per key of its section, in the schema's order, ev
 series and contact-network column has its row in the tables of docs/outputs.md, and
 every relative link in README.md and docs/ points at a file (and heading) that exists."""
 
+import json
 import re
 from pathlib import Path
 
@@ -128,3 +129,25 @@ def test_the_docs_are_linked_from_the_readme():
     assert readme.startswith("# softgrain\n\n```\nmake demo"), "CI runs the README's commands: keep them at the top"
     for path in sorted(DOCS.glob("*.md")):
         assert f"](docs/{path.name})" in readme, f"docs/{path.name} is not in the README's list"
+
+
+def _agrees(shown: str, value: float) -> bool:
+    """Whether ``shown`` (a number as the docs print it) is ``value`` rounded to its digits."""
+    decimals = len(shown.split(".")[1]) if "." in shown else 0
+    return abs(float(shown) - value) <= 0.5 * 10.0**-decimals * (1 + 1e-9)
+
+
+def test_the_readme_shows_the_studys_fits_as_committed():
+    """Issue 11 item 6: README's table of the paper's study is the fits that
+    examples/compaction/results/lambda_*/analysis.json hold, each to the digits it shows."""
+    table = only_table(sections((ROOT / "README.md").read_text())["The paper's study"], "README's study")
+    header, *rows = table
+    assert header == ["λ", "Φ0", "Z0", "α (eq. 21)", "z0 (eq. 21)", "c1 (eq. 23)", "c2 (eq. 23)"]
+    runs = {"0": "lambda_0", "3 MPa": "lambda_3", "100 MPa": "lambda_100"}
+    assert [r[0] for r in rows] == list(runs)
+    for row in rows:
+        fits = json.loads((ROOT / "examples" / "compaction" / "results" / runs[row[0]] / "analysis.json").read_text())
+        assert _agrees(row[1], fits["phi0"]) and _agrees(row[2], fits["Z0"]), row
+        for cell, key in zip(row[3:], ("alpha", "z0", "c1", "c2")):
+            mean, std = cell.split(" ± ")
+            assert _agrees(mean, fits[key]) and _agrees(std, fits[f"{key}_std"]), (row[0], key, cell)
