@@ -15,7 +15,7 @@ and its yardstick each move by up to 30 % from run to run, and the fastest is th
 least slowed by anything else.
 
     .venv/bin/python benchmarks/single_grain.py [--travel 5e-4] [--cells 2e-3 1e-3 5e-4] [--threads 1]
-        [--repeats 3]
+        [--repeats 3] [--set KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -31,9 +31,9 @@ DEMO = Path(__file__).resolve().parents[1] / "examples" / "single_grain" / "demo
 PHASES = ("assembly", "factorisation", "solve", "transfers", "contact")
 
 
-def measure(cell: float, travel: float, threads: int) -> dict:
+def measure(cell: float, travel: float, threads: int, sets: list[str]) -> dict:
     scenario = load_scenario(DEMO, [f"discretisation.cell_size={cell}", f"stop.wall_displacement={travel}",
-                                    f"solver.threads={threads}"])  # fmt: skip
+                                    f"solver.threads={threads}", *sets])  # fmt: skip
     sim = Simulation(scenario)
     n_points = len(sim.model.points()["J"])
     totals = dict.fromkeys(PHASES, 0.0)
@@ -73,8 +73,10 @@ def main() -> None:
     p.add_argument("--cells", type=float, nargs="+", default=[2e-3, 1e-3, 5e-4], help="cell sizes (m)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--repeats", type=int, default=3, help="runs per resolution; the fastest is shown")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a scenario override")
     args = p.parse_args()
-    rows = [fastest([measure(c, args.travel, args.threads) for _ in range(args.repeats)]) for c in args.cells]
+    runs = ([measure(c, args.travel, args.threads, args.set) for _ in range(args.repeats)] for c in args.cells)
+    rows = [fastest(list(r)) for r in runs]
     head = ["h (mm)", "points", "steps/s", "newton/step", "contact/step", "µs/pt/it", *[f"{k}" for k in PHASES],
             "explicit µs/pt", "implicit it / explicit"]  # fmt: skip
     print(" | ".join(head))
