@@ -12,7 +12,8 @@ what a deformed grain's contacts give it is small. This prints the largest ω R 
     .venv/bin/python benchmarks/spin.py --pair [--set KEY=VALUE ...]
         two disks (D = 3 mm, h = D/10, λ = 3 MPa) between a fixed wall and one moving in
         at 0.2 m/s, frictionless, the first spinning at 1000 rad/s: each one's ω after 1, 2
-        and 3 ms (nothing should pass the first one's spin to the second).
+        and 3 ms (a compressed grain's flattened patches hold its shape, so its spin swings
+        and passes to its partner; near 2 ms the pair buckles out sideways).
 
 Prints; asserts nothing.
 """
