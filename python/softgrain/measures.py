@@ -37,11 +37,18 @@ COLUMNS = (
 #: Columns of series.csv that :func:`force_displacement` reads (a single grain between plates).
 FORCE_DISPLACEMENT_COLUMNS = ("top_wall_displacement", "top_wall_force_y", "bottom_wall_force_y")
 
-#: A grain with fewer contacts than this (grains and walls counted) is a rattler: a
-#: frictionless disk is held only by d + 1 = 3 contacts or more (O'Hern, Silbert, Liu &
-#: Nagel, PRE 68, 011306, 2003), so one with fewer carries no load of the network. The
-#: one definition, for the DEM packings (`softgrain.pack`) and the study's Z alike.
-RATTLER_CONTACTS = 3
+def rattler_contacts(dimension: int = 2) -> int:
+    """The fewest contacts (grains and walls counted) that hold a frictionless grain in
+    ``dimension`` dimensions: d + 1 (3 for a disk, 4 for a sphere; O'Hern, Silbert, Liu &
+    Nagel, PRE 68, 011306, 2003). A grain with fewer is a rattler: d contact normals or
+    fewer through its centre balance no load but in degenerate positions, so it carries none
+    of the network's. The one definition, for the DEM packings (`softgrain.pack`) and the
+    study's Z alike."""
+    return int(dimension) + 1
+
+
+#: :func:`rattler_contacts` of the 2D study: 3.
+RATTLER_CONTACTS = rattler_contacts(2)
 
 
 @dataclass(frozen=True)
@@ -101,28 +108,30 @@ def contact_lists(contacts: dict, n_grains: int) -> tuple[list[tuple[int, int]],
     return pairs, walls
 
 
-def rattlers(pairs: np.ndarray, wall_contacts: np.ndarray) -> np.ndarray:
+def rattlers(pairs: np.ndarray, wall_contacts: np.ndarray, dimension: int = 2) -> np.ndarray:
     """Which grains are rattlers (a boolean per grain): those with fewer than
-    :data:`RATTLER_CONTACTS` contacts, grain–grain ``pairs`` (an (m, 2) array of
-    grain indices, each pair once) and ``wall_contacts`` (per grain) counted,
+    :func:`rattler_contacts` (``dimension``) contacts, grain–grain ``pairs`` (an (m, 2)
+    array of grain indices, each pair once) and ``wall_contacts`` (per grain) counted,
     removed repeatedly, since removing one lowers its neighbours' counts."""
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     n = len(wall_contacts)
+    least = rattler_contacts(dimension)
     rattler = np.zeros(n, dtype=bool)
     while True:
         live = pairs[~rattler[pairs[:, 0]] & ~rattler[pairs[:, 1]]]
         count = wall_contacts + np.bincount(live.ravel(), minlength=n)
-        new = (count < RATTLER_CONTACTS) & ~rattler
+        new = (count < least) & ~rattler
         if not new.any():
             return rattler
         rattler |= new
 
 
-def coordination_without_rattlers(pairs: list[tuple[int, int]], wall_contacts: np.ndarray) -> float:
-    """Z = 2 N_c / N over the grains that are not :func:`rattlers`, N_c the
-    grain–grain contacts among them. 0 when every grain is a rattler."""
+def coordination_without_rattlers(pairs: list[tuple[int, int]], wall_contacts: np.ndarray,
+                                  dimension: int = 2) -> float:
+    """Z = 2 N_c / N over the grains that are not :func:`rattlers` (in ``dimension``
+    dimensions), N_c the grain–grain contacts among them. 0 when every grain is a rattler."""
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
-    alive = ~rattlers(pairs, wall_contacts)
+    alive = ~rattlers(pairs, wall_contacts, dimension)
     remaining = int(alive.sum())
     if remaining == 0:
         return 0.0

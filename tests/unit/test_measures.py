@@ -15,6 +15,7 @@ from softgrain.measures import (
     compaction_row,
     contact_lists,
     coordination_without_rattlers,
+    rattler_contacts,
     rattlers,
     find_box,
     force_displacement,
@@ -87,6 +88,26 @@ def test_wall_contacts_keep_a_grain():
     pairs, walls = contact_lists(contacts([(0, 1)], [(1, 0), (0, 0)]), 2)
     assert coordination_without_rattlers(pairs, walls) == 0.0
     assert coordination_without_rattlers([], np.zeros(3, dtype=np.int64)) == 0.0
+
+
+def test_the_rattler_rule_is_d_plus_one_contacts():
+    """A frictionless grain is held by d + 1 contacts: 3 disks, 4 spheres (O'Hern et al. 2003).
+    Hand-counted: grains 0-4 all touch each other (4 contacts each, K5); grain 5 touches 0, 1, 2
+    (3 contacts); grain 6 touches 5 and two walls (3). In 2D nothing is a rattler; in 3D 5 and
+    6 are, and then 0-4 keep their 4 contacts among themselves: Z_nr = 2 x 10 / 5 = 4."""
+    assert (rattler_contacts(2), rattler_contacts(3)) == (3, 4)
+    k5 = [(a, b) for a in range(5) for b in range(a + 1, 5)]
+    pairs = np.array(k5 + [(0, 5), (1, 5), (2, 5), (5, 6)])
+    walls = np.array([0, 0, 0, 0, 0, 0, 2])
+    assert not rattlers(pairs, walls).any()
+    assert rattlers(pairs, walls, 2).tolist() == rattlers(pairs, walls).tolist()
+    assert rattlers(pairs, walls, 3).tolist() == [False] * 5 + [True, True]
+    assert coordination_without_rattlers(pairs, walls) == pytest.approx(2 * 14 / 7)
+    assert coordination_without_rattlers(pairs, walls, 3) == pytest.approx(2 * 10 / 5)
+    # A tetrahedron of 4 spheres (3 contacts each) holds in 2D's rule, not in 3D's: all rattlers
+    tetra = np.array([(a, b) for a in range(4) for b in range(a + 1, 4)])
+    assert not rattlers(tetra, np.zeros(4, dtype=np.int64), 2).any()
+    assert rattlers(tetra, np.zeros(4, dtype=np.int64), 3).all()
 
 
 def test_eq_20_holds_between_the_columns():
