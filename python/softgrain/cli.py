@@ -37,7 +37,8 @@ CHECKPOINT = "checkpoint.h5"
 #: Wall time (s) between the progress lines of ``softgrain pack``.
 PACK_PROGRESS_SECONDS = 1.0
 #: The ``softgrain pack`` options that problems with the packing's parameters name.
-PACK_OPTIONS = {"grains": "--grains", "d_min": "--d-min", "d_max": "--d-max", "aspect": "--aspect", "seed": "--seed"}
+PACK_OPTIONS = {"grains": "--grains", "d_min": "--d-min", "d_max": "--d-max", "aspect": "--aspect", "seed": "--seed",
+                "dimension": "--dimension"}  # fmt: skip
 
 
 class UsageError(SoftgrainError):
@@ -407,10 +408,14 @@ def add_pack_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--d-max", default="4e-3", metavar="M", help="largest diameter, m (default: 4e-3)")
     parser.add_argument("--d", nargs=2, metavar=("D_MIN", "D_MAX"),
                         help="both diameters at once, m (the form of DESIGN.md: --d 2e-3 4e-3)")  # fmt: skip
-    parser.add_argument("--aspect", default="1.0", metavar="W/H", help="box width/height (default: 1)")
+    parser.add_argument("--aspect", default="1.0", metavar="W/H",
+                        help="box width/height (default: 1); in 3D the depth equals the width")  # fmt: skip
     parser.add_argument("--seed", default="0", metavar="S", help="random seed, integer >= 0 (default: 0)")
+    parser.add_argument("--dimension", default="2", metavar="D",
+                        help="2: disks in a rectangle, 3: spheres in a box (default: 2)")  # fmt: skip
     parser.add_argument("-o", "--output", required=True, metavar="CSV",
-                        help="packing file (x,y,diameter); the sidecar .json is written beside it")  # fmt: skip
+                        help="packing file (x,y,diameter; x,y,z,diameter in 3D); the sidecar .json is written "
+                             "beside it")  # fmt: skip
     parser.add_argument("--overwrite", action="store_true", help="replace existing output files")
 
 
@@ -453,7 +458,7 @@ def run_pack(args: argparse.Namespace) -> int:
     """``softgrain pack``: validate, pack (:func:`softgrain.pack.pack`), write; a summary on stderr.
     Returns the exit status 0."""
     from . import pack  # scipy's optimisers and trees: only this command needs them at once
-    kinds = {"grains": int, "d_min": float, "d_max": float, "aspect": float, "seed": int}
+    kinds = {"grains": int, "d_min": float, "d_max": float, "aspect": float, "seed": int, "dimension": int}
     if getattr(args, "d", None):
         args.d_min, args.d_max = args.d
     given = {name: getattr(args, name) for name in kinds}
@@ -468,18 +473,20 @@ def run_pack(args: argparse.Namespace) -> int:
     packing = pack.pack(**values, progress=_PackProgressLines(t0))
     elapsed = time.perf_counter() - t0
     csv_path, json_path = pack.write_packing(packing, args.output, overwrite=args.overwrite)
+    sides = [packing.width, packing.height] + ([] if packing.depth is None else [packing.depth])
     print(
         f"packed {packing.n} grains in {elapsed:.1f} s: phi_J = {packing.phi_jammed:.5f}, "
         f"Z = {packing.mean_contact_number:.3f} ({packing.mean_contact_number_without_rattlers:.3f} without "
         f"{packing.rattlers} rattler{'' if packing.rattlers == 1 else 's'}), largest overlap {packing.max_overlap:.2e}, "
-        f"shrink factor {packing.shrink_factor!r} -> phi = {packing.phi:.5f}; box {packing.width!r} x "
-        f"{packing.height!r} m\nwrote {csv_path} and {json_path}",
+        f"shrink factor {packing.shrink_factor!r} -> phi = {packing.phi:.5f}; box {' x '.join(map(repr, sides))} "
+        f"m\nwrote {csv_path} and {json_path}",
         file=sys.stderr,
     )
     if packing.rattlers > packing.n / 2:
+        dims = {2: "two", 3: "three"}[packing.dimension]
         print(
             f"warning: {packing.rattlers} of {packing.n} grains are rattlers: the box "
-            f"({min(packing.width, packing.height):.3g} m across) is too narrow for a two-dimensional packing "
+            f"({min(sides):.3g} m across) is too narrow for a {dims}-dimensional packing "
             "of these grains; use more grains or an aspect closer to 1",
             file=sys.stderr,
         )
@@ -519,8 +526,8 @@ def parser() -> argparse.ArgumentParser:
     an.add_argument("runs", nargs="+", help="run output directories")
     an.set_defaults(func=_analyse)
     pk = sub.add_parser(
-        "pack", help="prepare a jammed packing of rigid frictionless disks (DEM): a CSV of x, y, diameter and a "
-                     "JSON of the box and the packing's figures",
+        "pack", help="prepare a jammed packing of rigid frictionless disks, or spheres with --dimension 3 (DEM): a "
+                     "CSV of x, y (, z), diameter and a JSON of the box and the packing's figures",
     )  # fmt: skip
     add_pack_arguments(pk)
     pk.set_defaults(func=run_pack)

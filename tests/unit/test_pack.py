@@ -392,7 +392,7 @@ def test_progress_follows_every_relaxation_and_the_bracket_of_phi_j(packing30):
 def test_pack_prints_progress_lines(tmp_path, monkeypatch, capsys):
     """The command line prints those reports (every PACK_PROGRESS_SECONDS, here at every iteration)."""
     monkeypatch.setattr(cli, "PACK_PROGRESS_SECONDS", 0.0)
-    args = argparse.Namespace(grains="30", d_min="2e-3", d_max="4e-3", d=None, aspect="1", seed="3",
+    args = argparse.Namespace(grains="30", d_min="2e-3", d_max="4e-3", d=None, aspect="1", seed="3", dimension="2",
                               output=str(tmp_path / "p.csv"), overwrite=False)  # fmt: skip
     assert cli.run_pack(args) == 0
     lines = capsys.readouterr().err.splitlines()

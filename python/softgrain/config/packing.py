@@ -205,9 +205,15 @@ def _read_packing(path: str, packing: PackingConfig, materials: list[str] | None
     return rows.result()
 
 
+#: The refusal of a packing file with a ``z`` column (``softgrain pack --dimension 3`` writes one).
+PACKING_3D = "a 3D packing (z column); softgrain runs 2D scenarios only until issue 15's core is done"
+
+
 def _packing_header(path: str, line: int, header: list[str], packing: PackingConfig) -> list[Problem]:
     key, given = "packing.file", packing.file
     where = f"the header of {path} (line {line})"
+    if "z" in (name.strip() for name in header):
+        return [(key, given, f"packing file {path} is {PACKING_3D}")]
     columns = ", ".join(PACKING_COLUMNS)
     # A space inside a name, not around it (a name padded with spaces is reported as unknown).
     delimiters = [d for d in ";\t| " if any(d in name.strip(" ") for name in header)]

@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SolverError
-from ..measures import RATTLER_CONTACTS
-from .dem import CONTACT_OVERLAP, Relaxer, find_contacts
-from .parameters import SIZE_LAW, sample_diameters, validate_parameters
+from ..measures import rattler_contacts
+from .dem import CONTACT_OVERLAP, Relaxer, find_contacts, sphere_volume
+from .parameters import sample_diameters, size_law, validate_parameters
 
 #: Minimised energy per grain (dimensionless) above which a state is jammed.
 JAMMING_ENERGY = 1e-14
@@ -72,13 +72,14 @@ class _State:
 class Packing:
     """A jammed packing, separated for the MPM. Lengths in m.
 
-    ``centers`` (n, 2) and ``diameters`` (n,) are the output (diameters
+    ``centers`` (n, d) and ``diameters`` (n,) are the output (diameters
     shrunk by ``shrink_factor``); ``jammed_diameters`` are the sampled ones,
     with which the centres form the jammed state at ``phi_jammed`` in the box
-    ``width × height``. ``unjammed_centers`` is the unjammed relaxed state at
-    ``phi_unjammed`` (same diameters, box scaled by
-    ``sqrt(phi_jammed / phi_unjammed)``) that was compressed into it.
-    ``history`` lists every relaxation as ``(phi, E/N, iterations)``.
+    ``width × height`` (``× depth`` in 3D; ``depth`` is None in 2D).
+    ``unjammed_centers`` is the unjammed relaxed state at ``phi_unjammed``
+    (same diameters, box scaled by ``(phi_jammed / phi_unjammed)^(1/d)``) that
+    was compressed into it. ``history`` lists every relaxation as
+    ``(phi, E/N, iterations)``.
     """
 
     n: int
@@ -86,14 +87,17 @@ class Packing:
     d_max: float
     aspect: float
     seed: int
+    dimension: int
     width: float
     height: float
+    depth: float | None
     centers: np.ndarray
     diameters: np.ndarray
     jammed_diameters: np.ndarray
     unjammed_centers: np.ndarray
     unjammed_width: float
     unjammed_height: float
+    unjammed_depth: float | None
     phi_jammed: float
     phi_unjammed: float
     phi: float
@@ -111,26 +115,34 @@ class Packing:
     history: tuple = field(default=(), repr=False)
 
     def csv_text(self) -> str:
-        """The packing file: header ``x,y,diameter``, one grain per line, floats as exact ``repr``."""
-        lines = ["x,y,diameter"]
-        for (x, y), d in zip(self.centers.tolist(), self.diameters.tolist()):
-            lines.append(f"{x!r},{y!r},{d!r}")
+        """The packing file: header ``x,y,diameter`` (``x,y,z,diameter`` in 3D), one grain per line,
+        floats as exact ``repr``."""
+        lines = [",".join([*"xyz"[: self.dimension], "diameter"])]
+        for c, d in zip(self.centers.tolist(), self.diameters.tolist()):
+            lines.append(",".join(repr(v) for v in (*c, d)))
         return "\n".join(lines) + "\n"
 
     def metadata(self) -> dict:
-        """The sidecar JSON's content (without the CSV's name and hash)."""
+        """The sidecar JSON's content (without the CSV's name and hash). A 3D packing's has
+        ``dimension`` (3) and ``depth`` besides; a 2D packing's has neither, as before 3D
+        existed (its files stay as they were, byte for byte): no ``dimension`` means 2."""
+        if self.dimension == 2:
+            box = {"units": "SI (m); the box is [0, width] x [0, height] with walls on its four sides",
+                   "width": self.width, "height": self.height}  # fmt: skip
+        else:
+            box = {"units": "SI (m); the box is [0, width] x [0, height] x [0, depth] with walls on its six sides",
+                   "dimension": self.dimension, "width": self.width, "height": self.height,
+                   "depth": self.depth}  # fmt: skip
         return {
             "generator": "softgrain.pack",
             "softgrain_version": _version(),
-            "units": "SI (m); the box is [0, width] x [0, height] with walls on its four sides",
-            "width": self.width,
-            "height": self.height,
+            **box,
             "n": self.n,
             "d_min": self.d_min,
             "d_max": self.d_max,
             "aspect": self.aspect,
             "seed": self.seed,
-            "size_law": SIZE_LAW,
+            "size_law": size_law(self.dimension),
             "phi_jammed": self.phi_jammed,
             "phi": self.phi,
             "phi_unjammed": self.phi_unjammed,
@@ -142,7 +154,8 @@ class Packing:
             "mean_contact_number_without_rattlers": self.mean_contact_number_without_rattlers,
             "contact_number_definition": (
                 f"Z = 2 N_gg / N over grain-grain contacts (relative overlap > {CONTACT_OVERLAP:g}) of the jammed "
-                f"state; without rattlers: over the grains with >= {RATTLER_CONTACTS} contacts (walls included), found by "
+                f"state; without rattlers: over the grains with >= {rattler_contacts(self.dimension)} contacts (walls "
+                "included), found by "
                 "repeated removal"
             ),
             "contacts_grain_grain": self.contacts_grain_grain,
@@ -170,20 +183,22 @@ def _version() -> str | None:
         return None
 
 
-def pack(grains: int, d_min: float, d_max: float, aspect: float = 1.0, seed: int = 0, progress=None) -> Packing:
-    """Pack ``grains`` disks with diameters in [d_min, d_max] (m) in a box of
-    ``aspect`` = width/height until jammed (module docstring), then separate them.
-    ``progress``: called with a :class:`PackProgress` at every FIRE iteration.
+def pack(grains: int, d_min: float, d_max: float, aspect: float = 1.0, seed: int = 0, progress=None,
+         dimension: int = 2) -> Packing:
+    """Pack ``grains`` disks (``dimension`` 2) or spheres (3) with diameters in [d_min, d_max] (m)
+    in a box of ``aspect`` = width/height (depth = width in 3D) until jammed (module docstring),
+    then separate them. ``progress``: called with a :class:`PackProgress` at every FIRE iteration.
 
     ScenarioError (before any work) for invalid parameters; SolverError if
     the compression does not converge.
     """
-    validate_parameters(grains, d_min, d_max, aspect, seed)
+    validate_parameters(grains, d_min, d_max, aspect, seed, dimension)
     n, d_min, d_max, aspect, seed = int(grains), float(d_min), float(d_max), float(aspect), int(seed)
+    dim = int(dimension)
     rng = np.random.default_rng(seed)
-    diameters = sample_diameters(n, d_min, d_max, rng)
+    diameters = sample_diameters(n, d_min, d_max, rng, dim)
     unit = float(np.mean(diameters))  # length unit of the relaxation
-    relaxer = Relaxer(0.5 * diameters / unit, aspect)
+    relaxer = Relaxer(0.5 * diameters / unit, aspect, dim)
     history: list[tuple[float, float, int]] = []
 
     def relax(x: np.ndarray, phi: float, parent: int) -> _State:
@@ -205,10 +220,9 @@ def pack(grains: int, d_min: float, d_max: float, aspect: float = 1.0, seed: int
         return s.energy / n > JAMMING_ENERGY
 
     def compress(s: _State, phi: float) -> _State:
-        return relax(s.x * math.sqrt(s.phi / phi), phi, s.id)
+        return relax(s.x * relaxer.scale(s.phi, phi), phi, s.id)
 
-    width, height = relaxer.box(START_PHI)
-    start = relax(rng.random((n, 2)) * np.array([width, height]), START_PHI, -1)
+    start = relax(rng.random((n, dim)) * np.array(relaxer.box(START_PHI)), START_PHI, -1)
     hi: _State | None = None
     while jammed(start):  # already jammed (few grains in a flat box): expand first
         hi = start
@@ -237,29 +251,32 @@ def pack(grains: int, d_min: float, d_max: float, aspect: float = 1.0, seed: int
 
 def _finish(n, d_min, d_max, aspect, seed, diameters, unit, relaxer, lo, hi, history) -> Packing:
     """Physical units, contacts, overlaps and the separating shrink of the jammed state ``hi``."""
-    w_hat, h_hat = relaxer.box(hi.phi)
-    width, height = w_hat * unit, h_hat * unit
+    box = tuple(side * unit for side in relaxer.box(hi.phi))
+    lo_hat = relaxer.box(lo.phi)
+    box_lo = tuple(side * unit for side in lo_hat)
+    volume_lo = math.prod(v for side in lo_hat for v in (side, unit))  # (w·u)·h·u (·d·u), in this order
+    dim = relaxer.dim
     centers = hi.x * unit
     radii = 0.5 * diameters
-    c = find_contacts(centers, radii, width, height)
+    c = find_contacts(centers, radii, box)
     overlaps = np.concatenate([c.pair_overlap, c.wall_overlap])
     largest = float(overlaps.max()) if len(overlaps) else 0.0
     if largest >= 0.5:
         raise SolverError(f"packing: the jammed state has a relative overlap of {largest:.3g}; not a DEM packing")
     shrink = (1.0 - SEPARATION_MARGIN) * min(1.0, 1.0 - largest)
-    area = math.pi * float(np.sum(radii * radii))
+    volume = sphere_volume(radii, dim)
     nr = ~c.rattler
     live = nr[c.pairs[:, 0]] & nr[c.pairs[:, 1]] if len(c.pairs) else np.zeros(0, dtype=bool)
     n_nr = int(nr.sum())
-    w_lo, h_lo = relaxer.box(lo.phi)
     return Packing(
-        n=n, d_min=d_min, d_max=d_max, aspect=aspect, seed=seed,
-        width=width, height=height,
+        n=n, d_min=d_min, d_max=d_max, aspect=aspect, seed=seed, dimension=dim,
+        width=box[0], height=box[1], depth=box[2] if dim == 3 else None,
         centers=centers, diameters=diameters * shrink, jammed_diameters=diameters,
-        unjammed_centers=lo.x * unit, unjammed_width=w_lo * unit, unjammed_height=h_lo * unit,
-        phi_jammed=area / (width * height),
-        phi_unjammed=area / (w_lo * unit * h_lo * unit),
-        phi=area * shrink * shrink / (width * height),
+        unjammed_centers=lo.x * unit, unjammed_width=box_lo[0], unjammed_height=box_lo[1],
+        unjammed_depth=box_lo[2] if dim == 3 else None,
+        phi_jammed=volume / math.prod(box),
+        phi_unjammed=volume / volume_lo,
+        phi=math.prod([volume] + [shrink] * dim) / math.prod(box),
         energy_per_grain_jammed=hi.energy / n,
         energy_per_grain_unjammed=lo.energy / n,
         shrink_factor=shrink,
