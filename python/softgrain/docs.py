@@ -292,7 +292,9 @@ More grains, from a CSV file: one header line naming the columns `x`, `y`,
 `diameter` (m; in any order) and optionally `material`, then one line per
 grain (blank lines are skipped, spaces around a value are ignored, LF, CRLF
 and CR line ends are accepted and a UTF-8 byte-order mark is skipped; any other
-column is an error). Columns are separated by commas (a header separated by `;`, tabs,
+column is an error; a `z` column, that of a 3D packing from `softgrain pack --dimension 3`,
+is refused as "a 3D packing (z column); softgrain runs 2D scenarios only until issue 15's
+core is done"). Columns are separated by commas (a header separated by `;`, tabs,
 `|` or spaces is refused as such), and a number is written
 with ASCII digits, an optional sign, decimal point and exponent (`0.0_05`, which
 Python's `float` reads as 0.005, is an error). A file of more than {config.MAX_PACKING_CHARS >> 20} Mi
