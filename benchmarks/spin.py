@@ -14,6 +14,10 @@ what a deformed grain's contacts give it is small. This prints the largest ω R 
         at 0.2 m/s, frictionless, the first spinning at 1000 rad/s: each one's ω after 1, 2
         and 3 ms (a compressed grain's flattened patches hold its shape, so its spin swings
         and passes to its partner; near 2 ms the pair buckles out sideways).
+    .venv/bin/python benchmarks/spin.py --floor [--set KEY=VALUE ...]
+        a disk (D = 3 mm, h = D/10, λ = 100 MPa) spun at 1000 rad/s dropped at 0.5 m/s onto a
+        frictionless floor under gravity: its ω after 1, 2 and 4 ms (a floor that is
+        frictionless can only take spin away, through the moment of its patch's forces).
 
 Prints; asserts nothing.
 """
@@ -79,15 +83,37 @@ def pair(sets: list[str]) -> None:
         ],
         "output": {"every": 1, "vtk_every": 0},
     }
+    t, w0, w1 = run_rows(raw, sets).T
+    at = ", ".join(f"{ms} ms: {np.interp(ms * 1e-3, t, w0):.0f} and {np.interp(ms * 1e-3, t, w1):.0f}" for ms in (1, 2, 3))
+    print(f"pair {' '.join(sets)}: ω (rad/s) of the spun grain and its partner at {at}")
+
+
+def floor(sets: list[str]) -> None:
+    d = 3e-3
+    raw = {
+        "gravity": [0.0, -9.81],
+        "time": {"dt": 1e-6, "end": 4e-3},
+        "discretisation": {"cell_size": d / 10},
+        "material": [{"name": "r", "model": "neo_hookean", "lambda": 100e6, "mu": 1.5e6, "density": 990}],
+        "grain": [{"center": [0.0173, d / 2 + 1e-9], "diameter": d, "material": "r", "angular_velocity": 1000.0,
+                   "velocity": [0.0, -0.5]}],
+        "wall": [{"name": "floor", "point": [0.0, 0.0], "normal": [0.0, 1.0]}],
+        "output": {"every": 1, "vtk_every": 0},
+    }  # fmt: skip
+    rows = run_rows(raw, sets)
+    t, w = rows[:, 0], rows[:, 1]
+    print(f"floor {' '.join(sets)}: ω (rad/s) at " + ", ".join(f"{ms} ms: {np.interp(ms * 1e-3, t, w):.0f}" for ms in (1, 2, 4)))
+
+
+def run_rows(raw: dict, sets: list[str]) -> np.ndarray:
+    """Runs the scenario ``raw`` with ``sets``: per output row, its time and each grain's ω."""
     with tempfile.TemporaryDirectory() as tmp:
-        scenario = Path(tmp) / "pair.toml"
+        scenario = Path(tmp) / "case.toml"
         scenario.write_text(tomli_w.dumps(raw))
         sim = Simulation(load_scenario(scenario, sets))
         rows = []
         sim.run([lambda s, row: rows.append((row["time"], *(w for _, w, _ in spins(s.model.points()))))])
-    t, w0, w1 = np.array(rows).T
-    at = ", ".join(f"{ms} ms: {np.interp(ms * 1e-3, t, w0):.0f} and {np.interp(ms * 1e-3, t, w1):.0f}" for ms in (1, 2, 3))
-    print(f"pair {' '.join(sets)}: ω (rad/s) of the spun grain and its partner at {at}")
+    return np.array(rows)
 
 
 def main() -> None:
@@ -95,16 +121,19 @@ def main() -> None:
     parser.add_argument("scenario", nargs="?")
     parser.add_argument("--checkpoint")
     parser.add_argument("--pair", action="store_true")
+    parser.add_argument("--floor", action="store_true")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
     if args.checkpoint:
         in_checkpoint(args.checkpoint)
     elif args.pair:
         pair(args.set)
+    elif args.floor:
+        floor(args.set)
     elif args.scenario:
         over_the_run(args.scenario, args.set)
     else:
-        parser.error("give a scenario, --checkpoint or --pair")
+        parser.error("give a scenario, --checkpoint, --pair or --floor")
 
 
 if __name__ == "__main__":
