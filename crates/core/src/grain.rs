@@ -4,6 +4,7 @@
 //! the initial state.
 
 use crate::grid::{Grid, Mat2, Vec2};
+use crate::implicit::PointShapes;
 use crate::material::{cauchy, equivalent_strain, green_lagrange, second_piola, Hyperelastic, Material, Tensor2};
 
 /// What a material point's velocity carries between the grid and the points
@@ -29,7 +30,8 @@ pub struct MaterialPoints {
     /// Velocity v_p (m/s).
     pub v: Vec<Vec2>,
     /// Affine velocity B_p (`Transfer::Apic`; m²/s): near the point the
-    /// velocity is v_p + B_p D_p⁻¹ (y − x_p) (`Grid::affine_inertia`).
+    /// velocity is v_p + B_p D_p⁻¹ (y − x_p) (`Grid::affine_inertia`; with
+    /// restricted shape functions, their own, `PointShapes::inertia`).
     /// Zero under FLIP.
     pub b: Vec<Mat2>,
     /// Deformation gradient F_p with respect to the initial state (F₃₃ = 1).
@@ -179,11 +181,12 @@ impl Grain {
     pub fn spin(&mut self, omega: f64, grid: &Grid, transfer: Transfer) {
         let c = self.center();
         let w = Mat2::new(0.0, -omega, omega, 0.0);
+        let shapes = (transfer == Transfer::Apic).then(|| PointShapes::new(grid, &self.points.x, &self.points.mass));
         let pts = &mut self.points;
         for p in 0..pts.len() {
             pts.v[p] += w * (pts.x[p] - c);
-            if transfer == Transfer::Apic {
-                pts.b[p] += w * grid.affine_inertia(&pts.x[p]);
+            if let Some(shapes) = &shapes {
+                pts.b[p] += w * shapes.inertia(grid, p, &pts.x[p]);
             }
         }
     }

@@ -121,13 +121,75 @@ impl Grid {
     /// point's affine velocity B = C D. Bilinear N give D = h² diag(ξ(1 − ξ), η(1 − η)),
     /// zero on a grid line; quadratic B-splines D = h²/4 I.
     pub fn affine_inertia(&self, x: &Vec2) -> Mat2 {
-        let st = self.stencil(x);
+        self.inertia_of(x, &self.stencil(x))
+    }
+
+    /// D = Σ_i N_i (x_i − x) ⊗ (x_i − x) of the shape functions `st` at `x`
+    /// (`affine_inertia` for the grid's own; also for `restricted` ones).
+    pub fn inertia_of(&self, x: &Vec2, st: &Stencil) -> Mat2 {
         (0..st.len)
             .map(|k| {
                 let d = self.node_position(st.node(k)) - x;
                 d * d.transpose() * st.n[k]
             })
             .sum()
+    }
+
+    /// The shape functions at `x` (whose full stencil is `st`) restricted to
+    /// the nodes that `keep` flags, by moving least squares with the full
+    /// shape functions as weights (Lancaster & Salkauskas, *Surfaces generated
+    /// by moving least squares methods*, Math. Comp. 37, 1981; the gradient as
+    /// in Belytschko, Lu & Gu, *Element-free Galerkin methods*, IJNME 37, 1994):
+    /// with p(y) = [1, (y − x)/h] and M(y) = Σ_kept N_k(y) p_k p_kᵀ, p_k = p(x_k),
+    ///
+    ///   N'_k = N_k p_kᵀ M⁻¹ p(x),
+    ///   ∇N'_k = ∇N_k p_kᵀ M⁻¹ e₀ − N_k p_kᵀ M⁻¹ (∂M) M⁻¹ e₀ + N_k p_kᵀ M⁻¹ ∂p,
+    ///
+    /// zero at the nodes dropped. Σ_k N'_k p_k = p(x) identically in x, so the
+    /// restriction keeps the partition of unity and linear reproduction and,
+    /// differentiated, Σ ∇N'_k = 0 and Σ x_k ⊗ ∇N'_k = I: mass, linear and
+    /// angular momentum of the transfers and rigid motions stay exact. Over
+    /// the full stencil of a quadratic B-spline M = diag(1, ¼, ¼) and
+    /// Σ N_k p_k = e₀, so N' = N. The kept nodes must span linear fields
+    /// (a 2 × 2 block of them does).
+    pub fn restricted(&self, x: &Vec2, st: &Stencil, keep: &[bool]) -> Stencil {
+        type M3 = nalgebra::Matrix3<f64>;
+        type V3 = nalgebra::Vector3<f64>;
+        let p: Vec<V3> = (0..st.len)
+            .map(|k| {
+                let d = (self.node_position(st.node(k)) - x) / self.h;
+                V3::new(1.0, d.x, d.y)
+            })
+            .collect();
+        let (mut m, mut dm) = (M3::zeros(), [M3::zeros(), M3::zeros()]);
+        for k in (0..st.len).filter(|&k| keep[k]) {
+            let pp = p[k] * p[k].transpose();
+            m += pp * st.n[k];
+            dm[0] += pp * st.grad[k].x;
+            dm[1] += pp * st.grad[k].y;
+        }
+        let m_inv = m.try_inverse().expect("the kept nodes span linear fields");
+        let c = m_inv.column(0).into_owned();
+        // ∂_a (M⁻¹ p)(x) = −M⁻¹ (∂_a M) M⁻¹ e₀ + M⁻¹ e_{a+1} / h
+        let dc: [V3; 2] = std::array::from_fn(|a| -(m_inv * (dm[a] * c)) + m_inv.column(a + 1) / self.h);
+        let mut out = Stencil { n: [0.0; MAX_STENCIL], grad: [Vec2::zeros(); MAX_STENCIL], ..*st };
+        for k in (0..st.len).filter(|&k| keep[k]) {
+            let pc = p[k].dot(&c);
+            out.n[k] = st.n[k] * pc;
+            out.grad[k] = st.grad[k] * pc + Vec2::new(p[k].dot(&dc[0]), p[k].dot(&dc[1])) * st.n[k];
+        }
+        out
+    }
+
+    /// APIC's a_i = N_i D⁻¹ (x_i − x) for any stencil `st` at `x` whose shape
+    /// functions reproduce linear fields, with D = Σ_i N_i (x_i − x) ⊗ (x_i − x)
+    /// its own inertia: for the `restricted` shape functions, whose D is not
+    /// the B-spline's h²/4 I. Σ_i N_i (x_i − x) = 0 makes Σ_i x_i × N_i B D⁻¹ (x_i − x)
+    /// the affine spin of B, so P2G conserves angular momentum with them too.
+    pub fn affine_weights_of(&self, x: &Vec2, st: &Stencil) -> [Vec2; MAX_STENCIL] {
+        let offset = |k: usize| self.node_position(st.node(k)) - x;
+        let d_inv = self.inertia_of(x, st).try_inverse().expect("shape functions that reproduce linear fields");
+        std::array::from_fn(|k| if k < st.len { d_inv * offset(k) * st.n[k] } else { Vec2::zeros() })
     }
 
     /// The vectors a_i with which APIC's P2G adds m_p B_p a_i to node i's
@@ -299,6 +361,60 @@ mod tests {
                 for k in 0..st.len {
                     let offset = (grid.node_position(st.node(k)) - x) * st.n[k];
                     assert!((offset - d * a[k]).norm() < 1e-12 * grid.h, "{shape:?} node {k}");
+                }
+            }
+        }
+    }
+
+    /// Shape functions restricted to part of a quadratic B-spline stencil
+    /// (its top row dropped, as beyond a grain's surface, or its top row and
+    /// right column) keep the partition of unity and linear reproduction, and
+    /// their gradient is the derivative of N' (central differences of step
+    /// 1e-6 h with the same nodes kept: truncation ~1e-12 relative, round-off
+    /// ~1e-10 of |∇N| ~ 1/h); over the whole stencil N' = N. Round-off
+    /// tolerances as in `shape_functions_reproduce_linear_fields`.
+    #[test]
+    fn restricted_shape_functions_reproduce_linear_fields() {
+        let (h, origin) = (1.7e-3, Vec2::new(-0.013, 0.002));
+        let grid = Grid::new(origin, h).with_shape(ShapeFunctions::QuadraticBSpline);
+        let top_row: [bool; 9] = std::array::from_fn(|k| k < 6);
+        let top_and_right: [bool; 9] = std::array::from_fn(|k| k < 6 && k % 3 != 2);
+        // points just above a half-cell line, where the top row carries N = ε²/2, and inside a cell
+        for s in [[3.3, 2.5031], [0.51, 0.5002], [4.2, 7.9]] {
+            let x = origin + Vec2::new(s[0], s[1]) * h;
+            let st = grid.stencil(&x);
+            let all = grid.restricted(&x, &st, &[true; 9]);
+            for k in 0..9 {
+                assert!((all.n[k] - st.n[k]).abs() < 1e-14 && (all.grad[k] - st.grad[k]).norm() < 1e-11 / h);
+            }
+            for keep in [top_row, top_and_right] {
+                let r = grid.restricted(&x, &st, &keep);
+                let (mut sum_n, mut xr, mut sum_grad, mut grad_x) = (0.0, Vec2::zeros(), Vec2::zeros(), Mat2::zeros());
+                for k in 0..9 {
+                    let xi = grid.node_position(st.node(k));
+                    sum_n += r.n[k];
+                    xr += xi * r.n[k];
+                    sum_grad += r.grad[k];
+                    grad_x += xi * r.grad[k].transpose();
+                    if !keep[k] {
+                        assert!(r.n[k] == 0.0 && r.grad[k] == Vec2::zeros());
+                    }
+                }
+                assert!((sum_n - 1.0).abs() < 1e-14);
+                assert!((xr - x).norm() < 1e-13);
+                assert!(sum_grad.norm() < 1e-9 / h);
+                assert!((grad_x - Mat2::identity()).norm() < 1e-11);
+                let delta = 1e-6 * h;
+                for a in 0..2 {
+                    let e = Vec2::new((a == 0) as u8 as f64, (a == 1) as u8 as f64) * delta;
+                    // the same stencil at x ± e (x is not near a stencil switch)
+                    let (sp, sm) = (grid.stencil(&(x + e)), grid.stencil(&(x - e)));
+                    assert_eq!((sp.lowest, sm.lowest), (st.lowest, st.lowest));
+                    let (rp, rm) = (grid.restricted(&(x + e), &sp, &keep), grid.restricted(&(x - e), &sm, &keep));
+                    for k in 0..9 {
+                        let fd = (rp.n[k] - rm.n[k]) / (2.0 * delta);
+                        assert!((fd - r.grad[k][a]).abs() < 1e-8 / h, "node {k}, ∂{a}: {fd} vs {}", r.grad[k][a]);
+                    }
                 }
             }
         }

@@ -74,6 +74,12 @@ fn transfers_conserve_momenta(grid: Grid) {
         grain.spin(omega, &grid, transfer);
         let c = grain.center();
         let s = GrainSystem::new(0, &grain, &grid, None).with_transfer(transfer, &grain, &grid);
+        // The rim's points that reach nodes beyond the surface with a sliver of
+        // their weight have their B-spline shape functions restricted: the
+        // assertions below hold for them too.
+        if grid.shape == ShapeFunctions::QuadraticBSpline {
+            assert!(s.restricted_points() > 0, "no point of the disk has restricted shape functions");
+        }
         let (p, l) = grid_momenta(&s, &grid, &s.velocity);
         let scale_p: f64 = grain.points.v.iter().zip(&grain.points.mass).map(|(v, m)| m * v.norm()).sum();
         let scale_l = scale_p * grain.points.x.iter().map(|x| x.norm()).fold(0.0, f64::max);

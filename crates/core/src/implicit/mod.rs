@@ -32,7 +32,7 @@ use rustc_hash::FxHashMap;
 use crate::contact::Weights;
 use crate::error::SolverError;
 use crate::grain::{Grain, Transfer};
-use crate::grid::{Grid, Mat2, NodeIndex, Stencil, Vec2, Window, MAX_STENCIL};
+use crate::grid::{Grid, Mat2, NodeIndex, ShapeFunctions, Stencil, Vec2, Window, MAX_STENCIL};
 use crate::material::Tensor2;
 use assembly::Pattern;
 use linear_solve::LinearSolver;
@@ -41,6 +41,93 @@ use linear_solve::LinearSolver;
 /// dropped: such a node only touches a point through a weight of ~1e-12 and
 /// would make the tangent singular to round-off.
 const MASS_CUTOFF: f64 = 1e-12;
+
+/// `MASS_CUTOFF` of quadratic B-splines, whose points' shape functions are
+/// then restricted to the nodes kept (`Grid::restricted`).
+///
+/// A B-spline node beyond a grain's surface that only points at the edge of
+/// its support reach, ε of a cell inside it (N_i = ε²/2, |∇N_i| = ε/h), moves
+/// those points' F alone, and the mode it gives them has a stiffness (|∇N_i|²),
+/// a mass (N_i) and a contact load (through the rim's weight ∇N_i·r) that all
+/// scale alike in ε, so a small ε does not make it harmless. Where a flattened row of points
+/// crosses a half-cell line, the few points not yet across still reach the node
+/// row beyond the surface, and with F-bar only their cell's mean volume change
+/// constrains it; compressed under a plate, Newton then creeps along those nodes
+/// with ‖R‖ growing (the §6.1 grain at h = D/40, quasi-static, point contacts:
+/// nodes of 1e-8 to 3e-5 of the largest nodal mass moved by 10²–10³ cells in
+/// failed iterations, and steps were retried down to Δt/8; docs/method.md, "The
+/// single grain at large strain"). Such nodes are dropped, and the shape
+/// functions of the points that reach them are restricted to the rest by moving
+/// least squares, which keeps the partition of unity and linear reproduction,
+/// so the transfers keep mass and momenta exactly and rigid motions strain
+/// nothing. A point loses its weight on the nodes dropped, N_i below
+/// `BSPLINE_MASS_CUTOFF` × a full node's mass over m_p (≈ 4 at 2 × 2 points a
+/// cell): N_i < 4e-3, |∇N_i| h < 0.08. How large a node's mass can be and still
+/// creep depends on the grid: at h = D/40 nodes up to 3e-5 of the largest did,
+/// at h = D/10 nodes of 6–7e-4 moved by 1–2 cells. Measured on that grain:
+/// at D/40, λ = 3 MPa and the top plate at 8, 9, 10, 11 and 12 µm a step, a
+/// cutoff of 1e-12 retried 19 steps, 1e-5 one, 1e-4 and 1e-3 none (λ = 0: 6 and
+/// none); at D/10 with 20 µm steps of 1 ms (`benchmarks/shape_functions.py`),
+/// 1e-12 retried 5 steps, 1e-4 three, 1e-3 and 3e-3 none.
+const BSPLINE_MASS_CUTOFF: f64 = 1e-3;
+
+/// The `MASS_CUTOFF` of shape functions `shape`.
+fn mass_cutoff(shape: ShapeFunctions) -> f64 {
+    match shape {
+        ShapeFunctions::Bilinear => MASS_CUTOFF,
+        ShapeFunctions::QuadraticBSpline => BSPLINE_MASS_CUTOFF,
+    }
+}
+
+/// The shape functions of a grain's points at x_p^n: their stencils, the
+/// window that encloses them, which of its nodes are kept (hold more than the
+/// cutoff of `mass_cutoff`), and which points' shape functions are restricted
+/// to the nodes kept (quadratic B-splines, `BSPLINE_MASS_CUTOFF`; a bilinear
+/// point keeps its stencil and only loses the nodes dropped).
+pub(crate) struct PointShapes {
+    pub stencils: Vec<Stencil>,
+    pub window: Window,
+    pub kept: Vec<bool>,
+    pub restricted: Vec<bool>,
+}
+
+impl PointShapes {
+    /// The shape functions of points at `x` of masses `mass` on `grid`.
+    pub fn new(grid: &Grid, x: &[Vec2], mass: &[f64]) -> PointShapes {
+        let mut stencils: Vec<Stencil> = x.iter().map(|x| grid.stencil(x)).collect();
+        let window = Window::enclosing(&stencils);
+        let mut nodal = vec![0.0; window.len()];
+        for (p, st) in stencils.iter().enumerate() {
+            for k in 0..st.len {
+                nodal[window.local(st.node(k)).expect("stencil inside its window")] += mass[p] * st.n[k];
+            }
+        }
+        let cutoff = mass_cutoff(grid.shape) * nodal.iter().cloned().fold(0.0, f64::max);
+        let kept: Vec<bool> = nodal.iter().map(|&m| m > cutoff).collect();
+        let mut restricted = vec![false; x.len()];
+        if grid.shape == ShapeFunctions::QuadraticBSpline {
+            for (p, st) in stencils.iter_mut().enumerate() {
+                let keep: [bool; MAX_STENCIL] =
+                    std::array::from_fn(|k| k < st.len && kept[window.local(st.node(k)).unwrap()]);
+                if keep[..st.len].iter().any(|&k| !k) {
+                    *st = grid.restricted(&x[p], st, &keep);
+                    restricted[p] = true;
+                }
+            }
+        }
+        PointShapes { stencils, window, kept, restricted }
+    }
+
+    /// D_p = Σ_i N_i (x_i − x_p) ⊗ (x_i − x_p) of point `p` at `x` (APIC's
+    /// inertia, `Grid::affine_inertia`), with its restricted shape functions
+    /// where they are.
+    pub fn inertia(&self, grid: &Grid, p: usize, x: &Vec2) -> Mat2 {
+        match self.restricted[p] {
+            false => grid.affine_inertia(x),
+            true => grid.inertia_of(x, &self.stencils[p]),
+        }
+    }
+}
 
 /// The deformation of a trial displacement (see `GrainSystem::deformations`).
 pub(crate) struct Deformed {
@@ -106,6 +193,9 @@ pub struct GrainSystem {
     /// Active node of each stencil entry (`u32::MAX`: dropped node, N ≈ 0,
     /// or past the stencil's length).
     stencil_nodes: Vec<[u32; MAX_STENCIL]>,
+    /// Whether each point's shape functions are restricted to the nodes kept
+    /// (`BSPLINE_MASS_CUTOFF`).
+    restricted: Vec<bool>,
     /// Lumped nodal mass m_i = Σ_p m_p N_i(x_p) (eq. 4).
     pub mass: Vec<f64>,
     /// Nodal mass gradient ∇m_i = Σ_p m_p ∇N_i(x_p), for contact normals.
@@ -212,8 +302,7 @@ impl GrainSystem {
     pub fn new(grain_id: usize, grain: &Grain, grid: &Grid, previous: Option<GrainSystem>) -> GrainSystem {
         let start = Instant::now();
         let pts = &grain.points;
-        let stencils: Vec<Stencil> = pts.x.iter().map(|x| grid.stencil(x)).collect();
-        let window = Window::enclosing(&stencils);
+        let PointShapes { stencils, window, kept, restricted } = PointShapes::new(grid, &pts.x, &pts.mass);
         let mut mass = vec![0.0; window.len()];
         let mut momentum = vec![Vec2::zeros(); window.len()];
         let mut mass_gradient = vec![Vec2::zeros(); window.len()];
@@ -226,11 +315,10 @@ impl GrainSystem {
                 mass_gradient[l] += st.grad[k] * pts.mass[p];
             }
         }
-        let cutoff = MASS_CUTOFF * mass.iter().cloned().fold(0.0, f64::max);
         let mut active_of_local = vec![u32::MAX; window.len()];
         let mut nodes = Vec::new();
-        for (l, &m) in mass.iter().enumerate() {
-            if m > cutoff {
+        for (l, &k) in kept.iter().enumerate() {
+            if k {
                 active_of_local[l] = nodes.len() as u32;
                 nodes.push(window.node(l));
             }
@@ -292,6 +380,7 @@ impl GrainSystem {
             active_of_local,
             stencils,
             stencil_nodes,
+            restricted,
             tangent: Vec::new(),
             compliance: None,
             potential: (0.0, 0.0),
@@ -338,7 +427,10 @@ impl GrainSystem {
             let pts = &grain.points;
             let mut affine = vec![Vec2::zeros(); self.nodes.len()];
             for (p, st) in self.stencils.iter().enumerate() {
-                let weights = grid.affine_weights(&pts.x[p], st);
+                let weights = match self.restricted[p] {
+                    false => grid.affine_weights(&pts.x[p], st),
+                    true => grid.affine_weights_of(&pts.x[p], st),
+                };
                 for (k, &a) in self.stencil_nodes[p].iter().enumerate() {
                     if a != u32::MAX {
                         affine[a as usize] += pts.b[p] * weights[k] * pts.mass[p];
@@ -403,6 +495,12 @@ impl GrainSystem {
     /// The shape functions of material point `p` at x_p^n.
     pub fn point_shape(&self, p: usize) -> &Stencil {
         &self.stencils[p]
+    }
+
+    /// How many points have their shape functions restricted to the nodes
+    /// kept (`BSPLINE_MASS_CUTOFF`).
+    pub fn restricted_points(&self) -> usize {
+        self.restricted.iter().filter(|&&r| r).count()
     }
 
     /// Velocity at t_{n+1} of the grain at a point contact: Σ_i w_i v_i over
