@@ -63,11 +63,11 @@ FE (`benchmarks/shape_functions.py`'s), at d/D = 0.02, 0.05, 0.08, 0.1:
 
 | case | h = D/10 | h = D/20 |
 |---|---|---|
-| neo_hookean_lambda0 | 0.948, 0.974, 0.976, 0.972 | 1.000, 0.999, 0.989, 0.990 |
-| neo_hookean_lambda3 | 0.913, 0.973, 0.963, 0.968 | 0.993, 0.992, 0.983, 0.993 |
-| neo_hookean_lambda100 | 0.879, 0.925, 0.958, 0.970 | 0.988, 0.978, 0.996, 0.983 |
-| saint_venant_kirchhoff | 0.916, 0.974, 0.989, (1.003) | 0.987, 0.985, 0.984, (0.998) |
-| linear_elastic | 0.925, 0.951, 0.999, 1.001 | 1.017, 0.982, 0.988, 0.989 |
+| neo_hookean_lambda0 | 0.956, 0.976, 0.977, 0.976 | 1.001, 1.000, 0.993, 0.993 |
+| neo_hookean_lambda3 | 0.924, 0.976, 0.970, 0.970 | 0.994, 0.993, 0.984, 0.993 |
+| neo_hookean_lambda100 | 0.890, 0.924, 0.955, 0.970 | 0.991, 0.983, 0.990, 0.986 |
+| saint_venant_kirchhoff | 0.929, 0.977, 1.000, (1.011) | 0.992, 0.991, 0.999, (1.006) |
+| linear_elastic | 0.938, 0.953, 1.000, 1.000 | 0.993, 0.991, 0.991, 0.991 |
 
 (`.venv/bin/python benchmarks/shape_functions.py --cases neo_hookean_lambda0 neo_hookean_lambda3
 neo_hookean_lambda100 saint_venant_kirchhoff linear_elastic --cells 2e-3 1e-3 --threads 1 --dt 2.5e-4
@@ -77,8 +77,11 @@ more each, are not in the test). Against the test's 8 × 8 FE they read up to 1.
 0.02 and 0.6 % from 0.05 on (`pytest -s` prints them). The force approaches the FE from below as h
 falls, the contact holding each point's rim where the plate touches it
 (docs/method.md, "Contacts at material points"). The worst as the test reads it: at D/10, λ = 100 MPa,
-11.5 % at d/D = 0.02 and 7.3 % from 0.05 on; at D/20, linear elastic, 2.6 % and 1.4 % (λ = 3 MPa:
-0.4 % and 1.3 %). Each tolerance is that worst plus 2.4–3.5 points for the loading: the force depends
+10.4 % at d/D = 0.02 and 7.4 % from 0.05 on; at D/20, λ = 0 1.2 % at 0.02 and λ = 100 MPa 1.5 %
+from 0.05 on (λ = 3 MPa: 0.4 % and 1.2 %). Each tolerance is the worst measured when it was set,
+before B-spline nodes with a sliver of the grain's mass were dropped (`BSPLINE_MASS_CUTOFF` in
+crates/core/src/implicit/mod.rs; 11.5 and 7.3 % at D/10, 2.6 and 1.4 % at D/20), plus 2.4–3.5
+points for the loading: the force depends
 on the plate travel per step and on where retried steps halve Δt (λ = 100 MPa at D/10 moved by up to
 3.6–5.1 points between 5 and 20 µm per step with the contact at the point's centre, towards the FE;
 λ = 3 MPa by ≤ 1.2 points; at D/20 by ≤ 1.1 points). With the contact rule switched to "gap" every
@@ -143,15 +146,16 @@ def test_force_within_the_tolerance_of_h_D10(case):
 @pytest.mark.parametrize("case", CONVERGED)
 def test_refining_to_h_D20_brings_the_force_to_the_fe(case):
     """At h = D/20 the case is within the finer `TOLERANCE`, and its largest error over the d/D
-    compared is smaller than at D/10 (measured: 1.1 against 4.1 %, 1.3 against 7.7 %, 2.6 against
-    6.7 % for λ = 0, λ = 3 MPa and linear elastic). Not at every d/D: the linear elastic grain is within
-    0.3 % at d/D = 0.08 and 0.1 at D/10 already, where D/20 reads 0.8 and 1.0 % below.
+    compared is smaller than at D/10 (measured: 1.2 against 3.3 %, 1.2 against 6.6 %, 0.8 against
+    5.4 % for λ = 0, λ = 3 MPa and linear elastic). Not at every d/D: the linear elastic grain is within
+    0.3 % at d/D = 0.08 and 0.1 at D/10 already, where D/20 reads 0.5 and 0.8 % below.
 
-    No order is asserted: refinement does not carry on past D/20. Against the FE extrapolated
-    from 8, 16 and 32 quadrilaterals per quarter (1.4–1.6 % above the 8 × 8 at d/D = 0.02), the
-    largest error over the d/D compared is 5.7, 1.2, 0.75 % for λ = 0 at D/10, D/20, D/40; 9.1,
-    1.7, 3.9 % for λ = 3 MPa (10 retried steps at D/40, whose rows crowd the window means); 8.0, 2.1, 1.3 % linear elastic (observed
-    orders 1.9–2.4, then −1.2–0.7). The order is asserted where the reference is exact:
+    No order is asserted: past D/20 the error falls slowly. Against the FE extrapolated from 8, 16
+    and 32 quadrilaterals per quarter (1.5–1.6 % above the 8 × 8 at d/D = 0.02), the largest error
+    over the d/D compared is 4.9, 0.79, 0.57 % for λ = 0 at D/10, D/20, D/40; 8.0, 1.7, 1.05 % for
+    λ = 3 MPa; 6.7, 1.3, 1.1 % linear elastic (observed orders 2.3–2.6, then 0.2–0.7; before
+    B-spline nodes with a sliver of the grain's mass were dropped, 5.7, 1.2, 0.75; 9.1, 1.7, 3.9 with
+    7 retried steps at D/40; 8.0, 2.1, 1.3). The order is asserted where the reference is exact:
     crates/core/tests/vibration.rs, the disk's breathing mode."""
     check_tolerance(case, FINE)
     coarse, fine = (np.nanmax(np.abs(force_ratios(case, cell) - 1)) for cell in (COARSE, FINE))

@@ -237,7 +237,7 @@ class SolverConfig(_Section):
         "(each grain's points against the other's), at the material on its rim that faces the wall or the "
         "partner, which the point's own motion carries, so no point goes into a wall or another grain and the "
         "force acts where the material touches; with quadratic B-splines it meets the finite-strain FE "
-        "reference within 2.4 % at h = D/20 (see [method.md](method.md#contacts-at-material-points)). A grain "
+        "reference within 2.8 % at h = D/20 (see [method.md](method.md#contacts-at-material-points)). A grain "
         "held at points between frictionless plates starts to turn at large strain (from d/D ≈ 0.038 at "
         "h = D/10), which its force does not feel, and a frictionless stack of two disks slides apart sooner "
         "than with `\"gap\"` (`tests/verification/test_pair_fe.py`). Point contacts are made for B-splines: with "
@@ -356,7 +356,7 @@ class DiscretisationConfig(_Section):
         CORE_DEFAULTS["discretisation.shape_functions"],
         doc="the grid's shape functions, for every grain and every phase (P2G, the implicit step and its tangent, "
         "G2P, contact nodes and normals): `\"quadratic_bspline\"`, C¹ tensor-product quadratic B-splines, 3 × 3 nodes "
-        "per point, which converge to the finite-strain FE reference as h is refined (with point contacts within 2.4 % "
+        "per point, which converge to the finite-strain FE reference as h is refined (with point contacts within 2.8 % "
         "of it at h = D/20 to d/D = 0.1) at two to three times the cost of a step; `\"bilinear\"`, the paper's, 2 × 2 "
         "nodes per point, whose ∇N jumps where a point crosses a cell edge, so that under large compression each "
         "crossing loses part of the deformation from F (30–40 % of the force at d/D = 0.1, not less on finer grids: "
