@@ -236,7 +236,7 @@ class SolverConfig(_Section):
         "(each grain's points against the other's), at the material on its rim that faces the wall or the "
         "partner, which the point's own motion carries, so no point goes into a wall or another grain and the "
         "force acts where the material touches; with quadratic B-splines it meets the finite-strain FE "
-        "reference within 2.4 % at h = D/20 (see [method.md](method.md#contacts-at-material-points)). A grain "
+        "reference within 2.8 % at h = D/20 (see [method.md](method.md#contacts-at-material-points)). A grain "
         "held at points between frictionless plates starts to turn at large strain (from d/D ≈ 0.038 at "
         "h = D/10), which its force does not feel, and a frictionless stack of two disks slides apart sooner "
         "than with `\"gap\"` (`tests/verification/test_pair_fe.py`). In a dense, dynamic, frictionless packing "
