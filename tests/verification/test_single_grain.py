@@ -20,9 +20,8 @@ exact: the breathing period of a free disk against its Bessel root, second order
 B-splines (measured 2.02 and 1.93 over D/h = 10, 20, 40; bilinear reads 1.20 and 0.43 there).
 test_single_grain_fe.py does not assert one either: against the FE (extrapolated from 8, 16 and
 32 quadrilaterals per quarter), B-splines with point contacts reduce the largest error from D/10
-to D/20 (5.7 → 1.2 % for λ = 0, 9.1 → 1.7 % for λ = 3 MPa, 8.0 → 2.1 % linear elastic), but at
-D/40 the error stays about where it was (0.75 %, 3.9 % with 10 retried steps, whose rows crowd
-the window means, 1.3 %; docs/method.md).
+to D/20 to D/40 (4.9 → 0.79 → 0.57 % for λ = 0, 8.0 → 1.7 → 1.05 % for λ = 3 MPa, 6.7 → 1.3 →
+1.1 % linear elastic; docs/method.md), by less than an order would, so none is asserted.
 """
 
 import numpy as np
