@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 
 class SoftgrainError(Exception):
     """Base class of every error softgrain raises on purpose."""
@@ -80,7 +82,11 @@ class NoResidualDecrease(SolverError):
 
 
 class StepTooLarge(SolverError):
-    """A material point would move more than time.max_cell_fraction cells."""
+    """A material point would move more than time.max_cell_fraction cells: ``largest_move``
+    cells, beyond ``limit``."""
+
+    largest_move: float = math.nan
+    limit: float = math.nan
 
 
 class OtherRankFailed(SolverError):

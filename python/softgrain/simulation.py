@@ -31,7 +31,7 @@ from typing import Any, Callable, Iterable, NoReturn
 import numpy as np
 
 from .config import Scenario
-from .errors import CheckpointError, NoProgress, ScenarioError, SoftgrainError, SolverError
+from .errors import CheckpointError, NoProgress, ScenarioError, SoftgrainError, SolverError, StepTooLarge
 from .measures import Measures
 from .model import REPORT_COUNTS, ModelInterface, build_model
 from .stability import svk_instability
@@ -39,6 +39,20 @@ from .stops import ProgressWatch, Stops
 from .timestep import TimeStep
 
 Observer = Callable[["Simulation", dict], None]
+
+
+def overlap_hint(too_large: list[tuple[float, float]]) -> str:
+    """What to say when the CFL rule failed a step at Δt falling by 4 or more (``too_large``:
+    its attempts' (Δt, largest move)) and the move fell by less than half: a move that does not
+    scale with Δt is the material's own overlap at the start of the step, pushed out within one
+    step by the velocity Signorini condition (g + Δt v_n ≥ 0), and no Δt removes it. "" otherwise."""
+    if len(too_large) < 3 or too_large[0][0] < 4.0 * too_large[-1][0] or too_large[-1][1] < 0.5 * too_large[0][1]:
+        return ""
+    (dt0, move0), (dt1, move1) = too_large[0], too_large[-1]
+    return (f"\nthe move does not shrink as Δt does ({move0:.4g} cells at Δt = {dt0:.4g} s, {move1:.4g} at {dt1:.4g} s): "
+            "material points start the step overlapping a wall or another grain by about that much, which the "
+            "contact pushes out within one step whatever Δt is; check the initial positions, or allow the move "
+            "with time.max_cell_fraction")  # fmt: skip
 
 
 class Simulation:
@@ -86,6 +100,8 @@ class Simulation:
         self.progress_watch = ProgressWatch()
         #: The retried attempts of this process, as (step, Δt, the first line of the failure).
         self.retried: list[tuple[int, float, str]] = []
+        #: (Δt, largest move in cells) of the attempts at the coming step that the CFL rule failed.
+        self.too_large: list[tuple[float, float]] = []
         #: The last step's report (no step yet: zero counts and wall forces; restored: as much
         #: of it as a checkpoint keeps).
         self.last_report: dict = {**dict.fromkeys(REPORT_COUNTS, 0), "wall_forces": np.zeros((len(scenario.walls), 2))}
@@ -345,11 +361,14 @@ class Simulation:
                 self.last_report = self.model.step()
             except SolverError as e:
                 self.wall_seconds += wallclock.perf_counter() - started
+                if isinstance(e, StepTooLarge):
+                    self.too_large.append((dt, e.largest_move))
                 if self.time_step.failed(dt):
                     self.retried.append((self.model.step_count + 1, dt, str(e).splitlines()[0]))
                     continue
                 self._fail(e, checkpoint, stop_outputs, dt, in_solver=True)
             self.time_step.succeeded(dt, self.last_report["largest_move"], self.last_report["stable_dt"])
+            self.too_large.clear()
             self.wall_seconds += wallclock.perf_counter() - started
             taken += 1
             step = self.model.step_count
@@ -400,6 +419,8 @@ class Simulation:
         if in_solver and dt < self.time_step.largest:
             message += (f"\n(at Δt = {dt:.4g} s, after {self.time_step.retries} retries in the run; "
                         f"half of it is below time.dt_min = {self.time_step.smallest:.4g} s)")  # fmt: skip
+        if isinstance(error, StepTooLarge):
+            message += overlap_hint(self.too_large)
         if in_solver:
             try:
                 unstable = svk_instability(self.scenario, self.model.points)
@@ -409,7 +430,9 @@ class Simulation:
                 message += "\n" + unstable
         message += self._write_last(stop_outputs, checkpoint, f"the last good step ({good})",
                                     f"the last good state (step {good}, t = {t:.6g} s) is in")  # fmt: skip
-        raise type(error)(message) from None
+        failure = type(error)(message)
+        failure.__dict__.update(error.__dict__)  # what the error carries (StepTooLarge's move and limit)
+        raise failure from None
 
     @staticmethod
     def _write_last(stop_outputs: Callable[[], None], checkpoint, step: str, state_is: str) -> str:

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from softgrain.config import load_scenario
-from softgrain.errors import SolverError
+from softgrain.errors import SolverError, StepTooLarge
 from softgrain.observers import Progress
 from softgrain.simulation import Simulation
 
-from ..conftest import DEMO
+from ..conftest import DEMO, ROOT
 
 # 1 mm of top-wall travel at 0.5 m/s: 2 ms; Δt = 1 ms moves the top wall 0.25 cells a step.
 COARSE = ["discretisation.cell_size=2e-3", "stop.wall_displacement=1e-3", "output.every=1", "output.vtk_every=0"]
@@ -163,3 +163,24 @@ def test_quasi_static_steps_stay_inside_the_rotation_limit_instead_of_failing(tm
     rest.run([lambda _s, row: rows.append(row)], resume=True)
     assert [r["dt"] for r in rows[1:]] == dts[1:]
     assert np.array_equal(rest.model.points()["x"], sim.model.points()["x"])
+
+
+def test_a_move_that_does_not_shrink_with_dt_is_named_an_overlap(tmp_path):
+    """The CFL rule's failure says when halving Δt did not shrink the move. Point contacts hold
+    each point's rim, and in small.toml's jammed packing rims overlap walls and neighbours by
+    about 5e-3 cells at the start (its grains touch as rigid disks; a point's ellipse reaches
+    past the disk's outline): the contact pushes that out within the first step at any Δt, so a
+    limit of 0.003 cells fails step 1 at every Δt down to dt_min, with the same move. A genuine
+    CFL failure of the §6.1 grain (its points' moves halve with Δt) must not get the hint."""
+    small = ROOT / "examples" / "compaction" / "small.toml"
+    sim = Simulation(load_scenario(small, ["solver.contact_detection=point", "time.max_cell_fraction=0.003",
+                                           "output.vtk_every=0", "solver.threads=1"]))  # fmt: skip
+    with pytest.raises(StepTooLarge, match="the move does not shrink as Δt does") as failure:
+        sim.run(checkpoint=tmp_path / "a.h5")
+    assert failure.value.largest_move > failure.value.limit == 0.003
+    sim = Simulation(load_scenario(DEMO, [*COARSE, "time.dt=1e-3", "time.dt_min=1.25e-4",
+                                          "time.max_cell_fraction=1e-4"]))  # fmt: skip
+    with pytest.raises(StepTooLarge) as failure:
+        sim.run(checkpoint=tmp_path / "b.h5")
+    assert "does not shrink" not in str(failure.value) and len(sim.too_large) == 4
+    assert sim.too_large[-1][1] < 0.2 * sim.too_large[0][1]  # the moves do scale with Δt here

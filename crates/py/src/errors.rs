@@ -25,10 +25,18 @@ fn class_name(err: &SolverError) -> &'static str {
 /// A core SolverError as its class of `softgrain.errors` (message intact);
 /// `SolverError` itself should that class be missing (a kind added to the
 /// core before its class), so that a failure never surfaces as another error.
+/// A `StepTooLarge` also carries its `largest_move` and `limit` (cells).
 pub fn solver_error(py: Python<'_>, err: SolverError) -> PyErr {
     let cls =
         py.import("softgrain.errors").and_then(|m| m.getattr(class_name(&err)).or_else(|_| m.getattr("SolverError")));
-    match cls.and_then(|c| c.call1((err.to_string(),))) {
+    let exc = cls.and_then(|c| c.call1((err.to_string(),))).and_then(|exc| {
+        if let SolverError::StepTooLarge { largest_move, limit } = err {
+            exc.setattr("largest_move", largest_move)?;
+            exc.setattr("limit", limit)?;
+        }
+        Ok(exc)
+    });
+    match exc {
         Ok(exc) => PyErr::from_value(exc),
         Err(e) => e,
     }
