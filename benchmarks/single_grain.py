@@ -75,8 +75,7 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=3, help="runs per resolution; the fastest is shown")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a scenario override")
     args = p.parse_args()
-    runs = ([measure(c, args.travel, args.threads, args.set) for _ in range(args.repeats)] for c in args.cells)
-    rows = [fastest(list(r)) for r in runs]
+    rows = [fastest([measure(c, args.travel, args.threads, args.set) for _ in range(args.repeats)]) for c in args.cells]
     head = ["h (mm)", "points", "steps/s", "newton/step", "contact/step", "µs/pt/it", *[f"{k}" for k in PHASES],
             "explicit µs/pt", "implicit it / explicit"]  # fmt: skip
     print(" | ".join(head))

@@ -25,18 +25,14 @@ Prints; asserts nothing.
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import tomli_w
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from softgrain.config import load_scenario  # noqa: E402
-from softgrain.simulation import Simulation  # noqa: E402
+from softgrain.config import load_scenario
+from softgrain.simulation import Simulation
 
 
 def spins(points: dict) -> list[tuple[int, float, float]]:

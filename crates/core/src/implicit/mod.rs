@@ -47,36 +47,19 @@ const MASS_CUTOFF: f64 = 1e-12;
 ///
 /// A B-spline node beyond a grain's surface that only points at the edge of
 /// its support reach, ε of a cell inside it (N_i = ε²/2, |∇N_i| = ε/h), moves
-/// those points' F alone, and the mode it gives them has a stiffness (|∇N_i|²),
-/// a mass (N_i) and a contact load (through the rim's weight ∇N_i·r) that all
-/// scale alike in ε, so a small ε does not make it harmless. Where a flattened row of points
-/// crosses a half-cell line, the few points not yet across still reach the node
-/// row beyond the surface, and with F-bar only their cell's mean volume change
-/// constrains it; compressed under a plate, Newton then creeps along those nodes
-/// with ‖R‖ growing (the §6.1 grain at h = D/40, quasi-static, point contacts:
-/// nodes of 1e-8 to 2.3e-5 of the largest nodal mass moved by 10²–10³ cells in
-/// failed iterations, and steps were retried down to Δt/8; docs/method.md,
-/// "Contacts at material points", its D/40 paragraph). Such nodes are dropped, and the shape
-/// functions of the points that reach them are restricted to the rest by moving
-/// least squares, which keeps the partition of unity and linear reproduction,
-/// so the transfers keep mass and momenta exactly and rigid motions strain
-/// nothing. A point loses its weight on the nodes dropped, N_i below
-/// `BSPLINE_MASS_CUTOFF` × a full node's mass over m_p (≈ 4 at 2 × 2 points a
-/// cell): N_i < 4e-5, |∇N_i| h < 0.008.
-///
-/// The cutoff covers the creeping nodes at D/40 under the loading of
-/// `tests/verification/test_single_grain_fe.py` (≤ 9e-6; 1e-6 did as well):
-/// with it that grain retries no step at λ = 0 or 3 MPa, where it retried 2
-/// and 7; at λ = 3 MPa with the top plate at 8, 9, 11 and 12 µm a step instead
-/// of 10, 1 step (12 with the cutoff at 1e-12), whose creeping nodes held
-/// 1.5–6.6e-5.
-/// Heavier nodes creep on coarser grids (6–7e-4 at h = D/10 with the 1 ms steps
-/// of `benchmarks/shape_functions.py`, which retries 4 and 1 steps at λ = 3 and
-/// 100 MPa, 5 and 0 at 1e-12), and cutoffs of 1e-4 and 1e-3 removed every retry
-/// measured, but they make the lateral instability of the frictionless stack of
-/// two disks grow faster (`tests/verification/test_pair_fe.py`: its centres'
-/// offset by d/D = 0.054 reads 1.7e-10 h at λ = 100 MPa with 1e-5, 6e-2 h with
-/// 3e-5, 0.15 h with 1e-3, 1.1e-7 h at 1e-12), for a reason not found.
+/// those points' F alone, and the mode it gives them has a stiffness, a mass
+/// and a contact load that all scale alike in ε, so a small ε does not make
+/// it harmless: with F-bar only their cell's mean volume change constrains it,
+/// and compressed under a plate Newton creeps along such nodes where a
+/// flattened row of points crosses a half-cell line. Dropping them and
+/// restricting the shape functions by moving least squares keeps the
+/// partition of unity and linear reproduction, so the transfers keep mass and
+/// momenta exactly and rigid motions strain nothing; a point gives up N_i <
+/// 4e-5 and |∇N_i| h < 0.008. The value covers the creeping nodes measured at
+/// D/40 (≤ 9e-6 of the largest nodal mass); from 3e-5 up the frictionless
+/// two-disk stack of `tests/verification/test_pair_fe.py` slides apart much
+/// sooner, for a reason not found (docs/method.md, "Contacts at material
+/// points", its D/40 paragraph, has the measurements).
 const BSPLINE_MASS_CUTOFF: f64 = 1e-5;
 
 /// The `MASS_CUTOFF` of shape functions `shape`.
