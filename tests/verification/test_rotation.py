@@ -1,12 +1,13 @@
 """A free disk launched with `angular_velocity`, through the scenario and the outputs.
 
 Reference: conservation of angular momentum. With `discretisation.transfer = "apic"` the
-transfers conserve it exactly and the run loses only backward Euler's (ωΔt)² per step of
-the spin about the centre (derived in crates/core/tests/rotation.rs); the translation's
-part, m x_c × v_c, is conserved exactly since linear momentum is. The bound allows twice
-the spin's loss (the stress that carries the centripetal force overshoots at the start)
-plus 1e-12 of round-off. FLIP, which the same column shows losing far more, is the
-counter-check that the column and the field measure what the transfer carries.
+transfers conserve it exactly, and each step takes out the moment of backward Euler's
+internal forces (`GrainSystem::internal_moment` in the core), which would otherwise lose
+(ωΔt)² = 1.6e-7 of the spin a step (3.2e-5 over this run); the translation's part, m x_c × v_c, is
+conserved exactly since linear momentum is. The bound, 1e-10, is round-off: 200 steps of
+sums over ~500 points and nodes, and Newton's residual (crates/core/tests/rotation.rs
+measures 2e-11 over 100 steps at ωΔt = 0.04). FLIP, which the same column shows losing far
+more, is the counter-check that the column and the field measure what the transfer carries.
 
 Case: D = 10 mm, h = 1 mm, ω = 40 rad/s, v = (0.1, 0) m/s, 200 steps of 10 µs."""
 
@@ -54,7 +55,7 @@ def spin_loss(transfer: str, tmp_path) -> tuple[float, np.ndarray, float, float]
 
 def test_a_spinning_disk_keeps_its_angular_momentum_and_its_spin(tmp_path):
     loss, field, omega0, share = spin_loss("apic", tmp_path)
-    bound = 2 * STEPS * (OMEGA * DT) ** 2 + 1e-12
+    bound = 1e-10
     flip, _, omega0_flip, _ = spin_loss("flip", tmp_path)
     print(f"ΔL/L_c: APIC {loss:+.2e} (bound {bound:.1e}), FLIP {flip:+.2e}")
     # The grain's mean angular velocity is the one launched, exactly as laid out for both

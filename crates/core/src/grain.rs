@@ -179,13 +179,37 @@ impl Grain {
     /// centre of mass c: v_p += ω ẑ × (x_p − c), and under APIC B_p += W D_p
     /// with W the spin of ω, the affine part that APIC transfers exactly.
     pub fn spin(&mut self, omega: f64, grid: &Grid, transfer: Transfer) {
+        let shapes = self.affine_shapes(grid, transfer);
+        self.rotate(omega, grid, shapes.as_ref());
+    }
+
+    /// Adds the angular momentum `l` about the centre of mass (kg m²/s per
+    /// unit thickness) as a rigid rotation (`spin`), at ω = l / Σ_p m_p
+    /// (|x_p − c|² + tr D_p), D_p APIC's inertia of the point (zero under FLIP).
+    pub fn add_angular_momentum(&mut self, l: f64, grid: &Grid, transfer: Transfer) {
+        let shapes = self.affine_shapes(grid, transfer);
+        let (c, pts) = (self.center(), &self.points);
+        let inertia: f64 = (0..pts.len())
+            .map(|p| {
+                let affine = shapes.as_ref().map_or(0.0, |s| s.inertia(grid, p, &pts.x[p]).trace());
+                pts.mass[p] * ((pts.x[p] - c).norm_squared() + affine)
+            })
+            .sum();
+        self.rotate(l / inertia, grid, shapes.as_ref());
+    }
+
+    /// The points' shape functions where the transfer carries an affine part.
+    fn affine_shapes(&self, grid: &Grid, transfer: Transfer) -> Option<PointShapes> {
+        (transfer == Transfer::Apic).then(|| PointShapes::new(grid, &self.points.x, &self.points.mass))
+    }
+
+    fn rotate(&mut self, omega: f64, grid: &Grid, shapes: Option<&PointShapes>) {
         let c = self.center();
         let w = Mat2::new(0.0, -omega, omega, 0.0);
-        let shapes = (transfer == Transfer::Apic).then(|| PointShapes::new(grid, &self.points.x, &self.points.mass));
         let pts = &mut self.points;
         for p in 0..pts.len() {
             pts.v[p] += w * (pts.x[p] - c);
-            if let Some(shapes) = &shapes {
+            if let Some(shapes) = shapes {
                 pts.b[p] += w * shapes.inertia(grid, p, &pts.x[p]);
             }
         }

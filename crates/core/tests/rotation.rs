@@ -7,10 +7,10 @@
 //!   Σ_i m_i v_i = Σ_p m_p v_p and Σ_i x_i × m_i v_i = Σ_p m_p (x_p × v_p +
 //!   B_yx − B_xy) (`Grain::angular_momentum`), G2P gives them back from the
 //!   grid's end velocities;
-//! - backward Euler itself changes the angular momentum of a free body by
-//!   Δt Σ_i x_i × f_i = −Δt Σ_i u_i × f_i per step (its internal forces have no
-//!   torque about the moved nodes x_i + u_i): for a rigid spin ω whose
-//!   centripetal force the stress supplies, that is −(ωΔt)² L per step;
+//! - internal forces exert no moment on a body: backward Euler's would change
+//!   its angular momentum by Δt Σ_i x_i × f_int,i = −Δt Σ_i u_i × f_int,i per
+//!   step (they have no moment about the moved nodes x_i + u_i), which the
+//!   step takes out (`GrainSystem::moment_free_spin`);
 //! - rigid-body mechanics of a uniform disk (I = m R²/2) on a plane of
 //!   Coulomb coefficient μ_f: launched without spin at v0 it ends rolling at
 //!   2 v0/3; on an incline θ it rolls with a = (2/3) g sin θ while
@@ -140,21 +140,21 @@ fn free_spin(transfer: Transfer, omega: f64, h: f64, dt: f64, steps: usize) -> f
     g.angular_momentum(g.center()) / l0 - 1.0
 }
 
-/// ω = 40 rad/s (the rolling disk's spin below), ωΔt = 4e-4, 200 steps: under
-/// APIC the angular momentum changes only by backward Euler's −(ωΔt)² per
-/// step once the stress carries the centripetal force; the bound allows
-/// twice that (the stress overshoots when the spin starts from a
-/// stress-free state) plus round-off, 2 N (ωΔt)² + 1e-12 = 6.4e-5. FLIP's
-/// loss is printed for the record (about −1 % over 200 steps at h = 2 mm).
+/// Under APIC a free spinning disk keeps its angular momentum to round-off
+/// at any step: ω = 400 rad/s, ωΔt = 0.04, 100 steps, where backward Euler's
+/// internal moment alone, left in, would take −(ωΔt)² = −1.6e-3 of it a step
+/// once the stress carries the centripetal force (−12.6 % over the run,
+/// measured without that correction). The bound, 1e-10 (measured −2.3e-11),
+/// is 100 steps of ~5 × 10³ ε: each step's sums run over ~10³ points and
+/// nodes, and Newton's residual (`tight_newton`) has its own moment. FLIP's
+/// loss is printed for the record.
 #[test]
 fn a_free_spinning_disk_keeps_its_angular_momentum() {
-    let (omega, h, dt, steps) = (40.0, 1e-3, 1e-5, 200);
+    let (omega, h, dt, steps) = (400.0, 1e-3, 1e-4, 100);
     let apic = free_spin(APIC, omega, h, dt, steps);
     let flip = free_spin(FLIP, omega, h, dt, steps);
-    let bound = 2.0 * steps as f64 * (omega * dt).powi(2) + 1e-12;
-    println!("free spin, {steps} steps: ΔL/L = {apic:+.2e} (APIC, bound {bound:.1e}), {flip:+.2e} (FLIP)");
-    assert!(apic.abs() <= bound, "APIC: ΔL/L = {apic:e} beyond {bound:e}");
-    assert!(apic <= 0.0, "backward Euler can only lose angular momentum here ({apic:e})");
+    println!("free spin, {steps} steps of ωΔt = {}: ΔL/L = {apic:+.2e} (APIC), {flip:+.2e} (FLIP)", omega * dt);
+    assert!(apic.abs() <= 1e-10, "APIC: ΔL/L = {apic:e}");
 }
 
 /// What a disk on a floor did: per step (t, v, ω R), v the centre's velocity
@@ -300,10 +300,13 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
 /// the friction force acts on the material that touches (the rim of each
 /// touching point, moving with the point's affine motion), instead of at the
 /// grid nodes that stop the descending front, and the same disk ends rolling
-/// at 2 v0/3: at D/h = 20 and 40 the final speed (mean over 20–27 ms) and
-/// the spin-up ratio are within the 1 % of 2 v0/3 and of 2, and
-/// nearer at D/h = 40 than at 10 (measured: −1.6, −0.9, −0.2 % and −1.3,
-/// −0.5, −0.5 % at D/h = 10, 20, 40). Rolling down 20° with μ_f = 0.2 it is
+/// at 2 v0/3: the final speed (mean over 20–27 ms) and the spin-up ratio
+/// come nearer 2 v0/3 and 2 at each halving of h, and at D/h = 40 they are
+/// within the 1 % (measured: −1.65, −1.02, −0.32 % and −1.46, −0.65,
+/// −0.56 % at D/h = 10, 20, 40). D/h = 20 sits on the 1 %: its final speed
+/// moves by ±0.1 % with Δt (0.6609, 0.6599, 0.6608 v0 at 100, 50, 25 µs),
+/// and was −0.93 % before the step took out its internal forces' moment,
+/// which had sped the spin-up by O(Δt). Rolling down 20° with μ_f = 0.2 it is
 /// within 2 % of (2/3) g sin θ at D/h = 20 (the tolerance of the sliding test
 /// below, for the same ringing of the normal force in a least-squares slope)
 /// and nearer there than at D/h = 10 (measured: +2.2 and +0.5 %).
@@ -327,8 +330,8 @@ fn with_point_contacts_a_sliding_disk_ends_rolling_at_two_thirds_of_its_speed() 
     );
     for (values, exact) in [(speed, 2.0 / 3.0), (ratio, 2.0)] {
         let errors = values.map(|q| q / exact - 1.0);
-        assert!(errors[1].abs() < 0.01 && errors[2].abs() < 0.01, "{errors:?} against {exact}");
-        assert!(errors[2].abs() < errors[0].abs(), "not nearer at D/h = 40: {errors:?}");
+        assert!(errors[2].abs() < 0.01, "{errors:?} against {exact}");
+        assert!(errors[2].abs() < errors[1].abs() && errors[1].abs() < errors[0].abs(), "not nearer: {errors:?}");
     }
     let roll_errors = rolls.map(|roll| roll - 1.0);
     assert!(roll_errors[1].abs() < 0.02, "rolls at {} of (2/3) g sin θ at D/h = 20", rolls[1]);

@@ -239,9 +239,7 @@ class SolverConfig(_Section):
         "reference within 2.8 % at h = D/20 (see [method.md](method.md#contacts-at-material-points)). A grain "
         "held at points between frictionless plates starts to turn at large strain (from d/D ≈ 0.038 at "
         "h = D/10), which its force does not feel, and a frictionless stack of two disks slides apart sooner "
-        "than with `\"gap\"` (`tests/verification/test_pair_fe.py`). In a dense, dynamic, frictionless packing "
-        "point contacts spin grains up, the more the larger Δt (see "
-        "[method.md](method.md#why-point-contacts-are-not-the-default-spin-in-packings))",
+        "than with `\"gap\"` (`tests/verification/test_pair_fe.py`)",
     )
     contact_normal: NormalName = _field(
         CORE_DEFAULTS["solver.contact_normal"],

@@ -652,10 +652,13 @@ impl GrainSystem {
     /// G2P: positions x += Σ N_i u_i; velocities by the transfer — FLIP's
     /// increment blended with PIC (`Transfer::Flip`; always PIC in a
     /// quasi-static step), or APIC's v_p = Σ N_i v_i and
-    /// B_p = Σ N_i v_i ⊗ (x_i − x_p) at x_p^n, v_i = u_i/Δt (`Transfer::Apic`);
-    /// F ← F_{n+1} of the kinematics (volume follows as J V⁰).
+    /// B_p = Σ N_i v_i ⊗ (x_i − x_p) at x_p^n, v_i = u_i/Δt (`Transfer::Apic`),
+    /// less the angular momentum Δt M that backward Euler's internal forces
+    /// gave the grain (`internal_moment`); F ← F_{n+1} of the kinematics
+    /// (volume follows as J V⁰).
     pub fn update_points(&mut self, grain: &mut Grain, grid: &Grid, dt: f64) {
         let start = Instant::now();
+        let moment = self.internal_moment(grid);
         let pts = &mut grain.points;
         for p in 0..pts.len() {
             let st = &self.stencils[p];
@@ -682,6 +685,9 @@ impl GrainSystem {
                 }
             }
             pts.x[p] += du;
+        }
+        if moment != 0.0 {
+            grain.add_angular_momentum(-dt * moment, grid, self.transfer);
         }
         let deformed = self.deformations(grain, &self.u).expect("a converged step inverts no point");
         grain.points.f = deformed.f_new;

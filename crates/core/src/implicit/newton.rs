@@ -24,7 +24,7 @@
 
 use super::assembly::{add_point_stiffness, mirror_upper, point_internal_force, project_positive, Dofs, MAX_DOFS};
 use super::fbar;
-use super::{since, Deformed, GrainSystem};
+use super::{since, Deformed, GrainSystem, Integrator};
 use crate::error::{NewtonRecord, SolverError};
 use crate::grain::Grain;
 use crate::grid::{Grid, Vec2};
@@ -228,11 +228,45 @@ impl GrainSystem {
         if self.rotation_curvature >= 0.0 {
             return f64::INFINITY;
         }
+        (self.arms(grid).1 / -self.rotation_curvature).sqrt()
+    }
+
+    /// The nodes' offsets x_i − x_c from their centre of mass x_c, and their
+    /// moment of inertia I = Σ_i m_i |x_i − x_c|² about it.
+    fn arms(&self, grid: &Grid) -> (Vec<Vec2>, f64) {
         let x: Vec<Vec2> = self.nodes.iter().map(|&n| grid.node_position(n)).collect();
         let total: f64 = self.mass.iter().sum();
         let centre = x.iter().zip(&self.mass).fold(Vec2::zeros(), |c, (x, m)| c + x * *m) / total;
-        let inertia: f64 = x.iter().zip(&self.mass).map(|(x, m)| m * (x - centre).norm_squared()).sum();
-        (inertia / -self.rotation_curvature).sqrt()
+        let arms: Vec<Vec2> = x.iter().map(|x| x - centre).collect();
+        let inertia = arms.iter().zip(&self.mass).map(|(r, m)| m * r.norm_squared()).sum();
+        (arms, inertia)
+    }
+
+    /// M = Σ_i (x_i − x_c) × f_int,i, the moment of the grain's internal
+    /// forces at the last solve's solution about the nodes' start positions
+    /// (zero before a solve, and in quasi-static steps, which carry no
+    /// momentum).
+    ///
+    /// Internal forces exert no moment on a body, and these are the gradient
+    /// of the stored energy at t_{n+1}, which rotations about the nodes' end
+    /// positions x_i + u_i leave unchanged: they have no moment about those.
+    /// But a backward-Euler step changes the grid's angular momentum
+    /// Σ_i m_i x_i × v_i by Δt times the forces' moment about the start
+    /// positions, and there theirs is M = −Σ_i u_i × f_int,i, first order in
+    /// Δt. With the rotation u_i = θ W (x_i − x_c) of a spinning grain,
+    /// M = θ Σ_i (x_i − x_c)·f_int,i = −θ Σ_p V⁰_p tr(Π F_nᵀ) to first order:
+    /// it has the spin's sign in a compressed grain, whose spin then grows by
+    /// 1/(1 − (Δt/Δt_r)²) a step (Δt_r of `rotation_limit`), and decays in a
+    /// stretched one. G2P takes Δt M out (`update_points`).
+    pub(crate) fn internal_moment(&self, grid: &Grid) -> f64 {
+        match (&self.settled, self.integrator) {
+            (Some(s), Integrator::Dynamic) => {
+                debug_assert!(same_bits(&s.u, &self.u), "the internal forces are the last solve's");
+                let (arms, _) = self.arms(grid);
+                arms.iter().zip(&s.internal.f_int).map(|(r, f)| r.x * f.y - r.y * f.x).sum()
+            }
+            _ => 0.0,
+        }
     }
 
     /// Size of the terms of R at the step's first iterate (N per unit thickness).
