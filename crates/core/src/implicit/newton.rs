@@ -861,6 +861,55 @@ mod tests {
         }
     }
 
+    /// What `internal_moment` rests on: the internal forces of any displacement
+    /// have no moment about the nodes' end positions x_i + u_i, for both
+    /// kinematics and shape functions (objective W; to 1e-12 of Σ_i |x_i − x_c|
+    /// |f_int,i|, the size of the terms, ~10³ of them); so their moment about the
+    /// start positions, what `internal_moment` returns after a solve, is
+    /// −Σ_i u_i × f_int,i; for a compressed grain turned by θ and compressed by
+    /// ε more, u_i = (θW − ε)(x_i − x_c), that is −θ Σ_p V⁰_p tr(Π F_nᵀ) (Π of
+    /// F_{n+1}, by linear completeness, Σ_i ∇N_i ⊗ x_i = I) plus ε times itself:
+    /// to 0.5 % (measured 0.1 %; ε = 1e-3, and F-bar's J̄ per cell differs from J where the
+    /// step's small non-uniform part moves it).
+    #[test]
+    fn internal_forces_have_no_moment_about_the_end_positions() {
+        let h = 2e-3;
+        let m = Material::NeoHookean(NeoHookean(Lame { lambda: 3e6, mu: 1.5e6 }));
+        let c = Vec2::new(0.0, 0.01);
+        for (kinematics, shape) in
+            [Kinematics::Standard, Kinematics::FBar].into_iter().flat_map(|k| SHAPES.map(|s| (k, s)))
+        {
+            let mut grain = Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
+            grain.points.f.iter_mut().for_each(|f| *f = Tensor2::new(0.97, 0.0, 0.0, 0.0, 0.96, 0.0, 0.0, 0.0, 1.0));
+            let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
+            let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(kinematics, &grain);
+            let (theta, eps) = (0.02, 1e-3);
+            for (a, u) in sys.u.iter_mut().enumerate() {
+                let x = grid.node_position(sys.nodes[a]) - c;
+                *u = Vec2::new(-x.y, x.x) * theta - x * eps + Vec2::new(2e-7 * (a % 3) as f64, 0.0);
+            }
+            let deformed = sys.deformations(&grain, &sys.u).unwrap();
+            let f = sys.internal_forces(&grain, &deformed).f_int;
+            let x: Vec<Vec2> = sys.nodes.iter().map(|&n| grid.node_position(n) - c).collect();
+            let cross = |a: Vec2, b: Vec2| a.x * b.y - a.y * b.x;
+            let size: f64 = x.iter().zip(&f).map(|(x, f)| x.norm() * f.norm()).sum();
+            let at_end: f64 = x.iter().zip(&sys.u).zip(&f).map(|((x, u), f)| cross(x + u, *f)).sum();
+            assert!(at_end.abs() <= 1e-12 * size, "{kinematics:?} {shape:?}: {at_end:e} against {size:e}");
+            let at_start: f64 = x.iter().zip(&f).map(|(x, f)| cross(*x, *f)).sum();
+            let trace: f64 = (0..grain.points.len())
+                .map(|p| {
+                    let pi = grain.material.plane_stress_and_tangent(&deformed.f_new[p]).pi;
+                    let fp = &grain.points.f[p];
+                    grain.points.vol0[p]
+                        * (0..2).flat_map(|a| (0..2).map(move |d| pi[(a, d)] * fp[(a, d)])).sum::<f64>()
+                })
+                .sum();
+            let expected = -theta * trace;
+            println!("{kinematics:?} {shape:?}: moment about the end {at_end:.1e} (terms {size:.1e}), about the start {at_start:.4e} (−θ Σ V⁰ tr(Π F_nᵀ) {expected:.4e})");
+            assert!(expected > 0.0 && (at_start / expected - 1.0).abs() < 5e-3, "{at_start:e} against {expected:e}");
+        }
+    }
+
     /// K x = R solved by the factorisation, for a grain factorised column by
     /// column (h = 2 mm, 218 dofs) and ones factorised supernodally (h = 0.5 mm,
     /// 2738 dofs; h = 2 mm with quadratic B-splines, whose tangent is denser):
