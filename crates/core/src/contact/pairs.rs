@@ -32,8 +32,9 @@ pub enum ContactNormal {
     Node,
     /// One normal per pair, n = Σ_i d_i / ‖Σ_i d_i‖ over the pair's shared
     /// nodes: the rim tilts cancel, as for the flat or gently curved face
-    /// between two convex grains. A pair touching at two separate places
-    /// (non-convex grains) would need `Node`.
+    /// between two convex grains. With `Detection::Point` the face itself
+    /// where it is one (`facet_normal`). A pair touching at two separate
+    /// places (non-convex grains) would need `Node`.
     Pair,
 }
 
@@ -81,7 +82,16 @@ pub fn pair_contacts(
                     unit(near().map(|(s, w)| d[s] * w).sum(), near().map(|(s, w)| w * size(&shared[s])).sum())
                 }
             };
-            return point_contacts((sa, sb), &normal_at, friction);
+            let found = point_contacts((sa, sb), &normal_at, friction);
+            let sites: Vec<Vec2> = found.iter().map(|(_, y)| *y).collect();
+            let found = match normal {
+                ContactNormal::Pair => match facet_normal(&sites, normals[0]) {
+                    Some(n) => point_contacts((sa, sb), &|_| n, friction),
+                    None => found,
+                },
+                ContactNormal::Node => found,
+            };
+            return found.into_iter().map(|(c, _)| c).collect();
         }
     };
     shared
@@ -141,6 +151,37 @@ fn overlapping((sa, sb): (&ContactSide, &ContactSide), shared: &[(usize, usize)]
     alpha_surface.iter().zip(&beta_surface).map(|(lo, hi)| lo - hi <= 0.0).collect()
 }
 
+/// The normal of the face on which the contact sites `y` lie, oriented like
+/// `n`: the normal of their total-least-squares line, where there are at least
+/// three and their spread across it is under a tenth of their spread along it
+/// (in variance: a flat or gently curved face; None otherwise).
+///
+/// The mass gradients' normal drives the spin of a compressed grain whose
+/// material streams through its contact faces: it follows the nodal masses
+/// of the material there, not the face, and the force along it turns the
+/// grain the way it already spins. From the same state of
+/// `examples/compaction/small.toml` at λ = 100 MPa (quadratic B-splines,
+/// point contacts, 1 µs), a grain spun from −3645 to −7676 rad/s over 0.2 ms
+/// with it, and slowed to −1853 rad/s with this one.
+fn facet_normal(y: &[Vec2], n: Vec2) -> Option<Vec2> {
+    if y.len() < 3 {
+        return None;
+    }
+    let mean = y.iter().sum::<Vec2>() / y.len() as f64;
+    let (xx, xy, yy) = y.iter().fold((0.0, 0.0, 0.0), |(xx, xy, yy), y| {
+        let d = y - mean;
+        (xx + d.x * d.x, xy + d.x * d.y, yy + d.y * d.y)
+    });
+    // The scatter's principal axes: along at angle φ, 2φ = atan2(2 xy, xx − yy).
+    let (half_sum, radius) = (0.5 * (xx + yy), (0.25 * (xx - yy).powi(2) + xy * xy).sqrt());
+    if half_sum - radius >= 0.1 * (half_sum + radius) {
+        return None;
+    }
+    let phi = 0.5 * (2.0 * xy).atan2(xx - yy);
+    let normal = Vec2::new(-phi.sin(), phi.cos());
+    Some(if normal.dot(&n) < 0.0 { -normal } else { normal })
+}
+
 /// `Detection::Point` for a pair: a contact at each material point of either
 /// grain whose surface comes within its half-extent of the partner's surface
 /// along the normal at t_{n+1}, when both are moved by their velocities over
@@ -167,7 +208,8 @@ fn overlapping((sa, sb): (&ContactSide, &ContactSide), shared: &[(usize, usize)]
 /// of the same materials after the step, to first order. Where p and q* face
 /// each other, q*'s own contact would hold the same two rims again (a second
 /// row of the Delassus operator, along which the force could split any way):
-/// the pair is held once, from the side of the lower point index. Held at x_p
+/// the pair is held once, from the side of the lower point index. Each
+/// contact comes with its site y. Held at x_p
 /// with both grains' weights there instead, the gap lagged the deformation by
 /// a step (as the wall's did, `detect::point_contacts`) and a frictionless
 /// stack of two disks slid apart from d/D ≈ 0.035
@@ -176,7 +218,7 @@ fn point_contacts(
     (sa, sb): (&ContactSide, &ContactSide),
     normal_at: &dyn Fn(&SidePoint) -> Vec2,
     friction: f64,
-) -> Vec<ContactNode> {
+) -> Vec<(ContactNode, Vec2)> {
     let facing = |own: &ContactSide, partner: &ContactSide, sign: f64| -> Vec<Option<Facing>> {
         own.points
             .iter()
@@ -207,7 +249,7 @@ fn point_contacts(
             let (alpha, beta) =
                 if sign > 0.0 { (own_weights, partner_weights) } else { (partner_weights, own_weights) };
             let heaviest = |w: &Weights| w.heaviest().expect("a grain with mass at the point");
-            contacts.push(ContactNode {
+            let node = ContactNode {
                 alpha: sa.grain,
                 alpha_node: heaviest(&alpha),
                 beta: Body::Grain(sb.grain),
@@ -222,7 +264,8 @@ fn point_contacts(
                 f_n: 0.0,
                 f_t: 0.0,
                 point: Some(PointContact { grain: own.grain, point: p.point, gap: f.gap, x: p.x, alpha, beta }),
-            });
+            };
+            contacts.push((node, y));
         }
     }
     contacts
