@@ -188,11 +188,11 @@ def test_a_quadratic_b_spline_run_on_two_ranks_is_the_serial_run_bit_for_bit(tmp
 
 
 def test_a_run_with_point_contacts_on_two_and_three_ranks_is_the_serial_run_bit_for_bit(tmp_path):
-    """Contacts held at material points, with quadratic B-splines (the rule that meets the FE
-    references; crates/core/tests/ranks.rs runs them with bilinear shape functions): a wall's
-    stay with their grain's owner; a pair's, at points of α or of β, carry both grains' weights
-    (nine nodes a point) to β's owner. The run is the same on 2 and 3 ranks as on one, outputs
-    and checkpoint, and its checkpoint holds pairs held at points of β."""
+    """Contacts held at material points, with quadratic B-splines (the defaults, which
+    small.toml does not use): a wall's stay with their grain's owner; a pair's, at points of α
+    or of β, carry both grains' weights (nine nodes a point) to β's owner. The run is the same
+    on 2 and 3 ranks as on one, outputs and checkpoint, and its checkpoint holds pairs held at
+    points of β."""
     point = [*SHORT, "solver.contact_detection=point", "discretisation.shape_functions=quadratic_bspline"]
     for n in (1, 2, 3):
         done = run(n, tmp_path / f"n{n}", overrides=point)

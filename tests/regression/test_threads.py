@@ -1,7 +1,7 @@
 """Results do not depend on the thread count: the small compaction
 (examples/compaction/small.toml, 300 steps of 1 µs; its grains touch from the start) on 1 and 2
-threads writes the same series.csv and contact network files, byte for byte; with point contacts
-too.
+threads writes the same series.csv and contact network files, byte for byte, as the file sets it
+(bilinear, the gap rule) and with the defaults (quadratic B-splines, point contacts).
 
 Reference: bitwise equality. Grains are solved independently in parallel,
 contacts are detected pair by pair and sorted by (α, β, node) before the
@@ -22,8 +22,10 @@ SMALL = ROOT / "examples" / "compaction" / "small.toml"
 pytestmark = pytest.mark.whole_machine
 
 
-@pytest.mark.parametrize("detection, end", [("gap", "3e-4"), ("point", "1e-4")])
-def test_one_and_two_threads_agree_bit_for_bit(tmp_path, detection, end):
+@pytest.mark.parametrize(
+    "detection, shape, end", [("gap", "bilinear", "3e-4"), ("point", "quadratic_bspline", "1e-4")]
+)
+def test_one_and_two_threads_agree_bit_for_bit(tmp_path, detection, shape, end):
     """With point contacts too (100 steps): the contacts at the points of both grains of a
     pair are detected pair by pair and sorted by (α, β, grain, point)."""
     outs = []
@@ -31,7 +33,8 @@ def test_one_and_two_threads_agree_bit_for_bit(tmp_path, detection, end):
         out = tmp_path / f"threads{threads}"
         args = ["run", str(SMALL), "-o", str(out), "-q", "--threads", str(threads), "--set", f"time.end={end}",
                 "--set", "output.every=10", "--set", "output.vtk_every=100",
-                "--set", f"solver.contact_detection={detection}"]  # fmt: skip
+                "--set", f"solver.contact_detection={detection}",
+                "--set", f"discretisation.shape_functions={shape}"]  # fmt: skip
         assert main(args) == 0
         outs.append(out)
     one, two = outs
