@@ -21,6 +21,7 @@ from softgrain.measures import series_columns
 
 R = 0.01  # m
 STEPS, FRAMES_EVERY = 60, 20
+SPACING = 2e-3 / 2  # m: the cell size over the default 2 points per cell
 NORMALS = {  # of the walls, inward
     "bottom": np.array([0.0, 1.0]), "left": np.array([1.0, 0.0]),
     "right": np.array([-1.0, 0.0]), "top": np.array([0.0, -1.0]),
@@ -119,8 +120,9 @@ def test_contact_network_rows(run):
         branch = math.hypot(float(r["branch_x"]), float(r["branch_y"]))
         # centre to centre of two touching grains (2R), or centre to the contact point on the wall (R)
         assert branch == pytest.approx(2 * R if int(r["beta"]) >= 0 else R, rel=0.1)
-        if r["beta_wall"] == "bottom":
-            assert float(r["point_y"]) == pytest.approx(0.0, abs=1e-12)
+        if r["beta_wall"] == "bottom":  # the mean of material points held with their rims on the floor:
+            # each centre is its half-extent ½√V⁰ |Fᵀn| above it, at most half the point spacing
+            assert 0.0 < float(r["point_y"]) <= 0.5 * SPACING
 
 
 def test_wall_rows_balance_the_series_wall_forces(run):

@@ -1,8 +1,8 @@
 """Issue 12 §3: a Saint-Venant–Kirchhoff grain that fails a step once its material points
 are past the law's loss of stability in compression says so, with the numbers of its state.
 
-The case: examples/single_grain/saint_venant_kirchhoff.toml at h = 2 mm, quasi-static at
-Δt = 100 µs with no retry (time.dt_min = time.dt); Newton fails at step 64 (d/D = 0.079)
+The case: examples/single_grain/saint_venant_kirchhoff.toml at h = 2 mm with bilinear shape
+functions and the gap rule, quasi-static at Δt = 100 µs with no retry (time.dt_min = time.dt); Newton fails at step 64 (d/D = 0.079)
 with 8 of the 316 points past the loss of strong ellipticity. The same settings with
 neo_hookean_lambda100.toml fail at step 75 and must not name it."""
 
@@ -18,7 +18,8 @@ from softgrain.simulation import Simulation
 from softgrain.stability import acoustic_minimum
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "single_grain"
-SETTINGS = ["discretisation.cell_size=2e-3", "time.integrator=quasi_static", "time.dt=1e-4", "time.dt_min=1e-4",
+SETTINGS = ["discretisation.cell_size=2e-3", "discretisation.shape_functions=bilinear",
+            "solver.contact_detection=gap", "time.integrator=quasi_static", "time.dt=1e-4", "time.dt_min=1e-4",
             "stop.wall_displacement=8e-3"]  # fmt: skip
 
 

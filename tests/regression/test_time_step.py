@@ -47,14 +47,15 @@ def test_a_failed_step_is_retried_from_the_unchanged_state():
 
 
 def test_the_progress_says_which_steps_were_retried_and_why():
-    sim = Simulation(load_scenario(DEMO, [*COARSE, "time.dt=1e-3", "time.max_cell_fraction=0.2"]))
+    # At 0.1 ms the points under the top wall move about 0.021 cells, beyond the rule's 0.015.
+    sim = Simulation(load_scenario(DEMO, [*COARSE, "time.dt=1e-4", "time.max_cell_fraction=0.015"]))
     stream = io.StringIO()
     sim.run([Progress(0.0, stream)])
     lines = stream.getvalue().splitlines()
     retried = [line for line in lines if line.startswith("retried")]
     assert len(retried) == sim.time_step.retries >= 1
-    assert retried[0].startswith("retried step 1 at dt=1.0e-03: a material point would move 2.")
-    assert "more than time.max_cell_fraction = 0.2" in retried[0]
+    assert retried[0].startswith("retried step 1 at dt=1.0e-04: a material point would move 2.")
+    assert "more than time.max_cell_fraction = 0.015" in retried[0]
     told = lines.index(retried[0])  # after the row of step 0, before that of the retried step
     assert lines[told - 1].split()[:2] == ["step", "0"] and lines[told + 1].split()[:2] == ["step", "1"]
 

@@ -26,9 +26,10 @@ STEPS = 5
 
 @pytest.fixture(scope="module")
 def good(tmp_path_factory) -> tuple[Path, Simulation]:
-    """A checkpoint of the test-sized §6.1 grain after a few steps, and its simulation."""
+    """A checkpoint of the test-sized §6.1 grain held at nodes (the gap rule) after a few
+    steps, and its simulation."""
     path = tmp_path_factory.mktemp("ck") / "checkpoint.h5"
-    sim = Simulation(load_scenario(DEMO, SMALL))
+    sim = Simulation(load_scenario(DEMO, [*SMALL, "solver.contact_detection=gap"]))
     assert sim.run(checkpoint=path, stop_after_steps=STEPS) is False
     return path, sim
 

@@ -540,13 +540,13 @@ def test_the_memory_estimate_counts_the_shape_functions(raw):
     from softgrain.config import estimate_resources
 
     fine = "discretisation.cell_size=5e-4"
-    bilinear = load_scenario(raw, [fine])
+    bilinear = load_scenario(raw, [fine, "discretisation.shape_functions=bilinear"])
     bspline = load_scenario(raw, [fine, "discretisation.shape_functions=quadratic_bspline"])
     d = np.array([g.diameter for g in bilinear.grains])
     memory = [estimate_resources(s.discretisation, d).memory for s in (bilinear, bspline)]
     assert memory[1] > memory[0]
     between = f"solver.max_memory={sum(memory) / 2!r}"
-    load_scenario(raw, [fine, between])
+    load_scenario(raw, [fine, "discretisation.shape_functions=bilinear", between])
     with pytest.raises(ScenarioError, match="discretisation.cell_size"):
         load_scenario(raw, [fine, "discretisation.shape_functions=quadratic_bspline", between])
 

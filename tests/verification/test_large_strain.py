@@ -16,8 +16,9 @@ D = 0.02
 def quasi_static_force_ratios(shape: str, lam: float, fe: np.ndarray, at: np.ndarray) -> np.ndarray:
     """F/F_FE at `at` (d/D) for the §6.1 grain compressed quasi-statically at h = D/10, in steps
     of a fixed 0.25 ms (5 µm of plate travel; `time.dt_min` forbids retries): bilinear MPM's force
-    depends on Δt here, so an adaptive Δt would tie the numbers to the solver's retry path."""
-    overrides = [f"discretisation.shape_functions={shape}", f"material.rubber.lambda={lam}",
+    depends on Δt here, so an adaptive Δt would tie the numbers to the solver's retry path.
+    Contacts by the gap rule for both, so that only the shape functions differ."""
+    overrides = [f"discretisation.shape_functions={shape}", f"material.rubber.lambda={lam}", "solver.contact_detection=gap",
                  "discretisation.cell_size=2e-3", "time.integrator=quasi_static",
                  "time.dt=2.5e-4", "time.dt_min=2.5e-4",
                  "wall.top.velocity=[0,-0.02]", f"stop.wall_displacement={2.1 * 0.1 * D}", "output.every=1"]  # fmt: skip

@@ -6,7 +6,7 @@ compressed between two rigid plates (Johnson, *Contact Mechanics*, 1985;
 Puttock & Thwaite, 1969), δ = (2P/πE*)(2 ln(4R/b) − 1), b = √(4PR/πE*), with
 δ = 2d the approach of the plates and d the displacement of the centre,
 measured from first contact (`softgrain.measures.force_displacement`: the first
-output row with a plate force; gap-based detection starts contact when the
+output row with a plate force; the default point contacts start when the
 material touches). F is the mean of the two plate forces, averaged over
 windows of ±0.004 D in d so that the grain's rocking between the plates
 (period ≈ 1 ms) averages out.
@@ -38,9 +38,10 @@ D = 0.02
 WINDOWS = [0.01, 0.02, 0.03, 0.04, 0.05]
 
 
-def compress(cell: float, lam: float = 100e6, travel: float = 2e-3, anti_locking: str = "fbar") -> dict:
+def compress(cell: float, lam: float = 100e6, travel: float = 2e-3, anti_locking: str = "fbar", *sets: str) -> dict:
     overrides = [f"discretisation.cell_size={cell}", f"material.rubber.lambda={lam}",
-                 f"stop.wall_displacement={travel}", "output.every=10", f"discretisation.anti_locking={anti_locking}"]  # fmt: skip
+                 f"stop.wall_displacement={travel}", "output.every=10", f"discretisation.anti_locking={anti_locking}",
+                 *sets]  # fmt: skip
     return run(load_scenario(DEMO, overrides))
 
 
@@ -69,8 +70,9 @@ def test_refinement_keeps_the_force_within_five_percent(ratios):
     """Over 0.01 ≤ d/D ≤ 0.04 (both runs reach it) the forces at h = D/10 and h = D/20 agree
     within 5 % of each other and of the classical solution. Five per cent is the classical
     solution's own reach at these indentations (small-strain contact of a cylinder between
-    plates; it neglects the finite strain and the shape change of the grain); the two grids
-    differ by 0.6–3.1 % and lie 0.1–3.2 % from it (the printed table)."""
+    plates; it neglects the finite strain and the shape change of the grain); with the default
+    quadratic B-splines and point contacts the two grids differ by 0.2–4.5 % and lie 0.2–4.1 %
+    from it (the printed table)."""
     coarse, fine = (ratios[c][:4] for c in (2e-3, 1e-3))
     print("\nF/F_classical at d/D =", WINDOWS)
     for cell, r in ratios.items():
@@ -102,12 +104,12 @@ def test_neo_hookean_stress_grows_with_lambda(runs):
     assert s_at[0] < s_at[1] < s_at[2]
 
 
-def test_fbar_relieves_volumetric_locking(ratios):
+def test_fbar_relieves_volumetric_locking():
     """At ν = 0.49 standard bilinear MPM locks: F-bar must bring the force of
     the λ = 100 MPa grain closer to the classical solution at every d/D
-    (h = D/10, where locking is strongest)."""
-    locked = force_ratios(compress(2e-3, anti_locking="none"))
-    fbar = ratios[2e-3]
+    (h = D/10, where locking is strongest; bilinear shape functions and the gap rule)."""
+    paper = ("discretisation.shape_functions=bilinear", "solver.contact_detection=gap")
+    locked, fbar = (force_ratios(compress(2e-3, 100e6, 2e-3, kind, *paper)) for kind in ("none", "fbar"))
     print("\nF/F_classical, h = 2 mm, none:", np.round(locked, 3), " fbar:", np.round(fbar, 3))
     ok = np.isfinite(locked) & np.isfinite(fbar)
     assert ok.sum() >= 4

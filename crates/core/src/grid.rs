@@ -17,12 +17,12 @@ pub type NodeIndex = [i64; 2];
 pub enum ShapeFunctions {
     /// The paper's: bilinear on each cell, 2 × 2 nodes per point. ∇N jumps
     /// where a point crosses a cell edge.
-    #[default]
     Bilinear,
     /// Tensor products of the quadratic B-spline (Steffen, Kirby & Berzins,
     /// *Analysis and reduction of quadrature errors in the material point
     /// method*, IJNME 76, 2008): C¹, 3 × 3 nodes per point, so ∇N is
-    /// continuous as points move through the grid.
+    /// continuous as points move through the grid. The scenario's default.
+    #[default]
     QuadraticBSpline,
 }
 
@@ -78,7 +78,7 @@ impl Stencil {
 }
 
 impl Grid {
-    /// A grid with bilinear shape functions.
+    /// A grid with bilinear shape functions (the paper's; `with_shape` picks another).
     pub fn new(origin: Vec2, h: f64) -> Grid {
         Grid { origin, h, shape: ShapeFunctions::Bilinear }
     }

@@ -96,7 +96,7 @@ impl StepParams {
             sweep_forcing: 1e-2,
             give_up_on_stall: false,
             coupling: Coupling::Delassus,
-            detection: Detection::Gap,
+            detection: Detection::Point,
             normal: ContactNormal::Pair,
             kinematics: Kinematics::FBar,
             integrator: Integrator::Dynamic,

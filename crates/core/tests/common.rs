@@ -1,7 +1,7 @@
 //! Shared builders for the core's verification tests.
 #![allow(dead_code)]
 
-use softgrain_core::contact::Wall;
+use softgrain_core::contact::{Detection, Wall};
 use softgrain_core::grain::{Grain, MaterialPoints};
 use softgrain_core::grid::{Grid, Mat2, Vec2};
 use softgrain_core::implicit::{Kinematics, NewtonParams};
@@ -14,10 +14,11 @@ pub fn neo_hookean(lambda: f64, mu: f64) -> Material {
     Material::NeoHookean(NeoHookean(Lame { lambda, mu }))
 }
 
-/// The default step parameters with standard (not F-bar) kinematics, so that
-/// the tests check the plain MPM kinematics unless they ask for F-bar.
+/// The default step parameters with standard (not F-bar) kinematics and the
+/// gap rule's contact nodes, so that the tests check the plain bilinear MPM
+/// (`Grid::new`) unless they ask for F-bar or point contacts.
 pub fn params(dt: f64) -> StepParams {
-    StepParams { kinematics: Kinematics::Standard, ..StepParams::with_dt(dt) }
+    StepParams { kinematics: Kinematics::Standard, detection: Detection::Gap, ..StepParams::with_dt(dt) }
 }
 
 /// The §6.1 set-up: a disk of diameter `d` resting on a fixed bottom wall at

@@ -6,6 +6,7 @@
 mod common;
 
 use common::*;
+use softgrain_core::contact::Detection;
 use softgrain_core::grid::Vec2;
 use softgrain_core::step::{Model, StepParams, StepReport};
 
@@ -17,7 +18,7 @@ fn capped_compression(friction: f64, cap: usize, mut check: impl FnMut(&Model, &
     let mut model = hex_stack(3, 3, 3e-3, 6.0, friction, 5e-5);
     let (mut cache, mut dt) = (Vec::new(), 2e-5);
     while model.time < 1.2e-3 - 1e-12 {
-        let mut params = StepParams { give_up_on_stall: true, ..StepParams::with_dt(dt) };
+        let mut params = StepParams { give_up_on_stall: true, detection: Detection::Gap, ..StepParams::with_dt(dt) };
         params.newton.max_iterations = cap;
         let before = model.clone();
         match model.step(&params, &mut cache) {
@@ -50,7 +51,7 @@ fn the_dual_function_rises_at_every_accepted_contact_update() {
     let (mut updates, mut retries, mut worst) = (0, 0, f64::INFINITY);
     let mut dt = 2e-5;
     while model.time < 1.2e-3 - 1e-12 {
-        let params = StepParams { give_up_on_stall: true, ..StepParams::with_dt(dt) };
+        let params = StepParams { give_up_on_stall: true, detection: Detection::Gap, ..StepParams::with_dt(dt) };
         let report = match model.step(&params, &mut cache) {
             Ok(report) => report,
             Err(e) if dt > 2e-5 / 16.0 => {
@@ -168,7 +169,7 @@ fn with_friction_the_contact_residual_falls_at_every_accepted_update() {
     let mut cache = Vec::new();
     let (mut updates, mut retries, mut steps, mut dt) = (0, 0, 0, 2e-5);
     while model.time < 1.2e-3 - 1e-12 {
-        let params = StepParams { give_up_on_stall: true, ..StepParams::with_dt(dt) };
+        let params = StepParams { give_up_on_stall: true, detection: Detection::Gap, ..StepParams::with_dt(dt) };
         let report = match model.step(&params, &mut cache) {
             Ok(report) => report,
             Err(e) if dt > 2e-5 / 16.0 => {

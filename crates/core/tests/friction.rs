@@ -21,7 +21,7 @@
 mod common;
 
 use common::*;
-use softgrain_core::contact::{ContactNormal, Wall};
+use softgrain_core::contact::{ContactNormal, Detection, Wall};
 use softgrain_core::grain::Grain;
 use softgrain_core::grid::{Grid, Vec2};
 use softgrain_core::step::{Model, StepParams};
@@ -49,8 +49,13 @@ fn block_on_incline(theta: f64, friction: f64, speed: f64) -> Model {
 }
 
 /// Downhill velocity of the block's centre of mass at each step (time, v).
+/// The gap rule's contact nodes, as on the bilinear grid these references
+/// were measured with: held at its points instead, the bilinear block's flat
+/// face fails its contact update at step 222 of the 20° incline (the friction
+/// residual does not fall), while quadratic B-splines with point contacts
+/// stick (2.5e-8 m travelled) and slide at 1.6089 m/s² against 1.6088.
 fn slide(mut model: Model, theta: f64, steps: usize) -> Vec<(f64, f64)> {
-    let params = StepParams { gravity: Vec2::new(0.0, -G), ..StepParams::with_dt(DT) };
+    let params = StepParams { gravity: Vec2::new(0.0, -G), detection: Detection::Gap, ..StepParams::with_dt(DT) };
     let downhill = Vec2::new(theta.cos(), -theta.sin());
     let mut cache = Vec::new();
     let mut out = Vec::new();
@@ -126,7 +131,8 @@ fn block_on_block(mu: f64, normal: ContactNormal) -> (f64, f64, f64) {
     };
     let mut model = Model::new(Grid::new(Vec2::zeros(), H), vec![bottom, top], vec![floor]);
     model.friction = vec![vec![0.0, mu], vec![mu, 0.0]];
-    let params = StepParams { gravity: Vec2::new(0.0, -G), normal, ..StepParams::with_dt(DT) };
+    let params =
+        StepParams { gravity: Vec2::new(0.0, -G), normal, detection: Detection::Gap, ..StepParams::with_dt(DT) };
     let mass_ratio = model.grains[1].mass() / model.grains[0].mass();
     let mut cache = Vec::new();
     let (mut top_v, mut bottom_v) = (Vec::new(), Vec::new());

@@ -51,7 +51,7 @@ fn column() -> Model {
 fn column_under_gravity_rests_on_the_bottom_wall() {
     let mut model = column();
     let dt = 1e-3;
-    let params = StepParams { gravity: Vec2::new(0.0, -G), ..StepParams::with_dt(dt) };
+    let params = StepParams { gravity: Vec2::new(0.0, -G), detection: Detection::Gap, ..StepParams::with_dt(dt) };
     let weight: f64 = model.grains.iter().map(|g| g.mass() * G).sum();
     let mut cache = Vec::new();
     let (mut mean_bottom, mut samples, mut worst_balance, mut grain_pairs) = (0.0, 0, 0.0f64, 0);
@@ -130,7 +130,7 @@ fn contact_activation_distance() {
 #[test]
 fn continuing_without_the_cache_is_bitwise_identical() {
     let mut model = column();
-    let params = StepParams { gravity: Vec2::new(0.0, -G), ..StepParams::with_dt(1e-3) };
+    let params = StepParams { gravity: Vec2::new(0.0, -G), detection: Detection::Gap, ..StepParams::with_dt(1e-3) };
     let mut cache = Vec::new();
     for _ in 0..40 {
         model.step(&params, &mut cache).unwrap();
@@ -154,7 +154,7 @@ fn continuing_without_the_cache_is_bitwise_identical() {
 #[test]
 fn stack_hit_at_two_metres_per_second_converges() {
     let mut model = hex_stack(6, 5, 3e-3, 10.0, 0.0, 1e-6);
-    let params = StepParams::with_dt(1e-6);
+    let params = StepParams { detection: Detection::Gap, ..StepParams::with_dt(1e-6) };
     let mut cache = Vec::new();
     for step in 1..=25 {
         model.step(&params, &mut cache).unwrap_or_else(|e| panic!("step {step}: {e}"));

@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use softgrain_core::contact::{ContactNormal, Detection};
 use softgrain_core::grain::{Grain, Transfer};
-use softgrain_core::grid::{Grid, ShapeFunctions, Vec2};
+use softgrain_core::grid::{ShapeFunctions, Vec2};
 use softgrain_core::implicit::{Integrator, Kinematics};
 use softgrain_core::material::{Lame, LinearElastic, Material, NeoHookean, SaintVenantKirchhoff};
 use softgrain_core::step::{Coupling, StepParams};
@@ -83,7 +83,7 @@ pub const SHAPE_FUNCTIONS: Choice<ShapeFunctions> = Choice {
 };
 
 /// `softgrain._native.step_defaults()`: the core's default of each scenario key
-/// that `StepParams` (`StepParams::with_dt`) or the grid (`Grid::new`) carries,
+/// that `StepParams` (`StepParams::with_dt`) or the grid (`ShapeFunctions::default`) carries,
 /// by key, a choice by its name: the schema's defaults are these, so that they
 /// are written once.
 #[pyfunction]
@@ -98,7 +98,7 @@ pub fn step_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let Transfer::Flip { pic_fraction } = p.transfer else { unreachable!("the core's default transfer is FLIP") };
     d.set_item(TRANSFER.key, TRANSFER.name_where(|make| make(pic_fraction) == p.transfer))?;
     d.set_item("discretisation.pic_fraction", pic_fraction)?;
-    let shape = Grid::new(Vec2::zeros(), 1.0).shape;
+    let shape = ShapeFunctions::default();
     d.set_item(SHAPE_FUNCTIONS.key, SHAPE_FUNCTIONS.name_where(|v| *v == shape))?;
     d.set_item("solver.newton_tol_displacement", p.newton.tol_displacement)?;
     d.set_item("solver.newton_tol_energy", p.newton.tol_energy)?;

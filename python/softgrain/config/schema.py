@@ -231,7 +231,8 @@ class SolverConfig(_Section):
         "grain mass on or beyond the wall plane, or with both grains' mass: contact acts up to one cell before the "
         "material touches, over a whole row of nodes at once); `\"gap\"` takes the nodes of the material points "
         "whose surface (centre moved over the step, less half the point size) reaches the wall or the partner's "
-        "points, on the wall side of each point: contact starts when the material touches; `\"point\"` holds each "
+        "points, on the wall side of each point: contact starts when the material touches; `\"point\"`, the default, "
+        "holds each "
         "material point whose surface comes within half its size of the wall, or of the other grain's surface "
         "(each grain's points against the other's), at the material on its rim that faces the wall or the "
         "partner, which the point's own motion carries, so no point goes into a wall or another grain and the "
@@ -239,7 +240,9 @@ class SolverConfig(_Section):
         "reference within 2.8 % at h = D/20 (see [method.md](method.md#contacts-at-material-points)). A grain "
         "held at points between frictionless plates starts to turn at large strain (from d/D ≈ 0.038 at "
         "h = D/10), which its force does not feel, and a frictionless stack of two disks slides apart sooner "
-        "than with `\"gap\"` (`tests/verification/test_pair_fe.py`)",
+        "than with `\"gap\"` (`tests/verification/test_pair_fe.py`). Point contacts are made for B-splines: with "
+        "bilinear shape functions a block on a frictional incline (`crates/core/tests/friction.rs`) fails its "
+        "contact update at Δt = 0.1 ms, where the gap rule and B-spline point contacts run",
     )
     contact_normal: NormalName = _field(
         CORE_DEFAULTS["solver.contact_normal"],
@@ -352,11 +355,13 @@ class DiscretisationConfig(_Section):
     shape_functions: ShapeFunctionsName = _field(
         CORE_DEFAULTS["discretisation.shape_functions"],
         doc="the grid's shape functions, for every grain and every phase (P2G, the implicit step and its tangent, "
-        "G2P, contact nodes and normals): `\"bilinear\"`, the paper's, 2 × 2 nodes per point; "
-        "`\"quadratic_bspline\"`, C¹ tensor-product quadratic B-splines, 3 × 3 nodes per point, two to four times "
-        "the cost of a step. Bilinear ∇N jumps where a point crosses a cell edge, and under large compression each "
-        "crossing loses part of the deformation from F (see \"The single grain at large strain\" in "
-        "[method.md](method.md))",
+        "G2P, contact nodes and normals): `\"quadratic_bspline\"`, C¹ tensor-product quadratic B-splines, 3 × 3 nodes "
+        "per point, which converge to the finite-strain FE reference as h is refined (with point contacts within 2.4 % "
+        "of it at h = D/20 to d/D = 0.1) at two to three times the cost of a step; `\"bilinear\"`, the paper's, 2 × 2 "
+        "nodes per point, whose ∇N jumps where a point crosses a cell edge, so that under large compression each "
+        "crossing loses part of the deformation from F (30–40 % of the force at d/D = 0.1, not less on finer grids: "
+        "see \"The single grain at large strain\" in [method.md](method.md)). With bilinear, use `solver.contact_detection "
+        "= \"gap\"`",
     )
 
 
