@@ -172,7 +172,8 @@ def test_a_move_that_does_not_shrink_with_dt_is_named_an_overlap(tmp_path):
     about 5e-3 cells at the start (its grains touch as rigid disks; a point's ellipse reaches
     past the disk's outline): the contact pushes that out within the first step at any Δt, so a
     limit of 0.003 cells fails step 1 at every Δt down to dt_min, with the same move. A genuine
-    CFL failure of the §6.1 grain (its points' moves halve with Δt) must not get the hint."""
+    CFL failure of the §6.1 grain with the gap rule (its points' moves halve with Δt; held at
+    points, its rims too start past the walls) must not get the hint."""
     small = ROOT / "examples" / "compaction" / "small.toml"
     sim = Simulation(load_scenario(small, ["solver.contact_detection=point", "time.max_cell_fraction=0.003",
                                            "output.vtk_every=0", "solver.threads=1"]))  # fmt: skip
@@ -180,7 +181,7 @@ def test_a_move_that_does_not_shrink_with_dt_is_named_an_overlap(tmp_path):
         sim.run(checkpoint=tmp_path / "a.h5")
     assert failure.value.largest_move > failure.value.limit == 0.003
     sim = Simulation(load_scenario(DEMO, [*COARSE, "time.dt=1e-3", "time.dt_min=1.25e-4",
-                                          "time.max_cell_fraction=1e-4"]))  # fmt: skip
+                                          "time.max_cell_fraction=1e-4", "solver.contact_detection=gap"]))  # fmt: skip
     with pytest.raises(StepTooLarge) as failure:
         sim.run(checkpoint=tmp_path / "b.h5")
     assert "does not shrink" not in str(failure.value) and len(sim.too_large) == 4
