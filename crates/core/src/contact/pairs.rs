@@ -159,10 +159,7 @@ fn overlapping((sa, sb): (&ContactSide, &ContactSide), shared: &[(usize, usize)]
 /// The mass gradients' normal drives the spin of a compressed grain whose
 /// material streams through its contact faces: it follows the nodal masses
 /// of the material there, not the face, and the force along it turns the
-/// grain the way it already spins. From the same state of
-/// `examples/compaction/small.toml` at λ = 100 MPa (quadratic B-splines,
-/// point contacts, 1 µs), a grain spun from −3645 to −7676 rad/s over 0.2 ms
-/// with it, and slowed to −1853 rad/s with this one.
+/// grain the way it already spins (docs/method.md, "Spin in packings").
 fn facet_normal(y: &[Vec2], n: Vec2) -> Option<Vec2> {
     if y.len() < 3 {
         return None;
