@@ -10,8 +10,8 @@ displacement from first contact, `softgrain.measures.force_displacement`), avera
 windows of ±0.004 D at d/D = 0.01 … 0.05 as in test_single_grain.py, so that the grain's
 rocking between the plates averages out. Backward Euler damps that rocking and the elastic
 waves at first order in Δt, so the curves approach each other as Δt halves.
-Measured on this grid (largest change over the windows against Δt/8, `pytest -s`): 9.3–10.8 %
-at 100 µs, 2.8–4.3 % at 50 µs and 0.4–1.4 % at 25 µs. Asserted: the change falls at every
+Measured on this grid (largest change over the windows against Δt/8, `pytest -s`): 9.4–11.8 %
+at 100 µs, 3.1–4.8 % at 50 µs and 0.6–1.5 % at 25 µs. Asserted: the change falls at every
 halving (bilinear shape functions with the gap rule do not: their Saint-Venant–Kirchhoff curve
 reads 2.8 % at Δt and 3.4 % at Δt/2, the noise of points crossing cell edges), and it is below
 2 % at Δt/4, 6 % at Δt/2 and 15 % at Δt; the margins over the measured worst cover another

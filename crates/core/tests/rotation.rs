@@ -10,7 +10,7 @@
 //! - internal forces exert no moment on a body: backward Euler's would change
 //!   its angular momentum by Δt Σ_i x_i × f_int,i = −Δt Σ_i u_i × f_int,i per
 //!   step (they have no moment about the moved nodes x_i + u_i), which the
-//!   step takes out (`GrainSystem::moment_free_spin`);
+//!   step takes out (`GrainSystem::internal_moment`);
 //! - rigid-body mechanics of a uniform disk (I = m R²/2) on a plane of
 //!   Coulomb coefficient μ_f: launched without spin at v0 it ends rolling at
 //!   2 v0/3; on an incline θ it rolls with a = (2/3) g sin θ while
