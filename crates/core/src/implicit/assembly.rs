@@ -130,29 +130,84 @@ pub fn point_internal_force<const N: usize>(pi: &Mat2, g: &[Vec2; N], vol0: f64)
     })
 }
 
+/// The 2×2 block of a node pair (k, l) over components (b, e), as
+/// [(0,0), (0,1), (1,0), (1,1)]: the point stiffnesses compute a block's
+/// four entries together, which the compiler keeps in one vector.
+pub type Quad = [f64; 4];
+
+/// [x₀, x₀, x₁, x₁]: a node's vector by the block's row component b.
+#[inline(always)]
+pub fn by_row(x0: f64, x1: f64) -> Quad {
+    [x0, x0, x1, x1]
+}
+
+/// [x₀, x₁, x₀, x₁]: by its column component e.
+#[inline(always)]
+pub fn by_column(x0: f64, x1: f64) -> Quad {
+    [x0, x1, x0, x1]
+}
+
+/// Σ_r a_r ⊙ b_r, entry by entry.
+#[inline(always)]
+pub fn products<const M: usize>(a: [Quad; M], b: [Quad; M]) -> Quad {
+    std::array::from_fn(|q| (0..M).fold(0.0, |s, r| s + a[r][q] * b[r][q]))
+}
+
+/// Adds `pair(k, l)` to the block of every node pair l ≥ k of a block over N
+/// nodes (`Quad`): its upper triangle, and the entry (1, 0) of each diagonal
+/// pair, below the diagonal, which is never read (`mirror_upper` overwrites it).
+#[inline(always)]
+pub fn add_pair_blocks<const N: usize>(block: &mut [f64], pair: impl Fn(usize, usize) -> Quad) {
+    let dofs = 2 * N;
+    let block = &mut block[..dofs * dofs];
+    for k in 0..N {
+        for l in k..N {
+            let q = pair(k, l);
+            let (upper, lower) = ((2 * k) * dofs + 2 * l, (2 * k + 1) * dofs + 2 * l);
+            block[upper] += q[0];
+            block[upper + 1] += q[1];
+            block[lower] += q[2];
+            block[lower + 1] += q[3];
+        }
+    }
+}
+
+/// T_D[l] = `scale` Σ_E 𝔸_(b,D)(e,E) g_l,E over (b, e): the block of node
+/// pair (k, l) of `scale` Gᵀ𝔸G is Σ_D g_k,D T_D[l].
+#[inline(always)]
+pub fn tangent_quads<const N: usize>(a4: &[[f64; 4]; 4], g: &[Vec2; N], scale: f64) -> [[Quad; 2]; N] {
+    std::array::from_fn(|l| {
+        let gl = g[l];
+        std::array::from_fn(|d| {
+            std::array::from_fn(|q| {
+                let (b, e) = (q / 2, q % 2);
+                scale * (a4[2 * b + d][2 * e] * gl.x + a4[2 * b + d][2 * e + 1] * gl.y)
+            })
+        })
+    })
+}
+
 /// Adds `scale` Gᵀ𝔸G, one point's stiffness over its N nodes, to the upper
 /// triangle (columns ≥ rows) of `block`: K[(k,a),(l,b)] = Σ_{D,E} g_k,D 𝔸_aDbE g_l,E.
 /// 𝔸 of a hyperelastic law has major symmetry, so K is symmetric and its
 /// upper triangle is all of it (`mirror_upper`).
 #[inline(always)]
 pub fn add_point_stiffness<const N: usize>(a4: &[[f64; 4]; 4], g: &[Vec2; N], scale: f64, block: &mut [f64]) {
+    let t = tangent_quads(a4, g, scale);
+    add_pair_blocks::<N>(block, |k, l| {
+        let gk = g[k];
+        products([[gk.x; 4], [gk.y; 4]], t[l])
+    });
+}
+
+/// Adds `scale` times the upper triangle of `q` to that of `block` (blocks over N nodes).
+#[inline(always)]
+pub fn add_scaled_upper<const N: usize>(block: &mut [f64], q: &[f64], scale: f64) {
     let dofs = 2 * N;
-    let block = &mut block[..dofs * dofs];
-    // t[(a,D)][(l,b)] = Σ_E 𝔸_aDbE g_l,E
-    let mut t = [[0.0; MAX_DOFS]; 4];
-    for (r, tr) in t.iter_mut().enumerate() {
-        for (l, gl) in g.iter().enumerate() {
-            for b in 0..2 {
-                tr[2 * l + b] = a4[r][2 * b] * gl.x + a4[r][2 * b + 1] * gl.y;
-            }
-        }
-    }
-    for (k, gk) in g.iter().enumerate() {
-        for a in 0..2 {
-            let i = 2 * k + a;
-            for j in i..dofs {
-                block[i * dofs + j] += scale * (gk.x * t[2 * a][j] + gk.y * t[2 * a + 1][j]);
-            }
+    for i in 0..dofs {
+        let (row, q) = (&mut block[i * dofs..(i + 1) * dofs], &q[i * dofs..(i + 1) * dofs]);
+        for j in i..dofs {
+            row[j] += scale * q[j];
         }
     }
 }

@@ -9,7 +9,7 @@
 //! A nearly incompressible grain then has one volume constraint per cell
 //! instead of one per point.
 
-use super::assembly::{add_point_stiffness as add_point_stiffness_standard, Dofs, MAX_DOFS};
+use super::assembly::{add_pair_blocks, by_column, by_row, products, tangent_quads, Dofs, MAX_DOFS};
 use crate::grid::{Mat2, Vec2};
 use crate::material::{PlaneResponse, Tensor2};
 
@@ -112,14 +112,11 @@ pub fn point_force<const N: usize>(
 /// triangle of `g_bar`, a block over the cell's N nodes (`assembly` module docs).
 #[inline(always)]
 pub fn add_jacobian_hessian<const N: usize>(g_bar: &mut [f64], h: &[f64], w: f64) {
-    let dofs = 2 * N;
-    let (g_bar, h) = (&mut g_bar[..dofs * dofs], &h[..dofs]);
-    for i in 0..dofs {
-        for j in i..dofs {
-            let (k, b, l, e) = (i / 2, i % 2, j / 2, j % 2);
-            g_bar[i * dofs + j] += w * (h[i] * h[j] - h[2 * k + e] * h[2 * l + b]);
-        }
-    }
+    let node = |k: usize| (w * h[2 * k], w * h[2 * k + 1]);
+    add_pair_blocks::<N>(g_bar, |k, l| {
+        let ((k0, k1), (l0, l1)) = (node(k), (h[2 * l], h[2 * l + 1]));
+        products([by_row(k0, k1), by_column(-k0, -k1)], [by_column(l0, l1), by_row(l0, l1)])
+    });
 }
 
 /// The cell's part of ∂γ/∂u, Q_c = ½(Ḡ_c/ΔJ̄ − H̄ H̄ᵀ/ΔJ̄²), in place of
@@ -136,13 +133,13 @@ pub fn cell_curvature<const N: usize>(g_bar: &mut [f64], h_bar: &[f64], dj_bar: 
 }
 
 /// One point's F-bar stiffness V⁰ (Bᵀ𝔸B + Π : ∂²F/∂u²), B = ∂F/∂u = f γᵀ + β G
-/// (f = F_{n+1} as a vector over (a, D), G the standard ∂F/∂u of g), added to
-/// the upper triangle of `block`:
+/// (f = F_{n+1} as a vector over (a, D), G the standard ∂F/∂u of g), less
+/// its part V⁰ Π:F Q_c (`cell_curvature`), which the cell adds once for the
+/// sum of its points' V⁰ Π:F; added to the upper triangle of `block`:
 ///   Bᵀ𝔸B = β² Gᵀ𝔸G + β (γ vᵀ + v γᵀ) + (f·𝔸f) γγᵀ with v = Gᵀ𝔸f,
 ///   Π:∂²F_ij = (γ_i γ_j + ∂γ_i/∂u_j) Π:F + β (γ_i (Π g_l)_e + γ_j (Π g_k)_b),
-/// for i = (k, b), j = (l, e) and ∂γ/∂u from `cell_curvature`. Standard
-/// kinematics is β = 1, γ = 0 (`assembly::add_point_stiffness`).
-#[allow(clippy::too_many_arguments)]
+/// for i = (k, b), j = (l, e) and ∂γ_i/∂u_j = Q_c,ij + ½ h_p,ke h_p,lb.
+/// Standard kinematics is β = 1, γ = 0 (`assembly::add_point_stiffness`).
 #[inline(always)]
 pub fn add_point_stiffness<const N: usize>(
     block: &mut [f64],
@@ -151,35 +148,37 @@ pub fn add_point_stiffness<const N: usize>(
     beta: f64,
     g: &[Vec2; N],
     (gamma, h_p): (&Dofs, &[f64]),
-    q_c: &[f64],
     vol0: f64,
 ) {
     let dofs = 2 * N;
-    add_point_stiffness_standard(&response.a, g, vol0 * beta * beta, block);
-    let (block, q_c, h_p) = (&mut block[..dofs * dofs], &q_c[..dofs * dofs], &h_p[..dofs]);
     let a = &response.a;
     let f = [f_new[(0, 0)], f_new[(0, 1)], f_new[(1, 0)], f_new[(1, 1)]];
     let af: [f64; 4] = std::array::from_fn(|r| a[r][0] * f[0] + a[r][1] * f[1] + a[r][2] * f[2] + a[r][3] * f[3]);
     let f_af = f[0] * af[0] + f[1] * af[1] + f[2] * af[2] + f[3] * af[3];
     let pi_f = stress_power(&response.pi, f_new);
     let pg = stress_on_gradients(&response.pi, g);
-    // v + Π g, the two terms that pair with β γ
-    let vp: Dofs = std::array::from_fn(|i| {
-        if i < dofs {
-            g[i / 2].x * af[2 * (i % 2)] + g[i / 2].y * af[2 * (i % 2) + 1] + pg[i]
-        } else {
-            0.0
-        }
-    });
-    let (gg, half_pf) = (f_af + pi_f, 0.5 * pi_f);
-    for i in 0..dofs {
-        for j in i..dofs {
-            let (k, b, l, e) = (i / 2, i % 2, j / 2, j % 2);
-            block[i * dofs + j] += vol0
-                * (beta * (gamma[i] * vp[j] + vp[i] * gamma[j])
-                    + gg * gamma[i] * gamma[j]
-                    + pi_f * q_c[i * dofs + j]
-                    + half_pf * h_p[2 * k + e] * h_p[2 * l + b]);
-        }
+    // The block of node pair (k, l) is Σ_D g_k,D T_D[l] + γ_k u_l + vp_k w_l
+    // + ½ Π:F h_k,e h_l,b, with vp = v + Π g (the two terms that pair with
+    // β γ), u = β vp + (f·𝔸f + Π:F) γ and w = β γ, all times V⁰.
+    let t = tangent_quads(a, g, vol0 * beta * beta);
+    let (mut vp, mut u, mut w) = ([0.0; MAX_DOFS], [0.0; MAX_DOFS], [0.0; MAX_DOFS]);
+    for j in 0..dofs {
+        let (l, e) = (j / 2, j % 2);
+        vp[j] = g[l].x * af[2 * e] + g[l].y * af[2 * e + 1] + pg[j];
+        u[j] = vol0 * (beta * vp[j] + (f_af + pi_f) * gamma[j]);
+        w[j] = vol0 * beta * gamma[j];
     }
+    let half = 0.5 * vol0 * pi_f;
+    add_pair_blocks::<N>(block, |k, l| {
+        let (gk, (i, j)) = (g[k], (2 * k, 2 * l));
+        let by_k = [
+            [gk.x; 4],
+            [gk.y; 4],
+            by_row(gamma[i], gamma[i + 1]),
+            by_row(vp[i], vp[i + 1]),
+            by_column(half * h_p[i], half * h_p[i + 1]),
+        ];
+        let by_l = [t[l][0], t[l][1], by_column(u[j], u[j + 1]), by_column(w[j], w[j + 1]), by_row(h_p[j], h_p[j + 1])];
+        products(by_k, by_l)
+    });
 }

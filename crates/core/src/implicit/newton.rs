@@ -22,7 +22,9 @@
 //! iteration, which refreshes K unless ‖R‖ fell below `reuse_contraction`
 //! of its last value.
 
-use super::assembly::{add_point_stiffness, mirror_upper, point_internal_force, project_positive, Dofs, MAX_DOFS};
+use super::assembly::{
+    add_point_stiffness, add_scaled_upper, mirror_upper, point_internal_force, project_positive, Dofs, MAX_DOFS,
+};
 use super::fbar;
 use super::{since, Deformed, GrainSystem, Integrator};
 use crate::error::{NewtonRecord, SolverError};
@@ -716,6 +718,8 @@ impl GrainSystem {
                 }
                 fbar::cell_curvature::<N>(&mut q_c, &jd.h_bar[dofs * c..], deformed.dj_bar[c]);
             }
+            // Σ_p V⁰ Π:F, the weight of the cell's Q_c (`fbar::add_point_stiffness`)
+            let mut stress_power = 0.0;
             for &p in points {
                 let p = p as usize;
                 let g = self.point_gradients::<N>(p);
@@ -732,7 +736,12 @@ impl GrainSystem {
                         let (beta, gamma) = self.fbar_factors::<N>(p, deformed, jd);
                         let h_p = &jd.h[dofs * p..];
                         let f_new = &deformed.f_new[p];
-                        fbar::add_point_stiffness(target, response, f_new, beta, g, (&gamma, h_p), &q_c, pts.vol0[p]);
+                        fbar::add_point_stiffness(target, response, f_new, beta, g, (&gamma, h_p), pts.vol0[p]);
+                        let power = pts.vol0[p] * fbar::stress_power(&response.pi, f_new);
+                        match tangent {
+                            Tangent::Projected => add_scaled_upper::<N>(target, &q_c, power),
+                            Tangent::Consistent => stress_power += power,
+                        }
                     }
                 }
                 if tangent == Tangent::Projected {
@@ -740,6 +749,9 @@ impl GrainSystem {
                     project_positive(&mut point[..block_len], N);
                     cell[..block_len].iter_mut().zip(&point[..block_len]).for_each(|(c, p)| *c += p);
                 }
+            }
+            if stress_power != 0.0 {
+                add_scaled_upper::<N>(&mut cell, &q_c, stress_power);
             }
             let slots = &self.slots[c * block_len..(c + 1) * block_len];
             let mut add = |slot: u32, v: f64| {
@@ -950,6 +962,66 @@ mod tests {
             let err = kx.iter().zip(&r).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt() / norm(&r);
             println!("h = {h}, {shape:?}: {} dofs, supernodal {supernodal}: ‖Kx − R‖/‖R‖ = {err:.1e}", 2 * n);
             assert!(err < 1e-9, "h = {h}: relative residual {err:e}");
+        }
+    }
+
+    /// The projected tangent K_P (`Tangent::Projected`) of a compressed grain
+    /// against the consistent K: each point's block loses its negative part,
+    /// so K − K_P = Σ_p neg(K_p) is negative semi-definite and K_P − M/Δt²
+    /// positive semi-definite. Checked on 40 pseudo-random vectors x, as
+    /// xᵀ(K − K_P)x ≤ 0 and xᵀ(K_P − M/Δt²)x ≥ 0 to 1e-12 of xᵀ|K|x (the
+    /// eigendecompositions' round-off); a term the projected assembly drops
+    /// or counts twice (F-bar's cell curvature, which the consistent one adds
+    /// per cell) breaks the first. The compression makes the projection act:
+    /// K_P differs from K by more than 1e-6 of K's largest entry.
+    #[test]
+    fn the_projected_tangent_removes_only_negative_parts() {
+        let h = 2e-3;
+        let m = Material::NeoHookean(NeoHookean(Lame { lambda: 3e6, mu: 1.5e6 }));
+        let c = Vec2::new(0.0, 0.01);
+        let dt = 1e-4;
+        for (kinematics, shape) in
+            [Kinematics::Standard, Kinematics::FBar].into_iter().flat_map(|k| SHAPES.map(|s| (k, s)))
+        {
+            let grain = Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
+            let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
+            let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(kinematics, &grain);
+            let n = sys.nodes.len();
+            for (a, u) in sys.u.iter_mut().enumerate() {
+                let x = grid.node_position(sys.nodes[a]) - c;
+                *u = Vec2::new(0.02 * x.x + 0.05 * x.x * x.y / 0.01, -0.15 * x.y + 1e-5 * (a % 5) as f64);
+            }
+            let zero = vec![Vec2::zeros(); n];
+            let at = sys.iterate(&grain, dt, (&zero, &zero), &sys.u).unwrap();
+            let mut r = vec![0.0; 2 * n];
+            let (_, internal) = sys.residual(&grain, dt, (&zero, &zero), &at.deformed, &mut r).unwrap();
+            let response = (&at.deformed, &internal.response);
+            let k = sys.stiffness(&grain, dt, response, Tangent::Consistent);
+            let kp = sys.stiffness(&grain, dt, response, Tangent::Projected);
+            let form = |values: &[f64], x: &[f64]| {
+                let mut s = 0.0;
+                for col in 0..2 * n {
+                    for e in sys.pattern.col_ptr[col] as usize..sys.pattern.col_ptr[col + 1] as usize {
+                        s += x[sys.pattern.row_idx[e] as usize] * values[e] * x[col];
+                    }
+                }
+                s
+            };
+            let largest = k.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let moved = k.iter().zip(&kp).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+            assert!(moved > 1e-6 * largest, "{kinematics:?} {shape:?}: the projection changed nothing");
+            let mut mass_term = vec![0.0; k.len()];
+            sys.pattern.add_mass(&mut mass_term, &sys.mass, dt);
+            let abs_k: Vec<f64> = k.iter().map(|v| v.abs()).collect();
+            for trial in 0..40 {
+                let x: Vec<f64> = (0..2 * n).map(|i| ((i * 7919 + trial * 104729) as f64 * 0.618).sin()).collect();
+                let scale = form(&abs_k, &x);
+                let removed = form(&k, &x) - form(&kp, &x);
+                let positive = form(&kp, &x) - form(&mass_term, &x);
+                assert!(removed <= 1e-12 * scale, "{kinematics:?} {shape:?}: xᵀ(K − K_P)x = {removed:e} > 0");
+                assert!(positive >= -1e-12 * scale, "{kinematics:?} {shape:?}: xᵀ(K_P − M/Δt²)x = {positive:e} < 0");
+            }
+            println!("{kinematics:?} {shape:?}: K_P moved {:.1e} of K's largest entry", moved / largest);
         }
     }
 
