@@ -4,8 +4,8 @@ Runs the §6.1 single grain (examples/single_grain/demo.toml: h = D/20, λ = 100
 2 mm of top-wall travel) and the 30-grain compaction (examples/compaction/small.toml,
 to Φ = 0.88) at a reference Δt and at larger ones, each with the adaptive step
 (``time.dt`` = ``time.dt_max`` = the Δt of the row; failed steps are retried at half).
-``--paper`` adds the paper's scheme (coupling "paper", node detection and normals) at the
-reference Δt, fixed as in the paper (``time.dt_min`` = Δt: a step that fails ends the run).
+``--paper`` adds the paper's scheme (coupling "paper", node detection and normals, bilinear
+shape functions) at the reference Δt, fixed as in the paper (``time.dt_min`` = Δt: a step that fails ends the run).
 A run that stops early reports how far it got (``reached``: its last time over the
 reference's) and the wall time it would take at its own pace to the end (``projected_s``,
 its wall time over ``reached``); ``vs_paper`` is the paper's scheme's projected time over
@@ -52,7 +52,9 @@ from softgrain.simulation import Simulation
 ROOT = Path(__file__).resolve().parents[1]
 GRAIN = ROOT / "examples" / "single_grain" / "demo.toml"
 COMPACTION = ROOT / "examples" / "compaction" / "small.toml"
-PAPER = ["solver.coupling=paper", "solver.contact_detection=node", "solver.contact_normal=node"]
+# The paper's method: its coupling, contact nodes and normals, on its bilinear grid.
+PAPER = ["solver.coupling=paper", "solver.contact_detection=node", "solver.contact_normal=node",
+         "discretisation.shape_functions=bilinear"]  # fmt: skip
 
 
 def commit() -> str:
