@@ -45,13 +45,15 @@ def overlap_hint(too_large: list[tuple[float, float]]) -> str:
     """What to say when the CFL rule failed a step at Δt falling by 4 or more (``too_large``:
     its attempts' (Δt, largest move)) and the move fell by less than half: a move that does not
     scale with Δt is the material's own overlap at the start of the step, pushed out within one
-    step by the velocity Signorini condition (g + Δt v_n ≥ 0), and no Δt removes it. "" otherwise."""
+    step by the velocity Signorini condition (g + Δt v_n ≥ 0) at any Δt above the time a wave takes
+    to cross a point (below it, over that time), and halving Δt does not remove it. "" otherwise."""
     if len(too_large) < 3 or too_large[0][0] < 4.0 * too_large[-1][0] or too_large[-1][1] < 0.5 * too_large[0][1]:
         return ""
     (dt0, move0), (dt1, move1) = too_large[0], too_large[-1]
     return (f"\nthe move does not shrink as Δt does ({move0:.4g} cells at Δt = {dt0:.4g} s, {move1:.4g} at {dt1:.4g} s): "
             "material points start the step overlapping a wall or another grain by about that much, which the "
-            "contact pushes out within one step whatever Δt is; check the initial positions, or allow the move "
+            "contact pushes out within one step at steps longer than a wave takes to cross a point; check the "
+            "initial positions, or allow the move "
             "with time.max_cell_fraction")  # fmt: skip
 
 

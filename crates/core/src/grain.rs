@@ -248,6 +248,13 @@ impl Grain {
         self.points.f.iter().zip(&self.points.vol0).map(|(f, v)| f.determinant() * v).sum()
     }
 
+    /// Speed of P waves at rest, √(M_p/ρ) (m/s), with ρ the grain's mass
+    /// over its reference volume.
+    pub fn wave_speed(&self) -> f64 {
+        let density = self.mass() / self.points.vol0.iter().sum::<f64>();
+        (self.material.p_wave_modulus() / density).sqrt()
+    }
+
     pub fn mass(&self) -> f64 {
         self.points.mass.iter().sum()
     }

@@ -116,7 +116,7 @@ impl ContactRecord {
                     return Err(corrupt(16));
                 }
                 let (x, alpha, beta) = (Vec2::zeros(), Weights::NONE, Weights::NONE);
-                Some(PointContact { grain, point, gap: 0.0, x, alpha, beta })
+                Some(PointContact { grain, point, gap: 0.0, recovery: 0.0, x, alpha, beta })
             }
         };
         Ok(ContactNode {
@@ -321,7 +321,8 @@ mod tests {
         }
         let at_point = |grain: usize, beta: Body, beta_node: Option<usize>| {
             let x = m.grains[grain].points.x[7];
-            let point = PointContact { grain, point: 7, gap: 0.0, x, alpha: Weights::NONE, beta: Weights::NONE };
+            let point =
+                PointContact { grain, point: 7, gap: 0.0, recovery: 0.0, x, alpha: Weights::NONE, beta: Weights::NONE };
             ContactNode { point: Some(point), ..contact(beta, beta_node) }
         };
         let (on_wall, of_beta) = (at_point(0, Body::Wall(0), None), at_point(1, Body::Grain(1), Some(9)));
@@ -346,8 +347,15 @@ mod tests {
     fn a_contact_node_round_trips_through_its_record() {
         let column = |name: &str| CONTACT_FIELDS.iter().position(|f| *f == name).unwrap();
         let at_point = |grain: usize, beta: Body, beta_node: Option<usize>| {
-            let point =
-                PointContact { grain, point: 7, gap: 0.0, x: Vec2::zeros(), alpha: Weights::NONE, beta: Weights::NONE };
+            let point = PointContact {
+                grain,
+                point: 7,
+                gap: 0.0,
+                recovery: 0.0,
+                x: Vec2::zeros(),
+                alpha: Weights::NONE,
+                beta: Weights::NONE,
+            };
             ContactNode { point: Some(point), ..contact(beta, beta_node) }
         };
         for c in [

@@ -1,7 +1,7 @@
 //! Potential contacts with the walls: grid nodes, or material points
 //! (`Detection::Point`).
 
-use super::{half_extent, rim_offset, Body, ContactNode, PointContact, Wall, Weights, CONTACT_WEIGHT};
+use super::{half_extent, recovery_time, rim_offset, Body, ContactNode, PointContact, Wall, Weights, CONTACT_WEIGHT};
 use crate::grain::Grain;
 use crate::grid::{Grid, Mat2, Vec2};
 use crate::implicit::GrainSystem;
@@ -114,7 +114,7 @@ fn point_contacts<'a>(
     dt: f64,
     t_next: f64,
 ) -> impl Iterator<Item = ContactNode> + 'a {
-    let pts = &grain.points;
+    let (pts, wave_speed) = (&grain.points, grain.wave_speed());
     (0..pts.len()).filter_map(move |p| {
         let f = in_plane(&pts.f[p]);
         let half = half_extent(pts.vol0[p], &f, wall.normal);
@@ -139,6 +139,7 @@ fn point_contacts<'a>(
                 grain: g,
                 point: p,
                 gap: wall.distance(&pts.x[p], t_next - dt) - half,
+                recovery: recovery_time(pts.vol0[p], wave_speed),
                 x: pts.x[p],
                 alpha,
                 beta: Weights::NONE,

@@ -18,7 +18,7 @@
 
 use rustc_hash::FxHashMap;
 
-use super::rim_offset;
+use super::{recovery_time, rim_offset};
 use super::{Body, ContactNode, ContactSide, Detection, PointContact, SidePoint, Weights};
 use crate::grid::{NodeIndex, Vec2};
 
@@ -260,7 +260,16 @@ fn point_contacts(
                 friction,
                 f_n: 0.0,
                 f_t: 0.0,
-                point: Some(PointContact { grain: own.grain, point: p.point, gap: f.gap, x: p.x, alpha, beta }),
+                point: Some(PointContact {
+                    grain: own.grain,
+                    point: p.point,
+                    gap: f.gap,
+                    // the slower of the two points that face each other
+                    recovery: recovery_time(p.vol0, own.wave_speed).max(recovery_time(q.vol0, partner.wave_speed)),
+                    x: p.x,
+                    alpha,
+                    beta,
+                }),
             };
             contacts.push((node, y));
         }

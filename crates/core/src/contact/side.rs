@@ -95,6 +95,9 @@ impl SidePoint {
 pub struct ContactSide {
     pub grain: usize,
     pub center: Vec2,
+    /// The grain's P-wave speed (`Grain::wave_speed`), for its contacts'
+    /// recovery time (`contact::recovery_time`).
+    pub wave_speed: f64,
     pub nodes: Vec<SideNode>,
     pub points: Vec<SidePoint>,
 }
@@ -144,6 +147,6 @@ impl ContactSide {
                 })
             })
             .collect();
-        ContactSide { grain: system.grain_id, center: grain.center(), nodes, points }
+        ContactSide { grain: system.grain_id, center: grain.center(), wave_speed: grain.wave_speed(), nodes, points }
     }
 }

@@ -98,6 +98,14 @@ macro_rules! on_law {
     };
 }
 
+impl Material {
+    /// P-wave modulus M_p = λ + 2μ (DESIGN §1) of the law at rest.
+    pub fn p_wave_modulus(&self) -> f64 {
+        let Lame { lambda, mu } = on_law!(self, law => law.0);
+        lambda + 2.0 * mu
+    }
+}
+
 impl Hyperelastic for Material {
     #[inline]
     fn first_piola(&self, f: &Tensor2) -> Tensor2 {

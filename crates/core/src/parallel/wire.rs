@@ -166,6 +166,7 @@ impl Wire for ContactNode {
         if let Some(p) = &self.point {
             w.usize(p.grain);
             w.vec2(p.x);
+            w.f64(p.recovery);
             p.alpha.write(w);
             p.beta.write(w);
         }
@@ -186,9 +187,9 @@ impl Wire for ContactNode {
             point: {
                 let (point, gap) = (r.i64(), r.f64());
                 usize::try_from(point).ok().map(|point| {
-                    let (grain, x) = (r.usize(), r.vec2());
+                    let (grain, x, recovery) = (r.usize(), r.vec2(), r.f64());
                     let alpha = Weights::read(r);
-                    PointContact { grain, point, gap, x, alpha, beta: Weights::read(r) }
+                    PointContact { grain, point, gap, recovery, x, alpha, beta: Weights::read(r) }
                 })
             },
         }
@@ -260,20 +261,22 @@ impl Wire for SidePoint {
     }
 }
 
-/// The grain, its centre, its nodes (`Vec<SideNode>`), its points
-/// (`Vec<SidePoint>`).
+/// The grain, its centre, its wave speed, its nodes (`Vec<SideNode>`), its
+/// points (`Vec<SidePoint>`).
 impl Wire for ContactSide {
     fn write(&self, w: &mut Writer) {
         w.usize(self.grain);
         w.vec2(self.center);
+        w.f64(self.wave_speed);
         self.nodes.write(w);
         self.points.write(w);
     }
     fn read(r: &mut Reader) -> ContactSide {
         let grain = r.usize();
         let center = r.vec2();
+        let wave_speed = r.f64();
         let nodes = Vec::read(r);
-        ContactSide { grain, center, nodes, points: Vec::read(r) }
+        ContactSide { grain, center, wave_speed, nodes, points: Vec::read(r) }
     }
 }
 
@@ -319,7 +322,7 @@ mod tests {
 
     /// A body is one i64 (a grain's index, −1 − a wall's); a contact node
     /// 16 numbers, a missing β node or point −1; a point contact then its
-    /// grain, position and both grains' weights (a count, then node and
+    /// grain, position, recovery time and both grains' weights (a count, then node and
     /// weight each).
     #[test]
     fn bodies_and_contact_nodes() {
@@ -330,6 +333,7 @@ mod tests {
             grain,
             point: 33,
             gap: -2.5e-6,
+            recovery: 3e-6,
             x: Vec2::new(1e-3, -2e-3),
             alpha: Weights::new([(4, 0.25), (5, 0.75)]),
             beta,
@@ -341,8 +345,8 @@ mod tests {
             assert_eq!(bytes(&c).len(), 16 * 8);
             assert_eq!(round_trip(&c), c);
         }
-        assert_eq!(bytes(&on_wall).len(), (16 + 3 + 1 + 2 * 2 + 1) * 8);
-        assert_eq!(bytes(&of_beta).len(), (16 + 3 + 1 + 2 * 2 + 1 + 3 * 2) * 8);
+        assert_eq!(bytes(&on_wall).len(), (16 + 4 + 1 + 2 * 2 + 1) * 8);
+        assert_eq!(bytes(&of_beta).len(), (16 + 4 + 1 + 2 * 2 + 1 + 3 * 2) * 8);
         for c in [on_wall, of_beta] {
             assert_eq!(round_trip(&c), c);
         }
@@ -358,6 +362,7 @@ mod tests {
         let side = ContactSide {
             grain: 7,
             center: Vec2::new(1e-2, 2e-2),
+            wave_speed: 78.0,
             nodes: (0..2)
                 .map(|k| SideNode {
                     active: 10 + k,
@@ -383,7 +388,7 @@ mod tests {
             }],
         };
         let point = 2 + 1 + 1 + 3 + 1 + 2 + 1 + 4 + 2 + 3 + 3 + 2 * 3 + 3;
-        assert_eq!(bytes(&side).len(), (1 + 2 + 1 + 2 * 6 + 1 + point) * 8);
+        assert_eq!(bytes(&side).len(), (1 + 2 + 1 + 1 + 2 * 6 + 1 + point) * 8);
         assert_eq!(round_trip(&side), side);
     }
 
