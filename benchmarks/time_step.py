@@ -5,10 +5,10 @@ Runs the §6.1 single grain (examples/single_grain/demo.toml: h = D/20, λ = 100
 to Φ = 0.88) at a reference Δt and at larger ones, each with the adaptive step
 (``time.dt`` = ``time.dt_max`` = the Δt of the row; failed steps are retried at half).
 ``--paper`` adds the paper's scheme (coupling "paper", node detection and normals, bilinear
-shape functions) at the reference Δt, fixed as in the paper (``time.dt_min`` = Δt: a step that fails ends the run).
-A run that stops early reports how far it got (``reached``: its last time over the
-reference's) and the wall time it would take at its own pace to the end (``projected_s``,
-its wall time over ``reached``); ``vs_paper`` is the paper's scheme's projected time over
+shape functions) at the reference Δt, fixed as in the paper (``time.dt_min`` = Δt: a step that
+fails ends the run). A run that stops early reports how far it got (``reached``: its last
+time over the reference's) and the wall time it would take at its own pace to the end
+(``projected_s``, its wall time over ``reached``); ``vs_paper`` is the paper's scheme's projected time over
 each run's. Prints each run as it finishes, then one table per case, and writes
 benchmark-results/time_step.json.
 
