@@ -50,10 +50,11 @@ fn block_on_incline(theta: f64, friction: f64, speed: f64) -> Model {
 
 /// Downhill velocity of the block's centre of mass at each step (time, v).
 /// The gap rule's contact nodes, as on the bilinear grid these references
-/// were measured with: held at its points instead, the bilinear block's flat
-/// face fails its contact update at step 222 of the 20° incline (the friction
-/// residual does not fall), while quadratic B-splines with point contacts
-/// stick (2.5e-8 m travelled) and slide at 1.6089 m/s² against 1.6088.
+/// were measured with: held at its points instead, the bilinear block sticks
+/// on the 20° incline but, sliding down the 35° one on 3 of its 20 points,
+/// fails its contact update at step 222 (the friction residual does not
+/// fall; at Δt = 50 µs it slides on), while quadratic B-splines with point
+/// contacts stick (2.5e-8 m travelled) and slide at 1.6089 m/s² against 1.6088.
 fn slide(mut model: Model, theta: f64, steps: usize) -> Vec<(f64, f64)> {
     let params = StepParams { gravity: Vec2::new(0.0, -G), detection: Detection::Gap, ..StepParams::with_dt(DT) };
     let downhill = Vec2::new(theta.cos(), -theta.sin());

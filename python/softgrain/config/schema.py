@@ -241,14 +241,17 @@ class SolverConfig(_Section):
         "held at points between frictionless plates starts to turn at large strain (from d/D ≈ 0.038 at "
         "h = D/10), which its force does not feel, and a frictionless stack of two disks slides apart sooner "
         "than with `\"gap\"` (`tests/verification/test_pair_fe.py`). Point contacts are made for B-splines: with "
-        "bilinear shape functions a block on a frictional incline (`crates/core/tests/friction.rs`) fails its "
-        "contact update at Δt = 0.1 ms, where the gap rule and B-spline point contacts run",
+        "bilinear shape functions a block sliding down a frictional incline (`crates/core/tests/friction.rs`) "
+        "fails its contact update at Δt = 0.1 ms (the adaptive step retries it at half), where the gap rule and "
+        "B-spline point contacts run",
     )
     contact_normal: NormalName = _field(
         CORE_DEFAULTS["solver.contact_normal"],
         doc="normal of a grain–grain contact, from the two grains' nodal mass gradients d_i = ∇m^β_i − ∇m^α_i "
-        "(pointing from β to α): `\"node\"` is the paper's, each node its own d_i/‖d_i‖; `\"pair\"` normalises "
-        "Σ_i d_i over the pair's shared nodes, one normal per pair. Per-node normals tilt at the rim of a contact "
+        "(pointing from β to α): `\"node\"` is the paper's, each node its own d_i/‖d_i‖ (with point contacts, "
+        "each point's d interpolated over its stencil's shared nodes, or the pair's Σ_i d_i where that faces away "
+        "from it); "
+        "`\"pair\"` normalises Σ_i d_i over the pair's shared nodes, one normal per pair. Per-node normals tilt at the rim of a contact "
         "patch, so a sliding contact ploughs into its own rim (a block sliding on a block decelerates at 1.21 μg "
         "instead of μg, `cargo test --test friction -- --nocapture`); one normal per pair assumes the pair touches "
         "in one place, as convex grains do",

@@ -60,32 +60,40 @@ pub fn pair_contacts(
     let (ga, gb) = (|ia: usize| sa.nodes[ia].mass_gradient, |ib: usize| sb.nodes[ib].mass_gradient);
     let d: Vec<Vec2> = shared.iter().map(|&(ia, ib)| gb(ib) - ga(ia)).collect();
     let size = |&(ia, ib): &(usize, usize)| ga(ia).norm() + gb(ib).norm();
+    let pair = unit(d.iter().sum(), shared.iter().map(size).sum());
     let normals: Vec<Vec2> = match normal {
-        ContactNormal::Node => d.iter().zip(&shared).map(|(d, pair)| unit(*d, size(pair))).collect(),
-        ContactNormal::Pair => {
-            let n = unit(d.iter().sum(), shared.iter().map(size).sum());
-            vec![n; shared.len()]
-        }
+        ContactNormal::Node => d.iter().zip(&shared).map(|(d, nodes)| unit(*d, size(nodes))).collect(),
+        ContactNormal::Pair => vec![pair; shared.len()],
     };
     let keep = match detection {
         Detection::Node => vec![true; shared.len()],
         Detection::Gap => overlapping((sa, sb), &shared, &normals),
         Detection::Point => {
             // With per-node normals, a point's is d interpolated with its
-            // weights over the shared nodes of its stencil.
+            // weights over the shared nodes of its stencil, unless that faces
+            // away from the pair's Σ d: where the stencil's shared nodes lie
+            // deep in both grains it can point from α to β, and a row along it
+            // holds the grains together (`small.toml` with point contacts and
+            // node normals stalled from 0.12 ms on with a quarter of its pair
+            // rows reversed; tests/regression/test_point_contact_normals.py).
             let at: FxHashMap<NodeIndex, usize> =
                 shared.iter().enumerate().map(|(k, &(ia, _))| (sa.nodes[ia].node, k)).collect();
             let normal_at = |p: &SidePoint| match normal {
-                ContactNormal::Pair => normals[0],
+                ContactNormal::Pair => pair,
                 ContactNormal::Node => {
                     let near = || (0..p.len).filter_map(|k| at.get(&p.node(k)).map(|&s| (s, p.weights[k])));
-                    unit(near().map(|(s, w)| d[s] * w).sum(), near().map(|(s, w)| w * size(&shared[s])).sum())
+                    let n = unit(near().map(|(s, w)| d[s] * w).sum(), near().map(|(s, w)| w * size(&shared[s])).sum());
+                    if n.dot(&pair) > 0.0 {
+                        n
+                    } else {
+                        pair
+                    }
                 }
             };
             let found = point_contacts((sa, sb), &normal_at, friction);
             let sites: Vec<Vec2> = found.iter().map(|(_, y)| *y).collect();
             let found = match normal {
-                ContactNormal::Pair => match facet_normal(&sites, normals[0]) {
+                ContactNormal::Pair => match facet_normal(&sites, pair) {
                     Some(n) => point_contacts((sa, sb), &|_| n, friction),
                     None => found,
                 },
