@@ -235,19 +235,33 @@ impl Roll {
         self.slope(from, to, |s| s.1)
     }
 
+    /// The speed at which sliding stops: where the least-squares line of v(t)
+    /// over the sliding phase `sliding` meets that over the rolling phase
+    /// `rolling` (each (from, to)).
+    fn transition_speed(&self, sliding: (f64, f64), rolling: (f64, f64)) -> f64 {
+        let [(a_s, b_s), (a_r, b_r)] = [sliding, rolling].map(|(from, to)| self.line(from, to, |s| s.1));
+        let t = (b_r - b_s) / (a_s - a_r);
+        a_s * t + b_s
+    }
+
     /// Least-squares slope of ω R (t) over t in [from, to].
     fn spin_acceleration(&self, from: f64, to: f64) -> f64 {
         self.slope(from, to, |s| s.2)
     }
 
     fn slope(&self, from: f64, to: f64, of: impl Fn(&(f64, f64, f64)) -> f64) -> f64 {
+        self.line(from, to, of).0
+    }
+
+    /// Least-squares line (slope, intercept) of a quantity against t over [from, to].
+    fn line(&self, from: f64, to: f64, of: impl Fn(&(f64, f64, f64)) -> f64) -> (f64, f64) {
         let inside: Vec<(f64, f64)> =
             self.samples.iter().filter(|s| s.0 >= from && s.0 <= to).map(|s| (s.0, of(s))).collect();
         let n = inside.len() as f64;
         let (mt, mv) = inside.iter().fold((0.0, 0.0), |(a, b), (t, v)| (a + t / n, b + v / n));
         let (num, den) =
             inside.iter().fold((0.0, 0.0), |(a, b), (t, v)| (a + (t - mt) * (v - mv), b + (t - mt).powi(2)));
-        num / den
+        (num / den, mv - num / den * mt)
     }
 }
 
@@ -299,17 +313,29 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
 /// With the floor's contacts held at material points (`Detection::Point`)
 /// the friction force acts on the material that touches (the rim of each
 /// touching point, moving with the point's affine motion), instead of at the
-/// grid nodes that stop the descending front, and the same disk ends rolling
-/// at 2 v0/3: the final speed (mean over 20–27 ms) and the spin-up ratio
-/// come nearer 2 v0/3 and 2 at each halving of h, and at D/h = 40 they are
-/// within the issue's 1 % (measured: −1.65, −1.02, −0.32 % and −1.46, −0.65,
-/// −0.56 % at D/h = 10, 20, 40). D/h = 20 sits on the 1 %: its final speed
-/// moves by ±0.1 % with Δt (0.6609, 0.6599, 0.6608 v0 at 100, 50, 25 µs),
-/// and was −0.93 % before the step took out its internal forces' moment,
-/// which had sped the spin-up by O(Δt). Rolling down 20° with μ_f = 0.2 it is
-/// within 2 % of (2/3) g sin θ at D/h = 20 (the tolerance of the sliding test
-/// below, for the same ringing of the normal force in a least-squares slope)
-/// and nearer there than at D/h = 10 (measured: +2.2 and +0.5 %).
+/// grid nodes that stop the descending front, and the same disk rolls on at
+/// 2 v0/3 from the moment it stops sliding. Measured: the transition speed,
+/// where the least-squares line of v(t) over the sliding phase (1–10 ms) meets
+/// that over the rolling phase (18–27 ms; the transition is at 13.6 ms), is
+/// within the issue's 1 % of 2 v0/3 at every resolution, the issue's
+/// D/h = 10 included (measured: −0.66, −0.81, −0.20 % at D/h = 10, 20, 40).
+///
+/// Once rolling, the discretised disk still slows: its deceleration over
+/// 18–27 ms, which an elastic disk does not have, is 0.027, 0.0069 and
+/// 0.0034 μ_f g at D/h = 10, 20, 40. It falls at each halving of h (asserted),
+/// it is not the step's (0.035 μ_f g at D/h = 10 with Δt = 10 µs instead of
+/// 50) nor the shape functions' (0.026 on quadratic B-splines; both printed
+/// by `rolling_records`), and its cause is open. So the
+/// final speed (mean over 20–27 ms) and the spin-up ratio (over 1–10 ms, 2
+/// for a uniform disk) reach the 1 % only at D/h = 40, coming nearer at each
+/// halving of h (measured: −1.65, −1.02, −0.32 % and −1.46, −0.65, −0.56 %).
+/// D/h = 20's final speed moves by ±0.1 % with Δt (0.6609, 0.6599, 0.6608 v0
+/// at 100, 50, 25 µs), and was −0.93 % before the step took out its internal
+/// forces' moment, which had sped the spin-up by O(Δt). Rolling down 20° with
+/// μ_f = 0.2 it is within 2 % of (2/3) g sin θ at D/h = 20 (the tolerance of
+/// the sliding test below, for the same ringing of the normal force in a
+/// least-squares slope) and nearer there than at D/h = 10 (measured: +2.1 and
+/// +0.4 %).
 #[test]
 fn with_point_contacts_a_sliding_disk_ends_rolling_at_two_thirds_of_its_speed() {
     let (v0, mu, theta) = (0.2, 0.5, 20f64.to_radians());
@@ -318,16 +344,36 @@ fn with_point_contacts_a_sliding_disk_ends_rolling_at_two_thirds_of_its_speed() 
             .map(|cells| s.spawn(move || roll((APIC, POINT), cells, mu, 0.0, v0, 5e-5, 27e-3)))
             .map(|run| run.join().expect("a rolling run"))
     });
+    let transition = runs.each_ref().map(|r| r.transition_speed((1e-3, 10e-3), (18e-3, 27e-3)) / v0);
+    let resistance = runs.each_ref().map(|r| -r.acceleration(18e-3, 27e-3) / (mu * G));
     let speed = runs.each_ref().map(|r| r.mean(20e-3, 27e-3).0 / v0);
     let ratio = runs.each_ref().map(|r| r.spin_acceleration(1e-3, 10e-3) / -r.acceleration(1e-3, 10e-3));
     let reference = 2.0 / 3.0 * G * theta.sin();
     let rolls = [10.0, 20.0]
         .map(|cells| roll((APIC, POINT), cells, 0.2, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3) / reference);
     println!(
-        "point contacts, D/h = 10, 20, 40: final speed {:.4}, {:.4}, {:.4} v0 (0.6667); spin-up / deceleration \
-         {:.4}, {:.4}, {:.4} (2); 20° roll at D/h = 10, 20: {:.4}, {:.4} of (2/3) g sin θ",
-        speed[0], speed[1], speed[2], ratio[0], ratio[1], ratio[2], rolls[0], rolls[1]
+        "point contacts, D/h = 10, 20, 40: transition speed {:.4}, {:.4}, {:.4} v0 (0.6667); rolling deceleration \
+         {:.4}, {:.4}, {:.4} μ_f g (0); final speed {:.4}, {:.4}, {:.4} v0; spin-up / deceleration {:.4}, {:.4}, \
+         {:.4} (2); 20° roll at D/h = 10, 20: {:.4}, {:.4} of (2/3) g sin θ",
+        transition[0],
+        transition[1],
+        transition[2],
+        resistance[0],
+        resistance[1],
+        resistance[2],
+        speed[0],
+        speed[1],
+        speed[2],
+        ratio[0],
+        ratio[1],
+        ratio[2],
+        rolls[0],
+        rolls[1]
     );
+    for (cells, v) in RESOLUTIONS.iter().zip(transition) {
+        assert!((v * 1.5 - 1.0).abs() < 0.01, "D/h = {cells}: stops sliding at {v} v0");
+    }
+    assert!(resistance[2] < resistance[1] && resistance[1] < resistance[0], "rolling deceleration {resistance:?}");
     for (values, exact) in [(speed, 2.0 / 3.0), (ratio, 2.0)] {
         let errors = values.map(|q| q / exact - 1.0);
         assert!(errors[2].abs() < 0.01, "{errors:?} against {exact}");
@@ -365,6 +411,17 @@ fn rolling_records() {
              (0.6667), 20° roll {:.4} of (2/3) g sin θ",
             rolling / reference
         );
+    }
+    // The rolling deceleration of point contacts at D/h = 10 (the test above)
+    // with a shorter step and with smoother shape functions.
+    let h = D / 10.0;
+    let bspline = Grid::new(Vec2::new(0.37 * h, -0.21 * h), h).with_shape(ShapeFunctions::QuadraticBSpline);
+    for (label, grid, dt) in [
+        ("bilinear, 10 µs", Grid::new(Vec2::new(0.37 * h, -0.21 * h), h), 1e-5),
+        ("quadratic B-spline, 50 µs", bspline, 5e-5),
+    ] {
+        let deceleration = -roll_on(grid, (APIC, POINT), 0.5, 0.0, v0, dt, 27e-3).acceleration(18e-3, 27e-3);
+        println!("point contacts, D/h = 10, {label}: rolling deceleration {:.4} μ_f g", deceleration / (0.5 * G));
     }
 }
 
