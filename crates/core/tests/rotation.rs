@@ -325,7 +325,13 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
 /// 0.0034 μ_f g at D/h = 10, 20, 40. It falls at each halving of h (asserted),
 /// it is not the step's (0.035 μ_f g at D/h = 10 with Δt = 10 µs instead of
 /// 50) nor the shape functions' (0.026 on quadratic B-splines; both printed
-/// by `rolling_records`), and its cause is open. So the
+/// by `rolling_records`). It is what a polygon loses rolling: the disk's
+/// surface is the rims of its outer ring of N points, and each rim that
+/// arrives on the floor is stopped by the velocity-Signorini law, an
+/// inelastic impact. A rigid N-gon loses (2/3)(1 − cos 2π/N) of its speed at
+/// each vertex, 0.70, 0.34 and 0.17 % per mm rolled for the N = 60, 122 and
+/// 248 rims at D/h = 10, 20, 40, against 0.74, 0.19 and 0.095 % per mm
+/// measured (the soft disk's patch cushions the finer polygons). So the
 /// final speed (mean over 20–27 ms) and the spin-up ratio (over 1–10 ms, 2
 /// for a uniform disk) reach the 1 % only at D/h = 40, coming nearer at each
 /// halving of h (measured: −1.65, −1.02, −0.32 % and −1.46, −0.65, −0.56 %).
