@@ -21,8 +21,8 @@ mod common;
 use common::*;
 use softgrain_core::contact::{Detection, Wall};
 use softgrain_core::grain::{Grain, Transfer};
-use softgrain_core::grid::{Grid, ShapeFunctions, Vec2};
-use softgrain_core::implicit::GrainSystem;
+use softgrain_core::grid::{Grid, Mat2, ShapeFunctions, Vec2};
+use softgrain_core::implicit::{GrainSystem, Integrator};
 use softgrain_core::step::{Model, StepParams};
 
 const D: f64 = 0.01;
@@ -164,6 +164,11 @@ struct Roll {
     samples: Vec<(f64, f64, f64)>,
 }
 
+/// Quasi-static steps of 1 ms that bring the disk to rest on the floor
+/// under its weight before it is launched, as the issue's disk is: a disk
+/// of `quasi_static.rs` balances its weight to 1e-4 in 20 such steps.
+const SETTLING_STEPS: usize = 20;
+
 /// The disk (h = D/`cells_per_d`) resting on a floor y = 0 of Coulomb
 /// coefficient `friction`, launched at `v0` along +x without spin, under
 /// gravity tilted by `theta` (the floor is then an incline going down to
@@ -199,8 +204,7 @@ fn roll_on(
     time: f64,
 ) -> Roll {
     let h = grid.h;
-    let mut grain = disk(Vec2::new(0.0123, 0.5 * D), h);
-    grain.points.v.iter_mut().for_each(|v| *v = Vec2::new(v0, 0.0));
+    let grain = disk(Vec2::new(0.0123, 0.5 * D), h);
     let floor = Wall {
         name: "floor".into(),
         point: Vec2::zeros(),
@@ -209,15 +213,32 @@ fn roll_on(
         friction,
     };
     let mut model = Model::new(grid, vec![grain], vec![floor]);
+    let mut cache = Vec::new();
+    // Resting: pressed into the floor by the weight's normal part, in
+    // quasi-static steps that leave it at rest (`quasi_static.rs`), then
+    // launched.
+    let resting = StepParams {
+        transfer,
+        detection,
+        gravity: Vec2::new(0.0, -theta.cos() * G),
+        integrator: Integrator::QuasiStatic,
+        ..StepParams::with_dt(1e-3)
+    };
+    for step in 1..=SETTLING_STEPS {
+        model.step(&resting, &mut cache).unwrap_or_else(|e| panic!("settling step {step}: {e}"));
+    }
+    let pts = &mut model.grains[0].points;
+    pts.v.iter_mut().for_each(|v| *v = Vec2::new(v0, 0.0));
+    pts.b.iter_mut().for_each(|b| *b = Mat2::zeros());
     let gravity = Vec2::new(theta.sin(), -theta.cos()) * G;
     let params = StepParams { transfer, gravity, detection, ..StepParams::with_dt(dt) };
-    let mut cache = Vec::new();
+    let launch = model.time;
     let mut samples = Vec::new();
     for step in 1..=(time / dt).round() as usize {
         model.step(&params, &mut cache).unwrap_or_else(|e| panic!("step {step}: {e}"));
         let g = &model.grains[0];
         let v = g.momentum().x / g.mass();
-        samples.push((model.time, v, -g.angular_velocity() * 0.5 * D));
+        samples.push((model.time - launch, v, -g.angular_velocity() * 0.5 * D));
     }
     Roll { samples }
 }
@@ -317,31 +338,36 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
 /// 2 v0/3 from the moment it stops sliding. Measured: the transition speed,
 /// where the least-squares line of v(t) over the sliding phase (1–10 ms) meets
 /// that over the rolling phase (18–27 ms; the transition is at 13.6 ms), is
-/// within the issue's 1 % of 2 v0/3 at every resolution, the issue's
-/// D/h = 10 included (measured: −0.66, −0.81, −0.20 % at D/h = 10, 20, 40).
+/// within the issue's 1 % of 2 v0/3 at every resolution at Δt = 50 µs
+/// (measured: −0.64, −0.81, −0.20 % at D/h = 10, 20, 40). At the issue's own
+/// Δt = 2 µs and D/h = 10 it is −0.9 % (`rolling_records`; −2.1 % when the
+/// disk is launched without first coming to rest under its weight, the
+/// bounce that gravity's onset sets off being hardly damped at that step).
 ///
 /// Once rolling, the discretised disk still slows: its deceleration over
 /// 18–27 ms, which an elastic disk does not have, is 0.027, 0.0069 and
 /// 0.0034 μ_f g at D/h = 10, 20, 40. It falls at each halving of h (asserted),
-/// it is not the step's (0.035 μ_f g at D/h = 10 with Δt = 10 µs instead of
-/// 50) nor the shape functions' (0.026 on quadratic B-splines; both printed
+/// it is not the step's (0.036 μ_f g at D/h = 10 with Δt = 10 µs instead of
+/// 50) nor the shape functions' (0.028 on quadratic B-splines; both printed
 /// by `rolling_records`). It is what a polygon loses rolling: the disk's
 /// surface is the rims of its outer ring of N points, and each rim that
 /// arrives on the floor is stopped by the velocity-Signorini law, an
 /// inelastic impact. A rigid N-gon loses (2/3)(1 − cos 2π/N) of its speed at
 /// each vertex, 0.70, 0.34 and 0.17 % per mm rolled for the N = 60, 122 and
-/// 248 rims at D/h = 10, 20, 40, against 0.74, 0.19 and 0.095 % per mm
-/// measured (the soft disk's patch cushions the finer polygons). So the
-/// final speed (mean over 20–27 ms) and the spin-up ratio (over 1–10 ms, 2
-/// for a uniform disk) reach the 1 % only at D/h = 40, coming nearer at each
-/// halving of h (measured: −1.65, −1.02, −0.32 % and −1.46, −0.65, −0.56 %).
-/// D/h = 20's final speed moves by ±0.1 % with Δt (0.6609, 0.6599, 0.6608 v0
-/// at 100, 50, 25 µs), and was −0.93 % before the step took out its internal
-/// forces' moment, which had sped the spin-up by O(Δt). Rolling down 20° with
-/// μ_f = 0.2 it is within 2 % of (2/3) g sin θ at D/h = 20 (the tolerance of
-/// the sliding test below, for the same ringing of the normal force in a
-/// least-squares slope) and nearer there than at D/h = 10 (measured: +2.1 and
-/// +0.4 %).
+/// 248 rims at D/h = 10, 20, 40, against 0.75, 0.19 and 0.094 % per mm
+/// measured (the soft disk's patch cushions the finer polygons). The same
+/// rims make the sliding disk hop: in 14 % of the sliding phase's steps at
+/// D/h = 10 (17 % at 2 µs) no contact force acts. So the final speed (mean
+/// over 20–27 ms) and the spin-up ratio (over 1–10 ms, 2 for a uniform disk)
+/// reach the 1 % only at D/h = 40, coming nearer at each halving of h
+/// (measured: −1.63, −1.02, −0.31 % and −1.39, −0.64, −0.53 %). D/h = 20's
+/// final speed moves by ±0.1 % with Δt (0.6609, 0.6599, 0.6608 v0 at 100, 50,
+/// 25 µs, launched without rest), and was −0.93 % before the step took out
+/// its internal forces' moment, which had sped the spin-up by O(Δt). Rolling
+/// down 20° with μ_f = 0.2 it is within 2 % of (2/3) g sin θ at D/h = 20 (the
+/// tolerance of the sliding test below, for the same ringing of the normal
+/// force in a least-squares slope) and nearer there than at D/h = 10
+/// (measured: +2.1 and +0.4 %).
 #[test]
 fn with_point_contacts_a_sliding_disk_ends_rolling_at_two_thirds_of_its_speed() {
     let (v0, mu, theta) = (0.2, 0.5, 20f64.to_radians());
@@ -418,6 +444,26 @@ fn rolling_records() {
             rolling / reference
         );
     }
+    // The issue's own case, D/h = 10 at Δt = 2 µs, beside the test's 50 µs,
+    // and the fraction of the sliding phase's steps in the air (1–10 ms: v
+    // does not change, so no contact force acts).
+    for dt in [2e-6, 5e-5] {
+        let issue = roll((APIC, POINT), 10.0, 0.5, 0.0, v0, dt, 27e-3);
+        let steps = &issue.samples;
+        let sliding: Vec<_> = steps.iter().filter(|s| s.0 >= 1e-3 && s.0 <= 10e-3).collect();
+        let flying =
+            sliding.windows(2).filter(|w| (w[1].1 - w[0].1).abs() < 1e-9 * v0).count() as f64 / sliding.len() as f64;
+        println!(
+            "point contacts, D/h = 10, {:.0} µs: transition speed {:.4} v0 (0.6667), final speed {:.4} v0, sliding \
+         deceleration {:.4} μ_f g (1), spin-up {:.4} × 2 μ_f g (1), {:.0} % of the sliding phase's steps in the air",
+            dt * 1e6,
+            issue.transition_speed((1e-3, 10e-3), (18e-3, 27e-3)) / v0,
+            issue.mean(20e-3, 27e-3).0 / v0,
+            -issue.acceleration(1e-3, 10e-3) / (0.5 * G),
+            issue.spin_acceleration(1e-3, 10e-3) / G,
+            100.0 * flying
+        );
+    }
     // The rolling deceleration of point contacts at D/h = 10 (the test above)
     // with a shorter step and with smoother shape functions.
     let h = D / 10.0;
@@ -432,7 +478,8 @@ fn rolling_records() {
 }
 
 /// The disk released at rest on an incline of μ_f = 0.2 (3 μ_f = 0.6) at
-/// θ = 40° (tan θ = 0.84) slides at a = g (sin θ − μ_f cos θ): within 2 %
+/// θ = 40° (tan θ = 0.84) slides at a = g (sin θ − μ_f cos θ), held at the
+/// floor's nodes (the gap rule) and at its points: within 2 %
 /// (what the normal force's ringing leaves in a least-squares slope over
 /// 2–20 ms). Below tan θ = 3 μ_f it should roll; how far the grid's rolling
 /// resistance keeps it from (2/3) g sin θ is recorded by `rolling_records`.
@@ -440,8 +487,10 @@ fn rolling_records() {
 fn a_disk_on_an_incline_steeper_than_tan_theta_3_mu_slides() {
     let mu = 0.2;
     let slides = 40f64.to_radians();
-    let a = roll((APIC, GAP), 20.0, mu, slides, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
     let expected = G * (slides.sin() - mu * slides.cos());
-    println!("incline 40°: a = {a:.4} m/s² vs {expected:.4}");
-    assert!((a / expected - 1.0).abs() < 0.02, "θ = 40°: a = {a} m/s², expected {expected}");
+    for detection in [GAP, POINT] {
+        let a = roll((APIC, detection), 20.0, mu, slides, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
+        println!("incline 40°, {detection:?}: a = {a:.4} m/s² vs {expected:.4}");
+        assert!((a / expected - 1.0).abs() < 0.02, "θ = 40°, {detection:?}: a = {a} m/s², expected {expected}");
+    }
 }
