@@ -340,9 +340,7 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
 /// that over the rolling phase (18–27 ms; the transition is at 13.6 ms), is
 /// within the 1 % of 2 v0/3 at every resolution at Δt = 50 µs
 /// (measured: −0.64, −0.81, −0.20 % at D/h = 10, 20, 40). At the issue's own
-/// Δt = 2 µs and D/h = 10 it is −0.9 % (`rolling_records`; −2.1 % when the
-/// disk is launched without first coming to rest under its weight, the
-/// bounce that gravity's onset sets off being hardly damped at that step).
+/// Δt = 2 µs and D/h = 10 it is −0.9 % (`rolling_records`).
 ///
 /// Once rolling, the discretised disk still slows: its deceleration over
 /// 18–27 ms, which an elastic disk does not have, is 0.027, 0.0069 and
@@ -361,9 +359,10 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
 /// over 20–27 ms) and the spin-up ratio (over 1–10 ms, 2 for a uniform disk)
 /// reach the 1 % only at D/h = 40, coming nearer at each halving of h
 /// (measured: −1.63, −1.02, −0.31 % and −1.39, −0.64, −0.53 %). D/h = 20's
-/// final speed moves by ±0.1 % with Δt (0.6609, 0.6599, 0.6608 v0 at 100, 50,
-/// 25 µs, launched without rest), and was −0.93 % before the step took out
-/// its internal forces' moment, which had sped the spin-up by O(Δt). Rolling
+/// final speed moved by ±0.1 % with Δt (0.6609, 0.6599, 0.6608 v0 at 100,
+/// 50, 25 µs, launched before it had come to rest), and was −0.93 % before the
+/// step took out its internal forces' moment, which had sped the spin-up by
+/// O(Δt). Rolling
 /// down 20° with μ_f = 0.2 it is within 2 % of (2/3) g sin θ at D/h = 20 (the
 /// tolerance of the sliding test below, for the same ringing of the normal
 /// force in a least-squares slope) and nearer there than at D/h = 10
