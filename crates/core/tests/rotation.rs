@@ -353,9 +353,10 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
 /// inelastic impact. A rigid N-gon loses (2/3)(1 − cos 2π/N) of its speed at
 /// each vertex, 0.70, 0.34 and 0.17 % per mm rolled for the N = 60, 122 and
 /// 248 rims at D/h = 10, 20, 40, against 0.75, 0.19 and 0.094 % per mm
-/// measured (the soft disk's patch cushions the finer polygons). The same
-/// rims make the sliding disk hop: in 14 % of the sliding phase's steps at
-/// D/h = 10 (17 % at 2 µs) no contact force acts. So the final speed (mean
+/// measured (the soft disk's patch cushions the finer polygons). The sliding
+/// disk also hops, for a cause not pinned down: in 14 % of the sliding
+/// phase's steps at D/h = 10 (17 % at 2 µs) no contact force acts. So the
+/// final speed (mean
 /// over 20–27 ms) and the spin-up ratio (over 1–10 ms, 2 for a uniform disk)
 /// reach the 1 % only at D/h = 40, coming nearer at each halving of h
 /// (measured: −1.63, −1.02, −0.31 % and −1.39, −0.64, −0.53 %). D/h = 20's
