@@ -187,8 +187,10 @@ class TimeConfig(_Section):
         doc="`dynamic`: backward Euler, each step carries the momentum of the last. `quasi_static`: every step "
         "starts from rest, so the walls move by `velocity × Δt` a step and the grains relax to equilibrium with "
         "them; the only inertia left is the drag M u/Δt², which falls as (t_e/Δt)² for a grain of elastic time "
-        "t_e = D/c_p (about 40 µs for a 3 mm grain with λ + 2μ = 6 MPa and 990 kg/m³). Point velocities are then "
-        "the step's rate u/Δt",
+        "t_e = D/c_p (about 40 µs for a 3 mm grain with λ + 2μ = 6 MPa and 990 kg/m³). On a grain whose centre "
+        "moves at v_c the forces on it add up to that drag, m v_c/Δt, instead of zero (`cargo test --test "
+        "quasi_static`): a fast wall with short steps is not static. Point velocities are then the step's rate "
+        "u/Δt",
     )
 
     @property
