@@ -162,6 +162,8 @@ fn a_free_spinning_disk_keeps_its_angular_momentum() {
 /// rolls forward, +x).
 struct Roll {
     samples: Vec<(f64, f64, f64)>,
+    /// Whether any contact node carried a force at each step.
+    touching: Vec<bool>,
 }
 
 /// Quasi-static steps of 1 ms that bring the disk to rest on the floor
@@ -233,14 +235,15 @@ fn roll_on(
     let gravity = Vec2::new(theta.sin(), -theta.cos()) * G;
     let params = StepParams { transfer, gravity, detection, ..StepParams::with_dt(dt) };
     let launch = model.time;
-    let mut samples = Vec::new();
+    let (mut samples, mut touching) = (Vec::new(), Vec::new());
     for step in 1..=(time / dt).round() as usize {
-        model.step(&params, &mut cache).unwrap_or_else(|e| panic!("step {step}: {e}"));
+        let report = model.step(&params, &mut cache).unwrap_or_else(|e| panic!("step {step}: {e}"));
         let g = &model.grains[0];
         let v = g.momentum().x / g.mass();
         samples.push((model.time - launch, v, -g.angular_velocity() * 0.5 * D));
+        touching.push(report.active_contact_nodes > 0);
     }
-    Roll { samples }
+    Roll { samples, touching }
 }
 
 impl Roll {
@@ -249,6 +252,18 @@ impl Roll {
         let inside: Vec<_> = self.samples.iter().filter(|s| s.0 >= from && s.0 <= to).collect();
         let n = inside.len() as f64;
         inside.iter().fold((0.0, 0.0), |(v, w), s| (v + s.1 / n, w + s.2 / n))
+    }
+
+    /// The fraction of the steps with t in [from, to] at which the disk touched nothing.
+    fn airborne(&self, from: f64, to: f64) -> f64 {
+        let inside: Vec<bool> = self
+            .samples
+            .iter()
+            .zip(&self.touching)
+            .filter(|(s, _)| s.0 >= from && s.0 <= to)
+            .map(|(_, t)| *t)
+            .collect();
+        inside.iter().filter(|t| !**t).count() as f64 / inside.len() as f64
     }
 
     /// Least-squares slope of v(t) over t in [from, to].
@@ -354,9 +369,10 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
 /// each vertex, 0.70, 0.34 and 0.17 % per mm rolled for the N = 60, 122 and
 /// 248 rims at D/h = 10, 20, 40, against 0.75, 0.19 and 0.094 % per mm
 /// measured (the soft disk's patch cushions the finer polygons). The sliding
-/// disk also hops, for a cause not pinned down: in 14 % of the sliding
-/// phase's steps at D/h = 10 (17 % at 2 µs) no contact force acts. So the
-/// final speed (mean
+/// disk also hops as it turns over its rims: at D/h = 10 it touches nothing
+/// in 14 % of the sliding phase's steps (17 % at 2 µs), and never leaves a
+/// frictionless floor, on which it slides without turning. So the final
+/// speed (mean
 /// over 20–27 ms) and the spin-up ratio (over 1–10 ms, 2 for a uniform disk)
 /// reach the 1 % only at D/h = 40, coming nearer at each halving of h
 /// (measured: −1.63, −1.02, −0.31 % and −1.39, −0.64, −0.53 %). D/h = 20's
@@ -445,23 +461,23 @@ fn rolling_records() {
         );
     }
     // The issue's own case, D/h = 10 at Δt = 2 µs, beside the test's 50 µs,
-    // and the fraction of the sliding phase's steps in the air (1–10 ms: v
-    // does not change, so no contact force acts).
+    // with the fraction of the sliding phase's steps (1–10 ms) at which the
+    // disk touched nothing; and the same disk sliding on a frictionless floor,
+    // which does not turn.
     for dt in [2e-6, 5e-5] {
         let issue = roll((APIC, POINT), 10.0, 0.5, 0.0, v0, dt, 27e-3);
-        let steps = &issue.samples;
-        let sliding: Vec<_> = steps.iter().filter(|s| s.0 >= 1e-3 && s.0 <= 10e-3).collect();
-        let flying =
-            sliding.windows(2).filter(|w| (w[1].1 - w[0].1).abs() < 1e-9 * v0).count() as f64 / sliding.len() as f64;
+        let frictionless = roll((APIC, POINT), 10.0, 0.0, 0.0, v0, dt, 10e-3);
         println!(
             "point contacts, D/h = 10, {:.0} µs: transition speed {:.4} v0 (0.6667), final speed {:.4} v0, sliding \
-         deceleration {:.4} μ_f g (1), spin-up {:.4} × 2 μ_f g (1), {:.0} % of the sliding phase's steps in the air",
+             deceleration {:.4} μ_f g (1), spin-up {:.4} × 2 μ_f g (1), in the air {:.0} % of the sliding phase \
+             ({:.0} % on a frictionless floor)",
             dt * 1e6,
             issue.transition_speed((1e-3, 10e-3), (18e-3, 27e-3)) / v0,
             issue.mean(20e-3, 27e-3).0 / v0,
             -issue.acceleration(1e-3, 10e-3) / (0.5 * G),
             issue.spin_acceleration(1e-3, 10e-3) / G,
-            100.0 * flying
+            100.0 * issue.airborne(1e-3, 10e-3),
+            100.0 * frictionless.airborne(1e-3, 10e-3),
         );
     }
     // The rolling deceleration of point contacts at D/h = 10 (the test above)
