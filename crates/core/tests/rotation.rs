@@ -358,32 +358,29 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
 /// Δt = 2 µs and D/h = 10 it is −0.9 % (`rolling_records`).
 ///
 /// Once rolling, the discretised disk still slows: its deceleration over
-/// 18–27 ms, which an elastic disk does not have, is 0.027, 0.0069 and
-/// 0.0034 μ_f g at D/h = 10, 20, 40. It falls at each halving of h (asserted),
-/// it is not the step's (0.036 μ_f g at D/h = 10 with Δt = 10 µs instead of
-/// 50) nor the shape functions' (0.028 on quadratic B-splines; both printed
-/// by `rolling_records`). It is what a polygon loses rolling: the disk's
-/// surface is the rims of its outer ring of N points, and each rim that
-/// arrives on the floor is stopped by the velocity-Signorini law, an
-/// inelastic impact. A rigid N-gon loses (2/3)(1 − cos 2π/N) of its speed at
-/// each vertex, 0.70, 0.34 and 0.17 % per mm rolled for the N = 60, 122 and
-/// 248 rims at D/h = 10, 20, 40, against 0.75, 0.19 and 0.094 % per mm
-/// measured (the soft disk's patch cushions the finer polygons). The sliding
-/// disk also hops as it turns over its rims: at D/h = 10 it touches nothing
-/// in 14 % of the sliding phase's steps (17 % at 2 µs), and never leaves a
-/// frictionless floor, on which it slides without turning. So the final
-/// speed (mean
-/// over 20–27 ms) and the spin-up ratio (over 1–10 ms, 2 for a uniform disk)
-/// reach the 1 % only at D/h = 40, coming nearer at each halving of h
-/// (measured: −1.63, −1.02, −0.31 % and −1.39, −0.64, −0.53 %). D/h = 20's
-/// final speed moved by ±0.1 % with Δt (0.6609, 0.6599, 0.6608 v0 at 100,
-/// 50, 25 µs, launched before it had come to rest), and was −0.93 % before the
-/// step took out its internal forces' moment, which had sped the spin-up by
-/// O(Δt). Rolling
-/// down 20° with μ_f = 0.2 it is within 2 % of (2/3) g sin θ at D/h = 20 (the
-/// tolerance of the sliding test below, for the same ringing of the normal
-/// force in a least-squares slope) and nearer there than at D/h = 10
-/// (measured: +2.1 and +0.4 %).
+/// 18–27 ms, which an elastic disk does not have, is 0.027, 0.0069 and 0.0034
+/// μ_f g at D/h = 10, 20, 40. It falls at each halving of h (asserted), it is
+/// not the step's (0.036 μ_f g at D/h = 10 with Δt = 10 µs instead of 50) nor
+/// the shape functions' (0.028 on quadratic B-splines; both printed by
+/// `rolling_records`). It is what a polygon loses rolling: the disk's surface
+/// is the rims of its outer ring of N points, and each rim that arrives on the
+/// floor is stopped by the velocity-Signorini law, an inelastic impact. A rigid
+/// N-gon loses (2/3)(1 − cos 2π/N) of its speed at each vertex, 0.70, 0.34 and
+/// 0.17 % per mm rolled for the N = 60, 122 and 248 rims at D/h = 10, 20, 40,
+/// against 0.75, 0.19 and 0.094 % per mm measured (the soft disk's patch
+/// cushions the finer polygons). The sliding disk also hops as it turns over
+/// its rims: at D/h = 10 it touches nothing in 14 % of the sliding phase's
+/// steps (17 % at 2 µs), and never leaves a frictionless floor, on which it
+/// slides without turning. So the final speed (mean over 20–27 ms) and the
+/// spin-up ratio (over 1–10 ms, 2 for a uniform disk) reach the 1 % only at
+/// D/h = 40, coming nearer at each halving of h (measured: −1.63, −1.02, −0.31
+/// % and −1.39, −0.64, −0.53 %). D/h = 20's final speed moved by ±0.1 % with Δt
+/// (0.6609, 0.6599, 0.6608 v0 at 100, 50, 25 µs, launched before it had come to
+/// rest), and was −0.93 % before the step took out its internal forces' moment,
+/// which had sped the spin-up by O(Δt). Rolling down 20° with μ_f = 0.2 it is
+/// within 2 % of (2/3) g sin θ at D/h = 20 (the tolerance of the sliding test
+/// below, for the same ringing of the normal force in a least-squares slope)
+/// and nearer there than at D/h = 10 (measured: +2.1 and +0.4 %).
 #[test]
 fn with_point_contacts_a_sliding_disk_ends_rolling_at_two_thirds_of_its_speed() {
     let (v0, mu, theta) = (0.2, 0.5, 20f64.to_radians());
@@ -438,6 +435,10 @@ fn with_point_contacts_a_sliding_disk_ends_rolling_at_two_thirds_of_its_speed() 
 /// resistance (above) makes it 2–12 % slower, not monotone in h. Then the same
 /// spin-up, final speed and roll on quadratic B-splines: smoother shape
 /// functions do not remove the rolling resistance of the grid's contact nodes.
+/// Then contacts at points at D/h = 10: the Δt = 2 µs beside the
+/// test's 50 µs, with the share of the sliding phase spent in the air against
+/// a frictionless slide, and the rolling deceleration at 10 µs and on
+/// B-splines.
 #[test]
 #[ignore = "a record, 3 minutes: run with --ignored"]
 fn rolling_records() {
