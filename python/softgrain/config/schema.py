@@ -252,11 +252,10 @@ class SolverConfig(_Section):
         doc="normal of a grain–grain contact, from the two grains' nodal mass gradients d_i = ∇m^β_i − ∇m^α_i "
         "(pointing from β to α): `\"node\"` is the paper's, each node its own d_i/‖d_i‖ (with point contacts, "
         "each point's d interpolated over its stencil's shared nodes, or the pair's Σ_i d_i where that faces away "
-        "from it); "
-        "`\"pair\"` normalises Σ_i d_i over the pair's shared nodes, one normal per pair. Per-node normals tilt at the rim of a contact "
-        "patch, so a sliding contact ploughs into its own rim (a block sliding on a block decelerates at 1.21 μg "
-        "instead of μg, `cargo test --test friction -- --nocapture`); one normal per pair assumes the pair touches "
-        "in one place, as convex grains do",
+        "from it); `\"pair\"` normalises Σ_i d_i over the pair's shared nodes, one normal per pair. Per-node "
+        "normals tilt at the rim of a contact patch, so a sliding contact ploughs into its own rim (a block sliding "
+        "on a block decelerates at 1.21 μg instead of μg, `cargo test --test friction -- --nocapture`); one normal "
+        "per pair assumes the pair touches in one place, as convex grains do",
     )
     newton_tol_displacement: Num = _field(
         CORE_DEFAULTS["solver.newton_tol_displacement"], doc="ε₁ of eq. 16: relative displacement-increment tolerance", gt=0, lt=1
