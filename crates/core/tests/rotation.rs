@@ -448,9 +448,12 @@ fn rolling_records() {
         let rolling = roll((APIC, GAP), cells, mu, theta, 0.0, 5e-5, 20e-3).acceleration(2e-3, 20e-3);
         println!("bilinear, D/h = {cells}: 20° roll {:.4} of (2/3) g sin θ", rolling / reference);
     }
-    for cells in RESOLUTIONS {
+    let bspline = |cells: f64| {
         let h = D / cells;
-        let grid = Grid::new(Vec2::new(0.37 * h, -0.21 * h), h).with_shape(ShapeFunctions::QuadraticBSpline);
+        Grid::new(Vec2::new(0.37 * h, -0.21 * h), h).with_shape(ShapeFunctions::QuadraticBSpline)
+    };
+    for cells in RESOLUTIONS {
+        let grid = bspline(cells);
         let sliding = roll_on(grid, (APIC, GAP), 0.5, 0.0, v0, 5e-5, 27e-3);
         let ratio = sliding.spin_acceleration(1e-3, 10e-3) / -sliding.acceleration(1e-3, 10e-3);
         let speed = sliding.mean(20e-3, 27e-3).0 / v0;
@@ -483,14 +486,12 @@ fn rolling_records() {
     }
     // The rolling deceleration of point contacts at D/h = 10 (the test above)
     // with a shorter step and with smoother shape functions.
-    let h = D / 10.0;
-    let bspline = Grid::new(Vec2::new(0.37 * h, -0.21 * h), h).with_shape(ShapeFunctions::QuadraticBSpline);
-    for (label, grid, dt) in [
-        ("bilinear, 10 µs", Grid::new(Vec2::new(0.37 * h, -0.21 * h), h), 1e-5),
-        ("quadratic B-spline, 50 µs", bspline, 5e-5),
+    for (label, run) in [
+        ("bilinear, 10 µs", roll((APIC, POINT), 10.0, 0.5, 0.0, v0, 1e-5, 27e-3)),
+        ("quadratic B-spline, 50 µs", roll_on(bspline(10.0), (APIC, POINT), 0.5, 0.0, v0, 5e-5, 27e-3)),
     ] {
-        let deceleration = -roll_on(grid, (APIC, POINT), 0.5, 0.0, v0, dt, 27e-3).acceleration(18e-3, 27e-3);
-        println!("point contacts, D/h = 10, {label}: rolling deceleration {:.4} μ_f g", deceleration / (0.5 * G));
+        let deceleration = -run.acceleration(18e-3, 27e-3) / (0.5 * G);
+        println!("point contacts, D/h = 10, {label}: rolling deceleration {deceleration:.4} μ_f g");
     }
 }
 
