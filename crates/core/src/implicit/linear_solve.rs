@@ -7,10 +7,13 @@
 use super::assembly::Pattern;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
+    SymmetricOrdering,
 };
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
@@ -79,7 +82,6 @@ impl Cholesky {
 
     #[cfg(test)]
     fn is_supernodal(&self) -> bool {
-        use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
         matches!(self.symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_))
     }
 }
@@ -172,6 +174,41 @@ impl LinearSolver {
                 );
             }
             Factor::Lu(f) => f.solve_in_place(x),
+        }
+        Some(())
+    }
+
+    /// Solves L Y = P rhs in place with the last factorisation, K = Pᵀ L Lᵀ P,
+    /// for the columns of `rhs` (column-major, `n` rows each): half of
+    /// `solve_last`, for the products dᵢᵀ K⁻¹ dⱼ = yᵢ · yⱼ. None when the last
+    /// factorisation is an LU.
+    pub fn forward_last(&self, rhs: &mut [f64], n: usize) -> Option<()> {
+        let (Factor::Llt, Some(c)) = (self.last.as_ref()?, self.llt.as_ref()) else { return None };
+        let k = rhs.len() / n;
+        if let Some(perm) = c.symbolic.perm() {
+            let fwd = perm.arrays().0;
+            let mut permuted = vec![0.0; rhs.len()];
+            for (column, out) in rhs.chunks_exact(n).zip(permuted.chunks_exact_mut(n)) {
+                for (y, f) in out.iter_mut().zip(fwd) {
+                    *y = column[*f as usize];
+                }
+            }
+            rhs.copy_from_slice(&permuted);
+        }
+        let x = MatMut::from_column_major_slice_mut(rhs, n, k);
+        match c.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => {
+                solve_lower_triangular_in_place(SparseColMatRef::new(s.factor(), &c.values), Conj::No, x, Par::Seq)
+            }
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                let mut workspace = MemBuffer::new(c.symbolic.solve_in_place_scratch::<f64>(k, Par::Seq));
+                SupernodalLltRef::new(s, &c.values).l_solve_with_conj(
+                    Conj::No,
+                    x,
+                    Par::Seq,
+                    MemStack::new(&mut workspace),
+                );
+            }
         }
         Some(())
     }

@@ -564,20 +564,45 @@ impl GrainSystem {
                 return Ok(c.w.clone());
             }
         }
+        let w = self.cholesky_compliance(dirs, dt).unwrap_or_else(|| self.lu_compliance(dirs, dt));
+        self.compliance = Some(Compliance { generation, dirs: dirs.to_vec(), dt, w: w.clone() });
+        Ok(w)
+    }
+
+    /// The directions as dense columns over the dofs, column-major.
+    fn dense_directions(&self, dirs: &[Direction]) -> Vec<f64> {
+        let n = 2 * self.nodes.len();
+        let mut x = vec![0.0; n * dirs.len()];
+        for (j, dj) in dirs.iter().enumerate() {
+            for &(a, d) in dj {
+                x[j * n + 2 * a] += d.x;
+                x[j * n + 2 * a + 1] += d.y;
+            }
+        }
+        x
+    }
+
+    /// W from a Cholesky factorisation K = Pᵀ L Lᵀ P: with y_j = L⁻¹ P d_j,
+    /// W_ij = y_i · y_j / Δt, one forward pass through the factor instead of
+    /// the two of a solve, and W symmetric to the last bit. Memory of n × m
+    /// for m directions. None when the factorisation is an LU.
+    fn cholesky_compliance(&self, dirs: &[Direction], dt: f64) -> Option<Vec<f64>> {
+        let (m, n) = (dirs.len(), 2 * self.nodes.len());
+        let mut y = self.dense_directions(dirs);
+        self.solver.forward_last(&mut y, n)?;
+        let y = faer::MatRef::from_column_major_slice(&y, n, m);
+        let gram = y.transpose() * y;
+        Some((0..m * m).map(|k| gram[(k / m, k % m)] / dt).collect())
+    }
+
+    /// W from an LU: K⁻¹ d_j for a block of directions at a time, one pass
+    /// through the factor per block and memory of n × COMPLIANCE_BLOCK.
+    fn lu_compliance(&self, dirs: &[Direction], dt: f64) -> Vec<f64> {
         let (m, n) = (dirs.len(), 2 * self.nodes.len());
         let mut w = vec![0.0; m * m];
-        // K⁻¹ d_j for a block of directions at a time: one pass through the
-        // factor per block, and memory of n × COMPLIANCE_BLOCK however many
-        // contacts press the grain.
         for first in (0..m).step_by(COMPLIANCE_BLOCK) {
             let block = &dirs[first..m.min(first + COMPLIANCE_BLOCK)];
-            let mut x = vec![0.0; n * block.len()];
-            for (j, dj) in block.iter().enumerate() {
-                for &(a, d) in dj {
-                    x[j * n + 2 * a] += d.x;
-                    x[j * n + 2 * a + 1] += d.y;
-                }
-            }
+            let mut x = self.dense_directions(block);
             self.solver.solve_last(&mut x, n);
             for (j, xj) in x.chunks_exact(n).enumerate() {
                 for (i, di) in dirs.iter().enumerate() {
@@ -586,8 +611,7 @@ impl GrainSystem {
                 }
             }
         }
-        self.compliance = Some(Compliance { generation, dirs: dirs.to_vec(), dt, w: w.clone() });
-        Ok(w)
+        w
     }
 
     /// Shares nodal forces out to the material points by mass,

@@ -775,7 +775,7 @@ impl GrainSystem {
 mod tests {
     use super::*;
     use crate::grid::{Grid, ShapeFunctions};
-    use crate::implicit::Kinematics;
+    use crate::implicit::{Direction, Kinematics};
 
     const SHAPES: [ShapeFunctions; 2] = [ShapeFunctions::Bilinear, ShapeFunctions::QuadraticBSpline];
     use crate::material::{Lame, Material, NeoHookean};
@@ -929,7 +929,7 @@ mod tests {
     /// ‖K x − R‖ ≈ ε ‖K‖ ‖x‖, a few 1e-16 ‖R‖ here (printed); 1e-9 is far
     /// above that and far below the O(1) of a wrong or mispermuted solve.
     #[test]
-    fn both_cholesky_variants_solve_the_tangent_system() {
+    fn both_cholesky_variants_solve_the_tangent_system_and_give_its_compliance() {
         let m = Material::NeoHookean(NeoHookean(Lame { lambda: 100e6, mu: 1.5e6 }));
         let c = Vec2::new(0.0, 0.01);
         let (bilinear, spline) = (ShapeFunctions::Bilinear, ShapeFunctions::QuadraticBSpline);
@@ -962,6 +962,21 @@ mod tests {
             let err = kx.iter().zip(&r).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt() / norm(&r);
             println!("h = {h}, {shape:?}: {} dofs, supernodal {supernodal}: ‖Kx − R‖/‖R‖ = {err:.1e}", 2 * n);
             assert!(err < 1e-9, "h = {h}: relative residual {err:e}");
+            // The compliance from one forward pass, y_i · y_j, against d_iᵀ (K⁻¹ d_j)
+            // from full solves: the same to round-off, and symmetric to the bit.
+            let dirs: Vec<Direction> = (0..70)
+                .map(|j| {
+                    (0..3).map(|k| ((7 * j + 11 * k) % n, Vec2::new(1.0 + k as f64, (j % 5) as f64 - 2.0))).collect()
+                })
+                .collect();
+            let w = sys.cholesky_compliance(&dirs, dt).expect("a Cholesky factorisation");
+            let solved = sys.lu_compliance(&dirs, dt);
+            let scale = solved.iter().fold(0.0, |a: f64, b| a.max(b.abs()));
+            let m = dirs.len();
+            let worst = w.iter().zip(&solved).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / scale;
+            println!("  compliance of {m} directions: largest difference {worst:.1e} of the largest entry");
+            assert!(worst < 1e-10, "h = {h}: the forward-pass compliance is {worst:e} off the solved one");
+            assert!((0..m).all(|i| (0..m).all(|j| w[i * m + j] == w[j * m + i])), "not symmetric");
         }
     }
 
