@@ -591,8 +591,10 @@ impl GrainSystem {
         let mut y = self.dense_directions(dirs);
         self.solver.forward_last(&mut y, n)?;
         let y = faer::MatRef::from_column_major_slice(&y, n, m);
-        let gram = y.transpose() * y;
-        Some((0..m * m).map(|k| gram[(k / m, k % m)] / dt).collect())
+        let mut gram = faer::Mat::<f64>::zeros(m, m);
+        // On this thread: the grains' solves already run in parallel.
+        faer::linalg::matmul::matmul(gram.as_mut(), faer::Accum::Replace, y.transpose(), y, 1.0 / dt, faer::Par::Seq);
+        Some((0..m * m).map(|k| gram[(k / m, k % m)]).collect())
     }
 
     /// W from an LU: K⁻¹ d_j for a block of directions at a time, one pass
