@@ -283,7 +283,7 @@ struct Compliance {
 /// the grain's active nodes, (node, its vector).
 pub type Direction = Vec<(usize, Vec2)>;
 
-/// Contact directions solved together by `GrainSystem::compliance`.
+/// Contact directions solved together by `GrainSystem::lu_compliance`.
 const COMPLIANCE_BLOCK: usize = 64;
 
 impl GrainSystem {
