@@ -168,17 +168,20 @@ def test_quasi_static_steps_stay_inside_the_rotation_limit_instead_of_failing(tm
 
 def test_a_move_that_does_not_shrink_with_dt_is_named_an_overlap(tmp_path):
     """The CFL rule's failure says when halving Δt did not shrink the move. Point contacts hold
-    each point's rim, and in small.toml's jammed packing rims overlap walls and neighbours by
-    a few 1e-3 cells at the start (its grains touch as rigid disks; a point's ellipse reaches
-    past the disk's outline): the contact pushes that out within the first step at any Δt above
-    the time a wave takes to cross a point (`contact::recovery_time`, 2.6 µs here; below it the
-    push is spread over that time), so with the top wall at 1 mm/s a limit of 0.002 cells fails
-    step 1 at 40, 20 and 10 µs (dt_min) with moves that fall by a fifth (3.3e-3 to 2.6e-3
-    cells). A genuine
-    CFL failure of the §6.1 grain with the gap rule (its points' moves halve with Δt; held at
-    points, its rims too start past the walls) must not get the hint."""
+    the rim of each point that stands for no arc of its grain's outline (`SurfaceArc`), which
+    is every point of the lattice layout, and in small.toml's jammed packing, laid out so, rims
+    overlap walls and neighbours by up to a fifth of a cell at the start (its grains touch as
+    rigid disks; a point's ellipse reaches past the disk's outline): the contact pushes that
+    out within the first step at any Δt above the time a wave takes to cross a point
+    (`contact::recovery_time`, 2.6 µs here; below it the push is spread over that time), so
+    with the top wall at 1 mm/s a limit of 0.002 cells fails step 1 at 40, 20 and 10 µs
+    (dt_min) with moves that fall by a fifth (0.20 to 0.16 cells). The ring layout's outer
+    points hold the outline itself, which touches the walls without overlap. A genuine
+    CFL failure of the §6.1 grain with the gap rule (its points' moves halve with Δt) must not
+    get the hint."""
     small = ROOT / "examples" / "compaction" / "small.toml"
-    sim = Simulation(load_scenario(small, ["solver.contact_detection=point", "time.max_cell_fraction=0.002",
+    sim = Simulation(load_scenario(small, ["solver.contact_detection=point", "discretisation.point_layout=lattice",
+                                           "time.max_cell_fraction=0.002",
                                            "wall.top.velocity=[0,-1e-3]", "time.dt=4e-5", "time.dt_min=1e-5",
                                            "output.vtk_every=0", "solver.threads=1"]))  # fmt: skip
     with pytest.raises(StepTooLarge, match="the move does not shrink as Δt does") as failure:

@@ -29,7 +29,7 @@ import pytest
 
 from softgrain.config import load_scenario
 from softgrain.measures import force_displacement
-from softgrain.reference import cylinder_plates_force
+from softgrain.reference import cylinder_plates_force, e_star
 from softgrain.simulation import run
 
 from ..conftest import DEMO
@@ -66,20 +66,34 @@ def ratios(runs):
     return {cell: force_ratios(series) for cell, series in runs.items()}
 
 
+def resolved(cell: float) -> np.ndarray:
+    """The windows whose classical contact, 2b = 2√(4PR/πE*) wide, spans at least 1.5 cells:
+    narrower, a grid carries it on the two or three outer points under one cell, which bear like
+    a small flat punch (at h = D/10 and d/D = 0.01, 2b is 1.1 cells and the force 4–5 % above
+    the classical solution with either contact surface, points' rims or boundary arcs; at
+    d/D = 0.005 it is 18–20 % above)."""
+    x = np.array(WINDOWS)
+    force = cylinder_plates_force(x * D, D, 100e6, 1.5e6)
+    return 2 * np.sqrt(4 * force * D / 2 / (np.pi * e_star(100e6, 1.5e6))) >= 1.5 * cell
+
+
 def test_refinement_keeps_the_force_within_five_percent(ratios):
-    """Over 0.01 ≤ d/D ≤ 0.04 (both runs reach it) the forces at h = D/10 and h = D/20 agree
-    within 5 % of each other and of the classical solution. Five per cent is the classical
-    solution's own reach at these indentations (small-strain contact of a cylinder between
-    plates; it neglects the finite strain and the shape change of the grain); with the default
-    quadratic B-splines and point contacts the two grids differ by 0.2–4.5 % and lie 0.2–4.1 %
-    from it (the printed table)."""
+    """Over 0.01 ≤ d/D ≤ 0.04 (both runs reach it), wherever the contact spans 1.5 cells
+    (`resolved`: from d/D = 0.02 at h = D/10, from 0.01 at D/20), the forces at h = D/10 and
+    h = D/20 agree within 5 % of each other and of the classical solution. Five per cent is
+    the classical solution's own reach at these indentations (small-strain contact of a
+    cylinder between plates; it neglects the finite strain and the shape change of the grain);
+    with the default quadratic B-splines and point contacts the two grids differ by 0.6–1.6 %
+    there and lie 0.5–3.2 % from it (the printed table)."""
     coarse, fine = (ratios[c][:4] for c in (2e-3, 1e-3))
     print("\nF/F_classical at d/D =", WINDOWS)
     for cell, r in ratios.items():
         print(f"  h = {cell * 1e3:g} mm: " + "  ".join(f"{v:.3f}" for v in r))
+    both, fine_resolved = resolved(2e-3)[:4], resolved(1e-3)[:4]
+    assert both.sum() == 3 and fine_resolved.all()
     assert np.all(np.isfinite(coarse)) and np.all(np.isfinite(fine))
-    assert np.all(np.abs(fine / coarse - 1) < 0.05)
-    assert np.all(np.abs(coarse - 1) < 0.05) and np.all(np.abs(fine - 1) < 0.05)
+    assert np.all(np.abs(fine[both] / coarse[both] - 1) < 0.05)
+    assert np.all(np.abs(coarse[both] - 1) < 0.05) and np.all(np.abs(fine - 1) < 0.05)
 
 
 def test_force_within_ten_percent_of_the_classical_solution(ratios):

@@ -90,6 +90,61 @@ pub struct Grain {
     /// friction coefficient of a pair of grains (`Model::friction`).
     pub material_id: usize,
     pub points: MaterialPoints,
+    /// The stretch of the grain's boundary each point on it stands for, by
+    /// point (empty: none does, and contacts hold each point's ellipse,
+    /// `contact::rim_offset`).
+    pub surface: Vec<Option<SurfaceArc>>,
+}
+
+/// The stretch of a grain's boundary that a material point on it stands for,
+/// in the initial state: the arc of the circle of centre X_p + `center` and
+/// radius `radius` between the angles `mid` ∓ `half_angle`. The point's
+/// affine motion carries it, so at t_n its material lies at
+/// x_p + F (`center` + `radius` u(ψ)), u(ψ) = (cos ψ, sin ψ); the arcs of
+/// neighbouring points meet, to the motion's departure from affine between
+/// them. A contact holds the arc's material furthest along its normal
+/// (`SurfaceArc::lowest`), which moves along the grain's surface as the
+/// grain rolls: held at each point's own rim instead, the surface is a
+/// polygon of the outer points, whose vertices strike the floor as it
+/// rolls (docs/method.md, "The surface of a grain").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceArc {
+    pub center: Vec2,
+    pub radius: f64,
+    pub mid: f64,
+    pub half_angle: f64,
+    /// The point whose arc follows this one (counter-clockwise), from the
+    /// angle `mid` + `half_angle` on.
+    pub next: usize,
+}
+
+impl SurfaceArc {
+    /// The angle ψ − `mid` of the arc's material that lies furthest along −n
+    /// under the point's in-plane deformation gradient `f`:
+    /// n · F u(ψ) = (Fᵀn) · u(ψ) is least at u(ψ) = −Fᵀn/|Fᵀn|, or at the
+    /// end of the arc nearest to that angle (± `half_angle`, exactly).
+    pub fn lowest(&self, f: &Mat2, n: Vec2) -> f64 {
+        use std::f64::consts::{PI, TAU};
+        let m = f.transpose() * n;
+        let towards = (-m.y).atan2(-m.x);
+        ((towards - self.mid + PI).rem_euclid(TAU) - PI).clamp(-self.half_angle, self.half_angle)
+    }
+
+    /// Whether the material of this arc that a surface of normal n touches is
+    /// the end it shares with the next arc (`next`, under `f_next`), where
+    /// that arc's touches too: the same material, which contacts hold once,
+    /// at the next point (two rows of the Delassus operator along which the
+    /// force could split any way).
+    pub fn hands_over(&self, f: &Mat2, next: &SurfaceArc, f_next: &Mat2, n: Vec2) -> bool {
+        self.lowest(f, n) == self.half_angle && next.lowest(f_next, n) == -next.half_angle
+    }
+
+    /// The offset from the point's centre to the arc's material at the angle
+    /// `mid` + `off`, under `f`.
+    pub fn offset(&self, f: &Mat2, off: f64) -> Vec2 {
+        let psi = self.mid + off;
+        f * (self.center + Vec2::new(psi.cos(), psi.sin()) * self.radius)
+    }
 }
 
 impl Grain {
@@ -123,12 +178,19 @@ impl Grain {
             }
         }
         let vol0 = vec![dx * dx; x.len()];
-        Grain::undeformed(x, vol0, density, velocity, material)
+        Grain::undeformed(x, vol0, density, velocity, material, Vec::new())
     }
 
     /// An undeformed grain (F = I) of the given points and reference volumes,
     /// moving rigidly at `velocity`; m_p = ρ V⁰_p.
-    fn undeformed(x: Vec<Vec2>, vol0: Vec<f64>, density: f64, velocity: Vec2, material: Material) -> Grain {
+    fn undeformed(
+        x: Vec<Vec2>,
+        vol0: Vec<f64>,
+        density: f64,
+        velocity: Vec2,
+        material: Material,
+        surface: Vec<Option<SurfaceArc>>,
+    ) -> Grain {
         let n = x.len();
         let points = MaterialPoints {
             x,
@@ -138,7 +200,7 @@ impl Grain {
             mass: vol0.iter().map(|v| density * v).collect(),
             vol0,
         };
-        Grain { material, material_id: 0, points }
+        Grain { material, material_id: 0, points, surface }
     }
 
     /// A disk discretised on concentric rings of width Δr ≈ h/ppc: ring k
@@ -147,7 +209,9 @@ impl Grain {
     /// share of the ring's area. The areas add up to πR² exactly, the layout
     /// is symmetric about both axes, and the outermost ring follows the circle
     /// (a lattice gives the disk flat facets of width ~√(R h/ppc), which make
-    /// the first contact with a plate a flat punch).
+    /// the first contact with a plate a flat punch). Each point of the
+    /// outermost ring stands for the circle's arc between the midpoints to its
+    /// neighbours (`SurfaceArc`).
     pub fn disk_rings(
         center: Vec2,
         diameter: f64,
@@ -160,19 +224,28 @@ impl Grain {
         let r = 0.5 * diameter;
         let rings = ((r / (h / ppc as f64)).round() as usize).max(1);
         let dr = r / rings as f64;
-        let (mut x, mut vol0) = (Vec::new(), Vec::new());
+        let (mut x, mut vol0, mut surface) = (Vec::new(), Vec::new(), Vec::new());
         for k in 0..rings {
             let (r_in, r_out) = (k as f64 * dr, (k + 1) as f64 * dr);
             let r_mid = 0.5 * (r_in + r_out);
             let n = 2 * ((std::f64::consts::PI * r_mid / dr).round() as usize).max(1);
             let area = std::f64::consts::PI * (r_out * r_out - r_in * r_in) / n as f64;
+            let first = x.len();
             for j in 0..n {
                 let theta = std::f64::consts::FRAC_PI_2 + 2.0 * std::f64::consts::PI * j as f64 / n as f64;
-                x.push(center + Vec2::new(theta.cos(), theta.sin()) * r_mid);
+                let u = Vec2::new(theta.cos(), theta.sin());
+                x.push(center + u * r_mid);
                 vol0.push(area);
+                surface.push((k + 1 == rings).then_some(SurfaceArc {
+                    center: -u * r_mid,
+                    radius: r,
+                    mid: theta,
+                    half_angle: std::f64::consts::PI / n as f64,
+                    next: first + (j + 1) % n,
+                }));
             }
         }
-        Grain::undeformed(x, vol0, density, velocity, material)
+        Grain::undeformed(x, vol0, density, velocity, material, surface)
     }
 
     /// Adds a rigid rotation at `omega` (rad/s, counter-clockwise) about the
@@ -241,6 +314,11 @@ impl Grain {
             inertia += pts.mass[p] * d.norm_squared();
         }
         l / inertia
+    }
+
+    /// The boundary arc point `p` stands for, if it is on the boundary.
+    pub fn surface_arc(&self, p: usize) -> Option<&SurfaceArc> {
+        self.surface.get(p).and_then(Option::as_ref)
     }
 
     /// Current volume Σ J_p V⁰_p (eq. 13 accumulated).
@@ -329,6 +407,43 @@ mod tests {
         // The outermost points lie half a ring width inside the circle.
         let r_max = g.points.x.iter().map(|x| (x - c).norm()).fold(0.0, f64::max);
         assert!((r_max - (0.5 * d - 0.25 * h)).abs() < 1e-15);
+    }
+
+    /// The outer ring's arcs tile the disk's circle: each ends where the next
+    /// begins, all on the circle of radius R. Turned rigidly by any angle, the
+    /// disk's lowest material along −n is the circle's, c − R n, to round-off
+    /// (a disk rolls on it without vertices), held by one arc whose site is
+    /// inside it or, at a junction, by the next one alone (`hands_over`).
+    #[test]
+    fn a_disks_arcs_are_its_circle() {
+        let (c, d) = (Vec2::new(0.003, -0.002), 0.01);
+        let g = Grain::disk_rings(c, d, 1e-3, 2, 990.0, Vec2::zeros(), material());
+        let outer: Vec<usize> = (0..g.points.len()).filter(|&p| g.surface_arc(p).is_some()).collect();
+        let r = 0.5 * d;
+        for &p in &outer {
+            let (arc, x) = (g.surface_arc(p).unwrap(), g.points.x[p]);
+            let next = g.surface_arc(arc.next).unwrap();
+            let id = Mat2::identity();
+            let (end, start) =
+                (x + arc.offset(&id, arc.half_angle), g.points.x[arc.next] + next.offset(&id, -next.half_angle));
+            assert!((end - start).norm() < 1e-15, "arc {p} ends {:e} from the next's start", (end - start).norm());
+            assert!(((x + arc.offset(&id, 0.3 * arc.half_angle) - c).norm() - r).abs() < 1e-15);
+        }
+        let n = Vec2::new(0.0, 1.0);
+        for turn in [0.0, 0.01, 0.0327, 0.5, 2.0, -1.3] {
+            let q = Mat2::new(f64::cos(turn), -f64::sin(turn), f64::sin(turn), f64::cos(turn));
+            let x = |p: usize| c + q * (g.points.x[p] - c);
+            let holders: Vec<usize> = outer
+                .iter()
+                .copied()
+                .filter(|&p| {
+                    let arc = g.surface_arc(p).unwrap();
+                    let site = x(p) + arc.offset(&q, arc.lowest(&q, n));
+                    (site - (c - n * r)).norm() < 1e-15 && !arc.hands_over(&q, g.surface_arc(arc.next).unwrap(), &q, n)
+                })
+                .collect();
+            assert_eq!(holders.len(), 1, "turned by {turn}: held by {holders:?}");
+        }
     }
 
     /// An undeformed point is free of stress and strain, with J = 1; under a

@@ -71,7 +71,7 @@ pub fn block(lower: [i64; 2], nx: usize, ny: usize, h: f64, ppc: usize, density:
         vol0: vec![dx * dx; n],
         mass: vec![density * dx * dx; n],
     };
-    Grain { material, material_id: 0, points }
+    Grain { material, material_id: 0, points, surface: Vec::new() }
 }
 
 /// Newton tolerances far below the defaults, for tests that compare with

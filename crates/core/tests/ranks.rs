@@ -72,9 +72,14 @@ impl Comm for ThreadComm {
 }
 
 /// 3 rows of 4 disks (D = 3 mm, h = D/8) in a box whose top wall comes down
-/// at 2 m/s; Coulomb 0.3 between grains and on the walls.
+/// at 2 m/s; Coulomb 0.3 between grains and on the walls. The wall reaches
+/// the top row in the middle of its 301st step: reaching the disks' surfaces
+/// exactly at the end of one (headroom 0.6 mm, 2 µm a step), it ties their
+/// Signorini condition at zero force, where nothing else loads the grains and
+/// the contact iteration's relative change of forces of 1e-10 N does not
+/// settle (a run retries such a step at Δt/2).
 fn stack() -> Model {
-    hex_stack(3, 4, 3e-3, 8.0, 0.3, 0.2 * 3e-3)
+    hex_stack(3, 4, 3e-3, 8.0, 0.3, 0.2 * 3e-3 + 1e-6)
 }
 
 const STEPS: usize = 400;

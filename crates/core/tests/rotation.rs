@@ -347,40 +347,34 @@ fn a_sliding_disk_spins_up_at_twice_its_deceleration_in_the_limit_of_fine_grids(
 }
 
 /// With the floor's contacts held at material points (`Detection::Point`)
-/// the friction force acts on the material that touches (the rim of each
-/// touching point, moving with the point's affine motion), instead of at the
-/// grid nodes that stop the descending front, and the same disk rolls on at
-/// 2 v0/3 from the moment it stops sliding. Measured: the transition speed,
-/// where the least-squares line of v(t) over the sliding phase (1–10 ms) meets
-/// that over the rolling phase (18–27 ms; the transition is at 13.6 ms), is
-/// within the 1 % of 2 v0/3 at every resolution at Δt = 50 µs
-/// (measured: −0.64, −0.81, −0.20 % at D/h = 10, 20, 40). At the issue's own
-/// Δt = 2 µs and D/h = 10 it is −0.9 % (`rolling_records`).
+/// the friction force acts on the material that touches, on the arc of the
+/// grain's surface that each outer point stands for (`SurfaceArc`), moving
+/// with the point's affine motion, instead of at the grid nodes that stop the
+/// descending front, and the same disk rolls on at 2 v0/3 from the moment it
+/// stops sliding. Measured: the transition speed, where the least-squares line
+/// of v(t) over the sliding phase (1–10 ms) meets that over the rolling phase
+/// (18–27 ms; the transition is at 13.6 ms), and the final speed, the mean
+/// over 20–27 ms, are within the 1 % of 2 v0/3 at every resolution at
+/// Δt = 50 µs (measured: −0.72, −0.20, −0.12 % and −0.73, −0.22, −0.13 % at
+/// D/h = 10, 20, 40). At the issue's own Δt = 2 µs and D/h = 10 both are
+/// −0.73 % (`rolling_records`).
 ///
-/// Once rolling, the discretised disk still slows: its deceleration over
-/// 18–27 ms, which an elastic disk does not have, is 0.027, 0.0069 and 0.0034
-/// μ_f g at D/h = 10, 20, 40. It falls at each halving of h (asserted), it is
-/// not the step's (0.036 μ_f g at D/h = 10 with Δt = 10 µs instead of 50) nor
-/// the shape functions' (0.028 on quadratic B-splines; both printed by
-/// `rolling_records`). It is what a polygon loses rolling: the disk's surface
-/// is the rims of its outer ring of N points, and each rim that arrives on the
-/// floor is stopped by the velocity-Signorini law, an inelastic impact. A rigid
-/// N-gon loses (2/3)(1 − cos 2π/N) of its speed at each vertex, 0.70, 0.34 and
-/// 0.17 % per mm rolled for the N = 60, 122 and 248 rims at D/h = 10, 20, 40,
-/// against 0.75, 0.19 and 0.094 % per mm measured (the soft disk's patch
-/// cushions the finer polygons). The sliding disk also hops as it turns over
-/// its rims: at D/h = 10 it touches nothing in 14 % of the sliding phase's
-/// steps (17 % at 2 µs), and never leaves a frictionless floor, on which it
-/// slides without turning. So the final speed (mean over 20–27 ms) and the
-/// spin-up ratio (over 1–10 ms, 2 for a uniform disk) reach the 1 % only at
-/// D/h = 40, coming nearer at each halving of h (measured: −1.63, −1.02, −0.31
-/// % and −1.39, −0.64, −0.53 %). D/h = 20's final speed moved by ±0.1 % with Δt
-/// (0.6609, 0.6599, 0.6608 v0 at 100, 50, 25 µs, launched before it had come to
-/// rest), and was −0.93 % before the step took out its internal forces' moment,
-/// which had sped the spin-up by O(Δt). Rolling down 20° with μ_f = 0.2 it is
-/// within 2 % of (2/3) g sin θ at D/h = 20 (the tolerance of the sliding test
-/// below, for the same ringing of the normal force in a least-squares slope)
-/// and nearer there than at D/h = 10 (measured: +2.1 and +0.4 %).
+/// An elastic disk rolls on without slowing. Its deceleration over 18–27 ms is
+/// asserted below 0.002 μ_f g, the scatter a least-squares slope keeps from
+/// the normal force's ringing (measured 0.0003, 0.0002, 0.0005 μ_f g). Held at
+/// each point's own rim instead (before `SurfaceArc`), the surface was the
+/// polygon of the outer ring's N points, whose vertices the velocity-Signorini
+/// law stopped one by one as they arrived on the floor, inelastic impacts: a
+/// rigid N-gon loses (2/3)(1 − cos 2π/N) of its speed at each vertex, and the
+/// disk decelerated at 0.027, 0.0069 and 0.0034 μ_f g (N = 60, 122, 248), hopped
+/// over its vertices (in the air in 14 % of the sliding phase's steps at D/h =
+/// 10; now none) and ended 1.63, 1.02 and 0.31 % slow. The spin-up over the
+/// deceleration (over 1–10 ms, 2 for a uniform disk) reaches the 1 % at D/h =
+/// 40 and comes nearer at each halving of h (asserted; measured −2.1, −0.61,
+/// −0.43 %). Rolling down 20° with μ_f = 0.2 the disk is within 2 % of (2/3) g
+/// sin θ at D/h = 20 (the tolerance of the sliding test below, for the same
+/// ringing of the normal force in a least-squares slope) and nearer there than
+/// at D/h = 10 (measured: −0.72 and −0.18 %).
 #[test]
 fn with_point_contacts_a_sliding_disk_ends_rolling_at_two_thirds_of_its_speed() {
     let (v0, mu, theta) = (0.2, 0.5, 20f64.to_radians());
@@ -415,15 +409,15 @@ fn with_point_contacts_a_sliding_disk_ends_rolling_at_two_thirds_of_its_speed() 
         rolls[0],
         rolls[1]
     );
-    for (cells, v) in RESOLUTIONS.iter().zip(transition) {
+    for (k, cells) in RESOLUTIONS.iter().enumerate() {
+        let (v, end) = (transition[k], speed[k]);
         assert!((v * 1.5 - 1.0).abs() < 0.01, "D/h = {cells}: stops sliding at {v} v0");
+        assert!((end * 1.5 - 1.0).abs() < 0.01, "D/h = {cells}: rolls on at {end} v0");
+        assert!(resistance[k].abs() < 0.002, "D/h = {cells}: rolling deceleration {} μ_f g", resistance[k]);
     }
-    assert!(resistance[2] < resistance[1] && resistance[1] < resistance[0], "rolling deceleration {resistance:?}");
-    for (values, exact) in [(speed, 2.0 / 3.0), (ratio, 2.0)] {
-        let errors = values.map(|q| q / exact - 1.0);
-        assert!(errors[2].abs() < 0.01, "{errors:?} against {exact}");
-        assert!(errors[2].abs() < errors[1].abs() && errors[1].abs() < errors[0].abs(), "not nearer: {errors:?}");
-    }
+    let errors = ratio.map(|q| q / 2.0 - 1.0);
+    assert!(errors[2].abs() < 0.01, "spin-up / deceleration off 2 by {errors:?}");
+    assert!(errors[2].abs() < errors[1].abs() && errors[1].abs() < errors[0].abs(), "not nearer: {errors:?}");
     let roll_errors = rolls.map(|roll| roll - 1.0);
     assert!(roll_errors[1].abs() < 0.02, "rolls at {} of (2/3) g sin θ at D/h = 20", rolls[1]);
     assert!(roll_errors[1].abs() < roll_errors[0].abs(), "not nearer at D/h = 20: {rolls:?}");

@@ -1,7 +1,9 @@
 //! Potential contacts with the walls: grid nodes, or material points
 //! (`Detection::Point`).
 
-use super::{half_extent, recovery_time, rim_offset, Body, ContactNode, PointContact, Wall, Weights, CONTACT_WEIGHT};
+use super::{
+    half_extent, recovery_time, surface_offset, Body, ContactNode, PointContact, Wall, Weights, CONTACT_WEIGHT,
+};
 use crate::grain::Grain;
 use crate::grid::{Grid, Mat2, Vec2};
 use crate::implicit::GrainSystem;
@@ -27,16 +29,17 @@ pub enum Detection {
     /// and the contact patch grows with the indentation.
     Gap,
     /// Against a wall, a contact at each material point whose surface — the
+    /// arc of the grain's outline it stands for (`SurfaceArc`), else the
     /// ellipse F maps the disk inscribed in its initial square to
     /// (`contact::half_extent`) — comes within its half-extent of the wall
     /// plane at t_{n+1} when moved by its velocity over the step
-    /// (`PointContact`). The contact holds the material on that ellipse's rim
-    /// that faces the wall (`contact::rim_offset`), moving with the point's
-    /// affine motion (`GrainSystem::offset_weights`), so the wall neither
-    /// goes into the material nor holds it early, and the force acts where
-    /// the material touches. Between grains, the same at each point of either
-    /// grain against the other's surface, holding the two rims that face each
-    /// other (`pairs::point_contacts`).
+    /// (`PointContact`). The contact holds the material of that surface
+    /// that faces the wall (`contact::surface_offset`), moving with the
+    /// point's affine motion (`GrainSystem::offset_weights`), so the wall
+    /// neither goes into the material nor holds it early, and the force acts
+    /// where the material touches. Between grains, the same at each point of
+    /// either grain against the other's surface, holding the two surfaces'
+    /// materials that face each other (`pairs::point_contacts`).
     Point,
 }
 
@@ -100,14 +103,15 @@ fn touched_nodes(grain: &Grain, sys: &GrainSystem, grid: &Grid, wall: &Wall, dt:
 }
 
 /// The point contacts of grain `g` with wall `w` (`Detection::Point`), in
-/// point order. The force acts on the material at the rim of the point's
-/// ellipse, x_p + r (`rim_offset`), through the weights of the point's affine
-/// motion there (`GrainSystem::offset_weights`): the gap it holds at t_{n+1},
-/// g_n + Δt Σ_i w_i v_i·n, is then that of the same material after the
-/// step's F update, to first order in the step. Held at x_p with the extent
-/// of F_n instead, the gap lagged the grain's deformation by a step, and the
-/// §6.1 grain's force sat 9–24 % above the FE reference at d/D = 0.02
-/// (docs/method.md, "Why the rim").
+/// point order. The force acts on the point's material that touches the wall,
+/// x_p + r: on the boundary arc it stands for (`SurfaceArc`), or on the rim
+/// of its ellipse (`contact::surface_offset`), through the weights of the
+/// point's affine motion there (`GrainSystem::offset_weights`): the gap it
+/// holds at t_{n+1}, g_n + Δt Σ_i w_i v_i·n, is then that of the same
+/// material after the step's F update, to first order in the step. Held at
+/// x_p with the extent of F_n instead, the gap lagged the grain's
+/// deformation by a step, and the §6.1 grain's force sat 9–24 % above the FE
+/// reference at d/D = 0.02 (docs/method.md, "Why the rim").
 fn point_contacts<'a>(
     (g, grain, sys): (usize, &'a Grain, &'a GrainSystem),
     (w, wall): (usize, &'a Wall),
@@ -118,10 +122,11 @@ fn point_contacts<'a>(
     (0..pts.len()).filter_map(move |p| {
         let f = in_plane(&pts.f[p]);
         let half = half_extent(pts.vol0[p], &f, wall.normal);
-        if wall.distance(&(pts.x[p] + pts.v[p] * dt), t_next) - half > half {
+        let r = surface_offset(grain.surface_arc(p), pts.vol0[p], &f, wall.normal);
+        if wall.distance(&(pts.x[p] + pts.v[p] * dt + r), t_next) > half || shared_end(grain, p, wall.normal) {
             return None;
         }
-        let alpha = sys.offset_weights(p, rim_offset(pts.vol0[p], &f, wall.normal));
+        let alpha = sys.offset_weights(p, r);
         let heaviest = alpha.heaviest().expect("a point's stencil has a node with mass");
         Some(ContactNode {
             alpha: g,
@@ -138,7 +143,7 @@ fn point_contacts<'a>(
             point: Some(PointContact {
                 grain: g,
                 point: p,
-                gap: wall.distance(&pts.x[p], t_next - dt) - half,
+                gap: wall.distance(&(pts.x[p] + r), t_next - dt),
                 recovery: recovery_time(pts.vol0[p], wave_speed),
                 x: pts.x[p],
                 alpha,
@@ -148,6 +153,15 @@ fn point_contacts<'a>(
     })
 }
 
+/// Whether point p's contact is held by the next point's instead
+/// (`SurfaceArc::hands_over`).
+fn shared_end(grain: &Grain, p: usize, n: Vec2) -> bool {
+    let Some(arc) = grain.surface_arc(p) else { return false };
+    let next = grain.surface_arc(arc.next).expect("the next point of a surface has an arc");
+    let f = |q: usize| in_plane(&grain.points.f[q]);
+    arc.hands_over(&f(p), next, &f(arc.next), n)
+}
+
 /// The in-plane part of a plane-strain F.
 pub(crate) fn in_plane(f: &Tensor2) -> Mat2 {
     f.fixed_view::<2, 2>(0, 0).into_owned()
@@ -155,7 +169,8 @@ pub(crate) fn in_plane(f: &Tensor2) -> Mat2 {
 
 #[cfg(test)]
 mod tests {
-    use super::{half_extent, in_plane, rim_offset};
+    use super::{half_extent, in_plane};
+    use crate::contact::rim_offset;
     use crate::grid::Vec2;
     use crate::material::Tensor2;
 

@@ -16,7 +16,7 @@ pub use side::ContactSide;
 pub(crate) use side::{SideNode, SidePoint};
 pub use wall::Wall;
 
-use crate::grain::Grain;
+use crate::grain::{Grain, SurfaceArc};
 use crate::grid::{Grid, Mat2, NodeIndex, Vec2, MAX_STENCIL};
 
 /// With `Detection::Gap`, a material point that reaches its partner makes
@@ -55,6 +55,17 @@ pub fn half_extent(vol0: f64, f: &Mat2, n: Vec2) -> f64 {
 pub fn rim_offset(vol0: f64, f: &Mat2, n: Vec2) -> Vec2 {
     let ftn = f.transpose() * n;
     -(f * ftn) * (0.5 * vol0.sqrt() / ftn.norm())
+}
+
+/// The offset from a point's centre to its material that a surface of
+/// normal n touches: on its boundary arc if it has one
+/// (`SurfaceArc::lowest`), else on its ellipse's rim (`rim_offset`); `f` is
+/// its in-plane F at t_n.
+pub fn surface_offset(arc: Option<&SurfaceArc>, vol0: f64, f: &Mat2, n: Vec2) -> Vec2 {
+    match arc {
+        Some(arc) => arc.offset(f, arc.lowest(f, n)),
+        None => rim_offset(vol0, f, n),
+    }
 }
 
 /// The time an elastic wave takes to cross a material point of reference

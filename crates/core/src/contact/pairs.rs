@@ -18,7 +18,7 @@
 
 use rustc_hash::FxHashMap;
 
-use super::{recovery_time, rim_offset};
+use super::recovery_time;
 use super::{Body, ContactNode, ContactSide, Detection, PointContact, SidePoint, Weights};
 use crate::grid::{NodeIndex, Vec2};
 
@@ -196,22 +196,25 @@ fn facet_normal(y: &[Vec2], n: Vec2) -> Option<Vec2> {
 ///
 /// The surface is the material's, not a level set of the nodal mass, which
 /// lies up to a cell beyond it (the error point contacts remove). A point
-/// stands for its ellipse (`contact::half_extent`), and its gap is measured
-/// along its own centre line: to the partner's points whose extent across
+/// stands for the arc of its grain's outline it lies on (`SurfaceArc`), else
+/// for its ellipse (`contact::half_extent`), and its gap is measured along
+/// its own centre line: to the partner's points whose ellipse's extent across
 /// covers that line, |(x_p − x_q)·t| ≤ h_q(t),
-/// g = min_q [±(x_p − x_q)·n − h_p(n) − h_q(n)] (+ for a point of α), q* the
-/// nearest. The centre line, not the points' whole widths: towards a contact
+/// g = min_q [±(x_p − x_q)·n − r_p − r_q] (+ for a point of α), r_p and r_q
+/// how far each surface reaches towards the other (`SidePoint::reach`; the
+/// half-extents h(n) of ellipses), q* the nearest. The centre line, not the points' whole widths: towards a contact
 /// patch's rim the surfaces slope against n, and two points side by side
 /// whose widths just overlap would count their extents' overlap along n as a
 /// penetration (measured: 5e-5 m, h/40, on the two pressed disks of
 /// `tests/point_contacts.rs`, where the material was apart).
 ///
-/// The contact holds the two rims that face each other (`contact::rim_offset`),
-/// p's and q*'s, each moving with its point's affine motion
-/// (`SidePoint::offset_weights`), both at y, the midpoint of the two rims:
+/// The contact holds the two surfaces' materials that face each other
+/// (`contact::surface_offset`; the rims, for ellipses), p's and q*'s, each
+/// moving with its point's affine motion (`SidePoint::offset_weights`), both
+/// at y, their midpoint:
 /// the force acts at y on both grains (no couple), and g + Δt v_n is the gap
 /// of the same materials after the step, to first order. Where p and q* face
-/// each other, q*'s own contact would hold the same two rims again (a second
+/// each other, q*'s own contact would hold the same two materials again (a second
 /// row of the Delassus operator, along which the force could split any way):
 /// the pair is held once, from the side of the lower point index. Each
 /// contact comes with its site y. Held at x_p
@@ -225,10 +228,18 @@ fn point_contacts(
     friction: f64,
 ) -> Vec<(ContactNode, Vec2)> {
     let facing = |own: &ContactSide, partner: &ContactSide, sign: f64| -> Vec<Option<Facing>> {
+        let index: FxHashMap<usize, usize> = own.points.iter().enumerate().map(|(k, p)| (p.point, k)).collect();
         own.points
             .iter()
             .map(|p| {
                 let n = normal_at(p);
+                let next = p.arc.and_then(|arc| index.get(&arc.next)).map(|&k| &own.points[k]);
+                if let (Some(arc), Some(q)) = (&p.arc, next) {
+                    let next_arc = q.arc.as_ref().expect("the next point of a surface has an arc");
+                    if arc.hands_over(&p.f, next_arc, &q.f, sign * n) {
+                        return None;
+                    }
+                }
                 facing_gap(p, &partner.points, n, sign).filter(|f| f.gap_end <= p.half_extent(n))
             })
             .collect()
@@ -247,7 +258,7 @@ fn point_contacts(
                 continue;
             }
             let n = normal_at(p);
-            let (rim_p, rim_q) = (rim_offset(p.vol0, &p.f, sign * n), rim_offset(q.vol0, &q.f, -sign * n));
+            let (rim_p, rim_q) = (p.surface_offset(sign * n), q.surface_offset(-sign * n));
             let y = 0.5 * ((p.x + rim_p) + (q.x + rim_q));
             let (own_weights, own_mobility) = p.offset_weights(y - p.x);
             let (partner_weights, partner_mobility) = q.offset_weights(y - q.x);
@@ -300,13 +311,13 @@ struct Facing {
 /// of α, −1 for one of β. None: no partner point faces p.
 fn facing_gap(p: &SidePoint, partner: &[SidePoint], n: Vec2, sign: f64) -> Option<Facing> {
     let t = Vec2::new(-n.y, n.x);
-    let along = p.half_extent(n);
+    let along = p.reach(sign * n);
     let mut nearest: Option<Facing> = None;
     for (k, q) in partner.iter().enumerate() {
         if (p.x - q.x).dot(&t).abs() > q.half_extent(t) {
             continue;
         }
-        let extents = along + q.half_extent(n);
+        let extents = along + q.reach(-sign * n);
         let (now, end) = (sign * (p.x - q.x).dot(&n) - extents, sign * (p.end - q.end).dot(&n) - extents);
         nearest = Some(match nearest {
             Some(f) if f.gap <= now => Facing { gap_end: f.gap_end.min(end), ..f },

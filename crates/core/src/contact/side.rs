@@ -6,7 +6,7 @@
 
 use super::detect::in_plane;
 use super::{Weights, CONTACT_WEIGHT};
-use crate::grain::Grain;
+use crate::grain::{Grain, SurfaceArc};
 use crate::grid::{stencil_node, Mat2, NodeIndex, Vec2, Window, MAX_STENCIL};
 use crate::implicit::GrainSystem;
 
@@ -35,6 +35,9 @@ pub struct SidePoint {
     /// (`SidePoint::half_extent`).
     pub vol0: f64,
     pub f: Mat2,
+    /// The boundary arc the point stands for, if it is on its grain's
+    /// boundary (`SurfaceArc`).
+    pub arc: Option<SurfaceArc>,
     /// The stencil's lowest common-grid node (`Stencil`) and its weights
     /// N_k(x); the first `len` entries are the stencil's.
     pub lowest: NodeIndex,
@@ -56,6 +59,18 @@ impl SidePoint {
     /// (`contact::half_extent`).
     pub fn half_extent(&self, u: Vec2) -> f64 {
         super::half_extent(self.vol0, &self.f, u)
+    }
+
+    /// The offset from the point's centre to its material that a surface of
+    /// normal n touches (`contact::surface_offset`).
+    pub fn surface_offset(&self, n: Vec2) -> Vec2 {
+        super::surface_offset(self.arc.as_ref(), self.vol0, &self.f, n)
+    }
+
+    /// How far the point's surface reaches from its centre along −n: that of
+    /// `surface_offset(n)`, ½√V⁰ |Fᵀn| for its ellipse.
+    pub fn reach(&self, n: Vec2) -> f64 {
+        -self.surface_offset(n).dot(&n)
     }
 
     /// The common-grid node of stencil entry k.
@@ -134,6 +149,7 @@ impl ContactSide {
                     half_size: 0.5 * (pts.vol0[p] * pts.f[p].determinant()).sqrt(),
                     vol0: pts.vol0[p],
                     f: in_plane(&pts.f[p]),
+                    arc: grain.surface_arc(p).copied(),
                     lowest: shape.lowest,
                     weights: shape.n,
                     active: std::array::from_fn(|k| nodes.get(k).copied().unwrap_or(u32::MAX)),

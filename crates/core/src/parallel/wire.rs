@@ -11,6 +11,7 @@ use super::codec::{Reader, Writer};
 use super::phases::ActivePair;
 use crate::contact::delassus::BlockRows;
 use crate::contact::{Body, ContactNode, ContactSide, PointContact, SideNode, SidePoint, Weights};
+use crate::grain::SurfaceArc;
 use crate::grid::{Mat2, Vec2, Window, MAX_STENCIL};
 
 /// A type's byte layout in messages: `read` takes back exactly what `write`
@@ -229,7 +230,9 @@ impl Wire for SideNode {
 /// side-node indices (u64 each; `u32::MAX` for none), then the point's index
 /// (usize), position, V⁰, F row by row (4 × f64), the stencil's lowest node
 /// (2 × i64), its `len` weights, its `len` active nodes (u64 each), its `len`
-/// weight gradients (2 × f64) and its `len` nodal masses.
+/// weight gradients (2 × f64), its `len` nodal masses, and whether it has a
+/// boundary arc (u64, 0 or 1), then the arc's centre, radius, mid angle and
+/// half angle (5 × f64) and the next arc's point (usize).
 impl Wire for SidePoint {
     fn write(&self, w: &mut Writer) {
         w.vec2(self.end);
@@ -246,6 +249,12 @@ impl Wire for SidePoint {
         self.active[..self.len].iter().for_each(|&a| w.u64(a as u64));
         self.grad[..self.len].iter().for_each(|&g| w.vec2(g));
         self.mass[..self.len].iter().for_each(|&m| w.f64(m));
+        w.u64(self.arc.is_some() as u64);
+        if let Some(arc) = &self.arc {
+            w.vec2(arc.center);
+            [arc.radius, arc.mid, arc.half_angle].into_iter().for_each(|x| w.f64(x));
+            w.usize(arc.next);
+        }
     }
     fn read(r: &mut Reader) -> SidePoint {
         let (end, half_size, len) = (r.vec2(), r.f64(), r.usize());
@@ -257,7 +266,14 @@ impl Wire for SidePoint {
         let active: [u32; MAX_STENCIL] = std::array::from_fn(|k| if k < len { r.u64() as u32 } else { u32::MAX });
         let grad: [Vec2; MAX_STENCIL] = std::array::from_fn(|k| if k < len { r.vec2() } else { Vec2::zeros() });
         let mass: [f64; MAX_STENCIL] = std::array::from_fn(|k| if k < len { r.f64() } else { 0.0 });
-        SidePoint { point, x, end, half_size, vol0, f, lowest, weights, active, grad, mass, nodes, len }
+        let arc = (r.u64() == 1).then(|| SurfaceArc {
+            center: r.vec2(),
+            radius: r.f64(),
+            mid: r.f64(),
+            half_angle: r.f64(),
+            next: r.usize(),
+        });
+        SidePoint { point, x, end, half_size, vol0, f, arc, lowest, weights, active, grad, mass, nodes, len }
     }
 }
 
@@ -378,6 +394,13 @@ mod tests {
                 half_size: 0.25,
                 vol0: 0.2,
                 f: Mat2::new(1.1, 0.2, -0.1, 0.9),
+                arc: Some(SurfaceArc {
+                    center: Vec2::new(-0.3, 0.1),
+                    radius: 2.0,
+                    mid: 2.8,
+                    half_angle: 0.05,
+                    next: 13,
+                }),
                 lowest: [3, -4],
                 weights: [0.5, 0.25, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
                 active: [7, u32::MAX, 9, u32::MAX, u32::MAX, u32::MAX, u32::MAX, u32::MAX, u32::MAX],
@@ -387,9 +410,13 @@ mod tests {
                 len: 3,
             }],
         };
-        let point = 2 + 1 + 1 + 3 + 1 + 2 + 1 + 4 + 2 + 3 + 3 + 2 * 3 + 3;
+        let point = 2 + 1 + 1 + 3 + 1 + 2 + 1 + 4 + 2 + 3 + 3 + 2 * 3 + 3 + 1 + 6;
         assert_eq!(bytes(&side).len(), (1 + 2 + 1 + 1 + 2 * 6 + 1 + point) * 8);
         assert_eq!(round_trip(&side), side);
+        let without_arc =
+            ContactSide { points: vec![SidePoint { arc: None, ..side.points[0].clone() }], ..side.clone() };
+        assert_eq!(bytes(&without_arc).len(), bytes(&side).len() - 6 * 8);
+        assert_eq!(round_trip(&without_arc), without_arc);
     }
 
     /// Compliance rows go with their columns sorted by pair, whatever the
