@@ -318,7 +318,7 @@ const RESOLUTIONS: [f64; 3] = [10.0, 20.0, 40.0];
 /// two nodes of the floor, and the node that stops the descending front
 /// carries the normal force ahead of the centre (0.1–0.7 h ahead at D/h =
 /// 20), a torque against the spin: a polygon of side h rolling (contacts at
-/// material points, the next test, lift most of it). Asserted:
+/// material points on the disk's outline, the next test, lift it). Asserted:
 /// each halving of h divides its error by at least 1.6 (first order gives
 /// 2), and the Richardson extrapolation of the two finest grids is within
 /// the 1 % of 2.

@@ -330,7 +330,9 @@ class DiscretisationConfig(_Section):
     point_layout: PointLayoutName = _field(
         "rings",
         doc="how a disk is filled with material points: `\"rings\"`, concentric rings of width h/`points_per_cell` "
-        "with equal-area points (total area exactly πR², outer ring on the circle); `\"lattice\"`, the centres of "
+        "with equal-area points (total area exactly πR², outer ring on the circle; each outer point stands for the "
+        "circle's arc between its neighbours, which its point contacts hold, so that the disk rolls on its circle: "
+        "see \"The surface of a grain\" in [method.md](method.md)); `\"lattice\"`, the centres of "
         "the `points_per_cell²` sub-cells of each cell inside the disk (area off by the boundary sub-cells, and "
         "flat facets of width ~√(R h/ppc) that make the first contact a flat punch: on the §6.1 grain at h = D/20 "
         "the plate force at d/D = 0.01 is 41 % above the classical solution with the lattice, 4 % with rings; "
