@@ -76,7 +76,12 @@ solver.contact_detection=point`, this test's loading; the D/20 runs of λ = 100 
 more each, are not in the test). Against the test's 8 × 8 FE they read up to 1.2 % higher at d/D =
 0.02 and 0.6 % from 0.05 on (`pytest -s` prints them). The force approaches the FE from below as h
 falls, the contact holding each point's rim where the plate touches it
-(docs/method.md, "Contacts at material points"). The worst as the test reads it: at D/10, λ = 100 MPa,
+(docs/method.md, "Contacts at material points"). The table is of commit b491148, before the outer
+points held the disk's outline (docs/method.md, "The surface of a grain"); at fb39c59, against the
+8 × 8 FE (`pytest -s`): at D/10 λ = 0 0.994, 0.979, 0.977, 0.979, λ = 3 MPa 0.959, 0.975, 0.955,
+0.969, λ = 100 MPa 0.914, 0.937, 0.942, 0.951, SVK 0.942, 0.966, 0.993, linear elastic 0.948,
+0.961, 1.015, 1.001; at D/20 λ = 0 1.012, 1.004, 0.993, 0.999, λ = 3 MPa 1.000, 0.995, 0.985,
+0.983, linear elastic 1.011, 0.997, 1.001, 0.993: all within the same tolerances. The worst as the test reads it: at D/10, λ = 100 MPa,
 10.4 % at d/D = 0.02 and 7.4 % from 0.05 on; at D/20, λ = 0 1.2 % at 0.02 and λ = 100 MPa 1.5 %
 from 0.05 on (λ = 3 MPa: 0.4 % and 1.2 %). Each tolerance is the worst measured when it was set,
 before B-spline nodes with a sliver of the grain's mass were dropped (`BSPLINE_MASS_CUTOFF` in
@@ -146,9 +151,10 @@ def test_force_within_the_tolerance_of_h_D10(case):
 @pytest.mark.parametrize("case", CONVERGED)
 def test_refining_to_h_D20_brings_the_force_to_the_fe(case):
     """At h = D/20 the case is within the finer `TOLERANCE`, and its largest error over the d/D
-    compared is smaller than at D/10 (measured: 1.2 against 3.3 %, 1.2 against 6.6 %, 0.8 against
-    5.4 % for λ = 0, λ = 3 MPa and linear elastic). Not at every d/D: the linear elastic grain is within
-    0.3 % at d/D = 0.08 and 0.1 at D/10 already, where D/20 reads 0.5 and 0.8 % below.
+    compared is smaller than at D/10 (measured: 1.2 against 2.3 %, 1.7 against 4.5 %, 1.1 against
+    5.2 % for λ = 0, λ = 3 MPa and linear elastic; 1.2 against 3.3 %, 1.2 against 6.6 %, 0.8 against
+    5.4 % with each point's rim, b491148). Not at every d/D: the linear elastic grain is within
+    1.5 % at d/D = 0.08 and 0.1 at D/10 already, where D/20 reads 0.1 and 0.7 % off.
 
     No order is asserted: past D/20 the error falls slowly. Against the FE extrapolated from 8, 16
     and 32 quadrilaterals per quarter (1.5–1.6 % above the 8 × 8 at d/D = 0.02), the largest error
