@@ -335,7 +335,7 @@ class DiscretisationConfig(_Section):
         "see \"The surface of a grain\" in [method.md](method.md)); `\"lattice\"`, the centres of "
         "the `points_per_cell²` sub-cells of each cell inside the disk (area off by the boundary sub-cells, and "
         "flat facets of width ~√(R h/ppc) that make the first contact a flat punch: on the §6.1 grain at h = D/20 "
-        "the plate force at d/D = 0.01 is 41 % above the classical solution with the lattice, 4 % with rings; "
+        "the plate force at d/D = 0.01 is 41 % above the classical solution with the lattice, 0.6 % below it with rings; "
         "measured with `softgrain run examples/single_grain/demo.toml -o out --set "
         "discretisation.point_layout=lattice`)",
     )
