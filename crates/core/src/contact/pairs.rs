@@ -202,10 +202,10 @@ fn facet_normal(y: &[Vec2], n: Vec2) -> Option<Vec2> {
 /// covers that line, |(x_p − x_q)·t| ≤ h_q(t),
 /// g = min_q [±(x_p − x_q)·n − r_p − r_q] (+ for a point of α), r_p and r_q
 /// how far each surface reaches towards the other (`SidePoint::reach`; the
-/// half-extents h(n) of ellipses), q* the nearest. The centre line, not the points' whole widths: towards a contact
-/// patch's rim the surfaces slope against n, and two points side by side
-/// whose widths just overlap would count their extents' overlap along n as a
-/// penetration (measured: 5e-5 m, h/40, on the two pressed disks of
+/// half-extents h(n) of ellipses), q* the nearest. The centre line, not the
+/// points' whole widths: towards a contact patch's rim the surfaces slope
+/// against n, and two points side by side whose widths just overlap would
+/// count their extents' overlap along n as a penetration (measured: 5e-5 m, h/40, on the two pressed disks of
 /// `tests/point_contacts.rs`, where the material was apart).
 ///
 /// The contact holds the two surfaces' materials that face each other
@@ -267,8 +267,8 @@ fn point_contacts(
                 continue;
             }
             let n = normal_at(p);
-            let (rim_p, rim_q) = (p.surface_offset(sign * n), q.surface_offset(-sign * n));
-            let y = 0.5 * ((p.x + rim_p) + (q.x + rim_q));
+            let (held_p, held_q) = (p.surface_offset(sign * n), q.surface_offset(-sign * n));
+            let y = 0.5 * ((p.x + held_p) + (q.x + held_q));
             let (own_weights, own_mobility) = p.offset_weights(y - p.x);
             let (partner_weights, partner_mobility) = q.offset_weights(y - q.x);
             let (alpha, beta) =
