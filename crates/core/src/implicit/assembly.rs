@@ -224,63 +224,138 @@ pub fn mirror_upper<const N: usize>(block: &mut [f64]) {
     }
 }
 
+/// The most vectors whose span holds a point's stiffness (`project_positive`):
+/// the four rows of ∂F/∂u, and F-bar's γ.
+pub const MAX_SPAN: usize = 5;
+
+/// The rows of ∂(ΔF)/∂u of a point with gradients `g`, (k, c) ↦ δ_bc g_k,D
+/// for each (b, D): the span of its standard stiffness Gᵀ𝔸G.
+#[inline(always)]
+pub fn gradient_rows<const N: usize>(g: &[Vec2; N]) -> [Dofs; 4] {
+    std::array::from_fn(|r| {
+        let (b, d) = (r / 2, r % 2);
+        let mut row = [0.0; MAX_DOFS];
+        for k in 0..N {
+            row[2 * k + b] = g[k][d];
+        }
+        row
+    })
+}
+
 /// The nearest positive semi-definite matrix to a point's symmetric
-/// stiffness over its `n` nodes: its eigendecomposition with negative
+/// stiffness `block` over its N nodes: its eigendecomposition with negative
 /// eigenvalues set to zero (Teran et al., *Robust quasistatic finite elements
 /// and flesh simulation*, SCA 2005). A sum of such blocks plus M/Δt² is
 /// positive definite, so the Newton direction it gives descends the
 /// incremental potential.
-pub fn project_positive(block: &mut [f64], n: usize) {
-    macro_rules! project {
-        ($m:literal) => {{
-            let k = nalgebra::SMatrix::<f64, $m, $m>::from_row_slice(block);
-            let k = (k + k.transpose()) * 0.5;
-            let eigen = k.symmetric_eigen();
-            if eigen.eigenvalues.iter().all(|&l| l >= 0.0) {
-                return;
-            }
-            let clamped = eigen.eigenvalues.map(|l| l.max(0.0));
-            let projected = eigen.eigenvectors
-                * nalgebra::SMatrix::<f64, $m, $m>::from_diagonal(&clamped)
-                * eigen.eigenvectors.transpose();
-            for i in 0..$m {
-                for j in 0..$m {
-                    block[i * $m + j] = projected[(i, j)];
-                }
-            }
-        }};
+///
+/// The block's range lies in the span of `span` (at most `MAX_SPAN` vectors
+/// over its 2N unknowns), so it is decomposed in an orthonormal basis Q of
+/// that span: block = Q S Qᵀ with S = Qᵀ block Q at most 5 × 5, whose
+/// projection is the block's (an 18 × 18 eigendecomposition per point was
+/// two thirds of a quasi-static step that needs the projection).
+pub fn project_positive<const N: usize>(block: &mut [f64], span: &[Dofs]) {
+    let dofs = 2 * N;
+    let q = orthonormal::<N>(span);
+    let r = q.len();
+    // block Q, dofs × r, then S = Qᵀ block Q
+    let mut bq = [[0.0; MAX_SPAN]; MAX_DOFS];
+    for i in 0..dofs {
+        let row = &block[i * dofs..(i + 1) * dofs];
+        for (a, qa) in q.iter().enumerate() {
+            bq[i][a] = (0..dofs).map(|j| row[j] * qa[j]).sum();
+        }
     }
-    match n {
-        4 => project!(8),
-        9 => project!(18),
-        _ => unreachable!("stencils have 4 or 9 nodes"),
+    let mut s = nalgebra::SMatrix::<f64, MAX_SPAN, MAX_SPAN>::zeros();
+    for a in 0..r {
+        for c in 0..r {
+            s[(a, c)] = (0..dofs).map(|i| q[a][i] * bq[i][c]).sum();
+        }
     }
+    let s = (s + s.transpose()) * 0.5;
+    let eigen = s.symmetric_eigen();
+    if eigen.eigenvalues.iter().all(|&l| l >= 0.0) {
+        return;
+    }
+    let clamped = eigen.eigenvalues.map(|l| l.max(0.0));
+    let s = eigen.eigenvectors
+        * nalgebra::SMatrix::<f64, MAX_SPAN, MAX_SPAN>::from_diagonal(&clamped)
+        * eigen.eigenvectors.transpose();
+    // Q S Qᵀ, by way of T = S Qᵀ (r × dofs)
+    let mut t = [[0.0; MAX_DOFS]; MAX_SPAN];
+    for a in 0..r {
+        for j in 0..dofs {
+            t[a][j] = (0..r).map(|c| s[(a, c)] * q[c][j]).sum();
+        }
+    }
+    for i in 0..dofs {
+        for j in 0..dofs {
+            block[i * dofs + j] = (0..r).map(|a| q[a][i] * t[a][j]).sum();
+        }
+    }
+}
+
+/// An orthonormal basis of the span of `vectors` over 2N unknowns (modified
+/// Gram–Schmidt, twice for orthogonality to round-off), without the
+/// vectors that lie in the span of the ones before them to 1e-10 of their
+/// length.
+fn orthonormal<const N: usize>(vectors: &[Dofs]) -> Vec<Dofs> {
+    let dofs = 2 * N;
+    let dot = |a: &Dofs, b: &Dofs| (0..dofs).map(|i| a[i] * b[i]).sum::<f64>();
+    let mut basis: Vec<Dofs> = Vec::with_capacity(MAX_SPAN);
+    for v in vectors {
+        let length = dot(v, v).sqrt();
+        let mut w = *v;
+        for _ in 0..2 {
+            for b in &basis {
+                let c = dot(&w, b);
+                (0..dofs).for_each(|i| w[i] -= c * b[i]);
+            }
+        }
+        let norm = dot(&w, &w).sqrt();
+        if norm > 1e-10 * length {
+            (0..dofs).for_each(|i| w[i] /= norm);
+            basis.push(w);
+        }
+    }
+    basis
 }
 
 #[cfg(test)]
 mod tests {
-    use super::project_positive;
+    use super::{project_positive, Dofs};
 
-    /// A symmetric 8×8 block with eigenvalues −3, −1, 0.5, 1, …, 6 in a
-    /// rotated basis: the projection keeps the positive part (the same
-    /// matrix with −3, −1 set to 0, to round-off 1e-12 of its size) and
-    /// leaves a positive semi-definite block exactly as it was.
+    /// A symmetric 8 × 8 block (4 nodes) whose range is the span of 5 given
+    /// vectors, with eigenvalues −3, −1, 0.5, 2, 6 there: the projection keeps
+    /// the positive part (the same matrix with −3, −1 set to 0, to round-off
+    /// 1e-12 of its size) and leaves a positive semi-definite block exactly
+    /// as it was.
     #[test]
     fn projection_clamps_the_negative_eigenvalues_only() {
-        let eigenvalues = [-3.0, -1.0, 0.5, 1.0, 2.0, 3.0, 5.0, 6.0];
-        let q = nalgebra::SMatrix::<f64, 8, 8>::from_fn(|i, j| ((i * 3 + j * 5) as f64 * 0.7).sin()).qr().q();
-        let block = |l: &[f64; 8]| {
-            let m = q * nalgebra::SMatrix::<f64, 8, 8>::from_diagonal(&nalgebra::SVector::from(*l)) * q.transpose();
+        let span: [Dofs; 5] = std::array::from_fn(|a| {
+            std::array::from_fn(|i| {
+                if i < 8 {
+                    (1.3 * ((a + 1) * (i + 1)) as f64 + 0.4 * (i * i) as f64).sin()
+                } else {
+                    0.0
+                }
+            })
+        });
+        let vectors = nalgebra::SMatrix::<f64, 8, 5>::from_fn(|i, a| span[a][i]);
+        let q = vectors.qr().q();
+        let block = |l: [f64; 5]| {
+            let m = q * nalgebra::SMatrix::<f64, 5, 5>::from_diagonal(&nalgebra::SVector::from(l)) * q.transpose();
             std::array::from_fn::<f64, 64, _>(|k| m[(k / 8, k % 8)])
         };
-        let mut k8 = block(&eigenvalues);
-        project_positive(&mut k8, 4);
-        let expected = block(&eigenvalues.map(|l: f64| l.max(0.0)));
+        let eigenvalues = [-3.0, -1.0, 0.5, 2.0, 6.0];
+        let mut k8 = block(eigenvalues);
+        project_positive::<4>(&mut k8, &span);
+        let expected = block(eigenvalues.map(|l: f64| l.max(0.0)));
         let error = k8.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         assert!(error < 1e-12 * 6.0, "projection off by {error:e}");
-        let positive = block(&eigenvalues.map(|l: f64| l.abs()));
+        let positive = block(eigenvalues.map(|l: f64| l.abs()));
         let mut unchanged = positive;
-        project_positive(&mut unchanged, 4);
+        project_positive::<4>(&mut unchanged, &span);
         assert_eq!(unchanged, positive);
     }
 }

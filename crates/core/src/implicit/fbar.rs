@@ -132,6 +132,29 @@ pub fn cell_curvature<const N: usize>(g_bar: &mut [f64], h_bar: &[f64], dj_bar: 
     }
 }
 
+/// A point's share of its cell's term Π̄ Q_c (`cell_curvature`, Π̄ = Σ_q V⁰_q
+/// Π_q:F_q, the `cell_power`), added to the upper triangle of `block`: with
+/// Ḡ_c = Σ_q w_q Hess ΔJ_q (`add_jacobian_hessian`, w_q = `weight` of each
+/// point), Π̄ Q_c = Σ_q [Π̄ w_q Hess ΔJ_q/(2ΔJ̄) − V⁰_q Π_q:F_q H̄H̄ᵀ/(2ΔJ̄²)],
+/// and the point q's term lies in the span of its ∂F/∂u and γ (h_q is a
+/// combination of its gradients, and H̄ of γ and h_q): where the projected
+/// tangent projects each point's block in that span, the cell's share
+/// goes with it (`assembly::project_positive`).
+#[inline(always)]
+pub fn add_cell_curvature_share<const N: usize>(
+    block: &mut [f64],
+    (h_p, weight): (&[f64], f64),
+    (h_bar, dj_bar): (&[f64], f64),
+    (cell_power, point_power): (f64, f64),
+) {
+    add_jacobian_hessian::<N>(block, h_p, 0.5 * cell_power * weight / dj_bar);
+    let c = -0.5 * point_power / (dj_bar * dj_bar);
+    add_pair_blocks::<N>(block, |k, l| {
+        let (i, j) = (2 * k, 2 * l);
+        products([by_row(c * h_bar[i], c * h_bar[i + 1])], [by_column(h_bar[j], h_bar[j + 1])])
+    });
+}
+
 /// One point's F-bar stiffness V⁰ (Bᵀ𝔸B + Π : ∂²F/∂u²), B = ∂F/∂u = f γᵀ + β G
 /// (f = F_{n+1} as a vector over (a, D), G the standard ∂F/∂u of g), less
 /// its part V⁰ Π:F Q_c (`cell_curvature`), which the cell adds once for the

@@ -23,7 +23,8 @@
 //! of its last value.
 
 use super::assembly::{
-    add_point_stiffness, add_scaled_upper, mirror_upper, point_internal_force, project_positive, Dofs, MAX_DOFS,
+    add_point_stiffness, add_scaled_upper, gradient_rows, mirror_upper, point_internal_force, project_positive, Dofs,
+    MAX_DOFS,
 };
 use super::fbar;
 use super::{since, Deformed, GrainSystem, Integrator};
@@ -707,19 +708,13 @@ impl GrainSystem {
         let (dofs, block_len) = (2 * N, 4 * N * N);
         let (mut cell, mut point, mut q_c) =
             ([0.0; MAX_DOFS * MAX_DOFS], [0.0; MAX_DOFS * MAX_DOFS], [0.0; MAX_DOFS * MAX_DOFS]);
+        let power = |p: usize| pts.vol0[p] * fbar::stress_power(&response.stress_and_tangent[p].pi, &deformed.f_new[p]);
         for (c, points) in self.cell_start.windows(2).enumerate() {
             let points = &self.points_by_cell[points[0] as usize..points[1] as usize];
             cell[..block_len].fill(0.0);
-            if let Some(cells) = &self.cells {
-                q_c[..block_len].fill(0.0);
-                for &p in points {
-                    let (p, h) = (p as usize, &jd.h[dofs * p as usize..]);
-                    fbar::add_jacobian_hessian::<N>(&mut q_c, h, cells.weight[p] * deformed.dj[p]);
-                }
-                fbar::cell_curvature::<N>(&mut q_c, &jd.h_bar[dofs * c..], deformed.dj_bar[c]);
-            }
             // Σ_p V⁰ Π:F, the weight of the cell's Q_c (`fbar::add_point_stiffness`)
-            let mut stress_power = 0.0;
+            let stress_power: f64 =
+                if self.cells.is_some() { points.iter().map(|&p| power(p as usize)).sum() } else { 0.0 };
             for &p in points {
                 let p = p as usize;
                 let g = self.point_gradients::<N>(p);
@@ -730,28 +725,53 @@ impl GrainSystem {
                 } else {
                     &mut cell
                 };
+                // F-bar's γ, the fifth vector of the block's span (zero in standard kinematics)
+                let mut gamma = [0.0; MAX_DOFS];
                 match &self.cells {
                     None => add_point_stiffness(&response.a, g, pts.vol0[p], target),
-                    Some(_) => {
-                        let (beta, gamma) = self.fbar_factors::<N>(p, deformed, jd);
+                    Some(cells) => {
+                        let beta;
+                        (beta, gamma) = self.fbar_factors::<N>(p, deformed, jd);
                         let h_p = &jd.h[dofs * p..];
-                        let f_new = &deformed.f_new[p];
-                        fbar::add_point_stiffness(target, response, f_new, beta, g, (&gamma, h_p), pts.vol0[p]);
-                        let power = pts.vol0[p] * fbar::stress_power(&response.pi, f_new);
-                        match tangent {
-                            Tangent::Projected => add_scaled_upper::<N>(target, &q_c, power),
-                            Tangent::Consistent => stress_power += power,
+                        fbar::add_point_stiffness(
+                            target,
+                            response,
+                            &deformed.f_new[p],
+                            beta,
+                            g,
+                            (&gamma, h_p),
+                            pts.vol0[p],
+                        );
+                        if tangent == Tangent::Projected {
+                            // The point's share of the cell's Q_c term, in its own span.
+                            let weight = cells.weight[p] * deformed.dj[p];
+                            let h_bar = &jd.h_bar[dofs * c..];
+                            fbar::add_cell_curvature_share::<N>(
+                                target,
+                                (h_p, weight),
+                                (h_bar, deformed.dj_bar[c]),
+                                (stress_power, power(p)),
+                            );
                         }
                     }
                 }
                 if tangent == Tangent::Projected {
                     mirror_upper::<N>(&mut point);
-                    project_positive(&mut point[..block_len], N);
+                    let [r0, r1, r2, r3] = gradient_rows(g);
+                    project_positive::<N>(&mut point[..block_len], &[r0, r1, r2, r3, gamma]);
                     cell[..block_len].iter_mut().zip(&point[..block_len]).for_each(|(c, p)| *c += p);
                 }
             }
-            if stress_power != 0.0 {
-                add_scaled_upper::<N>(&mut cell, &q_c, stress_power);
+            if let (Some(cells), Tangent::Consistent) = (&self.cells, tangent) {
+                if stress_power != 0.0 {
+                    q_c[..block_len].fill(0.0);
+                    for &p in points {
+                        let (p, h) = (p as usize, &jd.h[dofs * p as usize..]);
+                        fbar::add_jacobian_hessian::<N>(&mut q_c, h, cells.weight[p] * deformed.dj[p]);
+                    }
+                    fbar::cell_curvature::<N>(&mut q_c, &jd.h_bar[dofs * c..], deformed.dj_bar[c]);
+                    add_scaled_upper::<N>(&mut cell, &q_c, stress_power);
+                }
             }
             let slots = &self.slots[c * block_len..(c + 1) * block_len];
             let mut add = |slot: u32, v: f64| {
