@@ -229,18 +229,19 @@ fn point_contacts(
 ) -> Vec<(ContactNode, Vec2)> {
     let facing = |own: &ContactSide, partner: &ContactSide, sign: f64| -> Vec<Option<Facing>> {
         let index: FxHashMap<usize, usize> = own.points.iter().enumerate().map(|(k, p)| (p.point, k)).collect();
-        // The partner's points' reaches along the last normal, each computed when
-        // first needed: with the pair's normal (the default) every point faces
-        // along the same n, and a partner point's reach is computed once rather
-        // than once for each point whose line it covers (the arcs' atan2 and
-        // sin/cos fell from 6 to 4 % of a profile of `small.toml`).
-        let mut reaches = (Vec2::repeat(f64::NAN), vec![f64::NAN; partner.points.len()]);
+        // The partner's points' half extents across and reaches along the last
+        // normal, each computed when first needed: with the pair's normal (the
+        // default) every point faces along the same n, and a partner point's are
+        // computed once rather than once for each point it is tried against or
+        // whose line it covers (the arcs' atan2 and sin/cos fell from 6 to 4 %
+        // of a profile of `small.toml`).
+        let mut seen = Seen::new(Vec2::repeat(f64::NAN), partner.points.len());
         own.points
             .iter()
             .map(|p| {
                 let n = normal_at(p);
-                if reaches.0 != n {
-                    reaches = (n, vec![f64::NAN; partner.points.len()]);
+                if seen.n != n {
+                    seen = Seen::new(n, partner.points.len());
                 }
                 let next = p.arc.and_then(|arc| index.get(&arc.next)).map(|&k| &own.points[k]);
                 if let (Some(arc), Some(q)) = (&p.arc, next) {
@@ -249,7 +250,7 @@ fn point_contacts(
                         return None;
                     }
                 }
-                facing_gap(p, (&partner.points, &mut reaches.1), n, sign).filter(|f| f.gap_end <= p.half_extent(n))
+                facing_gap(p, (&partner.points, &mut seen), sign).filter(|f| f.gap_end <= p.half_extent(n))
             })
             .collect()
     };
@@ -314,23 +315,41 @@ struct Facing {
     q: usize,
 }
 
+/// The partner's points as seen along one normal n (`facing_gap`): each
+/// one's half extent across, h_q(t), and reach along −sign n, computed when
+/// first needed (NaN: not yet).
+struct Seen {
+    n: Vec2,
+    across: Vec<f64>,
+    reaches: Vec<f64>,
+}
+
+impl Seen {
+    fn new(n: Vec2, count: usize) -> Seen {
+        Seen { n, across: vec![f64::NAN; count], reaches: vec![f64::NAN; count] }
+    }
+}
+
 /// The gap along n of point p to the nearest of the partner's points whose
 /// extent across covers p's centre line, t = (−n_y, n_x) (`point_contacts`),
 /// at t_n and with the centres moved over the step; `sign` is +1 for a point
-/// of α, −1 for one of β; `reaches` caches the partner points' reaches along
-/// −sign n (NaN: not yet computed). None: no partner point faces p.
-fn facing_gap(p: &SidePoint, (partner, reaches): (&[SidePoint], &mut [f64]), n: Vec2, sign: f64) -> Option<Facing> {
+/// of α, −1 for one of β, and n is `seen`'s. None: no partner point faces p.
+fn facing_gap(p: &SidePoint, (partner, seen): (&[SidePoint], &mut Seen), sign: f64) -> Option<Facing> {
+    let n = seen.n;
     let t = Vec2::new(-n.y, n.x);
     let along = p.reach(sign * n);
     let mut nearest: Option<Facing> = None;
     for (k, q) in partner.iter().enumerate() {
-        if (p.x - q.x).dot(&t).abs() > q.half_extent(t) {
+        if seen.across[k].is_nan() {
+            seen.across[k] = q.half_extent(t);
+        }
+        if (p.x - q.x).dot(&t).abs() > seen.across[k] {
             continue;
         }
-        if reaches[k].is_nan() {
-            reaches[k] = q.reach(-sign * n);
+        if seen.reaches[k].is_nan() {
+            seen.reaches[k] = q.reach(-sign * n);
         }
-        let extents = along + reaches[k];
+        let extents = along + seen.reaches[k];
         let (now, end) = (sign * (p.x - q.x).dot(&n) - extents, sign * (p.end - q.end).dot(&n) - extents);
         nearest = Some(match nearest {
             Some(f) if f.gap <= now => Facing { gap_end: f.gap_end.min(end), ..f },
