@@ -84,7 +84,9 @@ impl Pattern {
     }
 
     /// Slots of the block of one point's stencil nodes (`u32::MAX` when a
-    /// node is inactive), in the block's order (module docs).
+    /// node is inactive), in the block's order (module docs). A node's two
+    /// columns list the same rows, each neighbour's two dofs in a row
+    /// (`new`), so one search finds the four entries of a node pair.
     pub fn point_slots(&self, nodes: &[u32]) -> Vec<u32> {
         let dofs = 2 * nodes.len();
         let mut slots = vec![u32::MAX; dofs * dofs];
@@ -93,11 +95,14 @@ impl Pattern {
                 if a == u32::MAX || b == u32::MAX {
                     continue;
                 }
-                for c in 0..2 {
-                    for d in 0..2 {
-                        slots[(2 * k + c) * dofs + 2 * l + d] = self.slot(2 * a + c as u32, 2 * b + d as u32);
-                    }
-                }
+                let column = (2 * b) as usize;
+                let first = self.slot(2 * a, 2 * b);
+                let next_column = self.col_ptr[column + 1] - self.col_ptr[column];
+                let (upper, lower) = ((2 * k) * dofs + 2 * l, (2 * k + 1) * dofs + 2 * l);
+                slots[upper] = first;
+                slots[lower] = first + 1;
+                slots[upper + 1] = first + next_column;
+                slots[lower + 1] = first + next_column + 1;
             }
         }
         slots
@@ -323,7 +328,41 @@ fn orthonormal<const N: usize>(vectors: &[Dofs]) -> Vec<Dofs> {
 
 #[cfg(test)]
 mod tests {
-    use super::{project_positive, Dofs};
+    use super::{project_positive, Dofs, Pattern};
+    use crate::grid::Window;
+
+    /// `Pattern::point_slots` finds each node pair's four entries with one
+    /// search: against a search for every entry, on a 5 × 5 window with two
+    /// nodes inactive, for 3 × 3 stencils (reach 2) with and without an
+    /// inactive node among them.
+    #[test]
+    fn point_slots_are_each_entrys_own() {
+        let window = Window { lower: [0, 0], shape: [5, 5] };
+        let mut active_of_local = vec![u32::MAX; 25];
+        let mut n_active = 0;
+        for (l, a) in active_of_local.iter_mut().enumerate() {
+            if l != 7 && l != 18 {
+                *a = n_active;
+                n_active += 1;
+            }
+        }
+        let pattern = Pattern::new(&window, &active_of_local, n_active as usize, 2);
+        for lowest in [[0, 0], [1, 1], [2, 2], [0, 2]] {
+            let nodes: Vec<u32> =
+                (0..9).map(|k| active_of_local[lowest[0] + k % 3 + 5 * (lowest[1] + k / 3)]).collect();
+            let slots = pattern.point_slots(&nodes);
+            for (i, &slot) in slots.iter().enumerate() {
+                let (row, col) = (i / 18, i % 18);
+                let (a, b) = (nodes[row / 2], nodes[col / 2]);
+                let expected = if a == u32::MAX || b == u32::MAX {
+                    u32::MAX
+                } else {
+                    pattern.slot(2 * a + (row % 2) as u32, 2 * b + (col % 2) as u32)
+                };
+                assert_eq!(slot, expected, "stencil from {lowest:?}, entry ({row}, {col})");
+            }
+        }
+    }
 
     /// A symmetric 8 × 8 block (4 nodes) whose range is the span of 5 given
     /// vectors, with eigenvalues −3, −1, 0.5, 2, 6 there: the projection keeps
