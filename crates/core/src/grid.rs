@@ -262,6 +262,12 @@ impl Window {
         self.len() == 0
     }
 
+    /// Whether any node of the stencil lies in the window.
+    pub fn meets(&self, st: &Stencil) -> bool {
+        let top = st.highest();
+        (0..2).all(|d| st.lowest[d] < self.lower[d] + self.shape[d] as i64 && top[d] >= self.lower[d])
+    }
+
     /// Local (row-major in x) index of a common-grid node, if inside.
     pub fn local(&self, node: NodeIndex) -> Option<usize> {
         let i = node[0] - self.lower[0];
@@ -284,6 +290,24 @@ mod tests {
 
     const SHAPES: [ShapeFunctions; 2] = [ShapeFunctions::Bilinear, ShapeFunctions::QuadraticBSpline];
     const POINTS: [[f64; 2]; 4] = [[0.0031, -0.0211], [-0.5, 0.25], [0.0, 0.0], [-0.013 + 0.85e-3, 0.002]];
+
+    /// `Window::meets` is whether any of a stencil's nodes is in the window
+    /// (`Window::local`), for both kinds of stencils at points around and
+    /// across a window's edges.
+    #[test]
+    fn a_window_meets_the_stencils_with_a_node_in_it() {
+        let window = Window { lower: [2, -1], shape: [3, 2] };
+        for shape in SHAPES {
+            let grid = Grid::new(Vec2::zeros(), 1.0).with_shape(shape);
+            for i in -8..16 {
+                for j in -8..10 {
+                    let st = grid.stencil(&Vec2::new(0.37 * i as f64, 0.41 * j as f64 - 1.0));
+                    let any = (0..st.len).any(|k| window.local(st.node(k)).is_some());
+                    assert_eq!(window.meets(&st), any, "{shape:?} stencil from {:?}", st.lowest);
+                }
+            }
+        }
+    }
 
     /// Both kinds of shape functions are a partition of unity and reproduce
     /// linear fields exactly (Σ N_i x_i = x, Σ ∇N_i ⊗ x_i = I), at cell

@@ -135,6 +135,7 @@ impl ContactSide {
         }
         let pts = &grain.points;
         let points = (0..pts.len())
+            .filter(|&p| partner.meets(system.point_shape(p)))
             .filter_map(|p| {
                 let (nodes, weights) = (system.point_nodes(p), system.point_weights(p));
                 let stencil: [u32; MAX_STENCIL] = std::array::from_fn(|k| match nodes.get(k) {
