@@ -261,8 +261,8 @@ pub fn gradient_rows<const N: usize>(g: &[Vec2; N]) -> [Dofs; 4] {
 /// two thirds of a quasi-static step that needs the projection).
 pub fn project_positive<const N: usize>(block: &mut [f64], span: &[Dofs]) {
     let dofs = 2 * N;
-    let q = orthonormal::<N>(span);
-    let r = q.len();
+    let (basis, r) = orthonormal::<N>(span);
+    let q = &basis[..r];
     // block Q, dofs × r, then S = Qᵀ block Q
     let mut bq = [[0.0; MAX_SPAN]; MAX_DOFS];
     for i in 0..dofs {
@@ -300,19 +300,19 @@ pub fn project_positive<const N: usize>(block: &mut [f64], span: &[Dofs]) {
     }
 }
 
-/// An orthonormal basis of the span of `vectors` over 2N unknowns (modified
-/// Gram–Schmidt, twice for orthogonality to round-off), without the
-/// vectors that lie in the span of the ones before them to 1e-10 of their
-/// length.
-fn orthonormal<const N: usize>(vectors: &[Dofs]) -> Vec<Dofs> {
+/// An orthonormal basis of the span of `vectors` (at most `MAX_SPAN`) over 2N
+/// unknowns, and how many vectors it has (modified Gram–Schmidt, twice for
+/// orthogonality to round-off), without the vectors that lie in the span of
+/// the ones before them to 1e-10 of their length.
+fn orthonormal<const N: usize>(vectors: &[Dofs]) -> ([Dofs; MAX_SPAN], usize) {
     let dofs = 2 * N;
     let dot = |a: &Dofs, b: &Dofs| (0..dofs).map(|i| a[i] * b[i]).sum::<f64>();
-    let mut basis: Vec<Dofs> = Vec::with_capacity(MAX_SPAN);
+    let (mut basis, mut count) = ([[0.0; MAX_DOFS]; MAX_SPAN], 0);
     for v in vectors {
         let length = dot(v, v).sqrt();
         let mut w = *v;
         for _ in 0..2 {
-            for b in &basis {
+            for b in &basis[..count] {
                 let c = dot(&w, b);
                 (0..dofs).for_each(|i| w[i] -= c * b[i]);
             }
@@ -320,10 +320,11 @@ fn orthonormal<const N: usize>(vectors: &[Dofs]) -> Vec<Dofs> {
         let norm = dot(&w, &w).sqrt();
         if norm > 1e-10 * length {
             (0..dofs).for_each(|i| w[i] /= norm);
-            basis.push(w);
+            basis[count] = w;
+            count += 1;
         }
     }
-    basis
+    (basis, count)
 }
 
 #[cfg(test)]
