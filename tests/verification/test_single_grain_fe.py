@@ -94,9 +94,10 @@ case fails at D/10: λ = 0 reads 0.702, 0.849, 0.724, 0.789, λ = 3 MPa 0.663, 0
 λ = 100 MPa 0.673, 0.797, 0.728, 0.766, SVK 0.697, 0.838, 0.804 (a throwaway run of this test)."""
 
 CONVERGED = ("neo_hookean_lambda0", "neo_hookean_lambda3", "linear_elastic")
-"""The cases run at h = D/20 as well (13–15 s each; λ = 100 MPa and SVK take 35 s): no locking,
-and the largest errors; and the linear elastic one, whose constant tangent makes its D/20 run at
-λ = 100 MPa cost what λ = 3 MPa's does."""
+"""The cases run at h = D/20 as well (λ = 0, λ = 3 MPa and linear elastic: 15, 20 and 8 s,
+`pytest --durations` at commit 94ffeaf; λ = 100 MPa and SVK took 35 s when last measured, before
+the grains' outline): no locking, and the largest errors; and the linear elastic one, whose
+constant tangent keeps its D/20 run at λ = 100 MPa cheap."""
 
 
 @lru_cache
