@@ -39,21 +39,36 @@ MAX_INCREMENT = 0.01
 increment's solution in 3–5 iterations."""
 
 
-def quarter_disk(radius: float, n: int) -> MeshQuad:
+def quarter_disk(radius: float, n: int, grading: float = 1.0) -> MeshQuad:
     """n × n quadrilaterals of the unit square mapped onto the quarter disk
     x, y ≥ 0, x² + y² ≤ R² by the elliptical map (s, t) ↦ (s√(1 − t²/2), t√(1 − s²/2)),
     which takes the square's edges s = 1 and t = 1 onto the arc, then split
-    into triangles along the diagonal that keeps the arc's corner cell sound."""
-    s = np.linspace(0.0, 1.0, n + 1)
-    quads = MeshQuad.init_tensor(s, s)
+    into triangles along the diagonal that keeps the arc's corner cell sound.
+    With ``grading`` p > 1 the square's ticks are s_i = (i/n)^p and t_j = 1 − (1 − j/n)^p,
+    which crowd the cells towards the pole (0, R), where a plate touches the disk (or
+    sphere) first; the split is the uniform mesh's (which diagonal leaves a sliver at the
+    corner is a matter of the connectivity, which the ticks do not change)."""
+    ticks = np.linspace(0.0, 1.0, n + 1)
+    quads = MeshQuad.init_tensor(ticks, ticks)
+    split = quads.t if _sound(_mapped(quads, radius), quads.t) else quads.t[[1, 2, 3, 0]]
+    if grading != 1.0:
+        quads = MeshQuad.init_tensor(ticks**grading, 1 - (1 - ticks) ** grading)
+    return MeshQuad(_mapped(quads, radius), split).to_meshtri()
+
+
+def _mapped(quads: MeshQuad, radius: float) -> np.ndarray:
+    """The nodes of a mesh of the unit square under `quarter_disk`'s map."""
     x, y = quads.p
-    mapped = np.vstack([x * np.sqrt(1 - y**2 / 2), y * np.sqrt(1 - x**2 / 2)]) * radius
-    tris = MeshQuad(mapped, quads.t).to_meshtri()
+    return np.vstack([x * np.sqrt(1 - y**2 / 2), y * np.sqrt(1 - x**2 / 2)]) * radius
+
+
+def _sound(points: np.ndarray, quads: np.ndarray) -> bool:
+    """Whether the quadrilaterals split along their first diagonal leave no triangle below
+    10⁻³ of the mean area (the sliver at the arc's corner)."""
+    tris = MeshQuad(points, quads).to_meshtri()
     a, b, c = (tris.p[:, tris.t[k]] for k in range(3))
     area = 0.5 * np.abs((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0])
-    if area.min() < 1e-3 * area.mean():
-        tris = MeshQuad(mapped, quads.t[[1, 2, 3, 0]]).to_meshtri()
-    return tris
+    return area.min() >= 1e-3 * area.mean()
 
 
 def _neo_hookean_energy(F, lam: float, mu: float):
@@ -185,6 +200,18 @@ def compress(d_values, diameter: float, lam: float, mu: float, n: int = 24,
     def contact_stiffness(du, dv, w):
         return k * (w.x[1] + w["u"][1] > plate[0]) * du[1] * dv[1]
 
+    for d, u in load_path(d_values, diameter, plate, (basis, rim), (internal, stiffness, contact, contact_stiffness)):
+        yield d, 2 * asm(contact, rim, u=rim.interpolate(u)).sum(), (basis, u)
+
+
+def load_path(d_values, diameter: float, plate: list, bases, forms):
+    """Yield (d, u) at each centre displacement in the increasing sequence ``d_values`` (m),
+    u the nodal displacements of the quarter on ``bases``' first, (basis, rim), symmetric
+    about both axes (u_x = 0 on x = 0, u_y = 0 on y = 0); ``forms`` are (internal,
+    stiffness, contact, contact stiffness), the contact's on the rim, with the plate at
+    ``plate[0]``, which this moves to R − d in increments of at most `MAX_INCREMENT` D."""
+    (basis, rim), (internal, stiffness, contact, contact_stiffness) = bases, forms
+    radius = diameter / 2
     symmetric = np.concatenate([basis.get_dofs(lambda x: x[0] < 1e-12 * radius).all("u^1"),
                                 basis.get_dofs(lambda x: x[1] < 1e-12 * radius).all("u^2")])  # fmt: skip
     free = np.setdiff1d(np.arange(basis.N), symmetric)
@@ -197,7 +224,7 @@ def compress(d_values, diameter: float, lam: float, mu: float, n: int = 24,
             plate[0] = radius - sub
             u = _newton(residual, tangent, basis, u, free)
         reached = d
-        yield d, 2 * asm(contact, rim, u=rim.interpolate(u)).sum(), (basis, u)
+        yield d, u
 
 
 def _newton(residual, tangent, basis, u, free, tol=1e-10, max_iterations=60):
