@@ -176,11 +176,7 @@ def compress(d_values, diameter: float, lam: float, mu: float, n: int = 24,
     so the penetration is 10⁻⁴ R times the contact pressure over the P-wave modulus."""
     _, piola, tangent_of = _law(model)
     radius = diameter / 2
-    mesh = quarter_disk(radius, n)
-    element = ElementVector(ElementTriP2())
-    basis = Basis(mesh, element, intorder=4)
-    arc = mesh.facets_satisfying(lambda x: (x[0] > 1e-9 * radius) & (x[1] > 1e-9 * radius), boundaries_only=True)
-    rim = FacetBasis(mesh, element, facets=arc, intorder=8)
+    basis, rim = quarter_bases(quarter_disk(radius, n), radius)
     k = penalty if penalty is not None else 1e4 * (lam + 2 * mu) / radius
     plate = [radius]
 
@@ -202,6 +198,14 @@ def compress(d_values, diameter: float, lam: float, mu: float, n: int = 24,
 
     for d, u in load_path(d_values, diameter, plate, (basis, rim), (internal, stiffness, contact, contact_stiffness)):
         yield d, 2 * asm(contact, rim, u=rim.interpolate(u)).sum(), (basis, u)
+
+
+def quarter_bases(mesh, radius: float):
+    """P2 displacements on ``mesh`` (a `quarter_disk`) and on its arc, where the plate acts:
+    the bulk integrated to order 4, the arc to order 8."""
+    element = ElementVector(ElementTriP2())
+    arc = mesh.facets_satisfying(lambda x: (x[0] > 1e-9 * radius) & (x[1] > 1e-9 * radius), boundaries_only=True)
+    return Basis(mesh, element, intorder=4), FacetBasis(mesh, element, facets=arc, intorder=8)
 
 
 def load_path(d_values, diameter: float, plate: list, bases, forms):

@@ -25,10 +25,10 @@ Mechanics*, 1985, §4.2); issue 15 writes it δ = (9F²/(16 E*² R))^{1/3}.
 from __future__ import annotations
 
 import numpy as np
-from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, FacetBasis, LinearForm, asm
+from skfem import BilinearForm, LinearForm, asm
 from skfem.helpers import ddot, det, grad, identity, inv, mul, transpose
 
-from .fe_disk import load_path, quarter_disk
+from .fe_disk import load_path, quarter_bases, quarter_disk
 
 
 def hertz_force(d, diameter: float, lam: float, mu: float):
@@ -50,11 +50,7 @@ def compress(d_values, diameter: float, lam: float, mu: float, n: int = 32, grad
     F in N. The plate z = R − d acts by k⟨z + u_z − (R − d)⟩₊ per unit area of the
     surface, k = 10⁴ (λ + 2μ)/R by default."""
     radius = diameter / 2
-    mesh = quarter_disk(radius, n, grading)
-    element = ElementVector(ElementTriP2())
-    basis = Basis(mesh, element, intorder=4)
-    arc = mesh.facets_satisfying(lambda x: (x[0] > 1e-9 * radius) & (x[1] > 1e-9 * radius), boundaries_only=True)
-    rim = FacetBasis(mesh, element, facets=arc, intorder=8)
+    basis, rim = quarter_bases(quarter_disk(radius, n, grading), radius)
     k = penalty if penalty is not None else 1e4 * (lam + 2 * mu) / radius
     plate = [radius]
 
