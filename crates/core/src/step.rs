@@ -404,7 +404,7 @@ impl Model {
         INTERRUPT.store(false, Ordering::Relaxed);
         let comm = &mut Timed::new(comm);
         let dt = params.dt;
-        let mut systems = self.prepare(cache, params);
+        let mut systems = self.prepare(cache, params, comm)?;
         let start = Instant::now();
         let mut plan = self.plan(&systems, comm)?;
         let mut mine = self.detect(&systems, &plan, params, comm)?;
@@ -544,22 +544,32 @@ impl Model {
 
     /// P2G for every grain of this rank, reusing last step's symbolic
     /// factorisations; `None` for the grains of other ranks.
-    fn prepare(&self, cache: &mut Vec<Option<GrainSystem>>, params: &StepParams) -> Vec<Option<GrainSystem>> {
+    fn prepare(
+        &self,
+        cache: &mut Vec<Option<GrainSystem>>,
+        params: &StepParams,
+        comm: &mut dyn Comm,
+    ) -> Result<Vec<Option<GrainSystem>>, SolverError> {
         cache.resize_with(self.grains.len(), || None);
         let previous: Vec<Option<GrainSystem>> = cache.iter_mut().map(Option::take).collect();
-        self.grains
+        let systems: Result<Vec<Option<GrainSystem>>, SolverError> = self
+            .grains
             .par_iter()
             .zip(previous.into_par_iter())
             .enumerate()
             .map(|(g, (grain, prev))| {
-                self.owns(g).then(|| {
-                    GrainSystem::new(g, grain, &self.grid, prev)
-                        .with_kinematics(params.kinematics, grain)
-                        .with_integrator(params.integrator)
-                        .with_transfer(params.transfer, grain, &self.grid)
-                })
+                self.owns(g)
+                    .then(|| {
+                        Ok(GrainSystem::new(g, grain, &self.grid, prev)?
+                            .with_kinematics(params.kinematics, grain)
+                            .with_integrator(params.integrator)
+                            .with_transfer(params.transfer, grain, &self.grid))
+                    })
+                    .transpose()
             })
-            .collect()
+            .collect();
+        let agreed = agree(comm, systems.as_ref().map(|_| 0.0).map_err(Clone::clone));
+        agreed.and(systems)
     }
 
     /// The paper's scheme: grains solve with the current contact forces, then

@@ -66,7 +66,7 @@ fn expanding_disk(material: Material, a: f64, a_spin: f64, kinematics: Kinematic
         *v = d * a + Vec2::new(-d.y, d.x) * (0.3 * a_spin);
     }
     let grid = Grid::new(Vec2::zeros(), h);
-    let mut system = GrainSystem::new(0, &grain, &grid, None).with_kinematics(kinematics, &grain);
+    let mut system = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
     system.predict(DT);
     (grain, system)
 }

@@ -209,7 +209,8 @@ fn a_pair_of_flat_faces_is_held_at_the_gap_between_them() {
         let lower = block([0, 0], 4, 2, h, 2, RHO, neo_hookean(3e6, 1.5e6));
         let mut upper = block([0, 2], 4, 2, h, 2, RHO, neo_hookean(3e6, 1.5e6));
         upper.points.x.iter_mut().for_each(|x| x.y += gap);
-        let (sa, sb) = (GrainSystem::new(0, &lower, &grid, None), GrainSystem::new(1, &upper, &grid, None));
+        let (sa, sb) =
+            (GrainSystem::new(0, &lower, &grid, None).unwrap(), GrainSystem::new(1, &upper, &grid, None).unwrap());
         let side_a = ContactSide::new(&lower, &sa, &sb.window, DT);
         let side_b = ContactSide::new(&upper, &sb, &sa.window, DT);
         (pair_contacts(&side_a, &side_b, (Detection::Point, ContactNormal::Pair), 0.0), sa, sb)

@@ -73,7 +73,7 @@ fn transfers_conserve_momenta(grid: Grid) {
         grain.points.v.iter_mut().for_each(|u| *u = v);
         grain.spin(omega, &grid, transfer);
         let c = grain.center();
-        let s = GrainSystem::new(0, &grain, &grid, None).with_transfer(transfer, &grain, &grid);
+        let s = GrainSystem::new(0, &grain, &grid, None).unwrap().with_transfer(transfer, &grain, &grid);
         // The rim's points that reach nodes beyond the surface with a sliver of
         // their weight have their B-spline shape functions restricted: the
         // assertions below hold for them too.

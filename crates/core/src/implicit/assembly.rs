@@ -3,13 +3,18 @@
 //!
 //! Two nodes couple when one point's stencil holds both, so each node's column
 //! holds its active neighbours in the (2r + 1)² block around it, r the reach
-//! of a stencil (1 bilinear, 2 quadratic B-spline). The pattern stores both
-//! triangles (Cholesky reads the lower one; the LU fallback needs both).
+//! of a stencil (1 bilinear, 2 quadratic B-spline). K's values are assembled
+//! straight into the one triangle of it that the Cholesky factorisation
+//! reads, in the order of its fill-reducing permutation
+//! (`linear_solve::Ordering`), so that no factorisation permutes K first;
+//! the pattern also lists both triangles in the grain's own dof order, for
+//! the LU fallback (`Pattern::full`).
 //!
 //! A point's unknowns are (k, c) = 2k + c for its k-th stencil node and
 //! component c; a block over them, for a stencil of n nodes, is a row-major
 //! slice of (2n)² entries, [(2k + c) 2n + 2l + d].
 
+use super::linear_solve::Ordering;
 use crate::grid::{Mat2, Vec2, Window, MAX_STENCIL};
 use crate::material::Tensor2;
 /// The most unknowns of one point.
@@ -17,17 +22,23 @@ pub const MAX_DOFS: usize = 2 * MAX_STENCIL;
 /// One value per unknown of a point (the first 2n are used).
 pub type Dofs = [f64; MAX_DOFS];
 
-#[derive(Clone)]
 pub struct Pattern {
-    /// CSC column pointers and row indices over dofs 2a + c (node a, component c).
+    /// CSC column pointers and row indices of both triangles over dofs 2a + c
+    /// (node a, component c).
     pub col_ptr: Vec<u32>,
     pub row_idx: Vec<u32>,
-    /// Position of each diagonal entry.
+    /// The ordering and symbolic factor that K's stored values follow.
+    pub ordering: Ordering,
+    /// Where each entry of `row_idx` is stored: the stored triangle holds
+    /// each entry of the lower one, and an entry of the upper one is its
+    /// transposed entry's value.
+    position: Vec<u32>,
+    /// Stored position of each diagonal entry.
     diag: Vec<u32>,
 }
 
 impl Pattern {
-    pub fn new(window: &Window, active_of_local: &[u32], n_active: usize, reach: i64) -> Pattern {
+    pub fn new(window: &Window, active_of_local: &[u32], n_active: usize, reach: i64) -> Result<Pattern, String> {
         let mut col_ptr = vec![0u32];
         let mut row_idx = Vec::new();
         let mut diag = vec![0u32; 2 * n_active];
@@ -65,44 +76,67 @@ impl Pattern {
                 }
             }
         }
-        Pattern { col_ptr, row_idx, diag }
+        let (ordering, lower_position) = Ordering::analyse(&col_ptr, &row_idx)?;
+        let transposed = transposed_entries(&col_ptr, &row_idx);
+        let position: Vec<u32> = (0..row_idx.len())
+            .map(|k| match lower_position[k] {
+                u32::MAX => lower_position[transposed[k] as usize],
+                stored => stored,
+            })
+            .collect();
+        for d in &mut diag {
+            *d = position[*d as usize];
+        }
+        Ok(Pattern { col_ptr, row_idx, ordering, position, diag })
     }
 
     pub fn n_dofs(&self) -> usize {
         self.col_ptr.len() - 1
     }
 
+    /// Stored values of K (`Ordering`).
     pub fn nnz(&self) -> usize {
-        self.row_idx.len()
+        self.ordering.nnz()
     }
 
-    /// Position of entry (row, col); both dofs must couple.
-    fn slot(&self, row: u32, col: u32) -> u32 {
+    /// Index in `row_idx` of entry (row, col); both dofs must couple.
+    fn entry(&self, row: u32, col: u32) -> u32 {
         let (s, e) = (self.col_ptr[col as usize] as usize, self.col_ptr[col as usize + 1] as usize);
         let k = self.row_idx[s..e].binary_search(&row).expect("dofs of one cell couple");
         (s + k) as u32
     }
 
-    /// Slots of the block of one point's stencil nodes (`u32::MAX` when a
-    /// node is inactive), in the block's order (module docs). A node's two
-    /// columns list the same rows, each neighbour's two dofs in a row
-    /// (`new`), so one search finds the four entries of a node pair.
+    /// K's stored values as values of both triangles of `col_ptr` and `row_idx`.
+    pub fn full(&self, values: &[f64]) -> Vec<f64> {
+        self.position.iter().map(|&k| values[k as usize]).collect()
+    }
+
+    /// Slots of the block of one point's stencil nodes in the block's order
+    /// (module docs): the stored position of each entry of the lower
+    /// triangle, `u32::MAX` for the upper one (its value is the lower
+    /// entry's) and where a node is inactive. A node's two columns list the
+    /// same rows, each neighbour's two dofs in a row (`new`), so one search
+    /// finds the four entries of a node pair.
     pub fn point_slots(&self, nodes: &[u32]) -> Vec<u32> {
         let dofs = 2 * nodes.len();
         let mut slots = vec![u32::MAX; dofs * dofs];
         for (k, &a) in nodes.iter().enumerate() {
             for (l, &b) in nodes.iter().enumerate() {
-                if a == u32::MAX || b == u32::MAX {
+                if a == u32::MAX || b == u32::MAX || a < b {
                     continue;
                 }
                 let column = (2 * b) as usize;
-                let first = self.slot(2 * a, 2 * b);
+                let first = self.entry(2 * a, 2 * b);
                 let next_column = self.col_ptr[column + 1] - self.col_ptr[column];
                 let (upper, lower) = ((2 * k) * dofs + 2 * l, (2 * k + 1) * dofs + 2 * l);
-                slots[upper] = first;
-                slots[lower] = first + 1;
-                slots[upper + 1] = first + next_column;
-                slots[lower + 1] = first + next_column + 1;
+                let stored = |k: u32| self.position[k as usize];
+                slots[upper] = stored(first);
+                slots[lower] = stored(first + 1);
+                // Of a node's own block, (0, 1) is in the upper triangle.
+                if a != b {
+                    slots[upper + 1] = stored(first + next_column);
+                }
+                slots[lower + 1] = stored(first + next_column + 1);
             }
         }
         slots
@@ -115,6 +149,21 @@ impl Pattern {
             values[self.diag[2 * a + 1] as usize] += m / (dt * dt);
         }
     }
+}
+
+/// For each entry of a symmetric pattern, the index of its transposed entry:
+/// columns read in order meet the rows of each column in order.
+fn transposed_entries(col_ptr: &[u32], row_idx: &[u32]) -> Vec<u32> {
+    let mut next: Vec<u32> = col_ptr[..col_ptr.len() - 1].to_vec();
+    let mut transposed = vec![0; row_idx.len()];
+    for col in 0..col_ptr.len() - 1 {
+        for k in col_ptr[col]..col_ptr[col + 1] {
+            let row = row_idx[k as usize] as usize;
+            transposed[k as usize] = next[row];
+            next[row] += 1;
+        }
+    }
+    transposed
 }
 
 /// In-plane g_i = F_nᵀ ∇N_i(x_p^n) for the N stencil nodes of a point.
@@ -335,7 +384,9 @@ mod tests {
     /// `Pattern::point_slots` finds each node pair's four entries with one
     /// search: against a search for every entry, on a 5 × 5 window with two
     /// nodes inactive, for 3 × 3 stencils (reach 2) with and without an
-    /// inactive node among them.
+    /// inactive node among them. Each entry of the lower triangle has a
+    /// stored slot of its own, which its transposed entry's value is
+    /// (`Pattern::full`); an entry of the upper triangle has none.
     #[test]
     fn point_slots_are_each_entrys_own() {
         let window = Window { lower: [0, 0], shape: [5, 5] };
@@ -347,7 +398,7 @@ mod tests {
                 n_active += 1;
             }
         }
-        let pattern = Pattern::new(&window, &active_of_local, n_active as usize, 2);
+        let pattern = Pattern::new(&window, &active_of_local, n_active as usize, 2).unwrap();
         for lowest in [[0, 0], [1, 1], [2, 2], [0, 2]] {
             let nodes: Vec<u32> =
                 (0..9).map(|k| active_of_local[lowest[0] + k % 3 + 5 * (lowest[1] + k / 3)]).collect();
@@ -355,14 +406,26 @@ mod tests {
             for (i, &slot) in slots.iter().enumerate() {
                 let (row, col) = (i / 18, i % 18);
                 let (a, b) = (nodes[row / 2], nodes[col / 2]);
-                let expected = if a == u32::MAX || b == u32::MAX {
+                let (row_dof, col_dof) = (2 * a + (row % 2) as u32, 2 * b + (col % 2) as u32);
+                let expected = if a == u32::MAX || b == u32::MAX || row_dof < col_dof {
                     u32::MAX
                 } else {
-                    pattern.slot(2 * a + (row % 2) as u32, 2 * b + (col % 2) as u32)
+                    pattern.position[pattern.entry(row_dof, col_dof) as usize]
                 };
                 assert_eq!(slot, expected, "stencil from {lowest:?}, entry ({row}, {col})");
+                if expected != u32::MAX {
+                    let transposed = pattern.position[pattern.entry(col_dof, row_dof) as usize];
+                    assert_eq!(transposed, expected, "the transposed entry of ({row_dof}, {col_dof})");
+                }
             }
         }
+        let lower = (0..pattern.n_dofs())
+            .map(|col| {
+                let range = pattern.col_ptr[col] as usize..pattern.col_ptr[col + 1] as usize;
+                pattern.row_idx[range].iter().filter(|&&r| r as usize >= col).count()
+            })
+            .sum::<usize>();
+        assert_eq!(pattern.nnz(), lower, "one stored value per entry of the lower triangle");
     }
 
     /// A symmetric 8 × 8 block (4 nodes) whose range is the span of 5 given

@@ -1,20 +1,21 @@
 //! Sparse direct solve of K Δu = R with faer: Cholesky (K is symmetric and,
 //! while M/Δt² dominates, positive definite), LU where a pivot is not positive.
-//! The symbolic analysis depends only on the pattern, so it is done once and
-//! kept while the grain's active nodes do not change; so are the factor's
-//! storage and the factorisation's workspace.
+//! The symbolic analysis depends only on the pattern, so it is done once with
+//! it (`Ordering`) and kept while the grain's active nodes do not change; so
+//! are the factor's storage and the factorisation's workspace.
 
 use super::assembly::Pattern;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
+use faer::sparse::linalg::cholesky::supernodal::{factorize_supernodal_numeric_llt, SupernodalLltRef};
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
-    SymmetricOrdering,
+    factorize_symbolic_cholesky, simplicial::factorize_simplicial_numeric_llt, CholeskySymbolicParams, LltRef,
+    SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
 };
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::utils::{permute_self_adjoint_scratch, permute_self_adjoint_to_unsorted};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
@@ -29,12 +30,24 @@ pub struct LinearSolver {
     generation: u64,
 }
 
-/// The symbolic Cholesky factor of the pattern, storage for L's values and
-/// the workspace of the numeric factorisation.
+/// Storage for L's values (on the pattern's `Ordering`) and the workspace
+/// of the numeric factorisation.
 struct Cholesky {
-    symbolic: SymbolicCholesky<u32>,
     values: Vec<f64>,
     workspace: MemBuffer,
+}
+
+/// A pattern's fill-reducing permutation P (AMD) and symbolic Cholesky factor,
+/// and the layout of K that faer's numeric factorisation reads: the triangle
+/// of P K Pᵀ it factorises (upper column by column, lower supernodally),
+/// exactly as `SymbolicCholesky::factorize_numeric_llt` would permute K's
+/// lower triangle before each factorisation. K is assembled in this layout,
+/// which leaves that permutation out (on the §6.1 grain with quadratic
+/// B-splines at h = 1 mm it was 3 % of a step).
+pub struct Ordering {
+    symbolic: SymbolicCholesky<u32>,
+    col_ptr: Vec<u32>,
+    row_idx: Vec<u32>,
 }
 
 enum Factor {
@@ -64,9 +77,14 @@ enum Factor {
 const SUPERNODAL_MIN_DOFS: usize = 1000;
 const SUPERNODAL_MIN_ENTRIES: usize = 30;
 
-impl Cholesky {
-    fn analyse(sym: SymbolicSparseColMatRef<'_, u32>) -> Result<Self, String> {
-        let (n, entries) = (sym.nrows(), sym.compute_nnz());
+impl Ordering {
+    /// The ordering of the symmetric pattern of both triangles `col_ptr`,
+    /// `row_idx`, and the stored position of each of its lower triangle's
+    /// entries (`u32::MAX` for the upper one's).
+    pub fn analyse(col_ptr: &[u32], row_idx: &[u32]) -> Result<(Ordering, Vec<u32>), String> {
+        let n = col_ptr.len() - 1;
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
+        let entries = sym.compute_nnz();
         let threshold = if n >= SUPERNODAL_MIN_DOFS || entries >= SUPERNODAL_MIN_ENTRIES * n {
             SupernodalThreshold::FORCE_SUPERNODAL
         } else {
@@ -75,13 +93,43 @@ impl Cholesky {
         let params = CholeskySymbolicParams { supernodal_flop_ratio_threshold: threshold, ..Default::default() };
         let symbolic = factorize_symbolic_cholesky(sym, Side::Lower, SymmetricOrdering::Amd, params)
             .map_err(|e| format!("{e:?}"))?;
-        let workspace = MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()))
-            .map_err(|e| format!("{e:?}"))?;
-        Ok(Cholesky { values: vec![0.0; symbolic.len_val()], symbolic, workspace })
+        let out_side = match symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(_) => Side::Upper,
+            SymbolicCholeskyRaw::Supernodal(_) => Side::Lower,
+        };
+        // Permuting the entries' own indices, as values, says where each goes.
+        let index: Vec<f64> = (0..entries).map(|k| k as f64).collect();
+        let (mut moved, mut new_col_ptr, mut new_row_idx) =
+            (vec![0.0; entries], vec![0u32; n + 1], vec![0u32; entries]);
+        let perm = symbolic.perm().expect("an AMD ordering");
+        let mut workspace = MemBuffer::try_new(permute_self_adjoint_scratch::<u32>(n)).map_err(|e| format!("{e:?}"))?;
+        let stored = permute_self_adjoint_to_unsorted(
+            &mut moved,
+            &mut new_col_ptr,
+            &mut new_row_idx,
+            SparseColMatRef::new(sym, &index),
+            perm,
+            Side::Lower,
+            out_side,
+            MemStack::new(&mut workspace),
+        )
+        .compute_nnz();
+        let mut position = vec![u32::MAX; entries];
+        for (p, &k) in moved[..stored].iter().enumerate() {
+            position[k as usize] = p as u32;
+        }
+        new_row_idx.truncate(stored);
+        Ok((Ordering { symbolic, col_ptr: new_col_ptr, row_idx: new_row_idx }, position))
     }
 
+    /// Stored values of K.
+    pub fn nnz(&self) -> usize {
+        self.row_idx.len()
+    }
+
+    /// Whether the Cholesky factor is supernodal (`SUPERNODAL_MIN_DOFS`, `SUPERNODAL_MIN_ENTRIES`).
     #[cfg(test)]
-    fn is_supernodal(&self) -> bool {
+    pub fn is_supernodal(&self) -> bool {
         matches!(self.symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_))
     }
 }
@@ -91,33 +139,45 @@ impl LinearSolver {
         Self::default()
     }
 
-    /// Factorises K (`values` on `pattern`) by Cholesky and keeps the
-    /// factorisation; false, keeping none, where a pivot is not positive
-    /// (K is not positive definite). Newton then projects K instead
+    /// Factorises K (`values` stored as `pattern` says) by Cholesky and
+    /// keeps the factorisation; false, keeping none, where a pivot is not
+    /// positive (K is not positive definite). Newton then projects K instead
     /// (`GrainSystem::descent_direction`): an LU of it would be thrown away.
     pub fn cholesky(&mut self, pattern: &Pattern, values: &[f64]) -> Result<bool, String> {
-        let n = pattern.n_dofs();
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
+        let Ordering { symbolic, col_ptr, row_idx } = &pattern.ordering;
         if self.llt.is_none() {
-            self.llt = Some(Cholesky::analyse(sym)?);
+            let scratch = symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default());
+            let workspace = MemBuffer::try_new(scratch).map_err(|e| format!("{e:?}"))?;
+            self.llt = Some(Cholesky { values: vec![0.0; symbolic.len_val()], workspace });
         }
         self.generation += 1;
-        let c = self.llt.as_mut().expect("analysed above");
-        let numeric = c.symbolic.factorize_numeric_llt(
-            &mut c.values,
-            SparseColMatRef::new(sym, values),
-            Side::Lower,
-            Default::default(),
-            Par::Seq,
-            MemStack::new(&mut c.workspace),
-            Default::default(),
-        );
+        let c = self.llt.as_mut().expect("allocated above");
+        let n = pattern.n_dofs();
+        let k =
+            SparseColMatRef::new(SymbolicSparseColMatRef::new_unsorted_checked(n, n, col_ptr, None, row_idx), values);
+        let stack = MemStack::new(&mut c.workspace);
+        let numeric = match symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => {
+                factorize_simplicial_numeric_llt(&mut c.values, k, Default::default(), s, stack).map(|_| ())
+            }
+            SymbolicCholeskyRaw::Supernodal(s) => factorize_supernodal_numeric_llt(
+                &mut c.values,
+                k,
+                Default::default(),
+                s,
+                Par::Seq,
+                stack,
+                Default::default(),
+            )
+            .map(|_| ()),
+        };
         // The only error of the numeric factorisation: a pivot that is not positive.
         self.last = numeric.is_ok().then_some(Factor::Llt);
         Ok(numeric.is_ok())
     }
 
-    /// Factorises K and keeps the factorisation: Cholesky, else LU.
+    /// Factorises K and keeps the factorisation: Cholesky, else LU (of both
+    /// triangles in the grain's own dof order).
     pub fn factorise(&mut self, pattern: &Pattern, values: &[f64]) -> Result<(), String> {
         if self.cholesky(pattern, values)? {
             return Ok(());
@@ -127,7 +187,8 @@ impl LinearSolver {
         if self.lu.is_none() {
             self.lu = Some(SymbolicLu::try_new(sym).map_err(|e| format!("{e:?}"))?);
         }
-        let k = SparseColMatRef::new(sym, values);
+        let full = pattern.full(values);
+        let k = SparseColMatRef::new(sym, &full);
         let lu = Lu::try_new_with_symbolic(self.lu.clone().unwrap(), k).map_err(|e| format!("{e:?}"))?;
         self.last = Some(Factor::Lu(lu));
         Ok(())
@@ -150,23 +211,17 @@ impl LinearSolver {
         self.generation
     }
 
-    /// Whether the Cholesky factor is supernodal (`SUPERNODAL_MIN_DOFS`, `SUPERNODAL_MIN_ENTRIES`).
-    #[cfg(test)]
-    pub fn is_supernodal(&self) -> bool {
-        self.llt.as_ref().is_some_and(Cholesky::is_supernodal)
-    }
-
     /// Solves K X = rhs in place with the last factorisation (None before the
     /// first), for the columns of `rhs` (column-major, `n` rows each): one
     /// pass through the factor serves them all.
-    pub fn solve_last(&self, rhs: &mut [f64], n: usize) -> Option<()> {
+    pub fn solve_last(&self, pattern: &Pattern, rhs: &mut [f64], n: usize) -> Option<()> {
         let x = MatMut::from_column_major_slice_mut(rhs, n, rhs.len() / n);
         match self.last.as_ref()? {
             Factor::Llt => {
-                let c = self.llt.as_ref()?;
-                let scratch = c.symbolic.solve_in_place_scratch::<f64>(x.ncols(), Par::Seq);
+                let (c, symbolic) = (self.llt.as_ref()?, &pattern.ordering.symbolic);
+                let scratch = symbolic.solve_in_place_scratch::<f64>(x.ncols(), Par::Seq);
                 let mut workspace = MemBuffer::new(scratch);
-                LltRef::new(&c.symbolic, &c.values).solve_in_place_with_conj(
+                LltRef::new(symbolic, &c.values).solve_in_place_with_conj(
                     Conj::No,
                     x,
                     Par::Seq,
@@ -182,10 +237,10 @@ impl LinearSolver {
     /// for the columns of `rhs` (column-major, `n` rows each): half of
     /// `solve_last`, for the products dᵢᵀ K⁻¹ dⱼ = yᵢ · yⱼ. None when the last
     /// factorisation is an LU.
-    pub fn forward_last(&self, rhs: &mut [f64], n: usize) -> Option<()> {
+    pub fn forward_last(&self, pattern: &Pattern, rhs: &mut [f64], n: usize) -> Option<()> {
         let (Factor::Llt, Some(c)) = (self.last.as_ref()?, self.llt.as_ref()) else { return None };
-        let k = rhs.len() / n;
-        if let Some(perm) = c.symbolic.perm() {
+        let (k, symbolic) = (rhs.len() / n, &pattern.ordering.symbolic);
+        if let Some(perm) = symbolic.perm() {
             let fwd = perm.arrays().0;
             let mut permuted = vec![0.0; rhs.len()];
             for (column, out) in rhs.chunks_exact(n).zip(permuted.chunks_exact_mut(n)) {
@@ -196,12 +251,12 @@ impl LinearSolver {
             rhs.copy_from_slice(&permuted);
         }
         let x = MatMut::from_column_major_slice_mut(rhs, n, k);
-        match c.symbolic.raw() {
+        match symbolic.raw() {
             SymbolicCholeskyRaw::Simplicial(s) => {
                 solve_lower_triangular_in_place(SparseColMatRef::new(s.factor(), &c.values), Conj::No, x, Par::Seq)
             }
             SymbolicCholeskyRaw::Supernodal(s) => {
-                let mut workspace = MemBuffer::new(c.symbolic.solve_in_place_scratch::<f64>(k, Par::Seq));
+                let mut workspace = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(k, Par::Seq));
                 SupernodalLltRef::new(s, &c.values).l_solve_with_conj(
                     Conj::No,
                     x,

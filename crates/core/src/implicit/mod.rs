@@ -290,7 +290,14 @@ impl GrainSystem {
     /// P2G: window, active nodes, masses, momenta (eq. 5) and the sparsity
     /// pattern of the tangent. `previous` donates its symbolic factorisation
     /// when the active nodes are unchanged (the common case in slow motion).
-    pub fn new(grain_id: usize, grain: &Grain, grid: &Grid, previous: Option<GrainSystem>) -> GrainSystem {
+    /// Err where faer cannot analyse the pattern (its indices overflow, or
+    /// memory runs out).
+    pub fn new(
+        grain_id: usize,
+        grain: &Grain,
+        grid: &Grid,
+        previous: Option<GrainSystem>,
+    ) -> Result<GrainSystem, SolverError> {
         let start = Instant::now();
         let pts = &grain.points;
         let PointShapes { stencils, window, kept, restricted } = PointShapes::new(grid, &pts.x, &pts.mass);
@@ -328,34 +335,49 @@ impl GrainSystem {
             })
             .collect();
         // The same window and active nodes give the same pattern, and a cell
-        // of the same lowest node the same slots: kept from the last step.
+        // of the same lowest node the same slots: kept from the last step
+        // (moved whole where every cell is the last step's, in its order).
         let previous = previous.filter(|prev| prev.window == window && prev.nodes == nodes);
-        let pattern = match &previous {
-            Some(prev) => prev.pattern.clone(),
-            None => Pattern::new(&window, &active_of_local, nodes.len(), grid.shape.reach()),
-        };
-        let block_len = stencils.first().map_or(0, |st| 4 * st.len * st.len);
-        let (mut slots, mut cells) = (Vec::new(), FxHashMap::default());
+        let mut cells = FxHashMap::default();
+        let mut first_point = Vec::new();
         let cell_of_point = stencils
             .iter()
-            .zip(&stencil_nodes)
-            .map(|(st, nodes)| {
-                let count = cells.len();
+            .enumerate()
+            .map(|(p, st)| {
                 *cells.entry(st.lowest).or_insert_with(|| {
-                    match previous.as_ref().and_then(|prev| Some((prev, *prev.cell_of_lowest.get(&st.lowest)?))) {
-                        Some((prev, c)) => slots.extend_from_slice(&prev.slots[c * block_len..(c + 1) * block_len]),
-                        None => slots.extend(pattern.point_slots(&nodes[..st.len])),
-                    }
-                    count
+                    first_point.push(p);
+                    first_point.len() - 1
                 })
             })
             .collect::<Vec<usize>>();
+        let block_len = stencils.first().map_or(0, |st| 4 * st.len * st.len);
+        let (pattern, slots, solver) = match previous {
+            Some(prev) if prev.cell_of_lowest == cells => (prev.pattern, prev.slots, prev.solver.symbolic_only()),
+            Some(prev) => {
+                let mut slots = Vec::with_capacity(cells.len() * block_len);
+                for &p in &first_point {
+                    match prev.cell_of_lowest.get(&stencils[p].lowest) {
+                        Some(&c) => slots.extend_from_slice(&prev.slots[c * block_len..(c + 1) * block_len]),
+                        None => slots.extend(prev.pattern.point_slots(&stencil_nodes[p][..stencils[p].len])),
+                    }
+                }
+                (prev.pattern, slots, prev.solver.symbolic_only())
+            }
+            None => {
+                let pattern = Pattern::new(&window, &active_of_local, nodes.len(), grid.shape.reach())
+                    .map_err(|message| SolverError::Factorisation { grain: grain_id, message })?;
+                let slots = first_point
+                    .iter()
+                    .flat_map(|&p| pattern.point_slots(&stencil_nodes[p][..stencils[p].len]))
+                    .collect();
+                (pattern, slots, LinearSolver::new())
+            }
+        };
         let (points_by_cell, cell_start) = group_by_cell(&cell_of_point, cells.len());
         let gradients = pulled_gradients_of(&stencils, &pts.f);
         let gradient_norms = gradients.iter().map(|g| g.norm()).collect();
-        let solver = previous.map_or_else(LinearSolver::new, |prev| prev.solver.symbolic_only());
         let timings = Timings { transfers: since(start), ..Default::default() };
-        GrainSystem {
+        Ok(GrainSystem {
             grain_id,
             timings,
             kinematics: Kinematics::Standard,
@@ -387,7 +409,7 @@ impl GrainSystem {
             gradients,
             gradient_norms,
             solver,
-        }
+        })
     }
 
     /// Switches the point kinematics (standard by default).
@@ -589,7 +611,7 @@ impl GrainSystem {
     fn cholesky_compliance(&self, dirs: &[Direction], dt: f64) -> Option<Vec<f64>> {
         let (m, n) = (dirs.len(), 2 * self.nodes.len());
         let mut y = self.dense_directions(dirs);
-        self.solver.forward_last(&mut y, n)?;
+        self.solver.forward_last(&self.pattern, &mut y, n)?;
         let y = faer::MatRef::from_column_major_slice(&y, n, m);
         let mut gram = faer::Mat::<f64>::zeros(m, m);
         // On this thread: the grains' solves already run in parallel.
@@ -605,7 +627,7 @@ impl GrainSystem {
         for first in (0..m).step_by(COMPLIANCE_BLOCK) {
             let block = &dirs[first..m.min(first + COMPLIANCE_BLOCK)];
             let mut x = self.dense_directions(block);
-            self.solver.solve_last(&mut x, n);
+            self.solver.solve_last(&self.pattern, &mut x, n);
             for (j, xj) in x.chunks_exact(n).enumerate() {
                 for (i, di) in dirs.iter().enumerate() {
                     let dot: f64 = di.iter().map(|&(a, d)| d.x * xj[2 * a] + d.y * xj[2 * a + 1]).sum();

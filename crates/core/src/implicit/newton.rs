@@ -443,7 +443,7 @@ impl GrainSystem {
     fn solve_direction(&mut self, r: &[f64]) -> Result<Vec<f64>, SolverError> {
         let mut du = r.to_vec();
         let start = Instant::now();
-        self.solver.solve_last(&mut du, r.len());
+        self.solver.solve_last(&self.pattern, &mut du, r.len());
         self.timings.solve += since(start);
         if !du.iter().all(|x| x.is_finite()) {
             return Err(SolverError::NotFinite { grain: self.grain_id, quantity: "Newton increment" });
@@ -862,7 +862,7 @@ mod tests {
             let mut grain = Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
             grain.points.v.iter_mut().enumerate().for_each(|(p, v)| *v = Vec2::new(0.3, -0.1 * (p % 5) as f64));
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
-            let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(kinematics, &grain);
+            let mut sys = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
             let n = sys.nodes.len();
             for (a, u) in sys.u.iter_mut().enumerate() {
                 let x = grid.node_position(sys.nodes[a]) - c;
@@ -914,7 +914,7 @@ mod tests {
             let mut grain = Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
             grain.points.f.iter_mut().for_each(|f| *f = Tensor2::new(0.97, 0.0, 0.0, 0.0, 0.96, 0.0, 0.0, 0.0, 1.0));
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
-            let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(kinematics, &grain);
+            let mut sys = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
             let (theta, eps) = (0.02, 1e-3);
             for (a, u) in sys.u.iter_mut().enumerate() {
                 let x = grid.node_position(sys.nodes[a]) - c;
@@ -956,7 +956,7 @@ mod tests {
         for (h, shape, supernodal) in [(2e-3, bilinear, false), (0.5e-3, bilinear, true), (2e-3, spline, true)] {
             let grain = Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
-            let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(Kinematics::FBar, &grain);
+            let mut sys = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(Kinematics::FBar, &grain);
             let n = sys.nodes.len();
             for (a, u) in sys.u.iter_mut().enumerate() {
                 let x = grid.node_position(sys.nodes[a]) - c;
@@ -969,14 +969,14 @@ mod tests {
             let (_, internal) = sys.residual(&grain, dt, (&zero, &zero), &at.deformed, &mut r).unwrap();
             let values = sys.stiffness(&grain, dt, (&at.deformed, &internal.response), Tangent::Consistent);
             assert_eq!(sys.solver.cholesky(&sys.pattern, &values), Ok(true));
-            assert_eq!(sys.solver.is_supernodal(), supernodal, "{} dofs", 2 * n);
+            assert_eq!(sys.pattern.ordering.is_supernodal(), supernodal, "{} dofs", 2 * n);
             let mut x = r.clone();
-            sys.solver.solve_last(&mut x, 2 * n).unwrap();
+            sys.solver.solve_last(&sys.pattern, &mut x, 2 * n).unwrap();
             let mut kx = vec![0.0; 2 * n];
+            let full = sys.pattern.full(&values);
             for j in 0..2 * n {
                 for k in sys.pattern.col_ptr[j] as usize..sys.pattern.col_ptr[j + 1] as usize {
-                    // The pattern holds both triangles.
-                    kx[sys.pattern.row_idx[k] as usize] += values[k] * x[j];
+                    kx[sys.pattern.row_idx[k] as usize] += full[k] * x[j];
                 }
             }
             let err = kx.iter().zip(&r).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt() / norm(&r);
@@ -1020,7 +1020,7 @@ mod tests {
         {
             let grain = Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
-            let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(kinematics, &grain);
+            let mut sys = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
             let n = sys.nodes.len();
             for (a, u) in sys.u.iter_mut().enumerate() {
                 let x = grid.node_position(sys.nodes[a]) - c;
@@ -1034,6 +1034,7 @@ mod tests {
             let k = sys.stiffness(&grain, dt, response, Tangent::Consistent);
             let kp = sys.stiffness(&grain, dt, response, Tangent::Projected);
             let form = |values: &[f64], x: &[f64]| {
+                let values = sys.pattern.full(values);
                 let mut s = 0.0;
                 for col in 0..2 * n {
                     for e in sys.pattern.col_ptr[col] as usize..sys.pattern.col_ptr[col + 1] as usize {
@@ -1082,7 +1083,7 @@ mod tests {
                 Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m)
             };
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
-            let mut sys = GrainSystem::new(0, &grain, &grid, None).with_kinematics(kinematics, &grain);
+            let mut sys = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
             let n = sys.nodes.len();
             for (a, u) in sys.u.iter_mut().enumerate() {
                 let x = grid.node_position(sys.nodes[a]) - c;
@@ -1102,6 +1103,7 @@ mod tests {
             let mut r = vec![0.0; 2 * n];
             let (_, internal) = sys.residual(&grain, 1e-6, (&zero, &zero), &at.deformed, &mut r).unwrap();
             let values = sys.stiffness(&grain, 1e-6, (&at.deformed, &internal.response), Tangent::Consistent);
+            let full = sys.pattern.full(&values);
             let eps = 1e-9;
             let mut worst: f64 = 0.0;
             for j in (0..2 * n).step_by(7) {
@@ -1115,7 +1117,7 @@ mod tests {
                 let mut col = vec![0.0; 2 * n];
                 let (s, e) = (sys.pattern.col_ptr[j] as usize, sys.pattern.col_ptr[j + 1] as usize);
                 for k in s..e {
-                    col[sys.pattern.row_idx[k] as usize] = values[k];
+                    col[sys.pattern.row_idx[k] as usize] = full[k];
                 }
                 let norm = col.iter().map(|x| x * x).sum::<f64>().sqrt();
                 let err = (0..2 * n).map(|i| (col[i] + (rp[i] - rm[i]) / (2.0 * eps)).powi(2)).sum::<f64>().sqrt();
