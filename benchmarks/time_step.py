@@ -3,7 +3,8 @@
 Runs the §6.1 single grain (examples/single_grain/demo.toml: h = D/20, λ = 100 MPa,
 2 mm of top-wall travel) and the 30-grain compaction (examples/compaction/small.toml,
 to Φ = 0.88) at a reference Δt and at larger ones, each with the adaptive step
-(``time.dt`` = ``time.dt_max`` = the Δt of the row; failed steps are retried at half).
+(``time.dt`` = ``time.dt_max`` = the Δt of the row, or with ``--dt-max`` a row's Δt grows
+from its own up to that after easy steps; failed steps are retried at half).
 ``--paper`` adds the paper's scheme (coupling "paper", node detection and normals, bilinear
 shape functions) at the reference Δt, fixed as in the paper (``time.dt_min`` = Δt: a step that
 fails ends the run). A run that stops early reports how far it got (``reached``: its last
@@ -17,8 +18,9 @@ The paper's scheme at 0.1 µs takes tens of minutes, so every finished run is ke
 and an interrupted benchmark started again with the same arguments on the same clean
 commit picks up where it stopped.
 
-The curve differences are taken on window means, since contact rows switch on one at a
-time and the force steps with them (issue 12): for the grain, the plate force
+The curve differences are taken on window means (weighted by the window's axis, so that
+steps of different sizes count by their length: `window_means`), since contact rows switch
+on one at a time and the force steps with them (issue 12): for the grain, the plate force
 F = (F_top − F_bottom)/2 averaged over windows of 0.25 mm of top-wall travel from 0.5 to
 2 mm, as a largest relative difference to the reference's windows; for the compaction,
 σ/M_p and the rattler-free Z averaged over windows of 0.01 in Φ from 0.80 to 0.87, as the
@@ -30,7 +32,7 @@ an override to every run (e.g. ``discretisation.shape_functions=quadratic_bsplin
 Asserts nothing.
 
     .venv/bin/python benchmarks/time_step.py [--grain-dts 1e-6 1e-5 1e-4 3e-4]
-        [--compaction-dts 1e-6 1e-5 5e-5 1e-4] [--paper] [--threads 2] [--cases grain compaction]
+        [--compaction-dts 1e-6 1e-5 5e-5 1e-4] [--dt-max 1e-4] [--paper] [--threads 2] [--cases grain compaction]
         [--set KEY=VALUE ...] [--results benchmark-results/time_step.json] [--cache benchmark-results/time_step]
 """
 
@@ -106,7 +108,23 @@ def run(path: Path, dt: float, overrides: list[str], threads: int) -> dict:
 
 
 def window_means(x: np.ndarray, y: np.ndarray, centres: np.ndarray, half: float) -> np.ndarray:
-    return np.array([y[np.abs(x - c) <= half].mean() if np.any(np.abs(x - c) <= half) else np.nan for c in centres])
+    """Means of y over the windows |x − c| ≤ half, weighted by x: ∫y dx over the part of the
+    window the run covers (trapezoids, y interpolated at its ends) over that part's length.
+    A plain mean of the samples would weight each stretch by its steps: a run whose Δt grows
+    across a window (from 1 to 100 µs on the grain, `time.dt_max=1e-4`) read −8.6 % against
+    the 0.1 µs run in the first window so, and −4.8 % weighted. NaN where no sample falls."""
+    order = np.argsort(x, kind="stable")
+    x, y = x[order], y[order]
+    means = []
+    for c in centres:
+        lo, hi = max(c - half, x[0]), min(c + half, x[-1])
+        if not np.any(np.abs(x - c) <= half) or hi <= lo:
+            means.append(np.nan)
+            continue
+        xs = np.concatenate([[lo], x[(x > lo) & (x < hi)], [hi]])
+        ys = np.interp(xs, x, y)
+        means.append(float(np.sum((ys[1:] + ys[:-1]) * np.diff(xs)) / (2 * (hi - lo))))
+    return np.array(means)
 
 
 GRAIN_WINDOWS = np.arange(0.5e-3, 2.01e-3, 0.25e-3)
@@ -156,6 +174,8 @@ def main() -> None:
     ap.add_argument("--cases", nargs="+", choices=["grain", "compaction"], default=["grain", "compaction"])
     ap.add_argument("--results", type=Path, default=ROOT / "benchmark-results" / "time_step.json")
     ap.add_argument("--cache", type=Path, default=ROOT / "benchmark-results" / "time_step")
+    ap.add_argument("--dt-max", type=float, default=None,
+                    help="let every row but the reference grow its Δt up to this (time.dt_max; default: its own Δt)")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                     help="a scenario override for every run (repeatable), e.g. discretisation.shape_functions=...")
     args = ap.parse_args()
@@ -167,8 +187,9 @@ def main() -> None:
             continue
         plan = [("default", dt) for dt in dts] + ([("paper", dts[0])] if args.paper else [])
         runs = []
-        for scheme, dt in plan:
-            runs.append(cached_run(args.cache, name, scheme, path, dt, args.threads, args.sets))
+        for k, (scheme, dt) in enumerate(plan):
+            grow = [f"time.dt_max={args.dt_max!r}"] if args.dt_max and k > 0 and scheme == "default" else []
+            runs.append(cached_run(args.cache, name, scheme, path, dt, args.threads, [*args.sets, *grow]))
             r = runs[-1]
             print(f"{name} {scheme} Δt = {dt:g} s: {r['wall_s']:.1f} s, {r['steps']} steps, {r['retries']} retries"
                   + (f", failed: {r['failed']}" if r["failed"] else ""), flush=True)  # fmt: skip
