@@ -2,25 +2,33 @@
 //! one kind of shape functions for every grain, so each grain's own grid is a
 //! window onto it and moving data to the common grid is an index offset.
 
-use nalgebra::Vector2;
+//!
+//! Grid, stencils and windows are generic over the dimension D (2, plane
+//! strain, which the rest of the core uses; 3 for issue 15's spheres): nodes
+//! are D integer coordinates, shape functions are tensor products of D
+//! one-dimensional ones, and a stencil holds up to S of them (S a parameter,
+//! since stable Rust cannot size an array 3^D: 9 in 2D, 27 in 3D).
 
-pub type Vec2 = Vector2<f64>;
+/// A vector of D components (m, m/s, N, …).
+pub type Vector<const D: usize> = nalgebra::SVector<f64, D>;
+pub type Vec2 = Vector<2>;
+pub type Vec3 = Vector<3>;
 
 /// A 2×2 matrix (the affine velocity of APIC).
 pub type Mat2 = nalgebra::Matrix2<f64>;
 
 /// Integer coordinates of a node of the common grid.
-pub type NodeIndex = [i64; 2];
+pub type NodeIndex<const D: usize = 2> = [i64; D];
 
 /// The shape functions N_i of the common grid (one choice for every grain).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ShapeFunctions {
-    /// The paper's: bilinear on each cell, 2 × 2 nodes per point. ∇N jumps
-    /// where a point crosses a cell edge.
+    /// The paper's: bilinear on each cell (trilinear in 3D), 2^D nodes per
+    /// point. ∇N jumps where a point crosses a cell edge.
     Bilinear,
     /// Tensor products of the quadratic B-spline (Steffen, Kirby & Berzins,
     /// *Analysis and reduction of quadrature errors in the material point
-    /// method*, IJNME 76, 2008): C¹, 3 × 3 nodes per point, so ∇N is
+    /// method*, IJNME 76, 2008): C¹, 3^D nodes per point, so ∇N is
     /// continuous as points move through the grid. The scenario's default.
     #[default]
     QuadraticBSpline,
@@ -36,83 +44,104 @@ impl ShapeFunctions {
     }
 }
 
-/// The most nodes a point's shape functions reach (3 × 3, quadratic B-splines).
+/// The most nodes a point's shape functions reach in 2D (3 × 3, quadratic B-splines).
 pub const MAX_STENCIL: usize = 9;
+/// The same in 3D (3 × 3 × 3).
+pub const MAX_STENCIL_3D: usize = 27;
 
-/// The common grid: node (i, j) sits at `origin + h (i, j)`.
+/// The common grid: node (i, j[, k]) sits at `origin + h (i, j[, k])`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Grid {
-    pub origin: Vec2,
+pub struct Grid<const D: usize = 2> {
+    pub origin: Vector<D>,
     /// Node spacing h (m).
     pub h: f64,
     pub shape: ShapeFunctions,
 }
 
-/// The shape functions of one point: the `len` = w² nodes it reaches, a w × w
-/// block from `lowest` (`node`), with their weights N_i(x) and gradients
-/// ∇N_i(x); the first `len` entries are used.
+/// The shape functions of one point: the `len` = w^D nodes it reaches, a
+/// block of w per direction from `lowest` (`node`), with their weights N_i(x)
+/// and gradients ∇N_i(x); the first `len` of the S entries are used.
 #[derive(Debug, Clone, Copy)]
-pub struct Stencil {
+pub struct Stencil<const D: usize = 2, const S: usize = MAX_STENCIL> {
     pub len: usize,
-    pub lowest: NodeIndex,
-    pub n: [f64; MAX_STENCIL],
-    pub grad: [Vec2; MAX_STENCIL],
+    pub lowest: NodeIndex<D>,
+    pub n: [f64; S],
+    pub grad: [Vector<D>; S],
 }
 
-/// The k-th node of a stencil of `len` nodes from `lowest`, in x-fastest order.
-pub fn stencil_node(lowest: NodeIndex, len: usize, k: usize) -> NodeIndex {
-    let w = if len == 4 { 2 } else { 3 };
-    [lowest[0] + (k % w) as i64, lowest[1] + (k / w) as i64]
+/// The k-th node of a stencil of `len` nodes from `lowest`, x fastest, then y, then z.
+pub fn stencil_node<const D: usize>(lowest: NodeIndex<D>, len: usize, k: usize) -> NodeIndex<D> {
+    let w = if len == 1 << D { 2 } else { 3 };
+    let mut stride = 1;
+    std::array::from_fn(|d| {
+        let i = lowest[d] + ((k / stride) % w) as i64;
+        stride *= w;
+        i
+    })
 }
 
-impl Stencil {
-    /// The k-th node, in x-fastest order from the lowest.
-    pub fn node(&self, k: usize) -> NodeIndex {
+impl<const D: usize, const S: usize> Stencil<D, S> {
+    /// The k-th node, x fastest from the lowest.
+    pub fn node(&self, k: usize) -> NodeIndex<D> {
         stencil_node(self.lowest, self.len, k)
     }
 
     /// The highest node (the last).
-    fn highest(&self) -> NodeIndex {
+    fn highest(&self) -> NodeIndex<D> {
         self.node(self.len - 1)
     }
 }
 
-impl Grid {
+impl<const D: usize> Grid<D> {
     /// A grid with bilinear shape functions (the paper's; `with_shape` picks another).
-    pub fn new(origin: Vec2, h: f64) -> Grid {
+    pub fn new(origin: Vector<D>, h: f64) -> Grid<D> {
         Grid { origin, h, shape: ShapeFunctions::Bilinear }
     }
 
-    pub fn with_shape(self, shape: ShapeFunctions) -> Grid {
+    pub fn with_shape(self, shape: ShapeFunctions) -> Grid<D> {
         Grid { shape, ..self }
     }
 
-    pub fn node_position(&self, node: NodeIndex) -> Vec2 {
-        self.origin + Vec2::new(node[0] as f64, node[1] as f64) * self.h
+    pub fn node_position(&self, node: NodeIndex<D>) -> Vector<D> {
+        self.origin + Vector::<D>::from_fn(|d, _| node[d] as f64) * self.h
     }
 
-    /// The shape functions at `x`: nodes in x-fastest order from the lowest.
-    pub fn stencil(&self, x: &Vec2) -> Stencil {
+    /// The shape functions at `x` in a stencil of capacity S ≥ 3^D (`stencil`
+    /// picks it for D = 2 and 3): nodes x fastest from the lowest.
+    pub fn stencil_sized<const S: usize>(&self, x: &Vector<D>) -> Stencil<D, S> {
         let s = (x - self.origin) / self.h;
         match self.shape {
             ShapeFunctions::Bilinear => {
-                // the cell holding x and its local coordinates in [0, 1)²
-                let c = [s.x.floor(), s.y.floor()];
-                let (xi, eta) = (s.x - c[0], s.y - c[1]);
+                // the cell holding x and its local coordinates in [0, 1)^D
+                let c: [f64; D] = std::array::from_fn(|d| s[d].floor());
                 let weights = |t: f64| ([1.0 - t, t], [-1.0 / self.h, 1.0 / self.h]);
-                tensor_stencil([c[0] as i64, c[1] as i64], weights(xi), weights(eta))
+                tensor_stencil(c.map(|c| c as i64), std::array::from_fn(|d| weights(s[d] - c[d])))
             }
             ShapeFunctions::QuadraticBSpline => {
                 // nodes base, base + 1, base + 2 with base the node below x − h/2
-                let c = [(s.x - 0.5).floor(), (s.y - 0.5).floor()];
+                let c: [f64; D] = std::array::from_fn(|d| (s[d] - 0.5).floor());
                 let weights = |t: f64| {
                     // t = s − base ∈ [0.5, 1.5): distances t, t − 1, 2 − t from the three nodes
                     let (a, b, c) = (1.5 - t, t - 1.0, t - 0.5);
                     ([0.5 * a * a, 0.75 - b * b, 0.5 * c * c], [-a / self.h, -2.0 * b / self.h, c / self.h])
                 };
-                tensor_stencil([c[0] as i64, c[1] as i64], weights(s.x - c[0]), weights(s.y - c[1]))
+                tensor_stencil(c.map(|c| c as i64), std::array::from_fn(|d| weights(s[d] - c[d])))
             }
         }
+    }
+}
+
+impl Grid<3> {
+    /// The shape functions at `x`: nodes x fastest, then y, then z, from the lowest.
+    pub fn stencil(&self, x: &Vec3) -> Stencil<3, MAX_STENCIL_3D> {
+        self.stencil_sized(x)
+    }
+}
+
+impl Grid<2> {
+    /// The shape functions at `x`: nodes in x-fastest order from the lowest.
+    pub fn stencil(&self, x: &Vec2) -> Stencil {
+        self.stencil_sized(x)
     }
 
     /// The inertia of the shape functions at `x`, D = Σ_i N_i(x) (x_i − x) ⊗ (x_i − x)
@@ -212,50 +241,56 @@ impl Grid {
     }
 }
 
-/// The tensor-product stencil from the lowest node and each direction's
-/// weights and derivatives (nodes in x-fastest order).
-fn tensor_stencil<const M: usize>(
-    lowest: NodeIndex,
-    (wx, dx): ([f64; M], [f64; M]),
-    (wy, dy): ([f64; M], [f64; M]),
-) -> Stencil {
-    let mut st = Stencil { len: M * M, lowest, n: [0.0; MAX_STENCIL], grad: [Vec2::zeros(); MAX_STENCIL] };
-    for b in 0..M {
-        for a in 0..M {
-            let k = M * b + a;
-            st.n[k] = wx[a] * wy[b];
-            st.grad[k] = Vec2::new(dx[a] * wy[b], wx[a] * dy[b]);
+/// The tensor-product stencil from the lowest node and each direction's M
+/// weights and derivatives (nodes x fastest): N = Π_d w_d, and ∂N/∂x_d the same
+/// product with w_d's derivative in place of w_d, multiplied in the order of d.
+fn tensor_stencil<const D: usize, const M: usize, const S: usize>(
+    lowest: NodeIndex<D>,
+    weights: [([f64; M], [f64; M]); D],
+) -> Stencil<D, S> {
+    let len = M.pow(D as u32);
+    assert!(len <= S, "a stencil of {len} nodes in one of capacity {S}");
+    let mut st = Stencil { len, lowest, n: [0.0; S], grad: [Vector::<D>::zeros(); S] };
+    for k in 0..len {
+        let mut index = [0; D];
+        let mut rest = k;
+        for i in &mut index {
+            (*i, rest) = (rest % M, rest / M);
         }
+        st.n[k] = (0..D).fold(1.0, |p, d| p * weights[d].0[index[d]]);
+        st.grad[k] = Vector::<D>::from_fn(|a, _| {
+            (0..D).fold(1.0, |p, d| p * if d == a { weights[d].1[index[d]] } else { weights[d].0[index[d]] })
+        });
     }
     st
 }
 
-/// A rectangular block of common-grid nodes: a grain's own grid for one step.
+/// A box of common-grid nodes: a grain's own grid for one step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Window {
-    pub lower: NodeIndex,
-    pub shape: [usize; 2],
+pub struct Window<const D: usize = 2> {
+    pub lower: NodeIndex<D>,
+    pub shape: [usize; D],
 }
 
-impl Window {
+impl<const D: usize> Window<D> {
     /// The smallest window holding every node of the given stencils.
-    pub fn enclosing<'a>(stencils: impl IntoIterator<Item = &'a Stencil>) -> Window {
-        let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
+    pub fn enclosing<'a, const S: usize>(stencils: impl IntoIterator<Item = &'a Stencil<D, S>>) -> Window<D> {
+        let (mut lo, mut hi) = ([i64::MAX; D], [i64::MIN; D]);
         for st in stencils {
             let top = st.highest();
-            for d in 0..2 {
+            for d in 0..D {
                 lo[d] = lo[d].min(st.lowest[d]);
                 hi[d] = hi[d].max(top[d]);
             }
         }
         if lo[0] > hi[0] {
-            return Window { lower: [0, 0], shape: [0, 0] };
+            return Window { lower: [0; D], shape: [0; D] };
         }
-        Window { lower: lo, shape: [(hi[0] - lo[0] + 1) as usize, (hi[1] - lo[1] + 1) as usize] }
+        Window { lower: lo, shape: std::array::from_fn(|d| (hi[d] - lo[d] + 1) as usize) }
     }
 
     pub fn len(&self) -> usize {
-        self.shape[0] * self.shape[1]
+        self.shape.iter().product()
     }
 
     pub fn is_empty(&self) -> bool {
@@ -263,24 +298,33 @@ impl Window {
     }
 
     /// Whether any node of the stencil lies in the window.
-    pub fn meets(&self, st: &Stencil) -> bool {
+    pub fn meets<const S: usize>(&self, st: &Stencil<D, S>) -> bool {
         let top = st.highest();
-        (0..2).all(|d| st.lowest[d] < self.lower[d] + self.shape[d] as i64 && top[d] >= self.lower[d])
+        (0..D).all(|d| st.lowest[d] < self.lower[d] + self.shape[d] as i64 && top[d] >= self.lower[d])
     }
 
-    /// Local (row-major in x) index of a common-grid node, if inside.
-    pub fn local(&self, node: NodeIndex) -> Option<usize> {
-        let i = node[0] - self.lower[0];
-        let j = node[1] - self.lower[1];
-        if i < 0 || j < 0 || i >= self.shape[0] as i64 || j >= self.shape[1] as i64 {
-            return None;
+    /// Local index (x fastest) of a common-grid node, if inside.
+    pub fn local(&self, node: NodeIndex<D>) -> Option<usize> {
+        let (mut local, mut stride) = (0, 1);
+        for d in 0..D {
+            let i = node[d] - self.lower[d];
+            if i < 0 || i >= self.shape[d] as i64 {
+                return None;
+            }
+            local += i as usize * stride;
+            stride *= self.shape[d];
         }
-        Some(i as usize + self.shape[0] * j as usize)
+        Some(local)
     }
 
     /// Common-grid node of a local index.
-    pub fn node(&self, local: usize) -> NodeIndex {
-        [self.lower[0] + (local % self.shape[0]) as i64, self.lower[1] + (local / self.shape[0]) as i64]
+    pub fn node(&self, local: usize) -> NodeIndex<D> {
+        let mut rest = local;
+        std::array::from_fn(|d| {
+            let i = rest % self.shape[d];
+            rest /= self.shape[d];
+            self.lower[d] + i as i64
+        })
     }
 }
 
@@ -439,6 +483,98 @@ mod tests {
                         let fd = (rp.n[k] - rm.n[k]) / (2.0 * delta);
                         assert!((fd - r.grad[k][a]).abs() < 1e-8 / h, "node {k}, ∂{a}: {fd} vs {}", r.grad[k][a]);
                     }
+                }
+            }
+        }
+    }
+
+    /// In 3D too, both kinds of shape functions (trilinear, and tensor
+    /// quadratic B-splines of 27 nodes) are a partition of unity and
+    /// reproduce linear fields (Σ N_i x_i = x, Σ x_i ⊗ ∇N_i = I, Σ ∇N_i = 0),
+    /// at points inside cells, on grid lines and on a node: round-off of
+    /// sums of 8 or 27 terms, the tolerances of the 2D test.
+    #[test]
+    fn shape_functions_reproduce_linear_fields_in_3d() {
+        for shape in SHAPES {
+            let grid = Grid::new(Vec3::new(-0.013, 0.002, 0.0071), 1.7e-3).with_shape(shape);
+            let points =
+                [[0.0031, -0.0211, 0.004], [-0.5, 0.25, 0.125], [0.0, 0.0, 0.0], [-0.013 + 0.85e-3, 0.002, 0.0071]];
+            for x in points.map(|[a, b, c]| Vec3::new(a, b, c)) {
+                let st = grid.stencil(&x);
+                assert_eq!(st.len, if shape == ShapeFunctions::Bilinear { 8 } else { 27 });
+                let sum_n: f64 = st.n[..st.len].iter().sum();
+                let (mut xr, mut grad_x, mut sum_grad) =
+                    (Vec3::zeros(), nalgebra::Matrix3::<f64>::zeros(), Vec3::zeros());
+                for k in 0..st.len {
+                    let xi = grid.node_position(st.node(k));
+                    xr += xi * st.n[k];
+                    grad_x += xi * st.grad[k].transpose();
+                    sum_grad += st.grad[k];
+                }
+                assert!((sum_n - 1.0).abs() < 1e-14, "{shape:?}");
+                assert!((xr - x).norm() < 1e-13, "{shape:?}");
+                assert!((grad_x - nalgebra::Matrix3::identity()).norm() < 1e-11, "{shape:?}");
+                assert!(sum_grad.norm() < 1e-9, "{shape:?}");
+            }
+        }
+    }
+
+    /// A 3D stencil is the tensor product of the 1D shape functions: each
+    /// node's weight is w(s_x − i) w(s_y − j) w(s_z − k) in grid units, with
+    /// w the hat or the quadratic B-spline written out here, and the nodes
+    /// run x fastest from the lowest; exact to round-off. The B-spline's
+    /// gradient stays continuous where z crosses a stencil switch, as in 2D
+    /// (`quadratic_b_spline_gradients_are_continuous`).
+    #[test]
+    fn a_3d_stencil_is_the_product_of_its_directions() {
+        let hat = |r: f64| (1.0 - r.abs()).max(0.0);
+        let spline = |r: f64| match r.abs() {
+            r if r < 0.5 => 0.75 - r * r,
+            r if r < 1.5 => 0.5 * (1.5 - r) * (1.5 - r),
+            _ => 0.0,
+        };
+        let h = 1.7e-3;
+        let s = [3.31, 0.77, 5.62];
+        for (shape, w) in
+            [(ShapeFunctions::Bilinear, hat as fn(f64) -> f64), (ShapeFunctions::QuadraticBSpline, spline)]
+        {
+            let grid = Grid::new(Vec3::zeros(), h).with_shape(shape);
+            let st = grid.stencil(&(Vec3::from(s) * h));
+            let width: usize = if shape == ShapeFunctions::Bilinear { 2 } else { 3 };
+            for k in 0..st.len {
+                let node = st.node(k);
+                assert_eq!(node, std::array::from_fn(|d| st.lowest[d] + ((k / width.pow(d as u32)) % width) as i64));
+                let expected: f64 = (0..3).map(|d| w(s[d] - node[d] as f64)).product();
+                assert!((st.n[k] - expected).abs() < 1e-15, "{shape:?} node {node:?}: {} vs {expected}", st.n[k]);
+            }
+        }
+        let f = |node: NodeIndex<3>| ((node[0] * 7 + node[1] * 3 - node[2] * 5) as f64 * 0.37).sin();
+        let grid = Grid::new(Vec3::zeros(), h).with_shape(ShapeFunctions::QuadraticBSpline);
+        let gradient = |x: Vec3| {
+            let st = grid.stencil(&x);
+            (0..st.len).fold(Vec3::zeros(), |g, k| g + st.grad[k] * f(st.node(k)))
+        };
+        let (switch, eps) = (Vec3::new(0.3 * h, 1.1 * h, 2.5 * h), Vec3::new(0.0, 0.0, 1e-12 * h));
+        assert_ne!(grid.stencil(&(switch - eps)).lowest, grid.stencil(&(switch + eps)).lowest);
+        assert!((gradient(switch - eps) - gradient(switch + eps)).norm() < 1e-9 / h);
+    }
+
+    /// 3D windows: local and node indices round-trip, and `meets` is whether
+    /// any of a stencil's nodes is in the window, as in 2D.
+    #[test]
+    fn windows_in_3d() {
+        let window = Window { lower: [2, -1, 0], shape: [3, 2, 4] };
+        for local in 0..window.len() {
+            assert_eq!(window.local(window.node(local)), Some(local));
+        }
+        assert_eq!(window.local([2, -1, 4]), None);
+        for shape in SHAPES {
+            let grid = Grid::new(Vec3::zeros(), 1.0).with_shape(shape);
+            for i in -4..10 {
+                for k in -3..8 {
+                    let st = grid.stencil(&Vec3::new(0.37 * i as f64, 0.41 * k as f64 - 1.0, 0.53 * k as f64));
+                    let any = (0..st.len).any(|n| window.local(st.node(n)).is_some());
+                    assert_eq!(window.meets(&st), any, "{shape:?} stencil from {:?}", st.lowest);
                 }
             }
         }
