@@ -3,7 +3,7 @@
 //! under APIC, an affine velocity) and deformation gradient with respect to
 //! the initial state.
 
-use crate::grid::{Grid, Mat2, Vec2};
+use crate::grid::{Grid, Mat2, Matrix, Vec2, Vec3, Vector};
 use crate::implicit::PointShapes;
 use crate::material::{cauchy, equivalent_strain, green_lagrange, second_piola, Hyperelastic, Material, Tensor2};
 
@@ -22,29 +22,30 @@ pub enum Transfer {
     Apic,
 }
 
-/// Material points of one grain, stored as parallel arrays.
+/// Material points of one grain in D dimensions, stored as parallel arrays.
 #[derive(Debug, Clone, PartialEq)]
-pub struct MaterialPoints {
+pub struct MaterialPoints<const D: usize = 2> {
     /// Position x_p (m).
-    pub x: Vec<Vec2>,
+    pub x: Vec<Vector<D>>,
     /// Velocity v_p (m/s).
-    pub v: Vec<Vec2>,
+    pub v: Vec<Vector<D>>,
     /// Affine velocity B_p (`Transfer::Apic`; m²/s): near the point the
     /// velocity is v_p + B_p D_p⁻¹ (y − x_p) (`Grid::affine_inertia`; with
     /// restricted shape functions, their own, `PointShapes::inertia`).
     /// Zero under FLIP.
-    pub b: Vec<Mat2>,
-    /// Deformation gradient F_p with respect to the initial state (F₃₃ = 1).
+    pub b: Vec<Matrix<D>>,
+    /// Deformation gradient F_p with respect to the initial state (3 × 3 in
+    /// both dimensions: F₃₃ = 1 in plane strain).
     pub f: Vec<Tensor2>,
-    /// Reference volume V⁰_p (m² per unit thickness).
+    /// Reference volume V⁰_p (m³; in 2D m² per unit thickness).
     pub vol0: Vec<f64>,
-    /// Mass m_p = ρ V⁰_p (kg per unit thickness), fixed.
+    /// Mass m_p = ρ V⁰_p (kg; in 2D kg per unit thickness), fixed.
     pub mass: Vec<f64>,
 }
 
-impl MaterialPoints {
+impl<const D: usize> MaterialPoints<D> {
     /// No points (a grain stepped by another rank).
-    pub fn empty() -> MaterialPoints {
+    pub fn empty() -> MaterialPoints<D> {
         MaterialPoints {
             x: Vec::new(),
             v: Vec::new(),
@@ -82,17 +83,17 @@ pub struct PointFields {
     pub energy_density: f64,
 }
 
-/// One grain: its material and its material points.
+/// One grain in D dimensions: its material and its material points.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Grain {
+pub struct Grain<const D: usize = 2> {
     pub material: Material,
     /// Index of the material among the run's materials: selects the
     /// friction coefficient of a pair of grains (`Model::friction`).
     pub material_id: usize,
-    pub points: MaterialPoints,
+    pub points: MaterialPoints<D>,
     /// The stretch of the grain's boundary each point on it stands for, by
     /// point (empty: none does, and contacts hold each point's ellipse,
-    /// `contact::rim_offset`).
+    /// `contact::rim_offset`; always empty in 3D so far).
     pub surface: Vec<Option<SurfaceArc>>,
 }
 
@@ -147,7 +148,84 @@ impl SurfaceArc {
     }
 }
 
-impl Grain {
+impl<const D: usize> Grain<D> {
+    /// An undeformed grain (F = I) of the given points and reference volumes,
+    /// moving rigidly at `velocity`; m_p = ρ V⁰_p.
+    fn undeformed(
+        x: Vec<Vector<D>>,
+        vol0: Vec<f64>,
+        density: f64,
+        velocity: Vector<D>,
+        material: Material,
+        surface: Vec<Option<SurfaceArc>>,
+    ) -> Grain<D> {
+        let n = x.len();
+        let points = MaterialPoints {
+            x,
+            v: vec![velocity; n],
+            b: vec![Matrix::<D>::zeros(); n],
+            f: vec![Tensor2::identity(); n],
+            mass: vol0.iter().map(|v| density * v).collect(),
+            vol0,
+        };
+        Grain { material, material_id: 0, points, surface }
+    }
+
+    /// The boundary arc point `p` stands for, if it is on the boundary.
+    pub fn surface_arc(&self, p: usize) -> Option<&SurfaceArc> {
+        self.surface.get(p).and_then(Option::as_ref)
+    }
+
+    /// Current volume Σ J_p V⁰_p (eq. 13 accumulated).
+    pub fn volume(&self) -> f64 {
+        self.points.f.iter().zip(&self.points.vol0).map(|(f, v)| f.determinant() * v).sum()
+    }
+
+    /// Speed of P waves at rest, √(M_p/ρ) (m/s), with ρ the grain's mass
+    /// over its reference volume.
+    pub fn wave_speed(&self) -> f64 {
+        let density = self.mass() / self.points.vol0.iter().sum::<f64>();
+        (self.material.p_wave_modulus() / density).sqrt()
+    }
+
+    pub fn mass(&self) -> f64 {
+        self.points.mass.iter().sum()
+    }
+
+    pub fn momentum(&self) -> Vector<D> {
+        self.points.v.iter().zip(&self.points.mass).map(|(v, m)| v * *m).sum()
+    }
+
+    pub fn kinetic_energy(&self) -> f64 {
+        self.points.v.iter().zip(&self.points.mass).map(|(v, m)| 0.5 * m * v.norm_squared()).sum()
+    }
+
+    pub fn strain_energy(&self) -> f64 {
+        self.points.f.iter().zip(&self.points.vol0).map(|(f, v)| self.material.energy(f) * v).sum()
+    }
+
+    /// Centre of mass (m).
+    pub fn center(&self) -> Vector<D> {
+        let m: Vector<D> = self.points.x.iter().zip(&self.points.mass).map(|(x, m)| x * *m).sum();
+        m / self.mass()
+    }
+
+    /// The stresses, strains and energy density of point `p`.
+    pub fn point_fields(&self, p: usize) -> PointFields {
+        let f = &self.points.f[p];
+        let pi = self.material.first_piola(f);
+        PointFields {
+            cauchy: cauchy(f, &pi),
+            second_piola: second_piola(f, &pi),
+            green_lagrange: green_lagrange(f),
+            jacobian: f.determinant(),
+            equivalent_strain: equivalent_strain(f),
+            energy_density: self.material.energy(f),
+        }
+    }
+}
+
+impl Grain<2> {
     /// A disk of the given centre and diameter: every cell of the common grid
     /// (spacing `h`, origin 0) is split into `ppc × ppc` sub-cells and each
     /// sub-cell whose centre lies inside the disk becomes a material point of
@@ -179,28 +257,6 @@ impl Grain {
         }
         let vol0 = vec![dx * dx; x.len()];
         Grain::undeformed(x, vol0, density, velocity, material, Vec::new())
-    }
-
-    /// An undeformed grain (F = I) of the given points and reference volumes,
-    /// moving rigidly at `velocity`; m_p = ρ V⁰_p.
-    fn undeformed(
-        x: Vec<Vec2>,
-        vol0: Vec<f64>,
-        density: f64,
-        velocity: Vec2,
-        material: Material,
-        surface: Vec<Option<SurfaceArc>>,
-    ) -> Grain {
-        let n = x.len();
-        let points = MaterialPoints {
-            x,
-            v: vec![velocity; n],
-            b: vec![Mat2::zeros(); n],
-            f: vec![Tensor2::identity(); n],
-            mass: vol0.iter().map(|v| density * v).collect(),
-            vol0,
-        };
-        Grain { material, material_id: 0, points, surface }
     }
 
     /// A disk discretised on concentric rings of width Δr ≈ h/ppc: ring k
@@ -315,59 +371,86 @@ impl Grain {
         }
         l / inertia
     }
+}
 
-    /// The boundary arc point `p` stands for, if it is on the boundary.
-    pub fn surface_arc(&self, p: usize) -> Option<&SurfaceArc> {
-        self.surface.get(p).and_then(Option::as_ref)
-    }
-
-    /// Current volume Σ J_p V⁰_p (eq. 13 accumulated).
-    pub fn volume(&self) -> f64 {
-        self.points.f.iter().zip(&self.points.vol0).map(|(f, v)| f.determinant() * v).sum()
-    }
-
-    /// Speed of P waves at rest, √(M_p/ρ) (m/s), with ρ the grain's mass
-    /// over its reference volume.
-    pub fn wave_speed(&self) -> f64 {
-        let density = self.mass() / self.points.vol0.iter().sum::<f64>();
-        (self.material.p_wave_modulus() / density).sqrt()
-    }
-
-    pub fn mass(&self) -> f64 {
-        self.points.mass.iter().sum()
-    }
-
-    pub fn momentum(&self) -> Vec2 {
-        self.points.v.iter().zip(&self.points.mass).map(|(v, m)| v * *m).sum()
-    }
-
-    pub fn kinetic_energy(&self) -> f64 {
-        self.points.v.iter().zip(&self.points.mass).map(|(v, m)| 0.5 * m * v.norm_squared()).sum()
-    }
-
-    pub fn strain_energy(&self) -> f64 {
-        self.points.f.iter().zip(&self.points.vol0).map(|(f, v)| self.material.energy(f) * v).sum()
-    }
-
-    /// Centre of mass (m).
-    pub fn center(&self) -> Vec2 {
-        let m: Vec2 = self.points.x.iter().zip(&self.points.mass).map(|(x, m)| x * *m).sum();
-        m / self.mass()
-    }
-
-    /// The stresses, strains and energy density of point `p`.
-    pub fn point_fields(&self, p: usize) -> PointFields {
-        let f = &self.points.f[p];
-        let pi = self.material.first_piola(f);
-        PointFields {
-            cauchy: cauchy(f, &pi),
-            second_piola: second_piola(f, &pi),
-            green_lagrange: green_lagrange(f),
-            jacobian: f.determinant(),
-            equivalent_strain: equivalent_strain(f),
-            energy_density: self.material.energy(f),
+impl Grain<3> {
+    /// A sphere discretised on concentric shells of width Δr ≈ h/ppc, the 3D
+    /// analogue of `Grain::disk_rings`: shell k (Δr = R/n) holds an even number of
+    /// points, about 4π r_k²/Δr², at its mid-radius r_k, each with an equal
+    /// share of the shell's volume, so the volumes add up to 4πR³/3 exactly.
+    /// The points are the centres of an equal-area partition of the shell's
+    /// sphere into polar caps and collars (`equal_area_directions`), mirrored
+    /// about the equator, so the layout is symmetric about the plane z = c_z
+    /// and, collar by collar, balanced about the z axis.
+    pub fn sphere(
+        center: Vec3,
+        diameter: f64,
+        h: f64,
+        ppc: usize,
+        density: f64,
+        velocity: Vec3,
+        material: Material,
+    ) -> Grain<3> {
+        let r = 0.5 * diameter;
+        let shells = ((r / (h / ppc as f64)).round() as usize).max(1);
+        let dr = r / shells as f64;
+        let (mut x, mut vol0) = (Vec::new(), Vec::new());
+        for k in 0..shells {
+            let (r_in, r_out) = (k as f64 * dr, (k + 1) as f64 * dr);
+            let r_mid = 0.5 * (r_in + r_out);
+            let half = ((2.0 * std::f64::consts::PI * r_mid * r_mid / (dr * dr)).round() as usize).max(1);
+            let volume = 4.0 / 3.0 * std::f64::consts::PI * (r_out.powi(3) - r_in.powi(3)) / (2 * half) as f64;
+            for u in equal_area_directions(half) {
+                for mirrored in [u, Vec3::new(u.x, u.y, -u.z)] {
+                    x.push(center + mirrored * r_mid);
+                    vol0.push(volume);
+                }
+            }
         }
+        Grain::undeformed(x, vol0, density, velocity, material, Vec::new())
     }
+}
+
+/// The centre directions of `n` regions of equal area tiling the upper unit
+/// hemisphere (z ≥ 0): a polar cap of one region, then collars whose
+/// count of regions follows the collar's area (each collar about as high as
+/// a region is wide), the counts rounded so their sum stays exact, and the
+/// collars' boundaries then placed so that each region has area 2π/n
+/// exactly (Leopardi, *A partition of the unit sphere into regions of equal
+/// area and small diameter*, ETNA 25, 2006, applied to the hemisphere).
+/// A region's centre lies at its collar's mid-colatitude and mid-longitude,
+/// so each collar's centres balance about the z axis (all collars have two
+/// regions or more: for n = 2, the two halves of the hemisphere).
+fn equal_area_directions(n: usize) -> Vec<Vec3> {
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+    let area = 2.0 * PI / n as f64;
+    // the colatitude whose cap holds `regions` regions: 2π(1 − cos θ) = regions · area
+    let colatitude = |regions: f64| (1.0 - regions * area / (2.0 * PI)).clamp(-1.0, 1.0).acos();
+    let direction = |theta: f64, phi: f64| Vec3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos());
+    let along =
+        |theta: f64, count: usize| (0..count).map(move |j| direction(theta, PI * (2 * j + 1) as f64 / count as f64));
+    match n {
+        1 => return vec![Vec3::new(0.0, 0.0, 1.0)],
+        // A cap would leave one region beside it, whose centre is off the axis: two halves instead.
+        2 => return along(FRAC_PI_4, 2).collect(),
+        _ => {}
+    }
+    let mut directions = vec![Vec3::new(0.0, 0.0, 1.0)];
+    let cap = colatitude(1.0);
+    let collars = (((FRAC_PI_2 - cap) / area.sqrt()).round() as usize).max(1);
+    let height = (FRAC_PI_2 - cap) / collars as f64;
+    let (mut carried, mut below) = (0.0, 1.0);
+    for i in 0..collars {
+        let (top, bottom) = (cap + i as f64 * height, cap + (i + 1) as f64 * height);
+        let ideal = 2.0 * PI * (top.cos() - bottom.cos()) / area;
+        // the last collar takes what is left: the running rounding keeps it within ½ of its ideal
+        let count = if i + 1 == collars { n - below as usize } else { (ideal + carried).round().max(0.0) as usize };
+        carried += ideal - count as f64;
+        let (from, to) = (colatitude(below), colatitude(below + count as f64));
+        directions.extend(along(0.5 * (from + to), count));
+        below += count as f64;
+    }
+    directions
 }
 
 #[cfg(test)]
@@ -443,6 +526,77 @@ mod tests {
                 })
                 .collect();
             assert_eq!(holders.len(), 1, "turned by {turn}: held by {holders:?}");
+        }
+    }
+
+    /// Shells: the volumes add up to 4πR³/3 (round-off), the centre of mass
+    /// is the sphere's centre and the layout is mirror-symmetric about the
+    /// plane z = c_z (exact pairs); the point count is the volume over
+    /// (h/ppc)³, that of a lattice of the same resolution, within 5 %; the
+    /// second moment Σ m_p (x_p − c) ⊗ (x_p − c) is the solid sphere's,
+    /// m R²/5 I, within 3 % (each shell's points sit at its mid-radius, which
+    /// puts it low by O((Δr/R)²): 0.6–0.8 % at these 10 shells, `--nocapture`),
+    /// isotropic within 0.5 % (measured 0.2 %) and diagonal to round-off.
+    #[test]
+    fn sphere_layout_is_exact_and_symmetric() {
+        let (c, d, h) = (Vec3::new(0.003, -0.002, 0.001), 0.02, 2e-3);
+        let g = Grain::sphere(c, d, h, 2, 990.0, Vec3::zeros(), material());
+        let r = 0.5 * d;
+        let volume: f64 = g.points.vol0.iter().sum();
+        let exact = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        assert!((volume - exact).abs() < 1e-12 * exact, "{volume} vs {exact}");
+        assert!((g.center() - c).norm() < 1e-15, "centre off by {:e}", (g.center() - c).norm());
+        for x in &g.points.x {
+            let image = Vec3::new(x.x, x.y, 2.0 * c.z - x.z);
+            assert!(g.points.x.iter().any(|y| (y - image).norm() < 1e-15), "no mirror image of {x}");
+        }
+        let lattice = exact / (h / 2.0).powi(3);
+        let ratio = g.points.len() as f64 / lattice;
+        assert!((ratio - 1.0).abs() < 0.05, "{} shell points vs a lattice's {lattice:.0}", g.points.len());
+        let second: nalgebra::Matrix3<f64> =
+            g.points.x.iter().zip(&g.points.mass).map(|(x, m)| (x - c) * (x - c).transpose() * *m).sum();
+        let solid = g.mass() * r * r / 5.0;
+        let diagonal = second.diagonal() / solid;
+        println!("{} points; second moment over m R²/5: {diagonal:?}", g.points.len());
+        assert!(diagonal.iter().all(|&x| (x - 1.0).abs() < 0.03), "{diagonal:?}");
+        assert!(diagonal.max() - diagonal.min() < 0.005, "anisotropic: {diagonal:?}");
+        let off = second - nalgebra::Matrix3::from_diagonal(&second.diagonal());
+        assert!(off.norm() < 1e-12 * solid, "off-diagonal {off}");
+    }
+
+    /// The hemisphere's equal-area partition: n directions, unit, in z ≥ 0,
+    /// summing to a vector along z (balanced about the axis, to round-off);
+    /// and from n = 7 on spread like a partition into regions of area 2π/n
+    /// and small diameter: each direction's nearest neighbour (among the
+    /// upper ones and their mirror images) lies between 0.8 and 1.2 region
+    /// widths √(2π/n) away (square regions' centres are 1 width apart;
+    /// measured 0.85–1.13 for n = 7 … 1000, `-- --nocapture`).
+    #[test]
+    fn equal_area_directions_spread_evenly() {
+        for n in [1, 2, 3, 7, 20, 63, 200, 1000] {
+            let dirs = equal_area_directions(n);
+            assert_eq!(dirs.len(), n);
+            assert!(dirs.iter().all(|u| (u.norm() - 1.0).abs() < 1e-15 && u.z >= 0.0));
+            let balance: Vec3 = dirs.iter().sum();
+            assert!(balance.x.abs() + balance.y.abs() < 1e-12, "n = {n}: unbalanced about the axis, {balance}");
+            if n < 7 {
+                continue;
+            }
+            let width = (2.0 * std::f64::consts::PI / n as f64).sqrt();
+            let all: Vec<Vec3> = dirs.iter().flat_map(|u| [*u, Vec3::new(u.x, u.y, -u.z)]).collect();
+            let (mut closest, mut farthest) = (f64::INFINITY, 0.0f64);
+            for (i, u) in dirs.iter().enumerate() {
+                let nearest = all
+                    .iter()
+                    .enumerate()
+                    .filter(|&(j, v)| j != 2 * i && (j != 2 * i + 1 || u.z > 1e-12) && (v - u).norm() > 0.0)
+                    .map(|(_, v)| (v - u).norm())
+                    .fold(f64::INFINITY, f64::min);
+                closest = closest.min(nearest);
+                farthest = farthest.max(nearest);
+            }
+            println!("n = {n}: nearest neighbours {:.2}–{:.2} region widths", closest / width, farthest / width);
+            assert!(closest > 0.8 * width && farthest < 1.2 * width, "n = {n}");
         }
     }
 

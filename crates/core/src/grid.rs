@@ -14,8 +14,9 @@ pub type Vector<const D: usize> = nalgebra::SVector<f64, D>;
 pub type Vec2 = Vector<2>;
 pub type Vec3 = Vector<3>;
 
-/// A 2×2 matrix (the affine velocity of APIC).
-pub type Mat2 = nalgebra::Matrix2<f64>;
+/// A D×D matrix (the affine velocity of APIC).
+pub type Matrix<const D: usize> = nalgebra::SMatrix<f64, D, D>;
+pub type Mat2 = Matrix<2>;
 
 /// Integer coordinates of a node of the common grid.
 pub type NodeIndex<const D: usize = 2> = [i64; D];
