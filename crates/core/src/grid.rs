@@ -130,33 +130,19 @@ impl<const D: usize> Grid<D> {
             }
         }
     }
-}
-
-impl Grid<3> {
-    /// The shape functions at `x`: nodes x fastest, then y, then z, from the lowest.
-    pub fn stencil(&self, x: &Vec3) -> Stencil<3, MAX_STENCIL_3D> {
-        self.stencil_sized(x)
-    }
-}
-
-impl Grid<2> {
-    /// The shape functions at `x`: nodes in x-fastest order from the lowest.
-    pub fn stencil(&self, x: &Vec2) -> Stencil {
-        self.stencil_sized(x)
-    }
 
     /// The inertia of the shape functions at `x`, D = Σ_i N_i(x) (x_i − x) ⊗ (x_i − x)
     /// (APIC, Jiang et al., *The affine particle-in-cell method*, ACM TOG 2015, §5):
     /// an affine velocity field v_p + C (y − x) transfers to the nodes with the
     /// point's affine velocity B = C D. Bilinear N give D = h² diag(ξ(1 − ξ), η(1 − η)),
     /// zero on a grid line; quadratic B-splines D = h²/4 I.
-    pub fn affine_inertia(&self, x: &Vec2) -> Mat2 {
-        self.inertia_of(x, &self.stencil(x))
+    pub fn affine_inertia(&self, x: &Vector<D>) -> Matrix<D> {
+        self.inertia_of(x, &self.stencil_sized::<MAX_STENCIL_3D>(x))
     }
 
     /// D = Σ_i N_i (x_i − x) ⊗ (x_i − x) of the shape functions `st` at `x`
     /// (`affine_inertia` for the grid's own; also for `restricted` ones).
-    pub fn inertia_of(&self, x: &Vec2, st: &Stencil) -> Mat2 {
+    pub fn inertia_of<const S: usize>(&self, x: &Vector<D>, st: &Stencil<D, S>) -> Matrix<D> {
         (0..st.len)
             .map(|k| {
                 let d = self.node_position(st.node(k)) - x;
@@ -182,31 +168,40 @@ impl Grid<2> {
     /// the full stencil of a quadratic B-spline M = diag(1, ¼, ¼) and
     /// Σ N_k p_k = e₀, so N' = N. The kept nodes must span linear fields
     /// (a 2 × 2 block of them does).
-    pub fn restricted(&self, x: &Vec2, st: &Stencil, keep: &[bool]) -> Stencil {
-        type M3 = nalgebra::Matrix3<f64>;
-        type V3 = nalgebra::Vector3<f64>;
-        let p: Vec<V3> = (0..st.len)
+    ///
+    /// P = D + 1, the size of p (stable Rust cannot write D + 1 as a type).
+    pub fn restricted<const P: usize, const S: usize>(
+        &self,
+        x: &Vector<D>,
+        st: &Stencil<D, S>,
+        keep: &[bool],
+    ) -> Stencil<D, S> {
+        assert_eq!(P, D + 1, "p = [1, (y − x)/h] has D + 1 entries");
+        type Square<const P: usize> = nalgebra::SMatrix<f64, P, P>;
+        type Column<const P: usize> = nalgebra::SVector<f64, P>;
+        let p: Vec<Column<P>> = (0..st.len)
             .map(|k| {
                 let d = (self.node_position(st.node(k)) - x) / self.h;
-                V3::new(1.0, d.x, d.y)
+                Column::<P>::from_fn(|i, _| if i == 0 { 1.0 } else { d[i - 1] })
             })
             .collect();
-        let (mut m, mut dm) = (M3::zeros(), [M3::zeros(), M3::zeros()]);
+        let (mut m, mut dm) = (Square::<P>::zeros(), [Square::<P>::zeros(); D]);
         for k in (0..st.len).filter(|&k| keep[k]) {
             let pp = p[k] * p[k].transpose();
             m += pp * st.n[k];
-            dm[0] += pp * st.grad[k].x;
-            dm[1] += pp * st.grad[k].y;
+            for (a, dm) in dm.iter_mut().enumerate() {
+                *dm += pp * st.grad[k][a];
+            }
         }
         let m_inv = m.try_inverse().expect("the kept nodes span linear fields");
         let c = m_inv.column(0).into_owned();
         // ∂_a (M⁻¹ p)(x) = −M⁻¹ (∂_a M) M⁻¹ e₀ + M⁻¹ e_{a+1} / h
-        let dc: [V3; 2] = std::array::from_fn(|a| -(m_inv * (dm[a] * c)) + m_inv.column(a + 1) / self.h);
-        let mut out = Stencil { n: [0.0; MAX_STENCIL], grad: [Vec2::zeros(); MAX_STENCIL], ..*st };
+        let dc: [Column<P>; D] = std::array::from_fn(|a| -(m_inv * (dm[a] * c)) + m_inv.column(a + 1) / self.h);
+        let mut out = Stencil { n: [0.0; S], grad: [Vector::<D>::zeros(); S], ..*st };
         for k in (0..st.len).filter(|&k| keep[k]) {
             let pc = p[k].dot(&c);
             out.n[k] = st.n[k] * pc;
-            out.grad[k] = st.grad[k] * pc + Vec2::new(p[k].dot(&dc[0]), p[k].dot(&dc[1])) * st.n[k];
+            out.grad[k] = st.grad[k] * pc + Vector::<D>::from_fn(|a, _| p[k].dot(&dc[a])) * st.n[k];
         }
         out
     }
@@ -216,16 +211,16 @@ impl Grid<2> {
     /// its own inertia: for the `restricted` shape functions, whose D is not
     /// the B-spline's h²/4 I. Σ_i N_i (x_i − x) = 0 makes Σ_i x_i × N_i B D⁻¹ (x_i − x)
     /// the affine spin of B, so P2G conserves angular momentum with them too.
-    pub fn affine_weights_of(&self, x: &Vec2, st: &Stencil) -> [Vec2; MAX_STENCIL] {
+    pub fn affine_weights_of<const S: usize>(&self, x: &Vector<D>, st: &Stencil<D, S>) -> [Vector<D>; S] {
         let offset = |k: usize| self.node_position(st.node(k)) - x;
         let d_inv = self.inertia_of(x, st).try_inverse().expect("shape functions that reproduce linear fields");
-        std::array::from_fn(|k| if k < st.len { d_inv * offset(k) * st.n[k] } else { Vec2::zeros() })
+        std::array::from_fn(|k| if k < st.len { d_inv * offset(k) * st.n[k] } else { Vector::<D>::zeros() })
     }
 
     /// The vectors a_i with which APIC's P2G adds m_p B_p a_i to node i's
     /// momentum, a_i = N_i D⁻¹ (x_i − x). For bilinear N, N_i (x_i − x) = D ∇N_i,
     /// so a_i = ∇N_i and D⁻¹, singular on grid lines, is never formed.
-    pub fn affine_weights(&self, x: &Vec2, st: &Stencil) -> [Vec2; MAX_STENCIL] {
+    pub fn affine_weights<const S: usize>(&self, x: &Vector<D>, st: &Stencil<D, S>) -> [Vector<D>; S] {
         match self.shape {
             ShapeFunctions::Bilinear => st.grad,
             ShapeFunctions::QuadraticBSpline => {
@@ -234,11 +229,25 @@ impl Grid<2> {
                     if k < st.len {
                         (self.node_position(st.node(k)) - x) * (st.n[k] * scale)
                     } else {
-                        Vec2::zeros()
+                        Vector::<D>::zeros()
                     }
                 })
             }
         }
+    }
+}
+
+impl Grid<3> {
+    /// The shape functions at `x`: nodes x fastest, then y, then z, from the lowest.
+    pub fn stencil(&self, x: &Vec3) -> Stencil<3, MAX_STENCIL_3D> {
+        self.stencil_sized(x)
+    }
+}
+
+impl Grid<2> {
+    /// The shape functions at `x`: nodes in x-fastest order from the lowest.
+    pub fn stencil(&self, x: &Vec2) -> Stencil {
+        self.stencil_sized(x)
     }
 }
 
@@ -452,12 +461,12 @@ mod tests {
         for s in [[3.3, 2.5031], [0.51, 0.5002], [4.2, 7.9]] {
             let x = origin + Vec2::new(s[0], s[1]) * h;
             let st = grid.stencil(&x);
-            let all = grid.restricted(&x, &st, &[true; 9]);
+            let all = grid.restricted::<3, 9>(&x, &st, &[true; 9]);
             for k in 0..9 {
                 assert!((all.n[k] - st.n[k]).abs() < 1e-14 && (all.grad[k] - st.grad[k]).norm() < 1e-11 / h);
             }
             for keep in [top_row, top_and_right] {
-                let r = grid.restricted(&x, &st, &keep);
+                let r = grid.restricted::<3, 9>(&x, &st, &keep);
                 let (mut sum_n, mut xr, mut sum_grad, mut grad_x) = (0.0, Vec2::zeros(), Vec2::zeros(), Mat2::zeros());
                 for k in 0..9 {
                     let xi = grid.node_position(st.node(k));
@@ -479,7 +488,8 @@ mod tests {
                     // the same stencil at x ± e (x is not near a stencil switch)
                     let (sp, sm) = (grid.stencil(&(x + e)), grid.stencil(&(x - e)));
                     assert_eq!((sp.lowest, sm.lowest), (st.lowest, st.lowest));
-                    let (rp, rm) = (grid.restricted(&(x + e), &sp, &keep), grid.restricted(&(x - e), &sm, &keep));
+                    let (rp, rm) =
+                        (grid.restricted::<3, 9>(&(x + e), &sp, &keep), grid.restricted::<3, 9>(&(x - e), &sm, &keep));
                     for k in 0..9 {
                         let fd = (rp.n[k] - rm.n[k]) / (2.0 * delta);
                         assert!((fd - r.grad[k][a]).abs() < 1e-8 / h, "node {k}, ∂{a}: {fd} vs {}", r.grad[k][a]);
@@ -577,6 +587,85 @@ mod tests {
                     let any = (0..st.len).any(|n| window.local(st.node(n)).is_some());
                     assert_eq!(window.meets(&st), any, "{shape:?} stencil from {:?}", st.lowest);
                 }
+            }
+        }
+    }
+
+    /// The same in 3D: a quadratic B-spline stencil of 27 nodes with its top
+    /// layer dropped (z), or its top layer and the x-highest column, keeps the
+    /// partition of unity and linear reproduction, and ∇N' is the derivative
+    /// of N' (central differences as in 2D); over the whole stencil N' = N.
+    #[test]
+    fn restricted_shape_functions_reproduce_linear_fields_in_3d() {
+        let (h, origin) = (1.7e-3, Vec3::new(-0.013, 0.002, 0.004));
+        let grid = Grid::new(origin, h).with_shape(ShapeFunctions::QuadraticBSpline);
+        let top: [bool; 27] = std::array::from_fn(|k| k < 18);
+        let top_and_side: [bool; 27] = std::array::from_fn(|k| k < 18 && k % 3 != 2);
+        for s in [[3.3, 2.6, 2.5031], [0.51, 4.4, 0.5002], [4.2, 7.9, 1.3]] {
+            let x = origin + Vec3::from(s) * h;
+            let st = grid.stencil(&x);
+            let all = grid.restricted::<4, 27>(&x, &st, &[true; 27]);
+            for k in 0..27 {
+                assert!((all.n[k] - st.n[k]).abs() < 1e-14 && (all.grad[k] - st.grad[k]).norm() < 1e-11 / h);
+            }
+            for keep in [top, top_and_side] {
+                let r = grid.restricted::<4, 27>(&x, &st, &keep);
+                let (mut sum_n, mut xr, mut sum_grad) = (0.0, Vec3::zeros(), Vec3::zeros());
+                let mut grad_x = nalgebra::Matrix3::<f64>::zeros();
+                for k in 0..27 {
+                    let xi = grid.node_position(st.node(k));
+                    sum_n += r.n[k];
+                    xr += xi * r.n[k];
+                    sum_grad += r.grad[k];
+                    grad_x += xi * r.grad[k].transpose();
+                    if !keep[k] {
+                        assert!(r.n[k] == 0.0 && r.grad[k] == Vec3::zeros());
+                    }
+                }
+                assert!((sum_n - 1.0).abs() < 1e-14);
+                assert!((xr - x).norm() < 1e-13);
+                assert!(sum_grad.norm() < 1e-9 / h);
+                assert!((grad_x - nalgebra::Matrix3::identity()).norm() < 1e-11);
+                let delta = 1e-6 * h;
+                for a in 0..3 {
+                    let e = Vec3::from_fn(|i, _| if i == a { delta } else { 0.0 });
+                    let (sp, sm) = (grid.stencil(&(x + e)), grid.stencil(&(x - e)));
+                    assert_eq!((sp.lowest, sm.lowest), (st.lowest, st.lowest));
+                    let (rp, rm) = (
+                        grid.restricted::<4, 27>(&(x + e), &sp, &keep),
+                        grid.restricted::<4, 27>(&(x - e), &sm, &keep),
+                    );
+                    for k in 0..27 {
+                        let fd = (rp.n[k] - rm.n[k]) / (2.0 * delta);
+                        assert!((fd - r.grad[k][a]).abs() < 1e-8 / h, "node {k}, ∂{a}: {fd} vs {}", r.grad[k][a]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// APIC's inertia in 3D has the closed forms of 2D per direction
+    /// (trilinear h² diag(ξ(1 − ξ), …); quadratic B-spline h²/4 I), and the
+    /// weights map to it: D a_i = N_i (x_i − x), round-off of 27 terms.
+    #[test]
+    fn affine_weights_map_to_weighted_offsets_in_3d() {
+        for shape in SHAPES {
+            let grid = Grid::new(Vec3::new(-0.013, 0.002, 0.003), 1.7e-3).with_shape(shape);
+            let x = Vec3::new(0.0031, -0.0211, 0.0077);
+            let (st, d) = (grid.stencil(&x), grid.affine_inertia(&x));
+            let s = (x - grid.origin) / grid.h;
+            let closed = match shape {
+                ShapeFunctions::Bilinear => {
+                    Matrix::<3>::from_diagonal(&s.map(|t| (t - t.floor()) * (1.0 - (t - t.floor()))))
+                }
+                ShapeFunctions::QuadraticBSpline => Matrix::<3>::identity() * 0.25,
+            } * grid.h
+                * grid.h;
+            assert!((d - closed).norm() < 1e-12 * grid.h * grid.h, "{shape:?}: D = {d} vs {closed}");
+            let a = grid.affine_weights(&x, &st);
+            for k in 0..st.len {
+                let offset = (grid.node_position(st.node(k)) - x) * st.n[k];
+                assert!((offset - d * a[k]).norm() < 1e-12 * grid.h, "{shape:?} node {k}");
             }
         }
     }

@@ -101,7 +101,7 @@ impl PointShapes {
                 let keep: [bool; MAX_STENCIL] =
                     std::array::from_fn(|k| k < st.len && kept[window.local(st.node(k)).unwrap()]);
                 if keep[..st.len].iter().any(|&k| !k) {
-                    *st = grid.restricted(&x[p], st, &keep);
+                    *st = grid.restricted::<3, MAX_STENCIL>(&x[p], st, &keep);
                     restricted[p] = true;
                 }
             }
