@@ -15,7 +15,7 @@
 //! slice of (2n)² entries, [(2k + c) 2n + 2l + d].
 
 use super::linear_solve::Ordering;
-use crate::grid::{Mat2, Vec2, Window, MAX_STENCIL};
+use crate::grid::{Matrix, Vec2, Vector, Window, MAX_STENCIL};
 use crate::material::Tensor2;
 /// The most unknowns of one point.
 pub const MAX_DOFS: usize = 2 * MAX_STENCIL;
@@ -166,21 +166,31 @@ fn transposed_entries(col_ptr: &[u32], row_idx: &[u32]) -> Vec<u32> {
     transposed
 }
 
-/// In-plane g_i = F_nᵀ ∇N_i(x_p^n) for the N stencil nodes of a point.
+/// g_i = F_nᵀ ∇N_i(x_p^n) for the N stencil nodes of a point, over F_n's
+/// D × D block (in-plane in 2D): component a is Σ_b F_n,ba ∂_b N_i, summed in
+/// the order of b.
 #[inline(always)]
-pub fn pulled_gradients<const N: usize>(f_n: &Tensor2, grad: &[Vec2; MAX_STENCIL]) -> [Vec2; N] {
+pub fn pulled_gradients<const D: usize, const N: usize, const S: usize>(
+    f_n: &Tensor2,
+    grad: &[Vector<D>; S],
+) -> [Vector<D>; N] {
     std::array::from_fn(|k| {
         let d = grad[k];
-        Vec2::new(f_n[(0, 0)] * d.x + f_n[(1, 0)] * d.y, f_n[(0, 1)] * d.x + f_n[(1, 1)] * d.y)
+        Vector::<D>::from_fn(|a, _| (1..D).fold(f_n[(0, a)] * d[0], |s, b| s + f_n[(b, a)] * d[b]))
     })
 }
 
-/// Internal force of one point on its N nodes: f_int,i = −V⁰ Π g_i (DESIGN §1).
+/// Internal force of one point on its N nodes: f_int,i = −V⁰ Π g_i (DESIGN §1),
+/// Π the D × D block of the first Piola–Kirchhoff stress.
 #[inline(always)]
-pub fn point_internal_force<const N: usize>(pi: &Mat2, g: &[Vec2; N], vol0: f64) -> [Vec2; N] {
+pub fn point_internal_force<const D: usize, const N: usize>(
+    pi: &Matrix<D>,
+    g: &[Vector<D>; N],
+    vol0: f64,
+) -> [Vector<D>; N] {
     std::array::from_fn(|k| {
         let gk = g[k];
-        -vol0 * Vec2::new(pi[(0, 0)] * gk.x + pi[(0, 1)] * gk.y, pi[(1, 0)] * gk.x + pi[(1, 1)] * gk.y)
+        -vol0 * Vector::<D>::from_fn(|a, _| (1..D).fold(pi[(a, 0)] * gk[0], |s, b| s + pi[(a, b)] * gk[b]))
     })
 }
 

@@ -262,8 +262,8 @@ fn pulled_gradients_of(stencils: &[Stencil], f_n: &[Tensor2]) -> Vec<Vec2> {
     let mut g = Vec::with_capacity(stencils.iter().map(|st| st.len).sum());
     for (st, f) in stencils.iter().zip(f_n) {
         match st.len {
-            4 => g.extend(assembly::pulled_gradients::<4>(f, &st.grad)),
-            9 => g.extend(assembly::pulled_gradients::<9>(f, &st.grad)),
+            4 => g.extend(assembly::pulled_gradients::<2, 4, MAX_STENCIL>(f, &st.grad)),
+            9 => g.extend(assembly::pulled_gradients::<2, 9, MAX_STENCIL>(f, &st.grad)),
             n => unreachable!("stencils have 4 or 9 nodes, not {n}"),
         }
     }
