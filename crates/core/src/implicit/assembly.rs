@@ -23,8 +23,8 @@ pub const MAX_DOFS: usize = 2 * MAX_STENCIL;
 pub type Dofs = [f64; MAX_DOFS];
 
 pub struct Pattern {
-    /// CSC column pointers and row indices of both triangles over dofs 2a + c
-    /// (node a, component c).
+    /// CSC column pointers and row indices of both triangles over dofs
+    /// D a + c (node a, component c < D).
     pub col_ptr: Vec<u32>,
     pub row_idx: Vec<u32>,
     /// The ordering and symbolic factor that K's stored values follow.
@@ -35,45 +35,50 @@ pub struct Pattern {
     position: Vec<u32>,
     /// Stored position of each diagonal entry.
     diag: Vec<u32>,
+    /// D, the unknowns of a node.
+    components: usize,
 }
 
 impl Pattern {
-    pub fn new(window: &Window, active_of_local: &[u32], n_active: usize, reach: i64) -> Result<Pattern, String> {
+    /// The pattern of the nodes of `window` that `active_of_local` numbers
+    /// (`n_active` of them), two coupling where they are at most `reach`
+    /// apart in every direction.
+    pub fn new<const D: usize>(
+        window: &Window<D>,
+        active_of_local: &[u32],
+        n_active: usize,
+        reach: i64,
+    ) -> Result<Pattern, String> {
         let mut col_ptr = vec![0u32];
         let mut row_idx = Vec::new();
-        let mut diag = vec![0u32; 2 * n_active];
-        let [nx, ny] = window.shape;
-        for j in 0..ny {
-            for i in 0..nx {
-                let a = active_of_local[i + nx * j];
-                if a == u32::MAX {
-                    continue;
-                }
-                let mut neighbours = Vec::with_capacity(((2 * reach + 1) * (2 * reach + 1)) as usize);
-                for dj in -reach..=reach {
-                    for di in -reach..=reach {
-                        let (ii, jj) = (i as i64 + di, j as i64 + dj);
-                        if ii < 0 || jj < 0 || ii >= nx as i64 || jj >= ny as i64 {
-                            continue;
+        let (components, width) = (D as u32, (2 * reach + 1) as usize);
+        let mut diag = vec![0u32; D * n_active];
+        let offsets: Vec<[i64; D]> = (0..width.pow(D as u32))
+            .map(|k| std::array::from_fn(|d| ((k / width.pow(d as u32)) % width) as i64 - reach))
+            .collect();
+        for l in 0..window.len() {
+            let a = active_of_local[l];
+            if a == u32::MAX {
+                continue;
+            }
+            let node = window.node(l);
+            let mut neighbours: Vec<u32> = offsets
+                .iter()
+                .filter_map(|o| window.local(std::array::from_fn(|d| node[d] + o[d])))
+                .map(|m| active_of_local[m])
+                .filter(|&b| b != u32::MAX)
+                .collect();
+            neighbours.sort_unstable();
+            for c in 0..components {
+                for &b in &neighbours {
+                    for cb in 0..components {
+                        if b == a && cb == c {
+                            diag[(components * a + c) as usize] = row_idx.len() as u32;
                         }
-                        let b = active_of_local[ii as usize + nx * jj as usize];
-                        if b != u32::MAX {
-                            neighbours.push(b);
-                        }
+                        row_idx.push(components * b + cb);
                     }
                 }
-                neighbours.sort_unstable();
-                for c in 0..2u32 {
-                    for &b in &neighbours {
-                        for cb in 0..2u32 {
-                            if b == a && cb == c {
-                                diag[(2 * a + c) as usize] = row_idx.len() as u32;
-                            }
-                            row_idx.push(2 * b + cb);
-                        }
-                    }
-                    col_ptr.push(row_idx.len() as u32);
-                }
+                col_ptr.push(row_idx.len() as u32);
             }
         }
         let (ordering, lower_position) = Ordering::analyse(&col_ptr, &row_idx)?;
@@ -87,7 +92,7 @@ impl Pattern {
         for d in &mut diag {
             *d = position[*d as usize];
         }
-        Ok(Pattern { col_ptr, row_idx, ordering, position, diag })
+        Ok(Pattern { col_ptr, row_idx, ordering, position, diag, components: D })
     }
 
     pub fn n_dofs(&self) -> usize {
@@ -112,31 +117,30 @@ impl Pattern {
     }
 
     /// Slots of the block of one point's stencil nodes in the block's order
-    /// (module docs): the stored position of each entry of the lower
-    /// triangle, `u32::MAX` for the upper one (its value is the lower
-    /// entry's) and where a node is inactive. A node's two columns list the
-    /// same rows, each neighbour's two dofs in a row (`new`), so one search
-    /// finds the four entries of a node pair.
+    /// (module docs, with D unknowns a node): the stored position of each
+    /// entry of the lower triangle, `u32::MAX` for the upper one (its value
+    /// is the lower entry's) and where a node is inactive. A node's D columns
+    /// list the same rows, each neighbour's D dofs in a row (`new`), so one
+    /// search finds the D × D entries of a node pair.
     pub fn point_slots(&self, nodes: &[u32]) -> Vec<u32> {
-        let dofs = 2 * nodes.len();
+        let d = self.components as u32;
+        let dofs = self.components * nodes.len();
         let mut slots = vec![u32::MAX; dofs * dofs];
         for (k, &a) in nodes.iter().enumerate() {
             for (l, &b) in nodes.iter().enumerate() {
                 if a == u32::MAX || b == u32::MAX || a < b {
                     continue;
                 }
-                let column = (2 * b) as usize;
-                let first = self.entry(2 * a, 2 * b);
+                let column = (d * b) as usize;
+                let first = self.entry(d * a, d * b);
                 let next_column = self.col_ptr[column + 1] - self.col_ptr[column];
-                let (upper, lower) = ((2 * k) * dofs + 2 * l, (2 * k + 1) * dofs + 2 * l);
-                let stored = |k: u32| self.position[k as usize];
-                slots[upper] = stored(first);
-                slots[lower] = stored(first + 1);
-                // Of a node's own block, (0, 1) is in the upper triangle.
-                if a != b {
-                    slots[upper + 1] = stored(first + next_column);
+                for c in 0..d {
+                    // Of a node's own block, the entries above its diagonal are in the upper triangle.
+                    for e in (0..d).filter(|&e| a != b || e <= c) {
+                        let slot = (d as usize * k + c as usize) * dofs + d as usize * l + e as usize;
+                        slots[slot] = self.position[(first + e * next_column + c) as usize];
+                    }
                 }
-                slots[lower + 1] = stored(first + next_column + 1);
             }
         }
         slots
@@ -145,8 +149,9 @@ impl Pattern {
     /// Adds m_a/Δt² on the diagonal of node a.
     pub fn add_mass(&self, values: &mut [f64], mass: &[f64], dt: f64) {
         for (a, &m) in mass.iter().enumerate() {
-            values[self.diag[2 * a] as usize] += m / (dt * dt);
-            values[self.diag[2 * a + 1] as usize] += m / (dt * dt);
+            for c in 0..self.components {
+                values[self.diag[self.components * a + c] as usize] += m / (dt * dt);
+            }
         }
     }
 }
@@ -436,6 +441,58 @@ mod tests {
             })
             .sum::<usize>();
         assert_eq!(pattern.nnz(), lower, "one stored value per entry of the lower triangle");
+    }
+
+    /// The same in 3D (three unknowns a node): on a 4 × 4 × 4 window with
+    /// two nodes inactive and 3 × 3 × 3 stencils, each entry of the lower
+    /// triangle of a point's 81 × 81 block has its own stored slot, which its
+    /// transposed entry's value is, and an entry of the upper one has none;
+    /// the pattern is symmetric, and stores one value per lower entry.
+    #[test]
+    fn point_slots_are_each_entrys_own_in_3d() {
+        let window = Window { lower: [0, 0, 0], shape: [4, 4, 4] };
+        let mut active_of_local = vec![u32::MAX; 64];
+        let mut n_active = 0;
+        for (l, a) in active_of_local.iter_mut().enumerate() {
+            if l != 21 && l != 42 {
+                *a = n_active;
+                n_active += 1;
+            }
+        }
+        let pattern = Pattern::new(&window, &active_of_local, n_active as usize, 2).unwrap();
+        assert_eq!(pattern.n_dofs(), 3 * n_active as usize);
+        for col in 0..pattern.n_dofs() {
+            for &row in &pattern.row_idx[pattern.col_ptr[col] as usize..pattern.col_ptr[col + 1] as usize] {
+                pattern.entry(col as u32, row); // panics where (col, row) is missing
+            }
+        }
+        for lowest in [[0, 0, 0], [1, 1, 1], [0, 1, 0]] {
+            let nodes: Vec<u32> = (0..27)
+                .map(|k| active_of_local[lowest[0] + k % 3 + 4 * (lowest[1] + (k / 3) % 3) + 16 * (lowest[2] + k / 9)])
+                .collect();
+            let slots = pattern.point_slots(&nodes);
+            for (i, &slot) in slots.iter().enumerate() {
+                let (row, col) = (i / 81, i % 81);
+                let (a, b) = (nodes[row / 3], nodes[col / 3]);
+                let (row_dof, col_dof) = (3 * a + (row % 3) as u32, 3 * b + (col % 3) as u32);
+                let expected = if a == u32::MAX || b == u32::MAX || row_dof < col_dof {
+                    u32::MAX
+                } else {
+                    pattern.position[pattern.entry(row_dof, col_dof) as usize]
+                };
+                assert_eq!(slot, expected, "stencil from {lowest:?}, entry ({row}, {col})");
+                if expected != u32::MAX {
+                    assert_eq!(pattern.position[pattern.entry(col_dof, row_dof) as usize], expected);
+                }
+            }
+        }
+        let lower = (0..pattern.n_dofs())
+            .map(|col| {
+                let range = pattern.col_ptr[col] as usize..pattern.col_ptr[col + 1] as usize;
+                pattern.row_idx[range].iter().filter(|&&r| r as usize >= col).count()
+            })
+            .sum::<usize>();
+        assert_eq!(pattern.nnz(), lower);
     }
 
     /// A symmetric 8 × 8 block (4 nodes) whose range is the span of 5 given
