@@ -237,6 +237,24 @@ impl<const D: usize> Grid<D> {
     }
 }
 
+/// The moving-least-squares restriction (`Grid::restricted`) of a D-dimensional
+/// grid, with its P = D + 1 fixed: what code generic over D calls.
+pub trait Restrict<const D: usize, const S: usize> {
+    fn restrict(&self, x: &Vector<D>, st: &Stencil<D, S>, keep: &[bool]) -> Stencil<D, S>;
+}
+
+impl<const S: usize> Restrict<2, S> for Grid<2> {
+    fn restrict(&self, x: &Vec2, st: &Stencil<2, S>, keep: &[bool]) -> Stencil<2, S> {
+        self.restricted::<3, S>(x, st, keep)
+    }
+}
+
+impl<const S: usize> Restrict<3, S> for Grid<3> {
+    fn restrict(&self, x: &Vec3, st: &Stencil<3, S>, keep: &[bool]) -> Stencil<3, S> {
+        self.restricted::<4, S>(x, st, keep)
+    }
+}
+
 impl Grid<3> {
     /// The shape functions at `x`: nodes x fastest, then y, then z, from the lowest.
     pub fn stencil(&self, x: &Vec3) -> Stencil<3, MAX_STENCIL_3D> {

@@ -32,7 +32,9 @@ use rustc_hash::FxHashMap;
 use crate::contact::Weights;
 use crate::error::SolverError;
 use crate::grain::{Grain, Transfer};
-use crate::grid::{Grid, Mat2, NodeIndex, ShapeFunctions, Stencil, Vec2, Window, MAX_STENCIL};
+use crate::grid::{
+    Grid, Mat2, Matrix, NodeIndex, Restrict, ShapeFunctions, Stencil, Vec2, Vector, Window, MAX_STENCIL,
+};
 use crate::material::Tensor2;
 use assembly::Pattern;
 use linear_solve::LinearSolver;
@@ -75,17 +77,20 @@ fn mass_cutoff(shape: ShapeFunctions) -> f64 {
 /// cutoff of `mass_cutoff`), and which points' shape functions are restricted
 /// to the nodes kept (quadratic B-splines, `BSPLINE_MASS_CUTOFF`; a bilinear
 /// point keeps its stencil and only loses the nodes dropped).
-pub(crate) struct PointShapes {
-    pub stencils: Vec<Stencil>,
-    pub window: Window,
+pub(crate) struct PointShapes<const D: usize = 2, const S: usize = MAX_STENCIL> {
+    pub stencils: Vec<Stencil<D, S>>,
+    pub window: Window<D>,
     pub kept: Vec<bool>,
     pub restricted: Vec<bool>,
 }
 
-impl PointShapes {
+impl<const D: usize, const S: usize> PointShapes<D, S>
+where
+    Grid<D>: Restrict<D, S>,
+{
     /// The shape functions of points at `x` of masses `mass` on `grid`.
-    pub fn new(grid: &Grid, x: &[Vec2], mass: &[f64]) -> PointShapes {
-        let mut stencils: Vec<Stencil> = x.iter().map(|x| grid.stencil(x)).collect();
+    pub fn new(grid: &Grid<D>, x: &[Vector<D>], mass: &[f64]) -> PointShapes<D, S> {
+        let mut stencils: Vec<Stencil<D, S>> = x.iter().map(|x| grid.stencil_sized(x)).collect();
         let window = Window::enclosing(&stencils);
         let mut nodal = vec![0.0; window.len()];
         for (p, st) in stencils.iter().enumerate() {
@@ -98,10 +103,9 @@ impl PointShapes {
         let mut restricted = vec![false; x.len()];
         if grid.shape == ShapeFunctions::QuadraticBSpline {
             for (p, st) in stencils.iter_mut().enumerate() {
-                let keep: [bool; MAX_STENCIL] =
-                    std::array::from_fn(|k| k < st.len && kept[window.local(st.node(k)).unwrap()]);
+                let keep: [bool; S] = std::array::from_fn(|k| k < st.len && kept[window.local(st.node(k)).unwrap()]);
                 if keep[..st.len].iter().any(|&k| !k) {
-                    *st = grid.restricted::<3, MAX_STENCIL>(&x[p], st, &keep);
+                    *st = grid.restrict(&x[p], st, &keep);
                     restricted[p] = true;
                 }
             }
@@ -112,7 +116,7 @@ impl PointShapes {
     /// D_p = Σ_i N_i (x_i − x_p) ⊗ (x_i − x_p) of point `p` at `x` (APIC's
     /// inertia, `Grid::affine_inertia`), with its restricted shape functions
     /// where they are.
-    pub fn inertia(&self, grid: &Grid, p: usize, x: &Vec2) -> Mat2 {
+    pub fn inertia(&self, grid: &Grid<D>, p: usize, x: &Vector<D>) -> Matrix<D> {
         match self.restricted[p] {
             false => grid.affine_inertia(x),
             true => grid.inertia_of(x, &self.stencils[p]),
@@ -753,5 +757,41 @@ impl GrainSystem {
                 .fold(Vec2::zeros(), |du, k| du + self.u[nodes[k] as usize] * st.n[k])
         };
         self.stencils.iter().zip(&self.stencil_nodes).map(|p| moved(p).norm()).fold(0.0, f64::max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::{Vec3, MAX_STENCIL_3D};
+    use crate::material::{Lame, Material, NeoHookean};
+
+    /// A B-spline sphere's shape functions in 3D drop the nodes that hold a
+    /// sliver of its mass (`BSPLINE_MASS_CUTOFF`) and restrict the points that
+    /// reached them; every point's shape functions stay a partition of unity
+    /// on the nodes kept and reproduce its position, so P2G keeps the mass and
+    /// the first moment Σ m_p x_p exactly (round-off), as in 2D.
+    #[test]
+    fn a_sphere_s_shape_functions_keep_mass_and_moment_in_3d() {
+        let m = Material::NeoHookean(NeoHookean(Lame { lambda: 3e6, mu: 1.5e6 }));
+        let grain = Grain::sphere(Vec3::new(0.0013, -0.0007, 0.0021), 0.012, 2e-3, 2, 990.0, Vec3::zeros(), m);
+        let grid = Grid::new(Vec3::zeros(), 2e-3).with_shape(ShapeFunctions::QuadraticBSpline);
+        let pts = &grain.points;
+        let shapes: PointShapes<3, MAX_STENCIL_3D> = PointShapes::new(&grid, &pts.x, &pts.mass);
+        let restricted = shapes.restricted.iter().filter(|&&r| r).count();
+        assert!(restricted > 0 && shapes.kept.iter().any(|&k| !k), "nothing was dropped");
+        let (mut mass, mut moment) = (vec![0.0; shapes.window.len()], vec![Vec3::zeros(); shapes.window.len()]);
+        for (p, st) in shapes.stencils.iter().enumerate() {
+            for k in 0..st.len {
+                let l = shapes.window.local(st.node(k)).unwrap();
+                assert!(shapes.kept[l] || st.n[k] == 0.0, "a dropped node keeps a weight");
+                mass[l] += pts.mass[p] * st.n[k];
+                moment[l] += pts.mass[p] * st.n[k] * grid.node_position(st.node(k));
+            }
+        }
+        let (total, first) = (grain.mass(), grain.center() * grain.mass());
+        assert!((mass.iter().sum::<f64>() - total).abs() < 1e-13 * total);
+        assert!((moment.iter().sum::<Vec3>() - first).norm() < 1e-13 * total * 0.012);
+        println!("{restricted} of {} points restricted", pts.len());
     }
 }
