@@ -4,10 +4,11 @@
 
 //!
 //! Grid, stencils and windows are generic over the dimension D (2, plane
-//! strain, which the rest of the core uses; 3 for issue 15's spheres): nodes
-//! are D integer coordinates, shape functions are tensor products of D
-//! one-dimensional ones, and a stencil holds up to S of them (S a parameter,
-//! since stable Rust cannot size an array 3^D: 9 in 2D, 27 in 3D).
+//! strain, which the implicit solver, contact and the step still assume; 3
+//! for spheres): nodes are D integer coordinates, shape functions are tensor
+//! products of D one-dimensional ones, and a stencil holds up to S of them
+//! (S a parameter, since stable Rust cannot size an array 3^D: 9 in 2D, 27
+//! in 3D).
 
 /// A vector of D components (m, m/s, N, …).
 pub type Vector<const D: usize> = nalgebra::SVector<f64, D>;
@@ -169,7 +170,8 @@ impl<const D: usize> Grid<D> {
     /// Σ N_k p_k = e₀, so N' = N. The kept nodes must span linear fields
     /// (a 2 × 2 block of them does).
     ///
-    /// P = D + 1, the size of p (stable Rust cannot write D + 1 as a type).
+    /// In 3D p(y) = [1, (y − x)/h] has four entries. P = D + 1, the size of
+    /// p (stable Rust cannot write D + 1 as a type; `Restrict` fixes it).
     pub fn restricted<const P: usize, const S: usize>(
         &self,
         x: &Vector<D>,

@@ -2,8 +2,9 @@
 //! K = M/Δt² + Σ_p V⁰_p Gᵀ 𝔸̃ G, with 𝔸̃ the tangent ∂Π/∂F pushed by F_n.
 //!
 //! Two nodes couple when one point's stencil holds both, so each node's column
-//! holds its active neighbours in the (2r + 1)² block around it, r the reach
-//! of a stencil (1 bilinear, 2 quadratic B-spline). K's values are assembled
+//! holds its active neighbours in the (2r + 1)^D block around it, r the reach
+//! of a stencil (1 bilinear, 2 quadratic B-spline); the pattern is generic
+//! over the dimension D, the point kernels below are 2D. K's values are assembled
 //! straight into the one triangle of it that the Cholesky factorisation
 //! reads, in the order of its fill-reducing permutation
 //! (`linear_solve::Ordering`), so that no factorisation permutes K first;
@@ -41,8 +42,9 @@ pub struct Pattern {
 
 impl Pattern {
     /// The pattern of the nodes of `window` that `active_of_local` numbers
-    /// (`n_active` of them), two coupling where they are at most `reach`
-    /// apart in every direction.
+    /// (`n_active` of them): two nodes couple where they are at most `reach`
+    /// apart in every direction. Err where faer cannot analyse it
+    /// (`Ordering::analyse`).
     pub fn new<const D: usize>(
         window: &Window<D>,
         active_of_local: &[u32],

@@ -19,7 +19,7 @@ pub fn explicit_update<const D: usize>(grain: &mut Grain<D>, grid: &Grid<D>, dt:
     }
 }
 
-/// `explicit_update` for stencils of N nodes in stencils of capacity S.
+/// `explicit_update` for stencils of N nodes, held in arrays of S.
 fn update<const D: usize, const N: usize, const S: usize>(grain: &mut Grain<D>, grid: &Grid<D>, dt: f64) {
     let pts = &mut grain.points;
     let stencils: Vec<_> = pts.x.iter().map(|x| grid.stencil_sized::<S>(x)).collect();

@@ -268,3 +268,46 @@ impl LinearSolver {
         Some(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::assembly::Pattern;
+    use super::LinearSolver;
+    use crate::grid::Window;
+
+    /// The LU fallback: a symmetric K with a negative pivot (its stored
+    /// values pseudo-random, its diagonal shifted down by `add_mass` with a
+    /// negative mass) fails Cholesky, and `factorise` solves it by LU of both
+    /// triangles (`Pattern::full`): K x = r to round-off, K's products taken
+    /// from `full` entry by entry, and x against a dense LU of the same K.
+    #[test]
+    fn an_indefinite_k_is_solved_by_lu() {
+        let window = Window { lower: [0, 0], shape: [4, 3] };
+        let active_of_local: Vec<u32> = (0..12).collect();
+        let pattern = Pattern::new(&window, &active_of_local, 12, 2).unwrap();
+        let n = pattern.n_dofs();
+        let mut values: Vec<f64> = (0..pattern.nnz()).map(|k| ((k * 7919) as f64 * 0.618).sin()).collect();
+        pattern.add_mass(&mut values, &[20.0; 12], 1.0);
+        let mut indefinite = values.clone();
+        pattern.add_mass(&mut indefinite, &[-40.0; 12], 1.0);
+        let mut solver = LinearSolver::new();
+        assert_eq!(solver.cholesky(&pattern, &indefinite), Ok(false), "K is not positive definite");
+        solver.factorise(&pattern, &indefinite).unwrap();
+        let r: Vec<f64> = (0..n).map(|i| (i as f64 * 1.3).cos()).collect();
+        let mut x = r.clone();
+        solver.solve_last(&pattern, &mut x, n).unwrap();
+        let full = pattern.full(&indefinite);
+        let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
+        for col in 0..n {
+            for k in pattern.col_ptr[col] as usize..pattern.col_ptr[col + 1] as usize {
+                dense[(pattern.row_idx[k] as usize, col)] = full[k];
+            }
+        }
+        assert_eq!(dense, dense.transpose(), "both triangles hold the same values");
+        let kx = &dense * nalgebra::DVector::from_column_slice(&x);
+        let residual = (kx - nalgebra::DVector::from_column_slice(&r)).norm();
+        assert!(residual < 1e-10, "‖Kx − r‖ = {residual:e}");
+        let reference = dense.lu().solve(&nalgebra::DVector::from_column_slice(&r)).unwrap();
+        assert!((reference - nalgebra::DVector::from_column_slice(&x)).norm() < 1e-10 * x.len() as f64);
+    }
+}
