@@ -365,6 +365,66 @@ mod tests {
     const SHAPES: [ShapeFunctions; 2] = [ShapeFunctions::Bilinear, ShapeFunctions::QuadraticBSpline];
     const POINTS: [[f64; 2]; 4] = [[0.0031, -0.0211], [-0.5, 0.25], [0.0, 0.0], [-0.013 + 0.85e-3, 0.002]];
 
+    /// Σ N_i = 1, Σ N_i x_i = x, Σ x_i ⊗ ∇N_i = I and |Σ ∇N_i| < `sum_grad`
+    /// for the shape functions `st` at `x`: the round-off of sums of up to 27
+    /// terms (N ~ 1, x_i ~ 1e-2, ∇N ~ 1/h).
+    fn assert_reproduces_linear_fields<const D: usize, const S: usize>(
+        grid: &Grid<D>,
+        x: &Vector<D>,
+        st: &Stencil<D, S>,
+        sum_grad: f64,
+        what: &str,
+    ) {
+        let (mut sum_n, mut xr, mut grad_x, mut sum) =
+            (0.0, Vector::<D>::zeros(), Matrix::<D>::zeros(), Vector::<D>::zeros());
+        for k in 0..st.len {
+            let xi = grid.node_position(st.node(k));
+            sum_n += st.n[k];
+            xr += xi * st.n[k];
+            grad_x += xi * st.grad[k].transpose();
+            sum += st.grad[k];
+        }
+        assert!((sum_n - 1.0).abs() < 1e-14, "{what}: Σ N = {sum_n}");
+        assert!((xr - x).norm() < 1e-13, "{what}: Σ N x off by {:e}", (xr - x).norm());
+        assert!((grad_x - Matrix::<D>::identity()).norm() < 1e-11, "{what}: Σ x ⊗ ∇N = {grad_x}");
+        assert!(sum.norm() < sum_grad, "{what}: Σ ∇N = {sum}");
+    }
+
+    /// The B-spline stencil at `x` restricted to the nodes `keep` flags
+    /// (`Restrict`): N' = N over the whole stencil, N' and ∇N' vanish at the
+    /// nodes dropped, the restriction reproduces linear fields (to the
+    /// tolerances of `assert_reproduces_linear_fields`, Σ ∇N' to 1e-9/h), and
+    /// ∇N' is the derivative of N' (central differences of step 1e-6 h with
+    /// the same nodes kept: truncation ~1e-12 relative, round-off ~1e-10 of
+    /// |∇N| ~ 1/h). `x` must not be near a stencil switch.
+    fn assert_restriction_reproduces<const D: usize, const S: usize>(grid: &Grid<D>, x: Vector<D>, keep: &[bool; S])
+    where
+        Grid<D>: Restrict<D, S>,
+    {
+        let h = grid.h;
+        let st: Stencil<D, S> = grid.stencil_sized(&x);
+        let all = grid.restrict(&x, &st, &[true; S]);
+        for k in 0..S {
+            assert!((all.n[k] - st.n[k]).abs() < 1e-14 && (all.grad[k] - st.grad[k]).norm() < 1e-11 / h);
+        }
+        let r = grid.restrict(&x, &st, keep);
+        for k in (0..S).filter(|&k| !keep[k]) {
+            assert!(r.n[k] == 0.0 && r.grad[k] == Vector::<D>::zeros(), "node {k} is dropped");
+        }
+        assert_reproduces_linear_fields(grid, &x, &r, 1e-9 / h, "restricted");
+        let delta = 1e-6 * h;
+        for a in 0..D {
+            let e = Vector::<D>::from_fn(|i, _| if i == a { delta } else { 0.0 });
+            let (sp, sm): (Stencil<D, S>, Stencil<D, S>) = (grid.stencil_sized(&(x + e)), grid.stencil_sized(&(x - e)));
+            assert_eq!((sp.lowest, sm.lowest), (st.lowest, st.lowest));
+            let (rp, rm) = (grid.restrict(&(x + e), &sp, keep), grid.restrict(&(x - e), &sm, keep));
+            for k in 0..S {
+                let fd = (rp.n[k] - rm.n[k]) / (2.0 * delta);
+                assert!((fd - r.grad[k][a]).abs() < 1e-8 / h, "node {k}, ∂{a}: {fd} vs {}", r.grad[k][a]);
+            }
+        }
+    }
+
     /// `Window::meets` is whether any of a stencil's nodes is in the window
     /// (`Window::local`), for both kinds of stencils at points around and
     /// across a window's edges.
@@ -391,21 +451,7 @@ mod tests {
         for shape in SHAPES {
             let grid = Grid::new(Vec2::new(-0.013, 0.002), 1.7e-3).with_shape(shape);
             for x in POINTS.map(|[a, b]| Vec2::new(a, b)) {
-                let st = grid.stencil(&x);
-                let sum_n: f64 = st.n[..st.len].iter().sum();
-                let mut xr = Vec2::zeros();
-                let mut grad_x = nalgebra::Matrix2::<f64>::zeros();
-                let mut sum_grad = Vec2::zeros();
-                for k in 0..st.len {
-                    let xi = grid.node_position(st.node(k));
-                    xr += xi * st.n[k];
-                    grad_x += xi * st.grad[k].transpose();
-                    sum_grad += st.grad[k];
-                }
-                assert!((sum_n - 1.0).abs() < 1e-14, "{shape:?}");
-                assert!((xr - x).norm() < 1e-13, "{shape:?}");
-                assert!((grad_x - nalgebra::Matrix2::identity()).norm() < 1e-11, "{shape:?}");
-                assert!(sum_grad.norm() < 1e-9, "{shape:?}");
+                assert_reproduces_linear_fields(&grid, &x, &grid.stencil(&x), 1e-9, &format!("{shape:?}"));
             }
         }
     }
@@ -479,51 +525,12 @@ mod tests {
         let top_and_right: [bool; 9] = std::array::from_fn(|k| k < 6 && k % 3 != 2);
         // points just above a half-cell line, where the top row carries N = ε²/2, and inside a cell
         for s in [[3.3, 2.5031], [0.51, 0.5002], [4.2, 7.9]] {
-            let x = origin + Vec2::new(s[0], s[1]) * h;
-            let st = grid.stencil(&x);
-            let all = grid.restricted::<3, 9>(&x, &st, &[true; 9]);
-            for k in 0..9 {
-                assert!((all.n[k] - st.n[k]).abs() < 1e-14 && (all.grad[k] - st.grad[k]).norm() < 1e-11 / h);
-            }
             for keep in [top_row, top_and_right] {
-                let r = grid.restricted::<3, 9>(&x, &st, &keep);
-                let (mut sum_n, mut xr, mut sum_grad, mut grad_x) = (0.0, Vec2::zeros(), Vec2::zeros(), Mat2::zeros());
-                for k in 0..9 {
-                    let xi = grid.node_position(st.node(k));
-                    sum_n += r.n[k];
-                    xr += xi * r.n[k];
-                    sum_grad += r.grad[k];
-                    grad_x += xi * r.grad[k].transpose();
-                    if !keep[k] {
-                        assert!(r.n[k] == 0.0 && r.grad[k] == Vec2::zeros());
-                    }
-                }
-                assert!((sum_n - 1.0).abs() < 1e-14);
-                assert!((xr - x).norm() < 1e-13);
-                assert!(sum_grad.norm() < 1e-9 / h);
-                assert!((grad_x - Mat2::identity()).norm() < 1e-11);
-                let delta = 1e-6 * h;
-                for a in 0..2 {
-                    let e = Vec2::new((a == 0) as u8 as f64, (a == 1) as u8 as f64) * delta;
-                    // the same stencil at x ± e (x is not near a stencil switch)
-                    let (sp, sm) = (grid.stencil(&(x + e)), grid.stencil(&(x - e)));
-                    assert_eq!((sp.lowest, sm.lowest), (st.lowest, st.lowest));
-                    let (rp, rm) =
-                        (grid.restricted::<3, 9>(&(x + e), &sp, &keep), grid.restricted::<3, 9>(&(x - e), &sm, &keep));
-                    for k in 0..9 {
-                        let fd = (rp.n[k] - rm.n[k]) / (2.0 * delta);
-                        assert!((fd - r.grad[k][a]).abs() < 1e-8 / h, "node {k}, ∂{a}: {fd} vs {}", r.grad[k][a]);
-                    }
-                }
+                assert_restriction_reproduces(&grid, origin + Vec2::from(s) * h, &keep);
             }
         }
     }
 
-    /// In 3D too, both kinds of shape functions (trilinear, and tensor
-    /// quadratic B-splines of 27 nodes) are a partition of unity and
-    /// reproduce linear fields (Σ N_i x_i = x, Σ x_i ⊗ ∇N_i = I, Σ ∇N_i = 0),
-    /// at points inside cells, on grid lines and on a node: round-off of
-    /// sums of 8 or 27 terms, the tolerances of the 2D test.
     #[test]
     fn shape_functions_reproduce_linear_fields_in_3d() {
         for shape in SHAPES {
@@ -533,19 +540,7 @@ mod tests {
             for x in points.map(|[a, b, c]| Vec3::new(a, b, c)) {
                 let st = grid.stencil(&x);
                 assert_eq!(st.len, if shape == ShapeFunctions::Bilinear { 8 } else { 27 });
-                let sum_n: f64 = st.n[..st.len].iter().sum();
-                let (mut xr, mut grad_x, mut sum_grad) =
-                    (Vec3::zeros(), nalgebra::Matrix3::<f64>::zeros(), Vec3::zeros());
-                for k in 0..st.len {
-                    let xi = grid.node_position(st.node(k));
-                    xr += xi * st.n[k];
-                    grad_x += xi * st.grad[k].transpose();
-                    sum_grad += st.grad[k];
-                }
-                assert!((sum_n - 1.0).abs() < 1e-14, "{shape:?}");
-                assert!((xr - x).norm() < 1e-13, "{shape:?}");
-                assert!((grad_x - nalgebra::Matrix3::identity()).norm() < 1e-11, "{shape:?}");
-                assert!(sum_grad.norm() < 1e-9, "{shape:?}");
+                assert_reproduces_linear_fields(&grid, &x, &st, 1e-9, &format!("{shape:?}"));
             }
         }
     }
@@ -622,51 +617,12 @@ mod tests {
         let top: [bool; 27] = std::array::from_fn(|k| k < 18);
         let top_and_side: [bool; 27] = std::array::from_fn(|k| k < 18 && k % 3 != 2);
         for s in [[3.3, 2.6, 2.5031], [0.51, 4.4, 0.5002], [4.2, 7.9, 1.3]] {
-            let x = origin + Vec3::from(s) * h;
-            let st = grid.stencil(&x);
-            let all = grid.restricted::<4, 27>(&x, &st, &[true; 27]);
-            for k in 0..27 {
-                assert!((all.n[k] - st.n[k]).abs() < 1e-14 && (all.grad[k] - st.grad[k]).norm() < 1e-11 / h);
-            }
             for keep in [top, top_and_side] {
-                let r = grid.restricted::<4, 27>(&x, &st, &keep);
-                let (mut sum_n, mut xr, mut sum_grad) = (0.0, Vec3::zeros(), Vec3::zeros());
-                let mut grad_x = nalgebra::Matrix3::<f64>::zeros();
-                for k in 0..27 {
-                    let xi = grid.node_position(st.node(k));
-                    sum_n += r.n[k];
-                    xr += xi * r.n[k];
-                    sum_grad += r.grad[k];
-                    grad_x += xi * r.grad[k].transpose();
-                    if !keep[k] {
-                        assert!(r.n[k] == 0.0 && r.grad[k] == Vec3::zeros());
-                    }
-                }
-                assert!((sum_n - 1.0).abs() < 1e-14);
-                assert!((xr - x).norm() < 1e-13);
-                assert!(sum_grad.norm() < 1e-9 / h);
-                assert!((grad_x - nalgebra::Matrix3::identity()).norm() < 1e-11);
-                let delta = 1e-6 * h;
-                for a in 0..3 {
-                    let e = Vec3::from_fn(|i, _| if i == a { delta } else { 0.0 });
-                    let (sp, sm) = (grid.stencil(&(x + e)), grid.stencil(&(x - e)));
-                    assert_eq!((sp.lowest, sm.lowest), (st.lowest, st.lowest));
-                    let (rp, rm) = (
-                        grid.restricted::<4, 27>(&(x + e), &sp, &keep),
-                        grid.restricted::<4, 27>(&(x - e), &sm, &keep),
-                    );
-                    for k in 0..27 {
-                        let fd = (rp.n[k] - rm.n[k]) / (2.0 * delta);
-                        assert!((fd - r.grad[k][a]).abs() < 1e-8 / h, "node {k}, ∂{a}: {fd} vs {}", r.grad[k][a]);
-                    }
-                }
+                assert_restriction_reproduces(&grid, origin + Vec3::from(s) * h, &keep);
             }
         }
     }
 
-    /// APIC's inertia in 3D has the closed forms of 2D per direction
-    /// (trilinear h² diag(ξ(1 − ξ), …); quadratic B-spline h²/4 I), and the
-    /// weights map to it: D a_i = N_i (x_i − x), round-off of 27 terms.
     #[test]
     fn affine_weights_map_to_weighted_offsets_in_3d() {
         for shape in SHAPES {

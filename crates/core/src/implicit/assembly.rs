@@ -398,6 +398,39 @@ mod tests {
     use super::{project_positive, Dofs, Pattern};
     use crate::grid::Window;
 
+    /// `point_slots` of `nodes` (d unknowns a node) against a search for every
+    /// entry: the stored position of each entry of the lower triangle, which
+    /// is also its transposed entry's, and none for the upper one.
+    fn assert_slots_are_each_entrys_own(pattern: &Pattern, nodes: &[u32], d: u32, what: &str) {
+        let dofs = d as usize * nodes.len();
+        for (i, &slot) in pattern.point_slots(nodes).iter().enumerate() {
+            let (row, col) = (i / dofs, i % dofs);
+            let (a, b) = (nodes[row / d as usize], nodes[col / d as usize]);
+            let (row_dof, col_dof) = (d * a + row as u32 % d, d * b + col as u32 % d);
+            let expected = if a == u32::MAX || b == u32::MAX || row_dof < col_dof {
+                u32::MAX
+            } else {
+                pattern.position[pattern.entry(row_dof, col_dof) as usize]
+            };
+            assert_eq!(slot, expected, "{what}, entry ({row}, {col})");
+            if expected != u32::MAX {
+                let transposed = pattern.position[pattern.entry(col_dof, row_dof) as usize];
+                assert_eq!(transposed, expected, "{what}: the transposed entry of ({row_dof}, {col_dof})");
+            }
+        }
+    }
+
+    /// The stored values are one per entry of the lower triangle.
+    fn assert_one_value_per_lower_entry(pattern: &Pattern) {
+        let lower = (0..pattern.n_dofs())
+            .map(|col| {
+                let range = pattern.col_ptr[col] as usize..pattern.col_ptr[col + 1] as usize;
+                pattern.row_idx[range].iter().filter(|&&r| r as usize >= col).count()
+            })
+            .sum::<usize>();
+        assert_eq!(pattern.nnz(), lower, "one stored value per entry of the lower triangle");
+    }
+
     /// `Pattern::point_slots` finds each node pair's four entries with one
     /// search: against a search for every entry, on a 5 × 5 window with two
     /// nodes inactive, for 3 × 3 stencils (reach 2) with and without an
@@ -419,30 +452,9 @@ mod tests {
         for lowest in [[0, 0], [1, 1], [2, 2], [0, 2]] {
             let nodes: Vec<u32> =
                 (0..9).map(|k| active_of_local[lowest[0] + k % 3 + 5 * (lowest[1] + k / 3)]).collect();
-            let slots = pattern.point_slots(&nodes);
-            for (i, &slot) in slots.iter().enumerate() {
-                let (row, col) = (i / 18, i % 18);
-                let (a, b) = (nodes[row / 2], nodes[col / 2]);
-                let (row_dof, col_dof) = (2 * a + (row % 2) as u32, 2 * b + (col % 2) as u32);
-                let expected = if a == u32::MAX || b == u32::MAX || row_dof < col_dof {
-                    u32::MAX
-                } else {
-                    pattern.position[pattern.entry(row_dof, col_dof) as usize]
-                };
-                assert_eq!(slot, expected, "stencil from {lowest:?}, entry ({row}, {col})");
-                if expected != u32::MAX {
-                    let transposed = pattern.position[pattern.entry(col_dof, row_dof) as usize];
-                    assert_eq!(transposed, expected, "the transposed entry of ({row_dof}, {col_dof})");
-                }
-            }
+            assert_slots_are_each_entrys_own(&pattern, &nodes, 2, &format!("stencil from {lowest:?}"));
         }
-        let lower = (0..pattern.n_dofs())
-            .map(|col| {
-                let range = pattern.col_ptr[col] as usize..pattern.col_ptr[col + 1] as usize;
-                pattern.row_idx[range].iter().filter(|&&r| r as usize >= col).count()
-            })
-            .sum::<usize>();
-        assert_eq!(pattern.nnz(), lower, "one stored value per entry of the lower triangle");
+        assert_one_value_per_lower_entry(&pattern);
     }
 
     /// The same in 3D (three unknowns a node): on a 4 × 4 × 4 window with
@@ -472,29 +484,9 @@ mod tests {
             let nodes: Vec<u32> = (0..27)
                 .map(|k| active_of_local[lowest[0] + k % 3 + 4 * (lowest[1] + (k / 3) % 3) + 16 * (lowest[2] + k / 9)])
                 .collect();
-            let slots = pattern.point_slots(&nodes);
-            for (i, &slot) in slots.iter().enumerate() {
-                let (row, col) = (i / 81, i % 81);
-                let (a, b) = (nodes[row / 3], nodes[col / 3]);
-                let (row_dof, col_dof) = (3 * a + (row % 3) as u32, 3 * b + (col % 3) as u32);
-                let expected = if a == u32::MAX || b == u32::MAX || row_dof < col_dof {
-                    u32::MAX
-                } else {
-                    pattern.position[pattern.entry(row_dof, col_dof) as usize]
-                };
-                assert_eq!(slot, expected, "stencil from {lowest:?}, entry ({row}, {col})");
-                if expected != u32::MAX {
-                    assert_eq!(pattern.position[pattern.entry(col_dof, row_dof) as usize], expected);
-                }
-            }
+            assert_slots_are_each_entrys_own(&pattern, &nodes, 3, &format!("stencil from {lowest:?}"));
         }
-        let lower = (0..pattern.n_dofs())
-            .map(|col| {
-                let range = pattern.col_ptr[col] as usize..pattern.col_ptr[col + 1] as usize;
-                pattern.row_idx[range].iter().filter(|&&r| r as usize >= col).count()
-            })
-            .sum::<usize>();
-        assert_eq!(pattern.nnz(), lower);
+        assert_one_value_per_lower_entry(&pattern);
     }
 
     /// A symmetric 8 × 8 block (4 nodes) whose range is the span of 5 given
