@@ -110,9 +110,9 @@ def run(path: Path, dt: float, overrides: list[str], threads: int) -> dict:
 def window_means(x: np.ndarray, y: np.ndarray, centres: np.ndarray, half: float) -> np.ndarray:
     """Means of y over the windows |x − c| ≤ half, weighted by x: ∫y dx over the part of the
     window the run covers (trapezoids, y interpolated at its ends) over that part's length.
-    A plain mean of the samples would weight each stretch by its steps: a run whose Δt grows
-    across a window (from 1 to 100 µs on the grain, `time.dt_max=1e-4`) read −8.6 % against
-    the 0.1 µs run in the first window so, and −4.8 % weighted. NaN where no sample falls."""
+    A plain mean of the samples would weight each stretch by its steps, so a run whose Δt
+    grows across a window (``--dt-max``) would count the window's start, where its steps are
+    short, far more than its end. NaN where no sample falls."""
     order = np.argsort(x, kind="stable")
     x, y = x[order], y[order]
     means = []
