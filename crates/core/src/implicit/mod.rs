@@ -80,6 +80,9 @@ fn mass_cutoff(shape: ShapeFunctions) -> f64 {
 pub(crate) struct PointShapes<const D: usize = 2, const S: usize = MAX_STENCIL> {
     pub stencils: Vec<Stencil<D, S>>,
     pub window: Window<D>,
+    /// The window's local index of each stencil node (`u32::MAX` past the
+    /// stencil's length), found once for every use.
+    pub locals: Vec<[u32; S]>,
     pub kept: Vec<bool>,
     pub restricted: Vec<bool>,
 }
@@ -92,10 +95,19 @@ where
     pub fn new(grid: &Grid<D>, x: &[Vector<D>], mass: &[f64]) -> PointShapes<D, S> {
         let mut stencils: Vec<Stencil<D, S>> = x.iter().map(|x| grid.stencil_sized(x)).collect();
         let window = Window::enclosing(&stencils);
+        let locals: Vec<[u32; S]> = stencils
+            .iter()
+            .map(|st| {
+                std::array::from_fn(|k| match k < st.len {
+                    true => window.local(st.node(k)).expect("stencil inside its window") as u32,
+                    false => u32::MAX,
+                })
+            })
+            .collect();
         let mut nodal = vec![0.0; window.len()];
         for (p, st) in stencils.iter().enumerate() {
             for k in 0..st.len {
-                nodal[window.local(st.node(k)).expect("stencil inside its window")] += mass[p] * st.n[k];
+                nodal[locals[p][k] as usize] += mass[p] * st.n[k];
             }
         }
         let cutoff = mass_cutoff(grid.shape) * nodal.iter().cloned().fold(0.0, f64::max);
@@ -103,14 +115,14 @@ where
         let mut restricted = vec![false; x.len()];
         if grid.shape == ShapeFunctions::QuadraticBSpline {
             for (p, st) in stencils.iter_mut().enumerate() {
-                let keep: [bool; S] = std::array::from_fn(|k| k < st.len && kept[window.local(st.node(k)).unwrap()]);
+                let keep: [bool; S] = std::array::from_fn(|k| k < st.len && kept[locals[p][k] as usize]);
                 if keep[..st.len].iter().any(|&k| !k) {
                     *st = grid.restrict(&x[p], st, &keep);
                     restricted[p] = true;
                 }
             }
         }
-        PointShapes { stencils, window, kept, restricted }
+        PointShapes { stencils, window, locals, kept, restricted }
     }
 
     /// D_p = Σ_i N_i (x_i − x_p) ⊗ (x_i − x_p) of point `p` at `x` (APIC's
@@ -304,13 +316,13 @@ impl GrainSystem {
     ) -> Result<GrainSystem, SolverError> {
         let start = Instant::now();
         let pts = &grain.points;
-        let PointShapes { stencils, window, kept, restricted } = PointShapes::new(grid, &pts.x, &pts.mass);
+        let PointShapes { stencils, window, locals, kept, restricted } = PointShapes::new(grid, &pts.x, &pts.mass);
         let mut mass = vec![0.0; window.len()];
         let mut momentum = vec![Vec2::zeros(); window.len()];
         let mut mass_gradient = vec![Vec2::zeros(); window.len()];
         for (p, st) in stencils.iter().enumerate() {
             for k in 0..st.len {
-                let l = window.local(st.node(k)).expect("stencil inside its window");
+                let l = locals[p][k] as usize;
                 let w = pts.mass[p] * st.n[k];
                 mass[l] += w;
                 momentum[l] += pts.v[p] * w;
@@ -326,17 +338,9 @@ impl GrainSystem {
             }
         }
         let active: Vec<usize> = (0..window.len()).filter(|&l| active_of_local[l] != u32::MAX).collect();
-        let stencil_nodes: Vec<[u32; MAX_STENCIL]> = stencils
+        let stencil_nodes: Vec<[u32; MAX_STENCIL]> = locals
             .iter()
-            .map(|st| {
-                std::array::from_fn(|k| {
-                    if k < st.len {
-                        active_of_local[window.local(st.node(k)).unwrap()]
-                    } else {
-                        u32::MAX
-                    }
-                })
-            })
+            .map(|local| local.map(|l| if l == u32::MAX { u32::MAX } else { active_of_local[l as usize] }))
             .collect();
         // The same window and active nodes give the same pattern, and a cell
         // of the same lowest node the same slots: kept from the last step
