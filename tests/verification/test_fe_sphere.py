@@ -16,6 +16,13 @@ Measured (λ = 3 MPa, μ = 1.5 MPa, ν = 1/3; grading 3): F_FE/F_Hertz at d/D = 
 c₀ = 0.9933 and c₁ = 0.518 at n = 64. The test's n = 40 reads 1.0158, 1.0282, 1.0444 at its three
 d (within 0.12 % of n = 64) and fits c₀ = 0.9922, c₁ = 0.518 in 10 s; n = 32 fits 0.987. c₁ has
 the sign of the half-space estimate above and half its size.
+
+Far beyond Hertz, where softgrain's 3D grains will be compared with it, the reference is checked
+by refinement (grading 2): F at d/D = 0.02, 0.05, 0.1 is 5.263, 22.455, 70.767 N with n = 16,
+5.285, 22.475, 70.779 with n = 24, 5.285, 22.487, 70.896 with n = 32 and 5.288, 22.493, 70.885
+with n = 40 (each `plate_force(d, D, 3e6, MU, n=n, grading=2.0)`, 3 to 34 s): n = 32 is within
+0.06 % of n = 40, n = 16 within 0.42 % of n = 32. F/F_Hertz there is 1.10, 1.19, 1.32, above the small-deformation fit, whose a/R term
+alone gives 1.10, 1.16, 1.23.
 """
 
 import numpy as np
@@ -37,3 +44,17 @@ def test_the_fe_sphere_meets_hertz_as_the_contact_shrinks():
     print(f"\nF_FE/F_Hertz at d/D = {D_OVER}: {np.round(ratio, 4)}; fit {c0:.4f} + {c1:.3f} a/R")
     assert abs(c0 - 1) < 0.015, f"F_FE/F_Hertz extrapolates to {c0:.4f} at a = 0"
     assert 0.2 < c1 < 1.2, f"F_FE/F_Hertz − 1 grows as {c1:.3f} a/R"
+
+
+def test_the_fe_sphere_converges_far_beyond_hertz():
+    """n = 16 within 1 % of n = 32 at d/D = 0.02, 0.05, 0.1 (measured 0.42 % at most, and
+    n = 32 within 0.06 % of n = 40: module docstring), so twice the coarse mesh's error; and
+    the finite sphere stiffer than Hertz's half-spaces by more as the contact grows
+    (F/F_Hertz above 1 and rising with d)."""
+    d = np.array([0.02, 0.05, 0.1]) * D
+    coarse, fine = (plate_force(d, D, 3e6, MU, n=n, grading=2.0) for n in (16, 32))
+    ratio = fine / hertz_force(d, D, 3e6, MU)
+    print(f"\nF (N) at d/D = {d / D}: n = 16 {np.round(coarse, 3)}, n = 32 {np.round(fine, 3)}; "
+          f"F/F_Hertz {np.round(ratio, 3)}")  # fmt: skip
+    assert np.all(np.abs(coarse / fine - 1) < 0.01), f"n = 16 is {np.abs(coarse / fine - 1).max():.2%} off n = 32"
+    assert np.all(ratio > 1) and np.all(np.diff(ratio) > 0), f"F/F_Hertz = {ratio}"
