@@ -530,7 +530,8 @@ mod tests {
     }
 
     /// Shells: the volumes add up to 4πR³/3 (round-off), the centre of mass
-    /// is the sphere's centre and the layout is mirror-symmetric about the
+    /// is the sphere's centre (round-off; one unbalanced collar of the
+    /// innermost shell put it 2.4e-7 m off) and the layout is mirror-symmetric about the
     /// plane z = c_z (exact pairs); the point count is the volume over
     /// (h/ppc)³, that of a lattice of the same resolution, within 5 %; the
     /// second moment Σ m_p (x_p − c) ⊗ (x_p − c) is the solid sphere's,
@@ -545,7 +546,8 @@ mod tests {
         let volume: f64 = g.points.vol0.iter().sum();
         let exact = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
         assert!((volume - exact).abs() < 1e-12 * exact, "{volume} vs {exact}");
-        assert!((g.center() - c).norm() < 1e-15, "centre off by {:e}", (g.center() - c).norm());
+        // the round-off of sums of some 4000 terms of size 1e-2 m (measured 1.4e-16 m)
+        assert!((g.center() - c).norm() < 1e-14, "centre off by {:e}", (g.center() - c).norm());
         for x in &g.points.x {
             let image = Vec3::new(x.x, x.y, 2.0 * c.z - x.z);
             assert!(g.points.x.iter().any(|y| (y - image).norm() < 1e-15), "no mirror image of {x}");
