@@ -531,10 +531,10 @@ mod tests {
 
     /// Shells: the volumes add up to 4πR³/3 (round-off), the centre of mass
     /// is the sphere's centre (round-off; one unbalanced collar of the
-    /// innermost shell put it 2.4e-7 m off) and the layout is mirror-symmetric about the
-    /// plane z = c_z (exact pairs); the point count is the volume over
-    /// (h/ppc)³, that of a lattice of the same resolution, within 5 %; the
-    /// second moment Σ m_p (x_p − c) ⊗ (x_p − c) is the solid sphere's,
+    /// innermost shell put it 2.4e-7 m off) and the layout is mirror-symmetric
+    /// about the plane z = c_z (exact pairs); the point count is the volume
+    /// over (h/ppc)³, that of a lattice of the same resolution, within 5 %;
+    /// the second moment Σ m_p (x_p − c) ⊗ (x_p − c) is the solid sphere's,
     /// m R²/5 I, within 3 % (each shell's points sit at its mid-radius, which
     /// puts it low by O((Δr/R)²): 0.6–0.8 % at these 10 shells, `--nocapture`),
     /// isotropic within 0.5 % (measured 0.2 %) and diagonal to round-off.
