@@ -122,6 +122,7 @@ def build_model(scenario: Scenario, threads: int) -> _native.Model:
         gravity=scenario.gravity,
         max_cell_fraction=scenario.time.max_cell_fraction,
         integrator=scenario.time.integrator,
+        theta=scenario.time.theta,
         transfer=d.transfer,
     )
     materials = [scenario.material(name) for name in grains.material_names]

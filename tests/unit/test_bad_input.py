@@ -530,6 +530,14 @@ SCENARIO_CASES: dict[str, Case] = {
     "unknown integrator": Case(
         sets=("time.integrator=implicit",), problems=("time.integrator = 'implicit'",),
         says=("one of 'dynamic', 'quasi_static'",)),
+    "theta below the trapezoidal rule": Case(  # θ < ½ amplifies a vibration every step
+        sets=("time.theta=0.4",), problems=("time.theta = 0.4",),
+        says=("time.theta = 0.4: expected a finite number in [0.5, 1]",)),
+    "theta above backward Euler": Case(
+        sets=("time.theta=1.5",), problems=("time.theta = 1.5",), says=("in [0.5, 1]",)),
+    "theta in a quasi-static run": Case(
+        sets=("time.integrator=quasi_static", "time.theta=0.5"), problems=("time.theta = 0.5",),
+        says=('only with integrator = "dynamic"',)),
     # -- grains and walls ----------------------------------------------------------------
     "grain crossing a wall": Case(
         _set("grain.0.center", [0.0, 0.005]), ("grain[0].center = (0.0, 0.005)",),
@@ -1634,6 +1642,8 @@ def small_scenarios(draw) -> tuple[dict, bytes | None]:
                           "angular_velocity": moved[0]["angular_velocity"]}  # fmt: skip
     if draw(st.booleans()):
         raw["discretisation"].update(transfer="apic", pic_fraction=0.0)
+    if draw(st.booleans()):
+        raw["time"]["theta"] = draw(st.floats(0.5, 1))
     return raw, pack
 
 

@@ -55,7 +55,7 @@ def test_the_solver_defaults_are_the_cores():
     choices, are read from the core (``StepParams::with_dt``, ``Grid::new``) and are the
     schema's: written once. Each choice's default is one of its names."""
     defaults = _native.step_defaults()
-    assert len(defaults) == 16
+    assert len(defaults) == 17
     for key, value in defaults.items():
         if isinstance(value, str):
             assert value in CHOICES[key], key

@@ -75,6 +75,9 @@ pub struct StepParams {
     pub kinematics: Kinematics,
     /// Dynamic or quasi-static steps.
     pub integrator: Integrator,
+    /// θ of a dynamic step, in [½, 1]: 1 is backward Euler, ½ the trapezoidal
+    /// rule (`GrainSystem::theta`).
+    pub theta: f64,
     /// What the points' velocities carry between grid and points.
     pub transfer: Transfer,
     /// Body force per unit mass (m/s²).
@@ -100,6 +103,7 @@ impl StepParams {
             normal: ContactNormal::Pair,
             kinematics: Kinematics::FBar,
             integrator: Integrator::Dynamic,
+            theta: 1.0,
             transfer: Transfer::Flip { pic_fraction: 0.0 },
             gravity: Vec2::zeros(),
             max_cell_fraction: 0.5,
@@ -562,7 +566,7 @@ impl Model {
                     .then(|| {
                         Ok(GrainSystem::new(g, grain, &self.grid, prev)?
                             .with_kinematics(params.kinematics, grain)
-                            .with_integrator(params.integrator)
+                            .with_integrator(params.integrator, params.theta, grain)
                             .with_transfer(params.transfer, grain, &self.grid))
                     })
                     .transpose()

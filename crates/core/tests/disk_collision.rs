@@ -72,9 +72,16 @@ struct Outcome {
     rebound: f64,
 }
 
+/// Backward Euler's collision (`collide_theta`).
 fn collide(dt: f64, transfer: Transfer, detection: Detection) -> Outcome {
+    collide_theta(dt, transfer, detection, 1.0)
+}
+
+/// The collision at step `dt` and θ = `theta`, run until the disks part, with
+/// its momentum, mirror and overlap checked as the module docs say.
+fn collide_theta(dt: f64, transfer: Transfer, detection: Detection, theta: f64) -> Outcome {
     let mut model = two_disks();
-    let params = StepParams { transfer, detection, ..StepParams::with_dt(dt) };
+    let params = StepParams { transfer, detection, theta, ..StepParams::with_dt(dt) };
     let mut cache = Vec::new();
     let e0: f64 = model.grains.iter().map(Grain::kinetic_energy).sum();
     let p_one = model.grains[0].momentum().norm();
@@ -104,7 +111,7 @@ fn collide(dt: f64, transfer: Transfer, detection: Detection) -> Outcome {
         rebound: model.grains[0].momentum().x / model.grains[0].mass(),
     };
     println!(
-        "{transfer:?}, {detection:?}, Δt = {dt}: last contact at t = {:.3}; rebound velocity {:.4} (impact {SPEED}); KE/E0 = {:.4}, \
+        "{transfer:?}, {detection:?}, Δt = {dt}, θ = {theta}: last contact at t = {:.3}; rebound velocity {:.4} (impact {SPEED}); KE/E0 = {:.4}, \
          (KE+SE)/E0 = {:.4}; largest overlap of point centres {:.3} h; momentum {worst_momentum:.2e}; \
          mirror {worst_mirror:.2e} R",
         last_contact as f64 * dt,
@@ -135,7 +142,7 @@ fn disks_rebound_symmetrically_conserving_momentum() {
 /// mirror-image contacts hold nearly the same gaps, and how the force splits
 /// between them is the Gauss–Seidel sweep's (α's points first), settled only
 /// to the contact tolerance (1e-6 of the forces); measured 6e-8 R. The energy
-/// loss is the node rule's within a point: 26.0 and 20.2 % at Δt and Δt/2
+/// loss is the node rule's within a point: 25.3 and 19.7 % at Δt and Δt/2
 /// (printed), against 25.4 and 19.6 %.
 #[test]
 fn disks_held_at_points_rebound_conserving_momentum() {
@@ -174,4 +181,28 @@ fn mirror_error(model: &Model) -> f64 {
             right.x.iter().map(|y| (y - image).norm()).fold(f64::MAX, f64::min) / R
         })
         .fold(0.0, f64::max)
+}
+
+/// The trapezoidal rule (θ = ½, `StepParams::theta`) at the same Δt keeps
+/// what backward Euler's damping of the impact's vibration loses: the
+/// momentum and mirror figures hold as above, and the energy lost falls to
+/// less than 0.6 of backward Euler's (measured with points: 12.4 % against
+/// 25.3 % at Δt = 0.01). What remains shrinks little with Δt (11.0 % at
+/// Δt/2, printed): the Signorini condition on v_{n+1} is an inelastic
+/// impact of the contact nodes, which no θ changes. APIC's affine velocities
+/// at t_{n+1} (`GrainSystem::update_points`) keep momentum and mirror too.
+#[test]
+fn disks_rebound_keeping_more_energy_with_the_trapezoidal_rule() {
+    let (flip, point) = (Transfer::Flip { pic_fraction: 0.0 }, Detection::Point);
+    let euler = collide(DT, flip, point);
+    let trapezoidal = collide_theta(DT, flip, point, 0.5);
+    collide_theta(0.5 * DT, flip, point, 0.5);
+    collide_theta(DT, Transfer::Apic, point, 0.5);
+    assert!(trapezoidal.rebound < 0.0, "the left disk moves back to the left");
+    assert!(
+        1.0 - trapezoidal.total < 0.6 * (1.0 - euler.total),
+        "loss {:.4} with θ = ½ against {:.4} with backward Euler",
+        1.0 - trapezoidal.total,
+        1.0 - euler.total
+    );
 }

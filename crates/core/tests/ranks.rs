@@ -84,9 +84,9 @@ fn stack() -> Model {
 
 const STEPS: usize = 400;
 
-/// Reports without timings, and the final model, of `ranks` ranks.
-fn run(ranks: usize, detection: Detection, steps: usize) -> (Vec<StepReport>, Vec<Model>) {
-    let params = StepParams { detection, ..StepParams::with_dt(1e-6) };
+/// Reports without timings, and the final model, of `ranks` ranks at θ = `theta`.
+fn run(ranks: usize, (detection, theta): (Detection, f64), steps: usize) -> (Vec<StepReport>, Vec<Model>) {
+    let params = StepParams { detection, theta, ..StepParams::with_dt(1e-6) };
     let handles: Vec<_> = comms(ranks)
         .into_iter()
         .map(|mut comm| {
@@ -122,7 +122,7 @@ fn run(ranks: usize, detection: Detection, steps: usize) -> (Vec<StepReport>, Ve
 
 #[test]
 fn two_and_three_ranks_match_one_bit_for_bit() {
-    ranks_match_one(Detection::Gap, STEPS);
+    ranks_match_one((Detection::Gap, 1.0), STEPS);
 }
 
 /// The same with contacts at material points: a pair's point contacts carry
@@ -131,11 +131,19 @@ fn two_and_three_ranks_match_one_bit_for_bit() {
 /// contacts keyed by points of β, whose grain α's owner does not hold.
 #[test]
 fn two_and_three_ranks_match_one_bit_for_bit_with_point_contacts() {
-    ranks_match_one(Detection::Point, STEPS);
+    ranks_match_one((Detection::Point, 1.0), STEPS);
 }
 
-fn ranks_match_one(detection: Detection, steps: usize) {
-    let (serial_reports, serial) = run(1, detection, steps);
+/// The same in the θ-method (`StepParams::theta`), whose grains also carry
+/// their internal forces at t_n.
+#[test]
+fn two_and_three_ranks_match_one_bit_for_bit_in_the_theta_method() {
+    ranks_match_one((Detection::Point, 0.6), STEPS);
+}
+
+fn ranks_match_one(case: (Detection, f64), steps: usize) {
+    let detection = case.0;
+    let (serial_reports, serial) = run(1, case, steps);
     let serial = &serial[0];
     let grain_contacts: usize = serial_reports.iter().map(|r| r.grain_contacts).sum();
     assert!(
@@ -147,7 +155,7 @@ fn ranks_match_one(detection: Detection, steps: usize) {
         assert!(serial.contacts.iter().any(of_beta), "a pair is held at a point of β");
     }
     for ranks in [2, 3] {
-        let (reports, parts) = run(ranks, detection, steps);
+        let (reports, parts) = run(ranks, case, steps);
         assert_eq!(reports, serial_reports, "{ranks} ranks: step reports");
         for (g, grain) in serial.grains.iter().enumerate() {
             assert_eq!(&parts[g % ranks].grains[g], grain, "{ranks} ranks: grain {g}");

@@ -123,15 +123,15 @@ fn transfers_conserve_momenta(grid: Grid) {
     assert!(flip > 1e-6, "FLIP's G2P should lose angular momentum ({flip:e})");
 }
 
-/// A free disk spinning at ω over `steps` steps of Δt; the relative change
-/// of its angular momentum about its centre.
-fn free_spin(transfer: Transfer, omega: f64, h: f64, dt: f64, steps: usize) -> f64 {
+/// A free disk spinning at ω over `steps` steps of Δt with θ = `theta`; the
+/// relative change of its angular momentum about its centre.
+fn free_spin(transfer: Transfer, omega: f64, h: f64, (dt, theta): (f64, f64), steps: usize) -> f64 {
     let grid = Grid::new(Vec2::new(0.37e-3, -0.21e-3), h);
     let mut grain = disk(Vec2::new(0.0123, 0.0071), h);
     grain.spin(omega, &grid, transfer);
     let l0 = grain.angular_momentum(grain.center());
     let mut model = Model::new(grid, vec![grain], vec![]);
-    let params = StepParams { transfer, newton: tight_newton(), ..params(dt) };
+    let params = StepParams { transfer, theta, newton: tight_newton(), ..params(dt) };
     let mut cache = Vec::new();
     for step in 1..=steps {
         model.step(&params, &mut cache).unwrap_or_else(|e| panic!("step {step}: {e}"));
@@ -146,15 +146,23 @@ fn free_spin(transfer: Transfer, omega: f64, h: f64, dt: f64, steps: usize) -> f
 /// once the stress carries the centripetal force (−12.6 % over the run,
 /// measured without that correction). The bound, 1e-10 (measured −2.3e-11),
 /// is 100 steps of ~5 × 10³ ε: each step's sums run over ~10³ points and
-/// nodes, and Newton's residual (`tight_newton`) has its own moment. FLIP's
-/// loss is printed for the record.
+/// nodes, and Newton's residual (`tight_newton`) has its own moment. The
+/// same holds with the trapezoidal rule (θ = ½, `StepParams::theta`), whose
+/// step weighs the internal forces at t_{n+1} by θ and those at t_n, which
+/// have no moment about the start positions, by 1 − θ. FLIP's loss is printed
+/// for the record.
 #[test]
 fn a_free_spinning_disk_keeps_its_angular_momentum() {
     let (omega, h, dt, steps) = (400.0, 1e-3, 1e-4, 100);
-    let apic = free_spin(APIC, omega, h, dt, steps);
-    let flip = free_spin(FLIP, omega, h, dt, steps);
-    println!("free spin, {steps} steps of ωΔt = {}: ΔL/L = {apic:+.2e} (APIC), {flip:+.2e} (FLIP)", omega * dt);
-    assert!(apic.abs() <= 1e-10, "APIC: ΔL/L = {apic:e}");
+    for theta in [1.0, 0.5] {
+        let apic = free_spin(APIC, omega, h, (dt, theta), steps);
+        let flip = free_spin(FLIP, omega, h, (dt, theta), steps);
+        println!(
+            "free spin, θ = {theta}, {steps} steps of ωΔt = {}: ΔL/L = {apic:+.2e} (APIC), {flip:+.2e} (FLIP)",
+            omega * dt
+        );
+        assert!(apic.abs() <= 1e-10, "APIC, θ = {theta}: ΔL/L = {apic:e}");
+    }
 }
 
 /// What a disk on a floor did: per step (t, v, ω R), v the centre's velocity

@@ -26,7 +26,7 @@
 //!   ω_eff ≈ √s ω_h (period +3(kh)²/32);
 //! - backward Euler on the nodes: x_{n+1} = x_n + Δt v_{n+1},
 //!   v_{n+1} = w_n − Δt ω_h² x_{n+1}, w_{n+1} = w_n − s Δt ω_h² x_{n+1}.
-//!   The phase θ per step of this 2×2 map gives the discrete period 2πΔt/θ,
+//!   The phase φ per step of this 2×2 map gives the discrete period 2πΔt/φ,
 //!   which contains all three effects (+0.37 % for N = 20, 200 steps per
 //!   period; the amplitude decays by 1/sqrt(1 + ω²Δt²) per step, which does not
 //!   move zero crossings).
@@ -75,28 +75,41 @@ use softgrain_core::grain::Grain;
 use softgrain_core::grid::{Grid, ShapeFunctions, Vec2};
 use softgrain_core::step::{Model, StepParams};
 
-/// Period of the map (x, w) ↦ (x', w') of backward Euler with the FLIP
-/// round-trip factor s (module docs): x' = α(x + Δt w), w' = w − sΔtω²x',
-/// α = 1/(1 + ω²Δt²); its eigenvalues have det = α and the phase θ below.
-fn discrete_period(omega: f64, s: f64, dt: f64) -> f64 {
-    let alpha = 1.0 / (1.0 + (omega * dt).powi(2));
-    let trace = alpha + 1.0 - s * (omega * dt).powi(2) * alpha;
-    let theta = (4.0 * alpha - trace * trace).sqrt().atan2(trace);
-    2.0 * std::f64::consts::PI * dt / theta
+/// Period and amplitude decay per period of the nodal map (x, w) ↦ (x', w')
+/// of the θ-method (`GrainSystem::theta`; θ = 1 is backward Euler) with the
+/// FLIP round-trip factor s (module docs), for the mode's ω² and a = ω²Δt²:
+/// x' = x + Δt (θ v' + (1 − θ) w), v' = w − Δt ω² (θ x' + (1 − θ) x),
+/// w' = w + s (v' − w), solved for x' = ((1 − θ(1 − θ)a) x + Δt w)/(1 + θ²a).
+/// Its eigenvalues have the modulus √det and the phase φ below; the period
+/// is 2πΔt/φ, and an amplitude falls by det^(π/φ) over it.
+fn discrete_map(omega: f64, s: f64, dt: f64, theta: f64) -> (f64, f64) {
+    let a = (omega * dt).powi(2);
+    let (c1, c2) = ((1.0 - theta * (1.0 - theta) * a) / (1.0 + theta * theta * a), dt / (1.0 + theta * theta * a));
+    let (w1, w2) = (-s * omega * omega * dt * (theta * c1 + 1.0 - theta), 1.0 - s * a * theta * c2 / dt);
+    let (trace, det) = (c1 + w2, c1 * w2 - c2 * w1);
+    let phase = (4.0 * det - trace * trace).sqrt().atan2(trace);
+    (2.0 * std::f64::consts::PI * dt / phase, det.powf(std::f64::consts::PI / phase))
 }
 
 /// The times at which `signal` of the model's grain changes sign over 1.6
-/// periods of `steps_per_period` steps of `dt` (interpolated linearly between
-/// steps), solved with tight Newton tolerances.
-fn zero_crossings(model: &mut Model, dt: f64, steps_per_period: f64, signal: impl Fn(&Grain) -> f64) -> Vec<f64> {
-    let p = StepParams { newton: tight_newton(), ..params(dt) };
+/// periods of `steps_per_period` steps of `dt` with θ = `theta`
+/// (interpolated linearly between steps), each with the signal's slope across
+/// the step there and the middle of that step; solved with tight Newton
+/// tolerances.
+fn zero_crossings(
+    model: &mut Model,
+    (dt, theta): (f64, f64),
+    steps_per_period: f64,
+    signal: impl Fn(&Grain) -> f64,
+) -> Vec<(f64, f64, f64)> {
+    let p = StepParams { newton: tight_newton(), theta, ..params(dt) };
     let mut cache = Vec::new();
     let (mut prev, mut crossings) = (0.0, Vec::new());
     for n in 1..=(1.6 * steps_per_period) as usize {
         model.step(&p, &mut cache).expect("vibration step");
         let e = signal(&model.grains[0]);
         if n > 1 && prev * e < 0.0 {
-            crossings.push(dt * ((n - 1) as f64 + prev / (prev - e)));
+            crossings.push((dt * ((n - 1) as f64 + prev / (prev - e)), (e - prev) / dt, dt * (n as f64 - 0.5)));
         }
         prev = e;
     }
@@ -109,11 +122,16 @@ struct Measured {
     measured: f64,
     discrete: f64,
     continuum: f64,
+    /// The amplitude's decay over that period, from the ratio of ℓ's slopes
+    /// across the steps of the first and third crossings (over the time
+    /// between those steps), and the discrete prediction.
+    decay: f64,
+    discrete_decay: f64,
 }
 
 /// A bar of `n_cells` × 2 cells (h = 2 mm, L = N h), λ = 0, μ = 1.5 MPa,
-/// started in its fundamental mode and run for 1.6 periods.
-fn bar(n_cells: usize, steps_per_period: f64) -> Measured {
+/// started in its fundamental mode and run for 1.6 periods with θ = `theta`.
+fn bar(n_cells: usize, steps_per_period: f64, theta: f64) -> Measured {
     let (h, width_cells, mu) = (2e-3, 2, 1.5e6);
     let l = n_cells as f64 * h;
     let c = (2.0 * mu / RHO).sqrt();
@@ -144,11 +162,14 @@ fn bar(n_cells: usize, steps_per_period: f64) -> Measured {
     let length0 = length(&grain);
     let mut model = Model::new(Grid::new(Vec2::zeros(), h), vec![grain], vec![]);
     // The ends first move inwards: ℓ − ℓ₀ ∝ −sin(ωt), zero at T/2, T, 3T/2.
-    let crossings = zero_crossings(&mut model, dt, steps_per_period, |g| length(g) - length0);
+    let crossings = zero_crossings(&mut model, (dt, theta), steps_per_period, |g| length(g) - length0);
     assert_eq!(crossings.len(), 3, "N = {n_cells}: zero crossings of ℓ − ℓ₀: {crossings:?}");
     let kh = std::f64::consts::PI / n_cells as f64;
-    let discrete = discrete_period(2.0 * c / h * (0.5 * kh).sin(), (5.0 + 3.0 * kh.cos()) / 8.0, dt);
-    Measured { measured: crossings[2] - crossings[0], discrete, continuum: period }
+    let omega = 2.0 * c / h * (0.5 * kh).sin();
+    let (discrete, discrete_decay) = discrete_map(omega, (5.0 + 3.0 * kh.cos()) / 8.0, dt, theta);
+    let measured = crossings[2].0 - crossings[0].0;
+    let decay = (crossings[2].1 / crossings[0].1).powf(measured / (crossings[2].2 - crossings[0].2));
+    Measured { measured, discrete, continuum: period, decay, discrete_decay }
 }
 
 /// N = 10, 20, 40 cells along the bar at 10 N steps per period (fixed
@@ -158,7 +179,7 @@ fn free_free_bar_fundamental_period_converges_at_second_order() {
     let t0 = std::time::Instant::now();
     let mut errors = Vec::new();
     for n in [10, 20, 40] {
-        let m = bar(n, 10.0 * n as f64);
+        let m = bar(n, 10.0 * n as f64, 1.0);
         let err = m.measured / m.continuum - 1.0;
         let err_discrete = m.measured / m.discrete - 1.0;
         println!(
@@ -185,6 +206,36 @@ fn free_free_bar_fundamental_period_converges_at_second_order() {
     let order = (errors[1] / errors[2]).log2();
     println!("observed order (N = 20 → 40): {order:.2} ({:?})", t0.elapsed());
     assert!(order >= 1.8, "period error converges at order {order:.2}: {errors:?}");
+}
+
+/// The θ-method (`GrainSystem::theta`) on the bar of N = 20 cells at 40
+/// steps a period (ωΔt = 0.16), where its damping and period error are
+/// large enough to tell θ = 1, 0.6 and ½ apart: a period 1.05, 0.46 and
+/// 0.44 % above the continuum's and an amplitude that falls to 0.61, 0.91
+/// and 0.999 of itself over a period (`discrete_map`). Each run must match
+/// its own map's period to 0.02 % (linear interpolation of a crossing errs
+/// by up to (ωΔt)²/6 of a step there, 1e-4 of the period, and the modes the
+/// initial field excites besides add the 0.01 % of the test above) and its
+/// decay to 1 % (a slope across a step is that at the step's middle to
+/// (ωΔt)²/24 = 1e-3, and the two steps' errors cancel in the ratio but for
+/// what their offsets from the crossings change).
+#[test]
+fn theta_method_bar_period_and_decay_match_its_discrete_map() {
+    for theta in [1.0, 0.6, 0.5] {
+        let m = bar(20, 40.0, theta);
+        println!(
+            "θ = {theta}: T = {:.6e} s, predicted {:.6e} s, 2L/c = {:.6e} s; decay over a period {:.4}, predicted {:.4}",
+            m.measured, m.discrete, m.continuum, m.decay, m.discrete_decay
+        );
+        let (period_error, decay_error) = (m.measured / m.discrete - 1.0, m.decay / m.discrete_decay - 1.0);
+        assert!(period_error.abs() < 2e-4, "θ = {theta}: period off its map's by {:.4} %", 100.0 * period_error);
+        assert!(
+            decay_error.abs() < 1e-2,
+            "θ = {theta}: decay {:.4} against its map's {:.4}",
+            m.decay,
+            m.discrete_decay
+        );
+    }
 }
 
 /// J_n(x) from its power series Σ_m (−1)^m (x/2)^(2m+n) / (m! (m+n)!), to
@@ -244,9 +295,9 @@ fn disk(cells: usize) -> (f64, f64) {
     grid.shape = ShapeFunctions::QuadraticBSpline;
     let mut model = Model::new(grid, vec![grain], vec![]);
     let dt = period / steps_per_period;
-    let crossings = zero_crossings(&mut model, dt, steps_per_period, |g| moment(g) - moment0);
+    let crossings = zero_crossings(&mut model, (dt, 1.0), steps_per_period, |g| moment(g) - moment0);
     assert_eq!(crossings.len(), 3, "D/h = {cells}: zero crossings of the polar moment: {crossings:?}");
-    (crossings[2] - crossings[0], period)
+    (crossings[2].0 - crossings[0].0, period)
 }
 
 /// D/h = 10, 20, 40 at 10 D/h steps a period; the module docs give the bounds' reasons.

@@ -108,6 +108,7 @@ pub fn step_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("solver.contact_tol", p.contact_tol)?;
     d.set_item("solver.contact_max_iterations", p.contact_max_iterations)?;
     d.set_item("time.max_cell_fraction", p.max_cell_fraction)?;
+    d.set_item("time.theta", p.theta)?;
     Ok(d)
 }
 

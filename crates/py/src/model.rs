@@ -159,7 +159,7 @@ impl PyModel {
 
     /// Sets the step parameters (see the scenario's [solver] and [time]).
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, reuse_contraction, contact_tol, contact_max_iterations, pic_fraction, gravity, max_cell_fraction, normal="pair", integrator="dynamic", transfer="flip", shape_functions="bilinear"))]
+    #[pyo3(signature = (dt, coupling, detection, anti_locking, tol_displacement, tol_energy, tol_residual, max_iterations, reuse_contraction, contact_tol, contact_max_iterations, pic_fraction, gravity, max_cell_fraction, normal="pair", integrator="dynamic", theta=1.0, transfer="flip", shape_functions="bilinear"))]
     fn configure(
         &mut self,
         dt: f64,
@@ -178,6 +178,7 @@ impl PyModel {
         max_cell_fraction: f64,
         normal: &str,
         integrator: &str,
+        theta: f64,
         transfer: &str,
         shape_functions: &str,
     ) -> PyResult<()> {
@@ -196,6 +197,7 @@ impl PyModel {
             normal: convert::NORMAL.parse(normal)?,
             kinematics: convert::ANTI_LOCKING.parse(anti_locking)?,
             integrator: convert::INTEGRATOR.parse(integrator)?,
+            theta,
             transfer: convert::TRANSFER.parse(transfer)?(pic_fraction),
             gravity: v2(gravity),
             max_cell_fraction,

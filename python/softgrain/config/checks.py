@@ -47,6 +47,7 @@ def _cross_checks(
             + _check_cell_size(tables["discretisation"], grains)
             + _check_memory(tables["solver"], tables["discretisation"], grains)
             + _check_transfer(tables["discretisation"])
+            + _check_theta(tables["time"])
             + _check_grid_range(tables["discretisation"], grains)
             + _check_grain_walls(grains, walls)
             + _check_overlaps(grains)
@@ -393,6 +394,13 @@ def _check_transfer(disc: DiscretisationConfig | None) -> list[Problem]:
         return []
     allowed = 'only with transfer = "flip" (APIC takes the grid velocity and its affine part); leave it out'
     return [("discretisation.pic_fraction", disc.pic_fraction, allowed)]
+
+
+def _check_theta(time: TimeConfig | None) -> list[Problem]:
+    if time is None or time.integrator == "dynamic" or time.theta == 1:
+        return []
+    allowed = 'only with integrator = "dynamic" (a quasi-static step carries no momentum); leave it out'
+    return [("time.theta", time.theta, allowed)]
 
 
 def _check_grid_range(disc: DiscretisationConfig | None, grains: _GrainArrays) -> list[Problem]:

@@ -184,7 +184,8 @@ class TimeConfig(_Section):
 
     integrator: IntegratorName = _field(
         CORE_DEFAULTS["time.integrator"],
-        doc="`dynamic`: backward Euler, each step carries the momentum of the last. `quasi_static`: every step "
+        doc="`dynamic`: each step carries the momentum of the last, by backward Euler or the θ-method of `theta`. "
+        "`quasi_static`: every step "
         "starts from rest, so the walls move by `velocity × Δt` a step and the grains relax to equilibrium with "
         "them; the only inertia left is the drag M u/Δt², which falls as (t_e/Δt)² for a grain of elastic time "
         "t_e = D/c_p (about 40 µs for a 3 mm grain with λ + 2μ = 6 MPa and 990 kg/m³). On a grain whose centre "
@@ -192,6 +193,14 @@ class TimeConfig(_Section):
         "quasi_static`): a fast wall with short steps is not static. Point velocities are then the step's rate "
         "u/Δt",
     )
+    theta: Num = _field(
+        CORE_DEFAULTS["time.theta"],
+        doc="θ of Moreau and Jean's θ-method for a dynamic step: u = Δt (θ v_{n+1} + (1 − θ) v_n), the forces of "
+        "the step weighted θ at its end and 1 − θ at its start, the contact impulse acting on v_{n+1}. 1 is backward "
+        "Euler, which damps a vibration of period T by 1/√(1 + (2πΔt/T)²) a step; ½ is the trapezoidal rule, which "
+        "keeps a linear vibration's amplitude at any Δt (see [method.md](method.md#the-θ-method))",
+        rule='1 with `integrator = "quasi_static"`', ge=0.5, le=1,
+    )  # fmt: skip
 
     @property
     def largest(self) -> float:

@@ -148,7 +148,8 @@ pub(crate) struct Deformed {
 /// How a step treats inertia.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Integrator {
-    /// Backward Euler (eqs. 10–12): the step carries the momentum of t_n.
+    /// The step carries the momentum of t_n: backward Euler (eqs. 10–12),
+    /// or with θ < 1 Moreau–Jean's θ-method (`Theta`).
     Dynamic,
     /// Quasi-static loading: every step starts from rest, so E of
     /// `newton` keeps only Σ m_i |u_i|² / (2Δt²) of the inertia — a
@@ -217,6 +218,22 @@ pub struct GrainSystem {
     /// How F follows u, and the cells of F-bar.
     kinematics: Kinematics,
     integrator: Integrator,
+    /// θ of Moreau and Jean's θ-method in a dynamic step (Jean 1999, *The
+    /// non-smooth contact dynamics method*, CMAME 177): over the step
+    /// u = Δt (θ v_{n+1} + (1 − θ) v_n) and
+    /// M (v_{n+1} − v_n) = Δt (θ f_{n+1} + (1 − θ) f_n + f_c), f the
+    /// internal and external forces, the contact impulse Δt f_c acting on
+    /// v_{n+1}, which the Signorini and Coulomb conditions read. θ = 1 is
+    /// backward Euler (eqs. 10–12), which damps an oscillation of frequency ω
+    /// by 1/√(1 + (ωΔt)²) a step; θ = ½ is the trapezoidal rule, which keeps
+    /// the amplitude of a linear oscillation at any Δt. Divided by θ, the
+    /// balance is backward Euler's with the inertia M/(θΔt)² about the
+    /// displacement Δt v_n and the fixed force (f_ext + f_c + (1 − θ) f_n)/θ,
+    /// f_n the internal force at u = 0: the gradient of an incremental
+    /// potential still (`newton`). 1 in a quasi-static step.
+    theta: f64,
+    /// (1 − θ) f_n per active node; empty where θ = 1.
+    start_force: Vec<Vec2>,
     transfer: Transfer,
     cells: Option<fbar::Cells>,
     /// References of eq. (16) for the current step.
@@ -390,6 +407,8 @@ impl GrainSystem {
             timings,
             kinematics: Kinematics::Standard,
             integrator: Integrator::Dynamic,
+            theta: 1.0,
+            start_force: Vec::new(),
             transfer: Transfer::Flip { pic_fraction: 0.0 },
             cells: None,
             window,
@@ -431,10 +450,24 @@ impl GrainSystem {
         self
     }
 
-    /// Sets how the step treats inertia (dynamic by default).
-    pub fn with_integrator(mut self, integrator: Integrator) -> GrainSystem {
+    /// Sets how the step treats inertia (dynamic by default) and, for a
+    /// dynamic step, its θ (`theta`; 1 by default, and ignored quasi-statically).
+    /// With θ < 1 it computes f_n, so the kinematics must be set before.
+    pub fn with_integrator(mut self, integrator: Integrator, theta: f64, grain: &Grain) -> GrainSystem {
         self.integrator = integrator;
+        self.theta = if integrator == Integrator::Dynamic { theta } else { 1.0 };
+        self.start_force = Vec::new();
+        if self.theta < 1.0 {
+            let f_n = self.start_internal_force(grain);
+            self.start_force = f_n.iter().map(|f| f * (1.0 - self.theta)).collect();
+        }
         self
+    }
+
+    /// θΔt, the step whose inertia M/(θΔt)² the balance divided by θ carries
+    /// (`theta`).
+    pub(crate) fn inertia_step(&self, dt: f64) -> f64 {
+        self.theta * dt
     }
 
     /// Sets what the points' velocities carry (FLIP without PIC by default).
@@ -572,7 +605,7 @@ impl GrainSystem {
     }
 
     /// Condensed compliance of this grain at its contact directions:
-    /// W_ij = d_iᵀ K⁻¹ d_j / Δt, the change of the velocity along d_i per unit
+    /// W_ij = d_iᵀ K⁻¹ d_j / (θ²Δt) (`compliance_step`), the change of the velocity along d_i per unit
     /// force along d_j (Delassus operator), with the factorisation of the last
     /// Newton iteration: W only steers the contact iteration, whose fixed
     /// point is checked against true grain solves, so a tangent some iterates
@@ -599,6 +632,13 @@ impl GrainSystem {
         Ok(w)
     }
 
+    /// θ²Δt: a contact force f along d_j adds f d_j/θ to the balance divided
+    /// by θ (`theta`), which K⁻¹ makes a displacement, and v_{n+1} changes by
+    /// that over θΔt.
+    fn compliance_step(&self, dt: f64) -> f64 {
+        self.theta * self.inertia_step(dt)
+    }
+
     /// The directions as dense columns over the dofs, column-major.
     fn dense_directions(&self, dirs: &[Direction]) -> Vec<f64> {
         let n = 2 * self.nodes.len();
@@ -613,7 +653,7 @@ impl GrainSystem {
     }
 
     /// W from a Cholesky factorisation K = Pᵀ L Lᵀ P: with y_j = L⁻¹ P d_j,
-    /// W_ij = y_i · y_j / Δt, one forward pass through the factor instead of
+    /// W_ij = y_i · y_j / (θ²Δt), one forward pass through the factor instead of
     /// the two of a solve, and W symmetric to the last bit. Memory of n × m
     /// for m directions. None when the factorisation is an LU.
     fn cholesky_compliance(&self, dirs: &[Direction], dt: f64) -> Option<Vec<f64>> {
@@ -623,7 +663,14 @@ impl GrainSystem {
         let y = faer::MatRef::from_column_major_slice(&y, n, m);
         let mut gram = faer::Mat::<f64>::zeros(m, m);
         // On this thread: the grains' solves already run in parallel.
-        faer::linalg::matmul::matmul(gram.as_mut(), faer::Accum::Replace, y.transpose(), y, 1.0 / dt, faer::Par::Seq);
+        faer::linalg::matmul::matmul(
+            gram.as_mut(),
+            faer::Accum::Replace,
+            y.transpose(),
+            y,
+            1.0 / self.compliance_step(dt),
+            faer::Par::Seq,
+        );
         Some((0..m * m).map(|k| gram[(k / m, k % m)]).collect())
     }
 
@@ -632,6 +679,7 @@ impl GrainSystem {
     fn lu_compliance(&self, dirs: &[Direction], dt: f64) -> Vec<f64> {
         let (m, n) = (dirs.len(), 2 * self.nodes.len());
         let mut w = vec![0.0; m * m];
+        let step = self.compliance_step(dt);
         for first in (0..m).step_by(COMPLIANCE_BLOCK) {
             let block = &dirs[first..m.min(first + COMPLIANCE_BLOCK)];
             let mut x = self.dense_directions(block);
@@ -639,7 +687,7 @@ impl GrainSystem {
             for (j, xj) in x.chunks_exact(n).enumerate() {
                 for (i, di) in dirs.iter().enumerate() {
                     let dot: f64 = di.iter().map(|&(a, d)| d.x * xj[2 * a] + d.y * xj[2 * a + 1]).sum();
-                    w[i * m + first + j] = dot / dt;
+                    w[i * m + first + j] = dot / step;
                 }
             }
         }
@@ -664,9 +712,15 @@ impl GrainSystem {
             .collect()
     }
 
-    /// Nodal velocity at t_{n+1}: v = u / Δt (eq. 10).
+    /// Nodal velocity at t_{n+1}: v = u / Δt (eq. 10), or with θ < 1
+    /// v = (u/Δt − (1 − θ) v_n)/θ (`theta`).
     pub fn end_velocity(&self, node: usize, dt: f64) -> Vec2 {
-        self.u[node] / dt
+        let v = self.u[node] / dt;
+        if self.theta < 1.0 {
+            (v - self.velocity[node] * (1.0 - self.theta)) / self.theta
+        } else {
+            v
+        }
     }
 
     /// g_k of point `p`'s N stencil nodes (`gradients`).
@@ -708,17 +762,26 @@ impl GrainSystem {
     /// G2P: positions x += Σ N_i u_i; velocities by the transfer — FLIP's
     /// increment blended with PIC (`Transfer::Flip`; always PIC in a
     /// quasi-static step), or APIC's v_p = Σ N_i v_i and
-    /// B_p = Σ N_i v_i ⊗ (x_i − x_p) at x_p^n, v_i = u_i/Δt (`Transfer::Apic`),
-    /// less the angular momentum Δt M that backward Euler's internal forces
-    /// gave the grain (`internal_moment`); F ← F_{n+1} of the kinematics
-    /// (volume follows as J V⁰).
+    /// B_p = Σ N_i v_i ⊗ (x_i − x_p) at x_p^n (`Transfer::Apic`), v_i the
+    /// nodal velocity at t_{n+1} (`end_velocity`), less the angular momentum
+    /// θΔt M that the step's internal forces gave the grain (`internal_moment`);
+    /// F ← F_{n+1} of the kinematics (volume follows as J V⁰). The points'
+    /// angular momentum Σ_p m_p (x_p × v_p + B_p's) then changes by
+    /// Σ_i x_i × m_i (v_{n+1,i} − v_{n,i}) + Σ_p m_p Δu_p × v_p, where
+    /// Δu_p = Σ_i N_i u_i is parallel to v_p = Σ_i N_i v_{n+1,i} in backward
+    /// Euler; with θ < 1, Δu_p = Δt (θ v_p + (1 − θ) Σ_i N_i v_{n,i}) is not,
+    /// and the second sum, which the points' motion over the step adds and
+    /// the continuum's v × v = 0 does not, is taken out too.
     pub fn update_points(&mut self, grain: &mut Grain, grid: &Grid, dt: f64) {
         let start = Instant::now();
         let moment = self.internal_moment(grid);
+        // Σ_p m_p Δu_p × v_p at t_{n+1} (see the docs above).
+        let mut carried = 0.0;
         let pts = &mut grain.points;
         for p in 0..pts.len() {
             let st = &self.stencils[p];
-            let (mut du, mut v_new, mut v_old, mut b) = (Vec2::zeros(), Vec2::zeros(), Vec2::zeros(), Mat2::zeros());
+            let (mut du, mut v_new, mut v_old) = (Vec2::zeros(), Vec2::zeros(), Vec2::zeros());
+            let (mut b, mut b_old) = (Mat2::zeros(), Mat2::zeros());
             for k in 0..st.len {
                 let a = self.stencil_nodes[p][k];
                 if a == u32::MAX {
@@ -729,8 +792,16 @@ impl GrainSystem {
                 v_new += self.u[a] * (st.n[k] / dt);
                 v_old += self.velocity[a] * st.n[k];
                 if self.transfer == Transfer::Apic {
-                    b += self.u[a] * ((grid.node_position(st.node(k)) - pts.x[p]) * (st.n[k] / dt)).transpose();
+                    let arm = (grid.node_position(st.node(k)) - pts.x[p]).transpose();
+                    b += self.u[a] * (arm * (st.n[k] / dt));
+                    b_old += self.velocity[a] * (arm * st.n[k]);
                 }
+            }
+            if self.theta < 1.0 {
+                // Σ N_i u_i/Δt is the θ-mean of the velocities (`end_velocity`).
+                v_new = (v_new - v_old * (1.0 - self.theta)) / self.theta;
+                b = (b - b_old * (1.0 - self.theta)) / self.theta;
+                carried += pts.mass[p] * (du.x * v_new.y - du.y * v_new.x);
             }
             match self.transfer {
                 Transfer::Apic => (pts.v[p], pts.b[p]) = (v_new, b),
@@ -742,8 +813,12 @@ impl GrainSystem {
             }
             pts.x[p] += du;
         }
-        if moment != 0.0 {
-            grain.add_angular_momentum(-dt * moment, grid, self.transfer);
+        let mut spurious = self.inertia_step(dt) * moment;
+        if self.theta < 1.0 {
+            spurious += carried;
+        }
+        if spurious != 0.0 {
+            grain.add_angular_momentum(-spurious, grid, self.transfer);
         }
         let deformed = self.deformations(grain, &self.u).expect("a converged step inverts no point");
         grain.points.f = deformed.f_new;

@@ -4,7 +4,11 @@
 //! the minimisation of the incremental potential
 //! E(u) = Σ_i m_i |u_i − Δt v_i|² / (2Δt²) + Σ_p V⁰_p W(F_p(u)) − (f_ext + f_c)·u,
 //! whose gradient is −R (Gast et al. 2015; Wang et al. 2020); a quasi-static
-//! step takes v_i = 0 there (`Integrator`). Each Newton
+//! step takes v_i = 0 there (`Integrator`). The θ-method's step
+//! (`GrainSystem::theta`) is the same with θΔt for Δt in the inertia's
+//! denominator, the forces (f_ext + f_c + (1 − θ) f_n)/θ, and the constant
+//! Δt (1 − θ)/θ f_c·v_n, which makes ∂E/∂f_c at the minimum −Δt v_{n+1}, as
+//! backward Euler's is, for the contact update's dual function. Each Newton
 //! increment is therefore a descent direction of E whenever K is positive
 //! definite, and the line search accepts a step only when E decreases
 //! (Armijo), which makes every iteration progress however large Δt is. Where
@@ -231,7 +235,8 @@ impl GrainSystem {
         if self.rotation_curvature >= 0.0 {
             return f64::INFINITY;
         }
-        (self.arms(grid).1 / -self.rotation_curvature).sqrt()
+        // The inertia is I/(θΔt)² (`theta`).
+        (self.arms(grid).1 / -self.rotation_curvature).sqrt() / self.theta
     }
 
     /// The nodes' offsets x_i − x_c from their centre of mass x_c, and their
@@ -260,7 +265,10 @@ impl GrainSystem {
     /// M = θ Σ_i (x_i − x_c)·f_int,i = −θ Σ_p V⁰_p tr(Π F_nᵀ) to first order:
     /// it has the spin's sign in a compressed grain, whose spin then grows by
     /// 1/(1 − (Δt/Δt_r)²) a step (Δt_r of `rotation_limit`), and decays in a
-    /// stretched one. G2P takes Δt M out (`update_points`).
+    /// stretched one. G2P takes Δt M out (`update_points`), and θΔt M in
+    /// the θ-method (`GrainSystem::theta`), whose step weighs these forces by
+    /// θ and those at t_n, the gradient at u = 0, which have no moment about
+    /// the start positions, by 1 − θ.
     pub(crate) fn internal_moment(&self, grid: &Grid) -> f64 {
         match (&self.settled, self.integrator) {
             (Some(s), Integrator::Dynamic) => {
@@ -412,7 +420,7 @@ impl GrainSystem {
             if k > 0 {
                 let next = 10f64.powi(k - 1);
                 let added: Vec<f64> = self.mass.iter().map(|m| m * (next - tau)).collect();
-                self.pattern.add_mass(&mut projected, &added, dt);
+                self.pattern.add_mass(&mut projected, &added, self.inertia_step(dt));
                 tau = next;
             }
             let start = Instant::now();
@@ -428,7 +436,8 @@ impl GrainSystem {
                 }
             }
         }
-        Ok(r.iter().enumerate().map(|(i, x)| x * dt * dt / self.mass[i / 2]).collect())
+        let s = self.inertia_step(dt);
+        Ok(r.iter().enumerate().map(|(i, x)| x * s * s / self.mass[i / 2]).collect())
     }
 
     /// `stiffness`, its time counted as assembly.
@@ -530,19 +539,36 @@ impl GrainSystem {
     /// E(u) and its round-off scale from the stored energy of u's
     /// deformation and its scale, `stored` (`Iterate::stored`): the nodal
     /// terms added to them; E = ∞ where it overflows.
-    fn energy(&self, dt: f64, (f_ext, f_c): (&[Vec2], &[Vec2]), stored: (f64, f64), u: &[Vec2]) -> (f64, f64) {
+    fn energy(&self, dt: f64, forces: (&[Vec2], &[Vec2]), stored: (f64, f64), u: &[Vec2]) -> (f64, f64) {
         let (mut e, mut scale) = stored;
+        let s = self.inertia_step(dt);
         for a in 0..u.len() {
-            let inertia = self.mass[a] / (2.0 * dt * dt);
-            let work = (f_ext[a] + f_c[a]).dot(&u[a]);
+            let inertia = self.mass[a] / (2.0 * s * s);
+            let work = self.fixed_force(a, forces).dot(&u[a]);
             let carried = self.carried_velocity(a) * dt;
             e += inertia * (u[a] - carried).norm_squared() - work;
             scale += inertia * (u[a].norm_squared() + carried.norm_squared()) + work.abs();
+            if self.theta < 1.0 {
+                let shift = forces.1[a].dot(&carried) * ((1.0 - self.theta) / self.theta);
+                e += shift;
+                scale += shift.abs();
+            }
         }
         if e.is_finite() {
             (e, scale)
         } else {
             (f64::INFINITY, f64::INFINITY)
+        }
+    }
+
+    /// The force that E's work term and R hold fixed at node `a`: f_ext + f_c,
+    /// or (f_ext + f_c + (1 − θ) f_n)/θ with θ < 1 (`GrainSystem::theta`).
+    #[inline(always)]
+    fn fixed_force(&self, a: usize, (f_ext, f_c): (&[Vec2], &[Vec2])) -> Vec2 {
+        if self.theta < 1.0 {
+            (f_ext[a] + f_c[a] + self.start_force[a]) / self.theta
+        } else {
+            f_ext[a] + f_c[a]
         }
     }
 
@@ -574,8 +600,8 @@ impl GrainSystem {
         (beta, gamma)
     }
 
-    /// Residual R = f_ext + f_int(u) + f_c − M a(u) (eq. A.4, a from eq. 12)
-    /// of the displacement `u` deformed as `deformed`, into `r`. Returns the
+    /// Residual R = f_ext + f_int(u) + f_c − M a(u) (eq. A.4, a from eq. 12;
+    /// with θ < 1 that of `GrainSystem::theta`) of the displacement `u` deformed as `deformed`, into `r`. Returns the
     /// force scales of R (`Scales`) and what it computed from the
     /// deformation (`Internal`). (Newton computes the two parts apart, and the
     /// first only where no earlier solve computed it: `Settled`.)
@@ -591,6 +617,13 @@ impl GrainSystem {
         let internal = self.internal_forces(grain, deformed);
         let scales = self.balance(dt, forces, &internal, r)?;
         Ok((scales, internal))
+    }
+
+    /// f_int at u = 0: the internal force of the points' state at t_n.
+    pub(super) fn start_internal_force(&self, grain: &Grain) -> Vec<Vec2> {
+        let at_rest = vec![Vec2::zeros(); self.nodes.len()];
+        let deformed = self.deformations(grain, &at_rest).expect("the points' F at t_n are not inverted");
+        self.internal_forces(grain, &deformed).f_int
     }
 
     /// The material's response and the nodal internal forces of `deformed`
@@ -651,15 +684,23 @@ impl GrainSystem {
         let n = self.nodes.len();
         let (mut s_ext, mut s_c, mut s_int, mut s_inertia, mut s_abs, mut s_stiff) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let (mut s_displacement, mut s_momentum) = (0.0, 0.0);
+        // M a of the balance divided by θ (`GrainSystem::theta`): M (u − Δt v_n)/(θΔt)².
+        let (s, theta) = (self.inertia_step(dt), self.theta);
         for a in 0..n {
-            let inertia = (self.u[a] / (dt * dt) - self.carried_velocity(a) / dt) * self.mass[a];
-            s_displacement += (self.u[a] * (self.mass[a] / (dt * dt))).norm_squared();
-            s_momentum += (self.carried_velocity(a) * (self.mass[a] / dt)).norm_squared();
-            let ra = f_ext[a] + f_int[a] + f_c[a] - inertia;
+            let inertia = (self.u[a] / (s * s) - self.carried_velocity(a) / (theta * s)) * self.mass[a];
+            s_displacement += (self.u[a] * (self.mass[a] / (s * s))).norm_squared();
+            s_momentum += (self.carried_velocity(a) * (self.mass[a] / (theta * s))).norm_squared();
+            let ra = if theta < 1.0 {
+                s_ext += ((f_ext[a] + self.start_force[a]) / theta).norm_squared();
+                s_c += (f_c[a] / theta).norm_squared();
+                f_int[a] + self.fixed_force(a, (f_ext, f_c)) - inertia
+            } else {
+                s_ext += f_ext[a].norm_squared();
+                s_c += f_c[a].norm_squared();
+                f_ext[a] + f_int[a] + f_c[a] - inertia
+            };
             r[2 * a] = ra.x;
             r[2 * a + 1] = ra.y;
-            s_ext += f_ext[a].norm_squared();
-            s_c += f_c[a].norm_squared();
             s_int += f_int[a].norm_squared();
             s_inertia += inertia.norm_squared();
             s_abs += f_abs[a].norm_squared();
@@ -681,7 +722,8 @@ impl GrainSystem {
         Ok(scales)
     }
 
-    /// The tangent K = M/Δt² + Σ_p V⁰_p Gᵀ 𝔸̃ G (eq. A.3) at the displacement
+    /// The tangent K = M/(θΔt)² + Σ_p V⁰_p Gᵀ 𝔸̃ G (eq. A.3; θ = 1 but in
+    /// `GrainSystem::theta`'s method) at the displacement
     /// deformed as `deformed`, with the material's `response` there, or with
     /// each point's block projected.
     fn stiffness(
@@ -703,7 +745,7 @@ impl GrainSystem {
     ) -> Vec<f64> {
         let pts = &grain.points;
         let mut values = vec![0.0; self.pattern.nnz()];
-        self.pattern.add_mass(&mut values, &self.mass, dt);
+        self.pattern.add_mass(&mut values, &self.mass, self.inertia_step(dt));
         let jd = &response.jacobian;
         let (dofs, block_len) = (2 * N, 4 * N * N);
         let (mut cell, mut point, mut q_c) =
@@ -846,7 +888,8 @@ mod tests {
 
     /// The incremental potential E (module docs) against the residual: −∇E = R,
     /// by central differences of E along a few directions, for both kinematics,
-    /// with external and contact forces, for both kinds of shape functions.
+    /// with external and contact forces, for both kinds of shape functions,
+    /// in backward Euler and in the θ-method at θ = 0.6 (`GrainSystem::theta`).
     /// Reference: R is derived as −∂E/∂u
     /// (eq. A.4), so the line search descends what Newton solves. Step 1e-9 m
     /// on displacements of ~1e-5 m: truncation ~1e-8 relative; round-off
@@ -856,13 +899,16 @@ mod tests {
         let h = 2e-3;
         let m = Material::NeoHookean(NeoHookean(Lame { lambda: 3e6, mu: 1.5e6 }));
         let c = Vec2::new(0.0, 0.01);
-        for (kinematics, shape) in
-            [Kinematics::Standard, Kinematics::FBar].into_iter().flat_map(|k| SHAPES.map(|s| (k, s)))
-        {
+        let cases = [Kinematics::Standard, Kinematics::FBar].into_iter().flat_map(|k| SHAPES.map(|s| (k, s)));
+        for ((kinematics, shape), theta) in cases.flat_map(|c| [(c, 1.0), (c, 0.6)]) {
             let mut grain = Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
             grain.points.v.iter_mut().enumerate().for_each(|(p, v)| *v = Vec2::new(0.3, -0.1 * (p % 5) as f64));
+            grain.points.f.iter_mut().enumerate().for_each(|(p, f)| f[(0, 1)] = 1e-3 * (p % 3) as f64);
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
-            let mut sys = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
+            let mut sys = GrainSystem::new(0, &grain, &grid, None)
+                .unwrap()
+                .with_kinematics(kinematics, &grain)
+                .with_integrator(Integrator::Dynamic, theta, &grain);
             let n = sys.nodes.len();
             for (a, u) in sys.u.iter_mut().enumerate() {
                 let x = grid.node_position(sys.nodes[a]) - c;
@@ -883,10 +929,13 @@ mod tests {
                 let e = |u: &[Vec2]| sys.iterate(&grain, dt, (&f_ext, &f_c), u).unwrap().energy;
                 let slope = (e(&shifted(eps)) - e(&shifted(-eps))) / (2.0 * eps);
                 let r_d: f64 = (0..n).map(|a| r[2 * a] * d[a].x + r[2 * a + 1] * d[a].y).sum();
-                println!("{kinematics:?} {shape:?} direction {seed}: dE/ds = {slope:.6e}, −R·d = {:.6e}", -r_d);
+                println!(
+                    "{kinematics:?} {shape:?} θ = {theta} direction {seed}: dE/ds = {slope:.6e}, −R·d = {:.6e}",
+                    -r_d
+                );
                 assert!(
                     (slope + r_d).abs() < 1e-4 * r_d.abs(),
-                    "{kinematics:?} {shape:?}: dE/ds {slope:e} vs −R·d {:e}",
+                    "{kinematics:?} {shape:?} θ = {theta}: dE/ds {slope:e} vs −R·d {:e}",
                     -r_d
                 );
             }
@@ -939,6 +988,80 @@ mod tests {
             let expected = -theta * trace;
             println!("{kinematics:?} {shape:?}: moment about the end {at_end:.1e} (terms {size:.1e}), about the start {at_start:.4e} (−θ Σ V⁰ tr(Π F_nᵀ) {expected:.4e})");
             assert!(expected > 0.0 && (at_start / expected - 1.0).abs() < 5e-3, "{at_start:e} against {expected:e}");
+        }
+    }
+
+    /// The θ-method's step (`GrainSystem::theta`) as its definition writes it,
+    /// for θ = 1 and ½, on a spinning, prestrained linear-elastic grain (R
+    /// linear in u): after a solve under contact forces f_c,
+    /// m_i (v_{n+1,i} − v_{n,i}) = Δt (θ f_int,i(u) + (1 − θ) f_n,i + f_c,i)
+    /// with v_{n+1} of `end_velocity` and u = Δt (θ v_{n+1} + (1 − θ) v_n),
+    /// to the solve's tolerance (a 1e-12 relative residual: 1e-9 of the
+    /// impulses); and the compliance W (`compliance`) is the change of v_{n+1}
+    /// per unit contact force, against central differences of two solves
+    /// under ±δ d_j, which R's linearity makes exact up to the solves'
+    /// tolerance: 1e-6 of W, where a wrong power of θ is a factor of 2 or 4.
+    #[test]
+    fn the_theta_step_balances_momentum_and_its_compliance_is_dv_by_df() {
+        use crate::material::LinearElastic;
+        let m = Material::LinearElastic(LinearElastic(Lame { lambda: 3e6, mu: 1.5e6 }));
+        let (h, c, dt) = (2e-3, Vec2::new(0.0, 0.01), 2e-5);
+        let tight = NewtonParams {
+            tol_displacement: 1e-12,
+            tol_energy: 1e-24,
+            tol_residual: 1e-12,
+            max_iterations: 30,
+            reuse_contraction: 0.0,
+        };
+        for theta in [1.0, 0.5] {
+            let mut grain = Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
+            for (p, (x, v)) in grain.points.x.iter().zip(grain.points.v.iter_mut()).enumerate() {
+                *v = Vec2::new(-(x.y - c.y), x.x - c.x) * 50.0 + Vec2::new(0.0, 0.01 * (p % 3) as f64);
+            }
+            grain.points.f.iter_mut().enumerate().for_each(|(p, f)| f[(1, 1)] = 1.0 - 1e-3 * (p % 4) as f64);
+            let grid = Grid::new(Vec2::zeros(), h);
+            let mut sys =
+                GrainSystem::new(0, &grain, &grid, None).unwrap().with_integrator(Integrator::Dynamic, theta, &grain);
+            let n = sys.nodes.len();
+            let f_n = sys.start_internal_force(&grain);
+            let zero = vec![Vec2::zeros(); n];
+            let dirs: Vec<Direction> = [3, n / 2, n - 5].iter().map(|&a| vec![(a, Vec2::new(0.6, -0.8))]).collect();
+            let solve = |sys: &mut GrainSystem, f_c: &[Vec2]| -> Vec<Vec2> {
+                sys.predict(dt);
+                sys.solve(&grain, dt, &zero, f_c, &tight).expect("a linear grain converges");
+                (0..n).map(|a| sys.end_velocity(a, dt)).collect()
+            };
+            let f_c: Vec<Vec2> = (0..n).map(|a| Vec2::new(if a % 13 == 0 { 2.0 } else { 0.0 }, 0.5)).collect();
+            let v_end = solve(&mut sys, &f_c);
+            let at = sys.iterate(&grain, dt, (&zero, &f_c), &sys.u).unwrap();
+            let f_int = sys.internal_forces(&grain, &at.deformed).f_int;
+            let impulse_scale: f64 = (0..n).map(|a| (f_int[a].norm() + f_n[a].norm()) * dt).sum::<f64>() / n as f64;
+            for a in 0..n {
+                let momentum = (v_end[a] - sys.velocity[a]) * sys.mass[a];
+                let impulse = (f_int[a] * theta + f_n[a] * (1.0 - theta) + f_c[a]) * dt;
+                assert!(
+                    (momentum - impulse).norm() < 1e-9 * impulse_scale,
+                    "θ = {theta}, node {a}: m Δv {momentum} against the impulse {impulse}"
+                );
+                let mean = (v_end[a] * theta + sys.velocity[a] * (1.0 - theta)) * dt;
+                assert!((sys.u[a] - mean).norm() < 1e-12 * mean.norm().max(1e-9), "θ = {theta}, node {a}: u");
+            }
+            let w = sys.compliance(&dirs, dt).unwrap();
+            let delta = 1e-3;
+            for (j, dj) in dirs.iter().enumerate() {
+                let pushed = |s: f64| -> Vec<Vec2> {
+                    let mut f = zero.clone();
+                    dj.iter().for_each(|&(a, d)| f[a] += d * s);
+                    f
+                };
+                let (plus, minus) = (solve(&mut sys, &pushed(delta)), solve(&mut sys, &pushed(-delta)));
+                for (i, di) in dirs.iter().enumerate() {
+                    let dv: f64 = di.iter().map(|&(a, d)| d.dot(&(plus[a] - minus[a]))).sum::<f64>() / (2.0 * delta);
+                    let wij = w[i * dirs.len() + j];
+                    println!("θ = {theta}: W[{i}][{j}] = {wij:.6e}, dv/df = {dv:.6e}");
+                    assert!((dv - wij).abs() < 1e-6 * w[j * dirs.len() + j].abs(), "θ = {theta}: W[{i}][{j}]");
+                }
+            }
         }
     }
 
