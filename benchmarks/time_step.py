@@ -21,8 +21,9 @@ commit picks up where it stopped.
 The curve differences are taken on window means (weighted by the window's axis, so that
 steps of different sizes count by their length: `window_means`), since contact rows switch
 on one at a time and the force steps with them (issue 12): for the grain, the plate force
-F = (F_top − F_bottom)/2 averaged over windows of 0.25 mm of top-wall travel from 0.5 to
-2 mm, as a largest relative difference to the reference's windows; for the compaction,
+F = (F_top − F_bottom)/2 averaged over windows of 0.25 mm of top-wall travel centred at 0.5
+… 2 mm (``--grain-window`` sets their width, within the same 0.375–2.125 mm), as a largest
+relative difference to the reference's windows; for the compaction,
 σ/M_p and the rattler-free Z averaged over windows of 0.01 in Φ from 0.80 to 0.87, as the
 largest difference relative to the reference's last window (σ/M_p) and the largest absolute
 difference (Z); the grain's are also printed window by window, with the kinetic over the
@@ -33,7 +34,8 @@ Asserts nothing.
 
     .venv/bin/python benchmarks/time_step.py [--grain-dts 1e-6 1e-5 1e-4 3e-4]
         [--compaction-dts 1e-6 1e-5 5e-5 1e-4] [--dt-max 1e-4] [--paper] [--threads 2] [--cases grain compaction]
-        [--set KEY=VALUE ...] [--results benchmark-results/time_step.json] [--cache benchmark-results/time_step]
+        [--grain-window 0.25e-3] [--set KEY=VALUE ...] [--results benchmark-results/time_step.json]
+        [--cache benchmark-results/time_step]
 """
 
 from __future__ import annotations
@@ -128,11 +130,20 @@ def window_means(x: np.ndarray, y: np.ndarray, centres: np.ndarray, half: float)
 
 
 GRAIN_WINDOWS = np.arange(0.5e-3, 2.01e-3, 0.25e-3)
+#: The top-wall travel the grain's windows cover (m).
+GRAIN_SPAN = (0.375e-3, 2.125e-3)
 
 
-def grain_curve(series: dict) -> np.ndarray:
+def grain_windows(width: float) -> np.ndarray:
+    """Centres, every 0.25 mm, of the windows of ``width`` of top-wall travel within GRAIN_SPAN
+    (GRAIN_WINDOWS for the default 0.25 mm)."""
+    lo, hi = GRAIN_SPAN[0] + width / 2, GRAIN_SPAN[1] - width / 2
+    return np.arange(lo, hi + 1e-9, 0.25e-3)
+
+
+def grain_curve(series: dict, width: float = 0.25e-3) -> np.ndarray:
     force = (series["top_wall_force_y"] - series["bottom_wall_force_y"]) / 2
-    return window_means(series["top_wall_displacement"], force, GRAIN_WINDOWS, 0.125e-3)
+    return window_means(series["top_wall_displacement"], force, grain_windows(width), width / 2)
 
 
 def grain_vibration(series: dict) -> float:
@@ -176,6 +187,9 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, default=ROOT / "benchmark-results" / "time_step")
     ap.add_argument("--dt-max", type=float, default=None,
                     help="let every row but the reference grow its Δt up to this (time.dt_max; default: its own Δt)")
+    ap.add_argument("--grain-window", type=float, default=0.25e-3, metavar="M",
+                    help="width of the grain's windows of top-wall travel (m; default 0.25 mm); a window as long "
+                         "as the grain's rocking between the plates (about 0.5 mm at 0.5 m/s) averages it out")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                     help="a scenario override for every run (repeatable), e.g. discretisation.shape_functions=...")
     args = ap.parse_args()
@@ -202,7 +216,7 @@ def main() -> None:
         for r in runs:
             r["vs_paper"] = paper[0]["projected_s"] / r["wall_s"] if paper else float("nan")
             if stats == "grain":
-                f, f_ref = grain_curve(r["series"]), grain_curve(ref["series"])
+                f, f_ref = grain_curve(r["series"], args.grain_window), grain_curve(ref["series"], args.grain_window)
                 r["force_windows"] = [float(x) for x in f / f_ref - 1]
                 r["force_diff"] = float(np.nanmax(np.abs(f / f_ref - 1)))
                 r["kinetic_over_strain"] = grain_vibration(r["series"])
@@ -214,7 +228,9 @@ def main() -> None:
               ["scheme", "dt", "wall_s", "speedup", "vs_paper", "steps", "retries", "smallest_dt", "reached",
                "projected_s", *diffs])  # fmt: skip
         if stats == "grain":
-            print("  F against the reference per window (top-wall travel 0.5, 0.75, ... 2 mm), %:")
+            centres = ", ".join(f"{1e3 * c:g}" for c in grain_windows(args.grain_window))
+            print(f"  F against the reference per window ({1e3 * args.grain_window:g} mm of top-wall travel "
+                  f"centred at {centres} mm), %:")
             for r in runs:
                 print(f"  {r['scheme']:>8} Δt = {r['dt']:<8g}" + "".join(f"{100 * x:+7.2f}" for x in r["force_windows"]))
         for r in runs:
