@@ -189,29 +189,29 @@ pub(crate) fn since(start: Instant) -> f64 {
 
 /// One grain's grid state for one step: its window, the active nodes (with
 /// mass), the nodal masses and velocities at t_n, and the Newton scratch.
-pub struct GrainSystem {
+pub struct GrainSystem<const D: usize = 2, const S: usize = MAX_STENCIL> {
     pub grain_id: usize,
-    pub window: Window,
+    pub window: Window<D>,
     /// Common-grid index of each active node.
-    pub nodes: Vec<NodeIndex>,
+    pub nodes: Vec<NodeIndex<D>>,
     /// Active node of each window node, `u32::MAX` where inactive.
     active_of_local: Vec<u32>,
     /// Shape functions of every material point at x_p^n.
-    stencils: Vec<Stencil>,
+    stencils: Vec<Stencil<D, S>>,
     /// Active node of each stencil entry (`u32::MAX`: dropped node, N ≈ 0,
     /// or past the stencil's length).
-    stencil_nodes: Vec<[u32; MAX_STENCIL]>,
+    stencil_nodes: Vec<[u32; S]>,
     /// Whether each point's shape functions are restricted to the nodes kept
     /// (`BSPLINE_MASS_CUTOFF`).
     restricted: Vec<bool>,
     /// Lumped nodal mass m_i = Σ_p m_p N_i(x_p) (eq. 4).
     pub mass: Vec<f64>,
     /// Nodal mass gradient ∇m_i = Σ_p m_p ∇N_i(x_p), for contact normals.
-    pub mass_gradient: Vec<Vec2>,
+    pub mass_gradient: Vec<Vector<D>>,
     /// Nodal velocity at t_n from P2G (eq. 5).
-    pub velocity: Vec<Vec2>,
+    pub velocity: Vec<Vector<D>>,
     /// Nodal displacement over the step (the unknown).
-    pub u: Vec<Vec2>,
+    pub u: Vec<Vector<D>>,
     pattern: Pattern,
     /// Time spent in this step's phases.
     pub timings: Timings,
@@ -233,7 +233,7 @@ pub struct GrainSystem {
     /// potential still (`newton`). 1 in a quasi-static step.
     theta: f64,
     /// (1 − θ) f_n per active node; empty where θ = 1.
-    start_force: Vec<Vec2>,
+    start_force: Vec<Vector<D>>,
     transfer: Transfer,
     cells: Option<fbar::Cells>,
     /// References of eq. (16) for the current step.
@@ -248,7 +248,7 @@ pub struct GrainSystem {
     /// K at the last converged solve (for the contact compliance).
     tangent: Vec<f64>,
     /// The last compliance, kept while its inputs stay the same.
-    compliance: Option<Compliance>,
+    compliance: Option<Compliance<D>>,
     /// The grid cell of each point (points share a cell when their stencils
     /// do), numbered in order of first appearance.
     cell_of_point: Vec<usize>,
@@ -258,14 +258,14 @@ pub struct GrainSystem {
     points_by_cell: Vec<u32>,
     cell_start: Vec<u32>,
     /// The cell of each lowest stencil node.
-    cell_of_lowest: FxHashMap<NodeIndex, usize>,
+    cell_of_lowest: FxHashMap<NodeIndex<D>, usize>,
     /// Tangent entries of each cell's block (see `Pattern::point_slots`),
     /// `block_len` per cell.
     slots: Vec<u32>,
     /// g_k = F_nᵀ ∇N_k(x_p^n) of every point's stencil nodes
     /// (`assembly::pulled_gradients`), stencil by stencil: fixed over the
     /// step, so computed once for all its residuals and tangents.
-    gradients: Vec<Vec2>,
+    gradients: Vec<Vector<D>>,
     /// |g_k|, in the same order.
     gradient_norms: Vec<f64>,
     solver: LinearSolver,
@@ -291,13 +291,15 @@ fn group_by_cell(cell_of_point: &[usize], count: usize) -> (Vec<u32>, Vec<u32>) 
 }
 
 /// g_k = F_nᵀ ∇N_k of every stencil node of every point, stencil by stencil.
-fn pulled_gradients_of(stencils: &[Stencil], f_n: &[Tensor2]) -> Vec<Vec2> {
+fn pulled_gradients_of<const D: usize, const S: usize>(stencils: &[Stencil<D, S>], f_n: &[Tensor2]) -> Vec<Vector<D>> {
     let mut g = Vec::with_capacity(stencils.iter().map(|st| st.len).sum());
     for (st, f) in stencils.iter().zip(f_n) {
-        match st.len {
-            4 => g.extend(assembly::pulled_gradients::<2, 4, MAX_STENCIL>(f, &st.grad)),
-            9 => g.extend(assembly::pulled_gradients::<2, 9, MAX_STENCIL>(f, &st.grad)),
-            n => unreachable!("stencils have 4 or 9 nodes, not {n}"),
+        match (D, st.len) {
+            (2, 4) => g.extend(assembly::pulled_gradients::<D, 4, S>(f, &st.grad)),
+            (2, 9) => g.extend(assembly::pulled_gradients::<D, 9, S>(f, &st.grad)),
+            (3, 8) => g.extend(assembly::pulled_gradients::<D, 8, S>(f, &st.grad)),
+            (3, 27) => g.extend(assembly::pulled_gradients::<D, 27, S>(f, &st.grad)),
+            (d, n) => unreachable!("stencils have 4 or 9 nodes in 2D, 8 or 27 in 3D, not {n} in {d}D"),
         }
     }
     g
@@ -305,21 +307,24 @@ fn pulled_gradients_of(stencils: &[Stencil], f_n: &[Tensor2]) -> Vec<Vec2> {
 
 /// A compliance W and what it was computed from: the factorisation
 /// (`LinearSolver::generation`), the contact directions and Δt.
-struct Compliance {
+struct Compliance<const D: usize> {
     generation: u64,
-    dirs: Vec<Direction>,
+    dirs: Vec<Direction<D>>,
     dt: f64,
     w: Vec<f64>,
 }
 
 /// A contact direction of `GrainSystem::compliance`: a sparse vector over
 /// the grain's active nodes, (node, its vector).
-pub type Direction = Vec<(usize, Vec2)>;
+pub type Direction<const D: usize = 2> = Vec<(usize, Vector<D>)>;
 
 /// Contact directions solved together by `GrainSystem::lu_compliance`.
 const COMPLIANCE_BLOCK: usize = 64;
 
-impl GrainSystem {
+impl<const D: usize, const S: usize> GrainSystem<D, S>
+where
+    Grid<D>: Restrict<D, S>,
+{
     /// P2G: window, active nodes, masses, momenta (eq. 5) and the sparsity
     /// pattern of the tangent. `previous` donates its symbolic factorisation
     /// when the active nodes are unchanged (the common case in slow motion).
@@ -327,16 +332,16 @@ impl GrainSystem {
     /// memory runs out).
     pub fn new(
         grain_id: usize,
-        grain: &Grain,
-        grid: &Grid,
-        previous: Option<GrainSystem>,
-    ) -> Result<GrainSystem, SolverError> {
+        grain: &Grain<D>,
+        grid: &Grid<D>,
+        previous: Option<GrainSystem<D, S>>,
+    ) -> Result<GrainSystem<D, S>, SolverError> {
         let start = Instant::now();
         let pts = &grain.points;
         let PointShapes { stencils, window, locals, kept, restricted } = PointShapes::new(grid, &pts.x, &pts.mass);
         let mut mass = vec![0.0; window.len()];
-        let mut momentum = vec![Vec2::zeros(); window.len()];
-        let mut mass_gradient = vec![Vec2::zeros(); window.len()];
+        let mut momentum = vec![Vector::<D>::zeros(); window.len()];
+        let mut mass_gradient = vec![Vector::<D>::zeros(); window.len()];
         for (p, st) in stencils.iter().enumerate() {
             for k in 0..st.len {
                 let l = locals[p][k] as usize;
@@ -355,7 +360,7 @@ impl GrainSystem {
             }
         }
         let active: Vec<usize> = (0..window.len()).filter(|&l| active_of_local[l] != u32::MAX).collect();
-        let stencil_nodes: Vec<[u32; MAX_STENCIL]> = locals
+        let stencil_nodes: Vec<[u32; S]> = locals
             .iter()
             .map(|local| local.map(|l| if l == u32::MAX { u32::MAX } else { active_of_local[l as usize] }))
             .collect();
@@ -375,7 +380,7 @@ impl GrainSystem {
                 })
             })
             .collect::<Vec<usize>>();
-        let block_len = stencils.first().map_or(0, |st| 4 * st.len * st.len);
+        let block_len = stencils.first().map_or(0, |st| D * D * st.len * st.len);
         let (pattern, slots, solver) = match previous {
             Some(prev) if prev.cell_of_lowest == cells => (prev.pattern, prev.slots, prev.solver.symbolic_only()),
             Some(prev) => {
@@ -415,7 +420,7 @@ impl GrainSystem {
             velocity: active.iter().map(|&l| momentum[l] / mass[l]).collect(),
             mass: active.iter().map(|&l| mass[l]).collect(),
             mass_gradient: active.iter().map(|&l| mass_gradient[l]).collect(),
-            u: vec![Vec2::zeros(); nodes.len()],
+            u: vec![Vector::<D>::zeros(); nodes.len()],
             nodes,
             active_of_local,
             stencils,
@@ -440,27 +445,13 @@ impl GrainSystem {
     }
 
     /// Switches the point kinematics (standard by default).
-    pub fn with_kinematics(mut self, kinematics: Kinematics, grain: &Grain) -> GrainSystem {
+    pub fn with_kinematics(mut self, kinematics: Kinematics, grain: &Grain<D>) -> GrainSystem<D, S> {
         self.kinematics = kinematics;
         self.cells = (kinematics == Kinematics::FBar).then(|| {
             let pts = &grain.points;
             let volumes: Vec<f64> = pts.f.iter().zip(&pts.vol0).map(|(f, v)| f.determinant() * v).collect();
             fbar::Cells::new(&self.cell_of_point, self.slots.len() / self.block_len(), &volumes)
         });
-        self
-    }
-
-    /// Sets how the step treats inertia (dynamic by default) and, for a
-    /// dynamic step, its θ (`theta`; 1 by default, and ignored quasi-statically).
-    /// With θ < 1 it computes f_n, so the kinematics must be set before.
-    pub fn with_integrator(mut self, integrator: Integrator, theta: f64, grain: &Grain) -> GrainSystem {
-        self.integrator = integrator;
-        self.theta = if integrator == Integrator::Dynamic { theta } else { 1.0 };
-        self.start_force = Vec::new();
-        if self.theta < 1.0 {
-            let f_n = self.start_internal_force(grain);
-            self.start_force = f_n.iter().map(|f| f * (1.0 - self.theta)).collect();
-        }
         self
     }
 
@@ -475,11 +466,11 @@ impl GrainSystem {
     /// m_i v_i += Σ_p m_p B_p a_i(x_p) (`Grid::affine_weights`): with B_p = C D_p
     /// that is Σ_p N_i m_p C (x_i − x_p) (`Grid::affine_inertia`), which keeps
     /// Σ_i m_i v_i and adds the points' affine spin to Σ_i x_i × m_i v_i.
-    pub fn with_transfer(mut self, transfer: Transfer, grain: &Grain, grid: &Grid) -> GrainSystem {
+    pub fn with_transfer(mut self, transfer: Transfer, grain: &Grain<D>, grid: &Grid<D>) -> GrainSystem<D, S> {
         self.transfer = transfer;
         if transfer == Transfer::Apic {
             let pts = &grain.points;
-            let mut affine = vec![Vec2::zeros(); self.nodes.len()];
+            let mut affine = vec![Vector::<D>::zeros(); self.nodes.len()];
             for (p, st) in self.stencils.iter().enumerate() {
                 let weights = match self.restricted[p] {
                     false => grid.affine_weights(&pts.x[p], st),
@@ -500,11 +491,212 @@ impl GrainSystem {
 
     /// The nodal velocity whose momentum the step carries: v_n, or zero in
     /// a quasi-static step.
-    pub(crate) fn carried_velocity(&self, node: usize) -> Vec2 {
+    pub(crate) fn carried_velocity(&self, node: usize) -> Vector<D> {
         match self.integrator {
             Integrator::Dynamic => self.velocity[node],
-            Integrator::QuasiStatic => Vec2::zeros(),
+            Integrator::QuasiStatic => Vector::<D>::zeros(),
         }
+    }
+
+    /// Active nodes of each material point's stencil (`u32::MAX`: no mass).
+    pub fn point_nodes(&self, p: usize) -> &[u32] {
+        &self.stencil_nodes[p][..self.stencils[p].len]
+    }
+
+    /// Shape-function weights N_i(x_p^n) of material point `p`'s stencil, in the
+    /// order of `point_nodes`.
+    pub fn point_weights(&self, p: usize) -> &[f64] {
+        &self.stencils[p].n[..self.stencils[p].len]
+    }
+
+    /// The shape functions of material point `p` at x_p^n.
+    pub fn point_shape(&self, p: usize) -> &Stencil<D, S> {
+        &self.stencils[p]
+    }
+
+    /// How many points have their shape functions restricted to the nodes
+    /// kept (`BSPLINE_MASS_CUTOFF`).
+    pub fn restricted_points(&self) -> usize {
+        self.restricted.iter().filter(|&&r| r).count()
+    }
+
+    /// Entries of a point's block over its unknowns, (Dn)² for stencils of
+    /// n nodes (the same for every point of the grid).
+    pub(crate) fn block_len(&self) -> usize {
+        D * D * self.stencil_len() * self.stencil_len()
+    }
+
+    /// Nodes of a point's stencil (the same for every point of the grid).
+    fn stencil_len(&self) -> usize {
+        self.stencils.first().map_or(4, |st| st.len)
+    }
+
+    /// Active node of a common-grid node, if this grain has mass there.
+    pub fn active_node(&self, node: NodeIndex<D>) -> Option<usize> {
+        let l = self.window.local(node)?;
+        let a = self.active_of_local[l];
+        (a != u32::MAX).then_some(a as usize)
+    }
+
+    /// Condensed compliance of this grain at its contact directions:
+    /// W_ij = d_iᵀ K⁻¹ d_j / (θ²Δt) (`compliance_step`), the change of the velocity along d_i per unit
+    /// force along d_j (Delassus operator), with the factorisation of the last
+    /// Newton iteration: W only steers the contact iteration, whose fixed
+    /// point is checked against true grain solves, so a tangent some iterates
+    /// old (`NewtonParams::reuse_contraction`) costs nothing in accuracy.
+    /// `dirs` are sparse vectors over the active nodes (`Direction`: one
+    /// entry at a node contact, a point's stencil at a point contact); returns W row-major. Its cost
+    /// counts as contact time, not in `timings`. A grain whose factorisation
+    /// has not changed since the last call (its Newton took no step, or only
+    /// chord steps) gets the same W again without a solve.
+    pub fn compliance(&mut self, dirs: &[Direction<D>], dt: f64) -> Result<Vec<f64>, SolverError> {
+        if !self.solver.has_factorisation() {
+            self.solver
+                .factorise(&self.pattern, &self.tangent)
+                .map_err(|message| SolverError::Factorisation { grain: self.grain_id, message })?;
+        }
+        let generation = self.solver.generation();
+        if let Some(c) = &self.compliance {
+            if c.generation == generation && c.dirs == dirs && c.dt == dt {
+                return Ok(c.w.clone());
+            }
+        }
+        let w = self.cholesky_compliance(dirs, dt).unwrap_or_else(|| self.lu_compliance(dirs, dt));
+        self.compliance = Some(Compliance { generation, dirs: dirs.to_vec(), dt, w: w.clone() });
+        Ok(w)
+    }
+
+    /// θ²Δt: a contact force f along d_j adds f d_j/θ to the balance divided
+    /// by θ (`theta`), which K⁻¹ makes a displacement, and v_{n+1} changes by
+    /// that over θΔt.
+    fn compliance_step(&self, dt: f64) -> f64 {
+        self.theta * self.inertia_step(dt)
+    }
+
+    /// The directions as dense columns over the dofs, column-major.
+    fn dense_directions(&self, dirs: &[Direction<D>]) -> Vec<f64> {
+        let n = D * self.nodes.len();
+        let mut x = vec![0.0; n * dirs.len()];
+        for (j, dj) in dirs.iter().enumerate() {
+            for &(a, d) in dj {
+                for c in 0..D {
+                    x[j * n + D * a + c] += d[c];
+                }
+            }
+        }
+        x
+    }
+
+    /// W from a Cholesky factorisation K = Pᵀ L Lᵀ P: with y_j = L⁻¹ P d_j,
+    /// W_ij = y_i · y_j / (θ²Δt), one forward pass through the factor instead of
+    /// the two of a solve, and W symmetric to the last bit. Memory of n × m
+    /// for m directions. None when the factorisation is an LU.
+    fn cholesky_compliance(&self, dirs: &[Direction<D>], dt: f64) -> Option<Vec<f64>> {
+        let (m, n) = (dirs.len(), D * self.nodes.len());
+        let mut y = self.dense_directions(dirs);
+        self.solver.forward_last(&self.pattern, &mut y, n)?;
+        let y = faer::MatRef::from_column_major_slice(&y, n, m);
+        let mut gram = faer::Mat::<f64>::zeros(m, m);
+        // On this thread: the grains' solves already run in parallel.
+        faer::linalg::matmul::matmul(
+            gram.as_mut(),
+            faer::Accum::Replace,
+            y.transpose(),
+            y,
+            1.0 / self.compliance_step(dt),
+            faer::Par::Seq,
+        );
+        Some((0..m * m).map(|k| gram[(k / m, k % m)]).collect())
+    }
+
+    /// W from an LU: K⁻¹ d_j for a block of directions at a time, one pass
+    /// through the factor per block and memory of n × COMPLIANCE_BLOCK.
+    fn lu_compliance(&self, dirs: &[Direction<D>], dt: f64) -> Vec<f64> {
+        let (m, n) = (dirs.len(), D * self.nodes.len());
+        let mut w = vec![0.0; m * m];
+        let step = self.compliance_step(dt);
+        for first in (0..m).step_by(COMPLIANCE_BLOCK) {
+            let block = &dirs[first..m.min(first + COMPLIANCE_BLOCK)];
+            let mut x = self.dense_directions(block);
+            self.solver.solve_last(&self.pattern, &mut x, n);
+            for (j, xj) in x.chunks_exact(n).enumerate() {
+                for (i, di) in dirs.iter().enumerate() {
+                    let dot: f64 = di.iter().map(|&(a, d)| (0..D).map(|c| d[c] * xj[D * a + c]).sum::<f64>()).sum();
+                    w[i * m + first + j] = dot / step;
+                }
+            }
+        }
+        w
+    }
+
+    /// Shares nodal forces out to the material points by mass,
+    /// f_p = Σ_i (m_p N_i(x_p^n) / m_i) f_i: the shares of a node add up to
+    /// its force, so the point field sums to the nodal total (for ParaView).
+    pub fn to_points(&self, grain: &Grain<D>, nodal: &[Vector<D>]) -> Vec<Vector<D>> {
+        let pts = &grain.points;
+        (0..pts.len())
+            .map(|p| {
+                let mut f = Vector::<D>::zeros();
+                for (k, &a) in self.stencil_nodes[p].iter().enumerate() {
+                    if a != u32::MAX {
+                        f += nodal[a as usize] * (pts.mass[p] * self.stencils[p].n[k] / self.mass[a as usize]);
+                    }
+                }
+                f
+            })
+            .collect()
+    }
+
+    /// Nodal velocity at t_{n+1}: v = u / Δt (eq. 10), or with θ < 1
+    /// v = (u/Δt − (1 − θ) v_n)/θ (`theta`).
+    pub fn end_velocity(&self, node: usize, dt: f64) -> Vector<D> {
+        let v = self.u[node] / dt;
+        if self.theta < 1.0 {
+            (v - self.velocity[node] * (1.0 - self.theta)) / self.theta
+        } else {
+            v
+        }
+    }
+
+    /// g_k of point `p`'s N stencil nodes (`gradients`).
+    #[inline(always)]
+    pub(crate) fn point_gradients<const N: usize>(&self, p: usize) -> &[Vector<D>; N] {
+        self.gradients[N * p..N * (p + 1)].try_into().expect("N is the stencil length")
+    }
+
+    /// |g_k| of point `p`'s N stencil nodes.
+    #[inline(always)]
+    pub(crate) fn point_gradient_norms<const N: usize>(&self, p: usize) -> &[f64] {
+        &self.gradient_norms[N * p..N * (p + 1)]
+    }
+
+    /// The largest displacement of a material point over the step, max_p |Σ_i N_i u_i| (m):
+    /// what the MPM CFL rule bounds.
+    pub fn largest_point_displacement(&self) -> f64 {
+        let moved = |(st, nodes): (&Stencil<D, S>, &[u32; S])| {
+            (0..st.len)
+                .filter(|&k| nodes[k] != u32::MAX)
+                .fold(Vector::<D>::zeros(), |du, k| du + self.u[nodes[k] as usize] * st.n[k])
+        };
+        self.stencils.iter().zip(&self.stencil_nodes).map(|p| moved(p).norm()).fold(0.0, f64::max)
+    }
+}
+
+/// The parts that read 2D kernels (the point deformations, Newton's start
+/// force, the contact weights and G2P's angular-momentum correction).
+impl GrainSystem {
+    /// Sets how the step treats inertia (dynamic by default) and, for a
+    /// dynamic step, its θ (`theta`; 1 by default, and ignored quasi-statically).
+    /// With θ < 1 it computes f_n, so the kinematics must be set before.
+    pub fn with_integrator(mut self, integrator: Integrator, theta: f64, grain: &Grain) -> GrainSystem {
+        self.integrator = integrator;
+        self.theta = if integrator == Integrator::Dynamic { theta } else { 1.0 };
+        self.start_force = Vec::new();
+        if self.theta < 1.0 {
+            let f_n = self.start_internal_force(grain);
+            self.start_force = f_n.iter().map(|f| f * (1.0 - self.theta)).collect();
+        }
+        self
     }
 
     /// F_{n+1} of every point for displacement `u`, with the increments and
@@ -535,28 +727,6 @@ impl GrainSystem {
         Ok(Deformed { finc, f_new, dj, dj_bar })
     }
 
-    /// Active nodes of each material point's stencil (`u32::MAX`: no mass).
-    pub fn point_nodes(&self, p: usize) -> &[u32] {
-        &self.stencil_nodes[p][..self.stencils[p].len]
-    }
-
-    /// Shape-function weights N_i(x_p^n) of material point `p`'s stencil, in the
-    /// order of `point_nodes`.
-    pub fn point_weights(&self, p: usize) -> &[f64] {
-        &self.stencils[p].n[..self.stencils[p].len]
-    }
-
-    /// The shape functions of material point `p` at x_p^n.
-    pub fn point_shape(&self, p: usize) -> &Stencil {
-        &self.stencils[p]
-    }
-
-    /// How many points have their shape functions restricted to the nodes
-    /// kept (`BSPLINE_MASS_CUTOFF`).
-    pub fn restricted_points(&self) -> usize {
-        self.restricted.iter().filter(|&&r| r).count()
-    }
-
     /// Velocity at t_{n+1} of the grain at a point contact: Σ_i w_i v_i over
     /// the grain's nodes and weights there.
     pub fn weighted_end_velocity(&self, weights: &Weights, dt: f64) -> Vec2 {
@@ -584,155 +754,6 @@ impl GrainSystem {
     /// shared with weights w meets.
     pub fn mobility(&self, weights: &Weights) -> f64 {
         weights.iter().map(|(a, w)| w * w / self.mass[a]).sum()
-    }
-
-    /// Entries of a point's block over its unknowns, (2n)² for stencils of
-    /// n nodes (the same for every point of the grid).
-    pub(crate) fn block_len(&self) -> usize {
-        4 * self.stencil_len() * self.stencil_len()
-    }
-
-    /// Nodes of a point's stencil (the same for every point of the grid).
-    fn stencil_len(&self) -> usize {
-        self.stencils.first().map_or(4, |st| st.len)
-    }
-
-    /// Active node of a common-grid node, if this grain has mass there.
-    pub fn active_node(&self, node: NodeIndex) -> Option<usize> {
-        let l = self.window.local(node)?;
-        let a = self.active_of_local[l];
-        (a != u32::MAX).then_some(a as usize)
-    }
-
-    /// Condensed compliance of this grain at its contact directions:
-    /// W_ij = d_iᵀ K⁻¹ d_j / (θ²Δt) (`compliance_step`), the change of the velocity along d_i per unit
-    /// force along d_j (Delassus operator), with the factorisation of the last
-    /// Newton iteration: W only steers the contact iteration, whose fixed
-    /// point is checked against true grain solves, so a tangent some iterates
-    /// old (`NewtonParams::reuse_contraction`) costs nothing in accuracy.
-    /// `dirs` are sparse vectors over the active nodes (`Direction`: one
-    /// entry at a node contact, a point's stencil at a point contact); returns W row-major. Its cost
-    /// counts as contact time, not in `timings`. A grain whose factorisation
-    /// has not changed since the last call (its Newton took no step, or only
-    /// chord steps) gets the same W again without a solve.
-    pub fn compliance(&mut self, dirs: &[Direction], dt: f64) -> Result<Vec<f64>, SolverError> {
-        if !self.solver.has_factorisation() {
-            self.solver
-                .factorise(&self.pattern, &self.tangent)
-                .map_err(|message| SolverError::Factorisation { grain: self.grain_id, message })?;
-        }
-        let generation = self.solver.generation();
-        if let Some(c) = &self.compliance {
-            if c.generation == generation && c.dirs == dirs && c.dt == dt {
-                return Ok(c.w.clone());
-            }
-        }
-        let w = self.cholesky_compliance(dirs, dt).unwrap_or_else(|| self.lu_compliance(dirs, dt));
-        self.compliance = Some(Compliance { generation, dirs: dirs.to_vec(), dt, w: w.clone() });
-        Ok(w)
-    }
-
-    /// θ²Δt: a contact force f along d_j adds f d_j/θ to the balance divided
-    /// by θ (`theta`), which K⁻¹ makes a displacement, and v_{n+1} changes by
-    /// that over θΔt.
-    fn compliance_step(&self, dt: f64) -> f64 {
-        self.theta * self.inertia_step(dt)
-    }
-
-    /// The directions as dense columns over the dofs, column-major.
-    fn dense_directions(&self, dirs: &[Direction]) -> Vec<f64> {
-        let n = 2 * self.nodes.len();
-        let mut x = vec![0.0; n * dirs.len()];
-        for (j, dj) in dirs.iter().enumerate() {
-            for &(a, d) in dj {
-                x[j * n + 2 * a] += d.x;
-                x[j * n + 2 * a + 1] += d.y;
-            }
-        }
-        x
-    }
-
-    /// W from a Cholesky factorisation K = Pᵀ L Lᵀ P: with y_j = L⁻¹ P d_j,
-    /// W_ij = y_i · y_j / (θ²Δt), one forward pass through the factor instead of
-    /// the two of a solve, and W symmetric to the last bit. Memory of n × m
-    /// for m directions. None when the factorisation is an LU.
-    fn cholesky_compliance(&self, dirs: &[Direction], dt: f64) -> Option<Vec<f64>> {
-        let (m, n) = (dirs.len(), 2 * self.nodes.len());
-        let mut y = self.dense_directions(dirs);
-        self.solver.forward_last(&self.pattern, &mut y, n)?;
-        let y = faer::MatRef::from_column_major_slice(&y, n, m);
-        let mut gram = faer::Mat::<f64>::zeros(m, m);
-        // On this thread: the grains' solves already run in parallel.
-        faer::linalg::matmul::matmul(
-            gram.as_mut(),
-            faer::Accum::Replace,
-            y.transpose(),
-            y,
-            1.0 / self.compliance_step(dt),
-            faer::Par::Seq,
-        );
-        Some((0..m * m).map(|k| gram[(k / m, k % m)]).collect())
-    }
-
-    /// W from an LU: K⁻¹ d_j for a block of directions at a time, one pass
-    /// through the factor per block and memory of n × COMPLIANCE_BLOCK.
-    fn lu_compliance(&self, dirs: &[Direction], dt: f64) -> Vec<f64> {
-        let (m, n) = (dirs.len(), 2 * self.nodes.len());
-        let mut w = vec![0.0; m * m];
-        let step = self.compliance_step(dt);
-        for first in (0..m).step_by(COMPLIANCE_BLOCK) {
-            let block = &dirs[first..m.min(first + COMPLIANCE_BLOCK)];
-            let mut x = self.dense_directions(block);
-            self.solver.solve_last(&self.pattern, &mut x, n);
-            for (j, xj) in x.chunks_exact(n).enumerate() {
-                for (i, di) in dirs.iter().enumerate() {
-                    let dot: f64 = di.iter().map(|&(a, d)| d.x * xj[2 * a] + d.y * xj[2 * a + 1]).sum();
-                    w[i * m + first + j] = dot / step;
-                }
-            }
-        }
-        w
-    }
-
-    /// Shares nodal forces out to the material points by mass,
-    /// f_p = Σ_i (m_p N_i(x_p^n) / m_i) f_i: the shares of a node add up to
-    /// its force, so the point field sums to the nodal total (for ParaView).
-    pub fn to_points(&self, grain: &Grain, nodal: &[Vec2]) -> Vec<Vec2> {
-        let pts = &grain.points;
-        (0..pts.len())
-            .map(|p| {
-                let mut f = Vec2::zeros();
-                for (k, &a) in self.stencil_nodes[p].iter().enumerate() {
-                    if a != u32::MAX {
-                        f += nodal[a as usize] * (pts.mass[p] * self.stencils[p].n[k] / self.mass[a as usize]);
-                    }
-                }
-                f
-            })
-            .collect()
-    }
-
-    /// Nodal velocity at t_{n+1}: v = u / Δt (eq. 10), or with θ < 1
-    /// v = (u/Δt − (1 − θ) v_n)/θ (`theta`).
-    pub fn end_velocity(&self, node: usize, dt: f64) -> Vec2 {
-        let v = self.u[node] / dt;
-        if self.theta < 1.0 {
-            (v - self.velocity[node] * (1.0 - self.theta)) / self.theta
-        } else {
-            v
-        }
-    }
-
-    /// g_k of point `p`'s N stencil nodes (`gradients`).
-    #[inline(always)]
-    pub(crate) fn point_gradients<const N: usize>(&self, p: usize) -> &[Vec2; N] {
-        self.gradients[N * p..N * (p + 1)].try_into().expect("N is the stencil length")
-    }
-
-    /// |g_k| of point `p`'s N stencil nodes.
-    #[inline(always)]
-    pub(crate) fn point_gradient_norms<const N: usize>(&self, p: usize) -> &[f64] {
-        &self.gradient_norms[N * p..N * (p + 1)]
     }
 
     /// F_inc of the first `count` points (`increment`).
@@ -826,17 +847,6 @@ impl GrainSystem {
         self.settled = None;
         self.timings.transfers += since(start);
     }
-
-    /// The largest displacement of a material point over the step, max_p |Σ_i N_i u_i| (m):
-    /// what the MPM CFL rule bounds.
-    pub fn largest_point_displacement(&self) -> f64 {
-        let moved = |(st, nodes): (&Stencil, &[u32; MAX_STENCIL])| {
-            (0..st.len)
-                .filter(|&k| nodes[k] != u32::MAX)
-                .fold(Vec2::zeros(), |du, k| du + self.u[nodes[k] as usize] * st.n[k])
-        };
-        self.stencils.iter().zip(&self.stencil_nodes).map(|p| moved(p).norm()).fold(0.0, f64::max)
-    }
 }
 
 #[cfg(test)]
@@ -872,5 +882,62 @@ mod tests {
         assert!((mass.iter().sum::<f64>() - total).abs() < 1e-13 * total);
         assert!((moment.iter().sum::<Vec3>() - first).norm() < 1e-13 * total * 0.012);
         println!("{restricted} of {} points restricted", pts.len());
+    }
+
+    /// P2G of a sphere by the solver's own `GrainSystem<3, 27>` (quadratic
+    /// B-splines, its restricted points included), spinning rigidly at ω about
+    /// its centre c, v_p = ω × (x_p − c), with APIC's B_p = W D_p (W the skew
+    /// matrix of ω, D_p each point's inertia, `PointShapes::inertia`). References:
+    /// the transfers keep the mass and the momentum Σ m_p v_p, and APIC carries
+    /// an affine velocity field exactly (Jiang et al. 2015), so every node moves
+    /// at ω × (x_i − c); each to round-off of the sums (1e-13 of the totals,
+    /// 1e-12 of |ω| R at a node, where a node's velocity divides its momentum by
+    /// masses down to 1e-5 of the largest). The grid's displacement Δt ω × (x_i − c)
+    /// moves the points by Δt ω × (x_p − c), and the pattern has three unknowns a node.
+    #[test]
+    fn a_sphere_s_p2g_keeps_mass_and_momentum_and_apic_carries_its_spin_in_3d() {
+        let m = Material::NeoHookean(NeoHookean(Lame { lambda: 3e6, mu: 1.5e6 }));
+        let (c, d, h) = (Vec3::new(0.0013, -0.0007, 0.0021), 0.012, 2e-3);
+        let mut grain = Grain::sphere(c, d, h, 2, 990.0, Vec3::zeros(), m);
+        let grid = Grid::new(Vec3::zeros(), h).with_shape(ShapeFunctions::QuadraticBSpline);
+        let omega = Vec3::new(30.0, -50.0, 80.0);
+        let w = omega.cross_matrix();
+        let shapes: PointShapes<3, MAX_STENCIL_3D> = PointShapes::new(&grid, &grain.points.x, &grain.points.mass);
+        for p in 0..grain.points.len() {
+            let x = grain.points.x[p];
+            grain.points.v[p] = omega.cross(&(x - c));
+            grain.points.b[p] = w * shapes.inertia(&grid, p, &x);
+        }
+        let sys = GrainSystem::<3, MAX_STENCIL_3D>::new(0, &grain, &grid, None).unwrap().with_transfer(
+            Transfer::Apic,
+            &grain,
+            &grid,
+        );
+        let total = grain.mass();
+        assert!((sys.mass.iter().sum::<f64>() - total).abs() < 1e-13 * total);
+        let momentum: Vec3 = grain.points.v.iter().zip(&grain.points.mass).map(|(v, m)| v * *m).sum();
+        let nodal: Vec3 = sys.velocity.iter().zip(&sys.mass).map(|(v, m)| v * *m).sum();
+        let speed = omega.norm() * 0.5 * d;
+        assert!((nodal - momentum).norm() < 1e-13 * total * speed, "{nodal} against {momentum}");
+        let worst = (0..sys.nodes.len())
+            .map(|a| (sys.velocity[a] - omega.cross(&(grid.node_position(sys.nodes[a]) - c))).norm())
+            .fold(0.0, f64::max);
+        println!(
+            "{} nodes, {} restricted points: worst nodal velocity error {:.1e} of ω R",
+            sys.nodes.len(),
+            sys.restricted_points(),
+            worst / speed
+        );
+        assert!(worst < 1e-12 * speed, "APIC's nodal velocity is {worst:e} m/s off the rigid spin");
+        assert!(
+            sys.restricted_points() > 0
+                && sys.block_len() == 9 * 27 * 27
+                && sys.pattern.n_dofs() == 3 * sys.nodes.len()
+        );
+        let dt = 1e-4;
+        let mut sys = sys;
+        sys.u = (0..sys.nodes.len()).map(|a| omega.cross(&(grid.node_position(sys.nodes[a]) - c)) * dt).collect();
+        let farthest = grain.points.x.iter().map(|x| (omega.cross(&(x - c)) * dt).norm()).fold(0.0, f64::max);
+        assert!((sys.largest_point_displacement() - farthest).abs() < 1e-12 * farthest);
     }
 }
