@@ -4,6 +4,7 @@
 //! no file formats.
 
 pub mod contact;
+pub mod dimension;
 pub mod error;
 pub mod grain;
 pub mod grid;

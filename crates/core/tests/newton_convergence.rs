@@ -16,7 +16,7 @@ mod common;
 use common::*;
 use softgrain_core::error::SolverError;
 use softgrain_core::grain::Grain;
-use softgrain_core::grid::{Grid, Vec2};
+use softgrain_core::grid::{Grid, Vec2, MAX_STENCIL};
 use softgrain_core::implicit::{GrainSystem, Kinematics, NewtonParams};
 use softgrain_core::material::Material;
 
@@ -66,7 +66,8 @@ fn expanding_disk(material: Material, a: f64, a_spin: f64, kinematics: Kinematic
         *v = d * a + Vec2::new(-d.y, d.x) * (0.3 * a_spin);
     }
     let grid = Grid::new(Vec2::zeros(), h);
-    let mut system = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
+    let mut system =
+        GrainSystem::<2, MAX_STENCIL>::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
     system.predict(DT);
     (grain, system)
 }

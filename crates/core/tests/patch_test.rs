@@ -15,7 +15,7 @@ mod common;
 
 use common::*;
 use nalgebra::Matrix2;
-use softgrain_core::grid::{Grid, Vec2};
+use softgrain_core::grid::{Grid, Vec2, MAX_STENCIL};
 use softgrain_core::implicit::{GrainSystem, Kinematics, NewtonParams};
 use softgrain_core::material::{Hyperelastic, Lame, Material, SaintVenantKirchhoff, Tensor2};
 
@@ -88,7 +88,8 @@ fn imposed_affine_displacement_gives_homogeneous_f_and_analytic_stress() {
     {
         let mut grain = block(LOWER, NX, NY, H, 2, RHO, material(law));
         let before = grain.clone();
-        let mut system = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
+        let mut system =
+            GrainSystem::<2, MAX_STENCIL>::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
         assert_eq!(system.nodes.len(), (NX + 1) * (NY + 1), "every node of the block is active");
         for (u, node) in system.u.iter_mut().zip(&system.nodes) {
             let x = grid.node_position(*node);
@@ -163,7 +164,7 @@ fn uniformly_stressed_patch_is_in_equilibrium_inside() {
             grain.points.mass[p] /= j;
         }
         let sigma = analytic_piola(law, &a) * a.transpose() / j;
-        let mut system = GrainSystem::new(0, &grain, &grid, None).unwrap();
+        let mut system = GrainSystem::<2, MAX_STENCIL>::new(0, &grain, &grid, None).unwrap();
         let traction: Vec<Vec2> = system
             .nodes
             .iter()
@@ -184,7 +185,7 @@ fn uniformly_stressed_patch_is_in_equilibrium_inside() {
         // No history: R was below the round-off exit, within the bound.
         let balanced = balanced.unwrap_or(0.0);
         assert!(balanced < 1e-11 * norm, "{law}: patch not in equilibrium: ‖R‖ = {balanced:.3e} vs ‖f_c‖ = {norm:.3e}");
-        let mut system = GrainSystem::new(0, &grain, &grid, None).unwrap();
+        let mut system = GrainSystem::<2, MAX_STENCIL>::new(0, &grain, &grid, None).unwrap();
         let zero = vec![Vec2::zeros(); system.nodes.len()];
         let bare = residual_at_rest(&mut system, &grain, &zero).expect("an unbalanced patch has a residual");
         assert!((bare - norm).abs() < 1e-12 * norm, "{law}: ‖f_int‖ = {bare:.6e}, analytic {norm:.6e}");

@@ -25,7 +25,7 @@ mod common;
 use common::*;
 use softgrain_core::contact::{pair_contacts, ContactNormal, ContactSide, Detection, Wall, Weights};
 use softgrain_core::grain::Grain;
-use softgrain_core::grid::{Grid, Vec2};
+use softgrain_core::grid::{Grid, Vec2, MAX_STENCIL};
 use softgrain_core::implicit::GrainSystem;
 use softgrain_core::step::{Model, StepParams};
 
@@ -209,8 +209,10 @@ fn a_pair_of_flat_faces_is_held_at_the_gap_between_them() {
         let lower = block([0, 0], 4, 2, h, 2, RHO, neo_hookean(3e6, 1.5e6));
         let mut upper = block([0, 2], 4, 2, h, 2, RHO, neo_hookean(3e6, 1.5e6));
         upper.points.x.iter_mut().for_each(|x| x.y += gap);
-        let (sa, sb) =
-            (GrainSystem::new(0, &lower, &grid, None).unwrap(), GrainSystem::new(1, &upper, &grid, None).unwrap());
+        let (sa, sb) = (
+            GrainSystem::<2, MAX_STENCIL>::new(0, &lower, &grid, None).unwrap(),
+            GrainSystem::<2, MAX_STENCIL>::new(1, &upper, &grid, None).unwrap(),
+        );
         let side_a = ContactSide::new(&lower, &sa, &sb.window, DT);
         let side_b = ContactSide::new(&upper, &sb, &sa.window, DT);
         (pair_contacts(&side_a, &side_b, (Detection::Point, ContactNormal::Pair), 0.0), sa, sb)

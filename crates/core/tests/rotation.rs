@@ -21,7 +21,7 @@ mod common;
 use common::*;
 use softgrain_core::contact::{Detection, Wall};
 use softgrain_core::grain::{Grain, Transfer};
-use softgrain_core::grid::{Grid, Mat2, ShapeFunctions, Vec2};
+use softgrain_core::grid::{Grid, Mat2, ShapeFunctions, Vec2, MAX_STENCIL};
 use softgrain_core::implicit::{GrainSystem, Integrator};
 use softgrain_core::step::{Model, StepParams};
 
@@ -73,7 +73,8 @@ fn transfers_conserve_momenta(grid: Grid) {
         grain.points.v.iter_mut().for_each(|u| *u = v);
         grain.spin(omega, &grid, transfer);
         let c = grain.center();
-        let s = GrainSystem::new(0, &grain, &grid, None).unwrap().with_transfer(transfer, &grain, &grid);
+        let s =
+            GrainSystem::<2, MAX_STENCIL>::new(0, &grain, &grid, None).unwrap().with_transfer(transfer, &grain, &grid);
         // The rim's points that reach nodes beyond the surface with a sliver of
         // their weight have their B-spline shape functions restricted: the
         // assertions below hold for them too.

@@ -3,14 +3,16 @@
 //! Methods Appl. Mech. Eng. 333, 2018): within each grid cell the volume
 //! change of the step is replaced by its average over the cell's points,
 //!
-//!   ΔF̄_p = (ΔJ̄_c / ΔJ_p)^{1/2} ΔF_p,   ΔJ̄_c = Σ_{q∈c} V_q^n ΔJ_q / Σ_{q∈c} V_q^n,
+//!   ΔF̄_p = (ΔJ̄_c / ΔJ_p)^{1/D} ΔF_p,   ΔJ̄_c = Σ_{q∈c} V_q^n ΔJ_q / Σ_{q∈c} V_q^n,
 //!
-//! (exponent 1/2: the in-plane part of a plane-strain F), and F_{n+1} = ΔF̄ F_n.
+//! (exponent 1/2 in 2D: the in-plane part of a plane-strain F), and
+//! F_{n+1} = ΔF̄ F_n (`GrainSystem::deformations`; the kernels below are 2D).
 //! A nearly incompressible grain then has one volume constraint per cell
 //! instead of one per point.
 
 use super::assembly::{add_pair_blocks, by_column, by_row, products, tangent_quads, Dofs, MAX_DOFS};
-use crate::grid::{Mat2, Vec2};
+use crate::dimension::{Dimension, Space};
+use crate::grid::{Matrix, Vec2, Vector};
 use crate::material::{PlaneResponse, Tensor2};
 
 /// How a point's F follows the nodal displacement.
@@ -50,61 +52,92 @@ impl Cells {
     }
 }
 
-/// h_q[k, b] = ∂ ln ΔJ_q / ∂u_kb = Σ_B (ΔF_q⁻¹)_Bb ∇N_k,B(x_q), in-plane,
-/// for the `grad.len()` nodes of the point's stencil, into `h`.
+/// h_q[k, b] = ∂ ln ΔJ_q / ∂u_kb = Σ_B (ΔF_q⁻¹)_Bb ∇N_k,B(x_q), over the
+/// D × D block of ΔF, for the `grad.len()` nodes of the point's stencil,
+/// into `h`.
 #[inline(always)]
-pub fn log_jacobian_gradient(finc: &Tensor2, grad: &[Vec2], h: &mut [f64]) {
-    let det = finc[(0, 0)] * finc[(1, 1)] - finc[(0, 1)] * finc[(1, 0)];
-    let inv = [[finc[(1, 1)] / det, -finc[(0, 1)] / det], [-finc[(1, 0)] / det, finc[(0, 0)] / det]];
+pub fn log_jacobian_gradient<const D: usize>(finc: &Tensor2, grad: &[Vector<D>], h: &mut [f64]) {
+    let inv: Matrix<D> = if D == 2 {
+        let det = finc[(0, 0)] * finc[(1, 1)] - finc[(0, 1)] * finc[(1, 0)];
+        let inv = [[finc[(1, 1)] / det, -finc[(0, 1)] / det], [-finc[(1, 0)] / det, finc[(0, 0)] / det]];
+        Matrix::<D>::from_fn(|r, c| inv[r][c])
+    } else {
+        let block: Matrix<D> = finc.fixed_view::<D, D>(0, 0).into_owned();
+        block.try_inverse().unwrap_or_else(|| Matrix::<D>::from_element(f64::NAN))
+    };
     for (k, g) in grad.iter().enumerate() {
-        for b in 0..2 {
-            h[2 * k + b] = inv[0][b] * g.x + inv[1][b] * g.y;
+        for b in 0..D {
+            h[D * k + b] = (1..D).fold(inv[(0, b)] * g[0], |s, c| s + inv[(c, b)] * g[c]);
         }
     }
 }
 
-/// γ = ∂ ln β/∂u = ½(H̄/ΔJ̄ − h_p) of one point, with β = (ΔJ̄/ΔJ_p)^{1/2}
+/// γ = ∂ ln β/∂u = (H̄/ΔJ̄ − h_p)/D of one point, with β = (ΔJ̄/ΔJ_p)^{1/D}
 /// and H̄ = ∂ΔJ̄/∂u of its cell. The F-bar F_{n+1} = β ΔF F_n then has
-/// ∂F_aD/∂u_kc = γ_kc F_aD + β δ_ac g_k,D, g_k = F_nᵀ ∇N_k.
+/// ∂F_aJ/∂u_kc = γ_kc F_aJ + β δ_ac g_k,J, g_k = F_nᵀ ∇N_k.
 #[inline(always)]
-pub fn log_beta_gradient<const N: usize>(h_bar: &[f64], dj_bar: f64, h_p: &[f64]) -> Dofs {
-    let (h_bar, h_p) = (&h_bar[..2 * N], &h_p[..2 * N]);
+pub fn log_beta_gradient<const D: usize, const N: usize>(
+    h_bar: &[f64],
+    dj_bar: f64,
+    h_p: &[f64],
+) -> <Space<D> as Dimension<D>>::Dofs
+where
+    Space<D>: Dimension<D>,
+{
+    let (h_bar, h_p) = (&h_bar[..D * N], &h_p[..D * N]);
+    let share = if D == 2 { 0.5 } else { 1.0 / 3.0 };
     // A loop, not `array::from_fn`, which the compiler keeps out of line here
     // (a call per point and iterate).
-    let mut gamma = [0.0; MAX_DOFS];
-    for i in 0..2 * N {
-        gamma[i] = 0.5 * (h_bar[i] / dj_bar - h_p[i]);
+    let mut gamma = <Space<D> as Dimension<D>>::ZERO_DOFS;
+    let g = gamma.as_mut();
+    for i in 0..D * N {
+        g[i] = share * (h_bar[i] / dj_bar - h_p[i]);
     }
     gamma
 }
 
 /// (Π g_k)_c for every unknown (k, c) of a point.
 #[inline(always)]
-pub fn stress_on_gradients<const N: usize>(pi: &Mat2, g: &[Vec2; N]) -> Dofs {
-    std::array::from_fn(|i| if i < 2 * N { pi[(i % 2, 0)] * g[i / 2].x + pi[(i % 2, 1)] * g[i / 2].y } else { 0.0 })
+pub fn stress_on_gradients<const D: usize, const N: usize>(
+    pi: &Matrix<D>,
+    g: &[Vector<D>; N],
+) -> <Space<D> as Dimension<D>>::Dofs
+where
+    Space<D>: Dimension<D>,
+{
+    let mut pg = <Space<D> as Dimension<D>>::ZERO_DOFS;
+    let out = pg.as_mut();
+    for k in 0..N {
+        for c in 0..D {
+            out[D * k + c] = (1..D).fold(pi[(c, 0)] * g[k][0], |s, b| s + pi[(c, b)] * g[k][b]);
+        }
+    }
+    pg
 }
 
-/// Π : F over the in-plane components.
+/// Π : F over the D × D components.
 #[inline(always)]
-pub fn stress_power(pi: &Mat2, f_new: &Tensor2) -> f64 {
-    pi[(0, 0)] * f_new[(0, 0)] + pi[(0, 1)] * f_new[(0, 1)] + pi[(1, 0)] * f_new[(1, 0)] + pi[(1, 1)] * f_new[(1, 1)]
+pub fn stress_power<const D: usize>(pi: &Matrix<D>, f_new: &Tensor2) -> f64 {
+    (1..D * D).fold(pi[(0, 0)] * f_new[(0, 0)], |s, r| s + pi[(r / D, r % D)] * f_new[(r / D, r % D)])
 }
 
 /// Internal force of one point on its N nodes under F-bar,
 /// f_kc = −V⁰ Π : ∂F/∂u_kc = −V⁰ (Π:F γ_kc + β (Π g_k)_c).
 #[inline(always)]
-pub fn point_force<const N: usize>(
-    pi: &Mat2,
+pub fn point_force<const D: usize, const N: usize>(
+    pi: &Matrix<D>,
     f_new: &Tensor2,
     beta: f64,
-    g: &[Vec2; N],
-    gamma: &Dofs,
+    g: &[Vector<D>; N],
+    gamma: &[f64],
     vol0: f64,
-) -> [Vec2; N] {
+) -> [Vector<D>; N]
+where
+    Space<D>: Dimension<D>,
+{
     let (pi_f, pg) = (stress_power(pi, f_new), stress_on_gradients(pi, g));
-    std::array::from_fn(|k| {
-        -vol0 * Vec2::new(pi_f * gamma[2 * k] + beta * pg[2 * k], pi_f * gamma[2 * k + 1] + beta * pg[2 * k + 1])
-    })
+    let pg = pg.as_ref();
+    std::array::from_fn(|k| -vol0 * Vector::<D>::from_fn(|c, _| pi_f * gamma[D * k + c] + beta * pg[D * k + c]))
 }
 
 /// Adds `w` times one point's share of Ḡ_c = ∂H̄/∂u (`w` = w_q ΔJ_q):

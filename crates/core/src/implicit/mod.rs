@@ -15,6 +15,20 @@ macro_rules! by_stencil {
     };
 }
 
+/// `by_stencil!` in code generic over the dimension `$d`: N = 4 or 9 in 2D,
+/// 8 (trilinear) or 27 in 3D.
+macro_rules! by_stencil_in {
+    ($d:expr, $self:ident . $f:ident ( $($arg:expr),* )) => {
+        match ($d, $self.stencil_len()) {
+            (2, 4) => $self.$f::<4>($($arg),*),
+            (2, 9) => $self.$f::<9>($($arg),*),
+            (3, 8) => $self.$f::<8>($($arg),*),
+            (3, 27) => $self.$f::<27>($($arg),*),
+            (d, n) => unreachable!("stencils have 4 or 9 nodes in 2D, 8 or 27 in 3D, not {n} in {d}D"),
+        }
+    };
+}
+
 mod assembly;
 mod explicit;
 mod fbar;
@@ -30,6 +44,7 @@ use std::time::Instant;
 use rustc_hash::FxHashMap;
 
 use crate::contact::Weights;
+use crate::dimension::{Dimension, Space};
 use crate::error::SolverError;
 use crate::grain::{Grain, Transfer};
 use crate::grid::{
@@ -189,7 +204,10 @@ pub(crate) fn since(start: Instant) -> f64 {
 
 /// One grain's grid state for one step: its window, the active nodes (with
 /// mass), the nodal masses and velocities at t_n, and the Newton scratch.
-pub struct GrainSystem<const D: usize = 2, const S: usize = MAX_STENCIL> {
+pub struct GrainSystem<const D: usize = 2, const S: usize = MAX_STENCIL>
+where
+    Space<D>: Dimension<D>,
+{
     pub grain_id: usize,
     pub window: Window<D>,
     /// Common-grid index of each active node.
@@ -239,7 +257,7 @@ pub struct GrainSystem<const D: usize = 2, const S: usize = MAX_STENCIL> {
     /// References of eq. (16) for the current step.
     reference: Option<newton::Reference>,
     /// The last solve's solution, for the next solve from it (`newton::Settled`).
-    settled: Option<newton::Settled>,
+    settled: Option<newton::Settled<D>>,
     /// E and its round-off scale at the last solve's solution.
     potential: (f64, f64),
     /// The stored energy's curvature along the step's rotation at the last
@@ -324,6 +342,7 @@ const COMPLIANCE_BLOCK: usize = 64;
 impl<const D: usize, const S: usize> GrainSystem<D, S>
 where
     Grid<D>: Restrict<D, S>,
+    Space<D>: Dimension<D>,
 {
     /// P2G: window, active nodes, masses, momenta (eq. 5) and the sparsity
     /// pattern of the tangent. `previous` donates its symbolic factorisation
@@ -455,6 +474,20 @@ where
         self
     }
 
+    /// Sets how the step treats inertia (dynamic by default) and, for a
+    /// dynamic step, its θ (`theta`; 1 by default, and ignored quasi-statically).
+    /// With θ < 1 it computes f_n, so the kinematics must be set before.
+    pub fn with_integrator(mut self, integrator: Integrator, theta: f64, grain: &Grain<D>) -> GrainSystem<D, S> {
+        self.integrator = integrator;
+        self.theta = if integrator == Integrator::Dynamic { theta } else { 1.0 };
+        self.start_force = Vec::new();
+        if self.theta < 1.0 {
+            let f_n = self.start_internal_force(grain);
+            self.start_force = f_n.iter().map(|f| f * (1.0 - self.theta)).collect();
+        }
+        self
+    }
+
     /// θΔt, the step whose inertia M/(θΔt)² the balance divided by θ carries
     /// (`theta`).
     pub(crate) fn inertia_step(&self, dt: f64) -> f64 {
@@ -496,6 +529,61 @@ where
             Integrator::Dynamic => self.velocity[node],
             Integrator::QuasiStatic => Vector::<D>::zeros(),
         }
+    }
+
+    /// F_{n+1} of every point for displacement `u`, with the increments and
+    /// (F-bar) the cell means ΔJ̄; or the first point with J ≤ 0 or NaN.
+    pub(crate) fn deformations(&self, grain: &Grain<D>, u: &[Vector<D>]) -> Result<Deformed, (usize, f64)> {
+        let pts = &grain.points;
+        let finc: Vec<Tensor2> = by_stencil_in!(D, self.increments(pts.len(), u));
+        let dj: Vec<f64> = finc.iter().map(|f| f.determinant()).collect();
+        if let Some(p) = dj.iter().position(|j| j.is_nan() || *j <= 0.0) {
+            return Err((p, dj[p] * pts.f[p].determinant()));
+        }
+        let Some(cells) = &self.cells else {
+            let f_new = finc.iter().zip(&pts.f).map(|(fi, f)| fi * f).collect();
+            return Ok(Deformed { finc, f_new, dj, dj_bar: Vec::new() });
+        };
+        let dj_bar = cells.mean(&self.cell_of_point, &dj);
+        if let Some(p) = (0..pts.len()).find(|&p| !(dj_bar[self.cell_of_point[p]] > 0.0)) {
+            return Err((p, dj_bar[self.cell_of_point[p]] * pts.f[p].determinant()));
+        }
+        let f_new = (0..pts.len())
+            .map(|p| {
+                // β = (ΔJ̄/ΔJ)^{1/D}, of the in-plane part of a plane-strain F in 2D.
+                let ratio = dj_bar[self.cell_of_point[p]] / dj[p];
+                let mut fbar = finc[p] * if D == 2 { ratio.sqrt() } else { ratio.cbrt() };
+                if D == 2 {
+                    fbar[(2, 2)] = 1.0;
+                }
+                fbar * pts.f[p]
+            })
+            .collect();
+        Ok(Deformed { finc, f_new, dj, dj_bar })
+    }
+
+    /// F_inc of the first `count` points (`increment`).
+    fn increments<const N: usize>(&self, count: usize, u: &[Vector<D>]) -> Vec<Tensor2> {
+        (0..count).map(|p| self.increment::<N>(p, u)).collect()
+    }
+
+    /// The incremental deformation gradient F_inc = I + Σ_i u_i ⊗ ∇N_i(x_p^n).
+    fn increment<const N: usize>(&self, p: usize, u: &[Vector<D>]) -> Tensor2 {
+        let mut finc = Tensor2::identity();
+        let st = &self.stencils[p];
+        for k in 0..N {
+            let a = self.stencil_nodes[p][k];
+            if a == u32::MAX {
+                continue;
+            }
+            let (ui, g) = (u[a as usize], st.grad[k]);
+            for r in 0..D {
+                for c in 0..D {
+                    finc[(r, c)] += ui[r] * g[c];
+                }
+            }
+        }
+        finc
     }
 
     /// Active nodes of each material point's stencil (`u32::MAX`: no mass).
@@ -682,51 +770,9 @@ where
     }
 }
 
-/// The parts that read 2D kernels (the point deformations, Newton's start
-/// force, the contact weights and G2P's angular-momentum correction).
+/// The parts that read 2D kernels still: the contact weights and G2P's
+/// angular-momentum correction.
 impl GrainSystem {
-    /// Sets how the step treats inertia (dynamic by default) and, for a
-    /// dynamic step, its θ (`theta`; 1 by default, and ignored quasi-statically).
-    /// With θ < 1 it computes f_n, so the kinematics must be set before.
-    pub fn with_integrator(mut self, integrator: Integrator, theta: f64, grain: &Grain) -> GrainSystem {
-        self.integrator = integrator;
-        self.theta = if integrator == Integrator::Dynamic { theta } else { 1.0 };
-        self.start_force = Vec::new();
-        if self.theta < 1.0 {
-            let f_n = self.start_internal_force(grain);
-            self.start_force = f_n.iter().map(|f| f * (1.0 - self.theta)).collect();
-        }
-        self
-    }
-
-    /// F_{n+1} of every point for displacement `u`, with the increments and
-    /// (F-bar) the cell means ΔJ̄; or the first point with J ≤ 0 or NaN.
-    pub(crate) fn deformations(&self, grain: &Grain, u: &[Vec2]) -> Result<Deformed, (usize, f64)> {
-        let pts = &grain.points;
-        let finc: Vec<Tensor2> = by_stencil!(self.increments(pts.len(), u));
-        let dj: Vec<f64> = finc.iter().map(|f| f.determinant()).collect();
-        if let Some(p) = dj.iter().position(|j| j.is_nan() || *j <= 0.0) {
-            return Err((p, dj[p] * pts.f[p].determinant()));
-        }
-        let Some(cells) = &self.cells else {
-            let f_new = finc.iter().zip(&pts.f).map(|(fi, f)| fi * f).collect();
-            return Ok(Deformed { finc, f_new, dj, dj_bar: Vec::new() });
-        };
-        let dj_bar = cells.mean(&self.cell_of_point, &dj);
-        if let Some(p) = (0..pts.len()).find(|&p| !(dj_bar[self.cell_of_point[p]] > 0.0)) {
-            return Err((p, dj_bar[self.cell_of_point[p]] * pts.f[p].determinant()));
-        }
-        let f_new = (0..pts.len())
-            .map(|p| {
-                let beta = (dj_bar[self.cell_of_point[p]] / dj[p]).sqrt();
-                let mut fbar = finc[p] * beta;
-                fbar[(2, 2)] = 1.0;
-                fbar * pts.f[p]
-            })
-            .collect();
-        Ok(Deformed { finc, f_new, dj, dj_bar })
-    }
-
     /// Velocity at t_{n+1} of the grain at a point contact: Σ_i w_i v_i over
     /// the grain's nodes and weights there.
     pub fn weighted_end_velocity(&self, weights: &Weights, dt: f64) -> Vec2 {
@@ -754,30 +800,6 @@ impl GrainSystem {
     /// shared with weights w meets.
     pub fn mobility(&self, weights: &Weights) -> f64 {
         weights.iter().map(|(a, w)| w * w / self.mass[a]).sum()
-    }
-
-    /// F_inc of the first `count` points (`increment`).
-    fn increments<const N: usize>(&self, count: usize, u: &[Vec2]) -> Vec<Tensor2> {
-        (0..count).map(|p| self.increment::<N>(p, u)).collect()
-    }
-
-    /// The incremental deformation gradient F_inc = I + Σ_i u_i ⊗ ∇N_i(x_p^n).
-    fn increment<const N: usize>(&self, p: usize, u: &[Vec2]) -> Tensor2 {
-        let mut finc = Tensor2::identity();
-        let st = &self.stencils[p];
-        for k in 0..N {
-            let a = self.stencil_nodes[p][k];
-            if a == u32::MAX {
-                continue;
-            }
-            let ui = u[a as usize];
-            let g = st.grad[k];
-            finc[(0, 0)] += ui.x * g.x;
-            finc[(0, 1)] += ui.x * g.y;
-            finc[(1, 0)] += ui.y * g.x;
-            finc[(1, 1)] += ui.y * g.y;
-        }
-        finc
     }
 
     /// G2P: positions x += Σ N_i u_i; velocities by the transfer — FLIP's
@@ -854,6 +876,7 @@ mod tests {
     use super::*;
     use crate::grid::{Vec3, MAX_STENCIL_3D};
     use crate::material::{Lame, Material, NeoHookean};
+    use std::ops::AddAssign;
 
     /// A B-spline sphere's shape functions in 3D drop the nodes that hold a
     /// sliver of its mass (`BSPLINE_MASS_CUTOFF`) and restrict the points that
@@ -939,5 +962,34 @@ mod tests {
         sys.u = (0..sys.nodes.len()).map(|a| omega.cross(&(grid.node_position(sys.nodes[a]) - c)) * dt).collect();
         let farthest = grain.points.x.iter().map(|x| (omega.cross(&(x - c)) * dt).norm()).fold(0.0, f64::max);
         assert!((sys.largest_point_displacement() - farthest).abs() < 1e-12 * farthest);
+    }
+
+    /// An affine nodal displacement u_i = A (x_i − c) gives every point of a
+    /// sphere F_inc = I + A, with trilinear shape functions and quadratic
+    /// B-splines (their restricted points included): both reproduce linear
+    /// fields. F-bar leaves it so: ΔJ is then the same at every point, so each
+    /// cell's mean is it and β = 1. Round-off of sums over 27 nodes: 1e-13.
+    #[test]
+    fn affine_nodal_displacements_give_every_point_of_a_sphere_their_increment_in_3d() {
+        let m = Material::NeoHookean(NeoHookean(Lame { lambda: 3e6, mu: 1.5e6 }));
+        let (c, h) = (Vec3::new(0.0013, -0.0007, 0.0021), 2e-3);
+        let grain = Grain::sphere(c, 0.012, h, 2, 990.0, Vec3::zeros(), m);
+        let a = Matrix::<3>::new(2e-3, -1e-3, 5e-4, 3e-4, -4e-3, 1e-3, -2e-4, 6e-4, 1.5e-3);
+        for (shape, kinematics) in [ShapeFunctions::Bilinear, ShapeFunctions::QuadraticBSpline]
+            .into_iter()
+            .flat_map(|s| [(s, Kinematics::Standard), (s, Kinematics::FBar)])
+        {
+            let grid = Grid::new(Vec3::zeros(), h).with_shape(shape);
+            let mut sys = GrainSystem::<3, MAX_STENCIL_3D>::new(0, &grain, &grid, None)
+                .unwrap()
+                .with_kinematics(kinematics, &grain);
+            sys.u = sys.nodes.iter().map(|&n| a * (grid.node_position(n) - c)).collect();
+            let deformed = sys.deformations(&grain, &sys.u).unwrap();
+            let mut expected = Tensor2::identity();
+            expected.fixed_view_mut::<3, 3>(0, 0).add_assign(&a);
+            let worst = deformed.f_new.iter().map(|f| (f - expected).norm()).fold(0.0, f64::max);
+            println!("{shape:?}, {kinematics:?}: {} points, largest |F − (I + A)| = {worst:.1e}", grain.points.len());
+            assert!(worst < 1e-13, "{shape:?}, {kinematics:?}: F off I + A by {worst:e}");
+        }
     }
 }

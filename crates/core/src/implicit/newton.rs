@@ -27,15 +27,16 @@
 //! of its last value.
 
 use super::assembly::{
-    add_point_stiffness, add_scaled_upper, gradient_rows, mirror_upper, point_internal_force, project_positive, Dofs,
+    add_point_stiffness, add_scaled_upper, gradient_rows, mirror_upper, point_internal_force, project_positive,
     MAX_DOFS,
 };
 use super::fbar;
 use super::{since, Deformed, GrainSystem, Integrator};
+use crate::dimension::{Dimension, Space};
 use crate::error::{NewtonRecord, SolverError};
 use crate::grain::Grain;
-use crate::grid::{Grid, Vec2};
-use crate::material::{Hyperelastic, PlaneResponse, Tensor2};
+use crate::grid::{Grid, Restrict, Vec2, Vector};
+use crate::material::{Hyperelastic, PlaneResponse, PointResponse, Tensor2};
 use std::time::Instant;
 
 /// Tolerances of eq. (16) and the residual guard.
@@ -120,8 +121,11 @@ struct JacobianDerivatives {
 /// The material's response at each point of an iterate: Π and 𝔸 = ∂Π/∂F,
 /// and with F-bar the volume changes' derivatives. The residual computes it
 /// and the tangent at the same iterate reuses it.
-struct Response {
-    stress_and_tangent: Vec<PlaneResponse>,
+struct Response<const D: usize = 2>
+where
+    Space<D>: Dimension<D>,
+{
+    stress_and_tangent: Vec<<Space<D> as Dimension<D>>::Response>,
     jacobian: JacobianDerivatives,
 }
 
@@ -140,10 +144,13 @@ struct Iterate {
 /// material's response and each active node's internal force f_int, with the
 /// sums of |point contributions| and of their stiffness-weighted rounding
 /// that make R's round-off scale (`Scales`).
-struct Internal {
-    response: Response,
-    f_int: Vec<Vec2>,
-    f_abs: Vec<Vec2>,
+struct Internal<const D: usize = 2>
+where
+    Space<D>: Dimension<D>,
+{
+    response: Response<D>,
+    f_int: Vec<Vector<D>>,
+    f_abs: Vec<Vector<D>>,
     f_stiff: Vec<f64>,
 }
 
@@ -151,15 +158,18 @@ struct Internal {
 /// not depend on the forces: the next solve of the coupled iteration mostly
 /// starts from that u under changed contact forces, and then needs only the
 /// nodal terms of E and R anew.
-pub(crate) struct Settled {
-    u: Vec<Vec2>,
+pub(crate) struct Settled<const D: usize = 2>
+where
+    Space<D>: Dimension<D>,
+{
+    u: Vec<Vector<D>>,
     at: Iterate,
-    internal: Internal,
+    internal: Internal<D>,
 }
 
 /// Whether two displacements are the same to the bit.
-fn same_bits(a: &[Vec2], b: &[Vec2]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits())
+fn same_bits<const D: usize>(a: &[Vector<D>], b: &[Vector<D>]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(a, b)| a.iter().zip(b.iter()).all(|(x, y)| x.to_bits() == y.to_bits()))
 }
 
 /// The references of eq. (16) and of the residual guard within one step.
@@ -199,7 +209,11 @@ fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
-impl GrainSystem {
+impl<const D: usize, const S: usize> GrainSystem<D, S>
+where
+    Grid<D>: Restrict<D, S>,
+    Space<D>: Dimension<D>,
+{
     /// Constant-velocity predictor u = Δt v_n, the start of Newton in a step
     /// (in a quasi-static step v_n is the last step's rate: a guess only).
     /// Also resets the references of eq. (16): within a step, C1 and C2 are
@@ -218,6 +232,243 @@ impl GrainSystem {
         self.potential
     }
 
+    /// Size of the terms of R at the step's first iterate (N per unit thickness).
+    pub fn force_scale(&self) -> f64 {
+        self.reference.map_or(0.0, |r| r.scale)
+    }
+
+    /// Numeric factorisations of K so far (a Cholesky, with the LU that
+    /// replaces one that fails): what a chord step saves.
+    pub fn factorisations(&self) -> u64 {
+        self.solver.generation()
+    }
+
+    /// The error of a deformation with a non-positive Jacobian at `point`.
+    fn inverted(&self, (point, jacobian): (usize, f64)) -> SolverError {
+        SolverError::NonPositiveJacobian { grain: self.grain_id, point, jacobian }
+    }
+
+    /// The deformation of `u` and E(u) of the module docs with the sum of the
+    /// magnitudes of its terms (its round-off scale); E = ∞ where it
+    /// overflows. Err with the first inverted point.
+    fn iterate(
+        &self,
+        grain: &Grain<D>,
+        dt: f64,
+        forces: (&[Vector<D>], &[Vector<D>]),
+        u: &[Vector<D>],
+    ) -> Result<Iterate, (usize, f64)> {
+        let deformed = self.deformations(grain, u)?;
+        let pts = &grain.points;
+        let (mut e, mut scale) = (0.0, 0.0);
+        for (p, f) in deformed.f_new.iter().enumerate() {
+            let (w, w_scale) = grain.material.energy_and_scale(f);
+            e += pts.vol0[p] * w;
+            scale += pts.vol0[p] * w_scale;
+        }
+        let stored = (e, scale);
+        let (energy, energy_scale) = self.energy(dt, forces, stored, u);
+        Ok(Iterate { deformed, stored, energy, energy_scale })
+    }
+
+    /// E(u) and its round-off scale from the stored energy of u's
+    /// deformation and its scale, `stored` (`Iterate::stored`): the nodal
+    /// terms added to them; E = ∞ where it overflows.
+    fn energy(&self, dt: f64, forces: (&[Vector<D>], &[Vector<D>]), stored: (f64, f64), u: &[Vector<D>]) -> (f64, f64) {
+        let (mut e, mut scale) = stored;
+        let s = self.inertia_step(dt);
+        for a in 0..u.len() {
+            let inertia = self.mass[a] / (2.0 * s * s);
+            let work = self.fixed_force(a, forces).dot(&u[a]);
+            let carried = self.carried_velocity(a) * dt;
+            e += inertia * (u[a] - carried).norm_squared() - work;
+            scale += inertia * (u[a].norm_squared() + carried.norm_squared()) + work.abs();
+            if self.theta < 1.0 {
+                let shift = forces.1[a].dot(&carried) * ((1.0 - self.theta) / self.theta);
+                e += shift;
+                scale += shift.abs();
+            }
+        }
+        if e.is_finite() {
+            (e, scale)
+        } else {
+            (f64::INFINITY, f64::INFINITY)
+        }
+    }
+
+    /// The force that E's work term and R hold fixed at node `a`: f_ext + f_c,
+    /// or (f_ext + f_c + (1 − θ) f_n)/θ with θ < 1 (`GrainSystem::theta`).
+    #[inline(always)]
+    fn fixed_force(&self, a: usize, (f_ext, f_c): (&[Vector<D>], &[Vector<D>])) -> Vector<D> {
+        if self.theta < 1.0 {
+            (f_ext[a] + f_c[a] + self.start_force[a]) / self.theta
+        } else {
+            f_ext[a] + f_c[a]
+        }
+    }
+
+    /// Per point h_p = ∂ ln ΔJ_p/∂u and per cell H̄_c = ∂ΔJ̄_c/∂u over the
+    /// cell's four nodes (F-bar; empty otherwise).
+    fn jacobian_derivatives<const N: usize>(&self, deformed: &Deformed) -> JacobianDerivatives {
+        let Some(cells) = &self.cells else { return JacobianDerivatives::default() };
+        let mut d = JacobianDerivatives {
+            h: vec![0.0; D * N * self.cell_of_point.len()],
+            h_bar: vec![0.0; D * N * cells.count],
+        };
+        for (p, &c) in self.cell_of_point.iter().enumerate() {
+            let h = &mut d.h[D * N * p..D * N * (p + 1)];
+            fbar::log_jacobian_gradient::<D>(&deformed.finc[p], &self.stencils[p].grad[..N], h);
+            let w = cells.weight[p] * deformed.dj[p];
+            for (acc, hk) in d.h_bar[D * N * c..D * N * (c + 1)].iter_mut().zip(h.iter()) {
+                *acc += w * hk;
+            }
+        }
+        d
+    }
+
+    /// β and γ of point `p` under F-bar (`fbar::log_beta_gradient`).
+    #[inline(always)]
+    fn fbar_factors<const N: usize>(
+        &self,
+        p: usize,
+        deformed: &Deformed,
+        jd: &JacobianDerivatives,
+    ) -> (f64, <Space<D> as Dimension<D>>::Dofs) {
+        let (c, dofs) = (self.cell_of_point[p], D * N);
+        let ratio = deformed.dj_bar[c] / deformed.dj[p];
+        let beta = if D == 2 { ratio.sqrt() } else { ratio.cbrt() };
+        let gamma = fbar::log_beta_gradient::<D, N>(&jd.h_bar[dofs * c..], deformed.dj_bar[c], &jd.h[dofs * p..]);
+        (beta, gamma)
+    }
+
+    /// Residual R = f_ext + f_int(u) + f_c − M a(u) (eq. A.4, a from eq. 12;
+    /// with θ < 1 that of `GrainSystem::theta`) of the displacement `u` deformed as `deformed`, into `r`. Returns the
+    /// force scales of R (`Scales`) and what it computed from the
+    /// deformation (`Internal`). (Newton computes the two parts apart, and the
+    /// first only where no earlier solve computed it: `Settled`.)
+    #[cfg(test)]
+    fn residual(
+        &self,
+        grain: &Grain<D>,
+        dt: f64,
+        forces: (&[Vector<D>], &[Vector<D>]),
+        deformed: &Deformed,
+        r: &mut [f64],
+    ) -> Result<(Scales, Internal<D>), SolverError> {
+        let internal = self.internal_forces(grain, deformed);
+        let scales = self.balance(dt, forces, &internal, r)?;
+        Ok((scales, internal))
+    }
+
+    /// f_int at u = 0: the internal force of the points' state at t_n.
+    pub(super) fn start_internal_force(&self, grain: &Grain<D>) -> Vec<Vector<D>> {
+        let at_rest = vec![Vector::<D>::zeros(); self.nodes.len()];
+        let deformed = self.deformations(grain, &at_rest).expect("the points' F at t_n are not inverted");
+        self.internal_forces(grain, &deformed).f_int
+    }
+
+    /// The material's response and the nodal internal forces of `deformed`
+    /// (`Internal`).
+    fn internal_forces(&self, grain: &Grain<D>, deformed: &Deformed) -> Internal<D> {
+        by_stencil_in!(D, self.internal_forces_with(grain, deformed))
+    }
+
+    fn internal_forces_with<const N: usize>(&self, grain: &Grain<D>, deformed: &Deformed) -> Internal<D> {
+        let pts = &grain.points;
+        let n = self.nodes.len();
+        let mut f_int = vec![Vector::<D>::zeros(); n];
+        let mut f_abs = vec![Vector::<D>::zeros(); n];
+        let mut f_stiff = vec![0.0; n];
+        let mut response = Response {
+            stress_and_tangent: Vec::with_capacity(pts.len()),
+            jacobian: self.jacobian_derivatives::<N>(deformed),
+        };
+        for p in 0..pts.len() {
+            let f_new = deformed.f_new[p];
+            let plane = <Space<D> as Dimension<D>>::response(&grain.material, &f_new);
+            let pi = plane.pi();
+            let g = self.point_gradients::<N>(p);
+            let fp = match &self.cells {
+                None => point_internal_force(&pi, g, pts.vol0[p]),
+                Some(_) => {
+                    let (beta, gamma) = self.fbar_factors::<N>(p, deformed, &response.jacobian);
+                    fbar::point_force(&pi, &f_new, beta, g, gamma.as_ref(), pts.vol0[p])
+                }
+            };
+            // Near F = I, where Π cancels, the rounding error of the in-plane Π
+            // the residual reads is a few ε times the in-plane stiffness |𝔸| |F|,
+            // not ε |Π|.
+            let stiffness = plane.tangent_norm() * f_new.norm();
+            response.stress_and_tangent.push(plane);
+            let g_norms = self.point_gradient_norms::<N>(p);
+            for k in 0..N {
+                let a = self.stencil_nodes[p][k];
+                if a != u32::MAX {
+                    f_int[a as usize] += fp[k];
+                    f_abs[a as usize] += fp[k].abs();
+                    f_stiff[a as usize] += pts.vol0[p] * stiffness * g_norms[k];
+                }
+            }
+        }
+        Internal { response, f_int, f_abs, f_stiff }
+    }
+
+    /// R of the current `u` into `r` from its internal forces and the fixed
+    /// external and contact forces, and R's force scales.
+    fn balance(
+        &self,
+        dt: f64,
+        (f_ext, f_c): (&[Vector<D>], &[Vector<D>]),
+        internal: &Internal<D>,
+        r: &mut [f64],
+    ) -> Result<Scales, SolverError> {
+        let Internal { f_int, f_abs, f_stiff, .. } = internal;
+        let n = self.nodes.len();
+        let (mut s_ext, mut s_c, mut s_int, mut s_inertia, mut s_abs, mut s_stiff) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut s_displacement, mut s_momentum) = (0.0, 0.0);
+        // M a of the balance divided by θ (`GrainSystem::theta`): M (u − Δt v_n)/(θΔt)².
+        let (s, theta) = (self.inertia_step(dt), self.theta);
+        for a in 0..n {
+            let inertia = (self.u[a] / (s * s) - self.carried_velocity(a) / (theta * s)) * self.mass[a];
+            s_displacement += (self.u[a] * (self.mass[a] / (s * s))).norm_squared();
+            s_momentum += (self.carried_velocity(a) * (self.mass[a] / (theta * s))).norm_squared();
+            let ra = if theta < 1.0 {
+                s_ext += ((f_ext[a] + self.start_force[a]) / theta).norm_squared();
+                s_c += (f_c[a] / theta).norm_squared();
+                f_int[a] + self.fixed_force(a, (f_ext, f_c)) - inertia
+            } else {
+                s_ext += f_ext[a].norm_squared();
+                s_c += f_c[a].norm_squared();
+                f_ext[a] + f_int[a] + f_c[a] - inertia
+            };
+            for c in 0..D {
+                r[D * a + c] = ra[c];
+            }
+            s_int += f_int[a].norm_squared();
+            s_inertia += inertia.norm_squared();
+            s_abs += f_abs[a].norm_squared();
+            s_stiff += f_stiff[a] * f_stiff[a];
+        }
+        if !r.iter().all(|x| x.is_finite()) {
+            return Err(SolverError::NotFinite { grain: self.grain_id, quantity: "residual" });
+        }
+        let (s_ext, s_c, s_int) = (s_ext.sqrt(), s_c.sqrt(), s_int.sqrt());
+        let scales = Scales {
+            terms: s_ext + s_c + s_int + s_inertia.sqrt(),
+            round_off: s_ext
+                + s_c
+                + s_abs.sqrt()
+                + s_displacement.sqrt()
+                + s_momentum.sqrt()
+                + STRESS_ROUND_OFF / ROUND_OFF * s_stiff.sqrt(),
+        };
+        Ok(scales)
+    }
+}
+
+/// Newton's iteration, its directions and the tangent, and the rotation
+/// limit: 2D kernels still.
+impl GrainSystem {
     /// The largest Δt at which E of the last solve has a minimum along the
     /// step's rotation u_i = θ W (x_i − x_c) about the centre of mass x_c of
     /// the nodes x_i (W the unit rotation; ∞ where the stored energy does not
@@ -278,17 +529,6 @@ impl GrainSystem {
             }
             _ => 0.0,
         }
-    }
-
-    /// Size of the terms of R at the step's first iterate (N per unit thickness).
-    pub fn force_scale(&self) -> f64 {
-        self.reference.map_or(0.0, |r| r.scale)
-    }
-
-    /// Numeric factorisations of K so far (a Cholesky, with the LU that
-    /// replaces one that fails): what a chord step saves.
-    pub fn factorisations(&self) -> u64 {
-        self.solver.generation()
     }
 
     /// Solves R(u) = 0 for this grain with external and contact nodal forces
@@ -374,11 +614,6 @@ impl GrainSystem {
                 c2: if reference.energy > 0.0 { energy / reference.energy } else { 0.0 },
             });
         }
-    }
-
-    /// The error of a deformation with a non-positive Jacobian at `point`.
-    fn inverted(&self, (point, jacobian): (usize, f64)) -> SolverError {
-        SolverError::NonPositiveJacobian { grain: self.grain_id, point, jacobian }
     }
 
     /// With `reuse`, the direction of the last factorisation (K of an earlier
@@ -519,209 +754,6 @@ impl GrainSystem {
         }
     }
 
-    /// The deformation of `u` and E(u) of the module docs with the sum of the
-    /// magnitudes of its terms (its round-off scale); E = ∞ where it
-    /// overflows. Err with the first inverted point.
-    fn iterate(&self, grain: &Grain, dt: f64, forces: (&[Vec2], &[Vec2]), u: &[Vec2]) -> Result<Iterate, (usize, f64)> {
-        let deformed = self.deformations(grain, u)?;
-        let pts = &grain.points;
-        let (mut e, mut scale) = (0.0, 0.0);
-        for (p, f) in deformed.f_new.iter().enumerate() {
-            let (w, w_scale) = grain.material.energy_and_scale(f);
-            e += pts.vol0[p] * w;
-            scale += pts.vol0[p] * w_scale;
-        }
-        let stored = (e, scale);
-        let (energy, energy_scale) = self.energy(dt, forces, stored, u);
-        Ok(Iterate { deformed, stored, energy, energy_scale })
-    }
-
-    /// E(u) and its round-off scale from the stored energy of u's
-    /// deformation and its scale, `stored` (`Iterate::stored`): the nodal
-    /// terms added to them; E = ∞ where it overflows.
-    fn energy(&self, dt: f64, forces: (&[Vec2], &[Vec2]), stored: (f64, f64), u: &[Vec2]) -> (f64, f64) {
-        let (mut e, mut scale) = stored;
-        let s = self.inertia_step(dt);
-        for a in 0..u.len() {
-            let inertia = self.mass[a] / (2.0 * s * s);
-            let work = self.fixed_force(a, forces).dot(&u[a]);
-            let carried = self.carried_velocity(a) * dt;
-            e += inertia * (u[a] - carried).norm_squared() - work;
-            scale += inertia * (u[a].norm_squared() + carried.norm_squared()) + work.abs();
-            if self.theta < 1.0 {
-                let shift = forces.1[a].dot(&carried) * ((1.0 - self.theta) / self.theta);
-                e += shift;
-                scale += shift.abs();
-            }
-        }
-        if e.is_finite() {
-            (e, scale)
-        } else {
-            (f64::INFINITY, f64::INFINITY)
-        }
-    }
-
-    /// The force that E's work term and R hold fixed at node `a`: f_ext + f_c,
-    /// or (f_ext + f_c + (1 − θ) f_n)/θ with θ < 1 (`GrainSystem::theta`).
-    #[inline(always)]
-    fn fixed_force(&self, a: usize, (f_ext, f_c): (&[Vec2], &[Vec2])) -> Vec2 {
-        if self.theta < 1.0 {
-            (f_ext[a] + f_c[a] + self.start_force[a]) / self.theta
-        } else {
-            f_ext[a] + f_c[a]
-        }
-    }
-
-    /// Per point h_p = ∂ ln ΔJ_p/∂u and per cell H̄_c = ∂ΔJ̄_c/∂u over the
-    /// cell's four nodes (F-bar; empty otherwise).
-    fn jacobian_derivatives<const N: usize>(&self, deformed: &Deformed) -> JacobianDerivatives {
-        let Some(cells) = &self.cells else { return JacobianDerivatives::default() };
-        let mut d = JacobianDerivatives {
-            h: vec![0.0; 2 * N * self.cell_of_point.len()],
-            h_bar: vec![0.0; 2 * N * cells.count],
-        };
-        for (p, &c) in self.cell_of_point.iter().enumerate() {
-            let h = &mut d.h[2 * N * p..2 * N * (p + 1)];
-            fbar::log_jacobian_gradient(&deformed.finc[p], &self.stencils[p].grad[..N], h);
-            let w = cells.weight[p] * deformed.dj[p];
-            for (acc, hk) in d.h_bar[2 * N * c..2 * N * (c + 1)].iter_mut().zip(h.iter()) {
-                *acc += w * hk;
-            }
-        }
-        d
-    }
-
-    /// β and γ of point `p` under F-bar (`fbar::log_beta_gradient`).
-    #[inline(always)]
-    fn fbar_factors<const N: usize>(&self, p: usize, deformed: &Deformed, jd: &JacobianDerivatives) -> (f64, Dofs) {
-        let (c, dofs) = (self.cell_of_point[p], 2 * N);
-        let beta = (deformed.dj_bar[c] / deformed.dj[p]).sqrt();
-        let gamma = fbar::log_beta_gradient::<N>(&jd.h_bar[dofs * c..], deformed.dj_bar[c], &jd.h[dofs * p..]);
-        (beta, gamma)
-    }
-
-    /// Residual R = f_ext + f_int(u) + f_c − M a(u) (eq. A.4, a from eq. 12;
-    /// with θ < 1 that of `GrainSystem::theta`) of the displacement `u` deformed as `deformed`, into `r`. Returns the
-    /// force scales of R (`Scales`) and what it computed from the
-    /// deformation (`Internal`). (Newton computes the two parts apart, and the
-    /// first only where no earlier solve computed it: `Settled`.)
-    #[cfg(test)]
-    fn residual(
-        &self,
-        grain: &Grain,
-        dt: f64,
-        forces: (&[Vec2], &[Vec2]),
-        deformed: &Deformed,
-        r: &mut [f64],
-    ) -> Result<(Scales, Internal), SolverError> {
-        let internal = self.internal_forces(grain, deformed);
-        let scales = self.balance(dt, forces, &internal, r)?;
-        Ok((scales, internal))
-    }
-
-    /// f_int at u = 0: the internal force of the points' state at t_n.
-    pub(super) fn start_internal_force(&self, grain: &Grain) -> Vec<Vec2> {
-        let at_rest = vec![Vec2::zeros(); self.nodes.len()];
-        let deformed = self.deformations(grain, &at_rest).expect("the points' F at t_n are not inverted");
-        self.internal_forces(grain, &deformed).f_int
-    }
-
-    /// The material's response and the nodal internal forces of `deformed`
-    /// (`Internal`).
-    fn internal_forces(&self, grain: &Grain, deformed: &Deformed) -> Internal {
-        by_stencil!(self.internal_forces_with(grain, deformed))
-    }
-
-    fn internal_forces_with<const N: usize>(&self, grain: &Grain, deformed: &Deformed) -> Internal {
-        let pts = &grain.points;
-        let n = self.nodes.len();
-        let mut f_int = vec![Vec2::zeros(); n];
-        let mut f_abs = vec![Vec2::zeros(); n];
-        let mut f_stiff = vec![0.0; n];
-        let mut response = Response {
-            stress_and_tangent: Vec::with_capacity(pts.len()),
-            jacobian: self.jacobian_derivatives::<N>(deformed),
-        };
-        for p in 0..pts.len() {
-            let f_new = deformed.f_new[p];
-            let plane = grain.material.plane_stress_and_tangent(&f_new);
-            let g = self.point_gradients::<N>(p);
-            let fp = match &self.cells {
-                None => point_internal_force(&plane.pi, g, pts.vol0[p]),
-                Some(_) => {
-                    let (beta, gamma) = self.fbar_factors::<N>(p, deformed, &response.jacobian);
-                    fbar::point_force(&plane.pi, &f_new, beta, g, &gamma, pts.vol0[p])
-                }
-            };
-            // Near F = I, where Π cancels, the rounding error of the in-plane Π
-            // the residual reads is a few ε times the in-plane stiffness |𝔸| |F|,
-            // not ε |Π|.
-            let stiffness = plane.tangent_norm() * f_new.norm();
-            response.stress_and_tangent.push(plane);
-            let g_norms = self.point_gradient_norms::<N>(p);
-            for k in 0..N {
-                let a = self.stencil_nodes[p][k];
-                if a != u32::MAX {
-                    f_int[a as usize] += fp[k];
-                    f_abs[a as usize] += fp[k].abs();
-                    f_stiff[a as usize] += pts.vol0[p] * stiffness * g_norms[k];
-                }
-            }
-        }
-        Internal { response, f_int, f_abs, f_stiff }
-    }
-
-    /// R of the current `u` into `r` from its internal forces and the fixed
-    /// external and contact forces, and R's force scales.
-    fn balance(
-        &self,
-        dt: f64,
-        (f_ext, f_c): (&[Vec2], &[Vec2]),
-        internal: &Internal,
-        r: &mut [f64],
-    ) -> Result<Scales, SolverError> {
-        let Internal { f_int, f_abs, f_stiff, .. } = internal;
-        let n = self.nodes.len();
-        let (mut s_ext, mut s_c, mut s_int, mut s_inertia, mut s_abs, mut s_stiff) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-        let (mut s_displacement, mut s_momentum) = (0.0, 0.0);
-        // M a of the balance divided by θ (`GrainSystem::theta`): M (u − Δt v_n)/(θΔt)².
-        let (s, theta) = (self.inertia_step(dt), self.theta);
-        for a in 0..n {
-            let inertia = (self.u[a] / (s * s) - self.carried_velocity(a) / (theta * s)) * self.mass[a];
-            s_displacement += (self.u[a] * (self.mass[a] / (s * s))).norm_squared();
-            s_momentum += (self.carried_velocity(a) * (self.mass[a] / (theta * s))).norm_squared();
-            let ra = if theta < 1.0 {
-                s_ext += ((f_ext[a] + self.start_force[a]) / theta).norm_squared();
-                s_c += (f_c[a] / theta).norm_squared();
-                f_int[a] + self.fixed_force(a, (f_ext, f_c)) - inertia
-            } else {
-                s_ext += f_ext[a].norm_squared();
-                s_c += f_c[a].norm_squared();
-                f_ext[a] + f_int[a] + f_c[a] - inertia
-            };
-            r[2 * a] = ra.x;
-            r[2 * a + 1] = ra.y;
-            s_int += f_int[a].norm_squared();
-            s_inertia += inertia.norm_squared();
-            s_abs += f_abs[a].norm_squared();
-            s_stiff += f_stiff[a] * f_stiff[a];
-        }
-        if !r.iter().all(|x| x.is_finite()) {
-            return Err(SolverError::NotFinite { grain: self.grain_id, quantity: "residual" });
-        }
-        let (s_ext, s_c, s_int) = (s_ext.sqrt(), s_c.sqrt(), s_int.sqrt());
-        let scales = Scales {
-            terms: s_ext + s_c + s_int + s_inertia.sqrt(),
-            round_off: s_ext
-                + s_c
-                + s_abs.sqrt()
-                + s_displacement.sqrt()
-                + s_momentum.sqrt()
-                + STRESS_ROUND_OFF / ROUND_OFF * s_stiff.sqrt(),
-        };
-        Ok(scales)
-    }
-
     /// The tangent K = M/(θΔt)² + Σ_p V⁰_p Gᵀ 𝔸̃ G (eq. A.3; θ = 1 but in
     /// `GrainSystem::theta`'s method) at the displacement
     /// deformed as `deformed`, with the material's `response` there, or with
@@ -836,7 +868,7 @@ impl GrainSystem {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::{Grid, ShapeFunctions};
+    use crate::grid::{Grid, Matrix, ShapeFunctions, Vec3, MAX_STENCIL, MAX_STENCIL_3D};
     use crate::implicit::{Direction, Kinematics};
 
     const SHAPES: [ShapeFunctions; 2] = [ShapeFunctions::Bilinear, ShapeFunctions::QuadraticBSpline];
@@ -889,7 +921,8 @@ mod tests {
     /// The incremental potential E (module docs) against the residual: −∇E = R,
     /// by central differences of E along a few directions, for both kinematics,
     /// with external and contact forces, for both kinds of shape functions,
-    /// in backward Euler and in the θ-method at θ = 0.6 (`GrainSystem::theta`).
+    /// in backward Euler and in the θ-method at θ = 0.6 (`GrainSystem::theta`),
+    /// for a disk in 2D and a sphere in 3D (`residual_against_energy`).
     /// Reference: R is derived as −∂E/∂u
     /// (eq. A.4), so the line search descends what Newton solves. Step 1e-9 m
     /// on displacements of ~1e-5 m: truncation ~1e-8 relative; round-off
@@ -898,47 +931,72 @@ mod tests {
     fn residual_is_minus_the_gradient_of_the_incremental_potential() {
         let h = 2e-3;
         let m = Material::NeoHookean(NeoHookean(Lame { lambda: 3e6, mu: 1.5e6 }));
-        let c = Vec2::new(0.0, 0.01);
         let cases = [Kinematics::Standard, Kinematics::FBar].into_iter().flat_map(|k| SHAPES.map(|s| (k, s)));
         for ((kinematics, shape), theta) in cases.flat_map(|c| [(c, 1.0), (c, 0.6)]) {
-            let mut grain = Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
-            grain.points.v.iter_mut().enumerate().for_each(|(p, v)| *v = Vec2::new(0.3, -0.1 * (p % 5) as f64));
-            grain.points.f.iter_mut().enumerate().for_each(|(p, f)| f[(0, 1)] = 1e-3 * (p % 3) as f64);
+            let c = Vec2::new(0.0, 0.01);
+            let mut disk = Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
+            disk.points.v.iter_mut().enumerate().for_each(|(p, v)| *v = Vec2::new(0.3, -0.1 * (p % 5) as f64));
+            disk.points.f.iter_mut().enumerate().for_each(|(p, f)| f[(0, 1)] = 1e-3 * (p % 3) as f64);
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
-            let mut sys = GrainSystem::new(0, &grain, &grid, None)
-                .unwrap()
-                .with_kinematics(kinematics, &grain)
-                .with_integrator(Integrator::Dynamic, theta, &grain);
-            let n = sys.nodes.len();
-            for (a, u) in sys.u.iter_mut().enumerate() {
-                let x = grid.node_position(sys.nodes[a]) - c;
-                *u = Vec2::new(2e-4 * x.x + 1e-4 * x.y, -3e-4 * x.y + 5e-7 * (a % 7) as f64);
-            }
-            let f_ext: Vec<Vec2> = (0..n).map(|a| Vec2::new(0.0, -9.81 * sys.mass[a])).collect();
-            let f_c: Vec<Vec2> = (0..n).map(|a| Vec2::new(if a % 11 == 0 { 5.0 } else { 0.0 }, 0.0)).collect();
-            let dt = 1e-5;
-            let mut r = vec![0.0; 2 * n];
-            let at = sys.iterate(&grain, dt, (&f_ext, &f_c), &sys.u).unwrap();
-            sys.residual(&grain, dt, (&f_ext, &f_c), &at.deformed, &mut r).unwrap();
-            let eps = 1e-9;
-            for seed in 0..4 {
-                let d: Vec<Vec2> = (0..n)
-                    .map(|a| Vec2::new(((a * 7 + seed) % 5) as f64 - 2.0, ((a * 3 + seed) % 7) as f64 - 3.0))
-                    .collect();
-                let shifted = |s: f64| -> Vec<Vec2> { sys.u.iter().zip(&d).map(|(u, d)| u + d * s).collect() };
-                let e = |u: &[Vec2]| sys.iterate(&grain, dt, (&f_ext, &f_c), u).unwrap().energy;
-                let slope = (e(&shifted(eps)) - e(&shifted(-eps))) / (2.0 * eps);
-                let r_d: f64 = (0..n).map(|a| r[2 * a] * d[a].x + r[2 * a + 1] * d[a].y).sum();
-                println!(
-                    "{kinematics:?} {shape:?} θ = {theta} direction {seed}: dE/ds = {slope:.6e}, −R·d = {:.6e}",
-                    -r_d
-                );
-                assert!(
-                    (slope + r_d).abs() < 1e-4 * r_d.abs(),
-                    "{kinematics:?} {shape:?} θ = {theta}: dE/ds {slope:e} vs −R·d {:e}",
-                    -r_d
-                );
-            }
+            residual_against_energy::<2, MAX_STENCIL>(&disk, &grid, c, (kinematics, theta));
+            let c = Vec3::new(0.0013, 0.01, -0.0007);
+            let mut sphere = Grain::sphere(c, 0.012, h, 2, 990.0, Vec3::zeros(), m);
+            sphere.points.v.iter_mut().enumerate().for_each(|(p, v)| *v = Vec3::new(0.3, -0.1 * (p % 5) as f64, 0.2));
+            sphere.points.f.iter_mut().enumerate().for_each(|(p, f)| f[(2, 1)] = 1e-3 * (p % 3) as f64);
+            let grid = Grid::new(Vec3::zeros(), h).with_shape(shape);
+            residual_against_energy::<3, MAX_STENCIL_3D>(&sphere, &grid, c, (kinematics, theta));
+        }
+    }
+
+    /// The check of `residual_is_minus_the_gradient_of_the_incremental_potential`
+    /// on `grain` about its centre `c`, with gravity along y.
+    fn residual_against_energy<const D: usize, const S: usize>(
+        grain: &Grain<D>,
+        grid: &Grid<D>,
+        c: Vector<D>,
+        (kinematics, theta): (Kinematics, f64),
+    ) where
+        Grid<D>: Restrict<D, S>,
+        Space<D>: Dimension<D>,
+    {
+        let mut sys = GrainSystem::<D, S>::new(0, grain, grid, None)
+            .unwrap()
+            .with_kinematics(kinematics, grain)
+            .with_integrator(Integrator::Dynamic, theta, grain);
+        let n = sys.nodes.len();
+        let a_u = Matrix::<D>::from_fn(|r, k| [[2e-4, 1e-4, 0.0], [0.0, -3e-4, 5e-5], [-1e-4, 0.0, 1e-4]][r][k]);
+        let unit = |k: usize, x: f64| Vector::<D>::from_fn(|r, _| if r == k { x } else { 0.0 });
+        for (a, u) in sys.u.iter_mut().enumerate() {
+            *u = a_u * (grid.node_position(sys.nodes[a]) - c) + unit(1, 5e-7 * (a % 7) as f64);
+        }
+        let f_ext: Vec<Vector<D>> = (0..n).map(|a| unit(1, -9.81 * sys.mass[a])).collect();
+        let f_c: Vec<Vector<D>> = (0..n).map(|a| unit(0, if a % 11 == 0 { 5.0 } else { 0.0 })).collect();
+        let dt = 1e-5;
+        let mut r = vec![0.0; D * n];
+        let at = sys.iterate(grain, dt, (&f_ext, &f_c), &sys.u).unwrap();
+        sys.residual(grain, dt, (&f_ext, &f_c), &at.deformed, &mut r).unwrap();
+        let eps = 1e-9;
+        for seed in 0..4 {
+            let d: Vec<Vector<D>> = (0..n)
+                .map(|a| {
+                    let sizes = [(7, 5), (3, 7), (5, 3)];
+                    Vector::<D>::from_fn(|k, _| ((a * sizes[k].0 + seed) % sizes[k].1) as f64 - (sizes[k].1 / 2) as f64)
+                })
+                .collect();
+            let shifted = |s: f64| -> Vec<Vector<D>> { sys.u.iter().zip(&d).map(|(u, d)| u + d * s).collect() };
+            let e = |u: &[Vector<D>]| sys.iterate(grain, dt, (&f_ext, &f_c), u).unwrap().energy;
+            let slope = (e(&shifted(eps)) - e(&shifted(-eps))) / (2.0 * eps);
+            let r_d: f64 = (0..n).map(|a| (0..D).map(|k| r[D * a + k] * d[a][k]).sum::<f64>()).sum();
+            let shape = grid.shape;
+            println!(
+                "{D}D {kinematics:?} {shape:?} θ = {theta} direction {seed}: dE/ds = {slope:.6e}, −R·d = {:.6e}",
+                -r_d
+            );
+            assert!(
+                (slope + r_d).abs() < 1e-4 * r_d.abs(),
+                "{D}D {kinematics:?} {shape:?} θ = {theta}: dE/ds {slope:e} vs −R·d {:e}",
+                -r_d
+            );
         }
     }
 
@@ -963,7 +1021,8 @@ mod tests {
             let mut grain = Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
             grain.points.f.iter_mut().for_each(|f| *f = Tensor2::new(0.97, 0.0, 0.0, 0.0, 0.96, 0.0, 0.0, 0.0, 1.0));
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
-            let mut sys = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
+            let mut sys =
+                GrainSystem::<2, MAX_STENCIL>::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
             let (theta, eps) = (0.02, 1e-3);
             for (a, u) in sys.u.iter_mut().enumerate() {
                 let x = grid.node_position(sys.nodes[a]) - c;
@@ -1020,8 +1079,11 @@ mod tests {
             }
             grain.points.f.iter_mut().enumerate().for_each(|(p, f)| f[(1, 1)] = 1.0 - 1e-3 * (p % 4) as f64);
             let grid = Grid::new(Vec2::zeros(), h);
-            let mut sys =
-                GrainSystem::new(0, &grain, &grid, None).unwrap().with_integrator(Integrator::Dynamic, theta, &grain);
+            let mut sys = GrainSystem::<2, MAX_STENCIL>::new(0, &grain, &grid, None).unwrap().with_integrator(
+                Integrator::Dynamic,
+                theta,
+                &grain,
+            );
             let n = sys.nodes.len();
             let f_n = sys.start_internal_force(&grain);
             let zero = vec![Vec2::zeros(); n];
@@ -1079,7 +1141,9 @@ mod tests {
         for (h, shape, supernodal) in [(2e-3, bilinear, false), (0.5e-3, bilinear, true), (2e-3, spline, true)] {
             let grain = Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
-            let mut sys = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(Kinematics::FBar, &grain);
+            let mut sys = GrainSystem::<2, MAX_STENCIL>::new(0, &grain, &grid, None)
+                .unwrap()
+                .with_kinematics(Kinematics::FBar, &grain);
             let n = sys.nodes.len();
             for (a, u) in sys.u.iter_mut().enumerate() {
                 let x = grid.node_position(sys.nodes[a]) - c;
@@ -1143,7 +1207,8 @@ mod tests {
         {
             let grain = Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m);
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
-            let mut sys = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
+            let mut sys =
+                GrainSystem::<2, MAX_STENCIL>::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
             let n = sys.nodes.len();
             for (a, u) in sys.u.iter_mut().enumerate() {
                 let x = grid.node_position(sys.nodes[a]) - c;
@@ -1206,7 +1271,8 @@ mod tests {
                 Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m)
             };
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
-            let mut sys = GrainSystem::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
+            let mut sys =
+                GrainSystem::<2, MAX_STENCIL>::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
             let n = sys.nodes.len();
             for (a, u) in sys.u.iter_mut().enumerate() {
                 let x = grid.node_position(sys.nodes[a]) - c;

@@ -47,6 +47,46 @@ impl PlaneResponse {
     }
 }
 
+/// The whole response, all that a 3D grain reads: Π and 𝔸 over rows
+/// r = 3a + D, the tangent's own layout (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolidResponse {
+    pub pi: Tensor2,
+    pub a: Tensor4,
+}
+
+/// The response a D-dimensional grain reads at a point: Π's D × D block and
+/// 𝔸 over its rows r = D a + J (a, J < D) — `PlaneResponse` in 2D,
+/// `SolidResponse` in 3D (`dimension::Dimension::response`).
+pub trait PointResponse<const D: usize>: Copy {
+    /// Π_aJ for a, J < D.
+    fn pi(&self) -> SMatrix<f64, D, D>;
+    /// Frobenius norm of 𝔸 over those components.
+    fn tangent_norm(&self) -> f64;
+}
+
+impl PointResponse<2> for PlaneResponse {
+    #[inline(always)]
+    fn pi(&self) -> Matrix2<f64> {
+        self.pi
+    }
+    #[inline(always)]
+    fn tangent_norm(&self) -> f64 {
+        PlaneResponse::tangent_norm(self)
+    }
+}
+
+impl PointResponse<3> for SolidResponse {
+    #[inline(always)]
+    fn pi(&self) -> Matrix3<f64> {
+        self.pi
+    }
+    #[inline(always)]
+    fn tangent_norm(&self) -> f64 {
+        self.a.norm()
+    }
+}
+
 /// Row of component `(i, j)` of a 3×3 tensor in the 9×9 tangent.
 #[inline]
 pub const fn ij(i: usize, j: usize) -> usize {
