@@ -193,3 +193,21 @@ def test_a_move_that_does_not_shrink_with_dt_is_named_an_overlap(tmp_path):
         sim.run(checkpoint=tmp_path / "b.h5")
     assert "does not shrink" not in str(failure.value) and len(sim.too_large) == 4
     assert sim.too_large[-1][1] < 0.2 * sim.too_large[0][1]  # the moves do scale with Δt here
+
+
+def test_the_trapezoidal_rule_keeps_the_vibration_that_backward_euler_damps():
+    """``time.theta`` reaches the core's step: over 1 mm of travel at Δt = 0.1 ms (h = 2 mm,
+    about 1.2 steps a period of the grain's lowest mode, 2D/c_p = 0.12 ms), backward Euler damps
+    the vibration that the wall's impact sets off by 1/√(1 + (ωΔt)²) ≈ 0.2 a step and θ = ½ not at
+    all (`cargo test --test vibration theta`), so the θ = ½ run carries more kinetic energy over
+    the second half of the travel, where both carry the grain's descent at about half the wall's
+    speed besides. Measured 1.71× (printed); the test asserts 1.3×, above the 1 of a key the step
+    ignored by far more than round-off moves either run; the descent's energy, common to both,
+    keeps the ratio below that of the vibrations alone."""
+    _, euler = rows_of(["time.dt=1e-4"])
+    _, trapezoidal = rows_of(["time.dt=1e-4", "time.theta=0.5"])
+    late = euler["top_wall_displacement"] > 0.5e-3
+    assert np.array_equal(late, trapezoidal["top_wall_displacement"] > 0.5e-3)
+    ratio = trapezoidal["kinetic_energy"][late].mean() / euler["kinetic_energy"][late].mean()
+    print(f"mean kinetic energy past 0.5 mm, θ = ½ over θ = 1: {ratio:.3f}")
+    assert ratio > 1.3

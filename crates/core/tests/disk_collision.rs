@@ -183,10 +183,10 @@ fn mirror_error(model: &Model) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The trapezoidal rule (θ = ½, `StepParams::theta`) at the same Δt keeps
-/// what backward Euler's damping of the impact's vibration loses: the
-/// momentum and mirror figures hold as above, and the energy lost falls to
-/// less than 0.6 of backward Euler's (measured with points: 12.4 % against
+/// The trapezoidal rule (θ = ½, `StepParams::theta`) at the same Δt does
+/// not damp the vibration that the impact sets off: the momentum and mirror
+/// figures hold as above, and the energy lost falls to less than 0.6 of
+/// backward Euler's (measured with points: 12.4 % against
 /// 25.3 % at Δt = 0.01). What remains shrinks little with Δt (11.0 % at
 /// Δt/2, printed): the Signorini condition on v_{n+1} is an inelastic
 /// impact of the contact nodes, which no θ changes. APIC's affine velocities

@@ -182,6 +182,9 @@ impl PyModel {
         transfer: &str,
         shape_functions: &str,
     ) -> PyResult<()> {
+        if !(0.5..=1.0).contains(&theta) {
+            return Err(value_error(format!("time.theta = {theta} is not in [0.5, 1]")));
+        }
         let shape = convert::SHAPE_FUNCTIONS.parse(shape_functions)?;
         if shape != self.model.grid.shape && !self.model.grains.is_empty() {
             return Err(value_error("the shape functions are set before the grains are added".to_string()));

@@ -6,7 +6,8 @@
 //!   ΔF̄_p = (ΔJ̄_c / ΔJ_p)^{1/D} ΔF_p,   ΔJ̄_c = Σ_{q∈c} V_q^n ΔJ_q / Σ_{q∈c} V_q^n,
 //!
 //! (exponent 1/2 in 2D: the in-plane part of a plane-strain F), and
-//! F_{n+1} = ΔF̄ F_n (`GrainSystem::deformations`; the kernels below are 2D).
+//! F_{n+1} = ΔF̄ F_n (`GrainSystem::deformations`). The internal force's
+//! kernels below are generic over D; the stiffness's are 2D still.
 //! A nearly incompressible grain then has one volume constraint per cell
 //! instead of one per point.
 

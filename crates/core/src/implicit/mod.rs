@@ -164,7 +164,7 @@ pub(crate) struct Deformed {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Integrator {
     /// The step carries the momentum of t_n: backward Euler (eqs. 10–12),
-    /// or with θ < 1 Moreau–Jean's θ-method (`Theta`).
+    /// or with θ < 1 Moreau–Jean's θ-method (`StepParams::theta`).
     Dynamic,
     /// Quasi-static loading: every step starts from rest, so E of
     /// `newton` keeps only Σ m_i |u_i|² / (2Δt²) of the inertia — a
@@ -627,8 +627,9 @@ where
     }
 
     /// Condensed compliance of this grain at its contact directions:
-    /// W_ij = d_iᵀ K⁻¹ d_j / (θ²Δt) (`compliance_step`), the change of the velocity along d_i per unit
-    /// force along d_j (Delassus operator), with the factorisation of the last
+    /// W_ij = d_iᵀ K⁻¹ d_j / (θ²Δt) (`compliance_step`), the change of the
+    /// velocity along d_i per unit force along d_j (Delassus operator), with
+    /// the factorisation of the last
     /// Newton iteration: W only steers the contact iteration, whose fixed
     /// point is checked against true grain solves, so a tangent some iterates
     /// old (`NewtonParams::reuse_contraction`) costs nothing in accuracy.
@@ -837,7 +838,9 @@ impl GrainSystem {
                 if self.transfer == Transfer::Apic {
                     let arm = (grid.node_position(st.node(k)) - pts.x[p]).transpose();
                     b += self.u[a] * (arm * (st.n[k] / dt));
-                    b_old += self.velocity[a] * (arm * st.n[k]);
+                    if self.theta < 1.0 {
+                        b_old += self.velocity[a] * (arm * st.n[k]);
+                    }
                 }
             }
             if self.theta < 1.0 {

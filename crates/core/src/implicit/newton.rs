@@ -308,7 +308,7 @@ where
     }
 
     /// Per point h_p = ∂ ln ΔJ_p/∂u and per cell H̄_c = ∂ΔJ̄_c/∂u over the
-    /// cell's four nodes (F-bar; empty otherwise).
+    /// N nodes of the cell's stencils (F-bar; empty otherwise).
     fn jacobian_derivatives<const N: usize>(&self, deformed: &Deformed) -> JacobianDerivatives {
         let Some(cells) = &self.cells else { return JacobianDerivatives::default() };
         let mut d = JacobianDerivatives {
@@ -342,9 +342,9 @@ where
     }
 
     /// Residual R = f_ext + f_int(u) + f_c − M a(u) (eq. A.4, a from eq. 12;
-    /// with θ < 1 that of `GrainSystem::theta`) of the displacement `u` deformed as `deformed`, into `r`. Returns the
-    /// force scales of R (`Scales`) and what it computed from the
-    /// deformation (`Internal`). (Newton computes the two parts apart, and the
+    /// with θ < 1 that of `GrainSystem::theta`) of the displacement `u`
+    /// deformed as `deformed`, into `r`. Returns the force scales of R
+    /// (`Scales`) and what it computed from the deformation (`Internal`). (Newton computes the two parts apart, and the
     /// first only where no earlier solve computed it: `Settled`.)
     #[cfg(test)]
     fn residual(
@@ -385,8 +385,8 @@ where
         };
         for p in 0..pts.len() {
             let f_new = deformed.f_new[p];
-            let plane = <Space<D> as Dimension<D>>::response(&grain.material, &f_new);
-            let pi = plane.pi();
+            let point = <Space<D> as Dimension<D>>::response(&grain.material, &f_new);
+            let pi = point.pi();
             let g = self.point_gradients::<N>(p);
             let fp = match &self.cells {
                 None => point_internal_force(&pi, g, pts.vol0[p]),
@@ -395,11 +395,11 @@ where
                     fbar::point_force(&pi, &f_new, beta, g, gamma.as_ref(), pts.vol0[p])
                 }
             };
-            // Near F = I, where Π cancels, the rounding error of the in-plane Π
-            // the residual reads is a few ε times the in-plane stiffness |𝔸| |F|,
-            // not ε |Π|.
-            let stiffness = plane.tangent_norm() * f_new.norm();
-            response.stress_and_tangent.push(plane);
+            // Near F = I, where Π cancels, the rounding error of the Π the
+            // residual reads is a few ε times the stiffness |𝔸| |F| of its
+            // components, not ε |Π|.
+            let stiffness = point.tangent_norm() * f_new.norm();
+            response.stress_and_tangent.push(point);
             let g_norms = self.point_gradient_norms::<N>(p);
             for k in 0..N {
                 let a = self.stencil_nodes[p][k];
@@ -516,10 +516,11 @@ impl GrainSystem {
     /// M = θ Σ_i (x_i − x_c)·f_int,i = −θ Σ_p V⁰_p tr(Π F_nᵀ) to first order:
     /// it has the spin's sign in a compressed grain, whose spin then grows by
     /// 1/(1 − (Δt/Δt_r)²) a step (Δt_r of `rotation_limit`), and decays in a
-    /// stretched one. G2P takes Δt M out (`update_points`), and θΔt M in
-    /// the θ-method (`GrainSystem::theta`), whose step weighs these forces by
-    /// θ and those at t_n, the gradient at u = 0, which have no moment about
-    /// the start positions, by 1 − θ.
+    /// stretched one. G2P takes Δt M out (`update_points`); θΔt M in the
+    /// θ-method (`GrainSystem::theta`), whose step weighs these forces by θ
+    /// and those at t_n, the gradient at u = 0, which have no moment about the
+    /// start positions, by 1 − θ (G2P then also takes out what the points'
+    /// motion over the step adds).
     pub(crate) fn internal_moment(&self, grid: &Grid) -> f64 {
         match (&self.settled, self.integrator) {
             (Some(s), Integrator::Dynamic) => {

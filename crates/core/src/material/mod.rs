@@ -48,7 +48,7 @@ impl PlaneResponse {
 }
 
 /// The whole response, all that a 3D grain reads: Π and 𝔸 over rows
-/// r = 3a + D, the tangent's own layout (module docs).
+/// r = 3a + J, the tangent's own layout (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolidResponse {
     pub pi: Tensor2,
