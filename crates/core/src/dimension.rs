@@ -9,6 +9,9 @@
 use crate::grid::{MAX_STENCIL, MAX_STENCIL_3D};
 use crate::material::{Hyperelastic, Material, PlaneResponse, PointResponse, SolidResponse, Tensor2};
 
+/// One value per unknown of a point in D dimensions (`Dimension::Dofs`).
+pub type DofsOf<const D: usize> = <Space<D> as Dimension<D>>::Dofs;
+
 /// The space of dimension D.
 pub struct Space<const D: usize>;
 

@@ -3,25 +3,22 @@
 //!
 //! Two nodes couple when one point's stencil holds both, so each node's column
 //! holds its active neighbours in the (2r + 1)^D block around it, r the reach
-//! of a stencil (1 bilinear, 2 quadratic B-spline); the pattern is generic
-//! over the dimension D, the point kernels below are 2D. K's values are assembled
+//! of a stencil (1 bilinear, 2 quadratic B-spline); the pattern and the
+//! point kernels are generic over the dimension D. K's values are assembled
 //! straight into the one triangle of it that the Cholesky factorisation
 //! reads, in the order of its fill-reducing permutation
 //! (`linear_solve::Ordering`), so that no factorisation permutes K first;
 //! the pattern also lists both triangles in the grain's own dof order, for
 //! the LU fallback (`Pattern::full`).
 //!
-//! A point's unknowns are (k, c) = 2k + c for its k-th stencil node and
+//! A point's unknowns are (k, c) = Dk + c for its k-th stencil node and
 //! component c; a block over them, for a stencil of n nodes, is a row-major
-//! slice of (2n)² entries, [(2k + c) 2n + 2l + d].
+//! slice of (Dn)² entries, [(Dk + c) Dn + Dl + d].
 
 use super::linear_solve::Ordering;
-use crate::grid::{Matrix, Vec2, Vector, Window, MAX_STENCIL};
-use crate::material::Tensor2;
-/// The most unknowns of one point.
-pub const MAX_DOFS: usize = 2 * MAX_STENCIL;
-/// One value per unknown of a point (the first 2n are used).
-pub type Dofs = [f64; MAX_DOFS];
+use crate::dimension::{Dimension, DofsOf, Space};
+use crate::grid::{Matrix, Vector, Window};
+use crate::material::{PointResponse, Tensor2};
 
 pub struct Pattern {
     /// CSC column pointers and row indices of both triangles over dofs
@@ -201,80 +198,104 @@ pub fn point_internal_force<const D: usize, const N: usize>(
     })
 }
 
-/// The 2×2 block of a node pair (k, l) over components (b, e), as
-/// [(0,0), (0,1), (1,0), (1,1)]: the point stiffnesses compute a block's
-/// four entries together, which the compiler keeps in one vector.
-pub type Quad = [f64; 4];
+/// The D × D block of a node pair (k, l) over components (a, b), row by row:
+/// the point stiffnesses compute a block's entries together, which the
+/// compiler keeps in registers.
+pub type Pair<const D: usize> = [[f64; D]; D];
 
-/// [x₀, x₀, x₁, x₁]: a node's vector by the block's row component b.
+/// The pair block of entries `entry(a, b)`.
 #[inline(always)]
-pub fn by_row(x0: f64, x1: f64) -> Quad {
-    [x0, x0, x1, x1]
+fn pair_of<const D: usize>(entry: impl Fn(usize, usize) -> f64) -> Pair<D> {
+    std::array::from_fn(|a| std::array::from_fn(|b| entry(a, b)))
 }
 
-/// [x₀, x₁, x₀, x₁]: by its column component e.
+/// x_a in every entry (a, b): a node's vector by the block's row component.
 #[inline(always)]
-pub fn by_column(x0: f64, x1: f64) -> Quad {
-    [x0, x1, x0, x1]
+pub fn by_row<const D: usize>(x: &[f64]) -> Pair<D> {
+    pair_of(|a, _| x[a])
+}
+
+/// x_b in every entry (a, b): by its column component.
+#[inline(always)]
+pub fn by_column<const D: usize>(x: &[f64]) -> Pair<D> {
+    pair_of(|_, b| x[b])
+}
+
+/// `init` + Σ_r a_r ⊙ b_r, entry by entry, summed in the order of r.
+#[inline(always)]
+pub fn products_from<const D: usize, const M: usize>(init: Pair<D>, a: &[Pair<D>; M], b: &[Pair<D>; M]) -> Pair<D> {
+    pair_of(|i, j| (0..M).fold(init[i][j], |s, r| s + a[r][i][j] * b[r][i][j]))
 }
 
 /// Σ_r a_r ⊙ b_r, entry by entry.
 #[inline(always)]
-pub fn products<const M: usize>(a: [Quad; M], b: [Quad; M]) -> Quad {
-    std::array::from_fn(|q| (0..M).fold(0.0, |s, r| s + a[r][q] * b[r][q]))
+pub fn products<const D: usize, const M: usize>(a: &[Pair<D>; M], b: &[Pair<D>; M]) -> Pair<D> {
+    products_from([[0.0; D]; D], a, b)
 }
 
 /// Adds `pair(k, l)` to the block of every node pair l ≥ k of a block over N
-/// nodes (`Quad`): its upper triangle, and the entry (1, 0) of each diagonal
-/// pair, below the diagonal, which is never read (`mirror_upper` overwrites it).
+/// nodes (`Pair`): its upper triangle, and the entries below the diagonal of
+/// each diagonal pair, which are never read (`mirror_upper` overwrites them).
 #[inline(always)]
-pub fn add_pair_blocks<const N: usize>(block: &mut [f64], pair: impl Fn(usize, usize) -> Quad) {
-    let dofs = 2 * N;
+pub fn add_pair_blocks<const D: usize, const N: usize>(block: &mut [f64], pair: impl Fn(usize, usize) -> Pair<D>) {
+    let dofs = D * N;
     let block = &mut block[..dofs * dofs];
     for k in 0..N {
         for l in k..N {
             let q = pair(k, l);
-            let (upper, lower) = ((2 * k) * dofs + 2 * l, (2 * k + 1) * dofs + 2 * l);
-            block[upper] += q[0];
-            block[upper + 1] += q[1];
-            block[lower] += q[2];
-            block[lower + 1] += q[3];
+            for a in 0..D {
+                for b in 0..D {
+                    block[(D * k + a) * dofs + D * l + b] += q[a][b];
+                }
+            }
         }
     }
 }
 
-/// T_D[l] = `scale` Σ_E 𝔸_(b,D)(e,E) g_l,E over (b, e): the block of node
-/// pair (k, l) of `scale` Gᵀ𝔸G is Σ_D g_k,D T_D[l].
+/// T_J[l] = `scale` Σ_L 𝔸_(a,J)(b,L) g_l,L over (a, b): the block of node
+/// pair (k, l) of `scale` Gᵀ𝔸G is Σ_J g_k,J T_J[l].
 #[inline(always)]
-pub fn tangent_quads<const N: usize>(a4: &[[f64; 4]; 4], g: &[Vec2; N], scale: f64) -> [[Quad; 2]; N] {
+pub fn tangent_blocks<const D: usize, const N: usize>(
+    response: &impl PointResponse<D>,
+    g: &[Vector<D>; N],
+    scale: f64,
+) -> [[Pair<D>; D]; N] {
     std::array::from_fn(|l| {
         let gl = g[l];
-        std::array::from_fn(|d| {
-            std::array::from_fn(|q| {
-                let (b, e) = (q / 2, q % 2);
-                scale * (a4[2 * b + d][2 * e] * gl.x + a4[2 * b + d][2 * e + 1] * gl.y)
+        std::array::from_fn(|j| {
+            pair_of(|a, b| {
+                let row = D * a + j;
+                scale * (1..D).fold(response.a(row, D * b) * gl[0], |s, c| s + response.a(row, D * b + c) * gl[c])
             })
         })
     })
 }
 
+/// g_k,J in every entry, for each J: the left factors of Σ_J g_k,J T_J[l].
+#[inline(always)]
+pub fn gradient_factors<const D: usize>(gk: &Vector<D>) -> [Pair<D>; D] {
+    std::array::from_fn(|j| [[gk[j]; D]; D])
+}
+
 /// Adds `scale` Gᵀ𝔸G, one point's stiffness over its N nodes, to the upper
-/// triangle (columns ≥ rows) of `block`: K[(k,a),(l,b)] = Σ_{D,E} g_k,D 𝔸_aDbE g_l,E.
+/// triangle (columns ≥ rows) of `block`: K[(k,a),(l,b)] = Σ_{J,L} g_k,J 𝔸_aJbL g_l,L.
 /// 𝔸 of a hyperelastic law has major symmetry, so K is symmetric and its
 /// upper triangle is all of it (`mirror_upper`).
 #[inline(always)]
-pub fn add_point_stiffness<const N: usize>(a4: &[[f64; 4]; 4], g: &[Vec2; N], scale: f64, block: &mut [f64]) {
-    let t = tangent_quads(a4, g, scale);
-    add_pair_blocks::<N>(block, |k, l| {
-        let gk = g[k];
-        products([[gk.x; 4], [gk.y; 4]], t[l])
-    });
+pub fn add_point_stiffness<const D: usize, const N: usize>(
+    response: &impl PointResponse<D>,
+    g: &[Vector<D>; N],
+    scale: f64,
+    block: &mut [f64],
+) {
+    let t = tangent_blocks(response, g, scale);
+    add_pair_blocks::<D, N>(block, |k, l| products(&gradient_factors(&g[k]), &t[l]));
 }
 
-/// Adds `scale` times the upper triangle of `q` to that of `block` (blocks over N nodes).
+/// Adds `scale` times the upper triangle of `q` to that of `block` (blocks
+/// over `dofs` unknowns).
 #[inline(always)]
-pub fn add_scaled_upper<const N: usize>(block: &mut [f64], q: &[f64], scale: f64) {
-    let dofs = 2 * N;
+pub fn add_scaled_upper(block: &mut [f64], q: &[f64], scale: f64, dofs: usize) {
     for i in 0..dofs {
         let (row, q) = (&mut block[i * dofs..(i + 1) * dofs], &q[i * dofs..(i + 1) * dofs]);
         for j in i..dofs {
@@ -283,10 +304,9 @@ pub fn add_scaled_upper<const N: usize>(block: &mut [f64], q: &[f64], scale: f64
     }
 }
 
-/// Copies the upper triangle of a symmetric block over N nodes to its lower one.
+/// Copies the upper triangle of a symmetric block over `dofs` unknowns to its lower one.
 #[inline(always)]
-pub fn mirror_upper<const N: usize>(block: &mut [f64]) {
-    let dofs = 2 * N;
+pub fn mirror_upper(block: &mut [f64], dofs: usize) {
     let block = &mut block[..dofs * dofs];
     for i in 0..dofs {
         for j in i + 1..dofs {
@@ -295,22 +315,22 @@ pub fn mirror_upper<const N: usize>(block: &mut [f64]) {
     }
 }
 
-/// The most vectors whose span holds a point's stiffness (`project_positive`):
-/// the four rows of ∂F/∂u, and F-bar's γ.
-pub const MAX_SPAN: usize = 5;
-
-/// The rows of ∂(ΔF)/∂u of a point with gradients `g`, (k, c) ↦ δ_bc g_k,D
-/// for each (b, D): the span of its standard stiffness Gᵀ𝔸G.
-#[inline(always)]
-pub fn gradient_rows<const N: usize>(g: &[Vec2; N]) -> [Dofs; 4] {
-    std::array::from_fn(|r| {
-        let (b, d) = (r / 2, r % 2);
-        let mut row = [0.0; MAX_DOFS];
-        for k in 0..N {
-            row[2 * k + b] = g[k][d];
-        }
-        row
-    })
+/// The rows of ∂(ΔF)/∂u of a point with gradients `g`, (k, c) ↦ δ_ac g_k,J
+/// for each (a, J), D² of them: the span of its standard stiffness Gᵀ𝔸G.
+pub fn gradient_rows<const D: usize, const N: usize>(g: &[Vector<D>; N]) -> Vec<DofsOf<D>>
+where
+    Space<D>: Dimension<D>,
+{
+    (0..D * D)
+        .map(|r| {
+            let (a, j) = (r / D, r % D);
+            let mut row = <Space<D> as Dimension<D>>::ZERO_DOFS;
+            for k in 0..N {
+                row.as_mut()[D * k + a] = g[k][j];
+            }
+            row
+        })
+        .collect()
 }
 
 /// The nearest positive semi-definite matrix to a point's symmetric
@@ -320,82 +340,109 @@ pub fn gradient_rows<const N: usize>(g: &[Vec2; N]) -> [Dofs; 4] {
 /// positive definite, so the Newton direction it gives descends the
 /// incremental potential.
 ///
-/// The block's range lies in the span of `span` (at most `MAX_SPAN` vectors
-/// over its 2N unknowns), so it is decomposed in an orthonormal basis Q of
-/// that span: block = Q S Qᵀ with S = Qᵀ block Q at most 5 × 5, whose
-/// projection is the block's (an 18 × 18 eigendecomposition per point was
-/// two thirds of a quasi-static step that needs the projection).
-pub fn project_positive<const N: usize>(block: &mut [f64], span: &[Dofs]) {
-    let dofs = 2 * N;
-    let (basis, r) = orthonormal::<N>(span);
-    let q = &basis[..r];
+/// The block's range lies in the span of `span` (the D² rows of ∂F/∂u and,
+/// with F-bar, γ, over its D N unknowns), so it is decomposed in an
+/// orthonormal basis Q of that span: block = Q S Qᵀ with S = Qᵀ block Q at
+/// most 5 × 5 in 2D and 10 × 10 in 3D, whose projection is the block's (an
+/// 18 × 18 eigendecomposition per point was two thirds of a quasi-static
+/// step that needs the projection).
+pub fn project_positive<const D: usize, const N: usize>(block: &mut [f64], span: &[DofsOf<D>])
+where
+    Space<D>: Dimension<D>,
+{
+    let dofs = D * N;
+    let q = orthonormal(span, dofs);
+    let r = q.len();
     // block Q, dofs × r, then S = Qᵀ block Q
-    let mut bq = [[0.0; MAX_SPAN]; MAX_DOFS];
+    let mut bq = vec![0.0; dofs * r];
     for i in 0..dofs {
         let row = &block[i * dofs..(i + 1) * dofs];
         for (a, qa) in q.iter().enumerate() {
-            bq[i][a] = (0..dofs).map(|j| row[j] * qa[j]).sum();
+            bq[i * r + a] = (0..dofs).map(|j| row[j] * qa.as_ref()[j]).sum();
         }
     }
-    let mut s = nalgebra::SMatrix::<f64, MAX_SPAN, MAX_SPAN>::zeros();
+    let mut s = vec![0.0; r * r];
     for a in 0..r {
         for c in 0..r {
-            s[(a, c)] = (0..dofs).map(|i| q[a][i] * bq[i][c]).sum();
+            s[a * r + c] = (0..dofs).map(|i| q[a].as_ref()[i] * bq[i * r + c]).sum();
         }
     }
-    let s = (s + s.transpose()) * 0.5;
-    let eigen = s.symmetric_eigen();
-    if eigen.eigenvalues.iter().all(|&l| l >= 0.0) {
-        return;
-    }
-    let clamped = eigen.eigenvalues.map(|l| l.max(0.0));
-    let s = eigen.eigenvectors
-        * nalgebra::SMatrix::<f64, MAX_SPAN, MAX_SPAN>::from_diagonal(&clamped)
-        * eigen.eigenvectors.transpose();
+    let Some(s) = clamped(&s, r) else { return };
     // Q S Qᵀ, by way of T = S Qᵀ (r × dofs)
-    let mut t = [[0.0; MAX_DOFS]; MAX_SPAN];
+    let mut t = vec![0.0; r * dofs];
     for a in 0..r {
         for j in 0..dofs {
-            t[a][j] = (0..r).map(|c| s[(a, c)] * q[c][j]).sum();
+            t[a * dofs + j] = (0..r).map(|c| s[a * r + c] * q[c].as_ref()[j]).sum();
         }
     }
     for i in 0..dofs {
         for j in 0..dofs {
-            block[i * dofs + j] = (0..r).map(|a| q[a][i] * t[a][j]).sum();
+            block[i * dofs + j] = (0..r).map(|a| q[a].as_ref()[i] * t[a * dofs + j]).sum();
         }
     }
 }
 
-/// An orthonormal basis of the span of `vectors` (at most `MAX_SPAN`) over 2N
-/// unknowns, and how many vectors it has (modified Gram–Schmidt, twice for
-/// orthogonality to round-off), without the vectors that lie in the span of
-/// the ones before them to 1e-10 of their length.
-fn orthonormal<const N: usize>(vectors: &[Dofs]) -> ([Dofs; MAX_SPAN], usize) {
-    let dofs = 2 * N;
-    let dot = |a: &Dofs, b: &Dofs| (0..dofs).map(|i| a[i] * b[i]).sum::<f64>();
-    let (mut basis, mut count) = ([[0.0; MAX_DOFS]; MAX_SPAN], 0);
+/// The most vectors whose span holds a 2D point's stiffness: the four rows
+/// of ∂F/∂u, and F-bar's γ.
+const MAX_SPAN_2D: usize = 5;
+
+/// The r × r symmetric `s` (row-major) with its negative eigenvalues set to
+/// zero, row-major; None where it has none. Up to five rows in a fixed 5 × 5
+/// matrix, zero beyond r (the 2D spans), else a dynamic one.
+fn clamped(s: &[f64], r: usize) -> Option<Vec<f64>> {
+    if r <= MAX_SPAN_2D {
+        let mut m = nalgebra::SMatrix::<f64, MAX_SPAN_2D, MAX_SPAN_2D>::zeros();
+        (0..r * r).for_each(|k| m[(k / r, k % r)] = s[k]);
+        let m = (m + m.transpose()) * 0.5;
+        let eigen = m.symmetric_eigen();
+        if eigen.eigenvalues.iter().all(|&l| l >= 0.0) {
+            return None;
+        }
+        let clamped = eigen.eigenvalues.map(|l| l.max(0.0));
+        let m = eigen.eigenvectors
+            * nalgebra::SMatrix::<f64, MAX_SPAN_2D, MAX_SPAN_2D>::from_diagonal(&clamped)
+            * eigen.eigenvectors.transpose();
+        return Some((0..r * r).map(|k| m[(k / r, k % r)]).collect());
+    }
+    let m = nalgebra::DMatrix::<f64>::from_row_slice(r, r, s);
+    let eigen = ((&m + m.transpose()) * 0.5).symmetric_eigen();
+    if eigen.eigenvalues.iter().all(|&l| l >= 0.0) {
+        return None;
+    }
+    let clamped = eigen.eigenvalues.map(|l| l.max(0.0));
+    let m = &eigen.eigenvectors * nalgebra::DMatrix::from_diagonal(&clamped) * eigen.eigenvectors.transpose();
+    Some((0..r * r).map(|k| m[(k / r, k % r)]).collect())
+}
+
+/// An orthonormal basis of the span of `vectors` over their first `dofs`
+/// unknowns (modified Gram–Schmidt, twice for orthogonality to round-off),
+/// without the vectors that lie in the span of the ones before them to 1e-10
+/// of their length.
+fn orthonormal<V: Copy + AsRef<[f64]> + AsMut<[f64]>>(vectors: &[V], dofs: usize) -> Vec<V> {
+    let dot = |a: &V, b: &V| (0..dofs).map(|i| a.as_ref()[i] * b.as_ref()[i]).sum::<f64>();
+    let mut basis: Vec<V> = Vec::with_capacity(vectors.len());
     for v in vectors {
         let length = dot(v, v).sqrt();
         let mut w = *v;
         for _ in 0..2 {
-            for b in &basis[..count] {
+            for b in &basis {
                 let c = dot(&w, b);
-                (0..dofs).for_each(|i| w[i] -= c * b[i]);
+                (0..dofs).for_each(|i| w.as_mut()[i] -= c * b.as_ref()[i]);
             }
         }
         let norm = dot(&w, &w).sqrt();
         if norm > 1e-10 * length {
-            (0..dofs).for_each(|i| w[i] /= norm);
-            basis[count] = w;
-            count += 1;
+            (0..dofs).for_each(|i| w.as_mut()[i] /= norm);
+            basis.push(w);
         }
     }
-    (basis, count)
+    basis
 }
 
 #[cfg(test)]
 mod tests {
-    use super::{project_positive, Dofs, Pattern};
+    use super::{project_positive, Pattern};
+    use crate::dimension::{Dimension, DofsOf, Space};
     use crate::grid::Window;
 
     /// `point_slots` of `nodes` (d unknowns a node) against a search for every
@@ -489,37 +536,46 @@ mod tests {
         assert_one_value_per_lower_entry(&pattern);
     }
 
-    /// A symmetric 8 × 8 block (4 nodes) whose range is the span of 5 given
-    /// vectors, with eigenvalues −3, −1, 0.5, 2, 6 there: the projection keeps
-    /// the positive part (the same matrix with −3, −1 set to 0, to round-off
-    /// 1e-12 of its size) and leaves a positive semi-definite block exactly
-    /// as it was.
+    /// A symmetric block whose range is the span of given vectors, with
+    /// eigenvalues of both signs there: the projection keeps the positive part
+    /// (the same matrix with the negative ones set to 0, to round-off 1e-12 of
+    /// its size) and leaves a positive semi-definite block exactly as it was.
+    /// In 2D an 8 × 8 block (4 nodes) and a span of 5 (eigenvalues −3, −1,
+    /// 0.5, 2, 6), the fixed 5 × 5 eigendecomposition; in 3D a 24 × 24 block
+    /// (8 nodes) and a span of 10, a trilinear point's with F-bar, the dynamic one.
     #[test]
     fn projection_clamps_the_negative_eigenvalues_only() {
-        let span: [Dofs; 5] = std::array::from_fn(|a| {
-            std::array::from_fn(|i| {
-                if i < 8 {
-                    (1.3 * ((a + 1) * (i + 1)) as f64 + 0.4 * (i * i) as f64).sin()
-                } else {
-                    0.0
+        clamps_in::<2, 4>(&[-3.0, -1.0, 0.5, 2.0, 6.0]);
+        clamps_in::<3, 8>(&[-3.0, -1.0, 0.5, 2.0, 6.0, -0.2, 1.0, 4.0, -5.0, 3.0]);
+    }
+
+    fn clamps_in<const D: usize, const N: usize>(eigenvalues: &[f64])
+    where
+        Space<D>: Dimension<D>,
+    {
+        let (dofs, m) = (D * N, eigenvalues.len());
+        let span: Vec<DofsOf<D>> = (0..m)
+            .map(|a| {
+                let mut v = <Space<D> as Dimension<D>>::ZERO_DOFS;
+                for i in 0..dofs {
+                    v.as_mut()[i] = (1.3 * ((a + 1) * (i + 1)) as f64 + 0.4 * (i * i) as f64).sin();
                 }
+                v
             })
-        });
-        let vectors = nalgebra::SMatrix::<f64, 8, 5>::from_fn(|i, a| span[a][i]);
-        let q = vectors.qr().q();
-        let block = |l: [f64; 5]| {
-            let m = q * nalgebra::SMatrix::<f64, 5, 5>::from_diagonal(&nalgebra::SVector::from(l)) * q.transpose();
-            std::array::from_fn::<f64, 64, _>(|k| m[(k / 8, k % 8)])
+            .collect();
+        let q = nalgebra::DMatrix::from_fn(dofs, m, |i, a| span[a].as_ref()[i]).qr().q();
+        let block = |l: Vec<f64>| {
+            let b = &q * nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_vec(l)) * q.transpose();
+            (0..dofs * dofs).map(|k| b[(k / dofs, k % dofs)]).collect::<Vec<f64>>()
         };
-        let eigenvalues = [-3.0, -1.0, 0.5, 2.0, 6.0];
-        let mut k8 = block(eigenvalues);
-        project_positive::<4>(&mut k8, &span);
-        let expected = block(eigenvalues.map(|l: f64| l.max(0.0)));
-        let error = k8.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        assert!(error < 1e-12 * 6.0, "projection off by {error:e}");
-        let positive = block(eigenvalues.map(|l: f64| l.abs()));
-        let mut unchanged = positive;
-        project_positive::<4>(&mut unchanged, &span);
-        assert_eq!(unchanged, positive);
+        let mut projected = block(eigenvalues.to_vec());
+        project_positive::<D, N>(&mut projected, &span);
+        let expected = block(eigenvalues.iter().map(|l| l.max(0.0)).collect());
+        let error = projected.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(error < 1e-12 * 6.0, "{D}D: projection off by {error:e}");
+        let positive = block(eigenvalues.iter().map(|l| l.abs()).collect());
+        let mut unchanged = positive.clone();
+        project_positive::<D, N>(&mut unchanged, &span);
+        assert_eq!(unchanged, positive, "{D}D: a positive semi-definite block changed");
     }
 }

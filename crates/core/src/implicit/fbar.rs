@@ -6,15 +6,14 @@
 //!   ΔF̄_p = (ΔJ̄_c / ΔJ_p)^{1/D} ΔF_p,   ΔJ̄_c = Σ_{q∈c} V_q^n ΔJ_q / Σ_{q∈c} V_q^n,
 //!
 //! (exponent 1/2 in 2D: the in-plane part of a plane-strain F), and
-//! F_{n+1} = ΔF̄ F_n (`GrainSystem::deformations`). The internal force's
-//! kernels below are generic over D; the stiffness's are 2D still.
+//! F_{n+1} = ΔF̄ F_n (`GrainSystem::deformations`).
 //! A nearly incompressible grain then has one volume constraint per cell
 //! instead of one per point.
 
-use super::assembly::{add_pair_blocks, by_column, by_row, products, tangent_quads, Dofs, MAX_DOFS};
+use super::assembly::{add_pair_blocks, by_column, by_row, gradient_factors, products, products_from, tangent_blocks};
 use crate::dimension::{Dimension, Space};
-use crate::grid::{Matrix, Vec2, Vector};
-use crate::material::{PlaneResponse, Tensor2};
+use crate::grid::{Matrix, Vector};
+use crate::material::{PointResponse, Tensor2};
 
 /// How a point's F follows the nodal displacement.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -141,27 +140,38 @@ where
     std::array::from_fn(|k| -vol0 * Vector::<D>::from_fn(|c, _| pi_f * gamma[D * k + c] + beta * pg[D * k + c]))
 }
 
+/// 1/D, the exponent of F-bar's β and the share of γ = ∂ ln β/∂u (½ in 2D).
+#[inline(always)]
+fn share<const D: usize>() -> f64 {
+    if D == 2 {
+        0.5
+    } else {
+        1.0 / D as f64
+    }
+}
+
 /// Adds `w` times one point's share of Ḡ_c = ∂H̄/∂u (`w` = w_q ΔJ_q):
 /// Ḡ_c[kb, le] = Σ_q w_q ΔJ_q (h_q,kb h_q,le − h_q,ke h_q,lb), to the upper
 /// triangle of `g_bar`, a block over the cell's N nodes (`assembly` module docs).
 #[inline(always)]
-pub fn add_jacobian_hessian<const N: usize>(g_bar: &mut [f64], h: &[f64], w: f64) {
-    let node = |k: usize| (w * h[2 * k], w * h[2 * k + 1]);
-    add_pair_blocks::<N>(g_bar, |k, l| {
-        let ((k0, k1), (l0, l1)) = (node(k), (h[2 * l], h[2 * l + 1]));
-        products([by_row(k0, k1), by_column(-k0, -k1)], [by_column(l0, l1), by_row(l0, l1)])
+pub fn add_jacobian_hessian<const D: usize, const N: usize>(g_bar: &mut [f64], h: &[f64], w: f64) {
+    add_pair_blocks::<D, N>(g_bar, |k, l| {
+        let hk: [f64; D] = std::array::from_fn(|c| w * h[D * k + c]);
+        let minus: [f64; D] = std::array::from_fn(|c| -hk[c]);
+        let hl = &h[D * l..D * l + D];
+        products(&[by_row(&hk), by_column(&minus)], &[by_column(hl), by_row(hl)])
     });
 }
 
-/// The cell's part of ∂γ/∂u, Q_c = ½(Ḡ_c/ΔJ̄ − H̄ H̄ᵀ/ΔJ̄²), in place of
-/// Ḡ_c (upper triangle); ∂γ_i/∂u_j = Q_c,ij + ½ h_p,ke h_p,lb.
+/// The cell's part of ∂γ/∂u, Q_c = (Ḡ_c/ΔJ̄ − H̄ H̄ᵀ/ΔJ̄²)/D, in place of
+/// Ḡ_c (upper triangle); ∂γ_i/∂u_j = Q_c,ij + h_p,ke h_p,lb/D.
 #[inline(always)]
-pub fn cell_curvature<const N: usize>(g_bar: &mut [f64], h_bar: &[f64], dj_bar: f64) {
-    let dofs = 2 * N;
+pub fn cell_curvature<const D: usize, const N: usize>(g_bar: &mut [f64], h_bar: &[f64], dj_bar: f64) {
+    let dofs = D * N;
     let (q, h_bar) = (&mut g_bar[..dofs * dofs], &h_bar[..dofs]);
     for i in 0..dofs {
         for j in i..dofs {
-            q[i * dofs + j] = 0.5 * (q[i * dofs + j] / dj_bar - h_bar[i] * h_bar[j] / (dj_bar * dj_bar));
+            q[i * dofs + j] = share::<D>() * (q[i * dofs + j] / dj_bar - h_bar[i] * h_bar[j] / (dj_bar * dj_bar));
         }
     }
 }
@@ -169,73 +179,81 @@ pub fn cell_curvature<const N: usize>(g_bar: &mut [f64], h_bar: &[f64], dj_bar: 
 /// A point's share of its cell's term Π̄ Q_c (`cell_curvature`, Π̄ = Σ_q V⁰_q
 /// Π_q:F_q, the `cell_power`), added to the upper triangle of `block`: with
 /// Ḡ_c = Σ_q w_q Hess ΔJ_q (`add_jacobian_hessian`, w_q = `weight` of each
-/// point), Π̄ Q_c = Σ_q [Π̄ w_q Hess ΔJ_q/(2ΔJ̄) − V⁰_q Π_q:F_q H̄H̄ᵀ/(2ΔJ̄²)],
+/// point), Π̄ Q_c = Σ_q [Π̄ w_q Hess ΔJ_q/(D ΔJ̄) − V⁰_q Π_q:F_q H̄H̄ᵀ/(D ΔJ̄²)],
 /// and the point q's term lies in the span of its ∂F/∂u and γ (h_q is a
 /// combination of its gradients, and H̄ of γ and h_q): where the projected
 /// tangent projects each point's block in that span, the cell's share
 /// goes with it (`assembly::project_positive`).
 #[inline(always)]
-pub fn add_cell_curvature_share<const N: usize>(
+pub fn add_cell_curvature_share<const D: usize, const N: usize>(
     block: &mut [f64],
     (h_p, weight): (&[f64], f64),
     (h_bar, dj_bar): (&[f64], f64),
     (cell_power, point_power): (f64, f64),
 ) {
-    add_jacobian_hessian::<N>(block, h_p, 0.5 * cell_power * weight / dj_bar);
-    let c = -0.5 * point_power / (dj_bar * dj_bar);
-    add_pair_blocks::<N>(block, |k, l| {
-        let (i, j) = (2 * k, 2 * l);
-        products([by_row(c * h_bar[i], c * h_bar[i + 1])], [by_column(h_bar[j], h_bar[j + 1])])
+    add_jacobian_hessian::<D, N>(block, h_p, share::<D>() * cell_power * weight / dj_bar);
+    let c = -share::<D>() * point_power / (dj_bar * dj_bar);
+    add_pair_blocks::<D, N>(block, |k, l| {
+        let scaled: [f64; D] = std::array::from_fn(|e| c * h_bar[D * k + e]);
+        products(&[by_row(&scaled)], &[by_column(&h_bar[D * l..D * l + D])])
     });
 }
 
 /// One point's F-bar stiffness V⁰ (Bᵀ𝔸B + Π : ∂²F/∂u²), B = ∂F/∂u = f γᵀ + β G
-/// (f = F_{n+1} as a vector over (a, D), G the standard ∂F/∂u of g), less
+/// (f = F_{n+1} as a vector over (a, J), G the standard ∂F/∂u of g), less
 /// its part V⁰ Π:F Q_c (`cell_curvature`), which the cell adds once for the
 /// sum of its points' V⁰ Π:F; added to the upper triangle of `block`:
 ///   Bᵀ𝔸B = β² Gᵀ𝔸G + β (γ vᵀ + v γᵀ) + (f·𝔸f) γγᵀ with v = Gᵀ𝔸f,
 ///   Π:∂²F_ij = (γ_i γ_j + ∂γ_i/∂u_j) Π:F + β (γ_i (Π g_l)_e + γ_j (Π g_k)_b),
-/// for i = (k, b), j = (l, e) and ∂γ_i/∂u_j = Q_c,ij + ½ h_p,ke h_p,lb.
+/// for i = (k, b), j = (l, e) and ∂γ_i/∂u_j = Q_c,ij + h_p,ke h_p,lb/D.
 /// Standard kinematics is β = 1, γ = 0 (`assembly::add_point_stiffness`).
 #[inline(always)]
-pub fn add_point_stiffness<const N: usize>(
+pub fn add_point_stiffness<const D: usize, const N: usize>(
     block: &mut [f64],
-    response: &PlaneResponse,
+    response: &impl PointResponse<D>,
     f_new: &Tensor2,
     beta: f64,
-    g: &[Vec2; N],
-    (gamma, h_p): (&Dofs, &[f64]),
+    g: &[Vector<D>; N],
+    (gamma, h_p): (&[f64], &[f64]),
     vol0: f64,
-) {
-    let dofs = 2 * N;
-    let a = &response.a;
-    let f = [f_new[(0, 0)], f_new[(0, 1)], f_new[(1, 0)], f_new[(1, 1)]];
-    let af: [f64; 4] = std::array::from_fn(|r| a[r][0] * f[0] + a[r][1] * f[1] + a[r][2] * f[2] + a[r][3] * f[3]);
-    let f_af = f[0] * af[0] + f[1] * af[1] + f[2] * af[2] + f[3] * af[3];
-    let pi_f = stress_power(&response.pi, f_new);
-    let pg = stress_on_gradients(&response.pi, g);
-    // The block of node pair (k, l) is Σ_D g_k,D T_D[l] + γ_k u_l + vp_k w_l
-    // + ½ Π:F h_k,e h_l,b, with vp = v + Π g (the two terms that pair with
+) where
+    Space<D>: Dimension<D>,
+{
+    let dofs = D * N;
+    let f: [f64; 9] = std::array::from_fn(|r| if r < D * D { f_new[(r / D, r % D)] } else { 0.0 });
+    let af: [f64; 9] = std::array::from_fn(|r| {
+        if r < D * D {
+            (1..D * D).fold(response.a(r, 0) * f[0], |s, c| s + response.a(r, c) * f[c])
+        } else {
+            0.0
+        }
+    });
+    let f_af = (1..D * D).fold(f[0] * af[0], |s, r| s + f[r] * af[r]);
+    let pi = response.pi();
+    let pi_f = stress_power(&pi, f_new);
+    let pg = stress_on_gradients(&pi, g);
+    // The block of node pair (k, l) is Σ_J g_k,J T_J[l] + γ_k u_l + vp_k w_l
+    // + Π:F h_k,e h_l,b/D, with vp = v + Π g (the two terms that pair with
     // β γ), u = β vp + (f·𝔸f + Π:F) γ and w = β γ, all times V⁰.
-    let t = tangent_quads(a, g, vol0 * beta * beta);
-    let (mut vp, mut u, mut w) = ([0.0; MAX_DOFS], [0.0; MAX_DOFS], [0.0; MAX_DOFS]);
+    let t = tangent_blocks(response, g, vol0 * beta * beta);
+    let (mut vp, mut u, mut w) = (
+        <Space<D> as Dimension<D>>::ZERO_DOFS,
+        <Space<D> as Dimension<D>>::ZERO_DOFS,
+        <Space<D> as Dimension<D>>::ZERO_DOFS,
+    );
+    let (vp, u, w) = (vp.as_mut(), u.as_mut(), w.as_mut());
     for j in 0..dofs {
-        let (l, e) = (j / 2, j % 2);
-        vp[j] = g[l].x * af[2 * e] + g[l].y * af[2 * e + 1] + pg[j];
+        let (l, e) = (j / D, j % D);
+        vp[j] = (1..D).fold(g[l][0] * af[D * e], |s, c| s + g[l][c] * af[D * e + c]) + pg.as_ref()[j];
         u[j] = vol0 * (beta * vp[j] + (f_af + pi_f) * gamma[j]);
         w[j] = vol0 * beta * gamma[j];
     }
-    let half = 0.5 * vol0 * pi_f;
-    add_pair_blocks::<N>(block, |k, l| {
-        let (gk, (i, j)) = (g[k], (2 * k, 2 * l));
-        let by_k = [
-            [gk.x; 4],
-            [gk.y; 4],
-            by_row(gamma[i], gamma[i + 1]),
-            by_row(vp[i], vp[i + 1]),
-            by_column(half * h_p[i], half * h_p[i + 1]),
-        ];
-        let by_l = [t[l][0], t[l][1], by_column(u[j], u[j + 1]), by_column(w[j], w[j + 1]), by_row(h_p[j], h_p[j + 1])];
-        products(by_k, by_l)
+    let half = share::<D>() * vol0 * pi_f;
+    add_pair_blocks::<D, N>(block, |k, l| {
+        let (i, j) = (D * k, D * l);
+        let h_k: [f64; D] = std::array::from_fn(|e| half * h_p[i + e]);
+        let by_k = [by_row(&gamma[i..i + D]), by_row(&vp[i..i + D]), by_column(&h_k)];
+        let by_l = [by_column(&u[j..j + D]), by_column(&w[j..j + D]), by_row(&h_p[j..j + D])];
+        products_from(products(&gradient_factors(&g[k]), &t[l]), &by_k, &by_l)
     });
 }

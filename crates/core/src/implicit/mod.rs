@@ -2,22 +2,10 @@
 //! step, P2G on the grain's window, then Newton on the nodal displacement u
 //! with the consistent tangent and a sparse direct solve.
 
-/// Calls `self.f::<N>(args)` with N the grain's stencil length (4 bilinear,
-/// 9 quadratic B-spline), so that the point kernels' loops have constant
-/// trip counts.
+/// Calls `self.f::<N>(args)` with N the grain's stencil length in dimension
+/// `$d` (4 bilinear or 9 quadratic B-spline in 2D, 8 trilinear or 27 in 3D),
+/// so that the point kernels' loops have constant trip counts.
 macro_rules! by_stencil {
-    ($self:ident . $f:ident ( $($arg:expr),* )) => {
-        match $self.stencil_len() {
-            4 => $self.$f::<4>($($arg),*),
-            9 => $self.$f::<9>($($arg),*),
-            n => unreachable!("stencils have 4 or 9 nodes, not {n}"),
-        }
-    };
-}
-
-/// `by_stencil!` in code generic over the dimension `$d`: N = 4 or 9 in 2D,
-/// 8 (trilinear) or 27 in 3D.
-macro_rules! by_stencil_in {
     ($d:expr, $self:ident . $f:ident ( $($arg:expr),* )) => {
         match ($d, $self.stencil_len()) {
             (2, 4) => $self.$f::<4>($($arg),*),
@@ -535,7 +523,7 @@ where
     /// (F-bar) the cell means ΔJ̄; or the first point with J ≤ 0 or NaN.
     pub(crate) fn deformations(&self, grain: &Grain<D>, u: &[Vector<D>]) -> Result<Deformed, (usize, f64)> {
         let pts = &grain.points;
-        let finc: Vec<Tensor2> = by_stencil_in!(D, self.increments(pts.len(), u));
+        let finc: Vec<Tensor2> = by_stencil!(D, self.increments(pts.len(), u));
         let dj: Vec<f64> = finc.iter().map(|f| f.determinant()).collect();
         if let Some(p) = dj.iter().position(|j| j.is_nan() || *j <= 0.0) {
             return Err((p, dj[p] * pts.f[p].determinant()));

@@ -28,7 +28,6 @@
 
 use super::assembly::{
     add_point_stiffness, add_scaled_upper, gradient_rows, mirror_upper, point_internal_force, project_positive,
-    MAX_DOFS,
 };
 use super::fbar;
 use super::{since, Deformed, GrainSystem, Integrator};
@@ -370,7 +369,7 @@ where
     /// The material's response and the nodal internal forces of `deformed`
     /// (`Internal`).
     fn internal_forces(&self, grain: &Grain<D>, deformed: &Deformed) -> Internal<D> {
-        by_stencil_in!(D, self.internal_forces_with(grain, deformed))
+        by_stencil!(D, self.internal_forces_with(grain, deformed))
     }
 
     fn internal_forces_with<const N: usize>(&self, grain: &Grain<D>, deformed: &Deformed) -> Internal<D> {
@@ -464,10 +463,134 @@ where
         };
         Ok(scales)
     }
+
+    /// `stiffness`, its time counted as assembly.
+    fn timed_stiffness(
+        &mut self,
+        grain: &Grain<D>,
+        dt: f64,
+        at: (&Deformed, &Response<D>),
+        tangent: Tangent,
+    ) -> Vec<f64> {
+        let start = Instant::now();
+        let values = self.stiffness(grain, dt, at, tangent);
+        self.timings.assembly += since(start);
+        values
+    }
+
+    /// The tangent K = M/(θΔt)² + Σ_p V⁰_p Gᵀ 𝔸̃ G (eq. A.3; θ = 1 but in
+    /// `GrainSystem::theta`'s method) at the displacement
+    /// deformed as `deformed`, with the material's `response` there, or with
+    /// each point's block projected.
+    fn stiffness(
+        &self,
+        grain: &Grain<D>,
+        dt: f64,
+        (deformed, response): (&Deformed, &Response<D>),
+        tangent: Tangent,
+    ) -> Vec<f64> {
+        by_stencil!(D, self.stiffness_with(grain, dt, (deformed, response), tangent))
+    }
+
+    fn stiffness_with<const N: usize>(
+        &self,
+        grain: &Grain<D>,
+        dt: f64,
+        (deformed, response): (&Deformed, &Response<D>),
+        tangent: Tangent,
+    ) -> Vec<f64> {
+        let pts = &grain.points;
+        let mut values = vec![0.0; self.pattern.nnz()];
+        self.pattern.add_mass(&mut values, &self.mass, self.inertia_step(dt));
+        let jd = &response.jacobian;
+        let (dofs, block_len) = (D * N, D * D * N * N);
+        let (mut cell, mut point, mut q_c) = (vec![0.0; block_len], vec![0.0; block_len], vec![0.0; block_len]);
+        let power =
+            |p: usize| pts.vol0[p] * fbar::stress_power(&response.stress_and_tangent[p].pi(), &deformed.f_new[p]);
+        for (c, points) in self.cell_start.windows(2).enumerate() {
+            let points = &self.points_by_cell[points[0] as usize..points[1] as usize];
+            cell[..block_len].fill(0.0);
+            // Σ_p V⁰ Π:F, the weight of the cell's Q_c (`fbar::add_point_stiffness`)
+            let stress_power: f64 =
+                if self.cells.is_some() { points.iter().map(|&p| power(p as usize)).sum() } else { 0.0 };
+            for &p in points {
+                let p = p as usize;
+                let g = self.point_gradients::<N>(p);
+                let response = &response.stress_and_tangent[p];
+                let target = if tangent == Tangent::Projected {
+                    point[..block_len].fill(0.0);
+                    &mut point
+                } else {
+                    &mut cell
+                };
+                // F-bar's γ, the fifth vector of the block's span (zero in standard kinematics)
+                let mut gamma = <Space<D> as Dimension<D>>::ZERO_DOFS;
+                match &self.cells {
+                    None => add_point_stiffness(response, g, pts.vol0[p], target),
+                    Some(cells) => {
+                        let beta;
+                        (beta, gamma) = self.fbar_factors::<N>(p, deformed, jd);
+                        let h_p = &jd.h[dofs * p..];
+                        fbar::add_point_stiffness(
+                            target,
+                            response,
+                            &deformed.f_new[p],
+                            beta,
+                            g,
+                            (gamma.as_ref(), h_p),
+                            pts.vol0[p],
+                        );
+                        if tangent == Tangent::Projected {
+                            // The point's share of the cell's Q_c term, in its own span.
+                            let weight = cells.weight[p] * deformed.dj[p];
+                            let h_bar = &jd.h_bar[dofs * c..];
+                            fbar::add_cell_curvature_share::<D, N>(
+                                target,
+                                (h_p, weight),
+                                (h_bar, deformed.dj_bar[c]),
+                                (stress_power, power(p)),
+                            );
+                        }
+                    }
+                }
+                if tangent == Tangent::Projected {
+                    mirror_upper(&mut point, dofs);
+                    let mut span = gradient_rows(g);
+                    span.push(gamma);
+                    project_positive::<D, N>(&mut point[..block_len], &span);
+                    cell[..block_len].iter_mut().zip(&point[..block_len]).for_each(|(c, p)| *c += p);
+                }
+            }
+            if let (Some(cells), Tangent::Consistent) = (&self.cells, tangent) {
+                if stress_power != 0.0 {
+                    q_c[..block_len].fill(0.0);
+                    for &p in points {
+                        let (p, h) = (p as usize, &jd.h[dofs * p as usize..]);
+                        fbar::add_jacobian_hessian::<D, N>(&mut q_c, h, cells.weight[p] * deformed.dj[p]);
+                    }
+                    fbar::cell_curvature::<D, N>(&mut q_c, &jd.h_bar[dofs * c..], deformed.dj_bar[c]);
+                    add_scaled_upper(&mut cell, &q_c, stress_power, dofs);
+                }
+            }
+            let slots = &self.slots[c * block_len..(c + 1) * block_len];
+            let mut add = |slot: u32, v: f64| {
+                if slot != u32::MAX {
+                    values[slot as usize] += v;
+                }
+            };
+            for i in 0..dofs {
+                add(slots[i * dofs + i], cell[i * dofs + i]);
+                for j in i + 1..dofs {
+                    add(slots[i * dofs + j], cell[i * dofs + j]);
+                    add(slots[j * dofs + i], cell[i * dofs + j]);
+                }
+            }
+        }
+        values
+    }
 }
 
-/// Newton's iteration, its directions and the tangent, and the rotation
-/// limit: 2D kernels still.
+/// Newton's iteration and its directions, and the rotation limit: 2D still.
 impl GrainSystem {
     /// The largest Δt at which E of the last solve has a minimum along the
     /// step's rotation u_i = θ W (x_i − x_c) about the centre of mass x_c of
@@ -676,14 +799,6 @@ impl GrainSystem {
         Ok(r.iter().enumerate().map(|(i, x)| x * s * s / self.mass[i / 2]).collect())
     }
 
-    /// `stiffness`, its time counted as assembly.
-    fn timed_stiffness(&mut self, grain: &Grain, dt: f64, at: (&Deformed, &Response), tangent: Tangent) -> Vec<f64> {
-        let start = Instant::now();
-        let values = self.stiffness(grain, dt, at, tangent);
-        self.timings.assembly += since(start);
-        values
-    }
-
     /// K⁻¹R with the last factorisation.
     fn solve_direction(&mut self, r: &[f64]) -> Result<Vec<f64>, SolverError> {
         let mut du = r.to_vec();
@@ -753,116 +868,6 @@ impl GrainSystem {
             (None, Some(point)) => Err(self.inverted(point)),
             (None, None) => Err(SolverError::NotFinite { grain: self.grain_id, quantity: "incremental potential" }),
         }
-    }
-
-    /// The tangent K = M/(θΔt)² + Σ_p V⁰_p Gᵀ 𝔸̃ G (eq. A.3; θ = 1 but in
-    /// `GrainSystem::theta`'s method) at the displacement
-    /// deformed as `deformed`, with the material's `response` there, or with
-    /// each point's block projected.
-    fn stiffness(
-        &self,
-        grain: &Grain,
-        dt: f64,
-        (deformed, response): (&Deformed, &Response),
-        tangent: Tangent,
-    ) -> Vec<f64> {
-        by_stencil!(self.stiffness_with(grain, dt, (deformed, response), tangent))
-    }
-
-    fn stiffness_with<const N: usize>(
-        &self,
-        grain: &Grain,
-        dt: f64,
-        (deformed, response): (&Deformed, &Response),
-        tangent: Tangent,
-    ) -> Vec<f64> {
-        let pts = &grain.points;
-        let mut values = vec![0.0; self.pattern.nnz()];
-        self.pattern.add_mass(&mut values, &self.mass, self.inertia_step(dt));
-        let jd = &response.jacobian;
-        let (dofs, block_len) = (2 * N, 4 * N * N);
-        let (mut cell, mut point, mut q_c) =
-            ([0.0; MAX_DOFS * MAX_DOFS], [0.0; MAX_DOFS * MAX_DOFS], [0.0; MAX_DOFS * MAX_DOFS]);
-        let power = |p: usize| pts.vol0[p] * fbar::stress_power(&response.stress_and_tangent[p].pi, &deformed.f_new[p]);
-        for (c, points) in self.cell_start.windows(2).enumerate() {
-            let points = &self.points_by_cell[points[0] as usize..points[1] as usize];
-            cell[..block_len].fill(0.0);
-            // Σ_p V⁰ Π:F, the weight of the cell's Q_c (`fbar::add_point_stiffness`)
-            let stress_power: f64 =
-                if self.cells.is_some() { points.iter().map(|&p| power(p as usize)).sum() } else { 0.0 };
-            for &p in points {
-                let p = p as usize;
-                let g = self.point_gradients::<N>(p);
-                let response = &response.stress_and_tangent[p];
-                let target = if tangent == Tangent::Projected {
-                    point[..block_len].fill(0.0);
-                    &mut point
-                } else {
-                    &mut cell
-                };
-                // F-bar's γ, the fifth vector of the block's span (zero in standard kinematics)
-                let mut gamma = [0.0; MAX_DOFS];
-                match &self.cells {
-                    None => add_point_stiffness(&response.a, g, pts.vol0[p], target),
-                    Some(cells) => {
-                        let beta;
-                        (beta, gamma) = self.fbar_factors::<N>(p, deformed, jd);
-                        let h_p = &jd.h[dofs * p..];
-                        fbar::add_point_stiffness(
-                            target,
-                            response,
-                            &deformed.f_new[p],
-                            beta,
-                            g,
-                            (&gamma, h_p),
-                            pts.vol0[p],
-                        );
-                        if tangent == Tangent::Projected {
-                            // The point's share of the cell's Q_c term, in its own span.
-                            let weight = cells.weight[p] * deformed.dj[p];
-                            let h_bar = &jd.h_bar[dofs * c..];
-                            fbar::add_cell_curvature_share::<N>(
-                                target,
-                                (h_p, weight),
-                                (h_bar, deformed.dj_bar[c]),
-                                (stress_power, power(p)),
-                            );
-                        }
-                    }
-                }
-                if tangent == Tangent::Projected {
-                    mirror_upper::<N>(&mut point);
-                    let [r0, r1, r2, r3] = gradient_rows(g);
-                    project_positive::<N>(&mut point[..block_len], &[r0, r1, r2, r3, gamma]);
-                    cell[..block_len].iter_mut().zip(&point[..block_len]).for_each(|(c, p)| *c += p);
-                }
-            }
-            if let (Some(cells), Tangent::Consistent) = (&self.cells, tangent) {
-                if stress_power != 0.0 {
-                    q_c[..block_len].fill(0.0);
-                    for &p in points {
-                        let (p, h) = (p as usize, &jd.h[dofs * p as usize..]);
-                        fbar::add_jacobian_hessian::<N>(&mut q_c, h, cells.weight[p] * deformed.dj[p]);
-                    }
-                    fbar::cell_curvature::<N>(&mut q_c, &jd.h_bar[dofs * c..], deformed.dj_bar[c]);
-                    add_scaled_upper::<N>(&mut cell, &q_c, stress_power);
-                }
-            }
-            let slots = &self.slots[c * block_len..(c + 1) * block_len];
-            let mut add = |slot: u32, v: f64| {
-                if slot != u32::MAX {
-                    values[slot as usize] += v;
-                }
-            };
-            for i in 0..dofs {
-                add(slots[i * dofs + i], cell[i * dofs + i]);
-                for j in i + 1..dofs {
-                    add(slots[i * dofs + j], cell[i * dofs + j]);
-                    add(slots[j * dofs + i], cell[i * dofs + j]);
-                }
-            }
-        }
-        values
     }
 }
 
@@ -1251,70 +1256,93 @@ mod tests {
     }
 
     /// The tangent K = −∂R/∂u against central differences of the residual,
-    /// for both kinematics and both kinds of shape functions (step 1e-9 m on displacements of ~1e-5 m:
-    /// truncation ~1e-8 relative, round-off ~ε|R|/1e-9 ~ 1e-7 relative; a
-    /// missing or wrong term is O(1)): 1e-5 relative to the column's norm.
+    /// for both kinematics and both kinds of shape functions, on disks in 2D
+    /// (both layouts) and a sphere in 3D (step 1e-9 m on displacements of
+    /// ~1e-5 m: truncation ~1e-8 relative, round-off ~ε|R|/1e-9 ~ 1e-7
+    /// relative; a missing or wrong term is O(1)): 1e-5 relative to the
+    /// column's norm.
     #[test]
     fn tangent_matches_finite_differences() {
         let h = 2e-3;
         let m = Material::NeoHookean(NeoHookean(Lame { lambda: 100e6, mu: 1.5e6 }));
-        let c = Vec2::new(0.0, 0.01);
-        let cases = [
-            (Kinematics::Standard, false),
-            (Kinematics::FBar, false),
-            (Kinematics::Standard, true),
-            (Kinematics::FBar, true),
-        ];
-        for ((kinematics, rings), shape) in cases.into_iter().flat_map(|c| SHAPES.map(|s| (c, s))) {
-            let grain = if rings {
-                Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m)
-            } else {
-                Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m)
-            };
+        let cases = [Kinematics::Standard, Kinematics::FBar].into_iter().flat_map(|k| SHAPES.map(|s| (k, s)));
+        for (kinematics, shape) in cases {
+            let c = Vec2::new(0.0, 0.01);
             let grid = Grid::new(Vec2::zeros(), h).with_shape(shape);
-            let mut sys =
-                GrainSystem::<2, MAX_STENCIL>::new(0, &grain, &grid, None).unwrap().with_kinematics(kinematics, &grain);
-            let n = sys.nodes.len();
-            for (a, u) in sys.u.iter_mut().enumerate() {
-                let x = grid.node_position(sys.nodes[a]) - c;
-                *u = Vec2::new(
-                    2e-4 * x.x + 1e-4 * x.y + 3e-4 * x.x * x.y / 0.01,
-                    -3e-4 * x.y + 5e-5 * (a % 7) as f64 * 1e-2,
-                );
+            for rings in [false, true] {
+                let grain = if rings {
+                    Grain::disk_rings(c, 0.02, h, 2, 990.0, Vec2::zeros(), m)
+                } else {
+                    Grain::disk(c, 0.02, h, 2, 990.0, Vec2::zeros(), m)
+                };
+                let worst = tangent_against_differences::<2, MAX_STENCIL>(&grain, &grid, c, kinematics);
+                println!("2D {kinematics:?} {shape:?} rings {rings}: worst relative column error {worst:.2e}");
+                assert!(worst < 1e-5, "2D {kinematics:?} {shape:?}: tangent off by {worst:.2e}");
             }
-            let zero = vec![Vec2::zeros(); n];
-            let residual = |sys: &GrainSystem| {
-                let mut r = vec![0.0; 2 * n];
-                let at = sys.iterate(&grain, 1e-6, (&zero, &zero), &sys.u).unwrap();
-                sys.residual(&grain, 1e-6, (&zero, &zero), &at.deformed, &mut r).unwrap();
-                r
-            };
-            let at = sys.iterate(&grain, 1e-6, (&zero, &zero), &sys.u).unwrap();
-            let mut r = vec![0.0; 2 * n];
-            let (_, internal) = sys.residual(&grain, 1e-6, (&zero, &zero), &at.deformed, &mut r).unwrap();
-            let values = sys.stiffness(&grain, 1e-6, (&at.deformed, &internal.response), Tangent::Consistent);
-            let full = sys.pattern.full(&values);
-            let eps = 1e-9;
-            let mut worst: f64 = 0.0;
-            for j in (0..2 * n).step_by(7) {
-                let u0 = sys.u.clone();
-                sys.u[j / 2][j % 2] += eps;
-                let rp = residual(&sys);
-                sys.u = u0.clone();
-                sys.u[j / 2][j % 2] -= eps;
-                let rm = residual(&sys);
-                sys.u = u0;
-                let mut col = vec![0.0; 2 * n];
-                let (s, e) = (sys.pattern.col_ptr[j] as usize, sys.pattern.col_ptr[j + 1] as usize);
-                for k in s..e {
-                    col[sys.pattern.row_idx[k] as usize] = full[k];
-                }
-                let norm = col.iter().map(|x| x * x).sum::<f64>().sqrt();
-                let err = (0..2 * n).map(|i| (col[i] + (rp[i] - rm[i]) / (2.0 * eps)).powi(2)).sum::<f64>().sqrt();
-                worst = worst.max(err / norm);
-            }
-            println!("{kinematics:?} {shape:?} rings {rings}: worst relative column error {worst:.2e}");
-            assert!(worst < 1e-5, "{kinematics:?} {shape:?}: tangent off by {worst:.2e}");
+            let c = Vec3::new(0.0013, 0.01, -0.0007);
+            let sphere = Grain::sphere(c, 0.012, h, 2, 990.0, Vec3::zeros(), m);
+            let grid = Grid::new(Vec3::zeros(), h).with_shape(shape);
+            let worst = tangent_against_differences::<3, MAX_STENCIL_3D>(&sphere, &grid, c, kinematics);
+            println!("3D {kinematics:?} {shape:?}: worst relative column error {worst:.2e}");
+            assert!(worst < 1e-5, "3D {kinematics:?} {shape:?}: tangent off by {worst:.2e}");
         }
+    }
+
+    /// The largest relative error of every seventh column of K against the
+    /// central differences of R (`tangent_matches_finite_differences`), at a
+    /// displacement with shear, stretch and a node-by-node ripple about `c`.
+    fn tangent_against_differences<const D: usize, const S: usize>(
+        grain: &Grain<D>,
+        grid: &Grid<D>,
+        c: Vector<D>,
+        kinematics: Kinematics,
+    ) -> f64
+    where
+        Grid<D>: Restrict<D, S>,
+        Space<D>: Dimension<D>,
+    {
+        let mut sys = GrainSystem::<D, S>::new(0, grain, grid, None).unwrap().with_kinematics(kinematics, grain);
+        let n = sys.nodes.len();
+        for (a, u) in sys.u.iter_mut().enumerate() {
+            let x = grid.node_position(sys.nodes[a]) - c;
+            *u = Vector::<D>::from_fn(|k, _| match k {
+                0 => 2e-4 * x[0] + 1e-4 * x[1] + 3e-4 * x[0] * x[1] / 0.01,
+                1 => -3e-4 * x[1] + 5e-5 * (a % 7) as f64 * 1e-2,
+                _ => 1e-4 * x[2] - 2e-4 * x[0] * x[2] / 0.01,
+            });
+        }
+        let zero = vec![Vector::<D>::zeros(); n];
+        let dt = 1e-6;
+        let residual = |sys: &GrainSystem<D, S>| {
+            let mut r = vec![0.0; D * n];
+            let at = sys.iterate(grain, dt, (&zero, &zero), &sys.u).unwrap();
+            sys.residual(grain, dt, (&zero, &zero), &at.deformed, &mut r).unwrap();
+            r
+        };
+        let at = sys.iterate(grain, dt, (&zero, &zero), &sys.u).unwrap();
+        let mut r = vec![0.0; D * n];
+        let (_, internal) = sys.residual(grain, dt, (&zero, &zero), &at.deformed, &mut r).unwrap();
+        let values = sys.stiffness(grain, dt, (&at.deformed, &internal.response), Tangent::Consistent);
+        let full = sys.pattern.full(&values);
+        let eps = 1e-9;
+        let mut worst: f64 = 0.0;
+        for j in (0..D * n).step_by(7) {
+            let u0 = sys.u.clone();
+            sys.u[j / D][j % D] += eps;
+            let rp = residual(&sys);
+            sys.u = u0.clone();
+            sys.u[j / D][j % D] -= eps;
+            let rm = residual(&sys);
+            sys.u = u0;
+            let mut col = vec![0.0; D * n];
+            let (s, e) = (sys.pattern.col_ptr[j] as usize, sys.pattern.col_ptr[j + 1] as usize);
+            for k in s..e {
+                col[sys.pattern.row_idx[k] as usize] = full[k];
+            }
+            let norm = col.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let err = (0..D * n).map(|i| (col[i] + (rp[i] - rm[i]) / (2.0 * eps)).powi(2)).sum::<f64>().sqrt();
+            worst = worst.max(err / norm);
+        }
+        worst
     }
 }

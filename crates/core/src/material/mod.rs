@@ -63,6 +63,8 @@ pub trait PointResponse<const D: usize>: Copy {
     fn pi(&self) -> SMatrix<f64, D, D>;
     /// Frobenius norm of 𝔸 over those components.
     fn tangent_norm(&self) -> f64;
+    /// 𝔸 at rows r = D a + J and s = D b + L: ∂Π_aJ/∂F_bL.
+    fn a(&self, r: usize, s: usize) -> f64;
 }
 
 impl PointResponse<2> for PlaneResponse {
@@ -74,6 +76,10 @@ impl PointResponse<2> for PlaneResponse {
     fn tangent_norm(&self) -> f64 {
         PlaneResponse::tangent_norm(self)
     }
+    #[inline(always)]
+    fn a(&self, r: usize, s: usize) -> f64 {
+        self.a[r][s]
+    }
 }
 
 impl PointResponse<3> for SolidResponse {
@@ -84,6 +90,10 @@ impl PointResponse<3> for SolidResponse {
     #[inline(always)]
     fn tangent_norm(&self) -> f64 {
         self.a.norm()
+    }
+    #[inline(always)]
+    fn a(&self, r: usize, s: usize) -> f64 {
+        self.a[(r, s)]
     }
 }
 
