@@ -84,8 +84,7 @@ pub fn log_beta_gradient<const D: usize, const N: usize>(
 where
     Space<D>: Dimension<D>,
 {
-    let (h_bar, h_p) = (&h_bar[..D * N], &h_p[..D * N]);
-    let share = if D == 2 { 0.5 } else { 1.0 / 3.0 };
+    let (h_bar, h_p, share) = (&h_bar[..D * N], &h_p[..D * N], share::<D>());
     // A loop, not `array::from_fn`, which the compiler keeps out of line here
     // (a call per point and iterate).
     let mut gamma = <Space<D> as Dimension<D>>::ZERO_DOFS;

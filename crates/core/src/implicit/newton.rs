@@ -523,7 +523,7 @@ where
                 } else {
                     &mut cell
                 };
-                // F-bar's γ, the fifth vector of the block's span (zero in standard kinematics)
+                // F-bar's γ, the last vector of the block's span (zero in standard kinematics)
                 let mut gamma = <Space<D> as Dimension<D>>::ZERO_DOFS;
                 match &self.cells {
                     None => add_point_stiffness(response, g, pts.vol0[p], target),
