@@ -241,8 +241,8 @@ fn stalled(history: &[f64]) -> bool {
 
 /// Set by `interrupt` (from another thread, e.g. where a signal is seen) and
 /// cleared when a step begins: the step then running stops at its grains' next
-/// Newton iteration with `SolverError::Interrupted`, leaving the model as it
-/// was. Process-wide, like the signals it stands for.
+/// solve or Newton iteration with `SolverError::Interrupted`, leaving the model
+/// as it was. Process-wide, like the signals it stands for.
 static INTERRUPT: AtomicBool = AtomicBool::new(false);
 
 /// Asks the step now running to stop at once (`INTERRUPT`).

@@ -669,6 +669,10 @@ impl GrainSystem {
         f_c: &[Vec2],
         params: &NewtonParams,
     ) -> Result<Vec<NewtonRecord>, SolverError> {
+        // A solve that starts converged checks no iteration: the interrupt is read here too.
+        if crate::step::interrupted() {
+            return Err(SolverError::Interrupted);
+        }
         let forces = (f_ext, f_c);
         let mut r = vec![0.0; 2 * self.nodes.len()];
         let mut history: Vec<NewtonRecord> = Vec::new();
